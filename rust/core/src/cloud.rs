@@ -1,0 +1,1 @@
+//! The point cloud type shared by every stage.

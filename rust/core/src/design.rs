@@ -1,0 +1,193 @@
+//! A design model as plain data: every face as an exact NURBS surface with its analytic type,
+//! trim loops (edges with their 3-D curves and pcurves), tessellation and adjacency.
+//!
+//! The OCCT bridge (`asbuilt-occt`) fills these structs from a STEP/IGES/BREP shape; every later
+//! stage works on them in Rust, in parallel. Coordinates are in millimetres in the design frame
+//! with each face's `TopLoc_Location` already applied.
+//!
+//! Identity: `faces[i].id == i` is the index of the face in `TopExp::MapShapes(shape,
+//! TopAbs_FACE)` (FreeCAD's `Face{i+1}`); `edges[j].id == j` likewise for `TopAbs_EDGE`.
+use nalgebra::{Point2, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::nurbs::{BSplineCurve2, BSplineCurve3, BSplineSurface};
+
+/// A right- or left-handed frame (OCCT `gp_Ax3`): origin and three unit axes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// Origin (mm).
+    pub origin: Point3<f64>,
+    /// X direction.
+    pub x: Vector3<f64>,
+    /// Y direction.
+    pub y: Vector3<f64>,
+    /// Main (Z) direction: the plane normal, the cylinder/cone/torus axis, the sphere pole.
+    pub z: Vector3<f64>,
+}
+
+/// The geometric type of a face's surface with its analytic parameters, when it has any.
+///
+/// The parameters describe the surface as OCCT holds it (before NURBS conversion); they let
+/// later stages project points in closed form.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum SurfaceKind {
+    /// Plane through `frame.origin` with normal `frame.z`.
+    Plane {
+        /// Plane frame.
+        frame: Frame,
+    },
+    /// Cylinder about `frame.z`.
+    Cylinder {
+        /// Axis frame.
+        frame: Frame,
+        /// Radius (mm).
+        radius: f64,
+    },
+    /// Cone about `frame.z`; radius `ref_radius` at the origin, opening `semi_angle` (rad).
+    Cone {
+        /// Axis frame.
+        frame: Frame,
+        /// Radius in the reference plane (mm).
+        ref_radius: f64,
+        /// Half opening angle (rad), signed as in OCCT.
+        semi_angle: f64,
+    },
+    /// Sphere centred at `frame.origin`.
+    Sphere {
+        /// Centre frame.
+        frame: Frame,
+        /// Radius (mm).
+        radius: f64,
+    },
+    /// Torus about `frame.z`.
+    Torus {
+        /// Axis frame.
+        frame: Frame,
+        /// Distance from the axis to the tube centre (mm).
+        major_radius: f64,
+        /// Tube radius (mm).
+        minor_radius: f64,
+    },
+    /// A B-spline (or Bézier) surface: the NURBS data is the surface itself.
+    BSpline,
+    /// Surface of revolution, extrusion, offset or other: only the NURBS data is exact or
+    /// approximated (see [`DesignFace::nurbs_tolerance`]).
+    Other {
+        /// OCCT type name (e.g. `Geom_SurfaceOfRevolution`).
+        occt_type: String,
+    },
+}
+
+/// How a design edge joins its two faces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeContinuity {
+    /// Normals differ across the edge (a crease).
+    Sharp,
+    /// G1: the faces are tangent along the edge.
+    Tangent,
+    /// Bounds a single face (free edge of an open shell), or is a seam.
+    Boundary,
+}
+
+/// One edge (`TopAbs_EDGE` index `id`) with its exact 3-D curve.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DesignEdge {
+    /// MapShapes edge index.
+    pub id: usize,
+    /// 3-D curve as NURBS (None for a degenerate edge, e.g. a sphere pole).
+    pub curve: Option<BSplineCurve3>,
+    /// Parameter range [first, last] of the edge on `curve` (and on each pcurve).
+    pub range: [f64; 2],
+    /// Edge tolerance (mm).
+    pub tolerance: f64,
+    /// True for a degenerate edge (collapsed to a point).
+    pub degenerate: bool,
+    /// Start and end vertices (indices in `Design::vertices`).
+    pub vertices: [usize; 2],
+    /// Faces using this edge (a seam edge lists its one face once).
+    pub faces: Vec<usize>,
+    /// Sharp or tangent where two faces meet.
+    pub continuity: EdgeContinuity,
+}
+
+/// One use of an edge in a face's wire.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EdgeUse {
+    /// Index into `Design::edges`.
+    pub edge: usize,
+    /// True when the edge is used reversed (TopAbs_REVERSED) in this wire.
+    pub reversed: bool,
+    /// True for one of the two uses of a seam edge on a closed surface.
+    pub seam: bool,
+    /// The pcurve in the parameter space of the face's NURBS surface
+    /// ([`DesignFace::surface`]), on the same parameter range as the edge.
+    pub pcurve: BSplineCurve2,
+}
+
+/// A closed loop of edge uses; the first wire of a face is the outer one.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Wire {
+    /// Edge uses in wire order.
+    pub edges: Vec<EdgeUse>,
+}
+
+/// A triangulation of one face, made on a copy of the shape.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Tessellation {
+    /// Vertex positions (mm, design frame).
+    pub vertices: Vec<Point3<f64>>,
+    /// Per-vertex parameters on the face's NURBS surface.
+    pub uv: Vec<Point2<f64>>,
+    /// Triangles, counter-clockwise seen from outside the material (face orientation applied).
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// One design face (`TopAbs_FACE` index `id`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DesignFace {
+    /// MapShapes face index (FreeCAD `Face{id+1}`).
+    pub id: usize,
+    /// Analytic type and parameters.
+    pub kind: SurfaceKind,
+    /// True when the face is TopAbs_REVERSED: the outward normal is −(∂S/∂u × ∂S/∂v).
+    pub reversed: bool,
+    /// The surface as exact NURBS (rational where needed), location applied.
+    pub surface: BSplineSurface,
+    /// Largest distance between `surface` and the original surface: 0 for an exact
+    /// conversion, the approximation tolerance otherwise.
+    pub nurbs_tolerance: f64,
+    /// Parameter bounds of the face on `surface`: [umin, umax, vmin, vmax].
+    pub uv_bounds: [f64; 4],
+    /// Trim loops: outer first, then holes.
+    pub wires: Vec<Wire>,
+    /// Index of the solid that owns the face (None for a free shell/face).
+    pub solid: Option<usize>,
+    /// Face tolerance (mm).
+    pub tolerance: f64,
+    /// Triangulation, when requested.
+    pub mesh: Option<Tessellation>,
+}
+
+/// A vertex with its tolerance.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DesignVertex {
+    /// Position (mm).
+    pub point: Point3<f64>,
+    /// Vertex tolerance (mm).
+    pub tolerance: f64,
+}
+
+/// A whole design shape as plain data.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Design {
+    /// Faces by MapShapes index.
+    pub faces: Vec<DesignFace>,
+    /// Edges by MapShapes index.
+    pub edges: Vec<DesignEdge>,
+    /// Vertices by MapShapes index.
+    pub vertices: Vec<DesignVertex>,
+    /// Number of solids in the shape (faces refer to them by index).
+    pub solid_count: usize,
+}
