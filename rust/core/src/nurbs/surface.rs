@@ -182,20 +182,22 @@ impl BSplineSurface {
         let bv = eval_basis(v, pv, &self.knots_v, &self.mults_v, 0);
         let nv = self.nv();
         let rational = self.is_rational();
+        // Relative to a pole of the span, as in `derivatives` (same operations, same bits).
+        let origin = self.poles[bu.first * nv + bv.first].coords;
         let mut acc = Vector4::zeros();
         for a in 0..=pu {
             let row = (bu.first + a) * nv + bv.first;
             let mut tmp = Vector4::zeros();
             for b in 0..=pv {
-                tmp += bv.ders[0][b] * self.homogeneous(row + b, rational);
+                tmp += bv.ders[0][b] * self.homogeneous_rel(row + b, rational, &origin);
             }
             acc += bu.ders[0][a] * tmp;
         }
         // Polynomial: Σ N = 1 up to rounding; dividing would only add rounding.
         if rational {
-            Point3::from(acc.xyz() / acc.w)
+            Point3::from(acc.xyz() / acc.w + origin)
         } else {
-            Point3::from(acc.xyz())
+            Point3::from(acc.xyz() + origin)
         }
     }
 
@@ -212,6 +214,10 @@ impl BSplineSurface {
         let bv = eval_basis(v, pv, &self.knots_v, &self.mults_v, 2);
         let nv = self.nv();
         let rational = self.is_rational();
+        // Affine invariance: summing poles relative to one pole of the span keeps the rounding
+        // of the quotient rule at the scale of the patch, not of its distance from the origin
+        // (parts far from the origin, derivatives at a collapsed pole).
+        let origin = self.poles[bu.first * nv + bv.first].coords;
         // a[k][l] = ∂^{k+l} Sw / ∂u^k ∂v^l for k + l <= 2 (a[1][2] etc. unused).
         let mut a = [[Vector4::<f64>::zeros(); 3]; 3];
         for r in 0..=pu {
@@ -219,7 +225,7 @@ impl BSplineSurface {
             // tmp[l] = Σ_s N^{(l)}_s(v) Pw_{r,s}: the inner sum of A3.6.
             let mut tmp = [Vector4::<f64>::zeros(); 3];
             for s in 0..=pv {
-                let pw = self.homogeneous(row + s, rational);
+                let pw = self.homogeneous_rel(row + s, rational, &origin);
                 tmp[0] += bv.ders[0][s] * pw;
                 tmp[1] += bv.ders[1][s] * pw;
                 tmp[2] += bv.ders[2][s] * pw;
@@ -234,7 +240,7 @@ impl BSplineSurface {
         }
         if !rational {
             return SurfaceDerivatives {
-                point: Point3::from(a[0][0].xyz()),
+                point: Point3::from(a[0][0].xyz() + origin),
                 du: a[1][0].xyz(),
                 dv: a[0][1].xyz(),
                 duu: a[2][0].xyz(),
@@ -251,7 +257,7 @@ impl BSplineSurface {
         let suu = (a[2][0].xyz() - 2.0 * wu * su - wuu * s) / w;
         let svv = (a[0][2].xyz() - 2.0 * wv * sv - wvv * s) / w;
         let suv = (a[1][1].xyz() - wv * su - wu * sv - wuv * s) / w;
-        SurfaceDerivatives { point: Point3::from(s), du: su, dv: sv, duu: suu, duv: suv, dvv: svv }
+        SurfaceDerivatives { point: Point3::from(s + origin), du: su, dv: sv, duu: suu, duv: suv, dvv: svv }
     }
 
     /// Unit normal `du × dv` at `(u, v)`, oriented as the parametrisation (not as a B-rep face).
@@ -259,9 +265,12 @@ impl BSplineSurface {
     /// Where `du × dv` degenerates (a collapsed pole row as at a sphere pole or cone apex; the
     /// test is `|du × dv| <= 1e-10 L² + 1e-13 L |S|` with `L = |du| + |dv|`), returns the one-sided limit normal approached from
     /// inside the domain, from the first-order Taylor expansion of `du × dv`:
-    /// `h (duu × dv + du × duv) + k (duv × dv + du × dvv)`, with `h` (resp. `k`) = -1 at the upper
-    /// end of a non-periodic u (v) domain and +1 elsewhere. This is the exact surface normal at a
-    /// pole of a sphere, cone or revolved surface. Returns `None` if that also vanishes (e.g. all
+    /// `h (duu × dv + du × duv) + k (duv × dv + du × dvv)`, with `h` (resp. `k`) = -1 in the upper
+    /// half of the u (v) domain and +1 in the lower half, i.e. pointing away from the nearer end.
+    /// This is the exact surface normal at a pole of a sphere, cone or revolved surface (poles
+    /// sit on domain edges); at a degenerate point inside the domain it is one of the one-sided
+    /// limits. NOTE: within ~1e-8 (relative, in parameter) of a pole the direction of `du` is
+    /// itself rounding-limited, so the normal there is good to about `1e-16 / distance`. Returns `None` if that also vanishes (e.g. all
     /// poles coincide) or the input is NaN.
     pub fn normal(&self, u: f64, v: f64) -> Option<Unit<Vector3<f64>>> {
         let d = self.derivatives(u, v);
@@ -270,10 +279,12 @@ impl BSplineSurface {
         if n.norm() > NORMAL_ANISO * len * len + NORMAL_ROUND * len * d.point.coords.norm() {
             return Unit::try_new(n, 0.0);
         }
+        // The degenerate line is almost always a domain edge (pole row); approach it from the
+        // interior, i.e. step away from the nearer end.
         let (u, v) = self.normalize_params(u, v);
-        let [_, u1, _, v1] = self.domain();
-        let h = if u >= u1 && !self.periodic_u { -1.0 } else { 1.0 };
-        let k = if v >= v1 && !self.periodic_v { -1.0 } else { 1.0 };
+        let [u0, u1, v0, v1] = self.domain();
+        let h = if u - u0 > u1 - u { -1.0 } else { 1.0 };
+        let k = if v - v0 > v1 - v { -1.0 } else { 1.0 };
         let nu = d.duu.cross(&d.dv) + d.du.cross(&d.duv);
         let nv = d.duv.cross(&d.dv) + d.du.cross(&d.dvv);
         let lim = h * nu + k * nv;
@@ -284,16 +295,12 @@ impl BSplineSurface {
         Unit::try_new(lim, 0.0)
     }
 
-    /// Pole `idx` in homogeneous form `(w x, w y, w z, w)`.
+    /// Pole `idx` minus `origin` in homogeneous form.
     #[inline(always)]
-    fn homogeneous(&self, idx: usize, rational: bool) -> Vector4<f64> {
-        let p = &self.poles[idx];
-        if rational {
-            let w = self.weights[idx];
-            Vector4::new(w * p.x, w * p.y, w * p.z, w)
-        } else {
-            Vector4::new(p.x, p.y, p.z, 1.0)
-        }
+    fn homogeneous_rel(&self, idx: usize, rational: bool, origin: &Vector3<f64>) -> Vector4<f64> {
+        let p = self.poles[idx].coords - origin;
+        let w = if rational { self.weights[idx] } else { 1.0 };
+        Vector4::new(w * p.x, w * p.y, w * p.z, w)
     }
 }
 
