@@ -1,0 +1,209 @@
+#!/usr/bin/env bash
+# Installs what AsBuilt needs on Debian 12 and builds it. Idempotent: when everything is
+# present it only checks and runs an (incremental) build, which takes seconds.
+#
+#   bash tests/bootstrap.sh            # debug build (what the tests use)
+#   bash tests/bootstrap.sh --release  # release build (what the demo uses)
+#   bash tests/bootstrap.sh --no-build # install only
+#
+# Needs root or sudo for apt-get. Environment knobs:
+#   ASBUILT_SKIP_APT=1        never call apt-get (report what is missing and fail)
+#   ASBUILT_SKIP_WORKBENCH=1  do not run freecad_workbench/install.sh
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+
+profile=dev
+build=1
+for arg in "$@"; do
+  case "$arg" in
+    --release) profile=release ;;
+    --no-build) build=0 ;;
+    -h|--help) sed -n 2,12p "$0"; exit 0 ;;
+    *) echo "bootstrap: unknown argument '$arg' (see --help)" >&2; exit 2 ;;
+  esac
+done
+
+export DEBIAN_FRONTEND=noninteractive
+# The Debian python (not a pyenv one that may come first on PATH) is the one FreeCAD uses.
+export PYO3_PYTHON=/usr/bin/python3
+export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
+
+# ---------------------------------------------------------------------------------------------
+# Timing helpers: every step prints its duration, and a table at the end.
+timing_names=()
+timing_secs=()
+now() { date +%s.%N; }
+step() { # step NAME CMD... : run CMD, record its wall time under NAME
+  local name=$1; shift
+  local t0 t1 rc=0
+  echo "==> [bootstrap] $name"
+  t0=$(now)
+  # A subshell outside any `||` context, so `set -e` holds inside functions run as steps.
+  set +e
+  ( set -e; "$@" )
+  rc=$?
+  set -e
+  t1=$(now)
+  local dt
+  dt=$(awk -v a="$t0" -v b="$t1" 'BEGIN{printf "%.1f", b-a}')
+  timing_names+=("$name")
+  timing_secs+=("$dt")
+  if [ "$rc" -ne 0 ]; then
+    echo "!!! [bootstrap] step '$name' failed (exit $rc) after ${dt}s" >&2
+    print_timings >&2
+    exit "$rc"
+  fi
+  echo "    [bootstrap] $name: ${dt}s"
+}
+print_timings() {
+  echo "---- bootstrap timings (s) ----"
+  local i
+  for i in "${!timing_names[@]}"; do
+    printf '  %-42s %8s\n' "${timing_names[$i]}" "${timing_secs[$i]}"
+  done
+}
+
+die() { echo "bootstrap: error: $*" >&2; exit 1; }
+
+# ---------------------------------------------------------------------------------------------
+# Privilege for apt-get
+as_root() {
+  if [ "$(id -u)" -eq 0 ]; then "$@"
+  elif command -v sudo >/dev/null 2>&1; then sudo -E "$@"
+  else die "need root or sudo to run: $*"
+  fi
+}
+
+is_installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'; }
+
+APT_PACKAGES=(
+  freecad
+  libocct-foundation-dev libocct-modeling-data-dev libocct-modeling-algorithms-dev
+  libocct-data-exchange-dev libocct-ocaf-dev
+  xvfb xauth
+  python3-venv python3-numpy python3-pytest
+  g++ pkg-config
+  curl ca-certificates git
+)
+
+apt_updated=0
+apt_install() { # apt_install PKG... : install those not yet installed
+  local missing=() p
+  for p in "$@"; do is_installed "$p" || missing+=("$p"); done
+  if [ "${#missing[@]}" -eq 0 ]; then
+    echo "    all ${#} apt packages present"
+    return 0
+  fi
+  echo "    missing apt packages: ${missing[*]}"
+  command -v apt-get >/dev/null 2>&1 || die "apt-get not found: this script targets Debian 12"
+  [ "${ASBUILT_SKIP_APT:-0}" = 1 ] && die "ASBUILT_SKIP_APT=1 but packages are missing: ${missing[*]}"
+  if [ "$apt_updated" = 0 ]; then
+    as_root apt-get update -q
+    apt_updated=1
+  fi
+  as_root apt-get install -y -q "${missing[@]}" </dev/null
+}
+
+# ---------------------------------------------------------------------------------------------
+# Rust toolchain: Debian 12's cargo (1.63-era) is older than the workspace's rust-version,
+# so the toolchain comes from rustup (into ~/.cargo), installed if absent.
+required_rust() {
+  sed -n 's/^rust-version *= *"\([0-9.]*\)".*/\1/p' Cargo.toml | head -n 1
+}
+version_ge() { # version_ge A B : A >= B (dotted versions)
+  [ "$(printf '%s\n%s\n' "$2" "$1" | sort -V | head -n 1)" = "$2" ]
+}
+ensure_rust() {
+  local need have
+  need=$(required_rust); need=${need:-1.85}
+  if ! command -v cargo >/dev/null 2>&1 || ! command -v rustc >/dev/null 2>&1; then
+    if ! command -v rustup >/dev/null 2>&1; then
+      echo "    no cargo found: installing rustup (stable, minimal profile) into ${CARGO_HOME:-$HOME/.cargo}"
+      curl --proto '=https' --tlsv1.2 -sSf https://sh.rustup.rs \
+        | sh -s -- -y --no-modify-path --profile minimal --default-toolchain stable </dev/null
+    else
+      rustup toolchain install stable --profile minimal </dev/null
+      rustup default stable
+    fi
+    hash -r
+  fi
+  have=$(rustc --version | awk '{print $2}')
+  if ! version_ge "$have" "$need"; then
+    command -v rustup >/dev/null 2>&1 \
+      || die "rustc $have is older than the required $need and rustup is not available ($(command -v rustc))"
+    echo "    rustc $have < $need: updating the stable toolchain"
+    rustup toolchain install stable --profile minimal </dev/null
+    rustup default stable
+    have=$(rustc --version | awk '{print $2}')
+  fi
+  echo "    $(cargo --version); rustc $have (need >= $need)"
+  if cargo nextest --version >/dev/null 2>&1; then
+    echo "    $(cargo nextest --version | head -n 1)"
+  else
+    echo "    cargo-nextest not installed: the tests will use plain 'cargo test'"
+  fi
+}
+
+# ---------------------------------------------------------------------------------------------
+# Build, one layer after the other so each layer's (incremental) build time shows.
+workspace_members() {
+  # members = ["rust/core", ...] in the root Cargo.toml (one line or several)
+  tr '\n' ' ' < Cargo.toml | sed -n 's/.*members *= *\[\([^]]*\)\].*/\1/p' | tr -d '",' | tr -s ' ' '\n' | sed '/^$/d'
+}
+package_name() { # package_name DIR : the [package] name of DIR/Cargo.toml
+  awk '/^\[package\]/{p=1;next} /^\[/{p=0} p && /^name *=/{gsub(/.*= *"|".*/,""); print; exit}' "$1/Cargo.toml"
+}
+check_workspace() {
+  local m missing=()
+  [ -f Cargo.toml ] || die "no Cargo.toml at $root"
+  for m in $(workspace_members); do
+    [ -f "$m/Cargo.toml" ] || missing+=("$m")
+  done
+  if [ "${#missing[@]}" -gt 0 ]; then
+    die "workspace members without a Cargo.toml: ${missing[*]} (cargo cannot load the workspace until they exist)"
+  fi
+}
+
+cargo_profile_flag=()
+[ "$profile" = release ] && cargo_profile_flag=(--release)
+
+# ---------------------------------------------------------------------------------------------
+echo "AsBuilt bootstrap in $root (profile: $profile)"
+t_all0=$(now)
+
+step "apt packages" apt_install "${APT_PACKAGES[@]}"
+step "rust toolchain" ensure_rust
+
+data="$root/../shared/data/real"
+if [ -f "$data/SOURCES.md" ]; then
+  echo "    test data: $(cd "$data" && pwd)"
+else
+  echo "    warning: shared test data not found at $data (tests that need it will skip or fail)" >&2
+fi
+
+if [ "$build" = 1 ]; then
+  step "workspace check" check_workspace
+  # Layers in dependency order; each build only adds what the previous ones did not build.
+  for m in rust/core rust/synth rust/occt rust/py rust/cli; do
+    if workspace_members | grep -qx "$m" && [ -f "$m/Cargo.toml" ]; then
+      pkg=$(package_name "$m")
+      [ -n "$pkg" ] || die "no package name in $m/Cargo.toml"
+      step "cargo build ($profile) -p $pkg" cargo build "${cargo_profile_flag[@]}" -p "$pkg"
+    fi
+  done
+  # Anything else in the workspace (new members) and the final link.
+  step "cargo build ($profile) --workspace" cargo build "${cargo_profile_flag[@]}" --workspace
+
+  if [ "${ASBUILT_SKIP_WORKBENCH:-0}" != 1 ] && [ -f freecad_workbench/install.sh ]; then
+    step "freecad_workbench/install.sh" bash freecad_workbench/install.sh
+  elif [ ! -f freecad_workbench/install.sh ]; then
+    echo "    note: freecad_workbench/install.sh not present yet: workbench not installed"
+  fi
+fi
+
+t_all1=$(now)
+timing_names+=("bootstrap total")
+timing_secs+=("$(awk -v a="$t_all0" -v b="$t_all1" 'BEGIN{printf "%.1f", b-a}')")
+print_timings
