@@ -372,8 +372,9 @@ fn de_casteljau(poles: &[Point3<f64>], w: &[f64], pu: usize, pv: usize, u: f64, 
     let lerp = |pts: &mut Vec<[f64; 4]>, t: f64| {
         while pts.len() > 1 {
             for k in 0..pts.len() - 1 {
-                for c in 0..4 {
-                    pts[k][c] = (1.0 - t) * pts[k][c] + t * pts[k + 1][c];
+                let next = pts[k + 1];
+                for (a, b) in pts[k].iter_mut().zip(next) {
+                    *a = (1.0 - t) * *a + t * b;
                 }
             }
             pts.pop();
@@ -524,4 +525,49 @@ fn curve_validate_names_each_problem() {
     bad.poles[3].x = f64::INFINITY;
     check(bad, "poles[3]");
     assert_eq!(good.pole_count(), 9);
+}
+
+#[test]
+fn knot_insertion_keeps_the_geometry() {
+    let mut rng = Rng(99);
+    let circ = circle3(Point3::new(1.0, 2.0, 3.0), 5.0);
+    // New knot, an existing one up to full multiplicity, then one too many.
+    let c1 = circ.insert_knot(0.3, 2).unwrap();
+    let c2 = c1.insert_knot(0.5, 0).unwrap().insert_knot(0.6, 1).unwrap();
+    assert_eq!(c2.knots, vec![0.0, 0.25, 0.3, 0.5, 0.6, 0.75, 1.0]);
+    assert_eq!(c2.mults, vec![3, 2, 2, 2, 1, 2, 3]);
+    assert!(c2.validate().is_ok());
+    for t in params(200, 0.0, 1.0) {
+        assert!((c2.point(t) - circ.point(t)).norm() < 1e-13, "t={t}");
+        let (a, b) = (c2.derivatives(t + 1e-3), circ.derivatives(t + 1e-3));
+        assert!((a.d1 - b.d1).norm() < 1e-10 * b.d1.norm());
+    }
+    assert!(matches!(c2.insert_knot(0.3, 1), Err(Error::InvalidParam { name: "times", .. })));
+    assert!(matches!(circ.insert_knot(1.0, 1), Err(Error::InvalidParam { name: "t", .. })));
+    assert!(matches!(circ.insert_knot(f64::NAN, 1), Err(Error::InvalidParam { name: "t", .. })));
+
+    for rational in [false, true] {
+        let s = random_surface(&mut rng, 3, 2, rational);
+        let (u_new, v_old) = (s.knots_u[1] + 0.1, s.knots_v[2]);
+        let r = s.insert_knot_u(u_new, 3).unwrap().insert_knot_v(v_old, 1).unwrap();
+        assert!(r.validate().is_ok());
+        assert_eq!((r.nu(), r.nv()), (s.nu() + 3, s.nv() + 1));
+        assert_eq!(r.is_rational(), rational);
+        let [u0, u1, v0, v1] = s.domain();
+        for u in params(29, u0, u1) {
+            for v in params(31, v0, v1) {
+                assert!((r.point(u, v) - s.point(u, v)).norm() < 1e-10, "({u}, {v})");
+            }
+        }
+        for _ in 0..50 {
+            let (u, v) = inside_span(&mut rng, &s);
+            let (a, b) = (r.derivatives(u, v), s.derivatives(u, v));
+            let scale = 1.0 + b.du.norm() + b.dv.norm() + b.duu.norm() + b.duv.norm() + b.dvv.norm();
+            for (x, y) in [(a.du, b.du), (a.dv, b.dv), (a.duu, b.duu), (a.duv, b.duv), (a.dvv, b.dvv)] {
+                assert!((x - y).norm() < 1e-9 * scale);
+            }
+        }
+        assert!(matches!(s.insert_knot_v(v0, 1), Err(Error::InvalidParam { name: "v", .. })));
+        assert!(matches!(s.insert_knot_u(s.knots_u[2], 3), Err(Error::InvalidParam { name: "times", .. })));
+    }
 }

@@ -19,6 +19,7 @@
 //! ```
 mod basis;
 mod curve;
+mod knot;
 mod surface;
 
 pub use basis::MAX_DEGREE;

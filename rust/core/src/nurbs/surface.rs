@@ -289,10 +289,12 @@ impl BSplineSurface {
         let nv = d.duv.cross(&d.dv) + d.du.cross(&d.dvv);
         let lim = h * nu + k * nv;
         let lscale = d.duu.norm() * d.dv.norm() + d.duv.norm() * (d.du.norm() + d.dv.norm()) + d.du.norm() * d.dvv.norm();
-        if !(lim.norm() > 1e-12 * lscale) {
-            return None;
+        // Also None for NaN input, where every comparison fails.
+        if lim.norm() > 1e-12 * lscale {
+            Unit::try_new(lim, 0.0)
+        } else {
+            None
         }
-        Unit::try_new(lim, 0.0)
     }
 
     /// Pole `idx` minus `origin` in homogeneous form.
