@@ -1,1 +1,115 @@
 //! Reading and writing point clouds.
+//!
+//! [`read_cloud`] picks the format from the extension (or [`ReadParams::format`]), parses the
+//! file into a [`PointCloud`] in millimetres, drops non-finite points, applies the global shift
+//! and returns a [`Loaded`] with the warnings. [`write_cloud`] writes atomically: a temporary
+//! file next to the target, renamed over it only when complete.
+//!
+//! | format | read | write | notes |
+//! |---|---|---|---|
+//! | PLY (`.ply`) | ascii, binary LE/BE, any scalar types | binary LE | [`ply`] |
+//! | text (`.xyz .asc .txt .csv`) | delimiter and columns detected | yes | [`xyz`] |
+//!
+//! Malformed input is an [`Error::Parse`](crate::Error::Parse) naming the file and the line or
+//! byte, or an [`Error::Io`](crate::Error::Io); no input makes a reader panic, and no header makes
+//! it allocate more than the file can hold.
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::cloud::PointCloud;
+use crate::{Error, Result};
+
+mod atomic;
+mod finish;
+mod params;
+pub mod ply;
+mod ply_header;
+mod source;
+pub mod xyz;
+
+pub use params::{GlobalShift, Loaded, ReadParams, WriteParams, SHIFT_ROUNDING_MM, SHIFT_THRESHOLD_MM};
+
+/// A point-cloud file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Format {
+    /// Stanford PLY (vertex element).
+    Ply,
+    /// Delimited text: XYZ, ASC, TXT, CSV.
+    Xyz,
+}
+
+impl Format {
+    /// Format implied by a file extension (case-insensitive), if known.
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "ply" => Some(Format::Ply),
+            "xyz" | "asc" | "txt" | "csv" => Some(Format::Xyz),
+            _ => None,
+        }
+    }
+}
+
+/// Reads a point cloud from `path`.
+///
+/// The result is in millimetres (converted from [`ReadParams::units`]), with points that have a
+/// NaN or infinite coordinate removed (counted in [`Loaded::dropped_non_finite`]) and large
+/// coordinates shifted (see [`GlobalShift`]). One station named after the file stem covers all
+/// points.
+///
+/// # Errors
+/// [`Error::Io`] when the file cannot be opened or read (or is a directory);
+/// [`Error::Parse`] with the line or byte for malformed content; [`Error::InvalidParam`] when the
+/// format cannot be determined or a parameter is invalid.
+pub fn read_cloud(path: impl AsRef<Path>, params: &ReadParams) -> Result<Loaded> {
+    let path = path.as_ref();
+    let format = match params.format.or_else(|| Format::from_path(path)) {
+        Some(f) => f,
+        None => sniff(path)?,
+    };
+    let (cloud, warnings) = match format {
+        Format::Ply => ply::read_ply(path)?,
+        Format::Xyz => xyz::read_xyz(path, &params.xyz)?,
+    };
+    finish::finish(cloud, warnings, path, params)
+}
+
+/// Writes `cloud` to `path`, atomically (temporary file in the same directory, then rename).
+///
+/// Coordinates are written as source coordinates (shift added back, unless
+/// [`WriteParams::apply_shift`] is false) in [`WriteParams::units`].
+///
+/// # Errors
+/// [`Error::InvalidInput`] when the cloud fails [`PointCloud::validate`];
+/// [`Error::InvalidParam`] for an unknown extension without [`WriteParams::format`];
+/// [`Error::Io`] when the target exists and [`WriteParams::overwrite`] is false, when it is the
+/// cloud's own source file, or on any write failure (the target is then untouched).
+pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WriteParams) -> Result<()> {
+    let path = path.as_ref();
+    cloud.validate()?;
+    let format = params.format.or_else(|| Format::from_path(path)).ok_or_else(|| {
+        Error::param("format", path.display(), "a .ply, .xyz, .asc, .txt or .csv path, or WriteParams.format")
+    })?;
+    let scale = 1.0 / params.units.to_mm();
+    let shift = if params.apply_shift { cloud.global_shift } else { nalgebra::Vector3::zeros() };
+    atomic::write_atomic(path, cloud.source_path.as_deref(), params.overwrite, |w| match format {
+        Format::Ply => ply::write_ply(w, cloud, shift, scale),
+        Format::Xyz => xyz::write_xyz(w, cloud, shift, scale, &params.xyz, path),
+    })
+}
+
+/// Format from the first bytes of a file with an unknown extension.
+fn sniff(path: &Path) -> Result<Format> {
+    let mut src = source::Source::open(path)?;
+    let head = src.fill(4)?;
+    if head.starts_with(b"ply\n") || head.starts_with(b"ply\r") {
+        return Ok(Format::Ply);
+    }
+    Err(Error::param(
+        "format",
+        path.display(),
+        "a .ply, .xyz, .asc, .txt or .csv file, or ReadParams.format",
+    ))
+}

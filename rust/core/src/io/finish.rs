@@ -1,0 +1,88 @@
+//! What every reader's output goes through: non-finite removal, unit conversion, global shift.
+use std::path::Path;
+
+use nalgebra::Vector3;
+
+use super::params::{GlobalShift, Loaded, ReadParams, SHIFT_ROUNDING_MM, SHIFT_THRESHOLD_MM};
+use crate::cloud::{PointCloud, SourceUnits, Station};
+use crate::Result;
+
+/// Turns a reader's raw cloud (source units, unshifted) into the loaded cloud.
+pub(crate) fn finish(
+    mut cloud: PointCloud,
+    mut warnings: Vec<String>,
+    path: &Path,
+    params: &ReadParams,
+) -> Result<Loaded> {
+    let n = cloud.len();
+    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into());
+    cloud.stations = vec![Station::new(name, 0..n)];
+    cloud.validate()?;
+
+    let keep: Vec<usize> = (0..n).filter(|&i| cloud.points[i].iter().all(|c| c.is_finite())).collect();
+    let dropped = n - keep.len();
+    if dropped > 0 {
+        cloud = cloud.select(&keep);
+        warnings.push(format!("dropped {dropped} of {n} points with NaN or infinite coordinates"));
+    }
+    drop(keep);
+
+    cloud.units = params.units;
+    if params.units == SourceUnits::Unknown {
+        warnings.push("the file states no length unit: coordinates taken as millimetres".into());
+    }
+    let k = params.units.to_mm();
+    if k != 1.0 {
+        for p in &mut cloud.points {
+            p.coords *= k;
+        }
+    }
+
+    let shift = match params.global_shift {
+        GlobalShift::Off => {
+            let big = max_abs(&cloud);
+            if big > SHIFT_THRESHOLD_MM {
+                warnings.push(format!(
+                    "coordinates up to {big:.0} mm and no global shift: single-precision consumers lose accuracy"
+                ));
+            }
+            Vector3::zeros()
+        }
+        GlobalShift::Fixed(s) => s,
+        GlobalShift::Auto => {
+            if max_abs(&cloud) > SHIFT_THRESHOLD_MM {
+                let s = rounded_centre(&cloud);
+                warnings.push(format!("large coordinates: global shift ({}, {}, {}) mm subtracted", s.x, s.y, s.z));
+                s
+            } else {
+                Vector3::zeros()
+            }
+        }
+    };
+    if shift != Vector3::zeros() {
+        for p in &mut cloud.points {
+            p.coords -= shift;
+        }
+    }
+    cloud.global_shift = shift;
+    cloud.source_path = Some(path.to_path_buf());
+    if cloud.is_empty() {
+        warnings.push("the file holds no points".into());
+    }
+    Ok(Loaded { cloud, warnings, dropped_non_finite: dropped })
+}
+
+fn max_abs(cloud: &PointCloud) -> f64 {
+    cloud.points.iter().fold(0.0f64, |m, p| m.max(p.coords.amax()))
+}
+
+/// Bounding-box centre rounded to [`SHIFT_ROUNDING_MM`] per axis.
+fn rounded_centre(cloud: &PointCloud) -> Vector3<f64> {
+    let mut lo = Vector3::repeat(f64::INFINITY);
+    let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+    for p in &cloud.points {
+        lo = lo.inf(&p.coords);
+        hi = hi.sup(&p.coords);
+    }
+    (lo + hi).map(|c| (c * 0.5 / SHIFT_ROUNDING_MM).round() * SHIFT_ROUNDING_MM)
+}
