@@ -92,11 +92,11 @@ pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WritePar
     let format = params.format.or_else(|| Format::from_path(path)).ok_or_else(|| {
         Error::param("format", path.display(), "a .ply, .xyz, .asc, .txt or .csv path, or WriteParams.format")
     })?;
-    let scale = 1.0 / params.units.to_mm();
+    let unit = params.units.to_mm();
     let shift = if params.apply_shift { cloud.global_shift } else { nalgebra::Vector3::zeros() };
     atomic::write_atomic(path, cloud.source_path.as_deref(), params.overwrite, |w| match format {
-        Format::Ply => ply::write_ply(w, cloud, shift, scale),
-        Format::Xyz => xyz::write_xyz(w, cloud, shift, scale, &params.xyz, path),
+        Format::Ply => ply::write_ply(w, cloud, shift, unit),
+        Format::Xyz => xyz::write_xyz(w, cloud, shift, unit, &params.xyz, path),
     })
 }
 

@@ -393,8 +393,9 @@ fn scalar_names(cloud: &PointCloud) -> Vec<String> {
     out
 }
 
-/// Writes `cloud` as binary little-endian PLY; coordinates become `(p + shift) * scale`.
-pub(crate) fn write_ply(w: &mut dyn Write, cloud: &PointCloud, shift: Vector3<f64>, scale: f64) -> std::io::Result<()> {
+/// Writes `cloud` as binary little-endian PLY; coordinates become `(p + shift) / unit`
+/// (`unit` = mm per output unit).
+pub(crate) fn write_ply(w: &mut dyn Write, cloud: &PointCloud, shift: Vector3<f64>, unit: f64) -> std::io::Result<()> {
     let names = scalar_names(cloud);
     let mut h = String::from("ply\nformat binary_little_endian 1.0\ncomment written by AsBuilt\n");
     h += &format!("element vertex {}\n", cloud.len());
@@ -414,7 +415,7 @@ pub(crate) fn write_ply(w: &mut dyn Write, cloud: &PointCloud, shift: Vector3<f6
     h += "end_header\n";
     w.write_all(h.as_bytes())?;
     for i in 0..cloud.len() {
-        let p = super::xyz::output_point(&cloud.points[i], &shift, scale);
+        let p = super::xyz::output_point(&cloud.points[i], &shift, unit);
         for c in p {
             w.write_all(&c.to_le_bytes())?;
         }

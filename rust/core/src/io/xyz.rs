@@ -184,6 +184,7 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
     let mut first_data = true;
     let mut extra_warned = false;
     let mut header_line = 1;
+    let mut used = 0usize;
     loop {
         let Some(l) = src.line()? else { break };
         let (raw, n, remaining) = (l.text, l.no, l.remaining);
@@ -234,12 +235,14 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
                 return Err(perr(n, format!("{ncols} fields, need at least {need}")));
             }
             let cap = (remaining / (2 * ncols as u64)).min(1 << 24) as usize + 1;
-            cols = (0..ncols).map(|_| Vec::with_capacity(cap)).collect();
+            // With an explicit layout, columns past it are not parsed.
+            used = params.columns.as_ref().map_or(ncols, |c| c.len());
+            cols = (0..used).map(|_| Vec::with_capacity(cap)).collect();
         }
         let mut k = 0;
         let mut bad = None;
         for_each_field(line, d, |t| {
-            if k < ncols && bad.is_none() {
+            if k < used && bad.is_none() {
                 match t.parse::<f64>() {
                     Ok(v) => cols[k].push(v),
                     Err(_) => bad = Some(t.chars().take(40).collect::<String>()),
@@ -250,15 +253,14 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
         if let Some(t) = bad {
             return Err(perr(n, format!("`{t}` is not a number")));
         }
-        if k != ncols {
-            if params.columns.is_some() && k > ncols {
-                if !extra_warned {
-                    warnings.push(format!("line {n}: extra fields ignored"));
-                    extra_warned = true;
-                }
-            } else {
-                return Err(perr(n, format!("{k} fields, expected {ncols} as on the first data line")));
-            }
+        let explicit = params.columns.is_some();
+        if (explicit && k < used) || (!explicit && k != ncols) {
+            let expected = if explicit { format!("at least {used} (the given layout)") } else { format!("{ncols} as on the first data line") };
+            return Err(perr(n, format!("{k} fields, expected {expected}")));
+        }
+        if k > used && !extra_warned {
+            warnings.push(format!("line {n}: extra fields after the {used} of the given layout ignored"));
+            extra_warned = true;
         }
     }
     if ncols == 0 {
@@ -373,26 +375,27 @@ fn assemble(mut cols: Vec<Vec<f64>>, layout: &[XyzField]) -> std::result::Result
     Ok(c)
 }
 
-/// `(p + shift) * scale`, leaving values untouched when shift is 0 / scale is 1 (keeps `-0.0`).
-pub(crate) fn output_point(p: &Point3<f64>, shift: &Vector3<f64>, scale: f64) -> [f64; 3] {
+/// `(p + shift) / unit`, leaving values untouched when shift is 0 / unit is 1 (keeps `-0.0`).
+pub(crate) fn output_point(p: &Point3<f64>, shift: &Vector3<f64>, unit: f64) -> [f64; 3] {
     let mut o = [p.x, p.y, p.z];
     for k in 0..3 {
         if shift[k] != 0.0 {
             o[k] += shift[k];
         }
-        if scale != 1.0 {
-            o[k] *= scale;
+        if unit != 1.0 {
+            o[k] /= unit;
         }
     }
     o
 }
 
-/// Writes `cloud` as delimited text: `x y z [nx ny nz] [r g b] [intensity] [scalars...]`.
+/// Writes `cloud` as delimited text: `x y z [nx ny nz] [r g b] [intensity] [scalars...]`;
+/// coordinates become `(p + shift) / unit` (`unit` = mm per output unit).
 pub(crate) fn write_xyz(
     w: &mut dyn Write,
     cloud: &PointCloud,
     shift: Vector3<f64>,
-    scale: f64,
+    unit: f64,
     params: &XyzWriteParams,
     path: &Path,
 ) -> std::io::Result<()> {
@@ -424,7 +427,7 @@ pub(crate) fn write_xyz(
         None => write!(w, "{v}"),
     };
     for i in 0..cloud.len() {
-        let p = output_point(&cloud.points[i], &shift, scale);
+        let p = output_point(&cloud.points[i], &shift, unit);
         num(w, p[0])?;
         for v in [p[1], p[2]] {
             write!(w, "{d}")?;
@@ -441,7 +444,8 @@ pub(crate) fn write_xyz(
             write!(w, "{d}{r}{d}{g}{d}{b}")?;
         }
         if let Some(v) = &cloud.intensity {
-            write!(w, "{d}{}", v[i])?;
+            // Through f64: its shortest text reads back to the same f32 without double rounding.
+            write!(w, "{d}{}", v[i] as f64)?;
         }
         for (_, v) in &cloud.scalars {
             write!(w, "{d}{}", v[i])?;
