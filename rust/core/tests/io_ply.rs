@@ -156,7 +156,8 @@ fn mixed_file(enc: &str) -> Vec<u8> {
     h += "property float scalar_Intensity\n";
     h += "element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n";
     let faces: [(&[i32], u8); 2] = [(&[0, 1, 2], 7), (&[2, 1, 0, 1], 9)];
-    let verts: [(f64, f32, i32, [f32; 3], [u8; 3], i16, u16, i8, u32, f32); 3] = [
+    type Vertex = (f64, f32, i32, [f32; 3], [u8; 3], i16, u16, i8, u32, f32);
+    let verts: [Vertex; 3] = [
         (1.25, -2.5, 3, [1.0, 0.0, 0.0], [255, 0, 10], -300, 60000, -5, 4_000_000_000, 0.5),
         (-1e10, 1e-3, -7, [0.0, 1.0, 0.0], [1, 2, 3], 300, 1, 5, 0, 1.5),
         (0.1, 3.0e7, 2_000_000_000, [0.0, 0.0, -1.0], [0, 0, 0], 0, 0, 0, 1, 2.5),
@@ -268,7 +269,7 @@ fn large_coordinates_are_shifted_and_restored() {
     let d = tmp_dir("shift");
     let mut c = PointCloud::new(vec![
         Point3::new(5_432_109.876_543, 2_345_678.125, 312.5),
-        Point3::new(5_432_209.5, 2_345_778.0625, 318.75),
+        Point3::new(5_432_209.5, 2_345_778.062_5, 318.75),
     ]);
     c.intensity = Some(vec![1.0, 2.0]);
     let f = d.join("utm.ply");
@@ -283,12 +284,16 @@ fn large_coordinates_are_shifted_and_restored() {
     let back = read_cloud(&g, &ReadParams { global_shift: GlobalShift::Off, ..Default::default() }).unwrap();
     assert_eq!(back.cloud.points, c.points);
     assert!(back.warnings.iter().any(|w| w.contains("no global shift")));
-    let fixed = read_cloud(&g, &ReadParams { global_shift: GlobalShift::Fixed(Vector3::new(1.0, 2.0, 3.0)), ..Default::default() })
-        .unwrap();
+    let fixed = read_cloud(
+        &g,
+        &ReadParams { global_shift: GlobalShift::Fixed(Vector3::new(1.0, 2.0, 3.0)), ..Default::default() },
+    )
+    .unwrap();
     assert_eq!(fixed.cloud.points[0], c.points[0] - Vector3::new(1.0, 2.0, 3.0));
     // Units at load: the same file taken as feet.
-    let ft = read_cloud(&g, &ReadParams { units: SourceUnits::Foot, global_shift: GlobalShift::Off, ..Default::default() })
-        .unwrap();
+    let ft =
+        read_cloud(&g, &ReadParams { units: SourceUnits::Foot, global_shift: GlobalShift::Off, ..Default::default() })
+            .unwrap();
     assert_eq!(ft.cloud.points[1].z, 318.75 * 304.8);
 }
 
@@ -345,19 +350,28 @@ fn bad_input_is_an_error_with_file_and_location() {
         ("badtype.ply", "ply\nformat ascii 1.0\nelement vertex 0\nproperty float128 x\nend_header\n", "line 4"),
         ("floatcount.ply", "ply\nformat ascii 1.0\nelement face 0\nproperty list float int i\nend_header\n", "line 4"),
         ("orphan.ply", "ply\nformat ascii 1.0\nproperty float x\nend_header\n", "line 3"),
-        ("dupprop.ply", "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty double x\nend_header\n", "line 5"),
+        (
+            "dupprop.ply",
+            "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty double x\nend_header\n",
+            "line 5",
+        ),
         ("dupelem.ply", "ply\nformat ascii 1.0\nelement vertex 0\nelement vertex 0\nend_header\n", "line 4"),
         ("badcount.ply", "ply\nformat ascii 1.0\nelement vertex -3\nend_header\n", "line 3"),
         ("garbled.ply", "ply\nformat ascii 1.0\nhello world\nend_header\n", "line 3"),
         ("novertex.ply", "ply\nformat ascii 1.0\nelement face 0\nend_header\n", "line 4"),
-        ("noz.ply", "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nend_header\n", "line 3"),
+        (
+            "noz.ply",
+            "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nend_header\n",
+            "line 3",
+        ),
         ("noend.ply", "ply\nformat ascii 1.0\nelement vertex 0\n", "line 3"),
     ] {
         let f = write(name, head.as_bytes());
         assert_parse_err(&f, read(&f).unwrap_err(), loc);
     }
     // ASCII body problems.
-    let ah = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+    let ah =
+        "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
     for (name, body, loc) in [
         ("short_line.ply", "1.0 2.0 3.0\n4 5\n", "line 9"),
         ("not_number.ply", "1 2 3\n4 five 6\n", "line 9"),
@@ -375,7 +389,7 @@ fn bad_input_is_an_error_with_file_and_location() {
     assert_parse_err(&f, read(&f).unwrap_err(), "byte 0");
     let mut g = b"ply\n".to_vec();
     g.extend(garbage.iter().map(|&b| if b == b'\n' { 0 } else { b }));
-    g.extend(std::iter::repeat(7u8).take(2 << 20));
+    g.extend(std::iter::repeat_n(7u8, 2 << 20));
     let f = write("garbage_header.ply", &g);
     assert_parse_err(&f, read(&f).unwrap_err(), "line ");
     // A directory and a missing file are I/O errors naming the path.
@@ -402,4 +416,35 @@ fn every_truncation_of_a_binary_file_is_an_error_not_a_panic() {
         std::fs::write(&g, &bytes[..n]).unwrap();
         assert!(read_cloud(&g, &ReadParams::default()).is_err(), "cut at {n} read fine");
     }
+}
+
+/// Throughput check, not a test: `cargo test --release -p asbuilt-core --test io_ply -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn bench_binary_ply_throughput() {
+    let d = tmp_dir("bench");
+    let n = 5_000_000;
+    let f = d.join("big.ply");
+    // float x y z + uchar rgb: the common scanner layout (15 bytes per point).
+    let mut b = format!(
+        "ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+    )
+    .into_bytes();
+    for i in 0..n {
+        for k in 0..3 {
+            b.extend_from_slice(&((i * 3 + k) as f32 * 1e-3).to_le_bytes());
+        }
+        b.extend_from_slice(&[1, 2, 3]);
+    }
+    std::fs::write(&f, &b).unwrap();
+    let t = std::time::Instant::now();
+    let l = read_cloud(&f, &ReadParams::default()).unwrap();
+    let s = t.elapsed().as_secs_f64();
+    assert_eq!(l.cloud.len(), n);
+    println!("binary PLY: {:.0} MB/s, {:.1} Mpts/s", b.len() as f64 / s / 1e6, n as f64 / s / 1e6);
+    let g = d.join("out.ply");
+    let t = std::time::Instant::now();
+    write_cloud(&g, &l.cloud, &WriteParams::default()).unwrap();
+    println!("write: {:.1} Mpts/s", n as f64 / t.elapsed().as_secs_f64() / 1e6);
+    let _ = std::fs::remove_dir_all(&d);
 }

@@ -97,8 +97,13 @@ fn explicit_parameters_override_detection() {
         },
         ..Default::default()
     };
-    let l = load(&d, "e.dat", "garbage line one\nid;whatever\n9,0.002,0.001,0.003,5,extra\n", &ReadParams { format: Some(Format::Xyz), ..p })
-        .unwrap();
+    let l = load(
+        &d,
+        "e.dat",
+        "garbage line one\nid;whatever\n9,0.002,0.001,0.003,5,extra\n",
+        &ReadParams { format: Some(Format::Xyz), ..p },
+    )
+    .unwrap();
     assert_eq!(l.cloud.points[0], Point3::new(1.0, 2.0, 3.0));
     assert_eq!(l.cloud.units, SourceUnits::Metre);
     assert_eq!(l.cloud.scalar("t").unwrap(), &[5.0]);
@@ -114,12 +119,17 @@ fn explicit_parameters_override_detection() {
     let l = load(&d, "f.xyz", "0 0 0 1 0.5 0\n", &p).unwrap();
     assert_eq!(l.cloud.colors.as_ref().unwrap(), &[[255, 128, 0]]);
     // A layout without z is an error.
-    let p = ReadParams { xyz: XyzReadParams { columns: Some(vec![XyzField::X, XyzField::Y, XyzField::Skip]), ..Default::default() }, ..mm() };
+    let p = ReadParams {
+        xyz: XyzReadParams { columns: Some(vec![XyzField::X, XyzField::Y, XyzField::Skip]), ..Default::default() },
+        ..mm()
+    };
     assert!(load(&d, "noz.xyz", "1 2 3\n", &p).is_err());
 }
 
 fn sample_cloud(n: usize) -> PointCloud {
-    let pts = (0..n).map(|i| Point3::new((i as f64 * 0.37).sin() * 1e3, 1.0 / (i as f64 + 3.0), -(i as f64) * 1e-9)).collect();
+    let pts = (0..n)
+        .map(|i| Point3::new((i as f64 * 0.37).sin() * 1e3, 1.0 / (i as f64 + 3.0), -(i as f64) * 1e-9))
+        .collect();
     let mut c = PointCloud::new(pts);
     c.points[0].x = -0.0;
     c.normals = Some((0..n).map(|i| Vector3::new(1.0, i as f64, 0.5).normalize()).collect());
@@ -154,14 +164,22 @@ fn round_trips_are_bit_exact() {
     let mut plain = c.clone();
     plain.scalars.clear();
     let f = d.join("plain.xyz");
-    let wp = WriteParams { xyz: XyzWriteParams { header: Some(false), delimiter: Some(Delimiter::Tab), decimals: None }, ..Default::default() };
+    let wp = WriteParams {
+        xyz: XyzWriteParams { header: Some(false), delimiter: Some(Delimiter::Tab), decimals: None },
+        ..Default::default()
+    };
     write_cloud(&f, &plain, &wp).unwrap();
     let r = read_cloud(&f, &mm()).unwrap().cloud;
     assert_eq!(r.points, plain.points);
     assert_eq!(r.colors, plain.colors);
     // Units on write: metres.
     let g = d.join("m.xyz");
-    write_cloud(&g, &PointCloud::new(vec![Point3::new(1500.0, 0.0, -250.0)]), &WriteParams { units: SourceUnits::Metre, ..Default::default() }).unwrap();
+    write_cloud(
+        &g,
+        &PointCloud::new(vec![Point3::new(1500.0, 0.0, -250.0)]),
+        &WriteParams { units: SourceUnits::Metre, ..Default::default() },
+    )
+    .unwrap();
     assert_eq!(std::fs::read_to_string(&g).unwrap().trim(), "1.5 0 -0.25");
 }
 
@@ -171,8 +189,13 @@ fn nan_and_large_coordinates() {
     let l = load(&d, "n.xyz", "1 2 3\nnan 2 3\n4 5 6\n1 -inf 1\n", &mm()).unwrap();
     assert_eq!(l.dropped_non_finite, 2);
     assert_eq!(l.cloud.points, vec![Point3::new(1.0, 2.0, 3.0), Point3::new(4.0, 5.0, 6.0)]);
-    let l = load(&d, "utm.xyz", "512345.678 5412345.5 101.25\n512355.25 5412355.0 102.0\n", &ReadParams { units: SourceUnits::Metre, ..Default::default() })
-        .unwrap();
+    let l = load(
+        &d,
+        "utm.xyz",
+        "512345.678 5412345.5 101.25\n512355.25 5412355.0 102.0\n",
+        &ReadParams { units: SourceUnits::Metre, ..Default::default() },
+    )
+    .unwrap();
     assert_eq!(l.cloud.global_shift, Vector3::new(512_350_000.0, 5_412_350_000.0, 102_000.0));
     assert!(l.cloud.points.iter().all(|p| p.coords.amax() < 1e4));
     // A header-only file is an empty cloud with a warning.

@@ -20,7 +20,10 @@ pub(crate) fn write_atomic(
         if same_file(path, src) {
             return Err(Error::io(
                 path,
-                std::io::Error::new(ErrorKind::AlreadyExists, "refusing to overwrite the file this cloud was read from"),
+                std::io::Error::new(
+                    ErrorKind::AlreadyExists,
+                    "refusing to overwrite the file this cloud was read from",
+                ),
             ));
         }
     }

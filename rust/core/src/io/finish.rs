@@ -19,13 +19,13 @@ pub(crate) fn finish(
     cloud.stations = vec![Station::new(name, 0..n)];
     cloud.validate()?;
 
-    let keep: Vec<usize> = (0..n).filter(|&i| cloud.points[i].iter().all(|c| c.is_finite())).collect();
-    let dropped = n - keep.len();
+    let finite = |p: &nalgebra::Point3<f64>| p.iter().all(|c| c.is_finite());
+    let dropped = cloud.points.iter().filter(|p| !finite(p)).count();
     if dropped > 0 {
+        let keep: Vec<usize> = (0..n).filter(|&i| finite(&cloud.points[i])).collect();
         cloud = cloud.select(&keep);
         warnings.push(format!("dropped {dropped} of {n} points with NaN or infinite coordinates"));
     }
-    drop(keep);
 
     cloud.units = params.units;
     if params.units == SourceUnits::Unknown {

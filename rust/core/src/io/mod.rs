@@ -107,9 +107,5 @@ fn sniff(path: &Path) -> Result<Format> {
     if head.starts_with(b"ply\n") || head.starts_with(b"ply\r") {
         return Ok(Format::Ply);
     }
-    Err(Error::param(
-        "format",
-        path.display(),
-        "a .ply, .xyz, .asc, .txt or .csv file, or ReadParams.format",
-    ))
+    Err(Error::param("format", path.display(), "a .ply, .xyz, .asc, .txt or .csv file, or ReadParams.format"))
 }

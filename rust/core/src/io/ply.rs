@@ -67,7 +67,8 @@ fn plan_vertex(e: &Element, src: &Source, warnings: &mut Vec<String>) -> Result<
         ix.iter().for_each(|&i| taken[i] = true);
         plan.normals = Some(ix);
     }
-    if let Some(ix) = triple([&["red", "diffuse_red", "r"], &["green", "diffuse_green", "g"], &["blue", "diffuse_blue", "b"]])
+    if let Some(ix) =
+        triple([&["red", "diffuse_red", "r"], &["green", "diffuse_green", "g"], &["blue", "diffuse_blue", "b"]])
     {
         let types: Vec<ScalarType> = ix
             .iter()
@@ -143,7 +144,9 @@ impl Acc {
         if let Some(([r, g, b], scale)) = plan.colors {
             match scale {
                 ColorScale::Byte => self.colors.push([v[r] as u8, v[g] as u8, v[b] as u8]),
-                ColorScale::Short => self.colors.push([(v[r] / 257.0) as u8, (v[g] / 257.0) as u8, (v[b] / 257.0) as u8]),
+                ColorScale::Short => {
+                    self.colors.push([(v[r] / 257.0) as u8, (v[g] / 257.0) as u8, (v[b] / 257.0) as u8])
+                }
                 ColorScale::Float => self.colors_f.push([v[r], v[g], v[b]]),
             }
         }
@@ -210,10 +213,7 @@ fn check_sizes(src: &Source, h: &Header, vi: usize, warnings: &mut Vec<String>) 
             // The last line may lack its line end.
             min = min.map(|m| m.saturating_sub(1));
         }
-        need = match min.and_then(|m| need.checked_add(m)) {
-            Some(n) => n,
-            None => u64::MAX,
-        };
+        need = min.and_then(|m| need.checked_add(m)).unwrap_or(u64::MAX);
         if need > avail {
             let msg = format!(
                 "header declares {} `{}` records, needing at least {} bytes in all, but only {} bytes follow the header",
@@ -269,7 +269,11 @@ fn read_fixed<const BE: bool>(src: &mut Source, e: &Element, r: usize, out: Opti
             off += t.size();
         }
     }
-    let mut vals = vec![0.0; e.props.len()];
+    // Decoded a block of records at a time, one property at a time, so the type dispatch sits
+    // outside the per-record loop.
+    const BLOCK: usize = 1024;
+    let np = e.props.len();
+    let mut stage = vec![0.0; BLOCK * np];
     let mut done = 0u64;
     while done < e.count {
         let at = src.pos();
@@ -278,16 +282,43 @@ fn read_fixed<const BE: bool>(src: &mut Source, e: &Element, r: usize, out: Opti
             return Err(truncated(src, at, e, done));
         }
         let k = ((buf.len() / r) as u64).min(e.count - done) as usize;
-        for rec in buf[..k * r].chunks_exact(r) {
+        for block in buf[..k * r].chunks(BLOCK * r) {
+            let m = block.len() / r;
             for &(o, t, i) in &ops {
-                vals[i] = t.get::<BE>(&rec[o..]);
+                decode_column::<BE>(t, block, r, o, &mut stage[..m * np], np, i);
             }
-            acc.push(plan, &vals);
+            for vals in stage[..m * np].chunks_exact(np) {
+                acc.push(plan, vals);
+            }
         }
         src.consume(k * r);
         done += k as u64;
     }
     Ok(())
+}
+
+/// `stage[j * np + i]` = property at byte `o` of record `j` of `block` (records of `r` bytes).
+#[inline(never)]
+fn decode_column<const BE: bool>(t: ScalarType, block: &[u8], r: usize, o: usize, stage: &mut [f64], np: usize, i: usize) {
+    macro_rules! col {
+        ($ty:ty, $n:literal) => {
+            for (rec, out) in block.chunks_exact(r).zip(stage.chunks_exact_mut(np)) {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(&rec[o..o + $n]);
+                out[i] = (if BE { <$ty>::from_be_bytes(a) } else { <$ty>::from_le_bytes(a) }) as f64;
+            }
+        };
+    }
+    match t {
+        ScalarType::I8 => col!(i8, 1),
+        ScalarType::U8 => col!(u8, 1),
+        ScalarType::I16 => col!(i16, 2),
+        ScalarType::U16 => col!(u16, 2),
+        ScalarType::I32 => col!(i32, 4),
+        ScalarType::U32 => col!(u32, 4),
+        ScalarType::F32 => col!(f32, 4),
+        ScalarType::F64 => col!(f64, 8),
+    }
 }
 
 /// Binary records with list properties: one property at a time.
@@ -414,25 +445,32 @@ pub(crate) fn write_ply(w: &mut dyn Write, cloud: &PointCloud, shift: Vector3<f6
     }
     h += "end_header\n";
     w.write_all(h.as_bytes())?;
+    // Records are assembled in a local block so the (dynamic) writer sees few large writes.
+    let mut block: Vec<u8> = Vec::with_capacity(1 << 16);
     for i in 0..cloud.len() {
         let p = super::xyz::output_point(&cloud.points[i], &shift, unit);
         for c in p {
-            w.write_all(&c.to_le_bytes())?;
+            block.extend_from_slice(&c.to_le_bytes());
         }
         if let Some(n) = &cloud.normals {
             for c in n[i].iter() {
-                w.write_all(&c.to_le_bytes())?;
+                block.extend_from_slice(&c.to_le_bytes());
             }
         }
         if let Some(c) = &cloud.colors {
-            w.write_all(&c[i])?;
+            block.extend_from_slice(&c[i]);
         }
         if let Some(v) = &cloud.intensity {
-            w.write_all(&v[i].to_le_bytes())?;
+            block.extend_from_slice(&v[i].to_le_bytes());
         }
         for (_, v) in &cloud.scalars {
-            w.write_all(&v[i].to_le_bytes())?;
+            block.extend_from_slice(&v[i].to_le_bytes());
+        }
+        if block.len() >= (1 << 16) - 1024 {
+            w.write_all(&block)?;
+            block.clear();
         }
     }
+    w.write_all(&block)?;
     Ok(())
 }

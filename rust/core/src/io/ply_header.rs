@@ -177,8 +177,9 @@ pub(crate) fn parse_header(src: &mut Source) -> Result<Header> {
                 });
             }
             ["element", name, count] => {
-                let count: u64 =
-                    count.parse().map_err(|_| src.err_at_line(n, format!("element count `{count}` is not a number")))?;
+                let count: u64 = count
+                    .parse()
+                    .map_err(|_| src.err_at_line(n, format!("element count `{count}` is not a number")))?;
                 if elements.iter().any(|e| e.name == *name) {
                     return Err(src.err_at_line(n, format!("second element `{name}`")));
                 }

@@ -172,7 +172,8 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
     if src.len == 0 {
         return Err(src.err_at_byte(0, "empty file"));
     }
-    let perr = |line: u64, msg: String| Error::Parse { path: path.to_path_buf(), location: format!("line {line}"), msg };
+    let perr =
+        |line: u64, msg: String| Error::Parse { path: path.to_path_buf(), location: format!("line {line}"), msg };
     let mut warnings = Vec::new();
     let mut delim = params.delimiter;
     let mut names: Option<Vec<String>> = None;
@@ -185,8 +186,7 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
     let mut extra_warned = false;
     let mut header_line = 1;
     let mut used = 0usize;
-    loop {
-        let Some(l) = src.line()? else { break };
+    while let Some(l) = src.line()? {
         let (raw, n, remaining) = (l.text, l.no, l.remaining);
         if (n as usize) <= params.skip_lines {
             continue;
@@ -227,7 +227,8 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
             let need = params.columns.as_ref().map_or(3, |c| c.len());
             if let Some(h) = &names {
                 if h.len() != ncols && params.columns.is_none() {
-                    let msg = format!("the header (line {header_line}) names {} columns but this line has {ncols}", h.len());
+                    let msg =
+                        format!("the header (line {header_line}) names {} columns but this line has {ncols}", h.len());
                     return Err(perr(n, msg));
                 }
             }
@@ -255,7 +256,11 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
         }
         let explicit = params.columns.is_some();
         if (explicit && k < used) || (!explicit && k != ncols) {
-            let expected = if explicit { format!("at least {used} (the given layout)") } else { format!("{ncols} as on the first data line") };
+            let expected = if explicit {
+                format!("at least {used} (the given layout)")
+            } else {
+                format!("{ncols} as on the first data line")
+            };
             return Err(perr(n, format!("{k} fields, expected {expected}")));
         }
         if k > used && !extra_warned {
