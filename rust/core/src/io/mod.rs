@@ -10,8 +10,8 @@
 //! | PLY (`.ply`) | ascii, binary LE/BE, any scalar types | binary LE | [`ply`] |
 //! | text (`.xyz .asc .txt .csv`) | delimiter and columns detected | yes | [`xyz`] |
 //!
-//! Malformed input is an [`Error::Parse`](crate::Error::Parse) naming the file and the line or
-//! byte, or an [`Error::Io`](crate::Error::Io); no input makes a reader panic, and no header makes
+//! Malformed input is an [`Error::Parse`] naming the file and the line or
+//! byte, or an [`Error::Io`]; no input makes a reader panic, and no header makes
 //! it allocate more than the file can hold.
 use std::path::Path;
 
@@ -86,6 +86,23 @@ pub fn read_cloud(path: impl AsRef<Path>, params: &ReadParams) -> Result<Loaded>
 /// [`Error::InvalidParam`] for an unknown extension without [`WriteParams::format`];
 /// [`Error::Io`] when the target exists and [`WriteParams::overwrite`] is false, when it is the
 /// cloud's own source file, or on any write failure (the target is then untouched).
+///
+/// # Examples
+/// ```
+/// use asbuilt_core::cloud::{PointCloud, SourceUnits};
+/// use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
+/// use nalgebra::Point3;
+/// let dir = std::env::temp_dir().join(format!("asbuilt_doc_io_{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let path = dir.join("three.ply");
+/// let _ = std::fs::remove_file(&path);
+/// let pts = vec![Point3::new(1.0, 2.0, 3.0), Point3::new(-0.5, 0.0, 1e-9), Point3::new(7.0, 8.0, 9.0)];
+/// write_cloud(&path, &PointCloud::new(pts.clone()), &WriteParams::default()).unwrap();
+/// let loaded = read_cloud(&path, &ReadParams { units: SourceUnits::Millimetre, ..Default::default() }).unwrap();
+/// assert_eq!(loaded.cloud.points, pts);
+/// assert_eq!(loaded.dropped_non_finite, 0);
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// ```
 pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WriteParams) -> Result<()> {
     let path = path.as_ref();
     cloud.validate()?;
