@@ -61,7 +61,7 @@ print_timings() {
   echo "---- bootstrap timings (s) ----"
   local i
   for i in "${!timing_names[@]}"; do
-    printf '  %-42s %8s\n' "${timing_names[$i]}" "${timing_secs[$i]}"
+    printf '  %-56s %8s\n' "${timing_names[$i]}" "${timing_secs[$i]}"
   done
 }
 
@@ -166,6 +166,42 @@ check_workspace() {
   fi
 }
 
+# Per-layer build times from cargo's --timings report (an HTML page with a JSON UNIT_DATA
+# table). "cpu" is the sum of the unit times of that layer (a build-script run of asbuilt-occt
+# is the C++ compile of cpp/), "done at" is when its last unit finished, from the build start.
+print_layer_times() {
+  local dir=${CARGO_TARGET_DIR:-target}/cargo-timings
+  [ -f "$dir/cargo-timing.html" ] || return 1
+  /usr/bin/python3 - "$dir/cargo-timing.html" <<'PY'
+import json, re, sys
+html = open(sys.argv[1], encoding="utf-8").read()
+m = re.search(r"const UNIT_DATA = (\[.*?\]);\s*\n", html, re.S)
+units = [u for u in json.loads(m.group(1)) if u.get("duration", 0) > 0]
+layers = {}
+for u in units:
+    name = u["name"]
+    key = name if name.startswith("asbuilt") else "third-party crates"
+    part = "build script" if "build-script" in u.get("target", "") else "rust"
+    L = layers.setdefault(key, {"cpu": 0.0, "script": 0.0, "end": 0.0, "n": 0})
+    L["cpu"] += u["duration"]
+    if part == "build script" and key != "third-party crates":
+        L["script"] += u["duration"]
+    L["end"] = max(L["end"], u["start"] + u["duration"])
+    L["n"] += 1
+if not layers:
+    print("    per-layer build times: nothing was compiled (everything up to date)")
+    sys.exit(0)
+order = ["third-party crates", "asbuilt-core", "asbuilt-occt", "asbuilt-synth", "asbuilt-py", "asbuilt-cli"]
+keys = [k for k in order if k in layers] + sorted(k for k in layers if k not in order)
+print("    per-layer build times (s; from cargo --timings):")
+print("      %-20s %6s %8s %13s %8s" % ("layer", "units", "cpu", "build script", "done at"))
+for k in keys:
+    L = layers[k]
+    print("      %-20s %6d %8.1f %13s %8.1f" % (k, L["n"], L["cpu"],
+          ("%.1f" % L["script"]) if L["script"] else "-", L["end"]))
+PY
+}
+
 cargo_profile_flag=()
 [ "$profile" = release ] && cargo_profile_flag=(--release)
 
@@ -185,16 +221,14 @@ fi
 
 if [ "$build" = 1 ]; then
   step "workspace check" check_workspace
-  # Layers in dependency order; each build only adds what the previous ones did not build.
-  for m in rust/core rust/synth rust/occt rust/py rust/cli; do
-    if workspace_members | grep -qx "$m" && [ -f "$m/Cargo.toml" ]; then
-      pkg=$(package_name "$m")
-      [ -n "$pkg" ] || die "no package name in $m/Cargo.toml"
-      step "cargo build ($profile) -p $pkg" cargo build "${cargo_profile_flag[@]}" -p "$pkg"
-    fi
-  done
-  # Anything else in the workspace (new members) and the final link.
-  step "cargo build ($profile) --workspace" cargo build "${cargo_profile_flag[@]}" --workspace
+  # One build of the whole workspace (building layer by layer with `-p` would compile the
+  # shared dependencies again with other feature sets). For the tests it includes the test
+  # targets, so the test suite afterwards only runs them. The per-layer times come from
+  # cargo's --timings report (see print_layer_times).
+  targets=(--workspace)
+  [ "$profile" = dev ] && targets+=(--lib --bins --tests)
+  step "cargo build ($profile) ${targets[*]}" cargo build "${cargo_profile_flag[@]}" --timings "${targets[@]}"
+  print_layer_times || echo "    (no per-layer times: could not read target/cargo-timings/cargo-timing.html)"
 
   if [ "${ASBUILT_SKIP_WORKBENCH:-0}" != 1 ] && [ -f freecad_workbench/install.sh ]; then
     step "freecad_workbench/install.sh" bash freecad_workbench/install.sh
