@@ -124,6 +124,9 @@ pub struct EdgeUse {
     /// The pcurve in the parameter space of the face's NURBS surface
     /// ([`DesignFace::surface`]), on the same parameter range as the edge.
     pub pcurve: BSplineCurve2,
+    /// Largest 3-D gap measured between S(pcurve(t)) and the edge curve (mm): 0 where the
+    /// pcurve is exact, the interpolation error where it had to be recomputed.
+    pub pcurve_error: f64,
 }
 
 /// A closed loop of edge uses; the first wire of a face is the outer one.

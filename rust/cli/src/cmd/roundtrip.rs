@@ -1,0 +1,44 @@
+//! `asbuilt roundtrip IN OUT`
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use asbuilt_occt::{roundtrip, RoundtripParams, Shape};
+
+/// Arguments of `asbuilt roundtrip`.
+#[derive(clap::Args)]
+pub struct RoundtripArgs {
+    /// Design to rebuild: STEP, IGES or BREP.
+    pub input: PathBuf,
+    /// Where to write the rebuilt shape (.step, .iges or .brep).
+    pub output: PathBuf,
+    /// Sewing tolerance (mm).
+    #[arg(long, default_value_t = RoundtripParams::default().build.sew_tolerance)]
+    pub sew_tolerance: f64,
+    /// Largest interior deviation still called faithful (mm).
+    #[arg(long, default_value_t = RoundtripParams::default().interior_tolerance)]
+    pub interior_tolerance: f64,
+}
+
+/// Runs the round trip, writes the result, prints the JSON report; exit code 1 when the
+/// copy is not faithful.
+pub fn run(args: &RoundtripArgs) -> super::CmdResult {
+    if same_file(&args.input, &args.output) {
+        return Err(format!("refusing to overwrite the input {}", args.input.display()).into());
+    }
+    let input = Shape::read(&args.input)?;
+    let mut params = RoundtripParams::default();
+    params.build.sew_tolerance = args.sew_tolerance;
+    params.interior_tolerance = args.interior_tolerance;
+    let (output, report) = roundtrip(&input, &params)?;
+    output.write(&args.output)?;
+    let out = serde_json::json!({ "input": args.input, "output": args.output, "report": report });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(if report.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}

@@ -1,0 +1,37 @@
+//! `asbuilt`: the command line of AsBuilt. Every verb calls the same library code as the
+//! Python API and the FreeCAD workbench, so a headless run gives the same numbers.
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+#[derive(Parser)]
+#[command(name = "asbuilt", version, about = "Scan-to-CAD inspection and as-built modelling")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Rebuild a design from its exact NURBS data and report how faithful the copy is.
+    Roundtrip(cmd::roundtrip::RoundtripArgs),
+    /// Print sub-shape counts and validity of a STEP/IGES/BREP file as JSON.
+    Info(cmd::info::InfoArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Roundtrip(a) => cmd::roundtrip::run(a),
+        Command::Info(a) => cmd::info::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("asbuilt: error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,40 @@
+//! AsBuilt's bridge to OpenCASCADE: read and write STEP/IGES/BREP, turn a shape into plain
+//! [`Design`] data (exact NURBS faces, trim loops, tessellation, adjacency), rebuild shapes
+//! from such data, sew and check them.
+//!
+//! Links the system OCCT that FreeCAD itself links (never a second copy). Every call returns
+//! `Result<_, OcctError>`: OCCT's `Standard_Failure` is caught in C++ (`cpp/trycatch.h`) and
+//! arrives here as an error naming the OCCT exception type.
+#![warn(missing_docs)]
+
+mod convert;
+pub(crate) mod ffi;
+pub mod modeling;
+mod roundtrip;
+mod shape;
+
+pub use convert::{build_shape, export_design, BuildParams, ExportOptions};
+pub use roundtrip::{roundtrip, FaceFailure, RoundtripParams, RoundtripReport};
+pub use shape::{CadFormat, CheckReport, Shape, ShapeInfo};
+
+/// An error from OCCT or from the bridge.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{op}: {message}")]
+pub struct OcctError {
+    /// The bridge operation that failed (e.g. "read STEP").
+    pub op: &'static str,
+    /// What OCCT said, starting with the exception type name when OCCT threw.
+    pub message: String,
+}
+
+impl OcctError {
+    pub(crate) fn from_cxx(op: &'static str, e: cxx::Exception) -> Self {
+        OcctError { op, message: e.what().to_string() }
+    }
+    pub(crate) fn new(op: &'static str, message: impl Into<String>) -> Self {
+        OcctError { op, message: message.into() }
+    }
+}
+
+/// Result with [`OcctError`].
+pub type Result<T, E = OcctError> = std::result::Result<T, E>;

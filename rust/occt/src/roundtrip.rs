@@ -1,0 +1,210 @@
+//! The first end-to-end slice: design → Rust NURBS data → rebuilt shape, and how faithful the
+//! copy is.
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::convert::{build_shape, export_design, BuildParams, ExportOptions};
+use crate::ffi::ffi;
+use crate::shape::{CheckReport, ShapeInfo};
+use crate::{OcctError, Result, Shape};
+
+/// Parameters of [`roundtrip`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RoundtripParams {
+    /// Export settings (no tessellation is needed for the round trip).
+    pub export: ExportOptions,
+    /// Sewing of the rebuilt faces.
+    pub build: BuildParams,
+    /// Samples per parameter direction and per edge when comparing faces. Default 12.
+    pub samples: u32,
+    /// Largest interior deviation still called faithful (mm). Default 1e-7.
+    pub interior_tolerance: f64,
+}
+
+impl Default for RoundtripParams {
+    fn default() -> Self {
+        RoundtripParams {
+            export: ExportOptions { mesh_deflection: 0.0, ..ExportOptions::default() },
+            build: BuildParams::default(),
+            samples: 12,
+            interior_tolerance: 1e-7,
+        }
+    }
+}
+
+/// A face the round trip could not reproduce faithfully, and why.
+#[derive(Clone, Debug, Serialize)]
+pub struct FaceFailure {
+    /// MapShapes index (FreeCAD `Face{face+1}`).
+    pub face: u32,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// What [`roundtrip`] did and measured.
+#[derive(Clone, Debug, Serialize)]
+pub struct RoundtripReport {
+    /// Sub-shapes of the input.
+    pub input: ShapeInfo,
+    /// Sub-shapes of the rebuilt shape.
+    pub output: ShapeInfo,
+    /// BRepCheck of the input.
+    pub input_check: CheckReport,
+    /// BRepCheck of the output.
+    pub output_check: CheckReport,
+    /// Faces by surface type in the input (plane, cylinder, ...).
+    pub kinds: std::collections::BTreeMap<String, u32>,
+    /// Pcurves that had to be recomputed (analytic faces) and their largest 3-D error (mm).
+    pub pcurves_recomputed: u32,
+    /// Largest pcurve error over all edge uses (mm).
+    pub max_pcurve_error: f64,
+    /// Largest gap between an original surface and its NURBS form (mm).
+    pub max_nurbs_tolerance: f64,
+    /// Largest distance of rebuilt face interiors to the original surfaces (mm).
+    pub max_interior_deviation: f64,
+    /// Largest distance of rebuilt boundaries to the original edges (mm).
+    pub max_boundary_deviation: f64,
+    /// Largest boundary deviation in excess of the original edge tolerance (mm, <= 0 is fine).
+    pub max_boundary_excess: f64,
+    /// Faces not reproduced faithfully.
+    pub failures: Vec<FaceFailure>,
+    /// True when every face came through within tolerance, the face count is kept, closed
+    /// solids stay closed and the output is no less valid than the input.
+    pub faithful: bool,
+    /// Wall time of each step (s): export, build, check, compare.
+    pub seconds: std::collections::BTreeMap<String, f64>,
+}
+
+/// Design → [`asbuilt_core::design::Design`] → rebuilt shape, compared with the original.
+///
+/// # Errors
+/// Only when the export or build fails as a whole; face-level problems are reported in
+/// [`RoundtripReport::failures`] and make `faithful` false.
+pub fn roundtrip(input: &Shape, params: &RoundtripParams) -> Result<(Shape, RoundtripReport)> {
+    if !(params.interior_tolerance > 0.0) || !(params.build.sew_tolerance > 0.0) {
+        return Err(OcctError::new("roundtrip", "tolerances must be > 0"));
+    }
+    let mut seconds = std::collections::BTreeMap::new();
+    let mut lap = {
+        let mut t = Instant::now();
+        move |name: &str, seconds: &mut std::collections::BTreeMap<String, f64>| {
+            seconds.insert(name.to_string(), t.elapsed().as_secs_f64());
+            t = Instant::now();
+        }
+    };
+    let design = export_design(input, &params.export)?;
+    lap("export", &mut seconds);
+    let (output, build) = build_shape(&design, &params.build)?;
+    lap("build", &mut seconds);
+    let input_check = input.check()?;
+    let output_check = output.check()?;
+    lap("check", &mut seconds);
+    let map: Vec<i32> = build.face_map.iter().map(|f| f.map_or(-1, |i| i as i32)).collect();
+    let devs = ffi::compare_faces(input.raw(), output.raw(), &map, params.samples)
+        .map_err(|e| OcctError::from_cxx("compare faces", e))?;
+    lap("compare", &mut seconds);
+
+    let mut failures: Vec<FaceFailure> = build
+        .failures
+        .iter()
+        .map(|f| {
+            let face = f
+                .strip_prefix("Face")
+                .and_then(|r| r.split(':').next())
+                .and_then(|n| n.parse::<u32>().ok())
+                .map_or(u32::MAX, |n| n - 1);
+            FaceFailure { face, reason: f.clone() }
+        })
+        .collect();
+    for (i, m) in build.face_map.iter().enumerate() {
+        if m.is_none() && !failures.iter().any(|f| f.face == i as u32) {
+            failures.push(FaceFailure { face: i as u32, reason: "lost in sewing".into() });
+        }
+    }
+    let mut report_dev = (0.0f64, 0.0f64, f64::NEG_INFINITY);
+    for d in &devs {
+        report_dev.0 = report_dev.0.max(d.interior);
+        report_dev.1 = report_dev.1.max(d.boundary);
+        report_dev.2 = report_dev.2.max(d.boundary - d.edge_tolerance);
+        if d.interior > params.interior_tolerance {
+            failures.push(FaceFailure {
+                face: d.face,
+                reason: format!("interior deviates {:.3e} mm from the original surface", d.interior),
+            });
+        }
+        if d.boundary > d.edge_tolerance {
+            failures.push(FaceFailure {
+                face: d.face,
+                reason: format!(
+                    "boundary deviates {:.3e} mm from the original edges (edge tolerance {:.1e})",
+                    d.boundary, d.edge_tolerance
+                ),
+            });
+        }
+    }
+    // Validity no worse than the input's: every face BRepCheck flags in the output must
+    // come from a face it flags in the input.
+    let bad_in: std::collections::HashSet<u32> = input_check.invalid_faces.iter().copied().collect();
+    for (i, m) in build.face_map.iter().enumerate() {
+        let Some(out_face) = m else { continue };
+        if output_check.invalid_faces.contains(out_face) && !bad_in.contains(&(i as u32)) {
+            let msg = output_check
+                .messages
+                .iter()
+                .find(|l| l.starts_with(&format!("Face{}:", out_face + 1)))
+                .cloned()
+                .unwrap_or_default();
+            failures.push(FaceFailure { face: i as u32, reason: format!("invalid after rebuild: {msg}") });
+        }
+    }
+    failures.sort_by_key(|f| f.face);
+
+    let mut kinds = std::collections::BTreeMap::new();
+    let mut recomputed = 0;
+    let mut max_pcurve_error: f64 = 0.0;
+    let mut max_nurbs_tolerance: f64 = 0.0;
+    for f in &design.faces {
+        let name = match &f.kind {
+            asbuilt_core::design::SurfaceKind::Plane { .. } => "plane",
+            asbuilt_core::design::SurfaceKind::Cylinder { .. } => "cylinder",
+            asbuilt_core::design::SurfaceKind::Cone { .. } => "cone",
+            asbuilt_core::design::SurfaceKind::Sphere { .. } => "sphere",
+            asbuilt_core::design::SurfaceKind::Torus { .. } => "torus",
+            asbuilt_core::design::SurfaceKind::BSpline => "bspline",
+            asbuilt_core::design::SurfaceKind::Other { .. } => "other",
+        };
+        *kinds.entry(name.to_string()).or_insert(0) += 1;
+        max_nurbs_tolerance = max_nurbs_tolerance.max(f.nurbs_tolerance);
+        for u in f.wires.iter().flat_map(|w| &w.edges) {
+            max_pcurve_error = max_pcurve_error.max(u.pcurve_error);
+            if u.pcurve.degree == 3 && u.pcurve.knots.len() > 16 {
+                recomputed += 1;
+            }
+        }
+    }
+    let input_info = input.info()?;
+    let output_info = output.info()?;
+    let faithful = failures.is_empty()
+        && output_info.faces == input_info.faces
+        && output_check.closed_solids >= input_check.closed_solids
+        && (output_check.valid || !input_check.valid);
+    let report = RoundtripReport {
+        input: input_info,
+        output: output_info,
+        input_check,
+        output_check,
+        kinds,
+        pcurves_recomputed: recomputed,
+        max_pcurve_error,
+        max_nurbs_tolerance,
+        max_interior_deviation: report_dev.0,
+        max_boundary_deviation: report_dev.1,
+        max_boundary_excess: if devs.is_empty() { 0.0 } else { report_dev.2 },
+        failures,
+        faithful,
+        seconds,
+    };
+    Ok((output, report))
+}

@@ -1,0 +1,192 @@
+//! The owned OCCT shape and its file formats.
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::ffi::ffi;
+use crate::{OcctError, Result};
+
+/// CAD exchange formats the bridge reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum CadFormat {
+    /// ISO 10303-21 (AP203/AP214/AP242 B-rep).
+    Step,
+    /// IGES 5.3.
+    Iges,
+    /// OCCT's native BREP text format.
+    Brep,
+}
+
+impl CadFormat {
+    /// The format a file name implies (`.step/.stp`, `.iges/.igs`, `.brep/.brp`), case-blind.
+    pub fn from_path(path: &Path) -> Result<Self> {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        match ext.as_str() {
+            "step" | "stp" => Ok(CadFormat::Step),
+            "iges" | "igs" => Ok(CadFormat::Iges),
+            "brep" | "brp" => Ok(CadFormat::Brep),
+            _ => Err(OcctError::new(
+                "CAD format",
+                format!("{}: unknown extension `.{ext}` (expected .step/.stp, .iges/.igs or .brep)", path.display()),
+            )),
+        }
+    }
+}
+
+/// Counts of the sub-shapes of a shape.
+#[derive(Clone, Debug, Serialize)]
+pub struct ShapeInfo {
+    /// compound, solid, shell, face, ...
+    pub shape_type: String,
+    /// Number of solids.
+    pub solids: u32,
+    /// Number of shells.
+    pub shells: u32,
+    /// Number of faces (MapShapes).
+    pub faces: u32,
+    /// Number of edges.
+    pub edges: u32,
+    /// Number of vertices.
+    pub vertices: u32,
+}
+
+/// What `BRepCheck_Analyzer` says of a shape, plus free edges and closed solids.
+#[derive(Clone, Debug, Serialize)]
+pub struct CheckReport {
+    /// `BRepCheck_Analyzer::IsValid()`.
+    pub valid: bool,
+    /// Faces (MapShapes index) with a problem on the face, its wires or its edges.
+    pub invalid_faces: Vec<u32>,
+    /// One line per invalid face: `Face12: <BRepCheck statuses>`.
+    pub messages: Vec<String>,
+    /// Edges bounding only one face (not seams, not degenerate).
+    pub free_edges: u32,
+    /// Solids whose shells are all closed.
+    pub closed_solids: u32,
+    /// Number of solids.
+    pub solids: u32,
+}
+
+/// An OCCT shape owned on the C++ side. Not `Send`: OCCT data is copied into Rust before any
+/// parallel work.
+pub struct Shape {
+    inner: cxx::UniquePtr<ffi::Shape>,
+}
+
+fn path_str(path: &Path, op: &'static str) -> Result<String> {
+    path.to_str()
+        .map(str::to_owned)
+        .ok_or_else(|| OcctError::new(op, format!("{}: path is not valid UTF-8", path.display())))
+}
+
+impl Shape {
+    pub(crate) fn from_ptr(inner: cxx::UniquePtr<ffi::Shape>) -> Self {
+        Shape { inner }
+    }
+
+    pub(crate) fn raw(&self) -> &ffi::Shape {
+        // from_ptr only ever receives pointers made by std::make_unique on the C++ side.
+        self.inner.as_ref().expect("bridge shapes are never null pointers")
+    }
+
+    /// Reads a STEP, IGES or BREP file, by its extension.
+    ///
+    /// # Errors
+    /// Unknown extension, missing/empty file, a directory, a file OCCT cannot parse, or one
+    /// that yields a null shape (e.g. some AP242 files), each named with the path.
+    pub fn read(path: impl AsRef<Path>) -> Result<Shape> {
+        let path = path.as_ref();
+        Self::read_as(path, CadFormat::from_path(path)?)
+    }
+
+    /// Reads a file in the given format, whatever its extension.
+    pub fn read_as(path: impl AsRef<Path>, format: CadFormat) -> Result<Shape> {
+        let p = path_str(path.as_ref(), "read")?;
+        let r = match format {
+            CadFormat::Step => ffi::read_step(&p).map_err(|e| OcctError::from_cxx("read STEP", e)),
+            CadFormat::Iges => ffi::read_iges(&p).map_err(|e| OcctError::from_cxx("read IGES", e)),
+            CadFormat::Brep => ffi::read_brep(&p).map_err(|e| OcctError::from_cxx("read BREP", e)),
+        };
+        r.map(Shape::from_ptr)
+    }
+
+    /// Parses OCCT BREP text (what FreeCAD's `Shape.exportBrepToString()` gives).
+    pub fn from_brep_string(data: &str) -> Result<Shape> {
+        ffi::read_brep_string(data).map(Shape::from_ptr).map_err(|e| OcctError::from_cxx("read BREP string", e))
+    }
+
+    /// The shape as OCCT BREP text (for FreeCAD's `Shape.importBrepFromString()`).
+    pub fn to_brep_string(&self) -> Result<String> {
+        ffi::write_brep_string(self.raw()).map(|s| s.to_string()).map_err(|e| OcctError::from_cxx("write BREP string", e))
+    }
+
+    /// Writes the shape as STEP, IGES or BREP (by extension), atomically: into a temporary
+    /// file next to `path`, renamed over it only once complete.
+    pub fn write(&self, path: impl AsRef<Path>) -> Result<()> {
+        let path = path.as_ref();
+        let format = CadFormat::from_path(path)?;
+        let tmp = temp_sibling(path);
+        let t = path_str(&tmp, "write")?;
+        let r = match format {
+            CadFormat::Step => ffi::write_step(self.raw(), &t).map_err(|e| OcctError::from_cxx("write STEP", e)),
+            CadFormat::Iges => ffi::write_iges(self.raw(), &t).map_err(|e| OcctError::from_cxx("write IGES", e)),
+            CadFormat::Brep => ffi::write_brep(self.raw(), &t).map_err(|e| OcctError::from_cxx("write BREP", e)),
+        };
+        if let Err(e) = r {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+        std::fs::rename(&tmp, path).map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            OcctError::new("write", format!("{}: {e}", path.display()))
+        })
+    }
+
+    /// Sub-shape counts.
+    pub fn info(&self) -> Result<ShapeInfo> {
+        let i = ffi::shape_info(self.raw()).map_err(|e| OcctError::from_cxx("shape info", e))?;
+        Ok(ShapeInfo {
+            shape_type: i.shape_type,
+            solids: i.solids,
+            shells: i.shells,
+            faces: i.faces,
+            edges: i.edges,
+            vertices: i.vertices,
+        })
+    }
+
+    /// Validity (`BRepCheck_Analyzer`), per-face problems, free edges, closed solids.
+    pub fn check(&self) -> Result<CheckReport> {
+        let c = ffi::check_shape(self.raw()).map_err(|e| OcctError::from_cxx("check", e))?;
+        Ok(CheckReport {
+            valid: c.valid,
+            invalid_faces: c.invalid_faces,
+            messages: c.messages.into_iter().collect(),
+            free_edges: c.free_edges,
+            closed_solids: c.closed_solids,
+            solids: c.solids,
+        })
+    }
+
+    /// OCCT's own `D2` evaluation of the NURBS that [`crate::export_design`] gives for face
+    /// `face`, at each (u, v): 18 numbers per pair (point, Su, Sv, Suu, Svv, Suv).
+    pub fn eval_exported_surface(&self, face: u32, uv: &[f64]) -> Result<Vec<f64>> {
+        ffi::eval_exported_surface(self.raw(), face, uv)
+            .map(|v| v.into_iter().collect())
+            .map_err(|e| OcctError::from_cxx("eval exported surface", e))
+    }
+
+    /// Distance of each xyz point to the original (unconverted) surface of face `face`.
+    pub fn distance_to_original_surface(&self, face: u32, points: &[f64]) -> Result<Vec<f64>> {
+        ffi::distance_to_original_surface(self.raw(), face, points)
+            .map(|v| v.into_iter().collect())
+            .map_err(|e| OcctError::from_cxx("distance to original surface", e))
+    }
+}
+
+fn temp_sibling(path: &Path) -> PathBuf {
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("tmp");
+    // Keep the extension last: OCCT writers don't care, but a crash leaves a recognisable file.
+    path.with_file_name(format!(".{name}.{}.partial.{ext}", std::process::id()))
+}
