@@ -1,0 +1,36 @@
+# AsBuilt workbench, GUI part.
+import os
+
+import FreeCAD
+import FreeCADGui
+
+
+class AsBuiltWorkbench(FreeCADGui.Workbench):
+    """Scan to CAD: import scans, compare them with the design, rebuild as-built NURBS models."""
+
+    MenuText = "AsBuilt"
+    ToolTip = "Scan-to-CAD deviation and as-built NURBS models"
+
+    def __init__(self):
+        import asbuilt_fc
+
+        self.__class__.Icon = asbuilt_fc.icon("AsBuilt")
+
+    def Initialize(self):
+        from asbuilt_fc import commands
+
+        # Pipeline order: input, then model.
+        self.appendToolbar("AsBuilt", commands.TOOLBAR)
+        self.appendMenu("AsBuilt", commands.MENU)
+
+    def Activated(self):
+        pass
+
+    def Deactivated(self):
+        pass
+
+    def GetClassName(self):
+        return "Gui::PythonWorkbench"
+
+
+FreeCADGui.addWorkbench(AsBuiltWorkbench())

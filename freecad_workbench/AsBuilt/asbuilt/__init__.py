@@ -1,0 +1,176 @@
+"""AsBuilt: scan-to-CAD deviation and as-built NURBS models, Python API.
+
+A thin, documented layer over the Rust module ``asbuilt._native``. Conventions:
+
+* lengths are millimetres, coordinates float64; point arrays are ``(N, 3)`` numpy arrays;
+* shapes cross as BREP strings (``Part.Shape.exportBrepToString()`` /
+  ``Part.Shape.importBrepFromString()``), exact and independent of FreeCAD's OCCT handles;
+* faces are identified by their ``TopExp::MapShapes`` index (FreeCAD's ``Face{index+1}``);
+* errors: :class:`AsBuiltError` and its subclasses :class:`InvalidInputError` (bad file,
+  parameter or array; the message names the file and line or byte), :class:`OcctError`
+  (OpenCASCADE failed), :class:`CancelledError`; operating-system errors raise ``OSError``
+  (``FileNotFoundError``, ``IsADirectoryError``, ...). Nothing here crashes the interpreter:
+  Rust panics become ``AsBuiltError("internal: ...")``;
+* long calls release the GIL and take an optional :class:`Progress` (``fraction()``,
+  ``cancel()``), so a GUI can run them on a worker thread and poll from a timer.
+
+Example::
+
+    import asbuilt
+    cloud = asbuilt.read_cloud("scan.ply", units="mm")
+    cloud["points"].shape            # (N, 3) float64
+    brep, report = asbuilt.roundtrip_brep(shape.exportBrepToString())
+    report["faithful"]
+"""
+import json as _json
+
+try:
+    from . import _native
+except ImportError as _e:  # pragma: no cover - depends on the install
+    raise ImportError(
+        "asbuilt: the native module asbuilt/_native.abi3.so is missing or does not load "
+        f"({_e}); build it with freecad_workbench/install.sh"
+    ) from _e
+
+from ._native import AsBuiltError, CancelledError, InvalidInputError, OcctError, Progress
+
+__all__ = [
+    "AsBuiltError",
+    "InvalidInputError",
+    "OcctError",
+    "CancelledError",
+    "Progress",
+    "read_cloud",
+    "write_cloud",
+    "read_shape_info",
+    "read_shape_brep",
+    "check_brep",
+    "roundtrip_brep",
+    "design_summary",
+    "CLOUD_EXTENSIONS",
+]
+
+__version__ = _native.__version__
+
+#: File extensions :func:`read_cloud` understands.
+CLOUD_EXTENSIONS = (".ply", ".xyz", ".asc", ".txt", ".csv")
+
+
+def read_cloud(path, units=None, global_shift="auto", format=None, xyz=None):
+    """Read a point cloud file into numpy arrays.
+
+    :param path: a PLY (ascii or binary) or text (XYZ, ASC, TXT, CSV) file.
+    :param units: unit of the file's coordinates: ``"mm"``, ``"m"``, ``"in"``, ``"ft"``; ``None``
+        (default) means unknown, taken as millimetres with a warning.
+    :param global_shift: ``"auto"`` (default: coordinates beyond 1e5 mm are shifted by the
+        rounded bounding-box centre), ``"off"``, or ``(x, y, z)`` mm to subtract.
+    :param format: ``"ply"`` or ``"xyz"``; ``None`` decides by extension, then content.
+    :param xyz: text options as a dict: ``delimiter`` (``"whitespace"``, ``"tab"``,
+        ``"comma"``, ``"semicolon"``), ``columns`` (e.g. ``["x", "y", "z", "intensity"]``),
+        ``skip_lines``, ``header``.
+    :returns: dict with ``points`` (N, 3) float64 mm in the shifted frame, ``normals`` (N, 3)
+        float64 or None, ``colors`` (N, 3) uint8 or None, ``intensity`` (N,) float32 or None,
+        ``scalars`` {name: (N,) float64}, ``units`` (source unit), ``shift`` (x, y, z) mm
+        (source coordinate = point + shift), ``stations``, ``warnings``,
+        ``dropped_non_finite``, ``path``.
+    :raises OSError: file missing, unreadable or a directory.
+    :raises InvalidInputError: malformed content (message names the line or byte) or a bad
+        parameter.
+    """
+    if isinstance(global_shift, (tuple, list)):
+        global_shift = [float(c) for c in global_shift]
+    xyz_json = _json.dumps(xyz) if xyz is not None else None
+    return _native.read_cloud(str(path), units, global_shift, format, xyz_json)
+
+
+def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars=None,
+                shift=None, units="mm", apply_shift=True, overwrite=False):
+    """Write a point cloud atomically (binary PLY with float64 coordinates, or text).
+
+    ``points`` is (N, 3) float64 mm in the shifted frame; ``shift`` (x, y, z) mm is added back
+    when ``apply_shift``. ``colors`` (N, 3) uint8, ``intensity`` (N,) float32, ``scalars``
+    {name: (N,) float64}. An existing file is replaced only with ``overwrite=True``, and never
+    the file the cloud was read from. A cloud dict from :func:`read_cloud` can be passed as
+    ``points`` (its arrays and shift are used).
+
+    :raises OSError: the target exists (without ``overwrite``) or cannot be written; the
+        target is then untouched.
+    :raises InvalidInputError: arrays of the wrong shape.
+    """
+    import numpy as np
+
+    if isinstance(points, dict):
+        c = points
+        points = c["points"]
+        normals = c.get("normals") if normals is None else normals
+        colors = c.get("colors") if colors is None else colors
+        intensity = c.get("intensity") if intensity is None else intensity
+        scalars = c.get("scalars") if scalars is None else scalars
+        shift = c.get("shift") if shift is None else shift
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    nrm = None if normals is None else np.ascontiguousarray(normals, dtype=np.float64)
+    col = None if colors is None else np.ascontiguousarray(colors, dtype=np.uint8)
+    inten = None if intensity is None else np.ascontiguousarray(intensity, dtype=np.float32)
+    sc = None
+    if scalars:
+        sc = [(str(k), np.ascontiguousarray(v, dtype=np.float64)) for k, v in dict(scalars).items()]
+    sh = None if shift is None else [float(c) for c in shift]
+    _native.write_cloud(str(path), pts, nrm, col, inten, sc, sh, units, apply_shift, overwrite)
+
+
+def read_shape_info(path):
+    """Topology counts of a STEP/IGES/BREP file: dict with ``shape_type``, ``solids``,
+    ``shells``, ``faces``, ``edges``, ``vertices``.
+
+    :raises OSError: missing file or a directory.
+    :raises InvalidInputError: the file reads as a null shape.
+    :raises OcctError: OCCT could not read it.
+    """
+    return _native.read_shape_info(str(path))
+
+
+def read_shape_brep(path):
+    """Read a STEP/IGES/BREP file and return the shape as a BREP string."""
+    return _native.read_shape_brep(str(path))
+
+
+def check_brep(brep):
+    """Validity of a BREP string (``BRepCheck_Analyzer``).
+
+    :returns: dict with ``valid``, ``invalid_faces`` (MapShapes indices), ``messages``,
+        ``free_edges``, ``closed_solids``, ``solids`` and ``info`` (topology counts).
+    :raises InvalidInputError: empty string; :raises OcctError: unreadable BREP.
+    """
+    return _native.check_brep(_brep_text(brep))
+
+
+def roundtrip_brep(brep, sew_tolerance=None, progress=None):
+    """Rebuild a shape from the exact NURBS data of its faces, following its topology.
+
+    Each face is exported as NURBS with its trim loops, rebuilt as a B-spline face, sewn with
+    ``sew_tolerance`` (mm, default the core's) and checked. The GIL is released; pass a
+    :class:`Progress` to poll or cancel from another thread.
+
+    :returns: ``(brep_out, report)``: the rebuilt shape as a BREP string and the report dict
+        (faces in/out, failures with reasons, max deviation in mm, ``valid``, ``closed``,
+        ``faithful``).
+    :raises InvalidInputError: empty or bad parameter; :raises OcctError: OCCT failed;
+        :raises CancelledError: cancelled through ``progress``.
+    """
+    out, report = _native.roundtrip_brep(_brep_text(brep), sew_tolerance, progress)
+    return out, _json.loads(report)
+
+
+def design_summary(brep):
+    """Per-face summary of the design data of a BREP string: ``faces`` (``id``, ``name`` =
+    FreeCAD ``FaceN``, ``kind``, ``reversed``, ``solid``, ``wires``, NURBS ``degree``/``poles``,
+    ``rational``, ``nurbs_tolerance``, ``uv_bounds``) and ``edges``/``vertices``/``solids``."""
+    return _native.design_summary(_brep_text(brep))
+
+
+def _brep_text(brep):
+    if hasattr(brep, "exportBrepToString"):  # a Part.Shape
+        return brep.exportBrepToString()
+    if not isinstance(brep, str):
+        raise InvalidInputError(f"expected a BREP string or a Part.Shape, got {type(brep).__name__}")
+    return brep

@@ -1,0 +1,67 @@
+"""Import scan: reads a PLY/XYZ/CSV cloud (worker thread) and adds it as an ``AsBuilt::Scan``.
+
+The full float64 cloud is kept in the document; a float32 ``Points::Feature`` shows it.
+Cancel leaves the document as it was.
+"""
+import os
+
+import FreeCAD
+import FreeCADGui
+
+import asbuilt
+import asbuilt_fc
+from asbuilt_fc.objects import scan as scan_obj
+from . import worker
+
+__title__ = "Import scan"
+__doc__ = "Import a point cloud (PLY ascii/binary, XYZ, ASC, TXT, CSV) in full precision"
+
+FILTER = "Point cloud (*.ply *.xyz *.csv *.txt *.asc);;All files (*)"
+
+
+class CommandImportScan:
+    def GetResources(self):
+        return {
+            "Pixmap": asbuilt_fc.icon("AsBuilt_ImportScan"),
+            "MenuText": __title__,
+            "ToolTip": __doc__,
+        }
+
+    def IsActive(self):
+        return True
+
+    def Activated(self):
+        from PySide import QtGui
+
+        path, _ = QtGui.QFileDialog.getOpenFileName(FreeCADGui.getMainWindow(), __title__, "", FILTER)
+        if path:
+            self.run(path)
+
+    def run(self, path, units=None):
+        """Imports ``path`` into the active document (a new one if none); returns the scan
+        object, or None when cancelled or failed (the error is shown)."""
+        progress = asbuilt.Progress()
+        try:
+            cloud = worker.run_with_progress(
+                f"Reading {os.path.basename(path)}",
+                lambda: asbuilt.read_cloud(path, units=units),
+                progress,
+            )
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            doc = FreeCAD.ActiveDocument or FreeCAD.newDocument()
+            obj = scan_obj.make_scan(path, doc, units=units, cloud=cloud)
+            worker.record(
+                "from asbuilt_fc.objects import scan\n"
+                f"scan.make_scan({path!r}, App.ActiveDocument, units={units!r})"
+            )
+            FreeCADGui.SendMsgToActiveView("ViewFit")
+            return obj
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: import scan cancelled\n")
+        except Exception as e:
+            worker.show_error(__title__, e)
+        return None
+
+
+FreeCADGui.addCommand("AsBuilt_ImportScan", CommandImportScan())

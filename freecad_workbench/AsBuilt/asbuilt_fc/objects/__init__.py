@@ -1,0 +1,7 @@
+"""Document objects (FeaturePython proxies) and their ``make_*`` functions; headless-safe.
+
+* :mod:`.scan`: ``AsBuilt::Scan``, a scan kept in full float64 precision in an included file,
+  shown by a ``Points::Feature`` (float32, decimated for big clouds, global shift in its
+  Placement).
+* :mod:`.rebuild`: ``AsBuilt::Rebuild``, a Part object rebuilt from the NURBS data of its source.
+"""

@@ -1,0 +1,73 @@
+"""Common proxy behaviour: persistence of the type string and property migration."""
+import FreeCAD
+
+
+class BaseProxy:
+    """Proxy base: holds only the ``Type`` string; everything else lives in typed properties.
+
+    FreeCAD 0.20 saves proxies through ``__getstate__``/``__setstate__`` (0.21+ prefers
+    ``dumps``/``loads``), so both names are defined.
+    """
+
+    Type = "AsBuilt::Base"
+
+    def __init__(self, obj):
+        obj.Proxy = self
+        self.ensure_properties(obj)
+
+    def properties(self):
+        """List of ``(type, name, group, doc, default)``; ``default`` None leaves FreeCAD's."""
+        return []
+
+    def ensure_properties(self, obj):
+        """Adds the properties that are missing (new objects, and old files: migration)."""
+        for typ, name, group, doc, default in self.properties():
+            if name not in obj.PropertiesList:
+                obj.addProperty(typ, name, group, doc)
+                if default is not None:
+                    setattr(obj, name, default)
+
+    def onDocumentRestored(self, obj):
+        self.ensure_properties(obj)
+
+    def __getstate__(self):
+        return {"Type": self.Type}
+
+    def __setstate__(self, state):
+        if isinstance(state, dict) and state.get("Type"):
+            self.Type = state["Type"]
+
+    dumps = __getstate__
+    loads = __setstate__
+
+
+def report_error(obj, err):
+    """Prints ``AsBuilt: <label>: <err>`` to the report view."""
+    label = getattr(obj, "Label", str(obj))
+    FreeCAD.Console.PrintError(f"AsBuilt: {label}: {err}\n")
+
+
+class transaction:
+    """``with transaction(doc, "AsBuilt: verb"):`` one undo step; aborted on any exception.
+
+    Nested use (a transaction already open on ``doc`` by a caller) joins the outer one.
+    """
+
+    def __init__(self, doc, name):
+        self.doc = doc
+        self.name = name
+        self.own = False
+
+    def __enter__(self):
+        if not self.doc.HasPendingTransaction:
+            self.doc.openTransaction(self.name)
+            self.own = True
+        return self
+
+    def __exit__(self, typ, value, tb):
+        if self.own:
+            if typ is None:
+                self.doc.commitTransaction()
+            else:
+                self.doc.abortTransaction()
+        return False

@@ -1,0 +1,188 @@
+"""``AsBuilt::Scan``: a point cloud kept in full precision, shown by a ``Points::Feature``.
+
+FreeCAD's ``Points`` kernel stores float32, which loses millimetres on survey coordinates and
+micrometres on a part scan. So the scan object holds the float64 cloud (binary PLY, shifted
+coordinates, every attribute) in an ``App::PropertyFileIncluded`` that the document saves, and
+links a ``Points::Feature`` that only displays it: float32, decimated to ``DisplayLimit``
+points, with the global shift in its Placement.
+"""
+import os
+import tempfile
+
+import FreeCAD
+
+import asbuilt
+from .base import BaseProxy, report_error, transaction
+
+#: Default maximum number of displayed points.
+DISPLAY_LIMIT = 2_000_000
+
+
+class ScanProxy(BaseProxy):
+    """Proxy of ``AsBuilt::Scan`` (an ``App::FeaturePython``)."""
+
+    Type = "AsBuilt::Scan"
+
+    def properties(self):
+        return [
+            ("App::PropertyFile", "SourceFile", "Scan", "File the scan was imported from (never modified)", None),
+            ("App::PropertyFileIncluded", "Cloud", "Scan",
+             "The cloud in full float64 precision (binary PLY, shifted coordinates, mm)", None),
+            ("App::PropertyInteger", "PointCount", "Scan", "Number of points in Cloud", 0),
+            ("App::PropertyVector", "GlobalShift", "Scan",
+             "Offset (mm) subtracted from the source coordinates; Cloud holds source - shift", None),
+            ("App::PropertyString", "SourceUnits", "Scan", "Length unit of the source file", "unknown"),
+            ("App::PropertyStringList", "Warnings", "Scan", "What the reader reported", None),
+            ("App::PropertyLink", "Display", "Display", "Points::Feature showing the scan (float32)", None),
+            ("App::PropertyInteger", "DisplayLimit", "Display", "Maximum number of displayed points", DISPLAY_LIMIT),
+            ("App::PropertyInteger", "DisplayedPoints", "Display", "Number of points shown by Display", 0),
+        ]
+
+    def ensure_properties(self, obj):
+        super().ensure_properties(obj)
+        for prop in ("PointCount", "DisplayedPoints", "SourceUnits", "Warnings", "GlobalShift"):
+            obj.setEditorMode(prop, 1)
+
+    def execute(self, obj):
+        try:
+            if not obj.Cloud or not os.path.isfile(obj.Cloud):
+                raise asbuilt.AsBuiltError("the included cloud file is missing")
+        except Exception as e:
+            report_error(obj, e)
+            raise
+
+
+def is_scan(obj):
+    """True for an ``AsBuilt::Scan`` object."""
+    return getattr(getattr(obj, "Proxy", None), "Type", None) == ScanProxy.Type
+
+
+def load_cloud(obj):
+    """The full-precision cloud of a scan object, as :func:`asbuilt.read_cloud` gives it
+    (``points`` in the shifted frame, ``shift`` = ``obj.GlobalShift``)."""
+    c = asbuilt.read_cloud(obj.Cloud, units="mm", global_shift=(0.0, 0.0, 0.0))
+    s = obj.GlobalShift
+    c["shift"] = (s.x, s.y, s.z)
+    c["units"] = obj.SourceUnits
+    c["warnings"] = []
+    return c
+
+
+def display_indices(n, limit):
+    """Evenly spaced, deterministic indices of at most ``limit`` of ``n`` points."""
+    import numpy as np
+
+    if limit <= 0 or n <= limit:
+        return None
+    return np.unique(np.linspace(0, n - 1, limit).round().astype(np.int64))
+
+
+def _write_display_ply(path, points, colors):
+    """Binary float32 PLY (what ``Points.insert`` reads fastest), colours as uchar."""
+    import numpy as np
+
+    n = len(points)
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    header = "ply\nformat binary_little_endian 1.0\nelement vertex %d\n" % n
+    header += "property float x\nproperty float y\nproperty float z\n"
+    if colors is not None:
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+        header += "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+    header += "end_header\n"
+    rec = np.zeros(n, dtype=fields)
+    rec["x"], rec["y"], rec["z"] = points.astype(np.float32).T
+    if colors is not None:
+        rec["red"], rec["green"], rec["blue"] = colors.T
+    with open(path, "wb") as f:
+        f.write(header.encode("ascii"))
+        f.write(rec.tobytes())
+
+
+def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DISPLAY_LIMIT,
+              cloud=None, label=None):
+    """Imports the cloud file ``path`` into ``doc`` as an ``AsBuilt::Scan`` plus its display.
+
+    One transaction ``"AsBuilt: import scan"``; on any error the document is left as it was.
+    ``cloud`` may be a dict already read by :func:`asbuilt.read_cloud` (e.g. on a worker
+    thread); otherwise the file is read here.
+
+    :returns: the scan object.
+    :raises OSError, asbuilt.AsBuiltError: as :func:`asbuilt.read_cloud`.
+    """
+    import Points
+
+    doc = doc or FreeCAD.ActiveDocument or FreeCAD.newDocument()
+    if cloud is None:
+        cloud = asbuilt.read_cloud(path, units=units, global_shift=global_shift)
+    label = label or os.path.splitext(os.path.basename(path))[0]
+    pts = cloud["points"]
+    colors = cloud.get("colors")
+    idx = display_indices(len(pts), display_limit)
+    if idx is not None:
+        pts_d = pts[idx]
+        colors_d = None if colors is None else colors[idx]
+    else:
+        pts_d, colors_d = pts, colors
+    shift = FreeCAD.Vector(*cloud["shift"])
+
+    created = []
+    with tempfile.TemporaryDirectory(prefix="asbuilt_") as tmp:
+        full = os.path.join(tmp, _safe(label) + ".ply")
+        asbuilt.write_cloud(full, cloud, apply_shift=False)
+        disp_path = os.path.join(tmp, _safe(label) + "_display.ply")
+        _write_display_ply(disp_path, pts_d, colors_d)
+        try:
+            with transaction(doc, "AsBuilt: import scan"):
+                before = set(o.Name for o in doc.Objects)
+                Points.insert(disp_path, doc.Name)
+                new = [o for o in doc.Objects if o.Name not in before]
+                created += new
+                if len(new) != 1:
+                    raise asbuilt.AsBuiltError(f"Points.insert created {len(new)} objects, expected 1")
+                disp = new[0]
+                disp.Label = label + " (display)"
+                disp.Placement = FreeCAD.Placement(shift, FreeCAD.Rotation())
+                obj = doc.addObject("App::FeaturePython", "Scan")
+                created.append(obj)
+                ScanProxy(obj)
+                obj.Label = label
+                obj.SourceFile = os.path.abspath(str(path))
+                obj.Cloud = full
+                obj.PointCount = len(pts)
+                obj.GlobalShift = shift
+                obj.SourceUnits = cloud.get("units", "unknown")
+                obj.Warnings = list(cloud.get("warnings", []))
+                obj.Display = disp
+                obj.DisplayLimit = int(display_limit)
+                obj.DisplayedPoints = len(pts_d)
+                if FreeCAD.GuiUp:
+                    from asbuilt_fc.viewproviders.scan import ViewProviderScan
+
+                    ViewProviderScan(obj.ViewObject)
+                    if colors_d is not None and "Color" in disp.ViewObject.listDisplayModes():
+                        disp.ViewObject.DisplayMode = "Color"
+                obj.recompute()
+                if not obj.isValid():
+                    raise asbuilt.AsBuiltError(obj.getStatusString())
+        except BaseException:
+            _remove_leftovers(doc, created)
+            raise
+    for w in obj.Warnings:
+        FreeCAD.Console.PrintWarning(f"AsBuilt: {label}: {w}\n")
+    return obj
+
+
+def _remove_leftovers(doc, objs):
+    """Removes objects an aborted transaction left behind (``UndoMode == 0`` keeps them)."""
+    names = set(o.Name for o in doc.Objects)
+    for o in reversed(objs):
+        try:
+            if o.Name in names:
+                doc.removeObject(o.Name)
+        except Exception:  # already gone
+            pass
+
+
+def _safe(name):
+    keep = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+    return keep or "scan"

@@ -1,0 +1,28 @@
+//! `asbuilt._native`: the Rust half of the AsBuilt Python API (pyo3, abi3).
+//!
+//! Thin wrappers, one file per stage: [`cloud`] (point-cloud I/O), [`shape`] (CAD: info,
+//! check, design summary, NURBS round trip). Arrays cross as numpy arrays, shapes as BREP
+//! strings. Every core call runs with the GIL released and under `catch_unwind` (see
+//! [`errors::run`]); failures raise the `AsBuiltError` hierarchy or `OSError`.
+//! The documented API is the pure-Python package `asbuilt` that wraps this module.
+use pyo3::prelude::*;
+
+mod cloud;
+mod errors;
+mod progress;
+mod shape;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
+    m.add_class::<progress::PyProgress>()?;
+    m.add_function(wrap_pyfunction!(cloud::read_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(cloud::write_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(shape::read_shape_info, m)?)?;
+    m.add_function(wrap_pyfunction!(shape::read_shape_brep, m)?)?;
+    m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;
+    m.add_function(wrap_pyfunction!(shape::roundtrip_brep, m)?)?;
+    m.add_function(wrap_pyfunction!(shape::design_summary, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

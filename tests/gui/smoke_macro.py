@@ -1,0 +1,94 @@
+"""GUI smoke test, run as `xvfb-run -a freecad smoke_macro.py` with ASBUILT_SMOKE_OUT=<dir>.
+
+Activates the AsBuilt workbench, imports a scan and rebuilds a STEP part through the workbench
+commands, saves a screenshot of the 3D view and writes result.json; then quits FreeCAD.
+"""
+import json
+import os
+import sys
+import traceback
+
+import FreeCAD
+import FreeCADGui
+
+OUT = os.environ["ASBUILT_SMOKE_OUT"]
+SCAN = os.environ["ASBUILT_SMOKE_SCAN"]
+STEP = os.environ["ASBUILT_SMOKE_STEP"]
+WB_DIR = os.environ.get("ASBUILT_SMOKE_WB")
+result = {"ok": False}
+
+
+def main():
+    from PySide import QtCore, QtGui
+
+    if WB_DIR and WB_DIR not in sys.path:
+        sys.path.insert(0, WB_DIR)
+    if "AsBuiltWorkbench" not in FreeCADGui.listWorkbenches():
+        # Not linked into the user Mod folder: load the GUI init from the checkout.
+        exec(open(os.path.join(WB_DIR, "InitGui.py")).read(), {"__name__": "InitGui"})
+    FreeCADGui.activateWorkbench("AsBuiltWorkbench")
+    result["workbench"] = FreeCADGui.activeWorkbench().name()
+    # Message boxes would block an unattended run: fail instead.
+    from asbuilt_fc.commands import worker
+
+    def fail_box(title, err):
+        raise RuntimeError(f"{title}: {err}")
+
+    worker.show_error = fail_box
+
+    doc = FreeCAD.newDocument("Smoke")
+    doc.UndoMode = 1
+    import Part
+
+    src = doc.addObject("Part::Feature", "Part")
+    src.Shape = Part.read(STEP)
+    doc.recompute()
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(src)
+    result["rebuild_active"] = bool(FreeCADGui.Command.get("AsBuilt_Rebuild").isActive()) \
+        if hasattr(FreeCADGui, "Command") else None
+    FreeCADGui.runCommand("AsBuilt_Rebuild")
+    rebuilt = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Rebuild"]
+    result["rebuilt"] = len(rebuilt)
+    result["rebuilt_faces"] = len(rebuilt[0].Shape.Faces) if rebuilt else 0
+    result["source_faces"] = len(src.Shape.Faces)
+    result["valid"] = bool(rebuilt and rebuilt[0].Shape.isValid())
+
+    from asbuilt_fc.commands.import_scan import CommandImportScan
+
+    scan = CommandImportScan().run(SCAN, units="mm")
+    result["scan_points"] = scan.PointCount if scan else 0
+    result["undo_names"] = list(doc.UndoNames)
+
+    # Put the scan next to the part so both show in one picture.
+    if scan is not None and rebuilt:
+        bb = rebuilt[0].Shape.BoundBox
+        sb = scan.Display.Points.BoundBox
+        scan.Display.Placement.Base = FreeCAD.Vector(bb.XMax - sb.XMin + bb.XLength * 0.2,
+                                                     bb.Center.y - sb.Center.y, bb.Center.z - sb.Center.z)
+    view = FreeCADGui.activeDocument().activeView()
+    view.viewIsometric()
+    view.fitAll()
+    for _ in range(5):
+        QtGui.QApplication.processEvents()
+    png = os.path.join(OUT, "smoke.png")
+    view.saveImage(png, 800, 600, "White")
+    result["png"] = png
+    result["ok"] = True
+
+
+try:
+    main()
+except BaseException:
+    result["traceback"] = traceback.format_exc()
+finally:
+    with open(os.path.join(OUT, "result.json"), "w") as f:
+        json.dump(result, f, indent=1)
+    try:
+        for name in list(FreeCAD.listDocuments()):
+            FreeCAD.closeDocument(name)
+    except Exception:
+        pass
+    from PySide import QtCore, QtGui
+
+    QtCore.QTimer.singleShot(0, QtGui.QApplication.quit)

@@ -1,0 +1,66 @@
+"""FreeCAD GUI under Xvfb: workbench, import-scan and rebuild commands, and a screenshot that
+shows the result (enough non-white pixels)."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+WB = REPO / "freecad_workbench" / "AsBuilt"
+DATA = REPO.parent / "shared" / "data" / "real"
+
+
+def test_gui_smoke(tmp_path):
+    if not (shutil.which("freecad") and shutil.which("xvfb-run")):
+        pytest.skip("freecad or xvfb-run not installed")
+    if not (WB / "asbuilt" / "_native.abi3.so").exists():
+        pytest.skip("native module not built: run freecad_workbench/install.sh")
+    scan = DATA / "scanner_sim_pawn" / "pawn_ring.ply"
+    step = DATA / "step" / "screw.step"
+    if not (scan.exists() and step.exists()):
+        pytest.skip(f"real data not found under {DATA}")
+    env = dict(os.environ)
+    env.update(
+        ASBUILT_SMOKE_OUT=str(tmp_path),
+        ASBUILT_SMOKE_SCAN=str(scan),
+        ASBUILT_SMOKE_STEP=str(step),
+        ASBUILT_SMOKE_WB=str(WB),
+        QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
+        QT_QPA_PLATFORM="xcb",
+        PYTHONPATH=str(WB),
+    )
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", "freecad", str(HERE / "smoke_macro.py")]
+    try:
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=150)
+        log = proc.stdout + proc.stderr
+    except subprocess.TimeoutExpired as e:
+        log = f"timeout\n{e.stdout}\n{e.stderr}"
+    res_file = tmp_path / "result.json"
+    assert res_file.exists(), f"the macro wrote no result:\n{log[-4000:]}"
+    res = json.loads(res_file.read_text())
+    assert res["ok"], res.get("traceback", "") + log[-3000:]
+    assert res["workbench"] == "AsBuiltWorkbench"
+    assert res["rebuilt"] == 1 and res["rebuilt_faces"] == res["source_faces"] == 10 and res["valid"]
+    assert res["scan_points"] == 204162
+    assert "AsBuilt: rebuild" in res["undo_names"] and "AsBuilt: import scan" in res["undo_names"]
+
+    sys.path.insert(0, "/usr/lib/freecad-python3/lib")
+    from PySide2 import QtGui  # FreeCAD's Qt, only to read the PNG
+
+    img = QtGui.QImage(res["png"])
+    assert not img.isNull() and img.width() == 800 and img.height() == 600
+    step_px = 4
+    total = drawn = 0
+    for y in range(0, img.height(), step_px):
+        for x in range(0, img.width(), step_px):
+            c = img.pixelColor(x, y)
+            total += 1
+            if c.red() < 235 or c.green() < 235 or c.blue() < 235:
+                drawn += 1
+    # The part and the scan cover a good share of the fitted view.
+    assert drawn / total > 0.03, f"only {drawn}/{total} non-background pixels in {res['png']}"
