@@ -26,8 +26,17 @@ for arg in "$@"; do
 done
 
 export DEBIAN_FRONTEND=noninteractive
-# The Debian python (not a pyenv one that may come first on PATH) is the one FreeCAD uses.
-export PYO3_PYTHON=/usr/bin/python3
+# pyo3 builds against the Debian python (not a pyenv one that may come first on PATH): the one
+# FreeCAD uses. PYO3_ENVIRONMENT_SIGNATURE is what maturin sets; setting it for plain cargo too
+# keeps pyo3 from being rebuilt at every switch between cargo and maturin (PyO3 issue 1708).
+pyo3_env() { # the environment maturin gives pyo3; the same for every cargo call, or pyo3 rebuilds
+  export PYO3_PYTHON=/usr/bin/python3
+  [ -x /usr/bin/python3 ] && PYO3_ENVIRONMENT_SIGNATURE=$(/usr/bin/python3 -c \
+    'import sys; v = sys.version_info; print(f"{sys.implementation.name}-{v[0]}.{v[1]}-{64 if sys.maxsize > 2**32 else 32}bit")') \
+    && export PYO3_ENVIRONMENT_SIGNATURE
+  return 0
+}
+pyo3_env
 export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
 
 # ---------------------------------------------------------------------------------------------
@@ -211,6 +220,7 @@ t_all0=$(now)
 
 step "apt packages" apt_install "${APT_PACKAGES[@]}"
 step "rust toolchain" ensure_rust
+pyo3_env  # now that /usr/bin/python3 is surely there
 
 data="$root/../shared/data/real"
 if [ -f "$data/SOURCES.md" ]; then
@@ -231,7 +241,10 @@ if [ "$build" = 1 ]; then
   print_layer_times || echo "    (no per-layer times: could not read target/cargo-timings/cargo-timing.html)"
 
   if [ "${ASBUILT_SKIP_WORKBENCH:-0}" != 1 ] && [ -f freecad_workbench/install.sh ]; then
-    step "freecad_workbench/install.sh" bash freecad_workbench/install.sh
+    # The module is built with the same profile as the rest (debug for the tests, release
+    # for the demo), unless ASBUILT_PROFILE says otherwise.
+    wb_profile=${ASBUILT_PROFILE:-$([ "$profile" = release ] && echo release || echo debug)}
+    step "freecad_workbench/install.sh ($wb_profile)" env ASBUILT_PROFILE="$wb_profile" bash freecad_workbench/install.sh
   elif [ ! -f freecad_workbench/install.sh ]; then
     echo "    note: freecad_workbench/install.sh not present yet: workbench not installed"
   fi

@@ -12,7 +12,14 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
-export PYO3_PYTHON=/usr/bin/python3
+# Same pyo3 environment as tests/bootstrap.sh and maturin (else pyo3 is rebuilt).
+pyo3_env() { # the environment maturin gives pyo3; the same for every cargo call, or pyo3 rebuilds
+  export PYO3_PYTHON=/usr/bin/python3
+  [ -x /usr/bin/python3 ] && PYO3_ENVIRONMENT_SIGNATURE=$(/usr/bin/python3 -c \
+    'import sys; v = sys.version_info; print(f"{sys.implementation.name}-{v[0]}.{v[1]}-{64 if sys.maxsize > 2**32 else 32}bit")') \
+    && export PYO3_ENVIRONMENT_SIGNATURE
+  return 0
+}
 
 out=${1:-out/demo}
 [ "$#" -gt 0 ] && shift
@@ -20,6 +27,7 @@ out=${1:-out/demo}
 now() { date +%s.%N; }
 t0=$(now)
 bash tests/bootstrap.sh --release
+pyo3_env
 t1=$(now)
 
 mkdir -p "$out"

@@ -13,7 +13,14 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 
 export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$PATH"
-export PYO3_PYTHON=/usr/bin/python3
+# Same pyo3 environment as tests/bootstrap.sh and maturin (else pyo3 is rebuilt).
+pyo3_env() { # the environment maturin gives pyo3; the same for every cargo call, or pyo3 rebuilds
+  export PYO3_PYTHON=/usr/bin/python3
+  [ -x /usr/bin/python3 ] && PYO3_ENVIRONMENT_SIGNATURE=$(/usr/bin/python3 -c \
+    'import sys; v = sys.version_info; print(f"{sys.implementation.name}-{v[0]}.{v[1]}-{64 if sys.maxsize > 2**32 else 32}bit")') \
+    && export PYO3_ENVIRONMENT_SIGNATURE
+  return 0
+}
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 # Root in a container: FreeCAD's Qt WebEngine refuses to start sandboxed.
 [ "$(id -u)" -eq 0 ] && export QTWEBENGINE_CHROMIUM_FLAGS="${QTWEBENGINE_CHROMIUM_FLAGS:---no-sandbox}"
@@ -49,6 +56,7 @@ if [ "${results[0]}" != PASS ]; then
   echo "bootstrap failed: see the messages above. Nothing else was run." >&2
   exit 1
 fi
+pyo3_env
 
 # 2. Rust tests: the runner's own summary is printed as is.
 if cargo nextest --version >/dev/null 2>&1; then
