@@ -26,13 +26,13 @@ pub struct DeformationField {
 }
 
 impl DeformationField {
-    /// A random field for `params`, with wavelengths scaled by `diagonal` when
+    /// A random field for `params`; the shortest wavelength is half of `diagonal` when
     /// `params.wavelength` is 0.
     pub fn random(params: &DeformationParams, diagonal: f64, rng: &mut impl Rng) -> Self {
         if params.amplitude == 0.0 {
             return DeformationField::default();
         }
-        let lambda = if params.wavelength > 0.0 { params.wavelength } else { diagonal.max(1.0) };
+        let lambda = if params.wavelength > 0.0 { params.wavelength } else { 0.5 * diagonal.max(1.0) };
         let raw: Vec<f64> = (0..params.terms).map(|_| rng.random_range(0.5..1.0)).collect();
         let sum: f64 = raw.iter().sum();
         let terms = raw

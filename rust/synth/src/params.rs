@@ -37,8 +37,8 @@ impl CaseParams {
     pub fn preset(name: &str) -> Result<Self> {
         let (design, elevations) = match name {
             "machined" => (DesignParams::Machined(MachinedParams::default()), vec![40.0, 20.0]),
-            "nozzle" => (DesignParams::Nozzle(NozzleParams::default()), vec![35.0, -25.0]),
-            "inlet" => (DesignParams::Inlet(InletParams::default()), vec![35.0, -25.0]),
+            "nozzle" => (DesignParams::Nozzle(NozzleParams::default()), vec![45.0, -45.0]),
+            "inlet" => (DesignParams::Inlet(InletParams::default()), vec![45.0, -45.0]),
             other => return Err(Error::UnknownCase(other.to_string())),
         };
         Ok(CaseParams {
@@ -254,13 +254,15 @@ impl InletParams {
 ///
 /// `d(x) = amplitude · Σ_k c_k sin(ω_k · x + φ_k)` with `Σ c_k = 1`, `|ω_k| = 2π / λ_k` and
 /// `λ_k` uniform in `[wavelength, 2 wavelength]`, so `|d| <= amplitude` and the field bends far
-/// less than the parts' smallest radii (3 mm fillets at the default 0.5 mm amplitude).
+/// less than the parts' smallest radii: at the defaults (0.5 mm, wavelengths >= half the
+/// bounding-box diagonal, e.g. 73 mm for the machined block) the field's second derivative is
+/// below 0.004 /mm, against 3 mm+ feature radii.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct DeformationParams {
     /// Largest |d| (mm). Default 0.5. 0 gives an undeformed copy.
     pub amplitude: f64,
-    /// Shortest wavelength (mm); 0 = the design's bounding-box diagonal. Default 0.
+    /// Shortest wavelength (mm); 0 = half the design's bounding-box diagonal. Default 0.
     pub wavelength: f64,
     /// Number of sine terms. Default 4.
     pub terms: usize,

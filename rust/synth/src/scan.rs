@@ -234,12 +234,13 @@ fn design_bbox(design: &Design) -> Result<[[f64; 3]; 2]> {
 /// Simulates the scan of the deformed `design` for `case` (see the module doc).
 ///
 /// # Errors
-/// [`Error::InvalidParam`] from [`CaseParams::validate`]; [`Error::Design`] when a face has no
-/// tessellation, its tessellation lacks (u, v), or the design is empty.
+/// [`Error::InvalidParam`] from [`CaseParams::validate`]; [`Error::Design`] when a face's NURBS
+/// fails `BSplineSurface::validate`, a face has no tessellation, its tessellation lacks (u, v), or the design is empty.
 pub fn simulate(design: &Design, case: &CaseParams, seed: u64) -> Result<ScanSim> {
     case.validate()?;
     let sp = &case.scan;
     for f in &design.faces {
+        f.surface.validate().map_err(|e| Error::Design(format!("face {}: {e}", f.id)))?;
         let m = f.mesh.as_ref().ok_or_else(|| Error::Design(format!("face {} has no tessellation", f.id)))?;
         if m.uv.len() != m.vertices.len() {
             return Err(Error::Design(format!(
