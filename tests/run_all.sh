@@ -87,10 +87,10 @@ echo
 echo "=================== summary ==================="
 failed=0
 for i in "${!names[@]}"; do
-  printf '  %-44s %-16s %8s s\n' "${names[$i]}" "${results[$i]}" "${secs[$i]}"
+  printf '  %-50s %-16s %8s s\n' "${names[$i]}" "${results[$i]}" "${secs[$i]}"
   case "${results[$i]}" in FAIL*) failed=1 ;; esac
 done
-printf '  %-44s %-16s %8s s\n' "total" "" "$total"
+printf '  %-50s %-16s %8s s\n' "total" "" "$total"
 if [ "$failed" -ne 0 ]; then
   echo "SOME SUITES FAILED"
   exit 1
