@@ -2,11 +2,15 @@
 #include "common.h"
 
 #include <BRepAdaptor_Curve.hxx>
-#include <BRepClass_FaceClassifier.hxx>
+#include <BRepTopAdaptor_FClass2d.hxx>
 #include <BRepTools.hxx>
 #include <BRep_Tool.hxx>
 #include <GeomAPI_ProjectPointOnCurve.hxx>
 #include <ShapeAnalysis_Surface.hxx>
+#include <Extrema_ExtPS.hxx>
+#include <GeomAdaptor_Surface.hxx>
+#include <cmath>
+#include <memory>
 #include <TopExp.hxx>
 #include <TopExp_Explorer.hxx>
 #include <TopoDS.hxx>
@@ -19,21 +23,48 @@ namespace asbuilt {
 namespace {
 
 struct EdgeCurve {
-  Handle(Geom_Curve) curve;
-  double first, last;
+  std::unique_ptr<GeomAPI_ProjectPointOnCurve> projector;  // set up once, reused per point
   gp_Pnt p0, p1;
 };
 
-double distance_to_edges(const gp_Pnt &p, const std::vector<EdgeCurve> &edges) {
+double distance_to_edges(const gp_Pnt &p, std::vector<EdgeCurve> &edges) {
   double best = Precision::Infinite();
-  for (const EdgeCurve &e : edges) {
+  for (EdgeCurve &e : edges) {
     best = std::min({best, p.Distance(e.p0), p.Distance(e.p1)});
-    if (e.curve.IsNull()) continue;
-    GeomAPI_ProjectPointOnCurve proj(p, e.curve, e.first, e.last);
-    if (proj.NbPoints() > 0) best = std::min(best, proj.LowerDistance());
+    if (!e.projector) continue;
+    e.projector->Perform(p);
+    if (e.projector->NbPoints() > 0) best = std::min(best, e.projector->LowerDistance());
   }
   return best;
 }
+
+// Distance to a face's untrimmed surface; the extrema grid is built once per face.
+class SurfaceDistance {
+ public:
+  explicit SurfaceDistance(const TopoDS_Face &f) : adaptor_(BRep_Tool::Surface(f)) {
+    double u0, u1, v0, v1;
+    BRepTools::UVBounds(f, u0, u1, v0, v1);
+    // A margin, so that points on the boundary find their foot inside the box.
+    double du = 0.05 * (u1 - u0) + 1e-9, dv = 0.05 * (v1 - v0) + 1e-9;
+    double bu0, bu1, bv0, bv1;
+    adaptor_.Surface()->Bounds(bu0, bu1, bv0, bv1);
+    if (!adaptor_.IsUPeriodic()) { u0 = std::max(u0 - du, bu0); u1 = std::min(u1 + du, bu1); }
+    if (!adaptor_.IsVPeriodic()) { v0 = std::max(v0 - dv, bv0); v1 = std::min(v1 + dv, bv1); }
+    adaptor_.Load(adaptor_.Surface(), u0, u1, v0, v1);
+    ext_.Initialize(adaptor_, u0, u1, v0, v1, 1e-12, 1e-12);
+  }
+  double operator()(const gp_Pnt &p) {
+    ext_.Perform(p);
+    if (!ext_.IsDone() || ext_.NbExt() == 0) return Precision::Infinite();
+    double best = Precision::Infinite();
+    for (int i = 1; i <= ext_.NbExt(); ++i) best = std::min(best, ext_.SquareDistance(i));
+    return std::sqrt(best);
+  }
+
+ private:
+  GeomAdaptor_Surface adaptor_;
+  Extrema_ExtPS ext_;
+};
 
 }  // namespace
 
@@ -54,20 +85,18 @@ rust::Vec<FaceDeviation> compare_faces(const Shape &original, const Shape &rebui
     const TopoDS_Face &FR = TopoDS::Face(rfaces(r + 1));
     FaceDeviation dev;
     dev.face = i - 1;
-    ShapeAnalysis_Surface original_surface(BRep_Tool::Surface(FO));
+    SurfaceDistance original_surface(FO);
     // Interior: a grid over the rebuilt face's parameter box, points inside its trim loops.
     Handle(Geom_Surface) rs = BRep_Tool::Surface(FR);
     double u0, u1, v0, v1;
     BRepTools::UVBounds(FR, u0, u1, v0, v1);
-    BRepClass_FaceClassifier classify;
+    BRepTopAdaptor_FClass2d classify(FR, 1e-9);  // built once per face
     for (int a = 0; a <= n; ++a)
       for (int b = 0; b <= n; ++b) {
         gp_Pnt2d uv(u0 + (u1 - u0) * (a + 0.5) / (n + 1), v0 + (v1 - v0) * (b + 0.5) / (n + 1));
-        classify.Perform(FR, uv, 1e-9);
-        if (classify.State() != TopAbs_IN) continue;
+        if (classify.Perform(uv) != TopAbs_IN) continue;
         gp_Pnt p = rs->Value(uv.X(), uv.Y());
-        original_surface.ValueOfUV(p, 1e-12);
-        dev.interior = std::max(dev.interior, original_surface.Gap());
+        dev.interior = std::max(dev.interior, original_surface(p));
       }
     // Boundary: samples of every rebuilt edge against the original face's edges.
     std::vector<EdgeCurve> oedges;
@@ -75,12 +104,14 @@ rust::Vec<FaceDeviation> compare_faces(const Shape &original, const Shape &rebui
       const TopoDS_Edge &e = TopoDS::Edge(ex.Current());
       dev.edge_tolerance = std::max(dev.edge_tolerance, BRep_Tool::Tolerance(e));
       EdgeCurve ec;
-      ec.curve = BRep_Tool::Curve(e, ec.first, ec.last);
+      double first, last;
+      Handle(Geom_Curve) curve = BRep_Tool::Curve(e, first, last);
+      if (!curve.IsNull()) ec.projector = std::make_unique<GeomAPI_ProjectPointOnCurve>(gp_Pnt(), curve, first, last);
       TopoDS_Vertex a, b;
       TopExp::Vertices(e, a, b);
       ec.p0 = a.IsNull() ? gp_Pnt() : BRep_Tool::Pnt(a);
       ec.p1 = b.IsNull() ? ec.p0 : BRep_Tool::Pnt(b);
-      oedges.push_back(ec);
+      oedges.push_back(std::move(ec));
     }
     for (TopExp_Explorer ex(FR, TopAbs_EDGE); ex.More(); ex.Next()) {
       const TopoDS_Edge &e = TopoDS::Edge(ex.Current());

@@ -22,6 +22,9 @@
 #include <Poly_Triangulation.hxx>
 #include <TColStd_HArray1OfReal.hxx>
 #include <TColgp_HArray1OfPnt2d.hxx>
+#include <TColgp_Array1OfPnt2d.hxx>
+#include <TColStd_Array1OfInteger.hxx>
+#include <TColStd_Array1OfReal.hxx>
 #include <TopExp.hxx>
 #include <TopExp_Explorer.hxx>
 #include <TopTools_IndexedDataMapOfShapeListOfShape.hxx>
@@ -31,6 +34,7 @@
 #include <TopoDS_Edge.hxx>
 #include <TopoDS_Iterator.hxx>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -97,6 +101,37 @@ double pcurve_gap(const Handle(Geom_BSplineSurface) &s, const Handle(Geom2d_Curv
   return worst;
 }
 
+// Cubic pieces on contiguous parameter ranges, end to end, joined C0 (knot multiplicity =
+// degree at each joint) without touching their parameterisation.
+Handle(Geom2d_BSplineCurve) join_c0(const std::vector<Handle(Geom2d_BSplineCurve)> &pieces) {
+  if (pieces.size() == 1) return pieces[0];
+  const int deg = pieces[0]->Degree();
+  std::vector<gp_Pnt2d> poles;
+  std::vector<double> knots;
+  std::vector<int> mults;
+  for (size_t p = 0; p < pieces.size(); ++p) {
+    const Handle(Geom2d_BSplineCurve) &c = pieces[p];
+    if (c->Degree() != deg || c->IsRational()) fail("pcurve pieces differ in degree");
+    for (int i = (p == 0 ? 1 : 2); i <= c->NbPoles(); ++i) poles.push_back(c->Pole(i));
+    for (int k = 1; k <= c->NbKnots(); ++k) {
+      if (p > 0 && k == 1) continue;  // the joint knot is already there
+      knots.push_back(c->Knot(k));
+      int m = c->Multiplicity(k);
+      bool joint = (k == c->NbKnots() && p + 1 < pieces.size());
+      mults.push_back(joint ? deg : m);
+    }
+  }
+  TColgp_Array1OfPnt2d P(1, static_cast<int>(poles.size()));
+  for (size_t i = 0; i < poles.size(); ++i) P(static_cast<int>(i) + 1) = poles[i];
+  TColStd_Array1OfReal K(1, static_cast<int>(knots.size()));
+  TColStd_Array1OfInteger M(1, static_cast<int>(mults.size()));
+  for (size_t i = 0; i < knots.size(); ++i) {
+    K(static_cast<int>(i) + 1) = knots[i];
+    M(static_cast<int>(i) + 1) = mults[i];
+  }
+  return new Geom2d_BSplineCurve(P, K, M, deg);
+}
+
 // The pcurve of one edge use on the face's NURBS surface, on the edge's NURBS parameter.
 // Exact where the maps allow it (same parameterisation); otherwise interpolated through
 // mapped samples until the 3-D gap is below `tol`.
@@ -130,49 +165,119 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
       }
     }
   }
-  // 2. Interpolate mapped samples: (s, t) = map(pcurve(τ)), t' = edge_param(τ).
-  Handle(Geom2d_BSplineCurve) best;
-  double best_gap = Precision::Infinite();
-  for (int n = 16; n <= 4096; n *= 2) {
-    Handle(TColgp_HArray1OfPnt2d) pts = new TColgp_HArray1OfPnt2d(1, n + 1);
-    Handle(TColStd_HArray1OfReal) par = new TColStd_HArray1OfReal(1, n + 1);
-    bool monotone = true;
-    for (int k = 0; k <= n; ++k) {
-      double tau = pf + (pl - pf) * k / n;
-      gp_Pnt2d uv = pc->Value(tau);
-      double s, t;
-      cs.map_uv(uv.X(), uv.Y(), s, t);
-      pts->SetValue(k + 1, gp_Pnt2d(s, t));
-      double tp = ce.degenerate ? tau : edge_param(ce, tau);
-      if (k == 0) tp = ce.n0;
-      if (k == n) tp = ce.n1;
-      if (k > 0 && !(tp > par->Value(k))) monotone = false;
-      par->SetValue(k + 1, tp);
+  // 2. Interpolate mapped samples (s, t) = map(pcurve(τ)) at t' = edge_param(τ). The maps
+  // are smooth between breakpoints (knots of the edge's NURBS curve, crossings of the
+  // surface's knot lines) but may kink there, so each piece is interpolated on its own and
+  // the pieces are joined C0.
+  auto sample = [&](double tau, gp_Pnt2d &st, double &tp) {
+    gp_Pnt2d uv = pc->Value(tau);
+    double s, t;
+    cs.map_uv(uv.X(), uv.Y(), s, t);
+    st = gp_Pnt2d(s, t);
+    tp = ce.degenerate ? tau : edge_param(ce, tau);
+  };
+  auto tau_of_edge_param = [&](double t) {  // pcurve and edge share the parameter (SameRange)
+    return ce.last == ce.first ? pf : pf + (t - ce.first) / (ce.last - ce.first) * (pl - pf);
+  };
+  std::vector<double> breaks{pf, pl};
+  if (!ce.degenerate)
+    for (int k = 2; k < ce.nurbs->NbKnots(); ++k) {
+      double kp = ce.nurbs->Knot(k);
+      double t = invert_on_curve(ce.original, ce.nurbs->Value(kp),
+                                 ce.first + (kp - ce.n0) / (ce.n1 - ce.n0) * (ce.last - ce.first),
+                                 ce.first, ce.last);
+      breaks.push_back(tau_of_edge_param(t));
     }
-    if (!monotone) fail("pcurve parameter map is not monotone");
-    Geom2dAPI_Interpolate interp(pts, par, Standard_False, 1e-15);
-    interp.Perform();
-    if (!interp.IsDone()) fail("pcurve interpolation failed");
-    Handle(Geom2d_BSplineCurve) b = interp.Curve();
-    // Check between the samples, where the interpolant is least accurate.
-    double worst = 0;
-    for (int k = 0; k < n; ++k) {
-      double tau = pf + (pl - pf) * (k + 0.5) / n;
-      gp_Pnt truth = cs.original->Value(pc->Value(tau).X(), pc->Value(tau).Y());
-      double tp = ce.degenerate ? tau : edge_param(ce, tau);
-      gp_Pnt2d st = b->Value(tp);
-      worst = std::max(worst, truth.Distance(cs.nurbs->Value(st.X(), st.Y())));
+  {
+    // Crossings of interior knot lines of the surface, located by bisection on τ.
+    std::vector<double> ku, kv;
+    for (int k = 2; k < cs.nurbs->NbUKnots(); ++k) ku.push_back(cs.nurbs->UKnot(k));
+    for (int k = 2; k < cs.nurbs->NbVKnots(); ++k) kv.push_back(cs.nurbs->VKnot(k));
+    const int m = 64;
+    std::vector<gp_Pnt2d> st(m + 1);
+    for (int k = 0; k <= m; ++k) {
+      double tp;
+      sample(pf + (pl - pf) * k / m, st[k], tp);
     }
-    if (worst < best_gap) {
-      best_gap = worst;
-      best = b;
-    }
-    if (worst <= tol) break;
+    auto cross = [&](const std::vector<double> &knots, int coord) {
+      for (double kn : knots)
+        for (int k = 0; k < m; ++k) {
+          double a = st[k].Coord(coord) - kn, b = st[k + 1].Coord(coord) - kn;
+          double lo = pf + (pl - pf) * k / m, hi = pf + (pl - pf) * (k + 1) / m;
+          if (b == 0) breaks.push_back(hi);  // a sample right on the knot line
+          if (a == 0 || b == 0 || (a > 0) == (b > 0)) continue;
+          for (int it = 0; it < 60; ++it) {
+            double mid = 0.5 * (lo + hi), tp;
+            gp_Pnt2d q;
+            sample(mid, q, tp);
+            if ((q.Coord(coord) - kn > 0) == (a > 0)) lo = mid; else hi = mid;
+          }
+          breaks.push_back(0.5 * (lo + hi));
+        }
+    };
+    cross(ku, 1);
+    cross(kv, 2);
   }
-  gap = best_gap;
-  return best;
-}
+  std::sort(breaks.begin(), breaks.end());
+  if (getenv("ASBUILT_DEBUG2")) {
+    fprintf(stderr, "breaks:"); for (double b : breaks) fprintf(stderr, " %g", b);
+    fprintf(stderr, "\n C' knots:"); if (!ce.degenerate) for (int k = 1; k <= ce.nurbs->NbKnots(); ++k) fprintf(stderr, " %g", ce.nurbs->Knot(k));
+    fprintf(stderr, "\n S' uknots:"); for (int k = 1; k <= cs.nurbs->NbUKnots(); ++k) fprintf(stderr, " %g", cs.nurbs->UKnot(k));
+    fprintf(stderr, " orig box %g %g  edge %g %g pc %g %g\n", cs.ou0, cs.ou1, ce.first, ce.last, pf, pl);
+  }
+  const double min_gap = 1e-9 * std::max(1.0, std::abs(pl - pf));
+  std::vector<double> pieces;
+  for (double b : breaks)
+    if (pieces.empty() || b - pieces.back() > min_gap) pieces.push_back(b);
+  pieces.back() = pl;
 
+  gap = 0;
+  std::vector<Handle(Geom2d_BSplineCurve)> pieces_made;
+  for (size_t p = 0; p + 1 < pieces.size(); ++p) {
+    const double a = pieces[p], b = pieces[p + 1];
+    Handle(Geom2d_BSplineCurve) best;
+    double best_gap = Precision::Infinite();
+    for (int n = 4; n <= 1024; n *= 2) {
+      Handle(TColgp_HArray1OfPnt2d) pts = new TColgp_HArray1OfPnt2d(1, n + 1);
+      Handle(TColStd_HArray1OfReal) par = new TColStd_HArray1OfReal(1, n + 1);
+      bool monotone = true;
+      for (int k = 0; k <= n; ++k) {
+        double tau = a + (b - a) * k / n, tp;
+        gp_Pnt2d st;
+        sample(tau, st, tp);
+        if (p == 0 && k == 0) tp = ce.n0;
+        if (p + 2 == pieces.size() && k == n) tp = ce.n1;
+        if (k > 0 && !(tp > par->Value(k))) monotone = false;
+        pts->SetValue(k + 1, st);
+        par->SetValue(k + 1, tp);
+      }
+      if (!monotone) fail("pcurve parameter map is not monotone");
+      Geom2dAPI_Interpolate interp(pts, par, Standard_False, 1e-15);
+      interp.Perform();
+      if (!interp.IsDone()) fail("pcurve interpolation failed");
+      Handle(Geom2d_BSplineCurve) c = interp.Curve();
+      // Check between the samples, where the interpolant is least accurate.
+      double worst = 0;
+      for (int k = 0; k < n; ++k) {
+        double tau = a + (b - a) * (k + 0.5) / n, tp;
+        gp_Pnt2d st;
+        sample(tau, st, tp);
+        gp_Pnt truth = cs.original->Value(pc->Value(tau).X(), pc->Value(tau).Y());
+        gp_Pnt2d got = c->Value(tp);
+        worst = std::max(worst, truth.Distance(cs.nurbs->Value(got.X(), got.Y())));
+      }
+      if (worst < best_gap) {
+        best_gap = worst;
+        best = c;
+      }
+      if (getenv("ASBUILT_DEBUG2")) fprintf(stderr, "  piece %zu [%g,%g] n %d worst %.3e\n", p, a, b, n, worst);
+      if (worst <= tol) break;
+    }
+    gap = std::max(gap, best_gap);
+    pieces_made.push_back(best);
+  }
+  return join_c0(pieces_made);
+}
 
 void frame_of(const gp_Ax3 &ax, rust::Vec<double> &out) {
   const gp_Pnt &o = ax.Location();
@@ -344,11 +449,15 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
           use.edge = ei - 1;
           use.reversed = e.Orientation() == TopAbs_REVERSED;
           use.seam = BRep_Tool::IsClosed(e, Ff);
-          double gap = 0;
+          double gap = 0, dummy0, dummy1;
           Handle(Geom2d_BSplineCurve) pc =
               convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance, gap);
           use.pcurve = curve2_data(pc);
           use.pcurve_error = gap;
+          if (getenv("ASBUILT_DEBUG") && gap > opt.pcurve_tolerance)
+            fprintf(stderr, "DEBUG %s Edge%d kind %s curve %s pcurve %s gap %.3e poles %d\n", where.c_str(), ei, cs.kind.c_str(),
+                    cedges[ei].degenerate ? "degenerate" : cedges[ei].original->DynamicType()->Name(),
+                    BRep_Tool::CurveOnSurface(e, Ff, dummy0, dummy1)->DynamicType()->Name(), gap, pc->NbPoles());
           wd.edges.push_back(std::move(use));
         }
         fd.wires.push_back(std::move(wd));
