@@ -30,7 +30,7 @@ pub mod output;
 pub mod params;
 pub mod scan;
 
-pub use deformed::DeformedReport;
+pub use deformed::{DeformedCadParams, DeformedReport};
 pub use error::{Error, Result};
 pub use field::DeformationField;
 pub use params::{
@@ -52,6 +52,8 @@ pub struct SynthCase {
     pub scan: ScanSim,
     /// The deformed part as CAD, when it could be built.
     pub deformed_shape: Option<Shape>,
+    /// The deformed part as design data (faces interpolating S + d n), when enabled.
+    pub deformed_design: Option<Design>,
     /// How the deformed CAD was built.
     pub deformed: Option<DeformedReport>,
 }
@@ -87,5 +89,45 @@ pub fn generate(case: &CaseParams, seed: u64) -> Result<SynthCase> {
     let design = asbuilt_occt::export_design(&shape, &options)
         .map_err(|e| Error::Occt { op: "export_design", message: e.message })?;
     let scan = simulate(&design, case, seed)?;
-    Ok(SynthCase { params: case.clone(), seed, shape, design, scan, deformed_shape: None, deformed: None })
+    let (deformed_shape, deformed_design, deformed) = if case.deformed_cad.enabled {
+        let (shape, data, report) = build_deformed(&design, &scan.field, &case.deformed_cad)?;
+        (shape, Some(data), Some(report))
+    } else {
+        (None, None, None)
+    };
+    Ok(SynthCase { params: case.clone(), seed, shape, design, scan, deformed_shape, deformed_design, deformed })
+}
+
+/// The deformed CAD (see [`deformed`]): the shape when OCCT could rebuild and sew it, its
+/// design data, and the report (fit errors, gaps, failures) in any case.
+///
+/// # Errors
+/// [`Error::Design`] when a face cannot be interpolated; OCCT failures are reported in
+/// [`DeformedReport::failures`] instead.
+pub fn build_deformed(
+    design: &Design,
+    field: &DeformationField,
+    params: &DeformedCadParams,
+) -> Result<(Option<Shape>, Design, DeformedReport)> {
+    let (data, fit_error, max_gap) = deformed::deformed_design(design, field, params)?;
+    let fit = fit_error.iter().copied().fold(0.0, f64::max);
+    let sew_tolerance = (3.0 * max_gap + 2.0 * fit).max(1e-4);
+    let mut report = DeformedReport { fit_error, max_edge_gap: max_gap, sew_tolerance, ..Default::default() };
+    match asbuilt_occt::build_shape(&data, &asbuilt_occt::BuildParams { sew_tolerance }) {
+        Ok((shape, build)) => {
+            report.failures = build.failures;
+            match shape.check() {
+                Ok(c) => {
+                    report.valid = c.valid;
+                    report.failures.extend(c.messages);
+                }
+                Err(e) => report.failures.push(format!("check: {e}")),
+            }
+            Ok((Some(shape), data, report))
+        }
+        Err(e) => {
+            report.failures.push(e.to_string());
+            Ok((None, data, report))
+        }
+    }
 }

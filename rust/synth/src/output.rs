@@ -3,7 +3,7 @@
 //! | file | content |
 //! |---|---|
 //! | `design.step`, `design.brep` | the design part |
-//! | `deformed.step` | the deformed faces as B-spline CAD (when built, see [`crate::deformed`]) |
+//! | `deformed.step` | the deformed part: faces interpolating S + d n, rebuilt and sewn (see [`crate::deformed`]; fit errors and gaps in `truth.json`) |
 //! | `station_NN.ply` | one per station, points in the station (scanner) frame, binary PLY, with scalars `kind face target distance noise` |
 //! | `scan.ply` | all stations in the scan frame (`pose_in_scan` applied), scalars `station kind face target distance noise u v` |
 //! | `truth.csv` | one row per point of every station: measured and noise-free design-frame points, normal, (u, v), distance, noise, kind |

@@ -18,6 +18,8 @@ pub struct CaseParams {
     pub deformation: DeformationParams,
     /// The scan simulation.
     pub scan: ScanParams,
+    /// The deformed part as CAD (`deformed.step`).
+    pub deformed_cad: crate::deformed::DeformedCadParams,
 }
 
 impl Default for CaseParams {
@@ -46,6 +48,7 @@ impl CaseParams {
             design,
             deformation: DeformationParams::default(),
             scan: ScanParams { elevations_deg: elevations, ..ScanParams::default() },
+            deformed_cad: crate::deformed::DeformedCadParams::default(),
         })
     }
 
@@ -60,6 +63,7 @@ impl CaseParams {
             DesignParams::Inlet(p) => p.validate()?,
         }
         self.deformation.validate()?;
+        self.deformed_cad.validate()?;
         self.scan.validate()
     }
 }

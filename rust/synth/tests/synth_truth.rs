@@ -244,3 +244,34 @@ fn bad_parameters_name_themselves() {
     assert!(e.contains("outlier_fraction"), "{e}");
     assert!(CaseParams::preset("teapot").unwrap_err().to_string().contains("teapot"));
 }
+
+/// The deformed CAD is one valid solid whose faces pass through the noise-free scan points:
+/// S'(u, v) = S + d n at the recorded (u, v) up to the reported fit error.
+#[test]
+fn deformed_cad_follows_the_truth() {
+    for name in ["nozzle", "inlet"] {
+        let c = generate(&quick(name), 21).unwrap();
+        let rep = c.deformed.as_ref().unwrap();
+        assert!(rep.valid && rep.failures.is_empty(), "{name}: {rep:?}");
+        let shape = c.deformed_shape.as_ref().unwrap();
+        let check = shape.check().unwrap();
+        assert_eq!((check.solids, check.closed_solids), (1, 1), "{name}: {check:?}");
+        let fit = rep.fit_error.iter().copied().fold(0.0, f64::max);
+        assert!(fit < 0.05, "{name}: fit error {fit}");
+        let dd = c.deformed_design.as_ref().unwrap();
+        let mut worst: f64 = 0.0;
+        for st in &c.scan.stations {
+            let t = &st.truth;
+            for i in (0..t.len()).filter(|&i| t.kind[i] == PointKind::Surface) {
+                let f = &dd.faces[t.face[i] as usize];
+                worst = worst.max((f.surface.point(t.uv[i][0], t.uv[i][1]) - t.clean[i]).norm());
+            }
+        }
+        assert!(worst <= 2.0 * fit + 1e-9, "{name}: {worst} vs fit {fit}");
+        let dir = tmp_dir(&format!("deformed_{name}"));
+        c.write(&dir).unwrap();
+        let back = asbuilt_occt::Shape::read(dir.join("deformed.step")).unwrap();
+        assert_eq!(back.info().unwrap().faces, c.design.faces.len() as u32);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
