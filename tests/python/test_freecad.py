@@ -190,3 +190,19 @@ def test_rebuild_broken_source_reports_error(doc, screw_step):
     doc.recompute()
     assert "Invalid" in obj.State
     assert "no shape" in obj.getStatusString()
+
+
+def test_init_registers_import_types(bunny_ply):
+    from conftest import WB
+
+    if "asbuilt_fc.importers" not in FreeCAD.getImportType("ply"):
+        exec((WB / "Init.py").read_text(), {"__name__": "Init"})  # workbench not linked in Mod
+    for ext in ("ply", "xyz", "csv", "txt", "asc"):
+        assert "asbuilt_fc.importers" in FreeCAD.getImportType(ext), ext
+    d = importers.open(str(bunny_ply))
+    try:
+        assert d.Name == "bun000"
+        scans = [o for o in d.Objects if scan.is_scan(o)]
+        assert len(scans) == 1 and scans[0].PointCount == 40256
+    finally:
+        FreeCAD.closeDocument(d.Name)

@@ -203,3 +203,9 @@ def test_gil_released_while_reading(pawn_ply):
     inside = [x for x in ticks if t0 < x < t1]
     # With the GIL held for the whole call the ticker would stall; allow for a slow machine.
     assert len(inside) >= max(3, int((t1 - t0) / 0.001 / 20)), (len(inside), t1 - t0)
+
+
+def test_panic_becomes_asbuilt_error():
+    """A Rust panic must not reach Python as PanicException (a BaseException)."""
+    with pytest.raises(asbuilt.AsBuiltError, match="internal: test panic"):
+        asbuilt._native._test_panic()

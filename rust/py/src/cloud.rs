@@ -14,23 +14,25 @@ use crate::errors::{run, Failure, Fallible};
 
 /// Parses a unit name (`mm`, `m`, `in`, `ft`, `unknown` or the long names).
 pub fn parse_units(name: Option<&str>) -> Fallible<SourceUnits> {
-    let Some(name) = name else { return Ok(SourceUnits::Unknown) };
+    let Some(name) = name else {
+        return Ok(SourceUnits::Unknown);
+    };
     Ok(match name.trim().to_ascii_lowercase().as_str() {
         "mm" | "millimetre" | "millimeter" => SourceUnits::Millimetre,
         "m" | "metre" | "meter" => SourceUnits::Metre,
         "in" | "inch" => SourceUnits::Inch,
         "ft" | "foot" | "feet" => SourceUnits::Foot,
         "unknown" | "" => SourceUnits::Unknown,
-        other => {
-            return Err(Failure::Input(format!(
-                "units = {other:?}: expected one of \"mm\", \"m\", \"in\", \"ft\", \"unknown\" or None"
-            )))
-        }
+        other => return Err(Failure::Input(format!(
+            "units = {other:?}: expected one of \"mm\", \"m\", \"in\", \"ft\", \"unknown\" or None"
+        ))),
     })
 }
 
 fn parse_shift(shift: Option<&Bound<'_, PyAny>>) -> PyResult<GlobalShift> {
-    let Some(s) = shift else { return Ok(GlobalShift::Auto) };
+    let Some(s) = shift else {
+        return Ok(GlobalShift::Auto);
+    };
     if s.is_none() {
         return Ok(GlobalShift::Auto);
     }
@@ -45,11 +47,18 @@ fn parse_shift(shift: Option<&Bound<'_, PyAny>>) -> PyResult<GlobalShift> {
         };
     }
     let v: Vec<f64> = s.extract().map_err(|_| {
-        PyErr::from(Failure::Input("global_shift: expected \"auto\", \"off\" or three numbers (mm)".into()))
+        PyErr::from(Failure::Input(
+            "global_shift: expected \"auto\", \"off\" or three numbers (mm)".into(),
+        ))
     })?;
     match v.as_slice() {
-        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(GlobalShift::Fixed(Vector3::new(*x, *y, *z))),
-        _ => Err(Failure::Input(format!("global_shift = {v:?}: expected three finite numbers (mm)")).into()),
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => {
+            Ok(GlobalShift::Fixed(Vector3::new(*x, *y, *z)))
+        }
+        _ => Err(Failure::Input(format!(
+            "global_shift = {v:?}: expected three finite numbers (mm)"
+        ))
+        .into()),
     }
 }
 
@@ -64,14 +73,26 @@ struct Flat {
 fn flatten(loaded: Loaded) -> Flat {
     let c = &loaded.cloud;
     let points = c.points.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    let normals = c.normals.as_ref().map(|v| v.iter().flat_map(|n| [n.x, n.y, n.z]).collect());
-    let colors = c.colors.as_ref().map(|v| v.iter().flat_map(|c| *c).collect());
-    Flat { loaded, points, normals, colors }
+    let normals = c
+        .normals
+        .as_ref()
+        .map(|v| v.iter().flat_map(|n| [n.x, n.y, n.z]).collect());
+    let colors = c
+        .colors
+        .as_ref()
+        .map(|v| v.iter().flat_map(|c| *c).collect());
+    Flat {
+        loaded,
+        points,
+        normals,
+        colors,
+    }
 }
 
 fn nx3<'py, T: numpy::Element>(py: Python<'py>, v: Vec<T>) -> PyResult<Bound<'py, PyAny>> {
     let n = v.len() / 3;
-    let a = Array2::from_shape_vec((n, 3), v).map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?;
+    let a = Array2::from_shape_vec((n, 3), v)
+        .map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?;
     Ok(a.into_pyarray(py).into_any())
 }
 
@@ -97,25 +118,49 @@ pub fn read_cloud<'py>(
     format: Option<&str>,
     xyz_json: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mut params = ReadParams { units: parse_units(units)?, global_shift: parse_shift(global_shift)?, ..Default::default() };
+    let mut params = ReadParams {
+        units: parse_units(units)?,
+        global_shift: parse_shift(global_shift)?,
+        ..Default::default()
+    };
     params.format = match format {
         None => None,
         Some("ply") => Some(io::Format::Ply),
         Some("xyz") | Some("csv") | Some("txt") | Some("asc") => Some(io::Format::Xyz),
-        Some(other) => return Err(Failure::Input(format!("format = {other:?}: expected \"ply\", \"xyz\" or None")).into()),
+        Some(other) => {
+            return Err(Failure::Input(format!(
+                "format = {other:?}: expected \"ply\", \"xyz\" or None"
+            ))
+            .into())
+        }
     };
     if let Some(j) = xyz_json {
-        params.xyz = serde_json::from_str(j).map_err(|e| PyErr::from(Failure::Input(format!("xyz options: {e}"))))?;
+        params.xyz = serde_json::from_str(j)
+            .map_err(|e| PyErr::from(Failure::Input(format!("xyz options: {e}"))))?;
     }
     let flat = run(py, move || Ok(flatten(io::read_cloud(&path, &params)?)))?;
-    let Flat { loaded, points, normals, colors } = flat;
-    let Loaded { cloud, warnings, dropped_non_finite } = loaded;
+    let Flat {
+        loaded,
+        points,
+        normals,
+        colors,
+    } = flat;
+    let Loaded {
+        cloud,
+        warnings,
+        dropped_non_finite,
+    } = loaded;
 
     let d = PyDict::new(py);
     d.set_item("points", nx3(py, points)?)?;
     d.set_item("normals", normals.map(|v| nx3(py, v)).transpose()?)?;
     d.set_item("colors", colors.map(|v| nx3(py, v)).transpose()?)?;
-    d.set_item("intensity", cloud.intensity.map(|v| Array1::from_vec(v).into_pyarray(py)))?;
+    d.set_item(
+        "intensity",
+        cloud
+            .intensity
+            .map(|v| Array1::from_vec(v).into_pyarray(py)),
+    )?;
     let scalars = PyDict::new(py);
     for (name, v) in cloud.scalars {
         scalars.set_item(name, Array1::from_vec(v).into_pyarray(py))?;
@@ -131,7 +176,8 @@ pub fn read_cloud<'py>(
         sd.set_item("start", st.range.start)?;
         sd.set_item("stop", st.range.end)?;
         let m = to_row_major(&st.pose);
-        let pose = Array2::from_shape_vec((4, 4), m.to_vec()).map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?;
+        let pose = Array2::from_shape_vec((4, 4), m.to_vec())
+            .map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?;
         sd.set_item("pose", pose.into_pyarray(py))?;
         stations.append(sd)?;
     }
@@ -142,7 +188,11 @@ pub fn read_cloud<'py>(
     Ok(d)
 }
 
-fn rows3(name: &str, a: &PyReadonlyArray2<'_, f64>, n: Option<usize>) -> Fallible<Vec<Vector3<f64>>> {
+fn rows3(
+    name: &str,
+    a: &PyReadonlyArray2<'_, f64>,
+    n: Option<usize>,
+) -> Fallible<Vec<Vector3<f64>>> {
     let shape = a.shape();
     if shape.len() != 2 || shape[1] != 3 || n.is_some_and(|n| n != shape[0]) {
         return Err(Failure::Input(format!(
@@ -151,7 +201,10 @@ fn rows3(name: &str, a: &PyReadonlyArray2<'_, f64>, n: Option<usize>) -> Fallibl
         )));
     }
     let v = a.as_array();
-    Ok(v.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect())
+    Ok(v.rows()
+        .into_iter()
+        .map(|r| Vector3::new(r[0], r[1], r[2]))
+        .collect())
 }
 
 /// Writes a point cloud atomically (binary PLY for `.ply`, text for `.xyz .asc .txt .csv`).
@@ -184,9 +237,18 @@ pub fn write_cloud(
     if let Some(a) = &colors {
         let shape = a.shape();
         if shape != [n, 3] {
-            return Err(Failure::Input(format!("colors: expected shape ({n}, 3) uint8, got {shape:?}")).into());
+            return Err(Failure::Input(format!(
+                "colors: expected shape ({n}, 3) uint8, got {shape:?}"
+            ))
+            .into());
         }
-        cloud.colors = Some(a.as_array().rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect());
+        cloud.colors = Some(
+            a.as_array()
+                .rows()
+                .into_iter()
+                .map(|r| [r[0], r[1], r[2]])
+                .collect(),
+        );
     }
     if let Some(a) = &intensity {
         cloud.intensity = Some(a.as_array().to_vec());
@@ -201,6 +263,11 @@ pub fn write_cloud(
         SourceUnits::Unknown => SourceUnits::Millimetre,
         u => u,
     };
-    let params = WriteParams { units, apply_shift, overwrite, ..Default::default() };
+    let params = WriteParams {
+        units,
+        apply_shift,
+        overwrite,
+        ..Default::default()
+    };
     run(py, move || Ok(io::write_cloud(&path, &cloud, &params)?))
 }

@@ -7,11 +7,16 @@
 //! raises `AsBuiltError("internal: ...")`.
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyOSError};
 use pyo3::prelude::*;
-use pyo3::create_exception;
 
-create_exception!(asbuilt._native, AsBuiltError, PyException, "Base class of every AsBuilt error.");
+create_exception!(
+    asbuilt._native,
+    AsBuiltError,
+    PyException,
+    "Base class of every AsBuilt error."
+);
 create_exception!(
     asbuilt._native,
     InvalidInputError,
@@ -24,7 +29,12 @@ create_exception!(
     AsBuiltError,
     "OpenCASCADE failed (the message names the operation and the OCCT exception type)."
 );
-create_exception!(asbuilt._native, CancelledError, AsBuiltError, "The run was cancelled through its Progress.");
+create_exception!(
+    asbuilt._native,
+    CancelledError,
+    AsBuiltError,
+    "The run was cancelled through its Progress."
+);
 
 /// Every way a wrapped call can fail, converted to a Python exception by `From<Failure> for PyErr`.
 ///
@@ -66,9 +76,12 @@ impl From<Failure> for PyErr {
                     PyOSError::new_err(msg)
                 }
             }
-            Failure::Core(e @ (E::InvalidParam { .. } | E::InvalidInput { .. } | E::Parse { .. } | E::TooFewPoints { .. })) => {
-                InvalidInputError::new_err(e.to_string())
-            }
+            Failure::Core(
+                e @ (E::InvalidParam { .. }
+                | E::InvalidInput { .. }
+                | E::Parse { .. }
+                | E::TooFewPoints { .. }),
+            ) => InvalidInputError::new_err(e.to_string()),
             Failure::Core(E::Cancelled) => CancelledError::new_err("cancelled"),
             Failure::Core(e) => AsBuiltError::new_err(e.to_string()),
             Failure::Occt(e) => OcctError::new_err(e.to_string()),

@@ -12,6 +12,12 @@ mod errors;
 mod progress;
 mod shape;
 
+/// Panics inside a wrapped call (for the test that a panic arrives as `AsBuiltError`).
+#[pyfunction]
+fn _test_panic(py: Python<'_>) -> PyResult<()> {
+    errors::run(py, || -> errors::Fallible<()> { panic!("test panic from asbuilt._native") })
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
@@ -23,6 +29,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::roundtrip_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::design_summary, m)?)?;
+    m.add_function(wrap_pyfunction!(_test_panic, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

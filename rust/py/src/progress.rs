@@ -33,7 +33,11 @@ impl PyProgress {
         self.inner.is_cancelled()
     }
     fn __repr__(&self) -> String {
-        format!("Progress(fraction={:.3}, cancelled={})", self.inner.fraction(), self.inner.is_cancelled())
+        format!(
+            "Progress(fraction={:.3}, cancelled={})",
+            self.inner.fraction(),
+            self.inner.is_cancelled()
+        )
     }
 }
 

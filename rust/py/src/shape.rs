@@ -38,7 +38,9 @@ pub fn read_shape_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'p
     let json = run(py, move || {
         std::fs::metadata(&path).map_err(|e| asbuilt_core::Error::io(&path, e))?;
         if path.is_dir() {
-            return Err(asbuilt_core::Error::io(&path, std::io::Error::from_raw_os_error(21)).into());
+            return Err(
+                asbuilt_core::Error::io(&path, std::io::Error::from_raw_os_error(21)).into(),
+            );
         }
         let shape = Shape::read(&path)?;
         to_json(&shape.info()?)
@@ -52,7 +54,9 @@ pub fn read_shape_brep(py: Python<'_>, path: PathBuf) -> PyResult<String> {
     run(py, move || {
         std::fs::metadata(&path).map_err(|e| asbuilt_core::Error::io(&path, e))?;
         if path.is_dir() {
-            return Err(asbuilt_core::Error::io(&path, std::io::Error::from_raw_os_error(21)).into());
+            return Err(
+                asbuilt_core::Error::io(&path, std::io::Error::from_raw_os_error(21)).into(),
+            );
         }
         Ok(Shape::read(&path)?.to_brep_string()?)
     })
@@ -90,7 +94,10 @@ pub fn roundtrip_brep(
     let mut params = RoundtripParams::default();
     if let Some(t) = sew_tolerance {
         if !(t.is_finite() && t > 0.0) {
-            return Err(Failure::Input(format!("sew_tolerance = {t}: expected a positive length (mm)")).into());
+            return Err(Failure::Input(format!(
+                "sew_tolerance = {t}: expected a positive length (mm)"
+            ))
+            .into());
         }
         params.build.sew_tolerance = t;
     }
@@ -113,13 +120,22 @@ pub fn roundtrip_brep(
 /// `max_deviation` (mm, interior or boundary), `valid` (output passes BRepCheck), `closed`
 /// (every output solid closed).
 fn report_json(r: &asbuilt_occt::RoundtripReport) -> Result<String, Failure> {
-    let mut v = serde_json::to_value(r).map_err(|e| Failure::Internal(format!("serialising report: {e}")))?;
+    let mut v = serde_json::to_value(r)
+        .map_err(|e| Failure::Internal(format!("serialising report: {e}")))?;
     if let Some(m) = v.as_object_mut() {
         m.insert("faces_in".into(), r.input.faces.into());
         m.insert("faces_out".into(), r.output.faces.into());
-        m.insert("max_deviation".into(), r.max_interior_deviation.max(r.max_boundary_deviation).into());
+        m.insert(
+            "max_deviation".into(),
+            r.max_interior_deviation
+                .max(r.max_boundary_deviation)
+                .into(),
+        );
         m.insert("valid".into(), r.output_check.valid.into());
-        m.insert("closed".into(), (r.output_check.closed_solids == r.output_check.solids).into());
+        m.insert(
+            "closed".into(),
+            (r.output_check.closed_solids == r.output_check.solids).into(),
+        );
     }
     to_json(&v)
 }
@@ -131,7 +147,10 @@ fn report_json(r: &asbuilt_occt::RoundtripReport) -> Result<String, Failure> {
 pub fn design_summary<'py>(py: Python<'py>, brep: String) -> PyResult<Bound<'py, PyDict>> {
     let design = run(py, move || {
         let shape = parse_brep(&brep)?;
-        let opts = ExportOptions { mesh_deflection: 0.0, ..Default::default() };
+        let opts = ExportOptions {
+            mesh_deflection: 0.0,
+            ..Default::default()
+        };
         Ok(asbuilt_occt::export_design(&shape, &opts)?)
     })?;
     let d = PyDict::new(py);
@@ -140,12 +159,17 @@ pub fn design_summary<'py>(py: Python<'py>, brep: String) -> PyResult<Bound<'py,
         let fd = PyDict::new(py);
         fd.set_item("id", f.id)?;
         fd.set_item("name", format!("Face{}", f.id + 1))?;
-        let kind = serde_json::to_value(&f.kind).ok().and_then(|v| v.get("type").and_then(|t| t.as_str().map(String::from)));
+        let kind = serde_json::to_value(&f.kind)
+            .ok()
+            .and_then(|v| v.get("type").and_then(|t| t.as_str().map(String::from)));
         fd.set_item("kind", kind.unwrap_or_else(|| "unknown".into()))?;
         fd.set_item("reversed", f.reversed)?;
         fd.set_item("solid", f.solid)?;
         fd.set_item("wires", f.wires.len())?;
-        fd.set_item("trim_edges", f.wires.iter().map(|w| w.edges.len()).sum::<usize>())?;
+        fd.set_item(
+            "trim_edges",
+            f.wires.iter().map(|w| w.edges.len()).sum::<usize>(),
+        )?;
         fd.set_item("degree", (f.surface.degree_u, f.surface.degree_v))?;
         fd.set_item("poles", (f.surface.nu(), f.surface.nv()))?;
         fd.set_item("rational", f.surface.is_rational())?;
