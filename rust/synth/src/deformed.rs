@@ -128,8 +128,11 @@ fn compress(k: &[f64]) -> (Vec<f64>, Vec<u32>) {
     (knots, mults)
 }
 
-/// Inverse of the collocation matrix of `m` uniform parameters on [a, b].
-fn collocation(a: f64, b: f64, m: usize) -> Result<(Vec<f64>, Vec<f64>, nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>)> {
+/// Full knot vector, parameters and the LU factors of the collocation matrix.
+type Collocation = (Vec<f64>, Vec<f64>, nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>);
+
+/// The collocation matrix of `m` uniform parameters on [a, b], factored.
+fn collocation(a: f64, b: f64, m: usize) -> Result<Collocation> {
     let (k, t) = cubic_knots(a, b, m);
     let mut mat = DMatrix::zeros(m, m);
     for (i, &x) in t.iter().enumerate() {

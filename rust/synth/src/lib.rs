@@ -16,6 +16,8 @@
 //!
 //! Deterministic from the seed (ChaCha8 streams keyed by purpose, station and face), and
 //! independent of the thread count.
+// `!(x > 0.0)` is how NaN is rejected together with the out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 use std::path::Path;
 
 use asbuilt_core::design::Design;
