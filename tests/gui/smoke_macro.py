@@ -60,6 +60,29 @@ def main():
     result["scan_points"] = scan.PointCount if scan else 0
     result["undo_names"] = list(doc.UndoNames)
 
+    # A cancelled rebuild leaves the document as it was (a fresh source: no cached result).
+    import asbuilt
+
+    box = doc.addObject("Part::Box", "Box")
+    doc.recompute()
+    before, undos = sorted(o.Name for o in doc.Objects), doc.UndoCount
+    real_progress = asbuilt.Progress
+
+    def cancelled_progress():
+        p = real_progress()
+        p.cancel()
+        return p
+
+    asbuilt.Progress = cancelled_progress
+    try:
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Selection.addSelection(box)
+        FreeCADGui.runCommand("AsBuilt_Rebuild")
+    finally:
+        asbuilt.Progress = real_progress
+    result["cancel_unchanged"] = (sorted(o.Name for o in doc.Objects) == before and doc.UndoCount == undos)
+    doc.removeObject(box.Name)
+
     # Put the scan next to the part so both show in one picture.
     if scan is not None and rebuilt:
         bb = rebuilt[0].Shape.BoundBox

@@ -47,6 +47,7 @@ def test_gui_smoke(tmp_path):
     assert res["workbench"] == "AsBuiltWorkbench"
     assert res["rebuilt"] == 1 and res["rebuilt_faces"] == res["source_faces"] == 10 and res["valid"]
     assert res["scan_points"] == 204162
+    assert res["cancel_unchanged"]
     assert "AsBuilt: rebuild" in res["undo_names"] and "AsBuilt: import scan" in res["undo_names"]
 
     sys.path.insert(0, "/usr/lib/freecad-python3/lib")

@@ -206,3 +206,17 @@ def test_init_registers_import_types(bunny_ply):
         assert len(scans) == 1 and scans[0].PointCount == 40256
     finally:
         FreeCAD.closeDocument(d.Name)
+
+
+def test_import_intensity_as_grey_values(doc, tmp_path):
+    rng = np.random.default_rng(5)
+    pts = rng.uniform(0, 100, size=(300, 3))
+    inten = rng.uniform(0, 4000, size=300).astype(np.float32)
+    src = tmp_path / "lidar.ply"
+    asbuilt.write_cloud(src, pts, intensity=inten)
+    obj = scan.make_scan(str(src), doc, units="mm")
+    grey = np.array(obj.Display.Intensity)
+    assert len(grey) == 300 and grey.min() >= 0.0 and grey.max() <= 1.0
+    # Grey values follow the intensity order; the full-precision cloud keeps the raw values.
+    assert np.corrcoef(grey, inten)[0, 1] > 0.99
+    assert np.array_equal(scan.load_cloud(obj)["intensity"], inten)

@@ -77,8 +77,22 @@ def display_indices(n, limit):
     return np.unique(np.linspace(0, n - 1, limit).round().astype(np.int64))
 
 
-def _write_display_ply(path, points, colors):
-    """Binary float32 PLY (what ``Points.insert`` reads fastest), colours as uchar."""
+def grey_values(intensity):
+    """Intensity scaled to [0, 1] between its 1st and 99th percentiles (grey display)."""
+    import numpy as np
+
+    v = np.asarray(intensity, dtype=np.float64)
+    ok = np.isfinite(v)
+    if not ok.any():
+        return np.zeros(len(v), dtype=np.float32)
+    lo, hi = np.percentile(v[ok], [1.0, 99.0])
+    g = (v - lo) / (hi - lo) if hi > lo else np.full(len(v), 0.5)
+    return np.clip(np.nan_to_num(g, nan=0.0), 0.0, 1.0).astype(np.float32)
+
+
+def _write_display_ply(path, points, colors, grey=None):
+    """Binary float32 PLY (what ``Points.insert`` reads fastest): colours as uchar (gives the
+    feature a ``Color`` list), grey values as float ``intensity`` (an ``Intensity`` list)."""
     import numpy as np
 
     n = len(points)
@@ -88,11 +102,16 @@ def _write_display_ply(path, points, colors):
     if colors is not None:
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
         header += "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+    if grey is not None:
+        fields += [("intensity", "<f4")]
+        header += "property float intensity\n"
     header += "end_header\n"
     rec = np.zeros(n, dtype=fields)
     rec["x"], rec["y"], rec["z"] = points.astype(np.float32).T
     if colors is not None:
         rec["red"], rec["green"], rec["blue"] = colors.T
+    if grey is not None:
+        rec["intensity"] = grey
     with open(path, "wb") as f:
         f.write(header.encode("ascii"))
         f.write(rec.tobytes())
@@ -117,12 +136,15 @@ def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DIS
     label = label or os.path.splitext(os.path.basename(path))[0]
     pts = cloud["points"]
     colors = cloud.get("colors")
+    intensity = cloud.get("intensity")
+    grey = None if intensity is None else grey_values(intensity)
     idx = display_indices(len(pts), display_limit)
     if idx is not None:
         pts_d = pts[idx]
         colors_d = None if colors is None else colors[idx]
+        grey_d = None if grey is None else grey[idx]
     else:
-        pts_d, colors_d = pts, colors
+        pts_d, colors_d, grey_d = pts, colors, grey
     shift = FreeCAD.Vector(*cloud["shift"])
 
     created = []
@@ -130,7 +152,7 @@ def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DIS
         full = os.path.join(tmp, _safe(label) + ".ply")
         asbuilt.write_cloud(full, cloud, apply_shift=False)
         disp_path = os.path.join(tmp, _safe(label) + "_display.ply")
-        _write_display_ply(disp_path, pts_d, colors_d)
+        _write_display_ply(disp_path, pts_d, colors_d, grey_d)
         try:
             with transaction(doc, "AsBuilt: import scan"):
                 before = set(o.Name for o in doc.Objects)
@@ -159,8 +181,11 @@ def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DIS
                     from asbuilt_fc.viewproviders.scan import ViewProviderScan
 
                     ViewProviderScan(obj.ViewObject)
-                    if colors_d is not None and "Color" in disp.ViewObject.listDisplayModes():
+                    modes = disp.ViewObject.listDisplayModes()
+                    if colors_d is not None and "Color" in modes:
                         disp.ViewObject.DisplayMode = "Color"
+                    elif grey_d is not None and "Intensity" in modes:
+                        disp.ViewObject.DisplayMode = "Intensity"
                 obj.recompute()
                 if not obj.isValid():
                     raise asbuilt.AsBuiltError(obj.getStatusString())
