@@ -45,6 +45,17 @@ suite() { # suite NAME CMD... : run CMD, record PASS/FAIL and its time
   if [ "$rc" -eq 0 ]; then record "$name" PASS "$t0"; else record "$name" "FAIL (exit $rc)" "$t0"; fi
   return 0
 }
+cargo_test_with_totals() { # cargo test, then one line adding up its per-binary "test result:" lines
+  local log rc
+  log=$(mktemp)
+  cargo test --workspace --no-fail-fast 2>&1 | tee "$log"
+  rc=${PIPESTATUS[0]}
+  awk '/^test result:/ { n++; for (i = 1; i <= NF; i++) { if ($(i+1) ~ /^passed/) p += $i;
+         if ($(i+1) ~ /^failed/) f += $i; if ($(i+1) ~ /^ignored/) g += $i } }
+       END { printf "cargo test totals: %d passed, %d failed, %d ignored (%d test binaries)\n", p, f, g, n }' "$log"
+  rm -f "$log"
+  return "$rc"
+}
 skip() { names+=("$1"); results+=("SKIP ($2)"); secs+=("-"); }
 
 t_start=$(now)
@@ -63,7 +74,7 @@ if cargo nextest --version >/dev/null 2>&1; then
   suite "rust tests (cargo nextest)" cargo nextest run --workspace --no-fail-fast --no-tests=warn
   suite "rust doc tests (cargo test --doc)" cargo test --workspace --doc --no-fail-fast
 else
-  suite "rust tests (cargo test)" cargo test --workspace --no-fail-fast
+  suite "rust tests (cargo test)" cargo_test_with_totals
 fi
 
 # 3. Python tests with Debian's python (the one FreeCAD is built for).
