@@ -176,8 +176,9 @@ check_workspace() {
 }
 
 # Per-layer build times from cargo's --timings report (an HTML page with a JSON UNIT_DATA
-# table). "cpu" is the sum of the unit times of that layer (a build-script run of asbuilt-occt
-# is the C++ compile of cpp/), "done at" is when its last unit finished, from the build start.
+# table). "sum of units" adds the wall times of that layer's compile units (they overlap on
+# several cores; a build-script run of asbuilt-occt is the C++ compile of cpp/); "done at" is
+# when its last unit finished, counted from the start of the build.
 print_layer_times() {
   local dir=${CARGO_TARGET_DIR:-target}/cargo-timings
   [ -f "$dir/cargo-timing.html" ] || return 1
@@ -203,10 +204,10 @@ if not layers:
 order = ["third-party crates", "asbuilt-core", "asbuilt-occt", "asbuilt-synth", "asbuilt-py", "asbuilt-cli"]
 keys = [k for k in order if k in layers] + sorted(k for k in layers if k not in order)
 print("    per-layer build times (s; from cargo --timings):")
-print("      %-20s %6s %8s %13s %8s" % ("layer", "units", "cpu", "build script", "done at"))
+print("      %-20s %6s %13s %13s %8s" % ("layer", "units", "sum of units", "build script", "done at"))
 for k in keys:
     L = layers[k]
-    print("      %-20s %6d %8.1f %13s %8.1f" % (k, L["n"], L["cpu"],
+    print("      %-20s %6d %13.1f %13s %8.1f" % (k, L["n"], L["cpu"],
           ("%.1f" % L["script"]) if L["script"] else "-", L["end"]))
 PY
 }
