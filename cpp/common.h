@@ -51,10 +51,18 @@ struct ConvertedSurface {
   double ou0 = 0, ou1 = 1, ov0 = 0, ov1 = 1;  // original parameter box used for the map
   double su0 = 0, su1 = 1, sv0 = 0, sv1 = 1;  // its image on `nurbs`
   double nurbs_tolerance = 0;      // measured gap between nurbs and original
+  double uperiod = 0, vperiod = 0; // periods of the original surface (0: not periodic)
+  /// Multiples of the periods that bring the original (u, v) into the mapped box.
+  void wrap_offset(double u, double v, double &du, double &dv) const;
   /// (s, t) on `nurbs` for the original (u, v): Newton from the linear guess.
   void map_uv(double u, double v, double &s, double &t) const;
 };
 ConvertedSurface convert_face_surface(const TopoDS_Face &face);
+
+/// Non-periodic form with clamped ends (end multiplicity = degree + 1), same geometry.
+void clamp(Handle(Geom_BSplineSurface) &s);
+void clamp(Handle(Geom_BSplineCurve) &c);
+void clamp(Handle(Geom2d_BSplineCurve) &c);
 
 /// Local inversion of P on a surface / curve by Newton iteration from a start value, clamped
 /// to the bounds (the maps we invert are monotone and close to linear).

@@ -41,7 +41,8 @@ double distance_to_edges(const gp_Pnt &p, std::vector<EdgeCurve> &edges) {
 // Distance to a face's untrimmed surface; the extrema grid is built once per face.
 class SurfaceDistance {
  public:
-  explicit SurfaceDistance(const TopoDS_Face &f) : adaptor_(BRep_Tool::Surface(f)) {
+  explicit SurfaceDistance(const TopoDS_Face &f)
+      : adaptor_(BRep_Tool::Surface(f)), fallback_(BRep_Tool::Surface(f)) {
     double u0, u1, v0, v1;
     BRepTools::UVBounds(f, u0, u1, v0, v1);
     // A margin, so that points on the boundary find their foot inside the box.
@@ -58,12 +59,20 @@ class SurfaceDistance {
     if (!ext_.IsDone() || ext_.NbExt() == 0) return Precision::Infinite();
     double best = Precision::Infinite();
     for (int i = 1; i <= ext_.NbExt(); ++i) best = std::min(best, ext_.SquareDistance(i));
-    return std::sqrt(best);
+    best = std::sqrt(best);
+    if (best > 1e-9) {
+      // The grid search of Extrema can miss the nearest foot on free-form surfaces: confirm
+      // with ShapeAnalysis' slower, more thorough projection.
+      fallback_.ValueOfUV(p, 1e-12);
+      best = std::min(best, fallback_.Gap());
+    }
+    return best;
   }
 
  private:
   GeomAdaptor_Surface adaptor_;
   Extrema_ExtPS ext_;
+  ShapeAnalysis_Surface fallback_;
 };
 
 }  // namespace

@@ -181,6 +181,37 @@ Handle(Geom2d_BSplineCurve) curve2_from(const NurbsCurveData &d, const std::stri
   return curve_from<Geom2d_BSplineCurve, gp_Pnt2d, TColgp_Array1OfPnt2d>(d, what, 2);
 }
 
+// ---------------------------------------------------------------- clamped form
+
+// OCCT's SetUNotPeriodic keeps an unclamped knot vector (end multiplicities below degree + 1,
+// knots outside the domain); the core type, like most NURBS code, wants clamped ends.
+// Segment() to the domain re-knots the ends with full multiplicity and changes no geometry.
+// The domain is read before SetNotPeriodic: one full period from the first knot.
+void clamp(Handle(Geom_BSplineSurface) &s) {
+  double u0, u1, v0, v1;
+  s->Bounds(u0, u1, v0, v1);
+  // A periodic surface spans one period from its first knot, whatever Bounds() says.
+  if (s->IsUPeriodic()) u1 = u0 + s->UPeriod();
+  if (s->IsVPeriodic()) v1 = v0 + s->VPeriod();
+  if (s->IsUPeriodic()) s->SetUNotPeriodic();
+  if (s->IsVPeriodic()) s->SetVNotPeriodic();
+  const int du = s->UDegree(), dv = s->VDegree();
+  bool clamped = s->UMultiplicity(1) == du + 1 && s->UMultiplicity(s->NbUKnots()) == du + 1 &&
+                 s->VMultiplicity(1) == dv + 1 && s->VMultiplicity(s->NbVKnots()) == dv + 1;
+  if (!clamped) s->Segment(u0, u1, v0, v1);
+}
+
+template <class C>
+void clamp_curve(C &c) {
+  double t0 = c->FirstParameter(), t1 = c->LastParameter();
+  if (c->IsPeriodic()) t1 = t0 + c->Period();
+  if (c->IsPeriodic()) c->SetNotPeriodic();
+  const int d = c->Degree();
+  if (c->Multiplicity(1) != d + 1 || c->Multiplicity(c->NbKnots()) != d + 1) c->Segment(t0, t1);
+}
+void clamp(Handle(Geom_BSplineCurve) &c) { clamp_curve(c); }
+void clamp(Handle(Geom2d_BSplineCurve) &c) { clamp_curve(c); }
+
 // ---------------------------------------------------------------- local inversion
 
 void invert_on_surface(const Handle(Geom_Surface) &s, const gp_Pnt &p, double &u, double &v,
@@ -245,6 +276,19 @@ void ConvertedSurface::map_uv(double u, double v, double &s, double &t) const {
   invert_on_surface(nurbs, original->Value(u, v), s, t, su0, su1, sv0, sv1);
 }
 
+void ConvertedSurface::wrap_offset(double u, double v, double &du, double &dv) const {
+  auto off = [](double x, double lo, double hi, double per) {
+    if (per <= 0) return 0.0;
+    const double slack = 1e-9 * per;
+    double d = 0;
+    while (x + d < lo - slack) d += per;
+    while (x + d > hi + slack) d -= per;
+    return d;
+  };
+  du = off(u, ou0, ou1, uperiod);
+  dv = off(v, ov0, ov1, vperiod);
+}
+
 namespace {
 
 Handle(Geom_Surface) unwrap(Handle(Geom_Surface) s) {
@@ -258,10 +302,13 @@ Handle(Geom_Surface) unwrap(Handle(Geom_Surface) s) {
 }
 
 // The face's parameter box from its pcurves: the control polygons of their B-spline forms
-// bound the curves (convex hull), so the box is never too small.
-void pcurve_box(const TopoDS_Face &face, double &u0, double &u1, double &v0, double &v1) {
+// bound the curves (convex hull), so the box is never too small. On a periodic surface the
+// pcurves may sit in different periods; a seam, where there is one, fixes the period start.
+void pcurve_box(const TopoDS_Face &face, double &u0, double &u1, double &v0, double &v1,
+                double &seam_u, double &seam_v) {
   u0 = v0 = Precision::Infinite();
   u1 = v1 = -Precision::Infinite();
+  seam_u = seam_v = Precision::Infinite();
   for (TopExp_Explorer ex(face, TopAbs_EDGE); ex.More(); ex.Next()) {
     const TopoDS_Edge &e = TopoDS::Edge(ex.Current());
     double f, l;
@@ -269,12 +316,22 @@ void pcurve_box(const TopoDS_Face &face, double &u0, double &u1, double &v0, dou
     if (pc.IsNull()) fail("edge without a pcurve on its face");
     Handle(Geom2d_BSplineCurve) b =
         Geom2dConvert::CurveToBSplineCurve(new Geom2d_TrimmedCurve(pc, f, l));
+    double eu0 = Precision::Infinite(), eu1 = -eu0, ev0 = eu0, ev1 = -eu0;
     for (int i = 1; i <= b->NbPoles(); ++i) {
       gp_Pnt2d p = b->Pole(i);
-      u0 = std::min(u0, p.X());
-      u1 = std::max(u1, p.X());
-      v0 = std::min(v0, p.Y());
-      v1 = std::max(v1, p.Y());
+      eu0 = std::min(eu0, p.X());
+      eu1 = std::max(eu1, p.X());
+      ev0 = std::min(ev0, p.Y());
+      ev1 = std::max(ev1, p.Y());
+    }
+    u0 = std::min(u0, eu0);
+    u1 = std::max(u1, eu1);
+    v0 = std::min(v0, ev0);
+    v1 = std::max(v1, ev1);
+    if (BRep_Tool::IsClosed(e, face)) {
+      // A seam is an iso-line: constant u (or v) on both of its pcurves.
+      if (eu1 - eu0 < 1e-9) seam_u = std::min(seam_u, eu0);
+      if (ev1 - ev0 < 1e-9) seam_v = std::min(seam_v, ev0);
     }
   }
   if (u0 > u1) BRepTools::UVBounds(face, u0, u1, v0, v1);  // no edges: natural bounds
@@ -292,8 +349,6 @@ ConvertedSurface convert_face_surface(const TopoDS_Face &face) {
   if (auto b = Handle(Geom_BSplineSurface)::DownCast(basis)) {
     cs.kind = "bspline";
     cs.nurbs = Handle(Geom_BSplineSurface)::DownCast(b->Copy());
-    if (cs.nurbs->IsUPeriodic()) cs.nurbs->SetUNotPeriodic();
-    if (cs.nurbs->IsVPeriodic()) cs.nurbs->SetVNotPeriodic();
     cs.identity_map = true;
   } else if (Handle(Geom_BezierSurface)::DownCast(basis)) {
     cs.kind = "bspline";
@@ -306,21 +361,32 @@ ConvertedSurface convert_face_surface(const TopoDS_Face &face) {
     else if (basis->IsKind(STANDARD_TYPE(Geom_SphericalSurface))) cs.kind = "sphere";
     else if (basis->IsKind(STANDARD_TYPE(Geom_ToroidalSurface))) cs.kind = "torus";
     else cs.kind = "other";
-    double u0, u1, v0, v1;
-    pcurve_box(face, u0, u1, v0, v1);
-    // Never past the surface's own limits (a sphere ends at its poles), and at most one period.
+    double u0, u1, v0, v1, seam_u, seam_v;
+    pcurve_box(face, u0, u1, v0, v1, seam_u, seam_v);
+    // Never past the surface's own limits (a sphere ends at its poles), and at most one
+    // period, starting at the seam where there is one.
     double bu0, bu1, bv0, bv1;
     basis->Bounds(bu0, bu1, bv0, bv1);
+    // Snap a period start within rounding of a whole period: GeomConvert mis-converts a
+    // full period that starts at 4e-13 instead of 0.
+    auto snap = [](double x, double per) {
+      double r = std::round(x / per) * per;
+      return std::abs(x - r) < 1e-9 * per ? r : x;
+    };
     if (basis->IsUPeriodic()) {
-      double per = basis->UPeriod();
-      if (u1 - u0 >= per * (1 - 1e-9)) u1 = u0 + per;
+      cs.uperiod = basis->UPeriod();
+      if (seam_u < Precision::Infinite()) u0 = seam_u;
+      u0 = snap(u0, cs.uperiod);
+      if (u1 - u0 >= cs.uperiod * (1 - 1e-9) || seam_u < Precision::Infinite()) u1 = u0 + cs.uperiod;
     } else {
       u0 = std::max(u0, bu0);
       u1 = std::min(u1, bu1);
     }
     if (basis->IsVPeriodic()) {
-      double per = basis->VPeriod();
-      if (v1 - v0 >= per * (1 - 1e-9)) v1 = v0 + per;
+      cs.vperiod = basis->VPeriod();
+      if (seam_v < Precision::Infinite()) v0 = seam_v;
+      v0 = snap(v0, cs.vperiod);
+      if (v1 - v0 >= cs.vperiod * (1 - 1e-9) || seam_v < Precision::Infinite()) v1 = v0 + cs.vperiod;
     } else {
       v0 = std::max(v0, bv0);
       v1 = std::min(v1, bv1);
@@ -339,9 +405,8 @@ ConvertedSurface convert_face_surface(const TopoDS_Face &face) {
       if (!approx.HasResult()) fail("surface " + cs.occt_type + " cannot be converted to NURBS");
       cs.nurbs = approx.Surface();
     }
-    if (cs.nurbs->IsUPeriodic()) cs.nurbs->SetUNotPeriodic();
-    if (cs.nurbs->IsVPeriodic()) cs.nurbs->SetVNotPeriodic();
   }
+  clamp(cs.nurbs);
   cs.nurbs->Bounds(cs.su0, cs.su1, cs.sv0, cs.sv1);
   if (cs.identity_map) {
     cs.ou0 = cs.su0; cs.ou1 = cs.su1; cs.ov0 = cs.sv0; cs.ov1 = cs.sv1;

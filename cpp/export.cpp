@@ -74,7 +74,7 @@ ConvertedEdge convert_edge(const TopoDS_Edge &e) {
     if (!approx.HasResult()) fail("edge curve cannot be converted to NURBS");
     ce.nurbs = approx.Curve();
   }
-  if (ce.nurbs->IsPeriodic()) ce.nurbs->SetNotPeriodic();
+  clamp(ce.nurbs);
   ce.n0 = ce.nurbs->FirstParameter();
   ce.n1 = ce.nurbs->LastParameter();
   return ce;
@@ -145,7 +145,7 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
   if (cs.identity_map || cs.kind == "plane") {
     Handle(Geom2d_BSplineCurve) b =
         Geom2dConvert::CurveToBSplineCurve(new Geom2d_TrimmedCurve(pc, pf, pl));
-    if (b->IsPeriodic()) b->SetNotPeriodic();
+    clamp(b);
     if (std::abs(b->FirstParameter() - ce.n0) < 1e-12 * (1 + std::abs(ce.n0)) &&
         std::abs(b->LastParameter() - ce.n1) < 1e-12 * (1 + std::abs(ce.n1))) {
       bool in_domain = true;
@@ -169,10 +169,16 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
   // are smooth between breakpoints (knots of the edge's NURBS curve, crossings of the
   // surface's knot lines) but may kink there, so each piece is interpolated on its own and
   // the pieces are joined C0.
+  // A pcurve in another period of a periodic surface is moved into the mapped box.
+  double shift_u = 0, shift_v = 0;
+  {
+    gp_Pnt2d mid = pc->Value(0.5 * (pf + pl));
+    cs.wrap_offset(mid.X(), mid.Y(), shift_u, shift_v);
+  }
   auto sample = [&](double tau, gp_Pnt2d &st, double &tp) {
     gp_Pnt2d uv = pc->Value(tau);
     double s, t;
-    cs.map_uv(uv.X(), uv.Y(), s, t);
+    cs.map_uv(uv.X() + shift_u, uv.Y() + shift_v, s, t);
     st = gp_Pnt2d(s, t);
     tp = ce.degenerate ? tau : edge_param(ce, tau);
   };
@@ -180,6 +186,24 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
     return ce.last == ce.first ? pf : pf + (t - ce.first) / (ce.last - ce.first) * (pl - pf);
   };
   std::vector<double> breaks{pf, pl};
+  // Knots of the original pcurve and edge curve: their derivatives may jump there.
+  auto add_knots = [&](const TColStd_Array1OfReal &knots, double a, double b, bool is_edge_param) {
+    for (int k = knots.Lower(); k <= knots.Upper(); ++k) {
+      double x = knots(k);
+      if (x <= a || x >= b) continue;
+      breaks.push_back(is_edge_param ? (ce.last == ce.first ? pf : pf + (x - ce.first) / (ce.last - ce.first) * (pl - pf)) : x);
+    }
+  };
+  {
+    Handle(Geom2d_Curve) base2 = pc;
+    while (auto t = Handle(Geom2d_TrimmedCurve)::DownCast(base2)) base2 = t->BasisCurve();
+    if (auto b = Handle(Geom2d_BSplineCurve)::DownCast(base2)) add_knots(b->Knots(), pf, pl, false);
+    if (!ce.degenerate) {
+      Handle(Geom_Curve) base3 = ce.original;
+      while (auto t = Handle(Geom_TrimmedCurve)::DownCast(base3)) base3 = t->BasisCurve();
+      if (auto b = Handle(Geom_BSplineCurve)::DownCast(base3)) add_knots(b->Knots(), ce.first, ce.last, true);
+    }
+  }
   if (!ce.degenerate)
     for (int k = 2; k < ce.nurbs->NbKnots(); ++k) {
       double kp = ce.nurbs->Knot(k);
@@ -232,6 +256,11 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
   pieces.back() = pl;
 
   gap = 0;
+  if (getenv("ASBUILT_DEBUG3")) {
+    fprintf(stderr, "pieces (pf %.17g pl %.17g, edge %.17g %.17g -> %.17g %.17g):", pf, pl, ce.first, ce.last, ce.n0, ce.n1);
+    for (double b : pieces) fprintf(stderr, " %.17g", b);
+    fprintf(stderr, "\n");
+  }
   std::vector<Handle(Geom2d_BSplineCurve)> pieces_made;
   for (size_t p = 0; p + 1 < pieces.size(); ++p) {
     const double a = pieces[p], b = pieces[p + 1];
@@ -252,6 +281,11 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
         par->SetValue(k + 1, tp);
       }
       if (!monotone) fail("pcurve parameter map is not monotone");
+      if (getenv("ASBUILT_DEBUG3")) for (int k = 1; k <= n; ++k) if (pts->Value(k).Distance(pts->Value(k+1)) < 1e-12) {
+        double tau = a + (b - a) * (k-1) / n; gp_Pnt2d uv = pc->Value(tau);
+        fprintf(stderr, "collapse k %d tau %g uv %g %g (+%g) st %g %g box %g %g %g %g nurbs %g %g %g %g\n", k, tau, uv.X(), uv.Y(), shift_u, pts->Value(k).X(), pts->Value(k).Y(), cs.ou0, cs.ou1, cs.ov0, cs.ov1, cs.su0, cs.su1, cs.sv0, cs.sv1);
+        for (int j = 0; j <= 10; ++j) { gp_Pnt2d q = pc->Value(pf + (pl - pf) * j / 10); fprintf(stderr, "   %g %g\n", q.X(), q.Y()); }
+        fprintf(stderr, "   type %s\n", pc->DynamicType()->Name()); break; }
       Geom2dAPI_Interpolate interp(pts, par, Standard_False, 1e-15);
       interp.Perform();
       if (!interp.IsDone()) fail("pcurve interpolation failed");
@@ -415,6 +449,7 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
     fd.reversed = F.Orientation() == TopAbs_REVERSED;
     fd.solid = solid_of[i];
     fd.tolerance = BRep_Tool::Tolerance(F);
+    std::string step = "converting its surface";
     try {
       ConvertedSurface cs = convert_face_surface(F);
       fd.kind = cs.kind;
@@ -445,6 +480,8 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
         for (TopoDS_Iterator it(w); it.More(); it.Next()) {
           const TopoDS_Edge &e = TopoDS::Edge(it.Value());
           int ei = edges.FindIndex(e);
+          step = "pcurve of Edge" + std::to_string(ei) + " on the " + cs.kind + " (" +
+                 (cedges[ei].degenerate ? std::string("degenerate") : cedges[ei].original->DynamicType()->Name()) + ")";
           EdgeUseData use;
           use.edge = ei - 1;
           use.reversed = e.Orientation() == TopAbs_REVERSED;
@@ -463,6 +500,7 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
         fd.wires.push_back(std::move(wd));
       }
 
+      step = "tessellation";
       if (opt.mesh_deflection > 0) {
         const TopoDS_Face &MF = TopoDS::Face(mesh_faces(i));
         TopLoc_Location loc;
@@ -477,7 +515,9 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
             double s = 0, t = 0;
             if (tri->HasUVNodes()) {
               gp_Pnt2d uv = tri->UVNode(n);
-              cs.map_uv(uv.X(), uv.Y(), s, t);
+              double du, dv;
+              cs.wrap_offset(uv.X(), uv.Y(), du, dv);
+              cs.map_uv(uv.X() + du, uv.Y() + dv, s, t);
             }
             fd.mesh_uv.push_back(s);
             fd.mesh_uv.push_back(t);
@@ -493,10 +533,10 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
         }
       }
     } catch (const Standard_Failure &x) {
-      fail(where + ": " + x.DynamicType()->Name() + ": " +
+      fail(where + ", " + step + ": " + x.DynamicType()->Name() + ": " +
            (x.GetMessageString() ? x.GetMessageString() : ""));
     } catch (const std::exception &x) {
-      fail(where + ": " + x.what());
+      fail(where + ", " + step + ": " + x.what());
     }
     out.faces.push_back(std::move(fd));
   }

@@ -17,6 +17,8 @@ struct Cli {
 enum Command {
     /// Rebuild a design from its exact NURBS data and report how faithful the copy is.
     Roundtrip(cmd::roundtrip::RoundtripArgs),
+    /// Generate a synthetic design + scan case with its ground truth.
+    Synth(cmd::synth::SynthArgs),
     /// Print sub-shape counts and validity of a STEP/IGES/BREP file as JSON.
     Info(cmd::info::InfoArgs),
 }
@@ -26,6 +28,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),
+        Command::Synth(a) => cmd::synth::run(a),
     };
     match result {
         Ok(code) => code,

@@ -7,12 +7,14 @@
 //! arrives here as an error naming the OCCT exception type.
 #![warn(missing_docs)]
 
+mod agreement;
 mod convert;
 pub(crate) mod ffi;
 pub mod modeling;
 mod roundtrip;
 mod shape;
 
+pub use agreement::{nurbs_agreement, Agreement};
 pub use convert::{build_shape, export_design, BuildParams, ExportOptions};
 pub use roundtrip::{roundtrip, FaceFailure, RoundtripParams, RoundtripReport};
 pub use shape::{CadFormat, CheckReport, Shape, ShapeInfo};

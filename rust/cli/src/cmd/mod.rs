@@ -1,6 +1,7 @@
 //! One module per verb.
 pub mod info;
 pub mod roundtrip;
+pub mod synth;
 
 /// Error type of the verbs: anything displayable, printed once by `main`.
 pub type CmdResult = Result<std::process::ExitCode, Box<dyn std::error::Error>>;
