@@ -31,3 +31,4 @@ fn core_nurbs_agrees_with_occt_on_real_step_files() {
         assert!(a.worst_distance <= 1e-7, "{f}: NURBS {:.2e} mm off Face{:?}", a.worst_distance, a.worst_distance_face);
     }
 }
+
