@@ -26,6 +26,7 @@ class Shape {
   TopoDS_Shape shape;
 };
 
+void set_occt_console(bool verbose);
 std::unique_ptr<Shape> read_step(rust::Str path);
 std::unique_ptr<Shape> read_iges(rust::Str path);
 std::unique_ptr<Shape> read_brep(rust::Str path);
@@ -39,7 +40,7 @@ ShapeInfo shape_info(const Shape &shape);
 CheckReport check_shape(const Shape &shape);
 DesignData export_design(const Shape &shape, const ExportOptions &options);
 std::unique_ptr<Shape> build_shape(const DesignData &design, double sew_tolerance,
-                                   BuildReport &report);
+                                   bool share_edges, BuildReport &report);
 rust::Vec<FaceDeviation> compare_faces(const Shape &original, const Shape &rebuilt,
                                        rust::Slice<const int32_t> face_map, uint32_t samples);
 rust::Vec<double> eval_exported_surface(const Shape &shape, uint32_t face,

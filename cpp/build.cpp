@@ -1,4 +1,4 @@
-// build_shape: faces rebuilt from plain NURBS data + trim loops, sewn per solid.
+// build_shape: faces rebuilt from plain NURBS data + trim loops, joined per solid.
 #include "common.h"
 
 #include <BRepBuilderAPI_MakeSolid.hxx>
@@ -21,28 +21,37 @@
 namespace asbuilt {
 namespace {
 
-// One face with its own edges and vertices; neighbours are joined afterwards by sewing,
-// exactly as independently fitted as-built faces will be.
-TopoDS_Face build_face(const DesignData &d, const FaceData &fd) {
+// Vertices and edges made so far. With `shared`, one TopoDS_Edge per design edge carries the
+// pcurves of every face that uses it (the design's own topology, nothing left to sew); without,
+// each face gets its own edges and neighbours are joined by sewing, as independently fitted
+// faces must be.
+struct Made {
+  bool shared = true;
+  std::map<uint32_t, TopoDS_Vertex> vertices;
+  std::map<uint32_t, TopoDS_Edge> edges;
+};
+
+TopoDS_Face build_face(const DesignData &d, const FaceData &fd, Made &made_shared) {
   const std::string where = "Face" + std::to_string(fd.id + 1);
   Handle(Geom_BSplineSurface) surf = surface_from(fd.surface, where + " surface");
   BRep_Builder B;
   TopoDS_Face F;
   B.MakeFace(F, surf, std::max(fd.tolerance, Precision::Confusion()));
+  Made local;
+  Made &made = made_shared.shared ? made_shared : local;
 
-  std::map<uint32_t, TopoDS_Vertex> verts;
   auto vertex = [&](uint32_t vi) {
-    auto it = verts.find(vi);
-    if (it != verts.end()) return it->second;
+    auto it = made.vertices.find(vi);
+    if (it != made.vertices.end()) return it->second;
     if (vi >= d.vertices.size()) fail(where + ": vertex index " + std::to_string(vi) + " out of range");
     const VertexData &v = d.vertices[vi];
     TopoDS_Vertex V;
     B.MakeVertex(V, gp_Pnt(v.x, v.y, v.z), std::max(v.tolerance, Precision::Confusion()));
-    verts[vi] = V;
+    made.vertices[vi] = V;
     return V;
   };
 
-  // Collect the pcurves of each edge on this face first: a seam has two.
+  // The pcurves of each edge on this face: a seam has two.
   struct Uses {
     Handle(Geom2d_BSplineCurve) forward, reversed;
     double gap = 0;
@@ -58,20 +67,26 @@ TopoDS_Face build_face(const DesignData &d, const FaceData &fd) {
       x.gap = std::max(x.gap, u.pcurve_error);
     }
 
-  std::map<uint32_t, TopoDS_Edge> made;
   for (auto &[ei, x] : uses) {
     const EdgeData &ed = d.edges[ei];
-    const double tol = std::max({ed.tolerance, 2 * x.gap, Precision::Confusion()});
+    // The original tolerance, unless the recomputed pcurve needs more (reported upstream).
+    const double tol = std::max({ed.tolerance, x.gap, Precision::Confusion()});
+    auto it = made.edges.find(ei);
     TopoDS_Edge E;
-    if (ed.degenerate || !ed.has_curve) {
-      B.MakeEdge(E);
-      B.Degenerated(E, Standard_True);
+    if (it != made.edges.end()) {
+      E = it->second;
+      if (BRep_Tool::Tolerance(E) < tol) B.UpdateEdge(E, tol);
     } else {
-      B.MakeEdge(E, curve3_from(ed.curve, where + " Edge" + std::to_string(ei + 1)), tol);
+      if (ed.degenerate || !ed.has_curve) {
+        B.MakeEdge(E);
+        B.Degenerated(E, Standard_True);
+      } else {
+        B.MakeEdge(E, curve3_from(ed.curve, where + " Edge" + std::to_string(ei + 1)), tol);
+      }
+      B.Add(E, vertex(ed.v0).Oriented(TopAbs_FORWARD));
+      B.Add(E, vertex(ed.v1).Oriented(TopAbs_REVERSED));
+      made.edges[ei] = E;
     }
-    TopoDS_Vertex V0 = vertex(ed.v0), V1 = vertex(ed.v1);
-    B.Add(E, V0.Oriented(TopAbs_FORWARD));
-    B.Add(E, V1.Oriented(TopAbs_REVERSED));
     if (!x.forward.IsNull() && !x.reversed.IsNull())
       B.UpdateEdge(E, x.forward, x.reversed, F, tol);
     else
@@ -79,13 +94,12 @@ TopoDS_Face build_face(const DesignData &d, const FaceData &fd) {
     B.Range(E, ed.first, ed.last);
     B.SameParameter(E, Standard_True);
     B.SameRange(E, Standard_True);
-    made[ei] = E;
   }
   for (const WireData &w : fd.wires) {
     TopoDS_Wire W;
     B.MakeWire(W);
     for (const EdgeUseData &u : w.edges)
-      B.Add(W, made[u.edge].Oriented(u.reversed ? TopAbs_REVERSED : TopAbs_FORWARD));
+      B.Add(W, made.edges[u.edge].Oriented(u.reversed ? TopAbs_REVERSED : TopAbs_FORWARD));
     W.Closed(BRep_Tool::IsClosed(W));
     B.Add(F, W);
   }
@@ -95,16 +109,19 @@ TopoDS_Face build_face(const DesignData &d, const FaceData &fd) {
 
 }  // namespace
 
-std::unique_ptr<Shape> build_shape(const DesignData &d, double sew_tolerance, BuildReport &report) {
+std::unique_ptr<Shape> build_shape(const DesignData &d, double sew_tolerance, bool share_edges,
+                                   BuildReport &report) {
   if (!(sew_tolerance > 0)) fail("build: sew tolerance must be > 0");
   report.face_map.clear();
   report.failures.clear();
   std::vector<TopoDS_Face> built(d.faces.size());
   std::map<int, std::vector<size_t>> groups;  // solid index (-1: free faces) -> faces
+  Made made;
+  made.shared = share_edges;
   for (size_t i = 0; i < d.faces.size(); ++i) {
     const FaceData &fd = d.faces[i];
     try {
-      built[i] = build_face(d, fd);
+      built[i] = build_face(d, fd, made);
       groups[fd.solid].push_back(i);
     } catch (const Standard_Failure &x) {
       report.failures.push_back(rust::String("Face" + std::to_string(fd.id + 1) + ": " +

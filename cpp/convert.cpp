@@ -19,6 +19,8 @@
 #include <Geom_Plane.hxx>
 #include <Geom_RectangularTrimmedSurface.hxx>
 #include <Geom_SphericalSurface.hxx>
+#include <Geom_SurfaceOfRevolution.hxx>
+#include <Geom_ElementarySurface.hxx>
 #include <Geom_ToroidalSurface.hxx>
 #include <Precision.hxx>
 #include <TColStd_Array1OfInteger.hxx>
@@ -392,8 +394,28 @@ ConvertedSurface convert_face_surface(const TopoDS_Face &face) {
       v1 = std::min(v1, bv1);
     }
     cs.ou0 = u0; cs.ou1 = u1; cs.ov0 = v0; cs.ov1 = v1;
+    // GeomConvert mis-converts a full period that does not start at 0 (0.2 mm off on a
+    // cylinder starting at 5.75 rad in bug27453). A surface of revolution about an axis is
+    // rotated instead, so that its period starts at 0: S_rot(u, v) = S(u + u0, v).
+    Handle(Geom_Surface) to_convert = cs.original;
+    double cu0 = u0, cu1 = u1;
+    if (basis->IsUPeriodic() && std::abs((u1 - u0) - cs.uperiod) < 1e-12 * cs.uperiod && u0 != 0) {
+      Handle(Geom_Surface) rot = Handle(Geom_Surface)::DownCast(basis->Copy());
+      if (auto el = Handle(Geom_ElementarySurface)::DownCast(rot)) {
+        const gp_Ax3 &ax = el->Position();
+        el->Rotate(gp_Ax1(ax.Location(), ax.Direction()), ax.Direct() ? u0 : -u0);
+        to_convert = el;
+      } else if (auto rev = Handle(Geom_SurfaceOfRevolution)::DownCast(rot)) {
+        rev->Rotate(rev->Axis(), u0);
+        to_convert = rev;
+      }
+      if (to_convert != cs.original) {
+        cu0 = 0;
+        cu1 = cs.uperiod;
+      }
+    }
     Handle(Geom_RectangularTrimmedSurface) trimmed =
-        new Geom_RectangularTrimmedSurface(cs.original, u0, u1, v0, v1);
+        new Geom_RectangularTrimmedSurface(to_convert, cu0, cu1, v0, v1);
     try {
       cs.nurbs = GeomConvert::SurfaceToBSplineSurface(trimmed);
     } catch (const Standard_Failure &) {
@@ -422,6 +444,10 @@ ConvertedSurface convert_face_surface(const TopoDS_Face &face) {
       worst = std::max(worst, cs.original->Value(u, v).Distance(cs.nurbs->Value(s, t)));
     }
   cs.nurbs_tolerance = worst;
+  const double size = cs.original->Value(cs.ou0, cs.ov0).Distance(gp_Pnt()) + 1.0;
+  if (worst > 1e-7 * std::max(1.0, size / 1000))
+    fail("the NURBS form of this " + cs.kind + " is " + std::to_string(worst) +
+         " mm off the surface (OCCT conversion failed)");
   return cs;
 }
 

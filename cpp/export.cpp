@@ -141,28 +141,34 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
   double pf, pl;
   Handle(Geom2d_Curve) pc = BRep_Tool::CurveOnSurface(e, f, pf, pl);
   if (pc.IsNull()) fail("edge has no pcurve on the face");
-  // 1. Exact: the same conversion applied to the pcurve keeps it in step with the edge.
+  // How far the original pcurve already is from its edge (within the edge tolerance): a
+  // recomputed pcurve is judged against the edge, and need not be closer than the original.
+  double original_gap = 0;
+  if (!ce.degenerate)
+    for (int k = 0; k <= 64; ++k) {
+      double t = pf + (pl - pf) * k / 64;
+      gp_Pnt2d uv = pc->Value(t);
+      double te = ce.first + (t - pf) / (pl - pf) * (ce.last - ce.first);
+      original_gap = std::max(original_gap, cs.original->Value(uv.X(), uv.Y()).Distance(ce.original->Value(te)));
+    }
+  const double accept = tol + original_gap;
+  // 1. Exact: where the surface keeps its parameters (B-splines, planes) and the pcurve
+  // converts with the same parameter map as the edge, its NURBS form is the answer.
   if (cs.identity_map || cs.kind == "plane") {
     Handle(Geom2d_BSplineCurve) b =
         Geom2dConvert::CurveToBSplineCurve(new Geom2d_TrimmedCurve(pc, pf, pl));
     clamp(b);
-    if (std::abs(b->FirstParameter() - ce.n0) < 1e-12 * (1 + std::abs(ce.n0)) &&
-        std::abs(b->LastParameter() - ce.n1) < 1e-12 * (1 + std::abs(ce.n1))) {
-      bool in_domain = true;
-      for (int i = 1; i <= b->NbPoles() && in_domain; ++i) {
-        gp_Pnt2d p = b->Pole(i);
-        in_domain = p.X() >= cs.su0 - 1e-12 && p.X() <= cs.su1 + 1e-12 &&
-                    p.Y() >= cs.sv0 - 1e-12 && p.Y() <= cs.sv1 + 1e-12;
-      }
-      if (in_domain && (cs.identity_map || ce.degenerate)) {
-        gap = pcurve_gap(cs.nurbs, b, ce, 64);
-        if (gap <= tol) return b;
-      }
-      if (in_domain && !cs.identity_map) {
-        // Plane: GeomConvert keeps the plane's parameters; verify rather than assume.
-        gap = pcurve_gap(cs.nurbs, b, ce, 64);
-        if (gap <= tol) return b;
-      }
+    const double su = 1e-7 * (cs.su1 - cs.su0), sv = 1e-7 * (cs.sv1 - cs.sv0);
+    bool in_domain = std::abs(b->FirstParameter() - ce.n0) < 1e-12 * (1 + std::abs(ce.n0)) &&
+                     std::abs(b->LastParameter() - ce.n1) < 1e-12 * (1 + std::abs(ce.n1));
+    for (int i = 1; i <= b->NbPoles() && in_domain; ++i) {
+      gp_Pnt2d p = b->Pole(i);
+      in_domain = p.X() >= cs.su0 - su && p.X() <= cs.su1 + su && p.Y() >= cs.sv0 - sv &&
+                  p.Y() <= cs.sv1 + sv;
+    }
+    if (in_domain) {
+      gap = pcurve_gap(cs.nurbs, b, ce, 64);
+      if (gap <= accept) return b;
     }
   }
   // 2. Interpolate mapped samples (s, t) = map(pcurve(τ)) at t' = edge_param(τ). The maps
@@ -243,12 +249,6 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
     cross(kv, 2);
   }
   std::sort(breaks.begin(), breaks.end());
-  if (getenv("ASBUILT_DEBUG2")) {
-    fprintf(stderr, "breaks:"); for (double b : breaks) fprintf(stderr, " %g", b);
-    fprintf(stderr, "\n C' knots:"); if (!ce.degenerate) for (int k = 1; k <= ce.nurbs->NbKnots(); ++k) fprintf(stderr, " %g", ce.nurbs->Knot(k));
-    fprintf(stderr, "\n S' uknots:"); for (int k = 1; k <= cs.nurbs->NbUKnots(); ++k) fprintf(stderr, " %g", cs.nurbs->UKnot(k));
-    fprintf(stderr, " orig box %g %g  edge %g %g pc %g %g\n", cs.ou0, cs.ou1, ce.first, ce.last, pf, pl);
-  }
   const double min_gap = 1e-9 * std::max(1.0, std::abs(pl - pf));
   std::vector<double> pieces;
   for (double b : breaks)
@@ -256,11 +256,6 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
   pieces.back() = pl;
 
   gap = 0;
-  if (getenv("ASBUILT_DEBUG3")) {
-    fprintf(stderr, "pieces (pf %.17g pl %.17g, edge %.17g %.17g -> %.17g %.17g):", pf, pl, ce.first, ce.last, ce.n0, ce.n1);
-    for (double b : pieces) fprintf(stderr, " %.17g", b);
-    fprintf(stderr, "\n");
-  }
   std::vector<Handle(Geom2d_BSplineCurve)> pieces_made;
   for (size_t p = 0; p + 1 < pieces.size(); ++p) {
     const double a = pieces[p], b = pieces[p + 1];
@@ -281,36 +276,33 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
         par->SetValue(k + 1, tp);
       }
       if (!monotone) fail("pcurve parameter map is not monotone");
-      if (getenv("ASBUILT_DEBUG3")) for (int k = 1; k <= n; ++k) if (pts->Value(k).Distance(pts->Value(k+1)) < 1e-12) {
-        double tau = a + (b - a) * (k-1) / n; gp_Pnt2d uv = pc->Value(tau);
-        fprintf(stderr, "collapse k %d tau %g uv %g %g (+%g) st %g %g box %g %g %g %g nurbs %g %g %g %g\n", k, tau, uv.X(), uv.Y(), shift_u, pts->Value(k).X(), pts->Value(k).Y(), cs.ou0, cs.ou1, cs.ov0, cs.ov1, cs.su0, cs.su1, cs.sv0, cs.sv1);
-        for (int j = 0; j <= 10; ++j) { gp_Pnt2d q = pc->Value(pf + (pl - pf) * j / 10); fprintf(stderr, "   %g %g\n", q.X(), q.Y()); }
-        fprintf(stderr, "   type %s\n", pc->DynamicType()->Name()); break; }
       Geom2dAPI_Interpolate interp(pts, par, Standard_False, 1e-15);
       interp.Perform();
       if (!interp.IsDone()) fail("pcurve interpolation failed");
       Handle(Geom2d_BSplineCurve) c = interp.Curve();
-      // Check between the samples, where the interpolant is least accurate.
+      // Check between the samples, where the interpolant is least accurate, against the
+      // mapped data (the 3-D gap to the edge is measured once the pieces are joined).
       double worst = 0;
       for (int k = 0; k < n; ++k) {
         double tau = a + (b - a) * (k + 0.5) / n, tp;
         gp_Pnt2d st;
         sample(tau, st, tp);
-        gp_Pnt truth = cs.original->Value(pc->Value(tau).X(), pc->Value(tau).Y());
         gp_Pnt2d got = c->Value(tp);
-        worst = std::max(worst, truth.Distance(cs.nurbs->Value(got.X(), got.Y())));
+        worst = std::max(worst, cs.nurbs->Value(st.X(), st.Y()).Distance(cs.nurbs->Value(got.X(), got.Y())));
       }
       if (worst < best_gap) {
         best_gap = worst;
         best = c;
       }
-      if (getenv("ASBUILT_DEBUG2")) fprintf(stderr, "  piece %zu [%g,%g] n %d worst %.3e\n", p, a, b, n, worst);
       if (worst <= tol) break;
     }
     gap = std::max(gap, best_gap);
     pieces_made.push_back(best);
   }
-  return join_c0(pieces_made);
+  Handle(Geom2d_BSplineCurve) joined = join_c0(pieces_made);
+  // Reported against the edge curve itself, as BRepCheck will judge it.
+  gap = ce.degenerate ? gap : std::max(gap, pcurve_gap(cs.nurbs, joined, ce, 64 * static_cast<int>(pieces_made.size())));
+  return joined;
 }
 
 void frame_of(const gp_Ax3 &ax, rust::Vec<double> &out) {
@@ -486,15 +478,11 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
           use.edge = ei - 1;
           use.reversed = e.Orientation() == TopAbs_REVERSED;
           use.seam = BRep_Tool::IsClosed(e, Ff);
-          double gap = 0, dummy0, dummy1;
+          double gap = 0;
           Handle(Geom2d_BSplineCurve) pc =
               convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance, gap);
           use.pcurve = curve2_data(pc);
           use.pcurve_error = gap;
-          if (getenv("ASBUILT_DEBUG") && gap > opt.pcurve_tolerance)
-            fprintf(stderr, "DEBUG %s Edge%d kind %s curve %s pcurve %s gap %.3e poles %d\n", where.c_str(), ei, cs.kind.c_str(),
-                    cedges[ei].degenerate ? "degenerate" : cedges[ei].original->DynamicType()->Name(),
-                    BRep_Tool::CurveOnSurface(e, Ff, dummy0, dummy1)->DynamicType()->Name(), gap, pc->NbPoles());
           wd.edges.push_back(std::move(use));
         }
         fd.wires.push_back(std::move(wd));

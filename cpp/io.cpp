@@ -12,6 +12,9 @@
 #include <IGESControl_Reader.hxx>
 #include <IGESControl_Writer.hxx>
 #include <Interface_Static.hxx>
+#include <Message.hxx>
+#include <Message_Messenger.hxx>
+#include <Message_Printer.hxx>
 #include <STEPControl_Reader.hxx>
 #include <STEPControl_Writer.hxx>
 #include <TopExp.hxx>
@@ -79,6 +82,12 @@ std::unique_ptr<Shape> non_null(const TopoDS_Shape &s, const std::string &what) 
 }
 
 }  // namespace
+
+void set_occt_console(bool verbose) {
+  const Handle(Message_Messenger) &m = Message::DefaultMessenger();
+  for (Message_SequenceOfPrinters::Iterator it(m->Printers()); it.More(); it.Next())
+    it.Value()->SetTraceLevel(verbose ? Message_Info : Message_Fail);
+}
 
 std::unique_ptr<Shape> read_step(rust::Str path) {
   std::string p(path);

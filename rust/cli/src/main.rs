@@ -9,6 +9,9 @@ mod cmd;
 #[derive(Parser)]
 #[command(name = "asbuilt", version, about = "Scan-to-CAD inspection and as-built modelling")]
 struct Cli {
+    /// Let OCCT print its transfer statistics (they go to stdout, mixed with JSON output).
+    #[arg(long, global = true)]
+    occt_verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -25,6 +28,9 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = asbuilt_occt::set_occt_console(cli.occt_verbose) {
+        eprintln!("asbuilt: warning: {e}");
+    }
     let result = match &cli.command {
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),

@@ -33,13 +33,18 @@ impl Default for ExportOptions {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct BuildParams {
-    /// `BRepBuilderAPI_Sewing` tolerance (mm). Default 1e-4.
+    /// `BRepBuilderAPI_Sewing` tolerance (mm), for what the faces do not already share.
+    /// Default 1e-4.
     pub sew_tolerance: f64,
+    /// Build one edge per design edge, carrying the pcurves of all its faces (the design's
+    /// topology; exact when the faces meet on the edge curve). False: every face gets its own
+    /// edges and sewing joins them (independently fitted faces). Default true.
+    pub share_edges: bool,
 }
 
 impl Default for BuildParams {
     fn default() -> Self {
-        BuildParams { sew_tolerance: 1e-4 }
+        BuildParams { sew_tolerance: 1e-4, share_edges: true }
     }
 }
 
@@ -67,11 +72,12 @@ pub fn export_design(shape: &Shape, options: &ExportOptions) -> Result<Design> {
 }
 
 /// Rebuilds a shape from design data: one face per design face from its NURBS surface and
-/// trim loops, sewn per solid; closed shells of solids become solids again.
+/// trim loops, joined per solid (shared edges and/or sewing, see [`BuildParams`]); closed
+/// shells of solids become solids again.
 pub fn build_shape(design: &Design, params: &BuildParams) -> Result<(Shape, BuildReport)> {
     let data = design_to_ffi(design);
     let mut rep = ffi::BuildReport::default();
-    let shape = ffi::build_shape(&data, params.sew_tolerance, &mut rep)
+    let shape = ffi::build_shape(&data, params.sew_tolerance, params.share_edges, &mut rep)
         .map_err(|e| OcctError::from_cxx("build shape", e))?;
     let report = BuildReport {
         face_map: rep.face_map.iter().map(|&i| u32::try_from(i).ok()).collect(),

@@ -168,6 +168,10 @@ pub(crate) mod ffi {
         /// An OCCT `TopoDS_Shape` owned by C++.
         type Shape;
 
+        /// Routes OCCT's console messages (STEP/IGES statistics, warnings) to stderr, or
+        /// mutes everything below failures. Process-wide: only the CLI calls it, never FreeCAD.
+        fn set_occt_console(verbose: bool) -> Result<()>;
+
         fn read_step(path: &str) -> Result<UniquePtr<Shape>>;
         fn read_iges(path: &str) -> Result<UniquePtr<Shape>>;
         fn read_brep(path: &str) -> Result<UniquePtr<Shape>>;
@@ -183,6 +187,7 @@ pub(crate) mod ffi {
         fn build_shape(
             design: &DesignData,
             sew_tolerance: f64,
+            share_edges: bool,
             report: &mut BuildReport,
         ) -> Result<UniquePtr<Shape>>;
         fn compare_faces(

@@ -38,5 +38,11 @@ impl OcctError {
     }
 }
 
+/// Mutes OCCT's console chatter (STEP/IGES transfer statistics) below failures, or restores
+/// it. Process-wide: for the CLI, whose stdout carries JSON; FreeCAD keeps its own settings.
+pub fn set_occt_console(verbose: bool) -> Result<()> {
+    ffi::ffi::set_occt_console(verbose).map_err(|e| OcctError::from_cxx("set OCCT console", e))
+}
+
 /// Result with [`OcctError`].
 pub type Result<T, E = OcctError> = std::result::Result<T, E>;

@@ -115,7 +115,7 @@ pub fn build_deformed(
     let fit = fit_error.iter().copied().fold(0.0, f64::max);
     let sew_tolerance = (3.0 * max_gap + 2.0 * fit).max(1e-4);
     let mut report = DeformedReport { fit_error, max_edge_gap: max_gap, sew_tolerance, ..Default::default() };
-    match asbuilt_occt::build_shape(&data, &asbuilt_occt::BuildParams { sew_tolerance }) {
+    match asbuilt_occt::build_shape(&data, &asbuilt_occt::BuildParams { sew_tolerance, share_edges: false }) {
         Ok((shape, build)) => {
             report.failures = build.failures;
             match shape.check() {

@@ -14,6 +14,10 @@ pub struct RoundtripArgs {
     /// Sewing tolerance (mm).
     #[arg(long, default_value_t = RoundtripParams::default().build.sew_tolerance)]
     pub sew_tolerance: f64,
+    /// Give every face its own edges and join them by sewing alone, as for independently
+    /// fitted faces (default: one edge per design edge, shared by its faces).
+    #[arg(long)]
+    pub sew_only: bool,
     /// Largest interior deviation still called faithful (mm).
     #[arg(long, default_value_t = RoundtripParams::default().interior_tolerance)]
     pub interior_tolerance: f64,
@@ -28,6 +32,7 @@ pub fn run(args: &RoundtripArgs) -> super::CmdResult {
     let input = Shape::read(&args.input)?;
     let mut params = RoundtripParams::default();
     params.build.sew_tolerance = args.sew_tolerance;
+    params.build.share_edges = !args.sew_only;
     params.interior_tolerance = args.interior_tolerance;
     let (output, report) = roundtrip(&input, &params)?;
     output.write(&args.output)?;
