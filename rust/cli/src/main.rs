@@ -18,6 +18,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the main job on an embedded default (synthetic design + scan): writes the rebuilt
+    /// STEP and a summary.
+    Demo(cmd::demo::DemoArgs),
     /// Rebuild a design from its exact NURBS data and report how faithful the copy is.
     Roundtrip(cmd::roundtrip::RoundtripArgs),
     /// Generate a synthetic design + scan case with its ground truth.
@@ -32,6 +35,7 @@ fn main() -> ExitCode {
         eprintln!("asbuilt: warning: {e}");
     }
     let result = match &cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Synth(a) => cmd::synth::run(a),

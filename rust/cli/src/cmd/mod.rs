@@ -1,4 +1,5 @@
 //! One module per verb.
+pub mod demo;
 pub mod info;
 pub mod roundtrip;
 pub mod synth;
