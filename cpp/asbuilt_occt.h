@@ -27,6 +27,7 @@ class Shape {
 };
 
 void set_occt_console(bool verbose);
+void catch_occt_signals();
 std::unique_ptr<Shape> read_step(rust::Str path);
 std::unique_ptr<Shape> read_iges(rust::Str path);
 std::unique_ptr<Shape> read_brep(rust::Str path);

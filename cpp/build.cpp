@@ -1,6 +1,8 @@
 // build_shape: faces rebuilt from plain NURBS data + trim loops, joined per solid.
 #include "common.h"
 
+#include <Standard_ErrorHandler.hxx>
+
 #include <BRepBuilderAPI_MakeSolid.hxx>
 #include <BRepBuilderAPI_Sewing.hxx>
 #include <BRepLib.hxx>
@@ -29,7 +31,15 @@ struct Made {
   bool shared = true;
   std::map<uint32_t, TopoDS_Vertex> vertices;
   std::map<uint32_t, TopoDS_Edge> edges;
+  // Edges whose pcurves stray from the edge curve by more than its tolerance (source data that
+  // is not same-parameter): OCCT's BRepLib::SameParameter makes them consistent afterwards.
+  std::map<uint32_t, double> not_same_parameter;
 };
+
+void same_parameter(Made &made) {
+  for (auto &[ei, tol] : made.not_same_parameter) BRepLib::SameParameter(made.edges[ei], tol);
+  made.not_same_parameter.clear();
+}
 
 TopoDS_Face build_face(const DesignData &d, const FaceData &fd, Made &made_shared) {
   const std::string where = "Face" + std::to_string(fd.id + 1);
@@ -92,8 +102,13 @@ TopoDS_Face build_face(const DesignData &d, const FaceData &fd, Made &made_share
     else
       B.UpdateEdge(E, x.forward.IsNull() ? x.reversed : x.forward, F, tol);
     B.Range(E, ed.first, ed.last);
-    B.SameParameter(E, Standard_True);
     B.SameRange(E, Standard_True);
+    if (x.gap > ed.tolerance) {
+      B.SameParameter(E, Standard_False);
+      made.not_same_parameter[ei] = ed.tolerance;
+    } else if (!made.not_same_parameter.count(ei)) {
+      B.SameParameter(E, Standard_True);
+    }
   }
   for (const WireData &w : fd.wires) {
     TopoDS_Wire W;
@@ -103,6 +118,7 @@ TopoDS_Face build_face(const DesignData &d, const FaceData &fd, Made &made_share
     W.Closed(BRep_Tool::IsClosed(W));
     B.Add(F, W);
   }
+  if (!made_shared.shared) same_parameter(made);
   F.Orientation(fd.reversed ? TopAbs_REVERSED : TopAbs_FORWARD);
   return F;
 }
@@ -111,6 +127,7 @@ TopoDS_Face build_face(const DesignData &d, const FaceData &fd, Made &made_share
 
 std::unique_ptr<Shape> build_shape(const DesignData &d, double sew_tolerance, bool share_edges,
                                    BuildReport &report) {
+  OCC_CATCH_SIGNALS
   if (!(sew_tolerance > 0)) fail("build: sew tolerance must be > 0");
   report.face_map.clear();
   report.failures.clear();
@@ -132,6 +149,7 @@ std::unique_ptr<Shape> build_shape(const DesignData &d, double sew_tolerance, bo
     }
   }
 
+  same_parameter(made);
   BRep_Builder B;
   TopoDS_Compound result;
   B.MakeCompound(result);

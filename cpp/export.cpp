@@ -1,6 +1,8 @@
 // export_design: every face of a shape as exact NURBS + trim loops + tessellation + adjacency.
 #include "common.h"
 
+#include <Standard_ErrorHandler.hxx>
+
 #include <BRepAdaptor_Surface.hxx>
 #include <BRepBuilderAPI_Copy.hxx>
 #include <BRepLProp_SLProps.hxx>
@@ -362,6 +364,7 @@ uint32_t continuity_of(const TopoDS_Edge &e, const std::vector<TopoDS_Face> &fac
 }  // namespace
 
 DesignData export_design(const Shape &shape, const ExportOptions &opt) {
+  OCC_CATCH_SIGNALS
   const TopoDS_Shape &S = shape.shape;
   if (S.IsNull()) fail("export: null shape");
   DesignData out;

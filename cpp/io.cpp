@@ -12,6 +12,8 @@
 #include <IGESControl_Reader.hxx>
 #include <IGESControl_Writer.hxx>
 #include <Interface_Static.hxx>
+#include <OSD.hxx>
+#include <Standard_ErrorHandler.hxx>
 #include <Message.hxx>
 #include <Message_Messenger.hxx>
 #include <Message_Printer.hxx>
@@ -83,6 +85,11 @@ std::unique_ptr<Shape> non_null(const TopoDS_Shape &s, const std::string &what) 
 
 }  // namespace
 
+void catch_occt_signals() {
+  static std::once_flag once;
+  std::call_once(once, [] { OSD::SetSignal(Standard_False); });
+}
+
 void set_occt_console(bool verbose) {
   const Handle(Message_Messenger) &m = Message::DefaultMessenger();
   for (Message_SequenceOfPrinters::Iterator it(m->Printers()); it.More(); it.Next())
@@ -90,6 +97,9 @@ void set_occt_console(bool verbose) {
 }
 
 std::unique_ptr<Shape> read_step(rust::Str path) {
+  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
+  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
+  OCC_CATCH_SIGNALS
   std::string p(path);
   require_readable_file(p, "STEP");
   std::lock_guard<std::mutex> guard(static_settings_lock);
@@ -102,6 +112,9 @@ std::unique_ptr<Shape> read_step(rust::Str path) {
 }
 
 std::unique_ptr<Shape> read_iges(rust::Str path) {
+  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
+  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
+  OCC_CATCH_SIGNALS
   std::string p(path);
   require_readable_file(p, "IGES");
   std::lock_guard<std::mutex> guard(static_settings_lock);
@@ -114,6 +127,9 @@ std::unique_ptr<Shape> read_iges(rust::Str path) {
 }
 
 std::unique_ptr<Shape> read_brep(rust::Str path) {
+  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
+  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
+  OCC_CATCH_SIGNALS
   std::string p(path);
   require_readable_file(p, "BREP");
   TopoDS_Shape s;
@@ -123,6 +139,9 @@ std::unique_ptr<Shape> read_brep(rust::Str path) {
 }
 
 std::unique_ptr<Shape> read_brep_string(rust::Str data) {
+  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
+  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
+  OCC_CATCH_SIGNALS
   if (data.size() == 0) fail("BREP string: empty");
   std::istringstream in(std::string(data.data(), data.size()));
   TopoDS_Shape s;

@@ -31,7 +31,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Err(e) = asbuilt_occt::set_occt_console(cli.occt_verbose) {
+    if let Err(e) = asbuilt_occt::catch_occt_signals().and_then(|_| asbuilt_occt::set_occt_console(cli.occt_verbose)) {
         eprintln!("asbuilt: warning: {e}");
     }
     let result = match &cli.command {

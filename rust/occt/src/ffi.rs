@@ -171,6 +171,9 @@ pub(crate) mod ffi {
         /// Routes OCCT's console messages (STEP/IGES statistics, warnings) to stderr, or
         /// mutes everything below failures. Process-wide: only the CLI calls it, never FreeCAD.
         fn set_occt_console(verbose: bool) -> Result<()>;
+        /// Installs OCCT's signal handlers (`OSD::SetSignal`), once per process, so that a
+        /// crash inside OCCT on a malformed file becomes an error instead of killing the process.
+        fn catch_occt_signals() -> Result<()>;
 
         fn read_step(path: &str) -> Result<UniquePtr<Shape>>;
         fn read_iges(path: &str) -> Result<UniquePtr<Shape>>;

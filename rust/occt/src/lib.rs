@@ -44,5 +44,12 @@ pub fn set_occt_console(verbose: bool) -> Result<()> {
     ffi::ffi::set_occt_console(verbose).map_err(|e| OcctError::from_cxx("set OCCT console", e))
 }
 
+/// Makes a segmentation fault inside OCCT (seen on truncated IGES files) an `Err` of the
+/// bridge call instead of the end of the process: installs OCCT's signal handlers once
+/// (`OSD::SetSignal`, the same FreeCAD installs). Idempotent.
+pub fn catch_occt_signals() -> Result<()> {
+    ffi::ffi::catch_occt_signals().map_err(|e| OcctError::from_cxx("catch OCCT signals", e))
+}
+
 /// Result with [`OcctError`].
 pub type Result<T, E = OcctError> = std::result::Result<T, E>;

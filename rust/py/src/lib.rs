@@ -21,6 +21,9 @@ fn _test_panic(py: Python<'_>) -> PyResult<()> {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
+    // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes an OcctError of
+    // the call instead of taking FreeCAD down (the bridge wraps readers in OCC_CATCH_SIGNALS).
+    asbuilt_occt::catch_occt_signals().map_err(|e| errors::OcctError::new_err(e.to_string()))?;
     m.add_class::<progress::PyProgress>()?;
     m.add_function(wrap_pyfunction!(cloud::read_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::write_cloud, m)?)?;
