@@ -39,6 +39,7 @@ rust::String write_brep_string(const Shape &shape);
 
 ShapeInfo shape_info(const Shape &shape);
 CheckReport check_shape(const Shape &shape);
+std::unique_ptr<Shape> occt_nurbs_convert(const Shape &shape);
 DesignData export_design(const Shape &shape, const ExportOptions &options);
 std::unique_ptr<Shape> build_shape(const DesignData &design, double sew_tolerance,
                                    bool share_edges, BuildReport &report);

@@ -6,6 +6,7 @@
 #include <BRepCheck_ListOfStatus.hxx>
 #include <BRepCheck_Result.hxx>
 #include <BRepTools.hxx>
+#include <BRepBuilderAPI_NurbsConvert.hxx>
 #include <BRep_Builder.hxx>
 #include <BRep_Tool.hxx>
 #include <IFSelect_ReturnStatus.hxx>
@@ -276,6 +277,14 @@ CheckReport check_shape(const Shape &shape) {
     if (closed) rep.closed_solids++;
   }
   return rep;
+}
+
+std::unique_ptr<Shape> occt_nurbs_convert(const Shape &shape) {
+  OCC_CATCH_SIGNALS
+  if (shape.shape.IsNull()) fail("NurbsConvert: null shape");
+  BRepBuilderAPI_NurbsConvert conv(shape.shape, Standard_True);
+  if (!conv.IsDone()) fail("BRepBuilderAPI_NurbsConvert: not done");
+  return std::make_unique<Shape>(conv.Shape());
 }
 
 TopoDS_Face face_at(const TopoDS_Shape &shape, uint32_t index, TopTools_IndexedMapOfShape &faces) {

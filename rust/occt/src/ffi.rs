@@ -186,6 +186,9 @@ pub(crate) mod ffi {
 
         fn shape_info(shape: &Shape) -> Result<ShapeInfo>;
         fn check_shape(shape: &Shape) -> Result<CheckReport>;
+        /// OCCT's own whole-shape conversion, `BRepBuilderAPI_NurbsConvert`: the baseline the
+        /// round trip is compared with.
+        fn occt_nurbs_convert(shape: &Shape) -> Result<UniquePtr<Shape>>;
         fn export_design(shape: &Shape, options: &ExportOptions) -> Result<DesignData>;
         fn build_shape(
             design: &DesignData,

@@ -21,6 +21,8 @@ pub struct RoundtripParams {
     pub samples: u32,
     /// Largest interior deviation still called faithful (mm). Default 1e-7.
     pub interior_tolerance: f64,
+    /// Also convert with OCCT's `BRepBuilderAPI_NurbsConvert` and check that. Default false.
+    pub baseline: bool,
 }
 
 impl Default for RoundtripParams {
@@ -30,6 +32,7 @@ impl Default for RoundtripParams {
             build: BuildParams::default(),
             samples: 12,
             interior_tolerance: 1e-7,
+            baseline: false,
         }
     }
 }
@@ -73,6 +76,11 @@ pub struct RoundtripReport {
     /// True when every face came through within tolerance, the face count is kept, closed
     /// solids stay closed and the output is no less valid than the input.
     pub faithful: bool,
+    /// The baseline: BRepCheck of OCCT's own `BRepBuilderAPI_NurbsConvert` of the input (None
+    /// when not requested or when it threw; the message is in `baseline_error`).
+    pub baseline_nurbs_convert: Option<CheckReport>,
+    /// Why the baseline conversion failed, when it did.
+    pub baseline_error: Option<String>,
     /// Wall time of each step (s): export, build, check, compare.
     pub seconds: std::collections::BTreeMap<String, f64>,
 }
@@ -184,6 +192,14 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams) -> Result<(Shape, Roun
             }
         }
     }
+    let (baseline_nurbs_convert, baseline_error) = if params.baseline {
+        match input.occt_nurbs_convert().and_then(|s| s.check()) {
+            Ok(c) => (Some(c), None),
+            Err(e) => (None, Some(e.to_string())),
+        }
+    } else {
+        (None, None)
+    };
     let input_info = input.info()?;
     let output_info = output.info()?;
     let faithful = failures.is_empty()
@@ -204,6 +220,8 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams) -> Result<(Shape, Roun
         max_boundary_excess: if devs.is_empty() { 0.0 } else { report_dev.2 },
         failures,
         faithful,
+        baseline_nurbs_convert,
+        baseline_error,
         seconds,
     };
     Ok((output, report))

@@ -168,6 +168,12 @@ impl Shape {
         })
     }
 
+    /// OCCT's own conversion of the whole shape to NURBS (`BRepBuilderAPI_NurbsConvert`), the
+    /// baseline [`crate::roundtrip`] is measured against.
+    pub fn occt_nurbs_convert(&self) -> Result<Shape> {
+        ffi::occt_nurbs_convert(self.raw()).map(Shape::from_ptr).map_err(|e| OcctError::from_cxx("NurbsConvert", e))
+    }
+
     /// OCCT's own `D2` evaluation of the NURBS that [`crate::export_design`] gives for face
     /// `face`, at each (u, v): 18 numbers per pair (point, Su, Sv, Suu, Svv, Suv).
     pub fn eval_exported_surface(&self, face: u32, uv: &[f64]) -> Result<Vec<f64>> {

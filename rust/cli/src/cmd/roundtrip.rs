@@ -18,6 +18,9 @@ pub struct RoundtripArgs {
     /// fitted faces (default: one edge per design edge, shared by its faces).
     #[arg(long)]
     pub sew_only: bool,
+    /// Also run OCCT's own BRepBuilderAPI_NurbsConvert on the input and report its BRepCheck.
+    #[arg(long)]
+    pub baseline: bool,
     /// Largest interior deviation still called faithful (mm).
     #[arg(long, default_value_t = RoundtripParams::default().interior_tolerance)]
     pub interior_tolerance: f64,
@@ -33,6 +36,7 @@ pub fn run(args: &RoundtripArgs) -> super::CmdResult {
     let mut params = RoundtripParams::default();
     params.build.sew_tolerance = args.sew_tolerance;
     params.build.share_edges = !args.sew_only;
+    params.baseline = args.baseline;
     params.interior_tolerance = args.interior_tolerance;
     let (output, report) = roundtrip(&input, &params)?;
     output.write(&args.output)?;
