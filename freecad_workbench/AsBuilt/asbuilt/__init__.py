@@ -36,6 +36,7 @@ from ._native import AsBuiltError, CancelledError, InvalidInputError, OcctError,
 
 __all__ = [
     "AsBuiltError",
+    "synth",
     "InvalidInputError",
     "OcctError",
     "CancelledError",
@@ -166,6 +167,19 @@ def design_summary(brep):
     FreeCAD ``FaceN``, ``kind``, ``reversed``, ``solid``, ``wires``, NURBS ``degree``/``poles``,
     ``rational``, ``nurbs_tolerance``, ``uv_bounds``) and ``edges``/``vertices``/``solids``."""
     return _native.design_summary(_brep_text(brep))
+
+
+def synth(case, seed, out_dir, params=None):
+    """Write the synthetic test case ``case`` (``"machined"``, ``"nozzle"`` or ``"inlet"``)
+    made from ``seed`` into ``out_dir``: design.step/.brep, deformed.step, scan.ply,
+    station_NN.ply, truth.csv and truth.json (same files as ``asbuilt synth``).
+
+    :param params: optional dict, a full case parameter set overriding the preset.
+    :returns: the truth summary (dict): poses, station origins, targets, statistics.
+    :raises InvalidInputError: unknown case or bad parameters.
+    """
+    text = _native.synth(case, int(seed), str(out_dir), None if params is None else _json.dumps(params))
+    return _json.loads(text)
 
 
 def _brep_text(brep):

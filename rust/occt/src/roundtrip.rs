@@ -8,6 +8,7 @@ use crate::convert::{build_shape, export_design, BuildParams, ExportOptions};
 use crate::ffi::ffi;
 use crate::shape::{CheckReport, ShapeInfo};
 use crate::{OcctError, Result, Shape};
+use asbuilt_core::Progress;
 
 /// Parameters of [`roundtrip`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -87,13 +88,23 @@ pub struct RoundtripReport {
 
 /// Design → [`asbuilt_core::design::Design`] → rebuilt shape, compared with the original.
 ///
+/// `progress` advances through the four steps (export, build, check, compare) and is polled
+/// between them: a cancel stops the run with an error before the next step.
+///
 /// # Errors
-/// Only when the export or build fails as a whole; face-level problems are reported in
-/// [`RoundtripReport::failures`] and make `faithful` false.
-pub fn roundtrip(input: &Shape, params: &RoundtripParams) -> Result<(Shape, RoundtripReport)> {
+/// When the export or build fails as a whole, or on cancellation; face-level problems are
+/// reported in [`RoundtripReport::failures`] and make `faithful` false.
+pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -> Result<(Shape, RoundtripReport)> {
     if !(params.interior_tolerance > 0.0) || !(params.build.sew_tolerance > 0.0) {
         return Err(OcctError::new("roundtrip", "tolerances must be > 0"));
     }
+    let cancelled = || OcctError::new("roundtrip", "cancelled");
+    let step = |p: &Progress| {
+        p.advance(1);
+        p.check().map_err(|_| cancelled())
+    };
+    progress.start(4);
+    progress.check().map_err(|_| cancelled())?;
     let mut seconds = std::collections::BTreeMap::new();
     let mut lap = {
         let mut t = Instant::now();
@@ -104,15 +115,19 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams) -> Result<(Shape, Roun
     };
     let design = export_design(input, &params.export)?;
     lap("export", &mut seconds);
+    step(progress)?;
     let (output, build) = build_shape(&design, &params.build)?;
     lap("build", &mut seconds);
+    step(progress)?;
     let input_check = input.check()?;
     let output_check = output.check()?;
     lap("check", &mut seconds);
+    step(progress)?;
     let map: Vec<i32> = build.face_map.iter().map(|f| f.map_or(-1, |i| i as i32)).collect();
     let devs = ffi::compare_faces(input.raw(), output.raw(), &map, params.samples)
         .map_err(|e| OcctError::from_cxx("compare faces", e))?;
     lap("compare", &mut seconds);
+    progress.advance(1);
 
     let mut failures: Vec<FaceFailure> = build
         .failures

@@ -11,7 +11,7 @@ fn real(rel: &str) -> PathBuf {
 
 fn check(file: &str, faces: u32, closed_solids: u32) {
     let input = Shape::read(real(file)).unwrap();
-    let (output, r) = roundtrip(&input, &RoundtripParams::default()).unwrap();
+    let (output, r) = roundtrip(&input, &RoundtripParams::default(), &asbuilt_core::Progress::new()).unwrap();
     eprintln!(
         "{file}: {} faces, interior {:.1e} mm, boundary {:.1e} mm, pcurve {:.1e} mm, {:?}",
         r.output.faces, r.max_interior_deviation, r.max_boundary_deviation, r.max_pcurve_error, r.seconds
@@ -62,4 +62,13 @@ fn source_edges_that_are_not_same_parameter() {
     // linkrods: pcurves up to 1.4e-4 mm off edges of tolerance 3.5e-5 (valid only because the
     // edges are flagged not same-parameter); the rebuild must keep that honest.
     check("step/linkrods.step", 37, 1);
+}
+
+#[test]
+fn a_cancelled_round_trip_stops_with_an_error() {
+    let input = Shape::read(real("step/screw.step")).unwrap();
+    let progress = asbuilt_core::Progress::new();
+    progress.cancel();
+    let e = roundtrip(&input, &RoundtripParams::default(), &progress).err().expect("cancelled");
+    assert!(e.to_string().contains("cancelled"), "{e}");
 }

@@ -11,6 +11,7 @@ mod cloud;
 mod errors;
 mod progress;
 mod shape;
+mod synth;
 
 /// Panics inside a wrapped call (for the test that a panic arrives as `AsBuiltError`).
 #[pyfunction]
@@ -32,6 +33,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::roundtrip_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::design_summary, m)?)?;
+    m.add_function(wrap_pyfunction!(synth::synth, m)?)?;
     m.add_function(wrap_pyfunction!(_test_panic, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -103,16 +103,13 @@ pub fn roundtrip_brep(
     }
     let progress = shared(progress);
     run(py, move || {
-        progress.start(3);
+        progress.check()?;
         let shape = parse_brep(&brep)?;
-        progress.advance(1);
-        progress.check()?;
-        let (out, report) = asbuilt_occt::roundtrip(&shape, &params)?;
-        progress.advance(1);
-        progress.check()?;
-        let text = out.to_brep_string()?;
-        progress.advance(1);
-        Ok((text, report_json(&report)?))
+        // The round trip itself advances `progress` through its steps and polls its cancel flag.
+        let result = asbuilt_occt::roundtrip(&shape, &params, &progress);
+        progress.check()?; // a cancel is reported as CancelledError, not as an OCCT error
+        let (out, report) = result?;
+        Ok((out.to_brep_string()?, report_json(&report)?))
     })
 }
 

@@ -43,7 +43,7 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
     let scan = read_cloud(&scan_path, &ReadParams { units: SourceUnits::Millimetre, ..Default::default() })?;
 
     // 3. Round trip: design → exact NURBS data → rebuilt, sewn, checked.
-    let (rebuilt, report) = roundtrip(&design, &RoundtripParams::default())?;
+    let (rebuilt, report) = roundtrip(&design, &RoundtripParams::default(), &asbuilt_core::Progress::new())?;
     let rebuilt_path = args.out.join("design_rebuilt.step");
     rebuilt.write(&rebuilt_path)?;
 

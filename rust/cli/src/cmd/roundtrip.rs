@@ -38,7 +38,7 @@ pub fn run(args: &RoundtripArgs) -> super::CmdResult {
     params.build.share_edges = !args.sew_only;
     params.baseline = args.baseline;
     params.interior_tolerance = args.interior_tolerance;
-    let (output, report) = roundtrip(&input, &params)?;
+    let (output, report) = roundtrip(&input, &params, &asbuilt_core::Progress::new())?;
     output.write(&args.output)?;
     let out = serde_json::json!({ "input": args.input, "output": args.output, "report": report });
     println!("{}", serde_json::to_string_pretty(&out)?);
