@@ -97,39 +97,38 @@ void set_occt_console(bool verbose) {
     it.Value()->SetTraceLevel(verbose ? Message_Info : Message_Fail);
 }
 
-std::unique_ptr<Shape> read_step(rust::Str path) {
-  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
-  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
-  OCC_CATCH_SIGNALS
+namespace {
+
+// STEP and IGES share OCCT's XSControl_Reader interface.
+template <class Reader>
+std::unique_ptr<Shape> read_exchange(rust::Str path, const char *format) {
   std::string p(path);
-  require_readable_file(p, "STEP");
+  require_readable_file(p, format);
   std::lock_guard<std::mutex> guard(static_settings_lock);
   ScopedStaticSetting unit("xstep.cad.unit", "MM");
-  STEPControl_Reader reader;
+  Reader reader;
   IFSelect_ReturnStatus st = reader.ReadFile(p.c_str());
-  if (st != IFSelect_RetDone) fail("STEP: " + p + ": " + status_name(st));
-  if (reader.TransferRoots() == 0) fail("STEP: " + p + ": no root entity could be transferred");
-  return non_null(reader.OneShape(), "STEP: " + p);
+  const std::string where = std::string(format) + ": " + p;
+  if (st != IFSelect_RetDone) fail(where + ": " + status_name(st));
+  if (reader.TransferRoots() == 0) fail(where + ": no root entity could be transferred");
+  return non_null(reader.OneShape(), where);
+}
+
+}  // namespace
+
+// A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
+// Standard_AccessViolation in these readers, where signals are caught (catch_occt_signals).
+std::unique_ptr<Shape> read_step(rust::Str path) {
+  OCC_CATCH_SIGNALS
+  return read_exchange<STEPControl_Reader>(path, "STEP");
 }
 
 std::unique_ptr<Shape> read_iges(rust::Str path) {
-  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
-  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
   OCC_CATCH_SIGNALS
-  std::string p(path);
-  require_readable_file(p, "IGES");
-  std::lock_guard<std::mutex> guard(static_settings_lock);
-  ScopedStaticSetting unit("xstep.cad.unit", "MM");
-  IGESControl_Reader reader;
-  IFSelect_ReturnStatus st = reader.ReadFile(p.c_str());
-  if (st != IFSelect_RetDone) fail("IGES: " + p + ": " + status_name(st));
-  if (reader.TransferRoots() == 0) fail("IGES: " + p + ": no root entity could be transferred");
-  return non_null(reader.OneShape(), "IGES: " + p);
+  return read_exchange<IGESControl_Reader>(path, "IGES");
 }
 
 std::unique_ptr<Shape> read_brep(rust::Str path) {
-  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
-  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
   OCC_CATCH_SIGNALS
   std::string p(path);
   require_readable_file(p, "BREP");
@@ -140,8 +139,6 @@ std::unique_ptr<Shape> read_brep(rust::Str path) {
 }
 
 std::unique_ptr<Shape> read_brep_string(rust::Str data) {
-  // A crash inside OCCT on a malformed file (seen: truncated IGES) becomes a
-  // Standard_AccessViolation here, where signals are caught (catch_occt_signals).
   OCC_CATCH_SIGNALS
   if (data.size() == 0) fail("BREP string: empty");
   std::istringstream in(std::string(data.data(), data.size()));
