@@ -90,15 +90,14 @@ double edge_param(const ConvertedEdge &ce, double t) {
 }
 
 // 3-D gap between the surface along a pcurve and the edge curve, at n+1 samples.
+// 0 for a degenerate edge, which has no 3-D curve to compare with.
 double pcurve_gap(const Handle(Geom_BSplineSurface) &s, const Handle(Geom2d_Curve) &pc,
                   const ConvertedEdge &ce, int n) {
   double worst = 0;
-  for (int k = 0; k <= n; ++k) {
+  for (int k = 0; k <= n && !ce.degenerate; ++k) {
     double t = ce.n0 + (ce.n1 - ce.n0) * k / n;
     gp_Pnt2d uv = pc->Value(t);
-    gp_Pnt on_s = s->Value(uv.X(), uv.Y());
-    if (ce.degenerate) continue;  // no 3-D curve to compare with
-    worst = std::max(worst, on_s.Distance(ce.nurbs->Value(t)));
+    worst = std::max(worst, s->Value(uv.X(), uv.Y()).Distance(ce.nurbs->Value(t)));
   }
   return worst;
 }
@@ -139,13 +138,13 @@ Handle(Geom2d_BSplineCurve) join_c0(const std::vector<Handle(Geom2d_BSplineCurve
 // mapped samples until the 3-D gap is below `tol`.
 Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Face &f,
                                            const ConvertedSurface &cs, const ConvertedEdge &ce,
-                                           double tol, double &gap) {
+                                           double tol, double &gap, double &original_gap) {
   double pf, pl;
   Handle(Geom2d_Curve) pc = BRep_Tool::CurveOnSurface(e, f, pf, pl);
   if (pc.IsNull()) fail("edge has no pcurve on the face");
   // How far the original pcurve already is from its edge (within the edge tolerance): a
   // recomputed pcurve is judged against the edge, and need not be closer than the original.
-  double original_gap = 0;
+  original_gap = 0;
   if (!ce.degenerate)
     for (int k = 0; k <= 64; ++k) {
       double t = pf + (pl - pf) * k / 64;
@@ -174,10 +173,9 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
     }
   }
   // 2. Interpolate mapped samples (s, t) = map(pcurve(τ)) at t' = edge_param(τ). The maps
-  // are smooth between breakpoints (knots of the edge's NURBS curve, crossings of the
-  // surface's knot lines) but may kink there, so each piece is interpolated on its own and
-  // the pieces are joined C0.
-  // A pcurve in another period of a periodic surface is moved into the mapped box.
+  // are smooth between breakpoints (knots of the curves, crossings of the surface's knot
+  // lines) but may kink there, so each piece is interpolated on its own and the pieces are
+  // joined C0. A pcurve in another period of a periodic surface is moved into the mapped box.
   double shift_u = 0, shift_v = 0;
   {
     gp_Pnt2d mid = pc->Value(0.5 * (pf + pl));
@@ -199,7 +197,7 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
     for (int k = knots.Lower(); k <= knots.Upper(); ++k) {
       double x = knots(k);
       if (x <= a || x >= b) continue;
-      breaks.push_back(is_edge_param ? (ce.last == ce.first ? pf : pf + (x - ce.first) / (ce.last - ce.first) * (pl - pf)) : x);
+      breaks.push_back(is_edge_param ? tau_of_edge_param(x) : x);
     }
   };
   {
@@ -481,11 +479,12 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
           use.edge = ei - 1;
           use.reversed = e.Orientation() == TopAbs_REVERSED;
           use.seam = BRep_Tool::IsClosed(e, Ff);
-          double gap = 0;
+          double gap = 0, source_gap = 0;
           Handle(Geom2d_BSplineCurve) pc =
-              convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance, gap);
+              convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance, gap, source_gap);
           use.pcurve = curve2_data(pc);
           use.pcurve_error = gap;
+          use.source_gap = source_gap;
           wd.edges.push_back(std::move(use));
         }
         fd.wires.push_back(std::move(wd));

@@ -127,6 +127,9 @@ pub struct EdgeUse {
     /// Largest 3-D gap measured between S(pcurve(t)) and the edge curve (mm): 0 where the
     /// pcurve is exact, the interpolation error where it had to be recomputed.
     pub pcurve_error: f64,
+    /// The same gap for the source model's own pcurve (mm): what the source already had,
+    /// within its edge tolerance. `pcurve_error − source_gap` is what the export added.
+    pub source_gap: f64,
 }
 
 /// A closed loop of edge uses; the first wire of a face is the outer one.

@@ -192,6 +192,7 @@ fn design_from_ffi(d: ffi::DesignData) -> Design {
                                 seam: u.seam,
                                 pcurve: curve_from_ffi(u.pcurve, points2),
                                 pcurve_error: u.pcurve_error,
+                                source_gap: u.source_gap,
                             })
                             .collect(),
                     })
@@ -265,6 +266,7 @@ fn design_to_ffi(d: &Design) -> ffi::DesignData {
                                 seam: u.seam,
                                 pcurve: curve_to_ffi(&u.pcurve, 2, flat2),
                                 pcurve_error: u.pcurve_error,
+                                source_gap: u.source_gap,
                             })
                             .collect(),
                     })

@@ -43,6 +43,8 @@ pub(crate) mod ffi {
         pcurve: NurbsCurveData,
         /// Largest 3-D gap measured between S(pcurve(t)) and the edge curve (mm).
         pcurve_error: f64,
+        /// The same gap for the source's own pcurve on its own surface (mm).
+        source_gap: f64,
     }
 
     #[derive(Clone, Debug, Default)]

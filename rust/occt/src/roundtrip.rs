@@ -62,8 +62,13 @@ pub struct RoundtripReport {
     pub kinds: std::collections::BTreeMap<String, u32>,
     /// Pcurves that had to be recomputed (analytic faces) and their largest 3-D error (mm).
     pub pcurves_recomputed: u32,
-    /// Largest pcurve error over all edge uses (mm).
+    /// Largest gap between a rebuilt pcurve (on the NURBS) and its edge curve (mm); includes
+    /// what the source already had (see `max_source_pcurve_gap`).
     pub max_pcurve_error: f64,
+    /// Largest gap between a source pcurve (on its own surface) and its edge curve (mm).
+    pub max_source_pcurve_gap: f64,
+    /// Largest gap the export added beyond the source's own (mm): the export's real error.
+    pub max_pcurve_added_error: f64,
     /// Largest gap between an original surface and its NURBS form (mm).
     pub max_nurbs_tolerance: f64,
     /// Largest distance of rebuilt face interiors to the original surfaces (mm).
@@ -187,6 +192,8 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -
     let mut kinds = std::collections::BTreeMap::new();
     let mut recomputed = 0;
     let mut max_pcurve_error: f64 = 0.0;
+    let mut max_source_pcurve_gap: f64 = 0.0;
+    let mut max_pcurve_added_error: f64 = 0.0;
     let mut max_nurbs_tolerance: f64 = 0.0;
     for f in &design.faces {
         let name = match &f.kind {
@@ -202,6 +209,8 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -
         max_nurbs_tolerance = max_nurbs_tolerance.max(f.nurbs_tolerance);
         for u in f.wires.iter().flat_map(|w| &w.edges) {
             max_pcurve_error = max_pcurve_error.max(u.pcurve_error);
+            max_source_pcurve_gap = max_source_pcurve_gap.max(u.source_gap);
+            max_pcurve_added_error = max_pcurve_added_error.max(u.pcurve_error - u.source_gap);
             if u.pcurve.degree == 3 && u.pcurve.knots.len() > 16 {
                 recomputed += 1;
             }
@@ -229,6 +238,8 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -
         kinds,
         pcurves_recomputed: recomputed,
         max_pcurve_error,
+        max_source_pcurve_gap,
+        max_pcurve_added_error,
         max_nurbs_tolerance,
         max_interior_deviation: report_dev.0,
         max_boundary_deviation: report_dev.1,
