@@ -24,6 +24,8 @@ pub enum SourceUnits {
     Inch,
     /// International foot (×304.8 to mm).
     Foot,
+    /// US survey foot (1200/3937 m, ×304.800 609 6 to mm), used by many US State Plane systems.
+    UsSurveyFoot,
     /// The file does not say; values are taken as millimetres.
     #[default]
     Unknown,
@@ -37,6 +39,7 @@ impl SourceUnits {
             SourceUnits::Metre => 1000.0,
             SourceUnits::Inch => 25.4,
             SourceUnits::Foot => 304.8,
+            SourceUnits::UsSurveyFoot => 1_200_000.0 / 3937.0,
         }
     }
     /// Short name as used in configs and messages (`mm`, `m`, `in`, `ft`, `unknown`).
@@ -46,6 +49,7 @@ impl SourceUnits {
             SourceUnits::Metre => "m",
             SourceUnits::Inch => "in",
             SourceUnits::Foot => "ft",
+            SourceUnits::UsSurveyFoot => "us_ft",
             SourceUnits::Unknown => "unknown",
         }
     }

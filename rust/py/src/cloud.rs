@@ -149,6 +149,7 @@ pub fn read_cloud<'py>(
         cloud,
         warnings,
         dropped_non_finite,
+        ..
     } = loaded;
 
     let d = PyDict::new(py);

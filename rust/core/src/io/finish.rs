@@ -7,16 +7,39 @@ use super::params::{GlobalShift, Loaded, ReadParams, SHIFT_ROUNDING_MM, SHIFT_TH
 use crate::cloud::{PointCloud, SourceUnits, Station};
 use crate::Result;
 
-/// Turns a reader's raw cloud (source units, unshifted) into the loaded cloud.
-pub(crate) fn finish(
-    mut cloud: PointCloud,
-    mut warnings: Vec<String>,
-    path: &Path,
-    params: &ReadParams,
-) -> Result<Loaded> {
+/// What a reader produced, before [`finish_raw`]: source units, unshifted.
+pub(crate) struct Raw {
+    /// The cloud (station poses, if kept, have translations in source units).
+    pub cloud: PointCloud,
+    /// Reader warnings.
+    pub warnings: Vec<String>,
+    /// Length unit the file itself states (E57: metres; LAS: from its CRS), if any.
+    pub units: Option<SourceUnits>,
+    /// Keep the reader's stations (multi-scan formats) instead of one named after the file.
+    pub keep_stations: bool,
+    /// Records in the file, valid or not; `None` means `cloud.len()`.
+    pub records: Option<usize>,
+    /// Records the format flags invalid, already left out of `cloud`.
+    pub dropped_invalid: usize,
+}
+
+impl Raw {
+    /// A single-station result with no stated unit (PLY, XYZ).
+    pub fn plain(cloud: PointCloud, warnings: Vec<String>) -> Raw {
+        Raw { cloud, warnings, units: None, keep_stations: false, records: None, dropped_invalid: 0 }
+    }
+}
+
+/// Turns a reader's raw cloud (source units, unshifted) into the loaded cloud: non-finite
+/// points dropped, unit converted (the file's own unit wins over [`ReadParams::units`]), station
+/// poses scaled and shifted along with the points.
+pub(crate) fn finish_raw(raw: Raw, path: &Path, params: &ReadParams) -> Result<Loaded> {
+    let Raw { mut cloud, mut warnings, units: stated, keep_stations, records, dropped_invalid } = raw;
     let n = cloud.len();
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into());
-    cloud.stations = vec![Station::new(name, 0..n)];
+    if !keep_stations || cloud.stations.is_empty() {
+        cloud.stations = vec![Station::new(name, 0..n)];
+    }
     cloud.validate()?;
 
     let finite = |p: &nalgebra::Point3<f64>| p.iter().all(|c| c.is_finite());
@@ -27,14 +50,30 @@ pub(crate) fn finish(
         warnings.push(format!("dropped {dropped} of {n} points with NaN or infinite coordinates"));
     }
 
-    cloud.units = params.units;
-    if params.units == SourceUnits::Unknown {
+    let units = match stated {
+        Some(u) => {
+            if params.units != SourceUnits::Unknown && params.units != u {
+                warnings.push(format!(
+                    "the file states its unit ({}): the requested unit {} is ignored",
+                    u.name(),
+                    params.units.name()
+                ));
+            }
+            u
+        }
+        None => params.units,
+    };
+    cloud.units = units;
+    if units == SourceUnits::Unknown {
         warnings.push("the file states no length unit: coordinates taken as millimetres".into());
     }
-    let k = params.units.to_mm();
+    let k = units.to_mm();
     if k != 1.0 {
         for p in &mut cloud.points {
             p.coords *= k;
+        }
+        for s in &mut cloud.stations {
+            s.pose.translation.vector *= k;
         }
     }
 
@@ -63,13 +102,17 @@ pub(crate) fn finish(
         for p in &mut cloud.points {
             p.coords -= shift;
         }
+        for s in &mut cloud.stations {
+            s.pose.translation.vector -= shift;
+        }
     }
     cloud.global_shift = shift;
     cloud.source_path = Some(path.to_path_buf());
     if cloud.is_empty() {
         warnings.push("the file holds no points".into());
     }
-    Ok(Loaded { cloud, warnings, dropped_non_finite: dropped })
+    let records = records.unwrap_or(n + dropped_invalid);
+    Ok(Loaded { cloud, warnings, dropped_non_finite: dropped, records, dropped_invalid })
 }
 
 fn max_abs(cloud: &PointCloud) -> f64 {

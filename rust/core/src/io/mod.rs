@@ -9,6 +9,11 @@
 //! |---|---|---|---|
 //! | PLY (`.ply`) | ascii, binary LE/BE, any scalar types | binary LE | [`ply`] |
 //! | text (`.xyz .asc .txt .csv`) | delimiter and columns detected | yes | [`xyz`] |
+//! | E57 (`.e57`) | every scan a station with its pose; cartesian/spherical, invalid flags | no | [`e57`] |
+//! | PCD (`.pcd`) | ascii, binary, binary_compressed (LZF); organised with NaNs | no | [`pcd`] |
+//! | LAS/LAZ (`.las .laz`) | 1.0–1.4, scale/offset, CRS units | no | [`las`] |
+//! | PTX (`.ptx`) | several scans, per-scan transform, zero points dropped | no | [`ptx`] |
+//! | PTS (`.pts`) | count line, `x y z [i [r g b]]` | no | [`pts`] |
 //!
 //! Malformed input is an [`Error::Parse`] naming the file and the line or
 //! byte, or an [`Error::Io`]; no input makes a reader panic, and no header makes
@@ -21,10 +26,16 @@ use crate::cloud::PointCloud;
 use crate::{Error, Result};
 
 mod atomic;
+pub mod e57;
 mod finish;
+pub mod las;
+mod lzf;
+pub mod pcd;
 mod params;
 pub mod ply;
 mod ply_header;
+pub mod ptx;
+pub mod pts;
 mod source;
 pub mod xyz;
 
@@ -38,6 +49,16 @@ pub enum Format {
     Ply,
     /// Delimited text: XYZ, ASC, TXT, CSV.
     Xyz,
+    /// ASTM E57.
+    E57,
+    /// PCL point cloud data.
+    Pcd,
+    /// ASPRS LAS, or LAZ (compressed).
+    Las,
+    /// Leica PTX (gridded scans with per-scan transform).
+    Ptx,
+    /// Leica PTS (count line, then points).
+    Pts,
 }
 
 impl Format {
@@ -47,6 +68,11 @@ impl Format {
         match ext.as_str() {
             "ply" => Some(Format::Ply),
             "xyz" | "asc" | "txt" | "csv" => Some(Format::Xyz),
+            "e57" => Some(Format::E57),
+            "pcd" => Some(Format::Pcd),
+            "las" | "laz" => Some(Format::Las),
+            "ptx" => Some(Format::Ptx),
+            "pts" => Some(Format::Pts),
             _ => None,
         }
     }
@@ -69,11 +95,22 @@ pub fn read_cloud(path: impl AsRef<Path>, params: &ReadParams) -> Result<Loaded>
         Some(f) => f,
         None => sniff(path)?,
     };
-    let (cloud, warnings) = match format {
-        Format::Ply => ply::read_ply(path)?,
-        Format::Xyz => xyz::read_xyz(path, &params.xyz)?,
+    let raw = match format {
+        Format::Ply => {
+            let (cloud, warnings) = ply::read_ply(path)?;
+            finish::Raw::plain(cloud, warnings)
+        }
+        Format::Xyz => {
+            let (cloud, warnings) = xyz::read_xyz(path, &params.xyz)?;
+            finish::Raw::plain(cloud, warnings)
+        }
+        Format::E57 => e57::read_e57(path)?,
+        Format::Pcd => pcd::read_pcd(path, params.units)?,
+        Format::Las => las::read_las(path, params.units)?,
+        Format::Ptx => ptx::read_ptx(path, params.units)?,
+        Format::Pts => pts::read_pts(path, params.units)?,
     };
-    finish::finish(cloud, warnings, path, params)
+    finish::finish_raw(raw, path, params)
 }
 
 /// Writes `cloud` to `path`, atomically (temporary file in the same directory, then rename).
@@ -109,11 +146,15 @@ pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WritePar
     let format = params.format.or_else(|| Format::from_path(path)).ok_or_else(|| {
         Error::param("format", path.display(), "a .ply, .xyz, .asc, .txt or .csv path, or WriteParams.format")
     })?;
+    if !matches!(format, Format::Ply | Format::Xyz) {
+        return Err(Error::param("format", format!("{format:?}"), "a writable format: ply, xyz/csv"));
+    }
     let unit = params.units.to_mm();
     let shift = if params.apply_shift { cloud.global_shift } else { nalgebra::Vector3::zeros() };
     atomic::write_atomic(path, cloud.source_path.as_deref(), params.overwrite, |w| match format {
         Format::Ply => ply::write_ply(w, cloud, shift, unit),
         Format::Xyz => xyz::write_xyz(w, cloud, shift, unit, &params.xyz, path),
+        _ => Err(std::io::Error::other("no writer for this format")),
     })
 }
 
@@ -123,6 +164,13 @@ fn sniff(path: &Path) -> Result<Format> {
     let head = src.fill(4)?;
     if head.starts_with(b"ply\n") || head.starts_with(b"ply\r") {
         return Ok(Format::Ply);
+    }
+    let head = src.fill(8)?;
+    if head.starts_with(b"ASTM-E57") {
+        return Ok(Format::E57);
+    }
+    if head.starts_with(b"LASF") {
+        return Ok(Format::Las);
     }
     Err(Error::param("format", path.display(), "a .ply, .xyz, .asc, .txt or .csv file, or ReadParams.format"))
 }

@@ -78,4 +78,9 @@ pub struct Loaded {
     pub warnings: Vec<String>,
     /// Number of points dropped because a coordinate was NaN or infinite.
     pub dropped_non_finite: usize,
+    /// Number of point records the file holds, valid or not (all stations).
+    pub records: usize,
+    /// Records the file itself flags as invalid (E57 invalid state, PTX `0 0 0` points), dropped.
+    /// Valid count = `records - dropped_invalid - dropped_non_finite` = `cloud.len()`.
+    pub dropped_invalid: usize,
 }

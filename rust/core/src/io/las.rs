@@ -1,0 +1,267 @@
+//! ASPRS LAS 1.0–1.4 and LAZ (read), through the `las` crate (with its `laz` feature).
+//!
+//! Coordinates have the header's scale and offset applied (by `las`). Intensity (u16) becomes
+//! intensity; `classification`, `return_number`, `number_of_returns` and, where the point format
+//! has it, `gps_time` are kept as named scalars; RGB becomes colour (16-bit values scaled to
+//! 8 bits, unless every value is ≤ 255, as some writers store 8-bit colour).
+//!
+//! Units come from the coordinate system: the GeoTIFF `ProjLinearUnitsGeoKey` (3076: 9001 metre,
+//! 9002 foot, 9003 US survey foot) or the first linear `UNIT`/`LENGTHUNIT` of a WKT CRS. A file
+//! without a CRS (such as the classic `simple.las`) takes [`ReadParams::units`](super::ReadParams::units),
+//! and when that is unknown too, metres are assumed with a warning. Survey coordinates are large,
+//! so the automatic global shift normally applies.
+//!
+//! Before the `las` crate sees the file, the header is checked against the file length: the
+//! point data of an uncompressed file must fit, a LAZ file may not claim more than
+//! [`MAX_LAZ_POINTS_PER_BYTE`] points per byte, and an extended VLR must lie inside the file.
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use nalgebra::Point3;
+
+use super::finish::Raw;
+use crate::cloud::{PointCloud, SourceUnits};
+use crate::{Error, Result};
+
+/// A LAZ file claiming more points than this per byte of file is rejected (real ratios are < 20).
+pub const MAX_LAZ_POINTS_PER_BYTE: u64 = 64;
+const BATCH: u64 = 1 << 16;
+
+fn perr(path: &Path, location: impl Into<String>, msg: impl std::fmt::Display) -> Error {
+    Error::Parse { path: path.to_path_buf(), location: location.into(), msg: msg.to_string() }
+}
+
+/// Header facts checked before decoding.
+struct Pre {
+    points: u64,
+    compressed: bool,
+}
+
+fn le_u16(b: &[u8], at: usize) -> u16 {
+    u16::from_le_bytes([b[at], b[at + 1]])
+}
+fn le_u32(b: &[u8], at: usize) -> u32 {
+    u32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+}
+fn le_u64(b: &[u8], at: usize) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&b[at..at + 8]);
+    u64::from_le_bytes(a)
+}
+
+/// Checks the public header block against the file length.
+fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
+    let mut h = vec![0u8; 375.min(len as usize)];
+    file.read_exact(&mut h).map_err(|e| Error::io(path, e))?;
+    if h.len() < 227 || &h[..4] != b"LASF" {
+        let msg = if h.len() >= 4 && &h[..4] == b"LASF" {
+            format!("file of {len} bytes is shorter than a LAS header (227 bytes)")
+        } else {
+            "no `LASF` signature: not a LAS/LAZ file".into()
+        };
+        return Err(perr(path, "byte 0", msg));
+    }
+    let (major, minor) = (h[24], h[25]);
+    if major != 1 || minor > 4 {
+        return Err(perr(path, "byte 24", format!("LAS version {major}.{minor} is not 1.0–1.4")));
+    }
+    let header_size = le_u16(&h, 94) as u64;
+    let offset = le_u32(&h, 96) as u64;
+    let format = h[104];
+    let record = le_u16(&h, 105) as u64;
+    let mut points = le_u32(&h, 107) as u64;
+    if minor >= 4 && h.len() >= 375 && header_size >= 375 {
+        let n14 = le_u64(&h, 247);
+        if n14 != 0 {
+            points = n14;
+        }
+        let (evlr_start, evlr_n) = (le_u64(&h, 235), le_u32(&h, 243));
+        if evlr_n > 0 {
+            if evlr_start.saturating_add(60) > len {
+                return Err(perr(path, "byte 235", format!("first extended VLR at byte {evlr_start} lies past the end ({len} bytes)")));
+            }
+            use std::io::{Seek, SeekFrom};
+            file.seek(SeekFrom::Start(evlr_start + 20)).map_err(|e| Error::io(path, e))?;
+            let mut l = [0u8; 8];
+            file.read_exact(&mut l).map_err(|e| Error::io(path, e))?;
+            let evlr_len = u64::from_le_bytes(l);
+            if evlr_start.saturating_add(60).saturating_add(evlr_len) > len {
+                return Err(perr(
+                    path,
+                    format!("byte {}", evlr_start + 20),
+                    format!("extended VLR of {evlr_len} bytes does not fit in the file ({len} bytes)"),
+                ));
+            }
+        }
+    }
+    if offset > len || offset < header_size {
+        return Err(perr(path, "byte 96", format!("offset to point data {offset} outside the file ({len} bytes)")));
+    }
+    let compressed = format & 0xC0 != 0;
+    if compressed {
+        if points > len.saturating_mul(MAX_LAZ_POINTS_PER_BYTE) {
+            return Err(perr(path, "byte 107", format!("{points} points claimed in a LAZ file of {len} bytes")));
+        }
+    } else {
+        let need = offset.saturating_add(points.saturating_mul(record));
+        if need > len {
+            return Err(perr(
+                path,
+                "byte 107",
+                format!("{points} points × {record} bytes from byte {offset} need {need} bytes; the file has {len}"),
+            ));
+        }
+    }
+    Ok(Pre { points, compressed })
+}
+
+/// Reads a LAS/LAZ file into a raw cloud in its stated (or assumed) unit.
+pub(crate) fn read_las(path: &Path, units: SourceUnits) -> Result<Raw> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_dir() {
+        return Err(Error::io(
+            path,
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, "is a directory, not a point-cloud file"),
+        ));
+    }
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let pre = precheck(path, &mut file, meta.len())?;
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    // NOTE: the decoders are third-party; a panic on hostile input must not reach the caller.
+    match catch_unwind(AssertUnwindSafe(|| decode(BufReader::new(file), &pre, path, units))) {
+        Ok(r) => r,
+        Err(_) => Err(perr(path, "point data", "LAS/LAZ decoder failed on malformed data")),
+    }
+}
+
+fn decode(read: BufReader<File>, pre: &Pre, path: &Path, units: SourceUnits) -> Result<Raw> {
+    let mut reader = las::Reader::new(read).map_err(|e| perr(path, "header", e))?;
+    let header = reader.header().clone();
+    let mut warnings = Vec::new();
+    let n = header.number_of_points();
+    if n != pre.points {
+        warnings.push(format!("header point counts disagree ({} vs {n}); using {n}", pre.points));
+    }
+    let cap = if pre.compressed { n.min(1 << 22) } else { n } as usize;
+    let fmt = *header.point_format();
+    let mut points = Vec::with_capacity(cap);
+    let mut intensity = Vec::with_capacity(cap);
+    let mut class = Vec::with_capacity(cap);
+    let mut ret = Vec::with_capacity(cap);
+    let mut nret = Vec::with_capacity(cap);
+    let mut gps = Vec::with_capacity(if fmt.has_gps_time { cap } else { 0 });
+    let mut rgb: Vec<[u16; 3]> = Vec::with_capacity(if fmt.has_color { cap } else { 0 });
+    let mut pd = las::PointDataBuilder::new().for_header(&header).build();
+    let mut read = 0u64;
+    while read < n {
+        let want = (n - read).min(BATCH);
+        let got = reader
+            .fill_points(want, &mut pd)
+            .map_err(|e| perr(path, format!("point {read}"), e))?;
+        if got == 0 {
+            return Err(perr(path, format!("point {read}"), format!("file ends after {read} of {n} points")));
+        }
+        for ((x, y), z) in pd.x().zip(pd.y()).zip(pd.z()) {
+            points.push(Point3::new(x, y, z));
+        }
+        intensity.extend(pd.intensity().map(|v| v as f32));
+        class.extend(pd.classification().map(|v| v as f64));
+        ret.extend(pd.return_number().map(|v| v as f64));
+        nret.extend(pd.number_of_returns().map(|v| v as f64));
+        if let Some(g) = pd.gps_time() {
+            gps.extend(g);
+        }
+        if let Some(c) = pd.rgb() {
+            rgb.extend(c.map(|(r, g, b)| [r, g, b]));
+        }
+        read += got;
+    }
+    let mut cloud = PointCloud::new(points);
+    cloud.intensity = Some(intensity);
+    cloud.scalars.push(("classification".into(), class));
+    cloud.scalars.push(("return_number".into(), ret));
+    cloud.scalars.push(("number_of_returns".into(), nret));
+    if fmt.has_gps_time {
+        cloud.scalars.push(("gps_time".into(), gps));
+    }
+    if fmt.has_color {
+        let eight_bit = rgb.iter().all(|c| c.iter().all(|&v| v <= 255));
+        let k = if eight_bit { 0 } else { 8 };
+        cloud.colors = Some(rgb.iter().map(|c| c.map(|v| (v >> k) as u8)).collect());
+    }
+    let stated = match crs_units(&header, &mut warnings) {
+        Some(u) => Some(u),
+        None if units == SourceUnits::Unknown => {
+            warnings.push("the LAS file states no coordinate system unit: metres assumed".into());
+            Some(SourceUnits::Metre)
+        }
+        None => None,
+    };
+    Ok(Raw { cloud, warnings, units: stated, keep_stations: false, records: None, dropped_invalid: 0 })
+}
+
+/// Linear unit of the file's CRS (GeoTIFF key 3076, else the WKT), if it states one.
+fn crs_units(header: &las::Header, warnings: &mut Vec<String>) -> Option<SourceUnits> {
+    match header.get_geotiff_crs() {
+        Ok(Some(crs)) => {
+            for e in &crs.entries {
+                if e.id == 3076 {
+                    if let las::crs::GeoTiffData::U16(code) = e.data {
+                        match code {
+                            9001 => return Some(SourceUnits::Metre),
+                            9002 => return Some(SourceUnits::Foot),
+                            9003 => return Some(SourceUnits::UsSurveyFoot),
+                            other => warnings.push(format!("GeoTIFF linear unit code {other} not known")),
+                        }
+                    }
+                }
+            }
+        }
+        Ok(None) => {}
+        Err(e) => warnings.push(format!("GeoTIFF CRS records unreadable: {e}")),
+    }
+    let wkt = header.get_wkt_crs_bytes()?;
+    wkt_units(&String::from_utf8_lossy(wkt))
+}
+
+/// First linear unit of a WKT (1 or 2) string: `UNIT["name", metres_per_unit]`.
+pub(crate) fn wkt_units(wkt: &str) -> Option<SourceUnits> {
+    let mut rest = wkt;
+    while let Some(k) = rest.find("UNIT[") {
+        let after = &rest[k + 5..];
+        let end = after.find(']').unwrap_or(after.len());
+        let body = &after[..end];
+        rest = &after[end.min(after.len())..];
+        let mut parts = body.splitn(3, ',');
+        let name = parts.next().unwrap_or("").trim().trim_matches('"').to_ascii_lowercase();
+        let factor: Option<f64> = parts.next().and_then(|f| f.trim().parse().ok());
+        if name.contains("degree") || name.contains("radian") || name.contains("grad") {
+            continue;
+        }
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        match factor {
+            Some(f) if close(f, 1.0) => return Some(SourceUnits::Metre),
+            Some(f) if close(f, 1200.0 / 3937.0) => return Some(SourceUnits::UsSurveyFoot),
+            Some(f) if close(f, 0.3048) => return Some(SourceUnits::Foot),
+            _ if name.contains("us survey") => return Some(SourceUnits::UsSurveyFoot),
+            _ if name.starts_with("met") => return Some(SourceUnits::Metre),
+            _ if name.contains("foot") || name.contains("feet") => return Some(SourceUnits::Foot),
+            _ => continue,
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn wkt_linear_unit_skips_angular() {
+        let w = r#"PROJCS["x",GEOGCS["NAD83",UNIT["degree",0.0174532925199433]],UNIT["US survey foot",0.3048006096012192]]"#;
+        assert_eq!(wkt_units(w), Some(SourceUnits::UsSurveyFoot));
+        assert_eq!(wkt_units(r#"PROJCRS["y",LENGTHUNIT["metre",1]]"#), Some(SourceUnits::Metre));
+        assert_eq!(wkt_units(r#"GEOGCS["g",UNIT["degree",0.01745]]"#), None);
+    }
+}
