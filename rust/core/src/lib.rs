@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod design;
+pub mod deviation;
 pub mod error;
 pub mod io;
 pub mod nurbs;

@@ -1,0 +1,178 @@
+//! Parameters of the deviation stage, with their defaults.
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// Knobs of the closest-point engine ([`super::DeviationModel`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct EngineParams {
+    /// Newton iterations stop once the 3-D step is below this (mm). Quadratic convergence makes
+    /// the foot good to about its square. Default 1e-10.
+    pub newton_tolerance: f64,
+    /// Factor applied to the largest mesh-to-surface gap sampled on each face's triangles, to
+    /// bound how much closer the exact face can be than its tessellation (candidate faces are
+    /// those whose mesh comes within `best + bound`). Default 1.5.
+    pub deflection_safety: f64,
+}
+
+impl Default for EngineParams {
+    fn default() -> Self {
+        EngineParams { newton_tolerance: 1e-10, deflection_safety: 1.5 }
+    }
+}
+
+impl EngineParams {
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming `newton_tolerance` (must be finite, > 0) or
+    /// `deflection_safety` (finite, >= 1).
+    pub fn validate(&self) -> Result<()> {
+        if !(self.newton_tolerance.is_finite() && self.newton_tolerance > 0.0) {
+            return Err(Error::param("newton_tolerance", self.newton_tolerance, "finite and > 0 (mm)"));
+        }
+        if !(self.deflection_safety.is_finite() && self.deflection_safety >= 1.0) {
+            return Err(Error::param("deflection_safety", self.deflection_safety, "finite and >= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Parameters of [`super::deviation`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DeviationParams {
+    /// Closest-point engine.
+    pub engine: EngineParams,
+    /// Points farther than this from every face are "no data" (mm). Default 10.
+    pub max_distance: f64,
+    /// Points per parallel work unit; progress and cancellation are checked once per chunk.
+    /// The result does not depend on it. Default 4096.
+    pub chunk_size: usize,
+}
+
+impl Default for DeviationParams {
+    fn default() -> Self {
+        DeviationParams { engine: EngineParams::default(), max_distance: 10.0, chunk_size: 4096 }
+    }
+}
+
+impl DeviationParams {
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming the field: `max_distance` (> 0, may be infinite),
+    /// `chunk_size` (>= 1), or those of [`EngineParams::validate`].
+    pub fn validate(&self) -> Result<()> {
+        self.engine.validate()?;
+        if !(self.max_distance > 0.0) {
+            return Err(Error::param("max_distance", self.max_distance, "> 0 (mm)"));
+        }
+        if self.chunk_size == 0 {
+            return Err(Error::param("chunk_size", self.chunk_size, ">= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// An inspection tolerance: a deviation `d` is within when `-lower <= d <= upper`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tolerance {
+    /// Upper limit (mm, >= 0): largest allowed deviation outside the material.
+    pub upper: f64,
+    /// Lower limit magnitude (mm, >= 0): largest allowed deviation into the material.
+    pub lower: f64,
+}
+
+impl Tolerance {
+    /// `±t`.
+    pub fn symmetric(t: f64) -> Self {
+        Tolerance { upper: t, lower: t }
+    }
+    /// True when `d` is within.
+    #[inline]
+    pub fn contains(&self, d: f64) -> bool {
+        d <= self.upper && d >= -self.lower
+    }
+    fn validate(&self, name: &'static str) -> Result<()> {
+        if !(self.upper >= 0.0 && self.lower >= 0.0 && self.upper.is_finite() && self.lower.is_finite()) {
+            return Err(Error::param(name, format!("+{}/-{}", self.upper, self.lower), "finite upper and lower >= 0 (mm)"));
+        }
+        Ok(())
+    }
+}
+
+impl Default for Tolerance {
+    fn default() -> Self {
+        Tolerance::symmetric(0.1)
+    }
+}
+
+/// A tolerance for one face, overriding the global one.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaceTolerance {
+    /// Face id (MapShapes index; FreeCAD `Face{face+1}`).
+    pub face: usize,
+    /// Its tolerance.
+    pub tolerance: Tolerance,
+}
+
+/// Parameters of [`super::statistics`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct StatsParams {
+    /// Global tolerance. Default ±0.1 mm.
+    pub tolerance: Tolerance,
+    /// Per-face overrides (a later entry for the same face wins). Default none.
+    pub face_tolerances: Vec<FaceTolerance>,
+    /// A face (and the whole part) passes when at least this share of its measured points is
+    /// within tolerance. Default 1.0 (every point).
+    pub min_within_share: f64,
+    /// Histogram bins. Default 40.
+    pub histogram_bins: usize,
+    /// Histogram range (mm); None: from the smallest to the largest measured deviation.
+    /// Default None.
+    pub histogram_range: Option<[f64; 2]>,
+    /// How many worst points (largest |d|, over the part and per face) to keep. Default 10.
+    pub worst_count: usize,
+}
+
+impl Default for StatsParams {
+    fn default() -> Self {
+        StatsParams {
+            tolerance: Tolerance::default(),
+            face_tolerances: Vec::new(),
+            min_within_share: 1.0,
+            histogram_bins: 40,
+            histogram_range: None,
+            worst_count: 10,
+        }
+    }
+}
+
+impl StatsParams {
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming `tolerance`, `face_tolerances`, `min_within_share`
+    /// (in [0, 1]), `histogram_bins` (>= 1) or `histogram_range` (finite, lo < hi).
+    pub fn validate(&self) -> Result<()> {
+        self.tolerance.validate("tolerance")?;
+        for f in &self.face_tolerances {
+            f.tolerance.validate("face_tolerances")?;
+        }
+        if !(0.0..=1.0).contains(&self.min_within_share) {
+            return Err(Error::param("min_within_share", self.min_within_share, "in [0, 1]"));
+        }
+        if self.histogram_bins == 0 {
+            return Err(Error::param("histogram_bins", 0, ">= 1"));
+        }
+        if let Some([lo, hi]) = self.histogram_range {
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(Error::param("histogram_range", format!("[{lo}, {hi}]"), "finite with lo < hi (mm)"));
+            }
+        }
+        Ok(())
+    }
+}
