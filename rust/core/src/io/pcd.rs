@@ -325,7 +325,16 @@ pub(crate) fn read_pcd(path: &Path, units: SourceUnits) -> Result<Raw> {
             }
             n
         }
-        Data::Compressed => n,
+        Data::Compressed => {
+            let need = n.saturating_mul(h.record as u64);
+            if need > remaining.saturating_mul(lzf::MAX_RATIO) {
+                return Err(src.err_at_line(
+                    h.lines,
+                    format!("POINTS {n} × {} bytes = {need} bytes cannot come from the {remaining} compressed bytes left", h.record),
+                ));
+            }
+            n
+        }
     } as usize;
     let mut acc = Acc::new(&h, cap);
     match h.data {
