@@ -27,6 +27,8 @@ enum Command {
     Synth(cmd::synth::SynthArgs),
     /// Print sub-shape counts and validity of a STEP/IGES/BREP file as JSON.
     Info(cmd::info::InfoArgs),
+    /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY or XYZ/CSV.
+    Convert(cmd::convert::ConvertArgs),
 }
 
 fn main() -> ExitCode {
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Synth(a) => cmd::synth::run(a),
+        Command::Convert(a) => cmd::convert::run(a),
     };
     match result {
         Ok(code) => code,

@@ -1,4 +1,5 @@
 //! One module per verb.
+pub mod convert;
 pub mod demo;
 pub mod info;
 pub mod roundtrip;
