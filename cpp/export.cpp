@@ -138,7 +138,8 @@ Handle(Geom2d_BSplineCurve) join_c0(const std::vector<Handle(Geom2d_BSplineCurve
 // mapped samples until the 3-D gap is below `tol`.
 Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Face &f,
                                            const ConvertedSurface &cs, const ConvertedEdge &ce,
-                                           double tol, double &gap, double &original_gap) {
+                                           double tol, double &gap, double &original_gap,
+                                           double &deviation) {
   double pf, pl;
   Handle(Geom2d_Curve) pc = BRep_Tool::CurveOnSurface(e, f, pf, pl);
   if (pc.IsNull()) fail("edge has no pcurve on the face");
@@ -146,8 +147,8 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
   // recomputed pcurve is judged against the edge, and need not be closer than the original.
   original_gap = 0;
   if (!ce.degenerate)
-    for (int k = 0; k <= 64; ++k) {
-      double t = pf + (pl - pf) * k / 64;
+    for (int k = 0; k <= 256; ++k) {
+      double t = pf + (pl - pf) * k / 256;
       gp_Pnt2d uv = pc->Value(t);
       double te = ce.first + (t - pf) / (pl - pf) * (ce.last - ce.first);
       original_gap = std::max(original_gap, cs.original->Value(uv.X(), uv.Y()).Distance(ce.original->Value(te)));
@@ -169,7 +170,12 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
     }
     if (in_domain) {
       gap = pcurve_gap(cs.nurbs, b, ce, 64);
-      if (gap <= accept) return b;
+      if (gap <= accept) {
+        // An exact conversion of the same curve on the same surface parameters (a conic
+        // pcurve is reparameterised exactly as its edge is): nothing added.
+        deviation = 0;
+        return b;
+      }
     }
   }
   // 2. Interpolate mapped samples (s, t) = map(pcurve(τ)) at t' = edge_param(τ). The maps
@@ -255,12 +261,12 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
     if (pieces.empty() || b - pieces.back() > min_gap) pieces.push_back(b);
   pieces.back() = pl;
 
-  gap = 0;
+  deviation = 0;
   std::vector<Handle(Geom2d_BSplineCurve)> pieces_made;
   for (size_t p = 0; p + 1 < pieces.size(); ++p) {
     const double a = pieces[p], b = pieces[p + 1];
     Handle(Geom2d_BSplineCurve) best;
-    double best_gap = Precision::Infinite();
+    double best_gap = Precision::Infinite(), best_source = 0;
     for (int n = 4; n <= 1024; n *= 2) {
       Handle(TColgp_HArray1OfPnt2d) pts = new TColgp_HArray1OfPnt2d(1, n + 1);
       Handle(TColStd_HArray1OfReal) par = new TColStd_HArray1OfReal(1, n + 1);
@@ -280,28 +286,33 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
       interp.Perform();
       if (!interp.IsDone()) fail("pcurve interpolation failed");
       Handle(Geom2d_BSplineCurve) c = interp.Curve();
-      // Check between the samples, where the interpolant is least accurate, against the
-      // mapped data (the 3-D gap to the edge is measured once the pieces are joined).
-      double worst = 0;
+      // Check between the samples, where the interpolant is least accurate: against the
+      // mapped data to decide when to stop, against the source surface along the source
+      // pcurve to report what the export adds (they differ only where the source pcurve
+      // strays outside its surface's domain).
+      double worst = 0, worst_source = 0;
       for (int k = 0; k < n; ++k) {
         double tau = a + (b - a) * (k + 0.5) / n, tp;
         gp_Pnt2d st;
         sample(tau, st, tp);
-        gp_Pnt2d got = c->Value(tp);
-        worst = std::max(worst, cs.nurbs->Value(st.X(), st.Y()).Distance(cs.nurbs->Value(got.X(), got.Y())));
+        gp_Pnt2d got = c->Value(tp), uv = pc->Value(tau);
+        gp_Pnt ours = cs.nurbs->Value(got.X(), got.Y());
+        worst = std::max(worst, cs.nurbs->Value(st.X(), st.Y()).Distance(ours));
+        worst_source = std::max(worst_source, cs.original->Value(uv.X(), uv.Y()).Distance(ours));
       }
       if (worst < best_gap) {
         best_gap = worst;
+        best_source = worst_source;
         best = c;
       }
       if (worst <= tol) break;
     }
-    gap = std::max(gap, best_gap);
+    deviation = std::max(deviation, best_source);
     pieces_made.push_back(best);
   }
   Handle(Geom2d_BSplineCurve) joined = join_c0(pieces_made);
   // Reported against the edge curve itself, as BRepCheck will judge it.
-  gap = ce.degenerate ? gap : std::max(gap, pcurve_gap(cs.nurbs, joined, ce, 64 * static_cast<int>(pieces_made.size())));
+  gap = pcurve_gap(cs.nurbs, joined, ce, 64 * static_cast<int>(pieces_made.size()));
   return joined;
 }
 
@@ -479,12 +490,13 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
           use.edge = ei - 1;
           use.reversed = e.Orientation() == TopAbs_REVERSED;
           use.seam = BRep_Tool::IsClosed(e, Ff);
-          double gap = 0, source_gap = 0;
-          Handle(Geom2d_BSplineCurve) pc =
-              convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance, gap, source_gap);
+          double gap = 0, source_gap = 0, deviation = 0;
+          Handle(Geom2d_BSplineCurve) pc = convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance,
+                                                          gap, source_gap, deviation);
           use.pcurve = curve2_data(pc);
           use.pcurve_error = gap;
           use.source_gap = source_gap;
+          use.pcurve_deviation = deviation;
           wd.edges.push_back(std::move(use));
         }
         fd.wires.push_back(std::move(wd));

@@ -128,8 +128,11 @@ pub struct EdgeUse {
     /// pcurve is exact, the interpolation error where it had to be recomputed.
     pub pcurve_error: f64,
     /// The same gap for the source model's own pcurve (mm): what the source already had,
-    /// within its edge tolerance. `pcurve_error − source_gap` is what the export added.
+    /// within its edge tolerance.
     pub source_gap: f64,
+    /// Largest 3-D distance between this pcurve on the NURBS and the source's pcurve on the
+    /// source surface (mm): what the export added (0 for an exact conversion).
+    pub pcurve_deviation: f64,
 }
 
 /// A closed loop of edge uses; the first wire of a face is the outer one.

@@ -193,6 +193,7 @@ fn design_from_ffi(d: ffi::DesignData) -> Design {
                                 pcurve: curve_from_ffi(u.pcurve, points2),
                                 pcurve_error: u.pcurve_error,
                                 source_gap: u.source_gap,
+                                pcurve_deviation: u.pcurve_deviation,
                             })
                             .collect(),
                     })
@@ -267,6 +268,7 @@ fn design_to_ffi(d: &Design) -> ffi::DesignData {
                                 pcurve: curve_to_ffi(&u.pcurve, 2, flat2),
                                 pcurve_error: u.pcurve_error,
                                 source_gap: u.source_gap,
+                                pcurve_deviation: u.pcurve_deviation,
                             })
                             .collect(),
                     })

@@ -45,6 +45,9 @@ pub(crate) mod ffi {
         pcurve_error: f64,
         /// The same gap for the source's own pcurve on its own surface (mm).
         source_gap: f64,
+        /// Largest 3-D distance between S(pcurve) and the source's surface along its own
+        /// pcurve (mm): what the export added.
+        pcurve_deviation: f64,
     }
 
     #[derive(Clone, Debug, Default)]

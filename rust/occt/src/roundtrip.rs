@@ -67,7 +67,8 @@ pub struct RoundtripReport {
     pub max_pcurve_error: f64,
     /// Largest gap between a source pcurve (on its own surface) and its edge curve (mm).
     pub max_source_pcurve_gap: f64,
-    /// Largest gap the export added beyond the source's own (mm): the export's real error.
+    /// Largest distance between a rebuilt pcurve on its NURBS and the source pcurve on the
+    /// source surface (mm): the error the export itself adds.
     pub max_pcurve_added_error: f64,
     /// Largest gap between an original surface and its NURBS form (mm).
     pub max_nurbs_tolerance: f64,
@@ -210,7 +211,7 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -
         for u in f.wires.iter().flat_map(|w| &w.edges) {
             max_pcurve_error = max_pcurve_error.max(u.pcurve_error);
             max_source_pcurve_gap = max_source_pcurve_gap.max(u.source_gap);
-            max_pcurve_added_error = max_pcurve_added_error.max(u.pcurve_error - u.source_gap);
+            max_pcurve_added_error = max_pcurve_added_error.max(u.pcurve_deviation);
             if u.pcurve.degree == 3 && u.pcurve.knots.len() > 16 {
                 recomputed += 1;
             }

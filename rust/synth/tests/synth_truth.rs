@@ -133,9 +133,6 @@ fn inlet_truth_fractions_and_poses() {
 }
 
 #[test]
-#[ignore = "asbuilt_occt::export_design gives full-period cylinders/cones in periodic form \
-            (mults_u [1, 2, 2, 2, 2, 1], knots -2π/3..8π/3), which BSplineSurface::validate rejects; \
-            run with --ignored once the export clamps them"]
 fn machined_truth_fractions_poses_and_occlusion() {
     let c = generate(&quick("machined"), 13).unwrap();
     check_truth(&c);
