@@ -132,7 +132,7 @@ fn bad_input_is_an_error_naming_file_and_place() {
     assert_err(&f, read_cloud(&f, &p).unwrap_err(), "line 11");
     let f = w("extra.pcd", format!("{hdr}DATA ascii\n1 2 3 4\n1 2 3\n").as_bytes());
     assert_err(&f, read_cloud(&f, &p).unwrap_err(), "line 10");
-    let f = w("mismatch.pcd", hdr.replace("POINTS 2", "POINTS 3").replace("", "").as_bytes());
+    let f = w("mismatch.pcd", hdr.replace("POINTS 2", "POINTS 3").as_bytes());
     assert_err(&f, read_cloud(&f, &p).unwrap_err(), "line");
     let huge = hdr.replace("WIDTH 2", "WIDTH 1000000000000").replace("POINTS 2", "POINTS 1000000000000");
     let f = w("huge.pcd", format!("{huge}DATA binary\n\0\0\0\0").as_bytes());

@@ -25,8 +25,7 @@ pub(crate) fn read_pts(path: &Path, units: SourceUnits) -> Result<Raw> {
     let mut blocks = 0usize;
     let mut expected = 0u64; // points left in the current block
     let mut claimed_total = 0u64;
-    loop {
-        let Some(line) = src.line()? else { break };
+    while let Some(line) = src.line()? {
         if line.text.iter().all(|b| b.is_ascii_whitespace()) {
             continue;
         }

@@ -77,9 +77,8 @@ pub(crate) fn read_ptx(path: &Path, units: SourceUnits) -> Result<Raw> {
     let mut v = [0f64; 8];
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into());
 
-    loop {
-        // Scan header: columns and rows.
-        let Some((k, no)) = next_numbers(&mut src, &mut v)? else { break };
+    // Scan header: columns and rows.
+    while let Some((k, no)) = next_numbers(&mut src, &mut v)? {
         let whole = |x: f64| x >= 0.0 && x.fract() == 0.0 && x < 1e15;
         if k != 1 || !whole(v[0]) {
             let what = if stations.is_empty() { "not a PTX file: " } else { "" };
@@ -105,7 +104,7 @@ pub(crate) fn read_ptx(path: &Path, units: SourceUnits) -> Result<Raw> {
         }
         // Written for row vectors: the column-vector matrix is its transpose.
         let t = Matrix4::from_row_slice(&m).transpose();
-        let n = cols.checked_mul(rows).unwrap_or(u64::MAX);
+        let n = cols.saturating_mul(rows);
         let left = src.len.saturating_sub(src.pos());
         if n.saturating_mul(MIN_POINT_LINE) > left.saturating_add(MIN_POINT_LINE) {
             return Err(src.err_at_line(mline, format!("{cols} × {rows} points cannot fit in the {left} bytes left")));
