@@ -33,10 +33,11 @@ t1=$(now)
 mkdir -p "$out"
 echo
 echo "==> asbuilt demo --out $out $*"
-if ! cargo run --release -q -p asbuilt-cli -- demo --out "$out" "$@"; then
+# The binary bootstrap built with the whole workspace (`cargo run -p` would rebuild it with
+# other feature unification).
+if ! "$root/target/release/asbuilt" demo --out "$out" "$@"; then
   echo >&2
-  echo "demo: 'asbuilt demo' failed (see above). If it says the subcommand does not exist," >&2
-  echo "      this checkout's CLI does not have it yet; 'cargo run -p asbuilt-cli -- --help' lists what it has." >&2
+  echo "demo: 'asbuilt demo' failed (see above)." >&2
   exit 1
 fi
 t2=$(now)
