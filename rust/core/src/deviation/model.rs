@@ -142,18 +142,59 @@ impl<'a> DeviationModel<'a> {
         let tri_len: Vec<f64> =
             tris.iter().map(|t| (t[1] - t[0]).norm().max((t[2] - t[1]).norm()).max((t[0] - t[2]).norm())).collect();
         let mut face_delta = vec![0.0f64; nf];
+        let mut face_tri_len = vec![0.0f64; nf];
         for (i, g) in gaps.iter().enumerate() {
             let f = tri_face[i] as usize;
             face_delta[f] = face_delta[f].max(*g);
+            face_tri_len[f] = face_tri_len[f].max(tri_len[i]);
         }
-        for (f, d) in face_delta.iter_mut().enumerate() {
-            let face = &design.faces[f];
-            *d = params.deflection_safety * *d + face.tolerance.max(face.nurbs_tolerance) + 1e-9;
-        }
-        let delta_max = face_delta.iter().copied().fold(0.0, f64::max);
+        let bvh = TriangleBvh::new(tris);
 
         let ranges: Vec<[f64; 2]> = design.edges.iter().map(|e| e.range).collect();
         let trims: Vec<TrimRegion> = design.faces.par_iter().map(|f| TrimRegion::new(f, &ranges)).collect();
+
+        // The trimmed face also reaches past its mesh: between boundary nodes the true edge
+        // bulges out of the mesh's boundary chords (by up to the mesh deflection). Measure it
+        // at the edge samples and half-way between them.
+        let boundary_gap: Vec<f64> = (0..nf)
+            .into_par_iter()
+            .map(|f| {
+                let mut gap: f64 = 0.0;
+                let r = face_tri_len[f] + 1e-9;
+                let mut seen: Vec<usize> = Vec::new();
+                for w in &design.faces[f].wires {
+                    for u in &w.edges {
+                        let e = &design.edges[u.edge];
+                        let Some(c) = e.curve.as_ref().filter(|_| !e.degenerate) else { continue };
+                        if seen.contains(&u.edge) {
+                            continue;
+                        }
+                        seen.push(u.edge);
+                        let [a, b] = e.range;
+                        let spans = c.knots.iter().filter(|k| **k > a && **k < b).count() + 1;
+                        let n = (spans * (c.degree + 1) * 8).clamp(32, 8192);
+                        for k in 0..=n {
+                            let q = c.point(a + (b - a) * k as f64 / n as f64);
+                            let mut m = f64::INFINITY;
+                            bvh.for_each_within(&q, r, |h| {
+                                if tri_face[h.triangle as usize] as usize == f {
+                                    m = m.min(h.dist2);
+                                }
+                            });
+                            if m.is_finite() {
+                                gap = gap.max(m.sqrt());
+                            }
+                        }
+                    }
+                }
+                gap
+            })
+            .collect();
+        for (f, d) in face_delta.iter_mut().enumerate() {
+            let face = &design.faces[f];
+            *d = params.deflection_safety * d.max(boundary_gap[f]) + face.tolerance.max(face.nurbs_tolerance) + 1e-9;
+        }
+        let delta_max = face_delta.iter().copied().fold(0.0, f64::max);
 
         let ne = design.edges.len();
         let mut edge_uses = vec![Vec::new(); ne];
@@ -261,7 +302,7 @@ impl<'a> DeviationModel<'a> {
         Ok(DeviationModel {
             design,
             params: params.clone(),
-            bvh: TriangleBvh::new(tris),
+            bvh,
             tri_face,
             tri_uv,
             tri_len,
@@ -296,6 +337,11 @@ impl<'a> DeviationModel<'a> {
     /// Number of triangles in the BVH.
     pub fn triangle_count(&self) -> usize {
         self.bvh.len()
+    }
+
+    /// The trim region of face `face`.
+    pub fn trim_region(&self, face: usize) -> &TrimRegion {
+        &self.trims[face]
     }
 
     /// True when the trimmed face `face` contains the parameters `uv` (exact near the boundary).
@@ -397,8 +443,17 @@ impl<'a> DeviationModel<'a> {
         if !(inside && foot.stationary) && !boundary_done {
             did = true;
             let b2 = best.map_or(bound2, |b| b.d2.min(bound2));
-            if let Some(c) = self.boundary_closest(f, p, b2) {
-                if best.is_none_or(|b| c.d2 < b.d2) {
+            // A foot held by the domain bound lies on the boundary itself: the boundary's
+            // answer (edge or vertex, with its pseudo-normal) wins a tie within rounding.
+            // (Edge curves and surface agree to the tolerances only.)
+            let slack = if foot.stationary {
+                0.0
+            } else {
+                let dd = 2.0 * face.tolerance + 1e-9;
+                2.0 * foot.dist2.sqrt() * dd + dd * dd
+            };
+            if let Some(c) = self.boundary_closest(f, p, b2 + slack) {
+                if best.is_none_or(|b| c.d2 < b.d2 + slack) {
                     best = Some(c);
                 }
             }

@@ -29,6 +29,64 @@ pub struct SurfaceFoot {
 /// the domain bounds (an active bound makes the foot non-stationary). Stops when the 3-D step is
 /// below `tol` (mm).
 pub fn project_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: f64) -> SurfaceFoot {
+    let (u, v) = s.normalize_params(uv0[0], uv0[1]);
+    if let Some(dir) = degenerate_row(s, u, v) {
+        return around_row(s, p, [u, v], dir, tol);
+    }
+    let r = newton_surface(s, p, [u, v], tol);
+    if !r.stationary {
+        // Ran into a collapsed row from the wrong side: restart around it.
+        if let Some(dir) = degenerate_row(s, r.uv[0], r.uv[1]) {
+            let q = around_row(s, p, r.uv, dir, tol);
+            if (q.stationary && !r.stationary) || q.dist2 < r.dist2 {
+                return q;
+            }
+        }
+    }
+    r
+}
+
+/// `Some(true)` when S_u vanishes at (u, v) (a row of constant v collapsed to a point, as at a
+/// sphere pole or cone apex), `Some(false)` when S_v does.
+fn degenerate_row(s: &BSplineSurface, u: f64, v: f64) -> Option<bool> {
+    let d = s.derivatives(u, v);
+    let (lu, lv) = (d.du.norm(), d.dv.norm());
+    if lu <= 1e-8 * lv {
+        Some(true)
+    } else if lv <= 1e-8 * lu {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+/// A start on a collapsed row has no tangent along the row, and Newton could never turn
+/// there: start just off the row from four points around it and keep the best.
+fn around_row(s: &BSplineSurface, p: &Point3<f64>, [u, v]: [f64; 2], degenerate_u: bool, tol: f64) -> SurfaceFoot {
+    let [u0, u1, v0, v1] = s.domain();
+    let mut best: Option<SurfaceFoot> = None;
+    for k in 0..4 {
+        let start = if degenerate_u {
+            let vn = if v - v0 < v1 - v { v + 1e-3 * (v1 - v0) } else { v - 1e-3 * (v1 - v0) };
+            [u + (u1 - u0) * k as f64 / 4.0, vn]
+        } else {
+            let un = if u - u0 < u1 - u { u + 1e-3 * (u1 - u0) } else { u - 1e-3 * (u1 - u0) };
+            [un, v + (v1 - v0) * k as f64 / 4.0]
+        };
+        let (a, b) = s.normalize_params(start[0], start[1]);
+        let r = newton_surface(s, p, [a, b], tol);
+        let better = match &best {
+            None => true,
+            Some(b) => (r.stationary && !b.stationary) || (r.stationary == b.stationary && r.dist2 < b.dist2),
+        };
+        if better {
+            best = Some(r);
+        }
+    }
+    best.unwrap_or_else(|| newton_surface(s, p, [u, v], tol))
+}
+
+fn newton_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: f64) -> SurfaceFoot {
     let [u0, u1, v0, v1] = s.domain();
     let (mut u, mut v) = s.normalize_params(uv0[0], uv0[1]);
     let mut d = s.derivatives(u, v);
@@ -94,7 +152,10 @@ pub fn project_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: 
             let nd = s.derivatives(nu, nv);
             let nr = nd.point - p;
             let nf = nr.norm_squared();
-            if nf <= f {
+            // NOTE: near the foot |S - p|² is flat to rounding (a 1e-10 mm step changes it by
+            // ~1e-19 while rounding the coordinates of S moves it by 2|r|·ulp(|p|)): accept
+            // steps within that noise so the gradient, not f, decides.
+            if nf <= f + noise(f, p) {
                 (u, v, d, r, f) = (nu, nv, nd, nr, nf);
                 accepted = true;
                 break;
@@ -107,7 +168,31 @@ pub fn project_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: 
             break;
         }
     }
+    if !stationary {
+        // Stopped by the iteration limit while creeping at rounding level: stationary when the
+        // gradient is orthogonal to both tangents to rounding and no bound holds.
+        let (gu, gv) = (r.dot(&d.du), r.dot(&d.dv));
+        let rn = r.norm();
+        let held = (!s.periodic_u && ((u <= u0 && gu > 0.0) || (u >= u1 && gu < 0.0)))
+            || (!s.periodic_v && ((v <= v0 && gv > 0.0) || (v >= v1 && gv < 0.0)));
+        let ec = coord_eps(p);
+        let small = |g: f64, t: f64| g.abs() <= t * (1e-8 * rn + 16.0 * ec);
+        stationary = !held && small(gu, d.du.norm()) && small(gv, d.dv.norm());
+    }
     SurfaceFoot { uv: [u, v], point: d.point, dist2: f, stationary }
+}
+
+/// Rounding of a coordinate near `p` (mm): a few ulps of its magnitude.
+#[inline]
+fn coord_eps(p: &Point3<f64>) -> f64 {
+    4.0 * f64::EPSILON * (p.coords.abs().max() + 1.0)
+}
+
+/// Rounding noise of `|S - p|² = f` from the coordinates of S and p.
+#[inline]
+fn noise(f: f64, p: &Point3<f64>) -> f64 {
+    let e = coord_eps(p);
+    4.0 * f.sqrt() * e + 3.0 * e * e
 }
 
 /// The result of a local projection onto a curve.
@@ -151,7 +236,7 @@ pub fn project_curve(c: &BSplineCurve3, p: &Point3<f64>, t0: f64, [a, b]: [f64; 
             let nd = c.derivatives(nt);
             let nr = nd.point - p;
             let nf = nr.norm_squared();
-            if nf <= f {
+            if nf <= f + noise(f, p) {
                 (t, d, r, f) = (nt, nd, nr, nf);
                 accepted = true;
                 break;

@@ -112,6 +112,16 @@ impl TrimRegion {
         TrimRegion { chords, slabs, v0: vmin, inv_dv, band }
     }
 
+    /// The polygon chords `[a, b]` in (u, v), for inspection.
+    pub fn chords(&self) -> Vec<[[f64; 2]; 2]> {
+        self.chords.iter().map(|c| [[c.a.x, c.a.y], [c.b.x, c.b.y]]).collect()
+    }
+
+    /// Half-width of the band about the chords where the exact pcurves decide (uv units).
+    pub fn band(&self) -> f64 {
+        self.band
+    }
+
     /// Number of polygon chords.
     pub fn chord_count(&self) -> usize {
         self.chords.len()
