@@ -104,6 +104,7 @@ fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
         if points > len.saturating_mul(MAX_LAZ_POINTS_PER_BYTE) {
             return Err(perr(path, "byte 107", format!("{points} points claimed in a LAZ file of {len} bytes")));
         }
+        check_chunk_table(path, file, offset, len)?;
     } else {
         let need = offset.saturating_add(points.saturating_mul(record));
         if need > len {
@@ -115,6 +116,39 @@ fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
         }
     }
     Ok(Pre { points, compressed })
+}
+
+/// The LAZ chunk table's entry count must fit in the file: `laz` allocates it up front
+/// (found by fuzzing: a count of 2^32 − 1 asked for 37 GB).
+fn check_chunk_table(path: &Path, file: &mut File, offset: u64, len: u64) -> Result<()> {
+    use std::io::{Seek, SeekFrom};
+    let mut read_at = |at: u64, buf: &mut [u8]| -> bool {
+        at.saturating_add(buf.len() as u64) <= len
+            && file.seek(SeekFrom::Start(at)).is_ok()
+            && file.read_exact(buf).is_ok()
+    };
+    let mut b8 = [0u8; 8];
+    if !read_at(offset, &mut b8) {
+        return Ok(());
+    }
+    let mut table = i64::from_le_bytes(b8);
+    if table == -1 && len >= 8 && read_at(len - 8, &mut b8) {
+        table = i64::from_le_bytes(b8);
+    }
+    if table <= 0 {
+        return Ok(());
+    }
+    if read_at(table as u64, &mut b8) {
+        let chunks = u32::from_le_bytes([b8[4], b8[5], b8[6], b8[7]]) as u64;
+        if chunks > len {
+            return Err(perr(
+                path,
+                format!("byte {}", table as u64 + 4),
+                format!("LAZ chunk table claims {chunks} chunks in a file of {len} bytes"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Reads a LAS/LAZ file into a raw cloud in its stated (or assumed) unit.
