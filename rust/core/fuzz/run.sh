@@ -35,5 +35,5 @@ for t in "${targets[@]}"; do
   done
   echo "== $t: ${secs}s, corpus $(ls "$corpus" | wc -l) files"
   cargo fuzz run "$t" "$corpus" -- -max_total_time="$secs" -max_len=262144 -rss_limit_mb=2048 \
-    -malloc_limit_mb=1024 -timeout=10 -print_final_stats=1 2>&1 | tail -n 25
+    -malloc_limit_mb=1024 -timeout=10 -print_final_stats=1 2>&1 | tail -n 25 || echo "== $t: finding (see artifacts/$t)"
 done
