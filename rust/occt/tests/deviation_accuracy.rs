@@ -323,6 +323,9 @@ fn run(rel: &str, seed: u64, per_face: usize, near_points: usize) -> Report {
         pts.push(base + rng.unit() * r);
     }
     let r = deviation(&d, &pts, &far, &Default::default()).unwrap();
+    // Deterministic: the chunking (and so the thread schedule) does not change a bit.
+    let r1 = deviation(&d, &pts, &DeviationParams { chunk_size: 1, ..far.clone() }, &Default::default()).unwrap();
+    assert!(r.distance.iter().zip(&r1.distance).all(|(a, b)| a.to_bits() == b.to_bits()) && r.face == r1.face && r.location == r1.location);
     let mut locs = [0usize; 3];
     let mut worst = (0.0, 0usize);
     for (i, p) in pts.iter().enumerate() {

@@ -18,7 +18,10 @@ struct Aabb {
 
 impl Aabb {
     fn empty() -> Self {
-        Aabb { min: Point3::from([f64::INFINITY; 3]), max: Point3::from([f64::NEG_INFINITY; 3]) }
+        Aabb {
+            min: Point3::from([f64::INFINITY; 3]),
+            max: Point3::from([f64::NEG_INFINITY; 3]),
+        }
     }
     fn grow(&mut self, p: &Point3<f64>) {
         self.min = self.min.inf(p);
@@ -68,11 +71,17 @@ impl TriangleBvh {
     /// Builds the hierarchy; O(n log n).
     pub fn new(tris: Vec<[Point3<f64>; 3]>) -> Self {
         let mut order: Vec<u32> = (0..tris.len() as u32).collect();
-        let centroids: Vec<Point3<f64>> =
-            tris.iter().map(|t| Point3::from((t[0].coords + t[1].coords + t[2].coords) / 3.0)).collect();
+        let centroids: Vec<Point3<f64>> = tris
+            .iter()
+            .map(|t| Point3::from((t[0].coords + t[1].coords + t[2].coords) / 3.0))
+            .collect();
         let mut nodes = Vec::with_capacity(2 * tris.len() / LEAF + 1);
         if !tris.is_empty() {
-            nodes.push(Node { bounds: Aabb::empty(), start: 0, count: 0 });
+            nodes.push(Node {
+                bounds: Aabb::empty(),
+                start: 0,
+                count: 0,
+            });
             // (node, begin, end) of `order`
             let mut stack = vec![(0usize, 0usize, tris.len())];
             while let Some((ni, b, e)) = stack.pop() {
@@ -91,15 +100,31 @@ impl TriangleBvh {
                     continue;
                 }
                 let ext = cb.max - cb.min;
-                let axis = if ext.x >= ext.y && ext.x >= ext.z { 0 } else if ext.y >= ext.z { 1 } else { 2 };
+                let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                    0
+                } else if ext.y >= ext.z {
+                    1
+                } else {
+                    2
+                };
                 let mid = (b + e) / 2;
                 // Ties broken by index: the tree (and so every query) is deterministic.
                 order[b..e].select_nth_unstable_by(mid - b, |&i, &j| {
-                    centroids[i as usize][axis].total_cmp(&centroids[j as usize][axis]).then(i.cmp(&j))
+                    centroids[i as usize][axis]
+                        .total_cmp(&centroids[j as usize][axis])
+                        .then(i.cmp(&j))
                 });
                 let left = nodes.len();
-                nodes.push(Node { bounds: Aabb::empty(), start: 0, count: 0 });
-                nodes.push(Node { bounds: Aabb::empty(), start: 0, count: 0 });
+                nodes.push(Node {
+                    bounds: Aabb::empty(),
+                    start: 0,
+                    count: 0,
+                });
+                nodes.push(Node {
+                    bounds: Aabb::empty(),
+                    start: 0,
+                    count: 0,
+                });
                 nodes[ni].start = left as u32;
                 nodes[ni].count = 0;
                 stack.push((left, b, mid));
@@ -148,7 +173,11 @@ impl TriangleBvh {
                     };
                     if better {
                         best_d2 = d2;
-                        best = Some(TriangleHit { triangle: ti, dist2: d2, bary });
+                        best = Some(TriangleHit {
+                            triangle: ti,
+                            dist2: d2,
+                            bary,
+                        });
                     }
                 }
             } else {
@@ -183,7 +212,11 @@ impl TriangleBvh {
                 for &ti in &self.order[node.start as usize..(node.start + node.count) as usize] {
                     let (d2, bary) = closest_on_triangle(p, &self.tris[ti as usize]);
                     if d2 <= r2 {
-                        f(TriangleHit { triangle: ti, dist2: d2, bary });
+                        f(TriangleHit {
+                            triangle: ti,
+                            dist2: d2,
+                            bary,
+                        });
                     }
                 }
             } else {
@@ -247,7 +280,13 @@ pub fn closest_on_triangle(p: &Point3<f64>, t: &[Point3<f64>; 3]) -> (f64, [f64;
         let da = (p - a).norm_squared();
         let db = (p - b).norm_squared();
         let dc = (p - c).norm_squared();
-        return if da <= db && da <= dc { fin([1.0, 0.0, 0.0]) } else if db <= dc { fin([0.0, 1.0, 0.0]) } else { fin([0.0, 0.0, 1.0]) };
+        return if da <= db && da <= dc {
+            fin([1.0, 0.0, 0.0])
+        } else if db <= dc {
+            fin([0.0, 1.0, 0.0])
+        } else {
+            fin([0.0, 0.0, 1.0])
+        };
     }
     let v = vb / denom;
     let w = vc / denom;
@@ -270,7 +309,9 @@ mod tests {
     use super::*;
 
     fn lcg(s: &mut u64) -> f64 {
-        *s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((*s >> 11) as f64) / ((1u64 << 53) as f64)
     }
 
@@ -282,16 +323,28 @@ mod tests {
             let c = Point3::new(lcg(&mut s) * 100.0, lcg(&mut s) * 100.0, lcg(&mut s) * 10.0);
             let mut t = [c; 3];
             for p in t.iter_mut().skip(1) {
-                *p = c + Vector3::new(lcg(&mut s) * 4.0 - 2.0, lcg(&mut s) * 4.0 - 2.0, lcg(&mut s) * 4.0 - 2.0);
+                *p = c + Vector3::new(
+                    lcg(&mut s) * 4.0 - 2.0,
+                    lcg(&mut s) * 4.0 - 2.0,
+                    lcg(&mut s) * 4.0 - 2.0,
+                );
             }
             tris.push(t);
         }
         // Degenerate ones too.
         tris.push([Point3::new(1.0, 1.0, 1.0); 3]);
-        tris.push([Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(2.0, 0.0, 0.0)]);
+        tris.push([
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(2.0, 0.0, 0.0),
+        ]);
         let bvh = TriangleBvh::new(tris.clone());
         for _ in 0..1000 {
-            let p = Point3::new(lcg(&mut s) * 120.0 - 10.0, lcg(&mut s) * 120.0 - 10.0, lcg(&mut s) * 40.0 - 15.0);
+            let p = Point3::new(
+                lcg(&mut s) * 120.0 - 10.0,
+                lcg(&mut s) * 120.0 - 10.0,
+                lcg(&mut s) * 40.0 - 15.0,
+            );
             let mut lin = (f64::INFINITY, u32::MAX);
             for (i, t) in tris.iter().enumerate() {
                 let d = closest_on_triangle(&p, t).0;
@@ -305,7 +358,9 @@ mod tests {
             let mut got = Vec::new();
             bvh.for_each_within(&p, r, |h| got.push(h.triangle));
             got.sort();
-            let want: Vec<u32> = (0..tris.len() as u32).filter(|&i| closest_on_triangle(&p, &tris[i as usize]).0 <= r * r).collect();
+            let want: Vec<u32> = (0..tris.len() as u32)
+                .filter(|&i| closest_on_triangle(&p, &tris[i as usize]).0 <= r * r)
+                .collect();
             assert_eq!(got, want);
         }
         assert!(bvh.nearest(&Point3::new(1e6, 0.0, 0.0), 10.0).is_none());
@@ -313,9 +368,15 @@ mod tests {
 
     #[test]
     fn closest_point_regions() {
-        let t = [Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)];
+        let t = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
         let (d2, b) = closest_on_triangle(&Point3::new(0.25, 0.25, 2.0), &t);
-        assert!((d2 - 4.0).abs() < 1e-15 && (b[1] - 0.25).abs() < 1e-15 && (b[2] - 0.25).abs() < 1e-15);
+        assert!(
+            (d2 - 4.0).abs() < 1e-15 && (b[1] - 0.25).abs() < 1e-15 && (b[2] - 0.25).abs() < 1e-15
+        );
         let (d2, b) = closest_on_triangle(&Point3::new(2.0, 2.0, 0.0), &t);
         assert!((d2 - 4.5).abs() < 1e-12 && (b[1] - 0.5).abs() < 1e-12);
         let (d2, _) = closest_on_triangle(&Point3::new(-1.0, -1.0, 0.0), &t);

@@ -101,11 +101,17 @@ impl<'a> DeviationModel<'a> {
                 continue;
             };
             if m.uv.len() != m.vertices.len() {
-                return Err(Error::input(format!("tessellation of face {fi}"), format!("{} uv for {} vertices", m.uv.len(), m.vertices.len())));
+                return Err(Error::input(
+                    format!("tessellation of face {fi}"),
+                    format!("{} uv for {} vertices", m.uv.len(), m.vertices.len()),
+                ));
             }
             for (ti, t) in m.triangles.iter().enumerate() {
                 if t.iter().any(|&k| k as usize >= m.vertices.len()) {
-                    return Err(Error::input(format!("tessellation of face {fi}"), format!("triangle {ti} refers to a missing vertex")));
+                    return Err(Error::input(
+                        format!("tessellation of face {fi}"),
+                        format!("triangle {ti} refers to a missing vertex"),
+                    ));
                 }
                 tris.push(t.map(|k| m.vertices[k as usize]));
                 tri_uv.push(t.map(|k| [m.uv[k as usize].x, m.uv[k as usize].y]));
@@ -113,15 +119,24 @@ impl<'a> DeviationModel<'a> {
             }
         }
         if tris.is_empty() {
-            return Err(Error::input("design", "no face has a tessellation (export it with mesh_deflection > 0)"));
+            return Err(Error::input(
+                "design",
+                "no face has a tessellation (export it with mesh_deflection > 0)",
+            ));
         }
         // Per-triangle gap between the mesh and the exact surface, sampled at 10 barycentric
         // points: every S(uv(b)) lies within that of T(b).
         const BARY: [[f64; 3]; 10] = [
-            [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
-            [0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.5, 0.0, 0.5],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.5, 0.5, 0.0],
+            [0.0, 0.5, 0.5],
+            [0.5, 0.0, 0.5],
             [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
-            [2.0 / 3.0, 1.0 / 6.0, 1.0 / 6.0], [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0], [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
+            [2.0 / 3.0, 1.0 / 6.0, 1.0 / 6.0],
+            [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
+            [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
         ];
         let gaps: Vec<f64> = (0..tris.len())
             .into_par_iter()
@@ -139,8 +154,15 @@ impl<'a> DeviationModel<'a> {
                     .fold(0.0, f64::max)
             })
             .collect();
-        let tri_len: Vec<f64> =
-            tris.iter().map(|t| (t[1] - t[0]).norm().max((t[2] - t[1]).norm()).max((t[0] - t[2]).norm())).collect();
+        let tri_len: Vec<f64> = tris
+            .iter()
+            .map(|t| {
+                (t[1] - t[0])
+                    .norm()
+                    .max((t[2] - t[1]).norm())
+                    .max((t[0] - t[2]).norm())
+            })
+            .collect();
         let mut face_delta = vec![0.0f64; nf];
         let mut face_tri_len = vec![0.0f64; nf];
         for (i, g) in gaps.iter().enumerate() {
@@ -151,7 +173,11 @@ impl<'a> DeviationModel<'a> {
         let bvh = TriangleBvh::new(tris);
 
         let ranges: Vec<[f64; 2]> = design.edges.iter().map(|e| e.range).collect();
-        let trims: Vec<TrimRegion> = design.faces.par_iter().map(|f| TrimRegion::new(f, &ranges)).collect();
+        let trims: Vec<TrimRegion> = design
+            .faces
+            .par_iter()
+            .map(|f| TrimRegion::new(f, &ranges))
+            .collect();
 
         // The trimmed face also reaches past its mesh: between boundary nodes the true edge
         // bulges out of the mesh's boundary chords (by up to the mesh deflection). Measure it
@@ -165,7 +191,9 @@ impl<'a> DeviationModel<'a> {
                 for w in &design.faces[f].wires {
                     for u in &w.edges {
                         let e = &design.edges[u.edge];
-                        let Some(c) = e.curve.as_ref().filter(|_| !e.degenerate) else { continue };
+                        let Some(c) = e.curve.as_ref().filter(|_| !e.degenerate) else {
+                            continue;
+                        };
                         if seen.contains(&u.edge) {
                             continue;
                         }
@@ -192,7 +220,9 @@ impl<'a> DeviationModel<'a> {
             .collect();
         for (f, d) in face_delta.iter_mut().enumerate() {
             let face = &design.faces[f];
-            *d = params.deflection_safety * d.max(boundary_gap[f]) + face.tolerance.max(face.nurbs_tolerance) + 1e-9;
+            *d = params.deflection_safety * d.max(boundary_gap[f])
+                + face.tolerance.max(face.nurbs_tolerance)
+                + 1e-9;
         }
         let delta_max = face_delta.iter().copied().fold(0.0, f64::max);
 
@@ -204,7 +234,10 @@ impl<'a> DeviationModel<'a> {
             for (wi, w) in f.wires.iter().enumerate() {
                 for (ui, u) in w.edges.iter().enumerate() {
                     let Some(e) = design.edges.get(u.edge) else {
-                        return Err(Error::input(format!("face {fi}"), format!("wire {wi} uses missing edge {}", u.edge)));
+                        return Err(Error::input(
+                            format!("face {fi}"),
+                            format!("wire {wi} uses missing edge {}", u.edge),
+                        ));
                     };
                     let uses: &mut Vec<(u32, u32, u32)> = &mut edge_uses[u.edge];
                     if !uses.iter().any(|x| x.0 == fi as u32) {
@@ -234,7 +267,11 @@ impl<'a> DeviationModel<'a> {
                 let n = (spans * (c.degree + 1) * 4).clamp(16, 4096);
                 let samples: Vec<(f64, Point3<f64>)> = (0..=n)
                     .map(|k| {
-                        let t = if k == n { b } else { a + (b - a) * k as f64 / n as f64 };
+                        let t = if k == n {
+                            b
+                        } else {
+                            a + (b - a) * k as f64 / n as f64
+                        };
                         (t, c.point(t))
                     })
                     .collect();
@@ -248,7 +285,11 @@ impl<'a> DeviationModel<'a> {
                 }
                 // The curve bulges out of its sample box by at most about a chord's sagitta.
                 let pad = Vector3::repeat(0.5 * seg + e.tolerance);
-                Some(EdgeGeom { samples, lo: lo - pad, hi: hi + pad })
+                Some(EdgeGeom {
+                    samples,
+                    lo: lo - pad,
+                    hi: hi + pad,
+                })
             })
             .collect();
 
@@ -362,35 +403,47 @@ impl<'a> DeviationModel<'a> {
         let first = self.bvh.nearest(p, max_distance + self.delta_max)?;
         let mut q = Query::default();
         self.run_seed(&mut q, p, first.triangle, first.bary);
-        let d_best = q.best.map_or(first.dist2.sqrt() + self.delta_max, |b| b.d2.sqrt());
-        let mut cands: Vec<(f64, u32, [f64; 3])> = Vec::new();
-        self.bvh.for_each_within(p, d_best + self.delta_max, |h| {
-            if h.triangle != first.triangle {
-                let d = h.dist2.sqrt();
-                if d - self.face_delta[self.tri_face[h.triangle as usize] as usize] < d_best {
-                    cands.push((d, h.triangle, h.bary));
+        let d_best = q
+            .best
+            .map_or(first.dist2.sqrt() + self.delta_max, |b| b.d2.sqrt());
+        CANDS.with_borrow_mut(|cands| {
+            cands.clear();
+            self.bvh.for_each_within(p, d_best + self.delta_max, |h| {
+                if h.triangle != first.triangle {
+                    let d = h.dist2.sqrt();
+                    let f = self.tri_face[h.triangle as usize] as usize;
+                    // A triangle of a face already seeded within its own reach is skipped below
+                    // anyway; most candidates are such neighbours of the first triangle.
+                    if d - self.face_delta[f] < d_best {
+                        cands.push((d, h.triangle, h.bary));
+                    }
                 }
+            });
+            cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for &(d, ti, bary) in cands.iter() {
+                let f = self.tri_face[ti as usize];
+                let cur = q.best.map_or(f64::INFINITY, |b| b.d2.sqrt());
+                if d - self.face_delta[f as usize] >= cur {
+                    continue;
+                }
+                if q.nseeds >= MAX_SEEDS {
+                    break;
+                }
+                // Same basin as an earlier seed of this face: skip.
+                let t = self.bvh.triangle(ti);
+                let c = Point3::from(
+                    t[0].coords * bary[0] + t[1].coords * bary[1] + t[2].coords * bary[2],
+                );
+                let reach = 2.0 * self.tri_len[ti as usize] + self.face_delta[f as usize];
+                if q.seeds[..q.nseeds]
+                    .iter()
+                    .any(|(sf, sp)| *sf == f && (sp - c).norm() <= reach)
+                {
+                    continue;
+                }
+                self.run_seed(&mut q, p, ti, bary);
             }
         });
-        cands.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        for (d, ti, bary) in cands {
-            let f = self.tri_face[ti as usize];
-            let cur = q.best.map_or(f64::INFINITY, |b| b.d2.sqrt());
-            if d - self.face_delta[f as usize] >= cur {
-                continue;
-            }
-            if q.nseeds >= MAX_SEEDS {
-                break;
-            }
-            // Same basin as an earlier seed of this face: skip.
-            let t = self.bvh.triangle(ti);
-            let c = Point3::from(t[0].coords * bary[0] + t[1].coords * bary[1] + t[2].coords * bary[2]);
-            let reach = 2.0 * self.tri_len[ti as usize] + self.face_delta[f as usize];
-            if q.seeds[..q.nseeds].iter().any(|(sf, sp)| *sf == f && (sp - c).norm() <= reach) {
-                continue;
-            }
-            self.run_seed(&mut q, p, ti, bary);
-        }
         let best = q.best;
         let b = best?;
         let dist = b.d2.sqrt();
@@ -400,7 +453,13 @@ impl<'a> DeviationModel<'a> {
         let n = self.pseudo_normal(&b);
         let s = (p - b.point).dot(&n);
         let distance = if s < 0.0 { -dist } else { dist };
-        Some(ClosestPoint { distance, face: b.face, foot: b.point, uv: b.uv, location: b.location })
+        Some(ClosestPoint {
+            distance,
+            face: b.face,
+            foot: b.point,
+            uv: b.uv,
+            location: b.location,
+        })
     }
 
     /// Runs one Newton seed from triangle `ti` at barycentric `bary`.
@@ -412,7 +471,8 @@ impl<'a> DeviationModel<'a> {
             uv[0][1] * bary[0] + uv[1][1] * bary[1] + uv[2][1] * bary[2],
         ];
         let done = q.boundary_done[..q.nbd].contains(&f);
-        let (cand, newton_point, did_boundary) = self.face_candidate(f, p, uv0, done, q.best.map_or(f64::INFINITY, |b| b.d2));
+        let (cand, newton_point, did_boundary) =
+            self.face_candidate(f, p, uv0, done, q.best.map_or(f64::INFINITY, |b| b.d2));
         if did_boundary && q.nbd < MAX_SEEDS {
             q.boundary_done[q.nbd] = f;
             q.nbd += 1;
@@ -422,7 +482,9 @@ impl<'a> DeviationModel<'a> {
             q.nseeds += 1;
         }
         if let Some(c) = cand {
-            if q.best.is_none_or(|b| c.d2 < b.d2 || (c.d2 == b.d2 && c.face < b.face)) {
+            if q.best
+                .is_none_or(|b| c.d2 < b.d2 || (c.d2 == b.d2 && c.face < b.face))
+            {
                 q.best = Some(c);
             }
         }
@@ -430,12 +492,26 @@ impl<'a> DeviationModel<'a> {
 
     /// Local projection onto face `f` from `uv0`; the boundary when the foot leaves the face.
     /// Returns the candidate, the point the Newton went to, and whether the boundary was run.
-    fn face_candidate(&self, f: u32, p: &Point3<f64>, uv0: [f64; 2], boundary_done: bool, bound2: f64) -> (Option<Cand>, Point3<f64>, bool) {
+    fn face_candidate(
+        &self,
+        f: u32,
+        p: &Point3<f64>,
+        uv0: [f64; 2],
+        boundary_done: bool,
+        bound2: f64,
+    ) -> (Option<Cand>, Point3<f64>, bool) {
         let face = &self.design.faces[f as usize];
         let foot = project_surface(&face.surface, p, uv0, self.params.newton_tolerance);
         let inside = self.trims[f as usize].contains(face, foot.uv);
         let mut best = if inside {
-            Some(Cand { d2: foot.dist2, face: f, point: foot.point, uv: foot.uv, location: Location::Face, t: 0.0 })
+            Some(Cand {
+                d2: foot.dist2,
+                face: f,
+                point: foot.point,
+                uv: foot.uv,
+                location: Location::Face,
+                t: 0.0,
+            })
         } else {
             None
         };
@@ -467,7 +543,9 @@ impl<'a> DeviationModel<'a> {
         let mut b2 = bound2;
         let tol = self.params.newton_tolerance;
         for &e in &self.face_edges[f as usize] {
-            let Some(g) = &self.edge_geom[e as usize] else { continue };
+            let Some(g) = &self.edge_geom[e as usize] else {
+                continue;
+            };
             let mut box_d2 = 0.0;
             for a in 0..3 {
                 let x = (g.lo[a] - p[a]).max(p[a] - g.hi[a]).max(0.0);
@@ -477,7 +555,9 @@ impl<'a> DeviationModel<'a> {
                 continue;
             }
             let edge = &self.design.edges[e as usize];
-            let Some(c) = edge.curve.as_ref() else { continue };
+            let Some(c) = edge.curve.as_ref() else {
+                continue;
+            };
             // Nearest sample chord seeds the Newton.
             let mut seed = (f64::INFINITY, edge.range[0]);
             for w in g.samples.windows(2) {
@@ -485,7 +565,11 @@ impl<'a> DeviationModel<'a> {
                 let (tb, bpt) = w[1];
                 let ab = bpt - a;
                 let l2 = ab.norm_squared();
-                let s = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+                let s = if l2 > 0.0 {
+                    ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 let d2 = (p - (a + ab * s)).norm_squared();
                 if d2 < seed.0 {
                     seed = (d2, ta + (tb - ta) * s);
@@ -495,7 +579,8 @@ impl<'a> DeviationModel<'a> {
             if cf.dist2 < b2 {
                 let [r0, r1] = edge.range;
                 let eps = 1e-12 * (r1 - r0).abs().max(1e-300);
-                let location = if cf.t <= r0 + eps && edge.vertices[0] < self.design.vertices.len() {
+                let location = if cf.t <= r0 + eps && edge.vertices[0] < self.design.vertices.len()
+                {
                     Location::Vertex(edge.vertices[0] as u32)
                 } else if cf.t >= r1 - eps && edge.vertices[1] < self.design.vertices.len() {
                     Location::Vertex(edge.vertices[1] as u32)
@@ -504,7 +589,14 @@ impl<'a> DeviationModel<'a> {
                 };
                 let uv = self.edge_uv(e, f, cf.t).unwrap_or([f64::NAN; 2]);
                 b2 = cf.dist2;
-                best = Some(Cand { d2: cf.dist2, face: f, point: cf.point, uv, location, t: cf.t });
+                best = Some(Cand {
+                    d2: cf.dist2,
+                    face: f,
+                    point: cf.point,
+                    uv,
+                    location,
+                    t: cf.t,
+                });
             }
         }
         for &v in &self.face_points[f as usize] {
@@ -518,10 +610,21 @@ impl<'a> DeviationModel<'a> {
                     .edges
                     .iter()
                     .enumerate()
-                    .find(|(_, e)| e.degenerate && e.vertices.contains(&(v as usize)) && e.faces.contains(&(f as usize)))
+                    .find(|(_, e)| {
+                        e.degenerate
+                            && e.vertices.contains(&(v as usize))
+                            && e.faces.contains(&(f as usize))
+                    })
                     .and_then(|(ei, e)| self.edge_uv(ei as u32, f, 0.5 * (e.range[0] + e.range[1])))
                     .unwrap_or([f64::NAN; 2]);
-                best = Some(Cand { d2, face: f, point: q, uv, location: Location::Vertex(v), t: 0.0 });
+                best = Some(Cand {
+                    d2,
+                    face: f,
+                    point: q,
+                    uv,
+                    location: Location::Vertex(v),
+                    t: 0.0,
+                });
             }
         }
         best
@@ -530,7 +633,9 @@ impl<'a> DeviationModel<'a> {
     /// Parameters on face `f` of the point at `t` on edge `e`.
     fn edge_uv(&self, e: u32, f: u32, t: f64) -> Option<[f64; 2]> {
         let &(_, w, u) = self.edge_uses[e as usize].iter().find(|x| x.0 == f)?;
-        let q = self.design.faces[f as usize].wires[w as usize].edges[u as usize].pcurve.point(t);
+        let q = self.design.faces[f as usize].wires[w as usize].edges[u as usize]
+            .pcurve
+            .point(t);
         Some([q.x, q.y])
     }
 
@@ -563,7 +668,12 @@ impl<'a> DeviationModel<'a> {
 }
 
 /// Newton seeds per query point at most.
-const MAX_SEEDS: usize = 16;
+const MAX_SEEDS: usize = 8;
+
+thread_local! {
+    /// Candidate triangles of the current query (reused: no allocation per point).
+    static CANDS: std::cell::RefCell<Vec<(f64, u32, [f64; 3])>> = const { std::cell::RefCell::new(Vec::new()) };
+}
 
 /// Per-query state: best candidate, seeds run, faces whose boundary was projected on.
 struct Query {
@@ -576,6 +686,12 @@ struct Query {
 
 impl Default for Query {
     fn default() -> Self {
-        Query { best: None, seeds: [(u32::MAX, Point3::origin()); MAX_SEEDS], nseeds: 0, boundary_done: [u32::MAX; MAX_SEEDS], nbd: 0 }
+        Query {
+            best: None,
+            seeds: [(u32::MAX, Point3::origin()); MAX_SEEDS],
+            nseeds: 0,
+            boundary_done: [u32::MAX; MAX_SEEDS],
+            nbd: 0,
+        }
     }
 }

@@ -18,7 +18,10 @@ pub struct EngineParams {
 
 impl Default for EngineParams {
     fn default() -> Self {
-        EngineParams { newton_tolerance: 1e-10, deflection_safety: 1.5 }
+        EngineParams {
+            newton_tolerance: 1e-10,
+            deflection_safety: 1.5,
+        }
     }
 }
 
@@ -30,10 +33,18 @@ impl EngineParams {
     /// `deflection_safety` (finite, >= 1).
     pub fn validate(&self) -> Result<()> {
         if !(self.newton_tolerance.is_finite() && self.newton_tolerance > 0.0) {
-            return Err(Error::param("newton_tolerance", self.newton_tolerance, "finite and > 0 (mm)"));
+            return Err(Error::param(
+                "newton_tolerance",
+                self.newton_tolerance,
+                "finite and > 0 (mm)",
+            ));
         }
         if !(self.deflection_safety.is_finite() && self.deflection_safety >= 1.0) {
-            return Err(Error::param("deflection_safety", self.deflection_safety, "finite and >= 1"));
+            return Err(Error::param(
+                "deflection_safety",
+                self.deflection_safety,
+                "finite and >= 1",
+            ));
         }
         Ok(())
     }
@@ -54,7 +65,11 @@ pub struct DeviationParams {
 
 impl Default for DeviationParams {
     fn default() -> Self {
-        DeviationParams { engine: EngineParams::default(), max_distance: 10.0, chunk_size: 4096 }
+        DeviationParams {
+            engine: EngineParams::default(),
+            max_distance: 10.0,
+            chunk_size: 4096,
+        }
     }
 }
 
@@ -96,8 +111,16 @@ impl Tolerance {
         d <= self.upper && d >= -self.lower
     }
     fn validate(&self, name: &'static str) -> Result<()> {
-        if !(self.upper >= 0.0 && self.lower >= 0.0 && self.upper.is_finite() && self.lower.is_finite()) {
-            return Err(Error::param(name, format!("+{}/-{}", self.upper, self.lower), "finite upper and lower >= 0 (mm)"));
+        if !(self.upper >= 0.0
+            && self.lower >= 0.0
+            && self.upper.is_finite()
+            && self.lower.is_finite())
+        {
+            return Err(Error::param(
+                name,
+                format!("+{}/-{}", self.upper, self.lower),
+                "finite upper and lower >= 0 (mm)",
+            ));
         }
         Ok(())
     }
@@ -163,14 +186,22 @@ impl StatsParams {
             f.tolerance.validate("face_tolerances")?;
         }
         if !(0.0..=1.0).contains(&self.min_within_share) {
-            return Err(Error::param("min_within_share", self.min_within_share, "in [0, 1]"));
+            return Err(Error::param(
+                "min_within_share",
+                self.min_within_share,
+                "in [0, 1]",
+            ));
         }
         if self.histogram_bins == 0 {
             return Err(Error::param("histogram_bins", 0, ">= 1"));
         }
         if let Some([lo, hi]) = self.histogram_range {
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(Error::param("histogram_range", format!("[{lo}, {hi}]"), "finite with lo < hi (mm)"));
+                return Err(Error::param(
+                    "histogram_range",
+                    format!("[{lo}, {hi}]"),
+                    "finite with lo < hi (mm)",
+                ));
             }
         }
         Ok(())

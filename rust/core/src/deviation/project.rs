@@ -28,7 +28,12 @@ pub struct SurfaceFoot {
 /// halving steps that do not decrease the distance. Periodic directions wrap, others are held at
 /// the domain bounds (an active bound makes the foot non-stationary). Stops when the 3-D step is
 /// below `tol` (mm).
-pub fn project_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: f64) -> SurfaceFoot {
+pub fn project_surface(
+    s: &BSplineSurface,
+    p: &Point3<f64>,
+    uv0: [f64; 2],
+    tol: f64,
+) -> SurfaceFoot {
     let (u, v) = s.normalize_params(uv0[0], uv0[1]);
     if let Some(dir) = degenerate_row(s, u, v) {
         return around_row(s, p, [u, v], dir, tol);
@@ -62,22 +67,39 @@ fn degenerate_row(s: &BSplineSurface, u: f64, v: f64) -> Option<bool> {
 
 /// A start on a collapsed row has no tangent along the row, and Newton could never turn
 /// there: start just off the row from four points around it and keep the best.
-fn around_row(s: &BSplineSurface, p: &Point3<f64>, [u, v]: [f64; 2], degenerate_u: bool, tol: f64) -> SurfaceFoot {
+fn around_row(
+    s: &BSplineSurface,
+    p: &Point3<f64>,
+    [u, v]: [f64; 2],
+    degenerate_u: bool,
+    tol: f64,
+) -> SurfaceFoot {
     let [u0, u1, v0, v1] = s.domain();
     let mut best: Option<SurfaceFoot> = None;
     for k in 0..4 {
         let start = if degenerate_u {
-            let vn = if v - v0 < v1 - v { v + 1e-3 * (v1 - v0) } else { v - 1e-3 * (v1 - v0) };
+            let vn = if v - v0 < v1 - v {
+                v + 1e-3 * (v1 - v0)
+            } else {
+                v - 1e-3 * (v1 - v0)
+            };
             [u + (u1 - u0) * k as f64 / 4.0, vn]
         } else {
-            let un = if u - u0 < u1 - u { u + 1e-3 * (u1 - u0) } else { u - 1e-3 * (u1 - u0) };
+            let un = if u - u0 < u1 - u {
+                u + 1e-3 * (u1 - u0)
+            } else {
+                u - 1e-3 * (u1 - u0)
+            };
             [un, v + (v1 - v0) * k as f64 / 4.0]
         };
         let (a, b) = s.normalize_params(start[0], start[1]);
         let r = newton_surface(s, p, [a, b], tol);
         let better = match &best {
             None => true,
-            Some(b) => (r.stationary && !b.stationary) || (r.stationary == b.stationary && r.dist2 < b.dist2),
+            Some(b) => {
+                (r.stationary && !b.stationary)
+                    || (r.stationary == b.stationary && r.dist2 < b.dist2)
+            }
         };
         if better {
             best = Some(r);
@@ -97,7 +119,11 @@ fn newton_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: f64) 
         let gu = r.dot(&d.du);
         let gv = r.dot(&d.dv);
         let (guu, guv, gvv) = (d.du.dot(&d.du), d.du.dot(&d.dv), d.dv.dot(&d.dv));
-        let (mut a, mut b, mut c) = (guu + r.dot(&d.duu), guv + r.dot(&d.duv), gvv + r.dot(&d.dvv));
+        let (mut a, mut b, mut c) = (
+            guu + r.dot(&d.duu),
+            guv + r.dot(&d.duv),
+            gvv + r.dot(&d.dvv),
+        );
         if !(a > 0.0 && a * c - b * b > 1e-14 * (a * c).abs()) {
             // Gauss-Newton, regularised where the metric is singular (pole rows).
             let lam = 1e-12 * (guu + gvv) + 1e-300;
@@ -179,7 +205,12 @@ fn newton_surface(s: &BSplineSurface, p: &Point3<f64>, uv0: [f64; 2], tol: f64) 
         let small = |g: f64, t: f64| g.abs() <= t * (1e-8 * rn + 16.0 * ec);
         stationary = !held && small(gu, d.du.norm()) && small(gv, d.dv.norm());
     }
-    SurfaceFoot { uv: [u, v], point: d.point, dist2: f, stationary }
+    SurfaceFoot {
+        uv: [u, v],
+        point: d.point,
+        dist2: f,
+        stationary,
+    }
 }
 
 /// Rounding of a coordinate near `p` (mm): a few ulps of its magnitude.
@@ -207,7 +238,13 @@ pub struct CurveFoot {
 }
 
 /// Newton iteration for the foot of `p` on `c` restricted to `[a, b]`, from `t0`.
-pub fn project_curve(c: &BSplineCurve3, p: &Point3<f64>, t0: f64, [a, b]: [f64; 2], tol: f64) -> CurveFoot {
+pub fn project_curve(
+    c: &BSplineCurve3,
+    p: &Point3<f64>,
+    t0: f64,
+    [a, b]: [f64; 2],
+    tol: f64,
+) -> CurveFoot {
     let mut t = t0.clamp(a, b);
     let mut d = c.derivatives(t);
     let mut r = d.point - p;
@@ -247,7 +284,11 @@ pub fn project_curve(c: &BSplineCurve3, p: &Point3<f64>, t0: f64, [a, b]: [f64; 
             break;
         }
     }
-    CurveFoot { t, point: d.point, dist2: f }
+    CurveFoot {
+        t,
+        point: d.point,
+        dist2: f,
+    }
 }
 
 /// Newton for the parameter of the point of the 2-D curve `c` nearest to `q`, on `[a, b]`.

@@ -74,7 +74,12 @@ impl PointDeviations {
 /// assert!((r.distance[1] + 0.5).abs() < 1e-12);
 /// assert!(!r.has_data(2)); // beyond max_distance = 10 mm
 /// ```
-pub fn deviation(design: &Design, points: &[Point3<f64>], params: &DeviationParams, progress: &Progress) -> Result<PointDeviations> {
+pub fn deviation(
+    design: &Design,
+    points: &[Point3<f64>],
+    params: &DeviationParams,
+    progress: &Progress,
+) -> Result<PointDeviations> {
     params.validate()?;
     let model = DeviationModel::new(design, &params.engine)?;
     measure(&model, points, params, progress)
@@ -88,7 +93,12 @@ pub fn deviation(design: &Design, points: &[Point3<f64>], params: &DeviationPara
 /// # Errors
 /// [`crate::Error::InvalidParam`] from [`DeviationParams::validate`];
 /// [`crate::Error::Cancelled`] once `progress` is cancelled.
-pub fn measure(model: &DeviationModel<'_>, points: &[Point3<f64>], params: &DeviationParams, progress: &Progress) -> Result<PointDeviations> {
+pub fn measure(
+    model: &DeviationModel<'_>,
+    points: &[Point3<f64>],
+    params: &DeviationParams,
+    progress: &Progress,
+) -> Result<PointDeviations> {
     params.validate()?;
     let n = points.len();
     progress.start(n as u64);

@@ -113,7 +113,11 @@ pub struct DeviationStats {
 /// assert!(s.faces[0].pass && !s.faces[1].pass && !s.pass);
 /// assert_eq!(s.worst[0].index, 2);
 /// ```
-pub fn statistics(dev: &PointDeviations, face_count: usize, params: &StatsParams) -> Result<DeviationStats> {
+pub fn statistics(
+    dev: &PointDeviations,
+    face_count: usize,
+    params: &StatsParams,
+) -> Result<DeviationStats> {
     params.validate()?;
     let mut tol = vec![params.tolerance; face_count];
     for ft in &params.face_tolerances {
@@ -141,20 +145,45 @@ pub fn statistics(dev: &PointDeviations, face_count: usize, params: &StatsParams
         .map(|(f, idx)| {
             let summary = summarise(dev, idx, &|_| tol[f]);
             let pass = summary.count == 0 || summary.within_share >= params.min_within_share;
-            FaceStats { face: f, tolerance: tol[f], worst: worst(dev, idx, params.worst_count), summary, pass }
+            FaceStats {
+                face: f,
+                tolerance: tol[f],
+                worst: worst(dev, idx, params.worst_count),
+                summary,
+                pass,
+            }
         })
         .collect();
     let overall = summarise(dev, &all, &tol_of);
-    let pass = faces.iter().all(|f| f.pass) && (overall.count == 0 || overall.within_share >= params.min_within_share);
+    let pass = faces.iter().all(|f| f.pass)
+        && (overall.count == 0 || overall.within_share >= params.min_within_share);
     let histogram = histogram(dev, &all, &overall, params);
-    Ok(DeviationStats { worst: worst(dev, &all, params.worst_count), overall, no_data, faces, histogram, pass })
+    Ok(DeviationStats {
+        worst: worst(dev, &all, params.worst_count),
+        overall,
+        no_data,
+        faces,
+        histogram,
+        pass,
+    })
 }
 
 fn summarise(dev: &PointDeviations, idx: &[usize], tol: &dyn Fn(usize) -> Tolerance) -> Summary {
     let n = idx.len();
     if n == 0 {
         let nan = f64::NAN;
-        return Summary { min: nan, max: nan, mean: nan, rms: nan, std: nan, p5: nan, p50: nan, p95: nan, within_share: nan, ..Default::default() };
+        return Summary {
+            min: nan,
+            max: nan,
+            mean: nan,
+            rms: nan,
+            std: nan,
+            p5: nan,
+            p50: nan,
+            p95: nan,
+            within_share: nan,
+            ..Default::default()
+        };
     }
     let mut v: Vec<f64> = idx.iter().map(|&i| dev.distance[i]).collect();
     let (mut sum, mut sum2) = (0.0, 0.0);
@@ -200,16 +229,32 @@ fn summarise(dev: &PointDeviations, idx: &[usize], tol: &dyn Fn(usize) -> Tolera
 
 fn worst(dev: &PointDeviations, idx: &[usize], k: usize) -> Vec<WorstPoint> {
     let mut w: Vec<usize> = idx.to_vec();
-    let key = |a: &usize, b: &usize| dev.distance[*b].abs().total_cmp(&dev.distance[*a].abs()).then(a.cmp(b));
+    let key = |a: &usize, b: &usize| {
+        dev.distance[*b]
+            .abs()
+            .total_cmp(&dev.distance[*a].abs())
+            .then(a.cmp(b))
+    };
     if w.len() > k && k > 0 {
         w.select_nth_unstable_by(k - 1, key);
     }
     w.truncate(k);
     w.sort_by(key);
-    w.into_iter().map(|i| WorstPoint { index: i, distance: dev.distance[i], face: dev.face[i] }).collect()
+    w.into_iter()
+        .map(|i| WorstPoint {
+            index: i,
+            distance: dev.distance[i],
+            face: dev.face[i],
+        })
+        .collect()
 }
 
-fn histogram(dev: &PointDeviations, idx: &[usize], overall: &Summary, params: &StatsParams) -> Histogram {
+fn histogram(
+    dev: &PointDeviations,
+    idx: &[usize],
+    overall: &Summary,
+    params: &StatsParams,
+) -> Histogram {
     let nb = params.histogram_bins;
     let [lo, hi] = match params.histogram_range {
         Some(r) => r,
@@ -218,8 +263,15 @@ fn histogram(dev: &PointDeviations, idx: &[usize], overall: &Summary, params: &S
         None => [overall.min - 0.5, overall.min + 0.5],
     };
     let w = (hi - lo) / nb as f64;
-    let edges = (0..=nb).map(|k| if k == nb { hi } else { lo + w * k as f64 }).collect();
-    let mut h = Histogram { edges, counts: vec![0; nb], underflow: 0, overflow: 0 };
+    let edges = (0..=nb)
+        .map(|k| if k == nb { hi } else { lo + w * k as f64 })
+        .collect();
+    let mut h = Histogram {
+        edges,
+        counts: vec![0; nb],
+        underflow: 0,
+        overflow: 0,
+    };
     for &i in idx {
         let d = dev.distance[i];
         if d < lo {

@@ -54,7 +54,9 @@ impl TrimRegion {
             for (ui, eu) in w.edges.iter().enumerate() {
                 let c = &eu.pcurve;
                 let [t0, t1] = c.domain();
-                let Some(&[r0, r1]) = ranges.get(eu.edge) else { continue };
+                let Some(&[r0, r1]) = ranges.get(eu.edge) else {
+                    continue;
+                };
                 // The edge range, within the pcurve's domain.
                 let (ra, rb) = (r0.max(t0).min(t1), r1.min(t1).max(t0));
                 if !(rb > ra) {
@@ -65,7 +67,11 @@ impl TrimRegion {
                 let mut stack: Vec<(f64, f64, u32)> = Vec::new();
                 for k in (0..n0).rev() {
                     let ta = ra + (rb - ra) * k as f64 / n0 as f64;
-                    let tb = if k + 1 == n0 { rb } else { ra + (rb - ra) * (k + 1) as f64 / n0 as f64 };
+                    let tb = if k + 1 == n0 {
+                        rb
+                    } else {
+                        ra + (rb - ra) * (k + 1) as f64 / n0 as f64
+                    };
                     stack.push((ta, tb, 0));
                 }
                 while let Some((ta, tb, depth)) = stack.pop() {
@@ -83,7 +89,14 @@ impl TrimRegion {
                         continue;
                     }
                     band = band.max(sag);
-                    chords.push(Chord { a, b, wire: wi as u32, use_: ui as u32, ta, tb });
+                    chords.push(Chord {
+                        a,
+                        b,
+                        wire: wi as u32,
+                        use_: ui as u32,
+                        ta,
+                        tb,
+                    });
                 }
             }
         }
@@ -109,12 +122,21 @@ impl TrimRegion {
                 s.push(i as u32);
             }
         }
-        TrimRegion { chords, slabs, v0: vmin, inv_dv, band }
+        TrimRegion {
+            chords,
+            slabs,
+            v0: vmin,
+            inv_dv,
+            band,
+        }
     }
 
     /// The polygon chords `[a, b]` in (u, v), for inspection.
     pub fn chords(&self) -> Vec<[[f64; 2]; 2]> {
-        self.chords.iter().map(|c| [[c.a.x, c.a.y], [c.b.x, c.b.y]]).collect()
+        self.chords
+            .iter()
+            .map(|c| [[c.a.x, c.a.y], [c.b.x, c.b.y]])
+            .collect()
     }
 
     /// Half-width of the band about the chords where the exact pcurves decide (uv units).
@@ -149,6 +171,13 @@ impl TrimRegion {
                 }
             }
             // Every chord within `band` of q overlaps this slab (slabs were padded by `band`).
+            if q.x < c.a.x.min(c.b.x) - self.band
+                || q.x > c.a.x.max(c.b.x) + self.band
+                || q.y < c.a.y.min(c.b.y) - self.band
+                || q.y > c.a.y.max(c.b.y) + self.band
+            {
+                continue;
+            }
             let d = dist_to_segment(&q, &c.a, &c.b);
             if d <= self.band {
                 if d == 0.0 {
@@ -181,6 +210,10 @@ fn cross(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
 fn dist_to_segment(q: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
     let ab = b - a;
     let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 { ((q - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     (q - (a + ab * t)).norm()
 }
