@@ -15,6 +15,8 @@ pub mod nurbs;
 pub mod progress;
 pub mod transform;
 pub mod cloud;
+pub mod clean;
+pub mod local;
 
 pub use error::{Error, Result};
 pub use progress::Progress;

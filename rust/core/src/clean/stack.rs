@@ -1,0 +1,151 @@
+//! A filter stack run in order on the survivors of the previous filters.
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+
+use super::components::{remove_small_clusters, ClusterParams};
+use super::crop::{crop, remove_non_finite, CropParams};
+use super::duplicates::{remove_duplicates, DuplicateParams};
+use super::residual::{remove_surface_outliers, ResidualParams};
+use super::selection::Selection;
+use super::statistical::{remove_radius_outliers, remove_statistical_outliers, RadiusParams, StatisticalParams};
+use super::voxel::{downsample_voxel, VoxelMode, VoxelParams};
+use crate::local::{median_spacing, NeighbourParams, Neighbourhoods};
+use crate::{Error, Progress, Result};
+
+/// One step of a [`CleanParams`] stack.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "filter")]
+pub enum Filter {
+    /// [`crop`].
+    Crop(CropParams),
+    /// [`remove_duplicates`].
+    Duplicates(DuplicateParams),
+    /// [`remove_statistical_outliers`].
+    Statistical(StatisticalParams),
+    /// [`remove_radius_outliers`] at the stack's radius.
+    Radius(RadiusParams),
+    /// [`remove_small_clusters`] linking at the stack's radius.
+    Clusters(ClusterParams),
+    /// [`remove_surface_outliers`].
+    SurfaceResidual(ResidualParams),
+    /// [`downsample_voxel`], keeping the nearest-to-centroid point of each voxel.
+    Voxel(VoxelParams),
+}
+
+impl Filter {
+    fn k(&self) -> usize {
+        match self {
+            Filter::Statistical(p) => p.k,
+            Filter::SurfaceResidual(p) => p.k,
+            _ => 0,
+        }
+    }
+    fn needs_radius(&self) -> bool {
+        matches!(self, Filter::Radius(_) | Filter::Clusters(_))
+    }
+}
+
+/// Parameters of [`clean`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct CleanParams {
+    /// Radius (mm) of the radius and cluster filters; `None` (default): `radius_factor` × the
+    /// median point spacing measured on the (finite) input.
+    pub radius: Option<f64>,
+    /// Multiple of the median spacing used when `radius` is `None`. Default 3.
+    pub radius_factor: f64,
+    /// Filters, run in order on the survivors of the previous ones. Default: small clusters
+    /// (far, isolated and drifting clusters), then the surface residual (near-surface outliers).
+    pub steps: Vec<Filter>,
+}
+
+impl Default for CleanParams {
+    fn default() -> Self {
+        CleanParams {
+            radius: None,
+            radius_factor: 3.0,
+            steps: vec![Filter::Clusters(ClusterParams::default()), Filter::SurfaceResidual(ResidualParams::default())],
+        }
+    }
+}
+
+impl CleanParams {
+    /// Checks the parameters, including every step's.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming `radius`, `radius_factor` or the bad step parameter.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(r) = self.radius {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(Error::param("radius", r, "a finite radius > 0 mm"));
+            }
+        }
+        if !(self.radius_factor.is_finite() && self.radius_factor > 0.0) {
+            return Err(Error::param("radius_factor", self.radius_factor, "a finite number > 0"));
+        }
+        for s in &self.steps {
+            match s {
+                Filter::Crop(p) => p.validate()?,
+                Filter::Duplicates(p) => p.validate()?,
+                Filter::Statistical(p) => p.validate()?,
+                Filter::Radius(_) => {}
+                Filter::Clusters(p) => p.validate()?,
+                Filter::SurfaceResidual(p) => p.validate()?,
+                Filter::Voxel(p) => p.validate()?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Runs the filter stack: non-finite points go first, then each step on the survivors of the
+/// previous ones. The result covers the input points, with the reason of the step that removed each.
+///
+/// Neighbourhoods are built once per survivor set and shared by consecutive steps.
+///
+/// # Errors
+/// [`Error::InvalidParam`] from [`CleanParams::validate`]; [`Error::Cancelled`].
+pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {
+    params.validate()?;
+    let mut sel = remove_non_finite(points);
+    let k = params.steps.iter().map(Filter::k).max().unwrap_or(0).max(1);
+    let any_radius = params.steps.iter().any(Filter::needs_radius);
+    let mut radius = params.radius;
+    if any_radius && radius.is_none() {
+        // Spacing measured once, on the finite input, before any filter.
+        let sub: Vec<Point3<f64>> = sel.kept().iter().map(|&i| points[i]).collect();
+        let nb1 = Neighbourhoods::build(&sub, &NeighbourParams { k: 1, radius: None }, progress)?;
+        let s = median_spacing(&sub, &nb1);
+        radius = Some(if s > 0.0 { params.radius_factor * s } else { f64::MIN_POSITIVE });
+    }
+    let np = NeighbourParams { k, radius: radius.filter(|_| any_radius) };
+    let mut cache: Option<(usize, Neighbourhoods)> = None;
+    for step in &params.steps {
+        let kept = sel.kept();
+        let sub: Vec<Point3<f64>> = kept.iter().map(|&i| points[i]).collect();
+        let nb = if step.k() > 0 || step.needs_radius() {
+            if !matches!(&cache, Some((c, _)) if *c == kept.len()) {
+                cache = Some((kept.len(), Neighbourhoods::build(&sub, &np, progress)?));
+            }
+            cache.as_ref().map(|c| &c.1)
+        } else {
+            None
+        };
+        let s = match (step, nb) {
+            (Filter::Crop(p), _) => crop(&sub, p, progress)?,
+            (Filter::Duplicates(p), _) => remove_duplicates(&sub, p, progress)?,
+            (Filter::Voxel(p), _) => downsample_voxel(&sub, &VoxelParams { mode: VoxelMode::NearestToCentroid, ..p.clone() }, progress)?.selection,
+            (Filter::Statistical(p), Some(nb)) => remove_statistical_outliers(&sub, nb, p, progress)?,
+            (Filter::Radius(p), Some(nb)) => remove_radius_outliers(&sub, nb, p)?,
+            (Filter::Clusters(p), Some(nb)) => remove_small_clusters(&sub, nb, p)?,
+            (Filter::SurfaceResidual(p), Some(nb)) => remove_surface_outliers(&sub, nb, p, progress)?,
+            _ => Selection::keep_all(sub.len()),
+        };
+        let changed = s.kept_count() != s.len();
+        sel.compose(&s);
+        if changed {
+            cache = None;
+        }
+    }
+    Ok(sel)
+}

@@ -1,0 +1,216 @@
+//! PCA normals and surface variation (seed 001, §3.2.2), with the orientation rules of
+//! [`super::orient`].
+use nalgebra::{Matrix3, Point3, SymmetricEigen, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::neighbours::Neighbourhoods;
+use super::orient::{orient_consistent, orient_mean_neighbour, orient_towards, ConsistentParams};
+use super::par::map_points;
+use crate::{Error, Progress, Result};
+
+/// How estimated normals are oriented (PCA gives a direction, not a sign).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Orientation {
+    /// Canonical sign only: the largest-magnitude component is positive.
+    None,
+    /// Seed 001 eq. 2: `n` if `(p − p_m)·n > 0` with `p_m` the mean of the neighbours (eq. 1).
+    /// Points outward on convex parts; unreliable where the surface is flat.
+    MeanNeighbour,
+    /// Each point's normal faces the viewpoint whose index range holds it (scanner origins of
+    /// the stations, see [`Orientation::from_stations`]), mm, cloud frame.
+    Viewpoints(Vec<Viewpoint>),
+    /// Globally consistent by propagation over the kNN graph (see [`ConsistentParams`]).
+    Consistent(ConsistentParams),
+}
+
+/// A viewpoint (scanner origin) for a contiguous range of points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Viewpoint {
+    /// First point index.
+    pub start: usize,
+    /// One past the last point index.
+    pub end: usize,
+    /// Origin, mm, cloud frame.
+    pub origin: [f64; 3],
+}
+
+impl Orientation {
+    /// Orientation towards the scanner origin of each station of `cloud`.
+    pub fn from_stations(cloud: &crate::cloud::PointCloud) -> Self {
+        Orientation::Viewpoints(
+            cloud
+                .stations
+                .iter()
+                .map(|s| {
+                    let t = s.pose.translation.vector;
+                    Viewpoint { start: s.range.start, end: s.range.end, origin: [t.x, t.y, t.z] }
+                })
+                .collect(),
+        )
+    }
+}
+
+/// Parameters of [`estimate_normals`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NormalParams {
+    /// Neighbours in the PCA (the point itself is added). Default 20.
+    pub k: usize,
+    /// Orientation rule. Default [`Orientation::Consistent`] with its defaults.
+    pub orientation: Orientation,
+}
+
+impl Default for NormalParams {
+    fn default() -> Self {
+        NormalParams { k: 20, orientation: Orientation::Consistent(ConsistentParams::default()) }
+    }
+}
+
+impl NormalParams {
+    /// Checks the parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] for `k` < 2, a non-finite viewpoint, or invalid consistent params.
+    pub fn validate(&self) -> Result<()> {
+        if self.k < 2 {
+            return Err(Error::param("k", self.k, ">= 2 (a plane needs 3 points)"));
+        }
+        match &self.orientation {
+            Orientation::Viewpoints(v) => {
+                if let Some(b) = v.iter().find(|v| !v.origin.iter().all(|c| c.is_finite()) || v.end < v.start) {
+                    return Err(Error::param(
+                        "orientation.viewpoints",
+                        format!("{:?} {}..{}", b.origin, b.start, b.end),
+                        "finite origins and ranges with start <= end",
+                    ));
+                }
+            }
+            Orientation::Consistent(c) => c.validate()?,
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// Per-point PCA results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Normals {
+    /// Unit normals (eigenvector of the smallest covariance eigenvalue), oriented as asked.
+    pub normals: Vec<Vector3<f64>>,
+    /// Surface variation λ0/(λ0+λ1+λ2) in [0, 1/3] (0 on a plane, 1/3 for isotropic scatter).
+    pub curvature: Vec<f64>,
+    /// True where the neighbourhood has no plane (coincident or collinear points): the normal
+    /// is then an arbitrary unit vector perpendicular to the spread, not a surface normal.
+    pub degenerate: Vec<bool>,
+}
+
+/// Principal directions of `i` and its neighbours: (normal, surface variation, degenerate).
+pub(crate) fn pca(points: &[Point3<f64>], i: usize, nbrs: &[u32]) -> (Vector3<f64>, f64, bool) {
+    let m = (nbrs.len() + 1) as f64;
+    let mut c = points[i].coords;
+    for &j in nbrs {
+        c += points[j as usize].coords;
+    }
+    c /= m;
+    // Two-pass (centred) covariance: far from the origin a one-pass sum loses the noise scale.
+    let mut cov = Matrix3::zeros();
+    let mut add = |p: &Point3<f64>| {
+        let d = p.coords - c;
+        cov += d * d.transpose();
+    };
+    add(&points[i]);
+    for &j in nbrs {
+        add(&points[j as usize]);
+    }
+    plane_of(cov / m)
+}
+
+/// Normal, surface variation and degeneracy of a covariance matrix.
+pub(crate) fn plane_of(cov: Matrix3<f64>) -> (Vector3<f64>, f64, bool) {
+    let eig = SymmetricEigen::new(cov);
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
+    let l0 = eig.eigenvalues[idx[0]].max(0.0);
+    let l1 = eig.eigenvalues[idx[1]].max(0.0);
+    let l2 = eig.eigenvalues[idx[2]].max(0.0);
+    let sum = l0 + l1 + l2;
+    let mut n: Vector3<f64> = eig.eigenvectors.column(idx[0]).into_owned();
+    let norm = n.norm();
+    // NOTE: the relative threshold separates a real (noisy) plane from collinear/coincident
+    // points, whose second eigenvalue is rounding noise.
+    let degenerate = !(l1 > 1e-12 * l2) || !(norm > 0.0) || !n.iter().all(|c| c.is_finite());
+    if !(norm > 0.0) || !n.iter().all(|c| c.is_finite()) {
+        n = Vector3::z();
+    } else {
+        n /= norm;
+    }
+    (canonical(n), if sum > 0.0 { l0 / sum } else { 0.0 }, degenerate)
+}
+
+/// Sign such that the largest-magnitude component is positive (ties: first axis).
+pub(crate) fn canonical(n: Vector3<f64>) -> Vector3<f64> {
+    let a = n.iamax();
+    if n[a] < 0.0 {
+        -n
+    } else {
+        n
+    }
+}
+
+/// PCA normals, surface variation and orientation (seed 001 §3.2.2, eq. 1–2).
+///
+/// Each normal comes from the covariance of the point and its first `k` neighbours in `nb`.
+/// Parallel in fixed chunks (bit-identical on any thread count) except the consistent
+/// orientation, which is a sequential graph walk.
+///
+/// ```
+/// use asbuilt_core::local::{estimate_normals, Neighbourhoods, NeighbourParams, NormalParams, Orientation};
+/// use nalgebra::Point3;
+/// let pts: Vec<_> = (0..16).map(|i| Point3::new((i % 4) as f64, (i / 4) as f64, 0.0)).collect();
+/// let p = asbuilt_core::Progress::new();
+/// let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: 8, radius: None }, &p).unwrap();
+/// let params = NormalParams { k: 8, orientation: Orientation::None };
+/// let out = estimate_normals(&pts, &nb, &params, &p).unwrap();
+/// assert!((out.normals[5].z - 1.0).abs() < 1e-12);
+/// assert!(out.curvature[5].abs() < 1e-12);
+/// ```
+///
+/// # Errors
+/// [`Error::InvalidParam`] from [`NormalParams::validate`] or when `nb` holds fewer than `k`
+/// neighbours; [`Error::TooFewPoints`] with fewer than 3 points; [`Error::InvalidInput`] when
+/// `nb` was built over another point set; [`Error::Cancelled`].
+pub fn estimate_normals(
+    points: &[Point3<f64>],
+    nb: &Neighbourhoods,
+    params: &NormalParams,
+    progress: &Progress,
+) -> Result<Normals> {
+    params.validate()?;
+    let n = points.len();
+    if n < 3 {
+        return Err(Error::TooFewPoints { stage: "normals", need: 3, got: n });
+    }
+    nb.require(n, params.k)?;
+    progress.start(n as u64);
+    let k = params.k.min(nb.k());
+    let res = map_points(n, progress, |i| pca(points, i, nb.knn_first(i, k)))?;
+    let mut out = Normals {
+        normals: res.iter().map(|r| r.0).collect(),
+        curvature: res.iter().map(|r| r.1).collect(),
+        degenerate: res.iter().map(|r| r.2).collect(),
+    };
+    match &params.orientation {
+        Orientation::None => {}
+        Orientation::MeanNeighbour => orient_mean_neighbour(points, &mut out.normals, nb, k, progress)?,
+        Orientation::Viewpoints(v) => {
+            for vp in v {
+                let o = Point3::from(vp.origin);
+                let r = vp.start.min(n)..vp.end.min(n);
+                orient_towards(&points[r.clone()], &mut out.normals[r], &o);
+            }
+        }
+        Orientation::Consistent(c) => orient_consistent(points, &mut out.normals, nb, c, progress)?,
+    }
+    Ok(out)
+}
