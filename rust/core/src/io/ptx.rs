@@ -6,8 +6,8 @@
 //!
 //! Each scan becomes a [`Station`](crate::cloud::Station) whose pose is the registration, and its
 //! points are transformed into that common frame with the matrix exactly as written (a
-//! non-rigid matrix, e.g. a z scale, is applied too, and the pose then keeps only its rigid
-//! part, with a warning). Points written as `0 0 0` (no return) are dropped and counted in
+//! non-rigid matrix, e.g. a z scale, is applied too, and the pose then keeps only its
+//! translation, with a warning). Points written as `0 0 0` (no return) are dropped and counted in
 //! [`Loaded::dropped_invalid`](super::Loaded::dropped_invalid); the grid position of every kept
 //! point is the named scalars `row` and `column`. PTX is metres (Leica convention) unless
 //! [`ReadParams::units`](super::ReadParams::units) says otherwise.
@@ -173,16 +173,20 @@ pub(crate) fn read_ptx(path: &Path, units: SourceUnits) -> Result<Raw> {
     Ok(Raw { cloud, warnings, units: stated, keep_stations: true, records: Some(records), dropped_invalid: invalid })
 }
 
-/// The registration as an isometry; a non-rigid matrix keeps only its nearest rotation.
+/// The registration as an isometry; a non-rigid matrix keeps only its translation.
 fn rigid_part(t: &Matrix4<f64>, scan: usize, warnings: &mut Vec<String>) -> Isometry3<f64> {
     let r: Matrix3<f64> = t.fixed_view::<3, 3>(0, 0).into();
     let tr = Translation3::new(t[(0, 3)], t[(1, 3)], t[(2, 3)]);
     let ortho = (r.transpose() * r - Matrix3::identity()).abs().max();
     // PTX prints 6 decimals, so a rigid matrix is orthonormal to about 1e-5 only.
-    if ortho > 1e-4 || r.determinant() <= 0.0 || t[(3, 0)] != 0.0 || t[(3, 1)] != 0.0 || t[(3, 2)] != 0.0 {
+    let rigid = ortho <= 1e-4 && r.determinant() > 0.0 && t[(3, 0)] == 0.0 && t[(3, 1)] == 0.0 && t[(3, 2)] == 0.0;
+    if !rigid {
+        // NOTE: no nearest-rotation iteration on an arbitrary matrix: with huge entries it did
+        // not finish (fuzz timeout). The pose keeps the translation only.
         warnings.push(format!(
-            "scan {scan}: transform is not rigid (|RᵀR−I| = {ortho:.1e}); points use it as written, the station pose keeps its nearest rotation"
+            "scan {scan}: transform is not rigid (|RᵀR−I| = {ortho:.1e}); points use it as written, the station pose keeps only its translation"
         ));
+        return Isometry3::from_parts(tr, UnitQuaternion::identity());
     }
     let rot = Rotation3::from_matrix_eps(&r, 1e-12, 100, Rotation3::identity());
     Isometry3::from_parts(tr, UnitQuaternion::from_rotation_matrix(&rot))
