@@ -59,11 +59,23 @@ pub struct NormalParams {
     pub k: usize,
     /// Orientation rule. Default [`Orientation::Consistent`] with its defaults.
     pub orientation: Orientation,
+    /// Passes of bilateral normal smoothing after PCA: each normal becomes the mean of its own
+    /// and its neighbours' normals weighted by `exp(−(1 − |n_i·n_j|)/smoothing_tolerance)`, so
+    /// noise averages over about k² points while normals across a sharp edge (weight ≈ 0) do
+    /// not mix. Default 1; 0 gives plain PCA.
+    pub smoothing_passes: usize,
+    /// Tolerance of the smoothing weight, in units of 1 − cos(angle). Default 0.02 (≈ 11°).
+    pub smoothing_tolerance: f64,
 }
 
 impl Default for NormalParams {
     fn default() -> Self {
-        NormalParams { k: 20, orientation: Orientation::Consistent(ConsistentParams::default()) }
+        NormalParams {
+            k: 20,
+            orientation: Orientation::Consistent(ConsistentParams::default()),
+            smoothing_passes: 1,
+            smoothing_tolerance: 0.02,
+        }
     }
 }
 
@@ -75,6 +87,9 @@ impl NormalParams {
     pub fn validate(&self) -> Result<()> {
         if self.k < 2 {
             return Err(Error::param("k", self.k, ">= 2 (a plane needs 3 points)"));
+        }
+        if !(self.smoothing_tolerance.is_finite() && self.smoothing_tolerance > 0.0) {
+            return Err(Error::param("smoothing_tolerance", self.smoothing_tolerance, "a finite number > 0"));
         }
         match &self.orientation {
             Orientation::Viewpoints(v) => {
@@ -170,7 +185,7 @@ pub(crate) fn canonical(n: Vector3<f64>) -> Vector3<f64> {
 /// let pts: Vec<_> = (0..16).map(|i| Point3::new((i % 4) as f64, (i / 4) as f64, 0.0)).collect();
 /// let p = asbuilt_core::Progress::new();
 /// let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: 8, radius: None }, &p).unwrap();
-/// let params = NormalParams { k: 8, orientation: Orientation::None };
+/// let params = NormalParams { k: 8, orientation: Orientation::None, ..Default::default() };
 /// let out = estimate_normals(&pts, &nb, &params, &p).unwrap();
 /// assert!((out.normals[5].z - 1.0).abs() < 1e-12);
 /// assert!(out.curvature[5].abs() < 1e-12);
@@ -200,6 +215,28 @@ pub fn estimate_normals(
         curvature: res.iter().map(|r| r.1).collect(),
         degenerate: res.iter().map(|r| r.2).collect(),
     };
+    for _ in 0..params.smoothing_passes {
+        let inv_t = 1.0 / params.smoothing_tolerance;
+        let cur = &out.normals;
+        let deg = &out.degenerate;
+        let next = map_points(n, progress, |i| {
+            if deg[i] {
+                return cur[i];
+            }
+            let ni = cur[i];
+            let mut acc = ni;
+            for &j in nb.knn_first(i, k) {
+                let nj = cur[j as usize];
+                let d = ni.dot(&nj);
+                if deg[j as usize] {
+                    continue;
+                }
+                acc += (-(1.0 - d.abs()) * inv_t).exp() * d.signum() * nj;
+            }
+            canonical(acc.normalize())
+        })?;
+        out.normals = next;
+    }
     match &params.orientation {
         Orientation::None => {}
         Orientation::MeanNeighbour => orient_mean_neighbour(points, &mut out.normals, nb, k, progress)?,
