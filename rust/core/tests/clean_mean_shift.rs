@@ -1,0 +1,151 @@
+//! Issue 5 accuracy of mean-shift denoising (seed 000 eq. 1–2): RMS distance to the true
+//! surface reduced by >= 40 %, spacing kept in the default (normal-only) mode, points near a
+//! sharp fold not moved by more than the noise σ.
+#[path = "local_synth.rs"]
+mod synth;
+
+use asbuilt_core::clean::{mean_shift, MeanShiftParams, ShiftMode};
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+use asbuilt_core::{Error, Progress};
+use nalgebra::{Point3, Vector3};
+use synth::{median, Scan, Shape};
+
+fn rms(scan: &Scan, pts: &[Point3<f64>]) -> f64 {
+    (pts.iter().enumerate().map(|(i, p)| scan.distance(scan.shape[i], p).powi(2)).sum::<f64>() / pts.len() as f64).sqrt()
+}
+
+fn setup(scan: &Scan) -> (Neighbourhoods, Vec<Vector3<f64>>) {
+    let p = Progress::new();
+    let nb = Neighbourhoods::build(&scan.points, &NeighbourParams::default(), &p).unwrap();
+    let n = estimate_normals(&scan.points, &nb, &NormalParams { orientation: Orientation::None, ..Default::default() }, &p)
+        .unwrap()
+        .normals;
+    (nb, n)
+}
+
+fn mean_nn(pts: &[Point3<f64>]) -> f64 {
+    let nb = Neighbourhoods::build(pts, &NeighbourParams { k: 1, radius: None }, &Progress::new()).unwrap();
+    (0..pts.len()).map(|i| (pts[nb.knn(i)[0] as usize] - pts[i]).norm()).sum::<f64>() / pts.len() as f64
+}
+
+#[test]
+fn reduces_rms_to_true_surface() {
+    let scan = Scan::scene(1.0, 0.1, 31);
+    let (nb, n) = setup(&scan);
+    let before = rms(&scan, &scan.points);
+    let p = Progress::new();
+    let out = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &p).unwrap();
+    let after = rms(&scan, &out.points);
+    let per_shape: Vec<(f64, f64)> = (0..3)
+        .map(|s| {
+            let idx: Vec<usize> = (0..scan.points.len()).filter(|&i| scan.shape[i] == s).collect();
+            let r = |pts: &[Point3<f64>]| {
+                (idx.iter().map(|&i| scan.distance(s, &pts[i]).powi(2)).sum::<f64>() / idx.len() as f64).sqrt()
+            };
+            (r(&scan.points), r(&out.points))
+        })
+        .collect();
+    let spacing = (mean_nn(&scan.points), mean_nn(&out.points));
+    eprintln!(
+        "mean shift (normal mode): RMS {before:.4} → {after:.4} mm ({:.1} % less); per shape {per_shape:.4?}; \
+         iterations {} unconverged {} max shift {:.3}; mean NN spacing {:.4} → {:.4}",
+        100.0 * (1.0 - after / before),
+        out.iterations,
+        out.unconverged,
+        out.max_shift,
+        spacing.0,
+        spacing.1
+    );
+    assert!(after <= 0.6 * before, "RMS {before} → {after}");
+    assert_eq!(out.unconverged, 0);
+    // Only normal motion: the spacing along the surface stays (noise removal shrinks NN distances slightly).
+    assert!((spacing.1 / spacing.0 - 1.0).abs() < 0.05, "{spacing:?}");
+
+    let lit = mean_shift(&scan.points, &n, &nb, &MeanShiftParams { mode: ShiftMode::Literal, ..Default::default() }, &p).unwrap();
+    let lit_spacing = mean_nn(&lit.points);
+    eprintln!("mean shift (literal): RMS {:.4} mm, mean NN spacing {:.4} (clumping)", rms(&scan, &lit.points), lit_spacing);
+    assert!(lit_spacing < spacing.1);
+}
+
+#[test]
+fn points_near_sharp_fold_move_less_than_sigma() {
+    let sigma = 0.1;
+    let scan = Scan::new(
+        vec![
+            Shape::Plane { origin: Point3::new(0.0, 0.0, 0.0), u: Vector3::x(), v: Vector3::y(), lu: 40.0, lv: 40.0 },
+            Shape::Plane { origin: Point3::new(0.0, 0.0, 0.0), u: Vector3::z(), v: Vector3::y(), lu: 40.0, lv: 40.0 },
+        ],
+        1.0,
+        sigma,
+        8,
+    );
+    let (nb, n) = setup(&scan);
+    let out = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &Progress::new()).unwrap();
+    let near: Vec<usize> = (0..scan.points.len())
+        .filter(|&i| scan.points[i].x.max(scan.points[i].z) < 2.0 && scan.points[i].y > 3.0 && scan.points[i].y < 37.0)
+        .collect();
+    let moves: Vec<f64> = near.iter().map(|&i| (out.points[i] - scan.points[i]).norm()).collect();
+    let m = median(moves.clone());
+    let p95 = {
+        let mut v = moves.clone();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() * 95 / 100]
+    };
+    let r = |pts: &[Point3<f64>]| {
+        (near.iter().map(|&i| scan.distance(scan.shape[i], &pts[i]).powi(2)).sum::<f64>() / near.len() as f64).sqrt()
+    };
+    let (before, after) = (r(&scan.points), r(&out.points));
+    eprintln!(
+        "mean shift within 2 spacings of a 90° fold: median move {m:.4} mm, p95 {p95:.4} mm (σ {sigma}); \
+         RMS to the true faces {before:.4} → {after:.4} mm"
+    );
+    assert!(m < sigma, "median move {m}");
+    assert!(after < before, "RMS near the fold {before} → {after}");
+}
+
+#[test]
+fn one_and_two_threads_agree() {
+    let scan = Scan::scene(2.0, 0.1, 2);
+    let (nb, n) = setup(&scan);
+    let run = |t| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        pool.install(|| mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &Progress::new()).unwrap())
+    };
+    assert_eq!(run(1), run(2));
+}
+
+#[test]
+fn contracts() {
+    let p = Progress::new();
+    let scan = Scan::scene(4.0, 0.1, 2);
+    let (nb, n) = setup(&scan);
+    let bad = [
+        (MeanShiftParams { k: 0, ..Default::default() }, "k"),
+        (MeanShiftParams { k: 50, ..Default::default() }, "k"),
+        (MeanShiftParams { normal_bandwidth: 0.0, ..Default::default() }, "normal_bandwidth"),
+        (MeanShiftParams { spatial_bandwidth: Some(f64::NAN), ..Default::default() }, "spatial_bandwidth"),
+        (MeanShiftParams { epsilon: -1.0, ..Default::default() }, "epsilon"),
+        (MeanShiftParams { max_iterations: 0, ..Default::default() }, "max_iterations"),
+    ];
+    for (params, name) in bad {
+        match mean_shift(&scan.points, &n, &nb, &params, &p) {
+            Err(Error::InvalidParam { name: got, .. }) => assert_eq!(got, name),
+            other => panic!("{name}: {:?}", other.map(|_| ())),
+        }
+    }
+    assert!(matches!(mean_shift(&scan.points, &n[1..], &nb, &MeanShiftParams::default(), &p), Err(Error::InvalidInput { .. })));
+    // Empty, one point, NaN normal: defined results.
+    let empty = Neighbourhoods::build(&[], &NeighbourParams::default(), &p).unwrap();
+    assert!(mean_shift(&[], &[], &empty, &MeanShiftParams::default(), &p).unwrap().points.is_empty());
+    let one = [Point3::new(1.0, 2.0, 3.0)];
+    let nb1 = Neighbourhoods::build(&one, &NeighbourParams::default(), &p).unwrap();
+    assert_eq!(mean_shift(&one, &[Vector3::z()], &nb1, &MeanShiftParams::default(), &p).unwrap().points, one.to_vec());
+    let mut nn = n.clone();
+    nn[0] = Vector3::new(f64::NAN, 0.0, 0.0);
+    let out = mean_shift(&scan.points, &nn, &nb, &MeanShiftParams::default(), &p).unwrap();
+    assert_eq!(out.points[0], scan.points[0]);
+    assert!(out.points.iter().all(|q| q.coords.iter().all(|c| c.is_finite())));
+    let c = Progress::new();
+    c.cancel();
+    assert!(matches!(mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &c), Err(Error::Cancelled)));
+}
