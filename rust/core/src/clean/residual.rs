@@ -71,7 +71,10 @@ fn residual(points: &[Point3<f64>], i: usize, nbrs: &[u32]) -> (f64, f64) {
         return (0.0, 0.0);
     }
     let mut res: Vec<f64> = nbrs.iter().map(|&j| (points[j as usize].coords - c).dot(&n).abs()).collect();
-    let scale = 1.4826 * median_in_place(&mut res);
+    // NOTE: on noise-free (synthetic, CAD-sampled) data the MAD is rounding noise; a floor of
+    // 1e-6 × the neighbourhood size keeps exact surface points from being flagged.
+    let size = (nbrs.iter().map(|&j| (points[j as usize].coords - c).norm_squared()).sum::<f64>() / m).sqrt();
+    let scale = (1.4826 * median_in_place(&mut res)).max(1e-6 * size);
     ((points[i].coords - c).dot(&n).abs(), scale)
 }
 

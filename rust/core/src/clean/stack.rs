@@ -103,6 +103,18 @@ impl CleanParams {
 ///
 /// Neighbourhoods are built once per survivor set and shared by consecutive steps.
 ///
+/// ```
+/// use asbuilt_core::clean::{clean, CleanParams, Reason};
+/// use nalgebra::Point3;
+/// let mut pts: Vec<_> = (0..400).map(|i| Point3::new((i % 20) as f64, (i / 20) as f64, 0.0)).collect();
+/// pts.push(Point3::new(10.0, 10.0, 30.0)); // far and isolated
+/// pts.push(Point3::new(10.0, 10.0, 1.5)); // near the surface
+/// let sel = clean(&pts, &CleanParams::default(), &asbuilt_core::Progress::new()).unwrap();
+/// assert_eq!(sel.reasons[400], Some(Reason::SmallCluster));
+/// assert_eq!(sel.reasons[401], Some(Reason::SurfaceResidual));
+/// assert_eq!(sel.kept_count(), 400);
+/// ```
+///
 /// # Errors
 /// [`Error::InvalidParam`] from [`CleanParams::validate`]; [`Error::Cancelled`].
 pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {

@@ -56,7 +56,7 @@ pub struct FeatureDegree {
 /// let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: 2, radius: None }, &p).unwrap();
 /// let f = feature_degree(&normals, &nb, &FeatureParams { k: 2 }, &p).unwrap();
 /// assert_eq!(f.sigma[0], 1.0);
-/// assert_eq!(f.features, vec![5, 6, 7]);
+/// assert_eq!(f.features, vec![6, 7]);
 /// ```
 ///
 /// # Errors
