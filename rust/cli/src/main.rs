@@ -29,6 +29,9 @@ enum Command {
     Info(cmd::info::InfoArgs),
     /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY or XYZ/CSV.
     Convert(cmd::convert::ConvertArgs),
+    /// Remove outliers from a point cloud (default stack, or the steps given); optionally
+    /// normals and mean-shift smoothing. Prints a JSON summary.
+    Clean(cmd::clean::CleanArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +45,7 @@ fn main() -> ExitCode {
         Command::Info(a) => cmd::info::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Convert(a) => cmd::convert::run(a),
+        Command::Clean(a) => cmd::clean::run(a),
     };
     match result {
         Ok(code) => code,

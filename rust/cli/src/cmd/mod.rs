@@ -1,4 +1,5 @@
 //! One module per verb.
+pub mod clean;
 pub mod convert;
 pub mod demo;
 pub mod info;

@@ -1,0 +1,248 @@
+//! `asbuilt clean IN OUT`: outlier filters (and on request normals and mean-shift smoothing)
+//! on any readable point cloud; the kept points go to OUT, a JSON summary to stdout.
+//!
+//! With no step option the default stack of [`CleanParams`] runs (small clusters, then the
+//! surface residual, at a radius derived from the measured spacing). `--k/--std-ratio`,
+//! `--radius` and `--voxel` replace the stack by the steps given, in that order. Filters keep
+//! coordinates unchanged; only `--mean-shift` moves points.
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use asbuilt_core::clean::{
+    clean, mean_shift, CleanParams, Filter, MeanShiftParams, RadiusParams, Reason, Selection,
+    StatisticalParams, VoxelMode, VoxelParams,
+};
+use asbuilt_core::cloud::SourceUnits;
+use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
+use asbuilt_core::local::{
+    estimate_normals, median_spacing, NeighbourParams, Neighbourhoods, NormalParams, Orientation,
+};
+use asbuilt_core::Progress;
+
+/// Every removal reason, in the order the summary lists them.
+pub const REASONS: [Reason; 8] = [
+    Reason::NonFinite,
+    Reason::Cropped,
+    Reason::Statistical,
+    Reason::Radius,
+    Reason::Duplicate,
+    Reason::SmallCluster,
+    Reason::SurfaceResidual,
+    Reason::Voxel,
+];
+
+/// Arguments of `asbuilt clean`.
+#[derive(clap::Args)]
+pub struct CleanArgs {
+    /// Input: E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ/ASC/TXT/CSV.
+    pub input: PathBuf,
+    /// Output: .ply (binary, every field) or .xyz/.asc/.txt/.csv.
+    pub output: PathBuf,
+    /// Filter stack as CleanParams JSON, inline or a path to a .json file
+    /// (e.g. '{"steps":[{"filter":"statistical","k":20,"std_ratio":2.0}]}').
+    /// Step options below replace its steps.
+    #[arg(long)]
+    pub params: Option<String>,
+    /// Statistical filter: neighbours (default 20 when only --std-ratio is given).
+    #[arg(long)]
+    pub k: Option<usize>,
+    /// Statistical filter: a point goes when its mean neighbour distance exceeds
+    /// mean + X·σ (default 2 when only --k is given).
+    #[arg(long)]
+    pub std_ratio: Option<f64>,
+    /// Radius filter: `R` or `R,MIN` (mm; a point needs MIN other points within R, default 4).
+    #[arg(long)]
+    pub radius: Option<String>,
+    /// Voxel downsampling (nearest-to-centroid point kept), voxel edge in mm.
+    #[arg(long)]
+    pub voxel: Option<f64>,
+    /// Mean-shift smoothing of the kept points along their normals (moves points; computes normals).
+    #[arg(long)]
+    pub mean_shift: bool,
+    /// Estimate normals (k = 20 PCA) on the kept points and write them.
+    #[arg(long)]
+    pub normals: bool,
+    /// Normal orientation: consistent (default), mean-neighbour, stations (towards each
+    /// station's scanner origin) or none.
+    #[arg(long, default_value = "consistent")]
+    pub orientation: String,
+    /// Unit of the input for formats that state none: mm, m, in, ft, us_ft.
+    #[arg(long)]
+    pub units: Option<String>,
+    /// Replace OUT if it exists (the input file is never replaced).
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+fn parse_units(s: &str) -> Result<SourceUnits, String> {
+    Ok(match s.to_ascii_lowercase().as_str() {
+        "mm" | "millimetre" | "millimeter" => SourceUnits::Millimetre,
+        "m" | "metre" | "meter" => SourceUnits::Metre,
+        "in" | "inch" => SourceUnits::Inch,
+        "ft" | "foot" | "feet" => SourceUnits::Foot,
+        "us_ft" | "us-ft" | "usft" | "us_survey_foot" => SourceUnits::UsSurveyFoot,
+        other => return Err(format!("--units {other}: expected mm, m, in, ft or us_ft")),
+    })
+}
+
+fn parse_params(arg: &str) -> Result<CleanParams, String> {
+    let text = if Path::new(arg).is_file() {
+        std::fs::read_to_string(arg).map_err(|e| format!("--params {arg}: {e}"))?
+    } else {
+        arg.to_string()
+    };
+    serde_json::from_str(&text).map_err(|e| format!("--params: not CleanParams JSON: {e}"))
+}
+
+fn parse_radius(s: &str) -> Result<(f64, usize), String> {
+    let bad = || format!("--radius {s}: expected R or R,MIN (R in mm > 0, MIN an integer)");
+    let mut it = s.split(',');
+    let r: f64 = it.next().and_then(|t| t.trim().parse().ok()).ok_or_else(bad)?;
+    let min = match it.next() {
+        None => RadiusParams::default().min_neighbours,
+        Some(t) => t.trim().parse().map_err(|_| bad())?,
+    };
+    if it.next().is_some() || !(r.is_finite() && r > 0.0) {
+        return Err(bad());
+    }
+    Ok((r, min))
+}
+
+/// The filter stack the options ask for: `--params` (or the default), with its steps replaced
+/// when any step option is given.
+pub fn stack_from_args(args: &CleanArgs) -> Result<CleanParams, String> {
+    let mut params = args.params.as_deref().map(parse_params).transpose()?.unwrap_or_default();
+    let mut steps = Vec::new();
+    if args.k.is_some() || args.std_ratio.is_some() {
+        let d = StatisticalParams::default();
+        steps.push(Filter::Statistical(StatisticalParams {
+            k: args.k.unwrap_or(d.k),
+            std_ratio: args.std_ratio.unwrap_or(d.std_ratio),
+        }));
+    }
+    if let Some(s) = &args.radius {
+        let (r, min_neighbours) = parse_radius(s)?;
+        params.radius = Some(r);
+        steps.push(Filter::Radius(RadiusParams { min_neighbours }));
+    }
+    if let Some(size) = args.voxel {
+        steps.push(Filter::Voxel(VoxelParams { size, mode: VoxelMode::NearestToCentroid }));
+    }
+    if !steps.is_empty() {
+        params.steps = steps;
+    }
+    Ok(params)
+}
+
+/// Removed-point counts per reason name (every reason, zeros included).
+pub fn removed_counts(sel: &Selection) -> serde_json::Map<String, serde_json::Value> {
+    REASONS
+        .iter()
+        .map(|&r| (reason_name(r), serde_json::json!(sel.removed_for(r))))
+        .collect()
+}
+
+/// The snake_case name of a reason (its serde name, as in JSON configs).
+pub fn reason_name(r: Reason) -> String {
+    serde_json::to_value(r).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{r:?}"))
+}
+
+/// Runs the stack and prints the summary: input/kept counts, `removed` per reason, measured
+/// `spacing_mm` (median nearest-neighbour distance of the input), the `radius_mm` the
+/// radius-based steps used (null without one), the stack run, and `seconds` per phase.
+/// OUT is written in the input's unit (mm when the input states none).
+pub fn run(args: &CleanArgs) -> super::CmdResult {
+    let t_all = Instant::now();
+    let params = stack_from_args(args)?;
+    params.validate()?;
+    let orientation_name = args.orientation.to_ascii_lowercase().replace('_', "-");
+    if !matches!(orientation_name.as_str(), "consistent" | "mean-neighbour" | "stations" | "none") {
+        return Err(format!(
+            "--orientation {}: expected consistent, mean-neighbour, stations or none",
+            args.orientation
+        )
+        .into());
+    }
+    let units = args.units.as_deref().map(parse_units).transpose()?.unwrap_or(SourceUnits::Unknown);
+    let progress = Progress::new();
+
+    let t = Instant::now();
+    let loaded = read_cloud(&args.input, &ReadParams { units, ..Default::default() })?;
+    for w in &loaded.warnings {
+        eprintln!("asbuilt: {}: {w}", args.input.display());
+    }
+    let cloud = loaded.cloud;
+    let t_read = t.elapsed().as_secs_f64();
+
+    // The spacing the stack derives its radius from (same function, same finite input).
+    let t = Instant::now();
+    let finite: Vec<_> = cloud.points.iter().copied().filter(|p| p.iter().all(|c| c.is_finite())).collect();
+    let spacing = if finite.len() >= 2 {
+        let nb1 = Neighbourhoods::build(&finite, &NeighbourParams { k: 1, radius: None }, &progress)?;
+        median_spacing(&finite, &nb1)
+    } else {
+        0.0
+    };
+    drop(finite);
+    let t_spacing = t.elapsed().as_secs_f64();
+    let uses_radius = params.steps.iter().any(|s| matches!(s, Filter::Radius(_) | Filter::Clusters(_)));
+    let radius = uses_radius.then(|| params.radius.unwrap_or(params.radius_factor * spacing));
+
+    let t = Instant::now();
+    let sel = clean(&cloud.points, &params, &progress)?;
+    let t_clean = t.elapsed().as_secs_f64();
+    let mut kept = sel.apply(&cloud);
+
+    let mut t_normals = None;
+    let mut t_shift = None;
+    let mut shift_summary = serde_json::Value::Null;
+    if args.normals || args.mean_shift {
+        let t = Instant::now();
+        let np = NormalParams {
+            orientation: match orientation_name.as_str() {
+                "none" => Orientation::None,
+                "mean-neighbour" => Orientation::MeanNeighbour,
+                "stations" => Orientation::from_stations(&kept),
+                _ => NormalParams::default().orientation,
+            },
+            ..Default::default()
+        };
+        let msp = MeanShiftParams::default();
+        let k = if args.mean_shift { np.k.max(msp.k) } else { np.k };
+        let nb = Neighbourhoods::build(&kept.points, &NeighbourParams { k, radius: None }, &progress)?;
+        let normals = estimate_normals(&kept.points, &nb, &np, &progress)?;
+        t_normals = Some(t.elapsed().as_secs_f64());
+        if args.mean_shift {
+            let t = Instant::now();
+            let ms = mean_shift(&kept.points, &normals.normals, &nb, &msp, &progress)?;
+            shift_summary = serde_json::json!({
+                "iterations": ms.iterations, "unconverged": ms.unconverged, "max_shift_mm": ms.max_shift,
+            });
+            kept.points = ms.points;
+            t_shift = Some(t.elapsed().as_secs_f64());
+        }
+        kept.normals = Some(normals.normals);
+    }
+
+    let t = Instant::now();
+    let out_units = if cloud.units == SourceUnits::Unknown { SourceUnits::Millimetre } else { cloud.units };
+    write_cloud(&args.output, &kept, &WriteParams { units: out_units, overwrite: args.overwrite, ..Default::default() })?;
+    let t_write = t.elapsed().as_secs_f64();
+
+    let out = serde_json::json!({
+        "input": args.input, "output": args.output,
+        "points": cloud.len(), "kept": kept.len(), "removed_total": cloud.len() - kept.len(),
+        "removed": removed_counts(&sel),
+        "spacing_mm": spacing, "radius_mm": radius,
+        "params": params,
+        "normals": kept.normals.is_some(), "mean_shift": shift_summary,
+        "units": out_units.name(),
+        "seconds": {
+            "read": t_read, "spacing": t_spacing, "clean": t_clean, "normals": t_normals,
+            "mean_shift": t_shift, "write": t_write, "total": t_all.elapsed().as_secs_f64(),
+        },
+    });
+    println!("{out}");
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,191 @@
+//! `asbuilt clean` end to end: exit codes, the JSON summary and the written cloud, on a
+//! synthetic plane with known outliers and on a real laser scan.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_asbuilt");
+
+fn tmp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("asbuilt_cli_clean_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn asbuilt(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("run asbuilt")
+}
+
+fn summary(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "exit {:?}, stderr: {}", out.status, String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+/// 50 × 50 grid, 1 mm spacing, with a deterministic ±0.02 mm wobble in z; then 10 far outliers
+/// (30..75 mm above, each alone) and 10 near-surface outliers (1.5 mm above the plane, inside it).
+/// Returns the XYZ path; points 0..2500 are the surface, 2500..2510 far, 2510..2520 near.
+fn synthetic(dir: &Path) -> PathBuf {
+    let mut s = String::new();
+    let mut state: u64 = 12345;
+    let mut rnd = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    for i in 0..2500 {
+        s += &format!("{} {} {}\n", (i % 50) as f64, (i / 50) as f64, 0.02 * rnd());
+    }
+    for j in 0..10 {
+        s += &format!("{} {} {}\n", 5.0 + 4.0 * j as f64, 25.0, 30.0 + 5.0 * j as f64);
+    }
+    for j in 0..10 {
+        s += &format!("{} {} {}\n", 5.5 + 4.0 * j as f64, 10.5, 1.5);
+    }
+    let p = dir.join("plane.xyz");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read_to_string(p).unwrap().lines().filter(|l| !l.trim().is_empty()).count()
+}
+
+#[test]
+fn default_stack_removes_the_planted_outliers_only() {
+    let d = tmp_dir("default");
+    let input = synthetic(&d);
+    let output = d.join("clean.xyz");
+    let j = summary(&asbuilt(&["clean", input.to_str().unwrap(), output.to_str().unwrap(), "--units", "mm"]));
+    assert_eq!(j["points"], 2520);
+    assert_eq!(j["kept"], 2500);
+    assert_eq!(j["removed_total"], 20);
+    assert_eq!(j["removed"]["small_cluster"], 10, "{j}");
+    assert_eq!(j["removed"]["surface_residual"], 10, "{j}");
+    assert_eq!(j["removed"]["statistical"], 0);
+    let spacing = j["spacing_mm"].as_f64().unwrap();
+    assert!((spacing - 1.0).abs() < 0.01, "spacing {spacing}");
+    // Default radius = 3 × spacing.
+    assert!((j["radius_mm"].as_f64().unwrap() - 3.0 * spacing).abs() < 1e-12);
+    assert_eq!(j["normals"], false);
+    assert!(j["seconds"]["total"].as_f64().unwrap() >= j["seconds"]["clean"].as_f64().unwrap());
+    // The kept points are the surface points, unchanged and in order.
+    let src: Vec<String> = std::fs::read_to_string(&input).unwrap().lines().take(2500).map(String::from).collect();
+    let out = std::fs::read_to_string(&output).unwrap();
+    let parse = |l: &str| -> Vec<f64> { l.split([' ', ',', '\t']).filter(|t| !t.is_empty()).map(|t| t.parse().unwrap()).collect() };
+    let kept: Vec<Vec<f64>> = out.lines().filter(|l| !l.trim().is_empty() && !l.starts_with(|c: char| c.is_alphabetic() || c == '/' || c == '#')).map(parse).collect();
+    assert_eq!(kept.len(), 2500);
+    for (a, b) in src.iter().map(|l| parse(l)).zip(&kept) {
+        assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9 && (a[2] - b[2]).abs() < 1e-9, "{a:?} vs {b:?}");
+    }
+}
+
+#[test]
+fn statistical_3_sigma_on_the_table_scene_flags_about_1_7_percent() {
+    let input = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real/pcl/table_scene_lms400_downsampled.pcd");
+    if !input.exists() {
+        eprintln!("skipped: {} not found", input.display());
+        return;
+    }
+    let d = tmp_dir("table");
+    let output = d.join("table.ply");
+    let j = summary(&asbuilt(&[
+        "clean", input.to_str().unwrap(), output.to_str().unwrap(), "--units", "m", "--k", "20", "--std-ratio", "3",
+    ]));
+    assert_eq!(j["points"], 41049);
+    let removed = j["removed"]["statistical"].as_u64().unwrap();
+    let frac = removed as f64 / 41049.0;
+    assert!((0.015..0.019).contains(&frac), "SOR 3σ flagged {removed} ({:.2} %)", 100.0 * frac);
+    assert_eq!(removed, 714);
+    assert_eq!(j["kept"].as_u64().unwrap() + removed, 41049);
+    assert_eq!(j["removed_total"].as_u64().unwrap(), removed);
+    assert_eq!(j["radius_mm"], serde_json::Value::Null);
+    // 1 cm voxel grid in metres: spacing in mm, near 6 mm (diagonal neighbours inside voxels).
+    let s = j["spacing_mm"].as_f64().unwrap();
+    assert!((4.0..11.0).contains(&s), "spacing {s} mm");
+    assert_eq!(j["units"], "m");
+    let head = std::fs::read(&output).unwrap();
+    let head = String::from_utf8_lossy(&head[..400.min(head.len())]).to_string();
+    assert!(head.contains("element vertex 40335"), "{head}");
+}
+
+#[test]
+fn options_normals_mean_shift_voxel_and_params_json() {
+    let d = tmp_dir("options");
+    let input = synthetic(&d);
+    let inp = input.to_str().unwrap();
+    // Voxel 2 mm on a 1 mm grid: one point per 2×2 cell (+ each outlier alone in its voxel).
+    let out = d.join("vox.ply");
+    let j = summary(&asbuilt(&["clean", inp, out.to_str().unwrap(), "--voxel", "2", "--normals"]));
+    assert_eq!(j["params"]["steps"][0]["filter"], "voxel");
+    assert_eq!(j["params"]["steps"][0]["mode"], "nearest_to_centroid");
+    let kept = j["kept"].as_u64().unwrap();
+    assert!((625..=625 + 20).contains(&kept), "kept {kept}");
+    assert_eq!(j["removed"]["voxel"].as_u64().unwrap(), 2520 - kept);
+    assert_eq!(j["normals"], true);
+    let bytes = std::fs::read(&out).unwrap();
+    let head = String::from_utf8_lossy(&bytes[..300]).to_string();
+    assert!(head.contains("nx") && head.contains("nz"), "{head}");
+
+    // Radius filter R,MIN at 1.5 mm, 4: the 20 outliers have no neighbour within 1.5 mm (the
+    // near ones sit 1.66 mm from the grid), the 4 grid corners only 3; every other point 4+.
+    let j = summary(&asbuilt(&["clean", inp, d.join("rad.xyz").to_str().unwrap(), "--radius", "1.5,4"]));
+    assert_eq!(j["removed"]["radius"], 24, "{j}");
+    let j = summary(&asbuilt(&["clean", inp, d.join("rad3.xyz").to_str().unwrap(), "--radius", "1.5,3"]));
+    assert_eq!(j["removed"]["radius"], 20, "{j}");
+    assert_eq!(j["radius_mm"], 1.5);
+
+    // Mean shift moves points only along the normal: less than the 0.02 mm wobble, on a plane.
+    let j = summary(&asbuilt(&["clean", inp, d.join("ms.xyz").to_str().unwrap(), "--mean-shift"]));
+    assert_eq!(j["kept"], 2500);
+    let m = j["mean_shift"]["max_shift_mm"].as_f64().unwrap();
+    assert!(m > 0.0 && m < 0.05, "max shift {m}");
+
+    // --params, inline and as a file.
+    let cfg = r#"{"steps":[{"filter":"statistical","k":10,"std_ratio":2.0}]}"#;
+    let j1 = summary(&asbuilt(&["clean", inp, d.join("p1.xyz").to_str().unwrap(), "--params", cfg]));
+    let cfg_path = d.join("cfg.json");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let j2 = summary(&asbuilt(&["clean", inp, d.join("p2.xyz").to_str().unwrap(), "--params", cfg_path.to_str().unwrap()]));
+    assert_eq!(j1["removed"], j2["removed"]);
+    assert_eq!(j1["params"]["steps"][0]["k"], 10);
+    assert!(j1["removed"]["statistical"].as_u64().unwrap() >= 10, "{j1}");
+}
+
+#[test]
+fn errors_exit_2_with_a_message_and_leave_files_alone() {
+    let d = tmp_dir("errors");
+    let input = synthetic(&d);
+    let inp = input.to_str().unwrap();
+    let out = d.join("o.xyz");
+    let o = out.to_str().unwrap();
+    let step = d.join("o.step");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["clean", "/nonexistent/x.ply", o], "x.ply"),
+        (vec!["clean", inp, o, "--radius", "abc"], "--radius"),
+        (vec!["clean", inp, o, "--radius=-1"], "--radius"),
+        (vec!["clean", inp, o, "--params", "{not json"], "--params"),
+        (vec!["clean", inp, o, "--k", "0"], "k"),
+        (vec!["clean", inp, o, "--voxel", "0"], "size"),
+        (vec!["clean", inp, o, "--normals", "--orientation", "sideways"], "--orientation"),
+        (vec!["clean", inp, step.to_str().unwrap()], "format"),
+    ];
+    for (args, needle) in cases {
+        let r = asbuilt(&args);
+        assert_eq!(r.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(needle), "{args:?}: stderr {err}");
+        assert!(r.stdout.is_empty(), "{args:?}: no summary on failure");
+        assert!(!out.exists(), "{args:?} wrote output");
+    }
+    // Output exists: refused without --overwrite (exit 2, file untouched), replaced with it.
+    std::fs::write(&out, "keep me\n").unwrap();
+    let r = asbuilt(&["clean", inp, o]);
+    assert_eq!(r.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me\n");
+    summary(&asbuilt(&["clean", inp, o, "--overwrite"]));
+    assert_eq!(lines(&out), 2500);
+    // The input itself is never replaced, even with --overwrite.
+    let before = std::fs::read(&input).unwrap();
+    let r = asbuilt(&["clean", inp, inp, "--overwrite"]);
+    assert_eq!(r.status.code(), Some(2));
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+}
