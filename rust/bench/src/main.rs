@@ -1,0 +1,736 @@
+//! `asbuilt-bench`: the benchmark of shared/DESIGN.md § Testing (separate from the tests).
+//!
+//! Generates its data deterministically under `--work` (default `target/bench-data`), then runs
+//! every measurement in a child process (`asbuilt-bench one JOB ...`, and the Python peers in
+//! their own processes), so each peak memory is separate. Peak memory is the growth of VmHWM over
+//! VmRSS just before the timed call, after resetting VmHWM (`/proc/self/clear_refs` = 5), read
+//! from `/proc/self/status`; it is reported in bytes and as a multiple of the raw array size
+//! (N·3·8 bytes). Prints one JSON document and writes it to `--out`.
+//!
+//! Jobs (N = 1M, and 10M with `--big`):
+//! - I/O: binary PLY written by `asbuilt_core::io::write_cloud`, E57 written with the `e57` crate
+//!   (asbuilt_core has no E57 writer), read with `read_cloud`; peers Open3D `read_point_cloud`
+//!   and `pye57`; plus repeated reads of the real `pumpAVisualReferenceImage.e57`.
+//! - Cleaning on a noisy synthetic surface with 1 % outliers: statistical (k 20, 2σ), radius,
+//!   PCA normals (k 20), voxel downsampling; peers the same Open3D calls.
+//! - Deviation: points near the generator's machined part against its exact faces; peer Open3D
+//!   `RaycastingScene::compute_signed_distance` on the design tessellated at 0.01 mm.
+use std::collections::HashMap;
+use std::fs;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use asbuilt_core::clean::{
+    downsample_voxel, remove_radius_outliers, remove_statistical_outliers, RadiusParams, StatisticalParams, VoxelMode,
+    VoxelParams,
+};
+use asbuilt_core::cloud::{PointCloud, SourceUnits};
+use asbuilt_core::deviation::{measure, DeviationModel, DeviationParams};
+use asbuilt_core::io::{read_cloud, write_cloud, GlobalShift, ReadParams, WriteParams};
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+use asbuilt_core::Progress;
+use clap::{Parser, Subcommand};
+use nalgebra::{Point3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde_json::{json, Value};
+
+type Res<T> = std::result::Result<T, Box<dyn std::error::Error>>;
+
+const SOR_K: usize = 20;
+const SOR_STD: f64 = 2.0;
+const RADIUS_MM: f64 = 2.0;
+const RADIUS_MIN: usize = 4;
+const NORMAL_K: usize = 20;
+const VOXEL_MM: f64 = 2.0;
+const FINE_DEFLECTION_MM: f64 = 0.01;
+const REAL_E57: &str = "../shared/data/real/e57/pumpAVisualReferenceImage.e57";
+
+#[derive(Parser)]
+#[command(name = "asbuilt-bench", about = "AsBuilt benchmark: JSON out, peers in the same run")]
+struct Cli {
+    /// Directory for the generated data (temporary files).
+    #[arg(long, default_value = "target/bench-data")]
+    work: PathBuf,
+    /// Also write the JSON document here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Add the 10M-point sizes.
+    #[arg(long)]
+    big: bool,
+    /// Override the sizes (comma-separated point counts), e.g. for a quick check.
+    #[arg(long, value_delimiter = ',')]
+    sizes: Option<Vec<usize>>,
+    /// Repetitions of each timed job (asbuilt and peer interleaved); the minimum is reported.
+    #[arg(long, default_value_t = 2)]
+    reps: usize,
+    /// Python with the peers (Open3D, pye57) installed.
+    #[arg(long, default_value = "python3")]
+    python: String,
+    /// Directory of the peer scripts (open3d_jobs.py, pye57_read.py).
+    #[arg(long, default_value = "tests/bench")]
+    scripts: PathBuf,
+    /// The real E57 file read repeatedly.
+    #[arg(long, default_value = REAL_E57)]
+    real_e57: PathBuf,
+    /// Skip the deviation benchmark.
+    #[arg(long)]
+    no_deviation: bool,
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Runs one measurement in this process and prints its JSON (used by the parent).
+    #[command(hide = true)]
+    One {
+        /// read | sor | radius | normals | normals_default | voxel | deviation
+        job: String,
+        /// Job arguments (files).
+        args: Vec<String>,
+    },
+}
+
+// ---------------------------------------------------------------- memory and timing helpers
+
+fn status_bytes(key: &str) -> Option<u64> {
+    let s = fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with(key))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Resets VmHWM to the current RSS (Linux `clear_refs` 5); false when not allowed.
+fn reset_hwm() -> bool {
+    fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// Times `f`, with VmRSS before and VmHWM after (HWM reset first).
+fn timed<T>(f: impl FnOnce() -> T) -> (T, Value) {
+    let reset = reset_hwm();
+    let rss0 = status_bytes("VmRSS:").unwrap_or(0);
+    let t = Instant::now();
+    let r = f();
+    let secs = t.elapsed().as_secs_f64();
+    let hwm = status_bytes("VmHWM:").unwrap_or(0);
+    (r, json!({"seconds": secs, "rss_before": rss0, "hwm_after": hwm, "hwm_reset": reset}))
+}
+
+fn read_mm(path: &Path) -> Res<PointCloud> {
+    let p = ReadParams { units: SourceUnits::Millimetre, global_shift: GlobalShift::Off, ..Default::default() };
+    Ok(read_cloud(path, &p)?.cloud)
+}
+
+// ---------------------------------------------------------------- child jobs
+
+fn run_one(job: &str, args: &[String]) -> Res<Value> {
+    let arg = |i: usize| -> Res<&str> { args.get(i).map(String::as_str).ok_or_else(|| format!("{job}: missing argument {i}").into()) };
+    let prog = Progress::new();
+    let mut v = match job {
+        "read" => {
+            let path = PathBuf::from(arg(0)?);
+            let p = ReadParams { units: SourceUnits::Millimetre, global_shift: GlobalShift::Off, ..Default::default() };
+            let (r, mut m) = timed(|| read_cloud(&path, &p));
+            let l = r?;
+            m["points"] = json!(l.cloud.len());
+            m["records"] = json!(l.records);
+            m
+        }
+        "read_repeat" => {
+            let path = PathBuf::from(arg(0)?);
+            let reps: usize = arg(1)?.parse()?;
+            let p = ReadParams::default();
+            let mut times = Vec::new();
+            let mut n = 0;
+            let (_, mut m) = timed(|| -> Res<()> {
+                for _ in 0..reps {
+                    let t = Instant::now();
+                    let l = read_cloud(&path, &p)?;
+                    times.push(t.elapsed().as_secs_f64());
+                    n = l.cloud.len();
+                }
+                Ok(())
+            });
+            m["points"] = json!(n);
+            m["times"] = json!(times);
+            m
+        }
+        "sor" => {
+            let c = read_mm(Path::new(arg(0)?))?;
+            let (r, mut m) = timed(|| -> Res<usize> {
+                let nb = Neighbourhoods::build(&c.points, &NeighbourParams { k: SOR_K, radius: None }, &prog)?;
+                let s = remove_statistical_outliers(&c.points, &nb, &StatisticalParams { k: SOR_K, std_ratio: SOR_STD }, &prog)?;
+                Ok(s.kept_count())
+            });
+            m["kept"] = json!(r?);
+            m["points"] = json!(c.len());
+            m
+        }
+        "radius" => {
+            let c = read_mm(Path::new(arg(0)?))?;
+            let (r, mut m) = timed(|| -> Res<usize> {
+                // NeighbourParams needs k >= 1: the 1-NN lists are built too (small next to the radius lists).
+                let nb = Neighbourhoods::build(&c.points, &NeighbourParams { k: 1, radius: Some(RADIUS_MM) }, &prog)?;
+                let s = remove_radius_outliers(&c.points, &nb, &RadiusParams { min_neighbours: RADIUS_MIN })?;
+                Ok(s.kept_count())
+            });
+            m["kept"] = json!(r?);
+            m["points"] = json!(c.len());
+            m
+        }
+        "normals" | "normals_default" => {
+            let c = read_mm(Path::new(arg(0)?))?;
+            let params = if job == "normals" {
+                NormalParams { k: NORMAL_K, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() }
+            } else {
+                NormalParams { k: NORMAL_K, ..Default::default() }
+            };
+            let (r, mut m) = timed(|| -> Res<usize> {
+                let nb = Neighbourhoods::build(&c.points, &NeighbourParams { k: NORMAL_K, radius: None }, &prog)?;
+                let n = estimate_normals(&c.points, &nb, &params, &prog)?;
+                Ok(n.normals.len())
+            });
+            m["normals"] = json!(r?);
+            m["points"] = json!(c.len());
+            m
+        }
+        "voxel" => {
+            let c = read_mm(Path::new(arg(0)?))?;
+            let (r, mut m) = timed(|| -> Res<usize> {
+                let v = downsample_voxel(&c.points, &VoxelParams { size: VOXEL_MM, mode: VoxelMode::Centroid }, &prog)?;
+                Ok(v.points.len())
+            });
+            m["voxels"] = json!(r?);
+            m["points"] = json!(c.len());
+            m
+        }
+        "deviation" => {
+            let c = read_mm(Path::new(arg(0)?))?;
+            let out = PathBuf::from(arg(1)?);
+            let t = Instant::now();
+            let design = machined_design(None)?;
+            let design_secs = t.elapsed().as_secs_f64();
+            let params = DeviationParams::default();
+            let (model, build) = timed(|| DeviationModel::new(&design, &params.engine));
+            let model = model?;
+            let (r, mut m) = timed(|| measure(&model, &c.points, &params, &prog));
+            let r = r?;
+            let mut w = BufWriter::new(fs::File::create(&out)?);
+            for d in &r.distance {
+                w.write_all(&d.to_le_bytes())?;
+            }
+            w.flush()?;
+            m["points"] = json!(c.len());
+            m["no_data"] = json!(r.distance.iter().filter(|d| d.is_nan()).count());
+            m["model_build"] = build;
+            m["design_export_seconds"] = json!(design_secs);
+            m["faces"] = json!(design.faces.len());
+            m["triangles"] = json!(model.triangle_count());
+            m
+        }
+        _ => return Err(format!("unknown job {job}").into()),
+    };
+    v["threads"] = json!(rayon_threads());
+    Ok(v)
+}
+
+fn rayon_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
+
+/// The machined preset's design as `asbuilt_synth::generate` exports it (`deflection` None), or
+/// tessellated at another deflection.
+fn machined_design(deflection: Option<f64>) -> Res<asbuilt_core::design::Design> {
+    let case = asbuilt_synth::CaseParams::preset("machined")?;
+    let shape = asbuilt_synth::design::build_design(&case.design)?;
+    let options = asbuilt_occt::ExportOptions {
+        mesh_deflection: deflection.unwrap_or(case.scan.mesh_deflection),
+        mesh_angle: case.scan.mesh_angle,
+        ..asbuilt_occt::ExportOptions::default()
+    };
+    asbuilt_occt::export_design(&shape, &options).map_err(|e| format!("export_design: {}", e.message).into())
+}
+
+// ---------------------------------------------------------------- data generation
+
+/// Height field z = 5 sin(x/40) cos(y/30) on a jittered 1 mm grid, N(0, 0.05) noise along z,
+/// and 1 % outliers uniform in the box widened by ±30 mm in z. Deterministic (seed 42).
+fn surface(n: usize) -> Vec<Point3<f64>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(42);
+    let noise = Normal::new(0.0, 0.05).expect("sigma");
+    let n_out = n / 100;
+    let n_surf = n - n_out;
+    let side = (n_surf as f64).sqrt().ceil() as usize;
+    let h = |x: f64, y: f64| 5.0 * (x / 40.0).sin() * (y / 30.0).cos();
+    let mut pts = Vec::with_capacity(n);
+    for i in 0..n_surf {
+        let (gx, gy) = ((i % side) as f64, (i / side) as f64);
+        let x = gx + rng.random_range(-0.3..0.3);
+        let y = gy + rng.random_range(-0.3..0.3);
+        pts.push(Point3::new(x, y, h(x, y) + noise.sample(&mut rng)));
+    }
+    let ext = side as f64;
+    for _ in 0..n_out {
+        let x = rng.random_range(0.0..ext);
+        let y = rng.random_range(0.0..ext);
+        pts.push(Point3::new(x, y, h(x, y) + rng.random_range(-30.0..30.0)));
+    }
+    pts
+}
+
+fn write_e57(path: &Path, pts: &[Point3<f64>]) -> Res<()> {
+    use e57::{E57Writer, Record, RecordDataType, RecordName, RecordValue};
+    let tmp = path.with_extension("e57.tmp");
+    {
+        let mut w = E57Writer::from_file(&tmp, "asbuilt-bench-e57")?;
+        let dt = RecordDataType::Double { min: None, max: None };
+        let proto = vec![
+            Record { name: RecordName::CartesianX, data_type: dt.clone() },
+            Record { name: RecordName::CartesianY, data_type: dt.clone() },
+            Record { name: RecordName::CartesianZ, data_type: dt },
+        ];
+        let mut pc = w.add_pointcloud("asbuilt-bench-scan0", proto)?;
+        for p in pts {
+            // E57 is in metres.
+            pc.add_point(vec![
+                RecordValue::Double(p.x / 1000.0),
+                RecordValue::Double(p.y / 1000.0),
+                RecordValue::Double(p.z / 1000.0),
+            ])?;
+        }
+        pc.finalize()?;
+        w.finalize()?;
+    }
+    fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+/// Points near the machined part: area-weighted samples of its tessellation, offset along the
+/// triangle normal by N(0, 0.3 mm). Deterministic (seed 7).
+fn machined_points(design: &asbuilt_core::design::Design, n: usize) -> Vec<Point3<f64>> {
+    let mut tris: Vec<[Point3<f64>; 3]> = Vec::new();
+    for f in &design.faces {
+        if let Some(m) = &f.mesh {
+            for t in &m.triangles {
+                tris.push([m.vertices[t[0] as usize], m.vertices[t[1] as usize], m.vertices[t[2] as usize]]);
+            }
+        }
+    }
+    let mut cum = Vec::with_capacity(tris.len());
+    let mut total = 0.0;
+    for t in &tris {
+        total += 0.5 * (t[1] - t[0]).cross(&(t[2] - t[0])).norm();
+        cum.push(total);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let off = Normal::new(0.0, 0.3).expect("sigma");
+    (0..n)
+        .map(|_| {
+            let a = rng.random_range(0.0..total);
+            let i = cum.partition_point(|&c| c < a).min(tris.len() - 1);
+            let t = &tris[i];
+            let (mut u, mut v): (f64, f64) = (rng.random(), rng.random());
+            if u + v > 1.0 {
+                u = 1.0 - u;
+                v = 1.0 - v;
+            }
+            let p = t[0] + (t[1] - t[0]) * u + (t[2] - t[0]) * v;
+            let nrm = (t[1] - t[0]).cross(&(t[2] - t[0]));
+            let nrm = if nrm.norm() > 0.0 { nrm.normalize() } else { Vector3::z() };
+            p + nrm * off.sample(&mut rng)
+        })
+        .collect()
+}
+
+/// Writes the tessellation of every face as one binary PLY mesh, vertices welded on a 1e-6 mm grid.
+fn write_mesh_ply(path: &Path, design: &asbuilt_core::design::Design) -> Res<(usize, usize)> {
+    let mut verts: Vec<Point3<f64>> = Vec::new();
+    let mut map: HashMap<[i64; 3], u32> = HashMap::new();
+    let mut faces: Vec<[u32; 3]> = Vec::new();
+    for f in &design.faces {
+        let Some(m) = &f.mesh else { continue };
+        let ids: Vec<u32> = m
+            .vertices
+            .iter()
+            .map(|p| {
+                let key = [(p.x * 1e6).round() as i64, (p.y * 1e6).round() as i64, (p.z * 1e6).round() as i64];
+                *map.entry(key).or_insert_with(|| {
+                    verts.push(*p);
+                    (verts.len() - 1) as u32
+                })
+            })
+            .collect();
+        for t in &m.triangles {
+            let (a, b, c) = (ids[t[0] as usize], ids[t[1] as usize], ids[t[2] as usize]);
+            if a != b && b != c && a != c {
+                faces.push(if f.reversed { [a, c, b] } else { [a, b, c] });
+            }
+        }
+    }
+    let mut w = BufWriter::new(fs::File::create(path)?);
+    write!(
+        w,
+        "ply\nformat binary_little_endian 1.0\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        verts.len(),
+        faces.len()
+    )?;
+    for p in &verts {
+        for c in [p.x, p.y, p.z] {
+            w.write_all(&c.to_le_bytes())?;
+        }
+    }
+    for t in &faces {
+        w.write_all(&[3u8])?;
+        for &i in t {
+            w.write_all(&(i as i32).to_le_bytes())?;
+        }
+    }
+    w.flush()?;
+    Ok((verts.len(), faces.len()))
+}
+
+fn write_ply_points(path: &Path, pts: Vec<Point3<f64>>) -> Res<()> {
+    let wp = WriteParams { overwrite: true, ..Default::default() };
+    write_cloud(path, &PointCloud::new(pts), &wp)?;
+    Ok(())
+}
+
+// ---------------------------------------------------------------- orchestration
+
+struct Runner {
+    exe: PathBuf,
+    python: String,
+    scripts: PathBuf,
+    reps: usize,
+    open3d: Option<String>,
+    pye57: Option<String>,
+}
+
+fn last_json(out: &[u8]) -> Option<Value> {
+    String::from_utf8_lossy(out).lines().rev().find_map(|l| serde_json::from_str::<Value>(l.trim()).ok().filter(Value::is_object))
+}
+
+fn run_cmd(mut c: Command) -> Value {
+    match c.output() {
+        Ok(o) if o.status.success() => last_json(&o.stdout).unwrap_or_else(|| json!({"error": "no JSON on stdout"})),
+        Ok(o) => {
+            let err = String::from_utf8_lossy(&o.stderr);
+            let tail: String = err.lines().rev().take(5).collect::<Vec<_>>().into_iter().rev().collect::<Vec<_>>().join(" | ");
+            json!({"error": format!("exit {:?}: {tail}", o.status.code())})
+        }
+        Err(e) => json!({"error": e.to_string()}),
+    }
+}
+
+impl Runner {
+    fn ours(&self, job: &str, args: &[&str]) -> Value {
+        let mut c = Command::new(&self.exe);
+        c.arg("one").arg(job).args(args);
+        run_cmd(c)
+    }
+    fn py(&self, script: &str, args: &[&str]) -> Value {
+        let mut c = Command::new(&self.python);
+        c.arg(self.scripts.join(script)).args(args);
+        run_cmd(c)
+    }
+    /// Runs ours and the peer `reps` times, interleaved, and keeps the fastest of each.
+    fn pair(&self, job: &str, args: &[&str], peer: Option<(&str, Vec<&str>)>) -> (Value, Option<Value>) {
+        let mut best: Option<Value> = None;
+        let mut best_peer: Option<Value> = None;
+        let mut all = Vec::new();
+        let mut all_peer = Vec::new();
+        for _ in 0..self.reps.max(1) {
+            let v = self.ours(job, args);
+            all.push(v["seconds"].clone());
+            keep_best(&mut best, v);
+            if let Some((script, pargs)) = &peer {
+                let v = self.py(script, pargs);
+                all_peer.push(v["seconds"].clone());
+                keep_best(&mut best_peer, v);
+            }
+        }
+        let mut b = best.unwrap_or(Value::Null);
+        b["all_seconds"] = json!(all);
+        let bp = best_peer.map(|mut v| {
+            v["all_seconds"] = json!(all_peer);
+            v
+        });
+        (b, bp)
+    }
+}
+
+fn keep_best(best: &mut Option<Value>, v: Value) {
+    let s = v["seconds"].as_f64();
+    let better = match (best.as_ref().and_then(|b| b["seconds"].as_f64()), s) {
+        (_, None) => best.is_none(),
+        (None, Some(_)) => true,
+        (Some(a), Some(b)) => b < a,
+    };
+    if better {
+        *best = Some(v);
+    }
+}
+
+/// Adds rates and memory multiples to a measurement.
+fn enrich(v: &mut Value, n: usize, file_bytes: Option<u64>) {
+    let Some(s) = v["seconds"].as_f64() else { return };
+    let raw = (n * 24) as f64;
+    v["points_per_s"] = json!(n as f64 / s);
+    v["us_per_point"] = json!(s * 1e6 / n as f64);
+    if let Some(b) = file_bytes {
+        v["mb_per_s"] = json!(b as f64 / 1e6 / s);
+    }
+    if let (Some(h), Some(r)) = (v["hwm_after"].as_f64(), v["rss_before"].as_f64()) {
+        v["peak_extra_bytes"] = json!(h - r);
+        v["peak_multiple_of_raw"] = json!((h - r) / raw);
+        v["peak_total_multiple_of_raw"] = json!(h / raw);
+    }
+}
+
+fn ratio(a: &Value, b: &Option<Value>) -> Value {
+    match (a["seconds"].as_f64(), b.as_ref().and_then(|b| b["seconds"].as_f64())) {
+        (Some(x), Some(y)) if y > 0.0 => json!(x / y),
+        _ => Value::Null,
+    }
+}
+
+fn probe(python: &str, module: &str) -> Option<String> {
+    let o = Command::new(python)
+        .args(["-c", &format!("import {module} as m; v = getattr(m, '__version__', '?'); print(v if isinstance(v, str) else getattr(v, '__version__', '?'))")])
+        .output()
+        .ok()?;
+    o.status.success().then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+fn loadavg() -> String {
+    fs::read_to_string("/proc/loadavg").unwrap_or_default().trim().to_string()
+}
+
+fn run_all(cli: &Cli) -> Res<Value> {
+    let started = Instant::now();
+    let load_start = loadavg();
+    fs::create_dir_all(&cli.work)?;
+    let work = fs::canonicalize(&cli.work)?;
+    let mut notes: Vec<String> = vec![
+        "each measurement runs in its own process (asbuilt-bench one JOB, python SCRIPT JOB); peak = VmHWM after − VmRSS before the timed call, VmHWM reset via /proc/self/clear_refs; multiples are of the raw array N·3·8 bytes".into(),
+        "files are read from the page cache (written just before); times are the minimum over the repetitions, all listed in all_seconds".into(),
+        "ratio = asbuilt seconds / peer seconds (< 1: asbuilt faster)".into(),
+        "asbuilt_core has no E57 writer: the synthetic E57 (double cartesian, one scan) is written with the e57 crate".into(),
+        "asbuilt cleaning times include building its neighbourhoods (kNN / radius lists), as Open3D's calls include their KD-tree searches".into(),
+        format!("normals: asbuilt 'normals' = plain PCA (orientation none, no smoothing) to match Open3D estimate_normals(KNN {NORMAL_K}); 'normals_default' = asbuilt defaults (1 smoothing pass + consistent orientation), no peer"),
+        "not run here: FreeCAD Inspection and CloudCompare C2M (issue 4 peers) — outside this benchmark's brief".into(),
+    ];
+    let runner = Runner {
+        exe: std::env::current_exe()?,
+        python: cli.python.clone(),
+        scripts: fs::canonicalize(&cli.scripts).unwrap_or(cli.scripts.clone()),
+        reps: cli.reps,
+        open3d: probe(&cli.python, "open3d"),
+        pye57: probe(&cli.python, "pye57"),
+    };
+    if runner.open3d.is_none() {
+        notes.push(format!("peer open3d not installed for {}: skipped", cli.python));
+    }
+    if runner.pye57.is_none() {
+        notes.push(format!("peer pye57 not installed for {}: skipped", cli.python));
+    }
+    let o3d = runner.open3d.is_some();
+    let pe57 = runner.pye57.is_some();
+    let sizes = cli.sizes.clone().unwrap_or_else(|| if cli.big { vec![1_000_000, 10_000_000] } else { vec![1_000_000] });
+
+    let mut io = Vec::new();
+    let mut clean = Vec::new();
+    for &n in &sizes {
+        eprintln!("asbuilt-bench: data for N = {n}");
+        let ply = work.join(format!("surface_{n}.ply"));
+        let e57 = work.join(format!("surface_{n}.e57"));
+        let pts = surface(n);
+        if !e57.exists() {
+            write_e57(&e57, &pts)?;
+        }
+        write_ply_points(&ply, pts)?;
+        let (plys, e57s) = (ply.to_string_lossy().to_string(), e57.to_string_lossy().to_string());
+        for (fmt, file, peer_name) in [("ply", &plys, "open3d"), ("e57", &e57s, "pye57")] {
+            eprintln!("asbuilt-bench: read {fmt} N = {n}");
+            let bytes = fs::metadata(file)?.len();
+            let peer = match fmt {
+                "ply" if o3d => Some(("open3d_jobs.py", vec!["read", file.as_str()])),
+                "e57" if pe57 => Some(("pye57_read.py", vec![file.as_str(), "1"])),
+                _ => None,
+            };
+            let (mut a, mut p) = runner.pair("read", &[file], peer);
+            enrich(&mut a, n, Some(bytes));
+            if let Some(p) = p.as_mut() {
+                enrich(p, n, Some(bytes));
+            }
+            io.push(json!({"format": fmt, "n": n, "file_bytes": bytes, "raw_bytes": n * 24,
+                "asbuilt": a, peer_name: p.clone().unwrap_or(json!("skipped: not installed")),
+                "ratio_vs_peer": ratio(&a, &p)}));
+        }
+        let jobs: [(&str, Vec<&str>, &str); 5] = [
+            ("sor", vec!["sor", plys.as_str(), "20", "2.0"], "statistical outlier removal k=20 std=2"),
+            ("radius", vec!["radius", plys.as_str(), "4", "2.0"], "radius outlier removal r=2 mm, >= 4 other points (Open3D nb_points=4)"),
+            ("normals", vec!["normals", plys.as_str(), "20"], "normals kNN 20, PCA"),
+            ("normals_default", vec![], "normals kNN 20, asbuilt defaults (smoothing + consistent orientation)"),
+            ("voxel", vec!["voxel", plys.as_str(), "2.0"], "voxel downsampling 2 mm, centroids"),
+        ];
+        for (job, pargs, what) in jobs {
+            eprintln!("asbuilt-bench: {job} N = {n}");
+            let peer = (o3d && !pargs.is_empty()).then(|| ("open3d_jobs.py", pargs.clone()));
+            let has_peer = peer.is_some();
+            let (mut a, mut p) = runner.pair(job, &[&plys], peer);
+            enrich(&mut a, n, None);
+            if let Some(p) = p.as_mut() {
+                enrich(p, n, None);
+            }
+            let peer_v = match (&p, pargs.is_empty(), has_peer) {
+                (Some(p), _, _) => p.clone(),
+                (None, true, _) => json!("no peer for this job"),
+                _ => json!("skipped: not installed"),
+            };
+            clean.push(json!({"job": job, "what": what, "n": n, "asbuilt": a, "open3d": peer_v, "ratio_vs_open3d": ratio(&a, &p)}));
+        }
+    }
+
+    // Real E57, repeated reads.
+    let mut real = Value::Null;
+    if cli.real_e57.exists() {
+        eprintln!("asbuilt-bench: real E57");
+        let f = fs::canonicalize(&cli.real_e57)?.to_string_lossy().to_string();
+        let reps = "10";
+        let peer = pe57.then(|| ("pye57_read.py", vec![f.as_str(), reps]));
+        let (a, p) = runner.pair("read_repeat", &[&f, reps], peer);
+        let per = |v: &Value| -> Value {
+            let ts: Vec<f64> = v["times"].as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default();
+            let min = ts.iter().copied().fold(f64::INFINITY, f64::min);
+            if ts.is_empty() { Value::Null } else { json!(min) }
+        };
+        let (am, pm) = (per(&a), p.as_ref().map(per).unwrap_or(Value::Null));
+        let bytes = fs::metadata(&f)?.len();
+        let r = match (am.as_f64(), pm.as_f64()) {
+            (Some(x), Some(y)) => json!(x / y),
+            _ => Value::Null,
+        };
+        let n = a["points"].as_u64().unwrap_or(0);
+        real = json!({"file": f, "file_bytes": bytes, "valid_points": n, "reads": 10,
+            "asbuilt_min_read_seconds": am, "asbuilt_points_per_s": am.as_f64().map(|s| n as f64 / s),
+            "asbuilt_mb_per_s": am.as_f64().map(|s| bytes as f64 / 1e6 / s),
+            "pye57_min_read_seconds": pm, "ratio_vs_pye57": r,
+            "asbuilt": a, "pye57": p.unwrap_or(json!("skipped: not installed"))});
+    } else {
+        notes.push(format!("real E57 {} not found: skipped", cli.real_e57.display()));
+    }
+
+    // Deviation.
+    let mut dev = Vec::new();
+    if !cli.no_deviation {
+        eprintln!("asbuilt-bench: machined part");
+        let t = Instant::now();
+        let case = asbuilt_synth::generate(&asbuilt_synth::CaseParams::preset("machined")?, 1)?;
+        let gen_secs = t.elapsed().as_secs_f64();
+        let mesh = work.join("machined_fine_0.01mm.ply");
+        let t = Instant::now();
+        let fine = machined_design(Some(FINE_DEFLECTION_MM))?;
+        let (nv, nt) = write_mesh_ply(&mesh, &fine)?;
+        let fine_secs = t.elapsed().as_secs_f64();
+        notes.push(format!("deviation: points are area-weighted samples of the machined design's tessellation (generate(machined, 1), {} faces) offset along the triangle normal by N(0, 0.3 mm); the child rebuilds the same design (build_design + export_design with generate's options) untimed; Open3D gets the design tessellated at {FINE_DEFLECTION_MM} mm ({nv} vertices, {nt} triangles, welded), float32; Open3D's error is against asbuilt's exact distances", case.design.faces.len()));
+        for &n in &sizes {
+            eprintln!("asbuilt-bench: deviation N = {n}");
+            let pf = work.join(format!("machined_points_{n}.ply"));
+            write_ply_points(&pf, machined_points(&case.design, n))?;
+            let pfs = pf.to_string_lossy().to_string();
+            let ours_out = work.join(format!("dist_asbuilt_{n}.f64"));
+            let peer_out = work.join(format!("dist_open3d_{n}.f32"));
+            let (oo, po) = (ours_out.to_string_lossy().to_string(), peer_out.to_string_lossy().to_string());
+            let ms = mesh.to_string_lossy().to_string();
+            let peer = o3d.then(|| ("open3d_jobs.py", vec!["raycast", ms.as_str(), pfs.as_str(), po.as_str()]));
+            let (mut a, mut p) = runner.pair("deviation", &[&pfs, &oo], peer);
+            enrich(&mut a, n, None);
+            let mut accuracy = Value::Null;
+            if let Some(p) = p.as_mut() {
+                enrich(p, n, None);
+                accuracy = compare(&ours_out, &peer_out).unwrap_or_else(|e| json!({"error": e.to_string()}));
+            }
+            let total_ratio = match (
+                a["seconds"].as_f64().zip(a["model_build"]["seconds"].as_f64()),
+                p.as_ref().and_then(|p| p["seconds"].as_f64().zip(p["build"]["seconds"].as_f64())),
+            ) {
+                (Some((x, xb)), Some((y, yb))) => json!((x + xb) / (y + yb)),
+                _ => Value::Null,
+            };
+            dev.push(json!({"n": n, "design_faces": case.design.faces.len(), "generate_seconds": gen_secs,
+                "fine_mesh": {"deflection_mm": FINE_DEFLECTION_MM, "vertices": nv, "triangles": nt, "export_seconds": fine_secs},
+                "asbuilt": a, "open3d": p.clone().unwrap_or(json!("skipped: not installed")),
+                "ratio_vs_open3d_query": ratio(&a, &p), "ratio_vs_open3d_build_plus_query": total_ratio,
+                "open3d_error_vs_exact": accuracy}));
+        }
+    }
+
+    Ok(json!({
+        "benchmark": "asbuilt-bench",
+        "machine": {
+            "cores": rayon_threads(),
+            "cpu": fs::read_to_string("/proc/cpuinfo").ok().and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())),
+            "loadavg_start": load_start,
+            "loadavg_end": loadavg(),
+            "OPENBLAS_CORETYPE": std::env::var("OPENBLAS_CORETYPE").ok(),
+        },
+        "peers": {"python": cli.python, "open3d": runner.open3d, "pye57": runner.pye57},
+        "sizes": sizes,
+        "reps": cli.reps,
+        "io": io,
+        "real_e57": real,
+        "clean": clean,
+        "deviation": dev,
+        "notes": notes,
+        "wall_seconds": started.elapsed().as_secs_f64(),
+    }))
+}
+
+fn compare(ours: &Path, peer: &Path) -> Res<Value> {
+    let a: Vec<f64> = fs::read(ours)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+    let b: Vec<f64> = fs::read(peer)?.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64).collect();
+    if a.len() != b.len() {
+        return Err(format!("length {} vs {}", a.len(), b.len()).into());
+    }
+    let mut err: Vec<f64> = a.iter().zip(&b).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (x - y).abs()).collect();
+    let sign = a.iter().zip(&b).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() > 1e-3 && x.signum() != y.signum()).count();
+    err.sort_by(f64::total_cmp);
+    let q = |f: f64| err.get(((err.len() as f64 - 1.0) * f) as usize).copied();
+    Ok(json!({"compared": err.len(), "max_abs_mm": err.last(), "p99_abs_mm": q(0.99), "median_abs_mm": q(0.5),
+        "sign_disagreements": sign}))
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.cmd {
+        Some(Cmd::One { job, args }) => run_one(job, args),
+        None => run_all(&cli),
+    };
+    match result {
+        Ok(v) => {
+            let s = serde_json::to_string_pretty(&v).expect("json");
+            if cli.cmd.is_none() {
+                if let Some(out) = &cli.out {
+                    if let Some(d) = out.parent() {
+                        let _ = fs::create_dir_all(d);
+                    }
+                    if let Err(e) = fs::write(out, &s) {
+                        eprintln!("asbuilt-bench: cannot write {}: {e}", out.display());
+                    }
+                }
+                println!("{s}");
+            } else {
+                println!("{}", serde_json::to_string(&v).expect("json"));
+            }
+        }
+        Err(e) => {
+            eprintln!("asbuilt-bench: {e}");
+            std::process::exit(1);
+        }
+    }
+}
