@@ -43,6 +43,10 @@ __all__ = [
     "Progress",
     "read_cloud",
     "write_cloud",
+    "clean_cloud",
+    "clean_params",
+    "estimate_normals",
+    "mean_shift",
     "read_shape_info",
     "read_shape_brep",
     "check_brep",
@@ -117,6 +121,164 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
         sc = [(str(k), np.ascontiguousarray(v, dtype=np.float64)) for k, v in dict(scalars).items()]
     sh = None if shift is None else [float(c) for c in shift]
     _native.write_cloud(str(path), pts, nrm, col, inten, sc, sh, units, apply_shift, overwrite)
+
+
+def clean_params(params=None, k=None, std_ratio=None, radius=None, min_neighbours=None,
+                 voxel=None, steps=None, radius_factor=None):
+    """The filter stack (a ``CleanParams`` dict) that :func:`clean_cloud` and ``asbuilt clean``
+    run for these options.
+
+    ``params`` (dict or JSON string, ``CleanParams`` of the core: ``radius``, ``radius_factor``,
+    ``steps``) is the base; without it the default stack (small clusters, then the surface
+    residual, at 3 x the measured spacing). The step options replace its steps, in this
+    order, exactly as the CLI flags do:
+
+    * ``k`` / ``std_ratio``: statistical filter (a point goes when its mean distance to its
+      ``k`` neighbours exceeds mean + ``std_ratio`` sigma; defaults 20 and 2);
+    * ``radius`` (mm) / ``min_neighbours`` (default 4): radius filter;
+    * ``voxel`` (mm): voxel downsampling keeping the point nearest each voxel's centroid.
+
+    ``steps`` (a list of step dicts such as ``{"filter": "statistical", "k": 20, "std_ratio":
+    3}``) and ``radius_factor`` set those fields directly.
+    """
+    if params is None:
+        base = {}
+    elif isinstance(params, str):
+        base = _json.loads(params)
+    else:
+        base = dict(params)
+    if steps is not None:
+        base["steps"] = list(steps)
+    if radius_factor is not None:
+        base["radius_factor"] = float(radius_factor)
+    new = []
+    if k is not None or std_ratio is not None:
+        st = {"filter": "statistical"}
+        if k is not None:
+            st["k"] = int(k)
+        if std_ratio is not None:
+            st["std_ratio"] = float(std_ratio)
+        new.append(st)
+    if radius is not None:
+        base["radius"] = float(radius)
+        st = {"filter": "radius"}
+        if min_neighbours is not None:
+            st["min_neighbours"] = int(min_neighbours)
+        new.append(st)
+    elif min_neighbours is not None:
+        raise InvalidInputError("min_neighbours needs radius (the radius filter's radius, mm)")
+    if voxel is not None:
+        new.append({"filter": "voxel", "size": float(voxel), "mode": "nearest_to_centroid"})
+    if new:
+        base["steps"] = new
+    return base
+
+
+def clean_cloud(points, params=None, *, k=None, std_ratio=None, radius=None, min_neighbours=None,
+                voxel=None, steps=None, radius_factor=None, units=None, progress=None):
+    """Run the outlier filter stack on a cloud: which points stay, and why each other one goes.
+
+    Filters never move points; apply the mask yourself (``points[result["keep"]]``).
+
+    :param points: ``(N, 3)`` float64 array (mm), a cloud dict from :func:`read_cloud`, or a
+        path of any readable cloud file (read with ``units``).
+    :param params, k, std_ratio, radius, min_neighbours, voxel, steps, radius_factor: the
+        stack, see :func:`clean_params` (default: small clusters, then surface residual).
+    :param progress: optional :class:`Progress` (poll / cancel from another thread); the GIL is
+        released while the filters run.
+    :returns: dict with ``keep`` (N,) bool, ``reasons`` (N,) uint8 (0 = kept, i =
+        ``reason_names[i]``), ``reason_names`` (``["kept", "non_finite", "cropped",
+        "statistical", "radius", "duplicate", "small_cluster", "surface_residual", "voxel"]``),
+        ``summary`` (``points``, ``kept``, ``removed_total``, ``removed`` {reason: count},
+        ``spacing_mm`` median nearest-neighbour distance of the input, ``radius_mm`` used by
+        the radius-based steps or None, ``params`` the stack run, ``seconds``), and for file or
+        dict input ``cloud`` (the read cloud dict).
+    :raises InvalidInputError: bad array shape or parameter (the message names it).
+    :raises CancelledError: cancelled through ``progress``.
+    :raises OSError: unreadable file.
+    """
+    cloud = None
+    if isinstance(points, dict):
+        cloud = points
+    elif isinstance(points, (str, bytes)) or hasattr(points, "__fspath__"):
+        cloud = read_cloud(points, units=units)
+    pts = _points_array(cloud["points"] if cloud is not None else points, "points")
+    stack = clean_params(params, k=k, std_ratio=std_ratio, radius=radius,
+                         min_neighbours=min_neighbours, voxel=voxel, steps=steps,
+                         radius_factor=radius_factor)
+    reasons, names, summary = _native.clean_cloud(pts, _json.dumps(stack), progress)
+    out = {
+        "keep": reasons == 0,
+        "reasons": reasons,
+        "reason_names": list(names),
+        "summary": _json.loads(summary),
+    }
+    if cloud is not None:
+        out["cloud"] = cloud
+    return out
+
+
+def estimate_normals(points, k=20, orientation="consistent", smoothing_passes=1, full=False,
+                     progress=None):
+    """PCA normals over ``k`` neighbours (seed 001 section 3.2.2), with one bilateral smoothing
+    pass by default.
+
+    :param points: ``(N, 3)`` float64 array, mm (all finite, N >= 3).
+    :param orientation: ``"consistent"`` (default: propagated over the neighbour graph, one
+        sign over each connected surface), ``"mean_neighbour"`` (seed 001 eq. 2), ``"none"``
+        (canonical sign), or a viewpoint ``(x, y, z)`` mm that every normal faces (scanner
+        origin).
+    :param full: also return the surface variation and the degenerate flags.
+    :returns: ``(N, 3)`` float64 unit normals; with ``full=True`` a dict ``normals``,
+        ``curvature`` (N,) (surface variation in [0, 1/3]), ``degenerate`` (N,) bool.
+    :raises InvalidInputError: bad shape, non-finite point (named), ``k`` < 2, too few points.
+    :raises CancelledError: cancelled through ``progress``.
+    """
+    if isinstance(orientation, (tuple, list)):
+        orientation = [float(c) for c in orientation]
+    elif orientation is not None and not isinstance(orientation, str):
+        orientation = [float(c) for c in orientation]
+    normals, curvature, degenerate = _native.estimate_normals(
+        _points_array(points, "points"), int(k), orientation if orientation is not None else "none",
+        int(smoothing_passes), progress)
+    if full:
+        return {"normals": normals, "curvature": curvature, "degenerate": degenerate}
+    return normals
+
+
+def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal",
+               epsilon=1e-4, max_iterations=20, full=False, progress=None):
+    """Mean-shift denoising with a normal-weighted Gaussian kernel (seed 000 eq. 1-2).
+
+    :param points, normals: ``(N, 3)`` float64 arrays (mm; normals e.g. from
+        :func:`estimate_normals`).
+    :param mode: ``"normal"`` (default: each point moves only along its normal, so the spacing
+        along the surface is kept) or ``"literal"`` (the paper's full shift, which clumps).
+    :param normal_bandwidth: Gaussian bandwidth on the normal difference (unitless, default
+        0.3); ``spatial_bandwidth`` mm, None = per point the RMS distance to its neighbours.
+    :param epsilon: stop when the shift is below this (mm); ``max_iterations`` per point.
+    :returns: the moved points ``(N, 3)`` float64 (input order); with ``full=True``
+        ``(points, {"iterations", "unconverged", "max_shift_mm"})``.
+    :raises InvalidInputError: bad shapes or parameters (named).
+    :raises CancelledError: cancelled through ``progress``.
+    """
+    moved, info = _native.mean_shift(
+        _points_array(points, "points"), _points_array(normals, "normals"), int(k),
+        float(normal_bandwidth), None if spatial_bandwidth is None else float(spatial_bandwidth),
+        str(mode), float(epsilon), int(max_iterations), progress)
+    return (moved, info) if full else moved
+
+
+def _points_array(a, name):
+    import numpy as np
+
+    try:
+        arr = np.ascontiguousarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name}: expected an (N, 3) float64 array ({e})") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InvalidInputError(f"{name}: expected an array of shape (N, 3), got {arr.shape}")
+    return arr
 
 
 def read_shape_info(path):

@@ -1,12 +1,14 @@
 //! `asbuilt._native`: the Rust half of the AsBuilt Python API (pyo3, abi3).
 //!
-//! Thin wrappers, one file per stage: [`cloud`] (point-cloud I/O), [`shape`] (CAD: info,
+//! Thin wrappers, one file per stage: [`cloud`] (point-cloud I/O), [`clean`] (filters,
+//! normals, mean shift), [`shape`] (CAD: info,
 //! check, design summary, NURBS round trip). Arrays cross as numpy arrays, shapes as BREP
 //! strings. Every core call runs with the GIL released and under `catch_unwind` (see
 //! [`errors::run`]); failures raise the `AsBuiltError` hierarchy or `OSError`.
 //! The documented API is the pure-Python package `asbuilt` that wraps this module.
 use pyo3::prelude::*;
 
+mod clean;
 mod cloud;
 mod errors;
 mod progress;
@@ -28,6 +30,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<progress::PyProgress>()?;
     m.add_function(wrap_pyfunction!(cloud::read_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::write_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(clean::clean_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(clean::estimate_normals, m)?)?;
+    m.add_function(wrap_pyfunction!(clean::mean_shift, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_info, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;

@@ -1,0 +1,249 @@
+//! Cleaning and local-geometry wrappers: `clean_cloud` (filter stack → per-point reasons),
+//! `estimate_normals` and `mean_shift`; numpy arrays in and out, GIL released.
+use std::time::Instant;
+
+use asbuilt_core::clean::{self, CleanParams, Filter, MeanShiftParams, Reason, ShiftMode};
+use asbuilt_core::local::{
+    self, median_spacing, ConsistentParams, NeighbourParams, Neighbourhoods, NormalParams,
+    Orientation,
+};
+use nalgebra::{Point3, Vector3};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{run, Failure, Fallible};
+use crate::progress::{shared, PyProgress};
+
+/// Removal reasons in code order: code 0 is "kept", code i + 1 is `REASONS[i]`.
+const REASONS: [Reason; 8] = [
+    Reason::NonFinite,
+    Reason::Cropped,
+    Reason::Statistical,
+    Reason::Radius,
+    Reason::Duplicate,
+    Reason::SmallCluster,
+    Reason::SurfaceResidual,
+    Reason::Voxel,
+];
+
+fn reason_name(r: Reason) -> String {
+    serde_json::to_value(r)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{r:?}"))
+}
+
+fn points_of(name: &str, a: &PyReadonlyArray2<'_, f64>) -> Fallible<Vec<Point3<f64>>> {
+    rows(name, a, None).map(|v| v.into_iter().map(Point3::from).collect())
+}
+
+fn rows(name: &str, a: &PyReadonlyArray2<'_, f64>, n: Option<usize>) -> Fallible<Vec<Vector3<f64>>> {
+    let shape = a.shape();
+    if shape.len() != 2 || shape[1] != 3 || n.is_some_and(|n| n != shape[0]) {
+        return Err(Failure::Input(format!(
+            "{name}: expected a float64 array of shape ({}, 3), got {shape:?}",
+            n.map_or("N".to_string(), |n| n.to_string())
+        )));
+    }
+    Ok(a.as_array()
+        .rows()
+        .into_iter()
+        .map(|r| Vector3::new(r[0], r[1], r[2]))
+        .collect())
+}
+
+fn nx3<'py>(py: Python<'py>, v: &[Vector3<f64>]) -> PyResult<Bound<'py, PyAny>> {
+    let flat: Vec<f64> = v.iter().flat_map(|n| [n.x, n.y, n.z]).collect();
+    let a = Array2::from_shape_vec((v.len(), 3), flat)
+        .map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?;
+    Ok(a.into_pyarray(py).into_any())
+}
+
+/// Runs the filter stack `params_json` (CleanParams JSON; None = the default stack) on
+/// `points` (N,3) float64 mm.
+///
+/// Returns `(reasons, reason_names, summary_json)`: `reasons` (N,) uint8, 0 for a kept point
+/// and i for `reason_names[i]`; the summary holds `points`, `kept`, `removed` {reason: count},
+/// `spacing_mm` (median nearest-neighbour distance of the finite input), `radius_mm` (of the
+/// radius-based steps, None without one), `params` (the stack run) and `seconds`.
+#[pyfunction]
+#[pyo3(signature = (points, params_json=None, progress=None))]
+pub fn clean_cloud<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    params_json: Option<&str>,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<(Bound<'py, PyAny>, Vec<String>, String)> {
+    let pts = points_of("points", &points)?;
+    let params: CleanParams = match params_json {
+        None => CleanParams::default(),
+        Some(j) => serde_json::from_str(j)
+            .map_err(|e| PyErr::from(Failure::Input(format!("clean params: {e}"))))?,
+    };
+    let progress = shared(progress);
+    let (codes, summary) = run(py, move || -> Fallible<(Vec<u8>, String)> {
+        params.validate()?;
+        let t = Instant::now();
+        let finite: Vec<Point3<f64>> = pts
+            .iter()
+            .copied()
+            .filter(|p| p.iter().all(|c| c.is_finite()))
+            .collect();
+        let spacing = if finite.len() >= 2 {
+            let nb1 = Neighbourhoods::build(
+                &finite,
+                &NeighbourParams { k: 1, radius: None },
+                &progress,
+            )?;
+            median_spacing(&finite, &nb1)
+        } else {
+            0.0
+        };
+        drop(finite);
+        let t_spacing = t.elapsed().as_secs_f64();
+        let uses_radius = params
+            .steps
+            .iter()
+            .any(|s| matches!(s, Filter::Radius(_) | Filter::Clusters(_)));
+        let radius = uses_radius.then(|| params.radius.unwrap_or(params.radius_factor * spacing));
+        let t = Instant::now();
+        let sel = clean::clean(&pts, &params, &progress)?;
+        let t_clean = t.elapsed().as_secs_f64();
+        let mut codes = Vec::with_capacity(sel.len());
+        for r in &sel.reasons {
+            codes.push(match r {
+                None => 0u8,
+                Some(r) => match REASONS.iter().position(|x| x == r) {
+                    Some(i) => i as u8 + 1,
+                    None => return Err(Failure::Internal(format!("unlisted reason {r:?}"))),
+                },
+            });
+        }
+        let removed: serde_json::Map<String, serde_json::Value> = REASONS
+            .iter()
+            .map(|&r| (reason_name(r), serde_json::json!(sel.removed_for(r))))
+            .collect();
+        let summary = serde_json::json!({
+            "points": sel.len(), "kept": sel.kept_count(), "removed_total": sel.len() - sel.kept_count(),
+            "removed": removed, "spacing_mm": spacing, "radius_mm": radius, "params": params,
+            "seconds": { "spacing": t_spacing, "clean": t_clean },
+        });
+        Ok((codes, summary.to_string()))
+    })?;
+    let mut names = vec!["kept".to_string()];
+    names.extend(REASONS.iter().map(|&r| reason_name(r)));
+    Ok((Array1::from_vec(codes).into_pyarray(py).into_any(), names, summary))
+}
+
+fn parse_orientation(o: &Bound<'_, PyAny>) -> PyResult<Orientation> {
+    if o.is_none() {
+        return Ok(Orientation::None);
+    }
+    if let Ok(name) = o.extract::<String>() {
+        return match name.replace('-', "_").as_str() {
+            "none" => Ok(Orientation::None),
+            "mean_neighbour" | "mean_neighbor" => Ok(Orientation::MeanNeighbour),
+            "consistent" => Ok(Orientation::Consistent(ConsistentParams::default())),
+            other => Err(Failure::Input(format!(
+                "orientation = {other:?}: expected \"consistent\", \"mean_neighbour\", \"none\" or a viewpoint (x, y, z) mm"
+            ))
+            .into()),
+        };
+    }
+    match o.extract::<[f64; 3]>() {
+        Ok(v) if v.iter().all(|c| c.is_finite()) => Ok(Orientation::Viewpoints(vec![local::Viewpoint {
+            start: 0,
+            end: usize::MAX,
+            origin: v,
+        }])),
+        _ => Err(Failure::Input(
+            "orientation: expected \"consistent\", \"mean_neighbour\", \"none\" or a finite viewpoint (x, y, z) mm".into(),
+        )
+        .into()),
+    }
+}
+
+/// PCA normals of `points` (N,3) float64 mm over `k` neighbours, oriented by `orientation`
+/// ("consistent", "mean_neighbour", "none" or a viewpoint (x, y, z) the normals face).
+///
+/// Returns `(normals (N,3) float64 unit, curvature (N,) float64 surface variation,
+/// degenerate (N,) bool)`.
+#[pyfunction]
+#[pyo3(signature = (points, k=20, orientation=None, smoothing_passes=1, progress=None))]
+pub fn estimate_normals<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    k: usize,
+    orientation: Option<&Bound<'py, PyAny>>,
+    smoothing_passes: usize,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let pts = points_of("points", &points)?;
+    let orientation = match orientation {
+        None => NormalParams::default().orientation,
+        Some(o) => parse_orientation(o)?,
+    };
+    let params = NormalParams { k, orientation, smoothing_passes, ..Default::default() };
+    let progress = shared(progress);
+    let out = run(py, move || -> Fallible<local::Normals> {
+        params.validate()?;
+        local::check_points(&pts)?;
+        let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: params.k, radius: None }, &progress)?;
+        Ok(local::estimate_normals(&pts, &nb, &params, &progress)?)
+    })?;
+    Ok((
+        nx3(py, &out.normals)?,
+        Array1::from_vec(out.curvature).into_pyarray(py).into_any(),
+        Array1::from_vec(out.degenerate).into_pyarray(py).into_any(),
+    ))
+}
+
+/// Mean-shift denoising (seed 000 eq. 1–2) of `points` (N,3) with their `normals` (N,3).
+///
+/// `mode` "normal" (default: each point moves only along its normal) or "literal";
+/// `spatial_bandwidth` None = per point, the RMS distance to its k neighbours.
+/// Returns `(points (N,3) float64, summary dict {iterations, unconverged, max_shift_mm})`.
+#[pyfunction]
+#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn mean_shift<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    normals: PyReadonlyArray2<'py, f64>,
+    k: usize,
+    normal_bandwidth: f64,
+    spatial_bandwidth: Option<f64>,
+    mode: &str,
+    epsilon: f64,
+    max_iterations: usize,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+    let pts = points_of("points", &points)?;
+    let nrm = rows("normals", &normals, Some(pts.len()))?;
+    let mode = match mode {
+        "normal" => ShiftMode::Normal,
+        "literal" => ShiftMode::Literal,
+        other => {
+            return Err(Failure::Input(format!(
+                "mode = {other:?}: expected \"normal\" or \"literal\""
+            ))
+            .into())
+        }
+    };
+    let params = MeanShiftParams { k, normal_bandwidth, spatial_bandwidth, mode, epsilon, max_iterations };
+    let progress = shared(progress);
+    let out = run(py, move || -> Fallible<clean::MeanShift> {
+        params.validate()?;
+        local::check_points(&pts)?;
+        let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: params.k, radius: None }, &progress)?;
+        Ok(clean::mean_shift(&pts, &nrm, &nb, &params, &progress)?)
+    })?;
+    let moved: Vec<Vector3<f64>> = out.points.iter().map(|p| p.coords).collect();
+    let d = PyDict::new(py);
+    d.set_item("iterations", out.iterations)?;
+    d.set_item("unconverged", out.unconverged)?;
+    d.set_item("max_shift_mm", out.max_shift)?;
+    Ok((nx3(py, &moved)?, d))
+}
