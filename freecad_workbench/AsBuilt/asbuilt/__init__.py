@@ -141,6 +141,12 @@ def clean_params(params=None, k=None, std_ratio=None, radius=None, min_neighbour
     ``steps`` (a list of step dicts such as ``{"filter": "statistical", "k": 20, "std_ratio":
     3}``) and ``radius_factor`` set those fields directly.
     """
+    import math
+
+    for name, v in (("std_ratio", std_ratio), ("radius", radius), ("voxel", voxel),
+                    ("radius_factor", radius_factor)):
+        if v is not None and not math.isfinite(float(v)):
+            raise InvalidInputError(f"{name} = {v}: expected a finite number")
     if params is None:
         base = {}
     elif isinstance(params, str):

@@ -3,5 +3,6 @@
 * :mod:`.scan`: ``AsBuilt::Scan``, a scan kept in full float64 precision in an included file,
   shown by a ``Points::Feature`` (float32, decimated for big clouds, global shift in its
   Placement).
+* :mod:`.clean`: the kept points of a scan's outlier filters, as a new ``AsBuilt::Scan``.
 * :mod:`.rebuild`: ``AsBuilt::Rebuild``, a Part object rebuilt from the NURBS data of its source.
 """

@@ -51,7 +51,12 @@ class transaction:
     """``with transaction(doc, "AsBuilt: verb"):`` one undo step; aborted on any exception.
 
     Nested use (a transaction already open on ``doc`` by a caller) joins the outer one.
+    FreeCAD opens a transaction lazily (``HasPendingTransaction`` stays False until the first
+    change), so the ones opened here are also tracked by document: an inner ``openTransaction``
+    would otherwise rename the outer one and commit it early.
     """
+
+    _open = set()  # names of documents with a transaction opened by this class
 
     def __init__(self, doc, name):
         self.doc = doc
@@ -59,13 +64,16 @@ class transaction:
         self.own = False
 
     def __enter__(self):
-        if not self.doc.HasPendingTransaction:
+        key = self.doc.Name
+        if key not in transaction._open and not self.doc.HasPendingTransaction:
             self.doc.openTransaction(self.name)
+            transaction._open.add(key)
             self.own = True
         return self
 
     def __exit__(self, typ, value, tb):
         if self.own:
+            transaction._open.discard(self.doc.Name)
             if typ is None:
                 self.doc.commitTransaction()
             else:
