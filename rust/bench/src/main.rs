@@ -455,6 +455,7 @@ impl Runner {
         }
         let mut b = best.unwrap_or(Value::Null);
         b["all_seconds"] = json!(all);
+        b["loadavg_after"] = json!(loadavg());
         let bp = best_peer.map(|mut v| {
             v["all_seconds"] = json!(all_peer);
             v
@@ -637,6 +638,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
         let fine = machined_design(Some(FINE_DEFLECTION_MM))?;
         let (nv, nt) = write_mesh_ply(&mesh, &fine)?;
         let fine_secs = t.elapsed().as_secs_f64();
+        let fine_sag = mesh_sag(&fine)?;
         notes.push(format!("deviation: points are area-weighted samples of the machined design's tessellation (generate(machined, 1), {} faces) offset along the triangle normal by N(0, 0.3 mm); the child rebuilds the same design (build_design + export_design with generate's options) untimed; Open3D gets the design tessellated at {FINE_DEFLECTION_MM} mm ({nv} vertices, {nt} triangles, welded), float32; Open3D's error is against asbuilt's exact distances", case.design.faces.len()));
         for &n in &sizes {
             eprintln!("asbuilt-bench: deviation N = {n}");
@@ -663,7 +665,8 @@ fn run_all(cli: &Cli) -> Res<Value> {
                 _ => Value::Null,
             };
             dev.push(json!({"n": n, "design_faces": case.design.faces.len(), "generate_seconds": gen_secs,
-                "fine_mesh": {"deflection_mm": FINE_DEFLECTION_MM, "vertices": nv, "triangles": nt, "export_seconds": fine_secs},
+                "fine_mesh": {"deflection_mm": FINE_DEFLECTION_MM, "vertices": nv, "triangles": nt, "export_seconds": fine_secs,
+                    "max_sag_mm": fine_sag},
                 "asbuilt": a, "open3d": p.clone().unwrap_or(json!("skipped: not installed")),
                 "ratio_vs_open3d_query": ratio(&a, &p), "ratio_vs_open3d_build_plus_query": total_ratio,
                 "open3d_error_vs_exact": accuracy}));
@@ -691,6 +694,25 @@ fn run_all(cli: &Cli) -> Res<Value> {
     }))
 }
 
+/// Largest exact distance from the tessellation's triangle centroids and edge midpoints to the
+/// exact faces: how far the mesh given to the peer is from the design.
+fn mesh_sag(design: &asbuilt_core::design::Design) -> Res<f64> {
+    let model = DeviationModel::new(design, &Default::default())?;
+    let mut worst = 0.0f64;
+    for f in &design.faces {
+        let Some(m) = &f.mesh else { continue };
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|k| m.vertices[k as usize]);
+            for q in [Point3::from((a.coords + b.coords + c.coords) / 3.0), nalgebra::center(&a, &b), nalgebra::center(&b, &c), nalgebra::center(&c, &a)] {
+                if let Some(cp) = model.closest_point(&q, 1.0) {
+                    worst = worst.max(cp.distance.abs());
+                }
+            }
+        }
+    }
+    Ok(worst)
+}
+
 fn compare(ours: &Path, peer: &Path) -> Res<Value> {
     let a: Vec<f64> = fs::read(ours)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
     let b: Vec<f64> = fs::read(peer)?.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64).collect();
@@ -699,10 +721,16 @@ fn compare(ours: &Path, peer: &Path) -> Res<Value> {
     }
     let mut err: Vec<f64> = a.iter().zip(&b).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (x - y).abs()).collect();
     let sign = a.iter().zip(&b).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() > 1e-3 && x.signum() != y.signum()).count();
+    let same_sign = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && (x.abs() <= 1e-3 || x.signum() == y.signum()))
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f64, f64::max);
     err.sort_by(f64::total_cmp);
     let q = |f: f64| err.get(((err.len() as f64 - 1.0) * f) as usize).copied();
     Ok(json!({"compared": err.len(), "max_abs_mm": err.last(), "p99_abs_mm": q(0.99), "median_abs_mm": q(0.5),
-        "sign_disagreements": sign}))
+        "sign_disagreements": sign, "max_abs_mm_where_signs_agree": same_sign}))
 }
 
 fn main() {
