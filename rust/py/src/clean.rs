@@ -204,7 +204,8 @@ pub fn estimate_normals<'py>(
 ///
 /// `mode` "normal" (default: each point moves only along its normal) or "literal";
 /// `spatial_bandwidth` None = per point, the RMS distance to its k neighbours.
-/// Returns `(points (N,3) float64, summary dict {iterations, unconverged, max_shift_mm})`.
+/// Returns `(points (N,3) float64, summary dict {iterations, unconverged, max_shift_mm,
+/// capped, shift_cap_mm})`.
 #[pyfunction]
 #[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, progress=None))]
 #[allow(clippy::too_many_arguments)]
@@ -232,7 +233,7 @@ pub fn mean_shift<'py>(
             .into())
         }
     };
-    let params = MeanShiftParams { k, normal_bandwidth, spatial_bandwidth, mode, epsilon, max_iterations };
+    let params = MeanShiftParams { k, normal_bandwidth, spatial_bandwidth, mode, epsilon, max_iterations, ..Default::default() };
     let progress = shared(progress);
     let out = run(py, move || -> Fallible<clean::MeanShift> {
         params.validate()?;
@@ -245,5 +246,7 @@ pub fn mean_shift<'py>(
     d.set_item("iterations", out.iterations)?;
     d.set_item("unconverged", out.unconverged)?;
     d.set_item("max_shift_mm", out.max_shift)?;
+    d.set_item("capped", out.capped)?;
+    d.set_item("shift_cap_mm", if out.shift_cap.is_finite() { Some(out.shift_cap) } else { None })?;
     Ok((nx3(py, &moved)?, d))
 }

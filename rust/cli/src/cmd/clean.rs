@@ -218,6 +218,7 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
             let ms = mean_shift(&kept.points, &normals.normals, &nb, &msp, &progress)?;
             shift_summary = serde_json::json!({
                 "iterations": ms.iterations, "unconverged": ms.unconverged, "max_shift_mm": ms.max_shift,
+                "capped": ms.capped, "shift_cap_mm": if ms.shift_cap.is_finite() { Some(ms.shift_cap) } else { None },
             });
             kept.points = ms.points;
             t_shift = Some(t.elapsed().as_secs_f64());

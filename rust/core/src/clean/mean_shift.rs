@@ -28,7 +28,9 @@ pub struct MeanShiftParams {
     /// neighbour's normal is taken with the sign closest to n_i). Default 0.3 (≈ 17°).
     pub normal_bandwidth: f64,
     /// Bandwidth (mm) of the Gaussian on the distance from the current position to each
-    /// neighbour; `None` (default): per point, the RMS distance to its k neighbours.
+    /// neighbour; `None` (default): per point, the median distance to its k neighbours (not
+    /// the RMS: at a table edge a few neighbours on the floor 30 mm below would widen the
+    /// kernel until they pull the point off its own surface).
     pub spatial_bandwidth: Option<f64>,
     /// What moves the point. Default [`ShiftMode::Normal`].
     pub mode: ShiftMode,
@@ -36,6 +38,13 @@ pub struct MeanShiftParams {
     pub epsilon: f64,
     /// Iteration cap per point. Default 20.
     pub max_iterations: usize,
+    /// Largest displacement of a point, as a multiple of the cloud's noise scale (the median
+    /// over the points of the RMS offset of their neighbours along their normal). Denoising
+    /// moves points by about the noise; a point that would go further (a stray point the
+    /// filters kept, one side of a thin wall seeing the other) is reshaped, not denoised, so
+    /// it stops there. Normal mode only (the literal form moves points along the surface by
+    /// design). `None`: no cap. Default 3.
+    pub max_shift_factor: Option<f64>,
 }
 
 impl Default for MeanShiftParams {
@@ -47,6 +56,7 @@ impl Default for MeanShiftParams {
             mode: ShiftMode::Normal,
             epsilon: 1e-4,
             max_iterations: 20,
+            max_shift_factor: Some(3.0),
         }
     }
 }
@@ -75,6 +85,11 @@ impl MeanShiftParams {
         if self.max_iterations == 0 {
             return Err(Error::param("max_iterations", self.max_iterations, ">= 1"));
         }
+        if let Some(f) = self.max_shift_factor {
+            if !(f.is_finite() && f > 0.0) {
+                return Err(Error::param("max_shift_factor", f, "a finite number > 0"));
+            }
+        }
         Ok(())
     }
 }
@@ -88,6 +103,10 @@ pub struct MeanShift {
     pub iterations: usize,
     /// Points that hit `max_iterations` before |M_S| < epsilon.
     pub unconverged: usize,
+    /// Points stopped by the displacement cap ([`MeanShiftParams::max_shift_factor`]).
+    pub capped: usize,
+    /// The cap applied (mm); infinite when none.
+    pub shift_cap: f64,
     /// Largest displacement of any point, mm.
     pub max_shift: f64,
 }
@@ -123,8 +142,12 @@ pub fn mean_shift(
     }
     nb.require(n, params.k)?;
     let k = params.k.min(nb.k());
-    progress.start(n as u64);
     let inv_hn = 1.0 / (2.0 * params.normal_bandwidth * params.normal_bandwidth);
+    let shift_cap = match (params.max_shift_factor, params.mode) {
+        (Some(f), ShiftMode::Normal) => f * noise_scale(points, normals, nb, k, progress)?,
+        _ => f64::INFINITY,
+    };
+    progress.start(n as u64);
     let res = map_points(n, progress, |i| {
         let ni = normals[i];
         let nbrs = nb.knn_first(i, k);
@@ -132,8 +155,9 @@ pub fn mean_shift(
             return (points[i], 0usize, false);
         }
         let hs = params.spatial_bandwidth.unwrap_or_else(|| {
-            let s: f64 = nbrs.iter().map(|&j| (points[j as usize] - points[i]).norm_squared()).sum();
-            (s / nbrs.len() as f64).sqrt()
+            let mut d: Vec<f64> = nbrs.iter().map(|&j| (points[j as usize] - points[i]).norm()).collect();
+            let mid = d.len() / 2;
+            *d.select_nth_unstable_by(mid, f64::total_cmp).1
         });
         let inv_hs = if hs > 0.0 { 1.0 / (2.0 * hs * hs) } else { 0.0 };
         let wn = |j: usize| {
@@ -165,18 +189,56 @@ pub fn mean_shift(
                 ms = ni * ms.dot(&ni);
             }
             m += ms;
+            let moved = m - points[i];
+            if moved.norm() > shift_cap {
+                return (points[i] + moved * (shift_cap / moved.norm()), it, true);
+            }
             if ms.norm() < params.epsilon {
                 return (m, it, true);
             }
         }
         (m, params.max_iterations, false)
     })?;
-    let mut out = MeanShift { points: Vec::with_capacity(n), iterations: 0, unconverged: 0, max_shift: 0.0 };
+    let mut out = MeanShift {
+        points: Vec::with_capacity(n),
+        iterations: 0,
+        unconverged: 0,
+        capped: 0,
+        shift_cap,
+        max_shift: 0.0,
+    };
     for (i, (p, it, ok)) in res.into_iter().enumerate() {
+        let shift = (p - points[i]).norm();
         out.iterations = out.iterations.max(it);
         out.unconverged += usize::from(!ok);
-        out.max_shift = out.max_shift.max((p - points[i]).norm());
+        // Relative slack: a capped point sits exactly at the cap up to rounding.
+        out.capped += usize::from(shift >= shift_cap * (1.0 - 1e-12));
+        out.max_shift = out.max_shift.max(shift);
         out.points.push(p);
     }
     Ok(out)
+}
+
+/// The cloud's noise scale (mm): the median over the points of the RMS offset of their k
+/// neighbours along the point's normal. On a smooth surface sampled with spacing h and noise
+/// σ it is about √2·σ plus a curvature term of order h²/R.
+fn noise_scale(points: &[Point3<f64>], normals: &[Vector3<f64>], nb: &Neighbourhoods, k: usize, progress: &Progress) -> Result<f64> {
+    progress.start(points.len() as u64);
+    let mut rms: Vec<f64> = map_points(points.len(), progress, |i| {
+        let ni = normals[i];
+        let nbrs = nb.knn_first(i, k);
+        if nbrs.is_empty() || !ni.iter().all(|c| c.is_finite()) {
+            return f64::NAN;
+        }
+        let s: f64 = nbrs.iter().map(|&j| (points[j as usize] - points[i]).dot(&ni).powi(2)).sum();
+        (s / nbrs.len() as f64).sqrt()
+    })?
+    .into_iter()
+    .filter(|r| r.is_finite())
+    .collect();
+    if rms.is_empty() {
+        return Ok(f64::INFINITY);
+    }
+    let mid = rms.len() / 2;
+    Ok(*rms.select_nth_unstable_by(mid, f64::total_cmp).1)
 }
