@@ -55,6 +55,24 @@ impl SourceUnits {
     }
 }
 
+impl std::str::FromStr for SourceUnits {
+    type Err = String;
+
+    /// Parses `mm`, `m`, `in`, `ft`, `us_ft`, `unknown` (or the long names), case-blind: the
+    /// one spelling the CLI, Python and configs share.
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s.trim().to_ascii_lowercase().as_str() {
+            "mm" | "millimetre" | "millimeter" => SourceUnits::Millimetre,
+            "m" | "metre" | "meter" => SourceUnits::Metre,
+            "in" | "inch" => SourceUnits::Inch,
+            "ft" | "foot" | "feet" => SourceUnits::Foot,
+            "us_ft" | "us-ft" | "usft" | "us_survey_foot" => SourceUnits::UsSurveyFoot,
+            "unknown" | "" => SourceUnits::Unknown,
+            other => return Err(format!("unknown unit `{other}`: expected mm, m, in, ft, us_ft or unknown")),
+        })
+    }
+}
+
 /// One scanner set-up: a contiguous range of points acquired from one position.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Station {
@@ -249,6 +267,17 @@ impl PointCloud {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn unit_names_parse_and_round_trip() {
+        for u in [SourceUnits::Millimetre, SourceUnits::Metre, SourceUnits::Inch, SourceUnits::Foot, SourceUnits::UsSurveyFoot, SourceUnits::Unknown] {
+            assert_eq!(u.name().parse::<SourceUnits>(), Ok(u));
+        }
+        assert_eq!(" Feet ".parse::<SourceUnits>(), Ok(SourceUnits::Foot));
+        let e = "furlong".parse::<SourceUnits>().unwrap_err();
+        assert!(e.contains("furlong") && e.contains("us_ft"), "{e}");
+    }
+
     use super::*;
 
     #[test]

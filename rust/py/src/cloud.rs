@@ -12,21 +12,13 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::errors::{run, Failure, Fallible};
 
-/// Parses a unit name (`mm`, `m`, `in`, `ft`, `unknown` or the long names).
+/// Parses a unit name (`mm`, `m`, `in`, `ft`, `us_ft`, `unknown` or the long names; None:
+/// unknown), as the core's `SourceUnits::from_str`.
 pub fn parse_units(name: Option<&str>) -> Fallible<SourceUnits> {
     let Some(name) = name else {
         return Ok(SourceUnits::Unknown);
     };
-    Ok(match name.trim().to_ascii_lowercase().as_str() {
-        "mm" | "millimetre" | "millimeter" => SourceUnits::Millimetre,
-        "m" | "metre" | "meter" => SourceUnits::Metre,
-        "in" | "inch" => SourceUnits::Inch,
-        "ft" | "foot" | "feet" => SourceUnits::Foot,
-        "unknown" | "" => SourceUnits::Unknown,
-        other => return Err(Failure::Input(format!(
-            "units = {other:?}: expected one of \"mm\", \"m\", \"in\", \"ft\", \"unknown\" or None"
-        ))),
-    })
+    name.parse::<SourceUnits>().map_err(|e| Failure::Input(format!("units = {name:?}: {e}")))
 }
 
 fn parse_shift(shift: Option<&Bound<'_, PyAny>>) -> PyResult<GlobalShift> {

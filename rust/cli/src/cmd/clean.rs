@@ -75,16 +75,6 @@ pub struct CleanArgs {
     pub overwrite: bool,
 }
 
-fn parse_units(s: &str) -> Result<SourceUnits, String> {
-    Ok(match s.to_ascii_lowercase().as_str() {
-        "mm" | "millimetre" | "millimeter" => SourceUnits::Millimetre,
-        "m" | "metre" | "meter" => SourceUnits::Metre,
-        "in" | "inch" => SourceUnits::Inch,
-        "ft" | "foot" | "feet" => SourceUnits::Foot,
-        "us_ft" | "us-ft" | "usft" | "us_survey_foot" => SourceUnits::UsSurveyFoot,
-        other => return Err(format!("--units {other}: expected mm, m, in, ft or us_ft")),
-    })
-}
 
 fn parse_params(arg: &str) -> Result<CleanParams, String> {
     let text = if Path::new(arg).is_file() {
@@ -164,7 +154,7 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
         )
         .into());
     }
-    let units = args.units.as_deref().map(parse_units).transpose()?.unwrap_or(SourceUnits::Unknown);
+    let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let progress = Progress::new();
 
     let t = Instant::now();

@@ -23,26 +23,16 @@ pub struct ConvertArgs {
     pub overwrite: bool,
 }
 
-fn parse_units(s: &str) -> Result<SourceUnits, String> {
-    Ok(match s.to_ascii_lowercase().as_str() {
-        "mm" | "millimetre" | "millimeter" => SourceUnits::Millimetre,
-        "m" | "metre" | "meter" => SourceUnits::Metre,
-        "in" | "inch" => SourceUnits::Inch,
-        "ft" | "foot" | "feet" => SourceUnits::Foot,
-        "us_ft" | "us-ft" | "usft" | "us_survey_foot" => SourceUnits::UsSurveyFoot,
-        other => return Err(format!("unknown unit `{other}`: expected mm, m, in, ft or us_ft")),
-    })
-}
 
 /// Converts and prints a one-line JSON summary (points, records, per-station counts, warnings).
 pub fn run(args: &ConvertArgs) -> super::CmdResult {
-    let units = args.units.as_deref().map(parse_units).transpose()?.unwrap_or(SourceUnits::Unknown);
+    let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let loaded = read_cloud(&args.input, &ReadParams { units, ..Default::default() })?;
     for w in &loaded.warnings {
         eprintln!("asbuilt: {}: {w}", args.input.display());
     }
     let cloud = &loaded.cloud;
-    let out_units = match args.out_units.as_deref().map(parse_units).transpose()? {
+    let out_units = match args.out_units.as_deref().map(str::parse::<SourceUnits>).transpose()? {
         Some(u) => u,
         None if cloud.units == SourceUnits::Unknown => SourceUnits::Millimetre,
         None => cloud.units,
