@@ -267,6 +267,7 @@ impl PointCloud {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
 
     #[test]
     fn unit_names_parse_and_round_trip() {
@@ -277,8 +278,6 @@ mod tests {
         let e = "furlong".parse::<SourceUnits>().unwrap_err();
         assert!(e.contains("furlong") && e.contains("us_ft"), "{e}");
     }
-
-    use super::*;
 
     #[test]
     fn select_keeps_attributes_and_stations() {
