@@ -6,6 +6,9 @@ use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, Loaded, ReadParams, WriteParams};
 use asbuilt_core::Error;
 
+mod common;
+use common::{tmp_dir};
+
 fn real(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real/e57").join(name)
 }
@@ -14,12 +17,6 @@ fn load(name: &str) -> Loaded {
     read_cloud(real(name), &ReadParams::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-fn tmp_dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("asbuilt_io_e57_{}_{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Axis-aligned bounds (mm, shifted frame).
 fn bounds(l: &Loaded) -> ([f64; 3], [f64; 3]) {

@@ -1,10 +1,13 @@
 //! LAS/LAZ reading: every real file with its count, units from the CRS, global shift, fields,
 //! LAS vs LAZ agreement, and bad input.
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, Loaded, ReadParams, WriteParams};
 use asbuilt_core::Error;
+
+mod common;
+use common::{tmp_dir, assert_err};
 
 fn real(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real/las").join(name)
@@ -14,12 +17,6 @@ fn load(name: &str, units: SourceUnits) -> Loaded {
     read_cloud(real(name), &ReadParams { units, ..Default::default() }).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-fn tmp_dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("asbuilt_io_las_{}_{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn every_real_file_loads_with_its_count_and_unit() {
@@ -86,11 +83,6 @@ fn round_trip_keeps_source_coordinates() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn assert_err(path: &Path, err: Error, location: &str) {
-    let msg = err.to_string();
-    assert!(msg.contains(&path.display().to_string()), "message lacks the path: {msg}");
-    assert!(msg.contains(location), "message lacks `{location}`: {msg}");
-}
 
 #[test]
 fn bad_input_is_an_error_naming_file_and_place() {

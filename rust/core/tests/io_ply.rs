@@ -1,21 +1,18 @@
 //! PLY reading and writing: real scans, synthetic round trips, every encoding, and bad input.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use asbuilt_core::cloud::{PointCloud, SourceUnits};
 use asbuilt_core::io::{read_cloud, write_cloud, GlobalShift, ReadParams, WriteParams};
 use asbuilt_core::Error;
 use nalgebra::{Point3, Vector3};
 
+mod common;
+use common::{tmp_dir};
+
 const BUNNY: &str = "/work/shared/data/real/stanford_bunny/bun000.ply";
 const PAWN: &str = "/work/shared/data/real/scanner_sim_pawn/pawn_ring.ply";
 
 /// A fresh, empty directory for one test.
-fn tmp_dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("asbuilt_io_ply_{}_{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn sample_cloud(n: usize) -> PointCloud {
     let pts = (0..n)

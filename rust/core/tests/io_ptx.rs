@@ -6,6 +6,9 @@ use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, Loaded, ReadParams, WriteParams};
 use asbuilt_core::Error;
 
+mod common;
+use common::{tmp_dir, assert_err};
+
 fn real(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real/ptx_pts").join(name)
 }
@@ -14,12 +17,6 @@ fn load(p: &Path) -> Loaded {
     read_cloud(p, &ReadParams::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn tmp_dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("asbuilt_io_ptx_{}_{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn every_real_file_loads_with_its_counts() {
@@ -87,11 +84,6 @@ fn pts_keeps_intensity_colour_and_round_trips() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-fn assert_err(path: &Path, err: Error, location: &str) {
-    let msg = err.to_string();
-    assert!(msg.contains(&path.display().to_string()), "message lacks the path: {msg}");
-    assert!(msg.contains(location), "message lacks `{location}`: {msg}");
-}
 
 #[test]
 fn bad_input_is_an_error_naming_file_and_line() {

@@ -1,5 +1,5 @@
 //! Text clouds (XYZ/ASC/TXT/CSV): delimiter and layout detection, overrides, round trips, bad input.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use asbuilt_core::cloud::{PointCloud, SourceUnits};
 use asbuilt_core::io::xyz::{Delimiter, XyzField, XyzReadParams, XyzWriteParams};
@@ -7,12 +7,9 @@ use asbuilt_core::io::{read_cloud, write_cloud, Format, ReadParams, WriteParams}
 use asbuilt_core::Error;
 use nalgebra::{Point3, Vector3};
 
-fn tmp_dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("asbuilt_io_xyz_{}_{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{tmp_dir};
+
 
 fn mm() -> ReadParams {
     ReadParams { units: SourceUnits::Millimetre, ..Default::default() }
