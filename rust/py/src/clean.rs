@@ -16,24 +16,6 @@ use pyo3::types::PyDict;
 use crate::errors::{run, Failure, Fallible};
 use crate::progress::{shared, PyProgress};
 
-/// Removal reasons in code order: code 0 is "kept", code i + 1 is `REASONS[i]`.
-const REASONS: [Reason; 8] = [
-    Reason::NonFinite,
-    Reason::Cropped,
-    Reason::Statistical,
-    Reason::Radius,
-    Reason::Duplicate,
-    Reason::SmallCluster,
-    Reason::SurfaceResidual,
-    Reason::Voxel,
-];
-
-fn reason_name(r: Reason) -> String {
-    serde_json::to_value(r)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_else(|| format!("{r:?}"))
-}
 
 fn points_of(name: &str, a: &PyReadonlyArray2<'_, f64>) -> Fallible<Vec<Point3<f64>>> {
     rows(name, a, None).map(|v| v.into_iter().map(Point3::from).collect())
@@ -115,15 +97,15 @@ pub fn clean_cloud<'py>(
         for r in &sel.reasons {
             codes.push(match r {
                 None => 0u8,
-                Some(r) => match REASONS.iter().position(|x| x == r) {
+                Some(r) => match Reason::ALL.iter().position(|x| x == r) {
                     Some(i) => i as u8 + 1,
                     None => return Err(Failure::Internal(format!("unlisted reason {r:?}"))),
                 },
             });
         }
-        let removed: serde_json::Map<String, serde_json::Value> = REASONS
+        let removed: serde_json::Map<String, serde_json::Value> = Reason::ALL
             .iter()
-            .map(|&r| (reason_name(r), serde_json::json!(sel.removed_for(r))))
+            .map(|&r| (r.name().to_string(), serde_json::json!(sel.removed_for(r))))
             .collect();
         let summary = serde_json::json!({
             "points": sel.len(), "kept": sel.kept_count(), "removed_total": sel.len() - sel.kept_count(),
@@ -133,7 +115,7 @@ pub fn clean_cloud<'py>(
         Ok((codes, summary.to_string()))
     })?;
     let mut names = vec!["kept".to_string()];
-    names.extend(REASONS.iter().map(|&r| reason_name(r)));
+    names.extend(Reason::ALL.iter().map(|&r| r.name().to_string()));
     Ok((Array1::from_vec(codes).into_pyarray(py).into_any(), names, summary))
 }
 

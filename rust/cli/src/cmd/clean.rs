@@ -20,17 +20,6 @@ use asbuilt_core::local::{
 };
 use asbuilt_core::Progress;
 
-/// Every removal reason, in the order the summary lists them.
-pub const REASONS: [Reason; 8] = [
-    Reason::NonFinite,
-    Reason::Cropped,
-    Reason::Statistical,
-    Reason::Radius,
-    Reason::Duplicate,
-    Reason::SmallCluster,
-    Reason::SurfaceResidual,
-    Reason::Voxel,
-];
 
 /// Arguments of `asbuilt clean`.
 #[derive(clap::Args)]
@@ -127,16 +116,9 @@ pub fn stack_from_args(args: &CleanArgs) -> Result<CleanParams, String> {
 
 /// Removed-point counts per reason name (every reason, zeros included).
 pub fn removed_counts(sel: &Selection) -> serde_json::Map<String, serde_json::Value> {
-    REASONS
-        .iter()
-        .map(|&r| (reason_name(r), serde_json::json!(sel.removed_for(r))))
-        .collect()
+    Reason::ALL.iter().map(|&r| (r.name().to_string(), serde_json::json!(sel.removed_for(r)))).collect()
 }
 
-/// The snake_case name of a reason (its serde name, as in JSON configs).
-pub fn reason_name(r: Reason) -> String {
-    serde_json::to_value(r).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_else(|| format!("{r:?}"))
-}
 
 /// Runs the stack and prints the summary: input/kept counts, `removed` per reason, measured
 /// `spacing_mm` (median nearest-neighbour distance of the input), the `radius_mm` the

@@ -26,6 +26,34 @@ pub enum Reason {
     Voxel,
 }
 
+impl Reason {
+    /// Every reason, in declaration order (the order of reason codes in the Python API).
+    pub const ALL: [Reason; 8] = [
+        Reason::NonFinite,
+        Reason::Cropped,
+        Reason::Statistical,
+        Reason::Radius,
+        Reason::Duplicate,
+        Reason::SmallCluster,
+        Reason::SurfaceResidual,
+        Reason::Voxel,
+    ];
+
+    /// The snake_case name, as serde writes it in JSON configs and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Reason::NonFinite => "non_finite",
+            Reason::Cropped => "cropped",
+            Reason::Statistical => "statistical",
+            Reason::Radius => "radius",
+            Reason::Duplicate => "duplicate",
+            Reason::SmallCluster => "small_cluster",
+            Reason::SurfaceResidual => "surface_residual",
+            Reason::Voxel => "voxel",
+        }
+    }
+}
+
 /// Keep-mask with a reason per removed point; one entry per input point, in input order.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Selection {
@@ -102,5 +130,17 @@ impl Selection {
     /// If the selection is longer than the cloud (a selection made on another cloud).
     pub fn apply(&self, cloud: &PointCloud) -> PointCloud {
         cloud.select(&self.kept())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reason_names_are_the_serde_names() {
+        for r in Reason::ALL {
+            assert_eq!(serde_json::to_value(r).unwrap(), serde_json::json!(r.name()));
+        }
     }
 }
