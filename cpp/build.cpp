@@ -131,6 +131,7 @@ std::unique_ptr<Shape> build_shape(const DesignData &d, double sew_tolerance, bo
   if (!(sew_tolerance > 0)) fail("build: sew tolerance must be > 0");
   report.face_map.clear();
   report.failures.clear();
+  report.failed_faces.clear();
   std::vector<TopoDS_Face> built(d.faces.size());
   std::map<int, std::vector<size_t>> groups;  // solid index (-1: free faces) -> faces
   Made made;
@@ -144,8 +145,10 @@ std::unique_ptr<Shape> build_shape(const DesignData &d, double sew_tolerance, bo
       report.failures.push_back(rust::String("Face" + std::to_string(fd.id + 1) + ": " +
                                              x.DynamicType()->Name() + ": " +
                                              (x.GetMessageString() ? x.GetMessageString() : "")));
+      report.failed_faces.push_back(fd.id);
     } catch (const std::exception &x) {
       report.failures.push_back(rust::String("Face" + std::to_string(fd.id + 1) + ": " + x.what()));
+      report.failed_faces.push_back(fd.id);
     }
   }
 

@@ -139,7 +139,8 @@ Handle(Geom2d_BSplineCurve) join_c0(const std::vector<Handle(Geom2d_BSplineCurve
 Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Face &f,
                                            const ConvertedSurface &cs, const ConvertedEdge &ce,
                                            double tol, double &gap, double &original_gap,
-                                           double &deviation) {
+                                           double &deviation, bool &recomputed) {
+  recomputed = false;
   double pf, pl;
   Handle(Geom2d_Curve) pc = BRep_Tool::CurveOnSurface(e, f, pf, pl);
   if (pc.IsNull()) fail("edge has no pcurve on the face");
@@ -263,6 +264,7 @@ Handle(Geom2d_BSplineCurve) convert_pcurve(const TopoDS_Edge &e, const TopoDS_Fa
 
   deviation = 0;
   std::vector<Handle(Geom2d_BSplineCurve)> pieces_made;
+  recomputed = true;
   for (size_t p = 0; p + 1 < pieces.size(); ++p) {
     const double a = pieces[p], b = pieces[p + 1];
     Handle(Geom2d_BSplineCurve) best;
@@ -491,12 +493,14 @@ DesignData export_design(const Shape &shape, const ExportOptions &opt) {
           use.reversed = e.Orientation() == TopAbs_REVERSED;
           use.seam = BRep_Tool::IsClosed(e, Ff);
           double gap = 0, source_gap = 0, deviation = 0;
+          bool recomputed = false;
           Handle(Geom2d_BSplineCurve) pc = convert_pcurve(e, Ff, cs, cedges[ei], opt.pcurve_tolerance,
-                                                          gap, source_gap, deviation);
+                                                          gap, source_gap, deviation, recomputed);
           use.pcurve = curve2_data(pc);
           use.pcurve_error = gap;
           use.source_gap = source_gap;
           use.pcurve_deviation = deviation;
+          use.recomputed = recomputed;
           wd.edges.push_back(std::move(use));
         }
         fd.wires.push_back(std::move(wd));

@@ -127,6 +127,9 @@ pub struct EdgeUse {
     /// Largest 3-D gap measured between S(pcurve(t)) and the edge curve (mm): 0 where the
     /// pcurve is exact, the interpolation error where it had to be recomputed.
     pub pcurve_error: f64,
+    /// True when the pcurve was recomputed (interpolated on the NURBS parameters) rather than
+    /// converted exactly from the source pcurve.
+    pub recomputed: bool,
     /// The same gap for the source model's own pcurve (mm): what the source already had,
     /// within its edge tolerance.
     pub source_gap: f64,

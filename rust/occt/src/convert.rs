@@ -48,13 +48,22 @@ impl Default for BuildParams {
     }
 }
 
+/// A face that could not be rebuilt (or reproduced faithfully), and why.
+#[derive(Clone, Debug, Serialize)]
+pub struct FaceFailure {
+    /// MapShapes index (FreeCAD `Face{face+1}`).
+    pub face: u32,
+    /// What went wrong, starting with `FaceN:`.
+    pub reason: String,
+}
+
 /// Faces that could not be rebuilt, and where each input face went.
 #[derive(Clone, Debug, Serialize)]
 pub struct BuildReport {
     /// For input face i: its MapShapes index in the result, or None.
     pub face_map: Vec<Option<u32>>,
-    /// "Face12: reason" for each face that failed.
-    pub failures: Vec<String>,
+    /// Each face that failed, with the OCCT or bridge message.
+    pub failures: Vec<FaceFailure>,
 }
 
 /// Every face of `shape` as exact NURBS with trim loops, tessellation and adjacency.
@@ -81,7 +90,12 @@ pub fn build_shape(design: &Design, params: &BuildParams) -> Result<(Shape, Buil
         .map_err(|e| OcctError::from_cxx("build shape", e))?;
     let report = BuildReport {
         face_map: rep.face_map.iter().map(|&i| u32::try_from(i).ok()).collect(),
-        failures: rep.failures.into_iter().collect(),
+        failures: rep
+            .failed_faces
+            .iter()
+            .zip(rep.failures.iter())
+            .map(|(&face, reason)| FaceFailure { face, reason: reason.to_string() })
+            .collect(),
     };
     Ok((Shape::from_ptr(shape), report))
 }
@@ -192,6 +206,7 @@ fn design_from_ffi(d: ffi::DesignData) -> Design {
                                 seam: u.seam,
                                 pcurve: curve_from_ffi(u.pcurve, points2),
                                 pcurve_error: u.pcurve_error,
+                                recomputed: u.recomputed,
                                 source_gap: u.source_gap,
                                 pcurve_deviation: u.pcurve_deviation,
                             })
@@ -267,6 +282,7 @@ fn design_to_ffi(d: &Design) -> ffi::DesignData {
                                 seam: u.seam,
                                 pcurve: curve_to_ffi(&u.pcurve, 2, flat2),
                                 pcurve_error: u.pcurve_error,
+                                recomputed: u.recomputed,
                                 source_gap: u.source_gap,
                                 pcurve_deviation: u.pcurve_deviation,
                             })

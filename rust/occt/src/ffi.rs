@@ -43,6 +43,8 @@ pub(crate) mod ffi {
         pcurve: NurbsCurveData,
         /// Largest 3-D gap measured between S(pcurve(t)) and the edge curve (mm).
         pcurve_error: f64,
+        /// True when the pcurve had to be recomputed (interpolated) rather than converted.
+        recomputed: bool,
         /// The same gap for the source's own pcurve on its own surface (mm).
         source_gap: f64,
         /// Largest 3-D distance between S(pcurve) and the source's surface along its own
@@ -153,6 +155,8 @@ pub(crate) mod ffi {
         face_map: Vec<i32>,
         /// One line per face that could not be built, "Face12: reason".
         failures: Vec<String>,
+        /// MapShapes index of the face of each line of `failures`.
+        failed_faces: Vec<u32>,
     }
 
     /// Deviation of one rebuilt face from its original.

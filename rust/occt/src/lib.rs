@@ -15,8 +15,8 @@ mod roundtrip;
 mod shape;
 
 pub use agreement::{nurbs_agreement, Agreement};
-pub use convert::{build_shape, export_design, BuildParams, ExportOptions};
-pub use roundtrip::{roundtrip, FaceFailure, RoundtripParams, RoundtripReport};
+pub use convert::{build_shape, export_design, BuildParams, BuildReport, ExportOptions, FaceFailure};
+pub use roundtrip::{roundtrip, RoundtripParams, RoundtripReport};
 pub use shape::{CadFormat, CheckReport, Shape, ShapeInfo};
 
 /// An error from OCCT or from the bridge.

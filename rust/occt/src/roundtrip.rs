@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::convert::{build_shape, export_design, BuildParams, ExportOptions};
+use crate::convert::{build_shape, export_design, BuildParams, ExportOptions, FaceFailure};
 use crate::ffi::ffi;
 use crate::shape::{CheckReport, ShapeInfo};
 use crate::{OcctError, Result, Shape};
@@ -36,15 +36,6 @@ impl Default for RoundtripParams {
             baseline: false,
         }
     }
-}
-
-/// A face the round trip could not reproduce faithfully, and why.
-#[derive(Clone, Debug, Serialize)]
-pub struct FaceFailure {
-    /// MapShapes index (FreeCAD `Face{face+1}`).
-    pub face: u32,
-    /// What went wrong.
-    pub reason: String,
 }
 
 /// What [`roundtrip`] did and measured.
@@ -135,18 +126,7 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -
     lap("compare", &mut seconds);
     progress.advance(1);
 
-    let mut failures: Vec<FaceFailure> = build
-        .failures
-        .iter()
-        .map(|f| {
-            let face = f
-                .strip_prefix("Face")
-                .and_then(|r| r.split(':').next())
-                .and_then(|n| n.parse::<u32>().ok())
-                .map_or(u32::MAX, |n| n - 1);
-            FaceFailure { face, reason: f.clone() }
-        })
-        .collect();
+    let mut failures: Vec<FaceFailure> = build.failures.clone();
     for (i, m) in build.face_map.iter().enumerate() {
         if m.is_none() && !failures.iter().any(|f| f.face == i as u32) {
             failures.push(FaceFailure { face: i as u32, reason: "lost in sewing".into() });
@@ -212,9 +192,7 @@ pub fn roundtrip(input: &Shape, params: &RoundtripParams, progress: &Progress) -
             max_pcurve_error = max_pcurve_error.max(u.pcurve_error);
             max_source_pcurve_gap = max_source_pcurve_gap.max(u.source_gap);
             max_pcurve_added_error = max_pcurve_added_error.max(u.pcurve_deviation);
-            if u.pcurve.degree == 3 && u.pcurve.knots.len() > 16 {
-                recomputed += 1;
-            }
+            recomputed += u32::from(u.recomputed);
         }
     }
     let (baseline_nurbs_convert, baseline_error) = if params.baseline {

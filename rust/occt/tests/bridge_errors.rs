@@ -108,8 +108,8 @@ fn occt_construction_errors_name_the_occt_type() {
     // Bad pole count for face 1: caught before OCCT, named.
     design.faces[1].surface.poles.pop();
     let (rebuilt, report) = build_shape(&design, &BuildParams::default()).unwrap();
-    assert!(report.failures.iter().any(|f| f.starts_with("Face1:") && f.contains("Standard_ConstructionError")), "{:?}", report.failures);
-    assert!(report.failures.iter().any(|f| f.starts_with("Face2:") && f.contains("poles")), "{:?}", report.failures);
+    assert!(report.failures.iter().any(|f| f.face == 0 && f.reason.starts_with("Face1:") && f.reason.contains("Standard_ConstructionError")), "{:?}", report.failures);
+    assert!(report.failures.iter().any(|f| f.face == 1 && f.reason.starts_with("Face2:") && f.reason.contains("poles")), "{:?}", report.failures);
     assert_eq!(report.face_map[0], None);
     assert_eq!(rebuilt.info().unwrap().faces, 8);
     let e = err_of(build_shape(&design, &BuildParams { sew_tolerance: 0.0, ..Default::default() }));

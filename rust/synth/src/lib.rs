@@ -117,7 +117,7 @@ pub fn build_deformed(
     let mut report = DeformedReport { fit_error, max_edge_gap: max_gap, sew_tolerance, ..Default::default() };
     match asbuilt_occt::build_shape(&data, &asbuilt_occt::BuildParams { sew_tolerance, share_edges: false }) {
         Ok((shape, build)) => {
-            report.failures = build.failures;
+            report.failures = build.failures.into_iter().map(|f| f.reason).collect();
             match shape.check() {
                 Ok(c) => {
                     report.valid = c.valid;
