@@ -39,6 +39,19 @@ pub fn from_row_major(m: &[f64; 16]) -> Result<Isometry3<f64>> {
     Ok(Isometry3::from_parts(Translation3::new(h[(0, 3)], h[(1, 3)], h[(2, 3)]), rot))
 }
 
+/// `q` as a unit quaternion: taken as it is when already unit to rounding (so that a written
+/// pose reads back bit for bit), normalised otherwise; `None` for a zero or non-finite `q`.
+pub fn unit_quaternion(q: nalgebra::Quaternion<f64>) -> Option<nalgebra::UnitQuaternion<f64>> {
+    let n = q.norm();
+    if !n.is_finite() || n < 1e-6 {
+        None
+    } else if (n - 1.0).abs() < 1e-14 {
+        Some(nalgebra::UnitQuaternion::new_unchecked(q))
+    } else {
+        Some(nalgebra::UnitQuaternion::from_quaternion(q))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,7 +7,7 @@ use asbuilt_core::Error;
 use nalgebra::{Point3, Vector3};
 
 mod common;
-use common::{tmp_dir};
+use common::tmp_dir;
 
 const BUNNY: &str = "/work/shared/data/real/stanford_bunny/bun000.ply";
 const PAWN: &str = "/work/shared/data/real/scanner_sim_pawn/pawn_ring.ply";
@@ -287,11 +287,12 @@ fn large_coordinates_are_shifted_and_restored() {
     )
     .unwrap();
     assert_eq!(fixed.cloud.points[0], c.points[0] - Vector3::new(1.0, 2.0, 3.0));
-    // Units at load: the same file taken as feet.
+    // The file states its unit (mm, in an `asbuilt units` comment): a requested unit is ignored.
     let ft =
         read_cloud(&g, &ReadParams { units: SourceUnits::Foot, global_shift: GlobalShift::Off, ..Default::default() })
             .unwrap();
-    assert_eq!(ft.cloud.points[1].z, 318.75 * 304.8);
+    assert_eq!(ft.cloud.points[1].z, 318.75);
+    assert!(ft.warnings.iter().any(|w| w.contains("states its unit (mm)")), "{:?}", ft.warnings);
 }
 
 #[test]

@@ -16,6 +16,20 @@ pub(crate) fn write_atomic(
     overwrite: bool,
     body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
+    write_atomic_file(path, source, overwrite, |file| {
+        let mut w = BufWriter::with_capacity(1 << 20, file);
+        body(&mut w)?;
+        w.flush()
+    })
+}
+
+/// As [`write_atomic`], for writers that need the file itself (seek and read back: E57).
+pub(crate) fn write_atomic_file(
+    path: &Path,
+    source: Option<&Path>,
+    overwrite: bool,
+    body: impl FnOnce(&mut File) -> std::io::Result<()>,
+) -> Result<()> {
     if let Some(src) = source {
         if same_file(path, src) {
             return Err(Error::io(
@@ -39,11 +53,9 @@ pub(crate) fn write_atomic(
         }
         _ => {}
     }
-    let (tmp, file) = create_temp(path)?;
+    let (tmp, mut file) = create_temp(path)?;
     let result = (|| {
-        let mut w = BufWriter::with_capacity(1 << 20, file);
-        body(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
+        body(&mut file)?;
         file.sync_all()?;
         drop(file);
         std::fs::rename(&tmp, path)
@@ -63,7 +75,7 @@ fn create_temp(path: &Path) -> Result<(PathBuf, File)> {
     loop {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
-        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
+        match OpenOptions::new().read(true).write(true).create_new(true).open(&tmp) {
             Ok(f) => return Ok((tmp, f)),
             Err(e) if e.kind() == ErrorKind::AlreadyExists => continue,
             Err(e) => return Err(Error::io(path, e)),

@@ -13,7 +13,10 @@
 //! Attributes: intensity as stored (not normalised); colour normalised by the scan's colour
 //! limits to 0–255; `rowIndex`/`columnIndex` as the named scalars `row` and `column`. When scans
 //! differ in their fields, a field present in any scan is kept for all: missing intensity and
-//! colour become 0, missing row/column −1, with a warning. E57 is metres by definition.
+//! colour become 0, missing row/column −1, with a warning. Extension fields are read too: the
+//! surface-normals extension (`nor:normalX/Y/Z`) as normals, AsBuilt's own `asbuilt:` fields
+//! (see [`e57_write`](super::e57_write)) under their names, others as `namespace_name`
+//! scalars (NaN in scans without them). E57 is metres by definition.
 use std::fs::File;
 use std::io::BufReader;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -114,20 +117,23 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64,
     let mut points: Vec<Point3<f64>> = Vec::with_capacity(cap);
     let mut colors: Vec<[u8; 3]> = Vec::with_capacity(if fields.color { cap } else { 0 });
     let mut intensity: Vec<f32> = Vec::with_capacity(if fields.intensity { cap } else { 0 });
-    let (mut rows, mut cols): (Vec<f64>, Vec<f64>) = if fields.grid {
-        (Vec::with_capacity(cap), Vec::with_capacity(cap))
-    } else {
-        (Vec::new(), Vec::new())
-    };
+    let (mut rows, mut cols): (Vec<f64>, Vec<f64>) =
+        if fields.grid { (Vec::with_capacity(cap), Vec::with_capacity(cap)) } else { (Vec::new(), Vec::new()) };
     let mut stations = Vec::with_capacity(scans.len());
     let mut invalid = 0usize;
     let mut non_finite_intensity = 0usize;
+    // Extension fields by key (`nor:normalX`, or the scalar name), NaN where a scan lacks them.
+    let mut extras: Vec<(String, Vec<f64>)> = Vec::new();
 
     for (i, pc) in scans.iter().enumerate() {
         let pose = pose_of(pc);
         let name = pc.name.clone().filter(|n| !n.trim().is_empty()).unwrap_or_else(|| format!("scan{i}"));
         let start = points.len();
         let (has_color, has_int, has_grid) = (pc.has_color(), pc.has_intensity(), pc.has_row_column());
+        let identity = pose == Isometry3::identity();
+        let ext = extension_fields(pc);
+        // Records kept (valid coordinates), needed to line up the extension fields read below.
+        let mut valid: Option<Vec<u64>> = (!ext.is_empty()).then(Vec::new);
         let mut it = reader.pointcloud_simple(pc).map_err(|e| parse_err(path, format!("scan {i}"), describe(&e)))?;
         it.apply_pose(false);
         it.spherical_to_cartesian(true);
@@ -140,7 +146,12 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64,
                 invalid += 1;
                 continue;
             };
-            points.push(pose * Point3::new(x, y, z));
+            let k = k as u64;
+            let p_local = Point3::new(x, y, z);
+            points.push(if identity { p_local } else { pose * p_local });
+            if let Some(v) = valid.as_mut() {
+                v.push(k);
+            }
             if fields.color {
                 let c = if has_color { p.color.as_ref() } else { None };
                 colors.push(c.map_or([0; 3], |c| [to_u8(c.red), to_u8(c.green), to_u8(c.blue)]));
@@ -157,6 +168,29 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64,
                 cols.push(if has_grid { p.column as f64 } else { -1.0 });
             }
         }
+        if let Some(valid) = valid {
+            let mut values = read_extension_fields(&mut reader, pc, &ext, &valid, path, i)?;
+            let at = NORMAL_KEYS.map(|key| ext.iter().position(|f| f.key == key));
+            if let ([Some(x), Some(y), Some(z)], false) = (at, identity) {
+                // Normals turn with the scan into the file frame.
+                let n: Vec<_> = (0..valid.len())
+                    .map(|r| pose.rotation * nalgebra::Vector3::new(values[x][r], values[y][r], values[z][r]))
+                    .collect();
+                for (axis, slot) in [x, y, z].into_iter().enumerate() {
+                    values[slot] = n.iter().map(|v| v[axis]).collect();
+                }
+            }
+            for (f, v) in ext.iter().zip(values) {
+                let slot = extras.iter().position(|(n, _)| *n == f.key).unwrap_or_else(|| {
+                    extras.push((f.key.clone(), vec![f64::NAN; start]));
+                    extras.len() - 1
+                });
+                extras[slot].1.extend(v);
+            }
+        }
+        for (_, v) in &mut extras {
+            v.resize(points.len(), f64::NAN);
+        }
         stations.push(Station { name, pose, range: start..points.len() });
     }
     if invalid > 0 {
@@ -172,6 +206,19 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64,
         cloud.scalars.push(("row".into(), rows));
         cloud.scalars.push(("column".into(), cols));
     }
+    let normal_keys = NORMAL_KEYS.map(|k| extras.iter().position(|(n, _)| n == k));
+    if let [Some(x), Some(y), Some(z)] = normal_keys {
+        let (nx, ny, nz) = (&extras[x].1, &extras[y].1, &extras[z].1);
+        if nx.iter().any(|v| v.is_nan()) {
+            warnings.push("some scans have no normals: theirs are NaN".into());
+        }
+        cloud.normals = Some((0..cloud.len()).map(|i| nalgebra::Vector3::new(nx[i], ny[i], nz[i])).collect());
+    }
+    for (key, v) in extras {
+        if !NORMAL_KEYS.contains(&key.as_str()) {
+            cloud.scalars.push((key, v));
+        }
+    }
     if !stations.is_empty() {
         cloud.stations = stations;
     }
@@ -185,6 +232,68 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64,
     })
 }
 
+/// Keys of the surface-normal extension fields.
+const NORMAL_KEYS: [&str; 3] = ["nor:normalX", "nor:normalY", "nor:normalZ"];
+
+/// A non-standard field of a scan's prototype.
+struct ExtField {
+    /// Position in the prototype.
+    index: usize,
+    /// `nor:normalX` etc. for normals, the plain name for AsBuilt's own scalars,
+    /// `namespace_name` for other extensions.
+    key: String,
+    data_type: e57::RecordDataType,
+}
+
+fn extension_fields(pc: &e57::PointCloud) -> Vec<ExtField> {
+    let mut out = Vec::new();
+    for (index, r) in pc.prototype.iter().enumerate() {
+        let e57::RecordName::Unknown { namespace, name } = &r.name else {
+            continue;
+        };
+        let key = match namespace.as_str() {
+            ns if ns == super::e57_write::NORMALS_NAMESPACE.0 && name.starts_with("normal") => {
+                format!("{ns}:{name}")
+            }
+            ns if ns == super::e57_write::ASBUILT_NAMESPACE.0 => name.clone(),
+            "" => name.clone(),
+            ns => format!("{ns}_{name}"),
+        };
+        out.push(ExtField { index, key, data_type: r.data_type.clone() });
+    }
+    out
+}
+
+/// Values of `fields` for the records numbered in `valid` (ascending), one `Vec` per field.
+fn read_extension_fields<R: std::io::Read + std::io::Seek>(
+    reader: &mut E57Reader<R>,
+    pc: &e57::PointCloud,
+    fields: &[ExtField],
+    valid: &[u64],
+    path: &Path,
+    scan: usize,
+) -> Result<Vec<Vec<f64>>> {
+    let mut out = vec![Vec::with_capacity(valid.len()); fields.len()];
+    let raw = reader.pointcloud_raw(pc).map_err(|e| parse_err(path, format!("scan {scan}"), describe(&e)))?;
+    let mut want = valid.iter().peekable();
+    for (k, rec) in raw.enumerate() {
+        let Some(&&next) = want.peek() else { break };
+        let rec = rec.map_err(|e| parse_err(path, format!("scan {scan} record {k}"), describe(&e)))?;
+        if k as u64 != next {
+            continue;
+        }
+        want.next();
+        for (f, o) in fields.iter().zip(out.iter_mut()) {
+            let v = rec.get(f.index).and_then(|v| v.to_f64(&f.data_type).ok()).unwrap_or(f64::NAN);
+            o.push(v);
+        }
+    }
+    if want.peek().is_some() {
+        return Err(parse_err(path, format!("scan {scan}"), "fewer raw records than valid points"));
+    }
+    Ok(out)
+}
+
 /// Colour normalised to 0–1 by the reader → 0–255 (values outside the limits are clamped).
 fn to_u8(v: f32) -> u8 {
     (v * 255.0).round().clamp(0.0, 255.0) as u8
@@ -192,13 +301,11 @@ fn to_u8(v: f32) -> u8 {
 
 /// The scan's E57 pose (station → file frame, metres); the quaternion is normalised.
 fn pose_of(pc: &e57::PointCloud) -> Isometry3<f64> {
-    let Some(t) = &pc.transform else { return Isometry3::identity() };
-    let q = Quaternion::new(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z);
-    let rot = if q.norm() > 0.0 && q.coords.iter().all(|c| c.is_finite()) {
-        UnitQuaternion::from_quaternion(q)
-    } else {
-        UnitQuaternion::identity()
+    let Some(t) = &pc.transform else {
+        return Isometry3::identity();
     };
+    let q = Quaternion::new(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z);
+    let rot = crate::transform::unit_quaternion(q).unwrap_or_else(UnitQuaternion::identity);
     let tr = Translation3::new(t.translation.x, t.translation.y, t.translation.z);
     Isometry3::from_parts(tr, rot)
 }

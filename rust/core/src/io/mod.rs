@@ -9,7 +9,7 @@
 //! |---|---|---|---|
 //! | PLY (`.ply`) | ascii, binary LE/BE, any scalar types | binary LE | [`ply`] |
 //! | text (`.xyz .asc .txt .csv`) | delimiter and columns detected | yes | [`xyz`] |
-//! | E57 (`.e57`) | every scan a station with its pose; cartesian/spherical, invalid flags | no | [`e57`] |
+//! | E57 (`.e57`) | every scan a station with its pose; cartesian/spherical, invalid flags | a scan per station, with pose | [`e57`], [`e57_write`] |
 //! | PCD (`.pcd`) | ascii, binary, binary_compressed (LZF); organised with NaNs | no | [`pcd`] |
 //! | LAS/LAZ (`.las .laz`) | 1.0–1.4, scale/offset, CRS units | no | [`las`] |
 //! | PTX (`.ptx`) | several scans, per-scan transform, zero points dropped | no | [`ptx`] |
@@ -27,16 +27,19 @@ use crate::{Error, Result};
 
 mod atomic;
 pub mod e57;
+pub mod e57_write;
 mod finish;
 pub mod las;
 mod lzf;
-pub mod pcd;
 mod params;
+pub mod pcd;
 pub mod ply;
 mod ply_header;
-pub mod ptx;
+mod ply_meta;
 pub mod pts;
+pub mod ptx;
 mod source;
+mod source_coords;
 pub mod xyz;
 
 pub use params::{GlobalShift, Loaded, ReadParams, WriteParams, SHIFT_ROUNDING_MM, SHIFT_THRESHOLD_MM};
@@ -96,10 +99,7 @@ pub fn read_cloud(path: impl AsRef<Path>, params: &ReadParams) -> Result<Loaded>
         None => sniff(path)?,
     };
     let raw = match format {
-        Format::Ply => {
-            let (cloud, warnings) = ply::read_ply(path)?;
-            finish::Raw::plain(cloud, warnings)
-        }
+        Format::Ply => ply::read_ply(path)?,
         Format::Xyz => {
             let (cloud, warnings) = xyz::read_xyz(path, &params.xyz)?;
             finish::Raw::plain(cloud, warnings)
@@ -116,7 +116,7 @@ pub fn read_cloud(path: impl AsRef<Path>, params: &ReadParams) -> Result<Loaded>
 /// Writes `cloud` to `path`, atomically (temporary file in the same directory, then rename).
 ///
 /// Coordinates are written as source coordinates (shift added back, unless
-/// [`WriteParams::apply_shift`] is false) in [`WriteParams::units`].
+/// [`WriteParams::apply_shift`] is false) in [`WriteParams::units`]; E57 is always metres.
 ///
 /// # Errors
 /// [`Error::InvalidInput`] when the cloud fails [`PointCloud::validate`];
@@ -144,15 +144,20 @@ pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WritePar
     let path = path.as_ref();
     cloud.validate()?;
     let format = params.format.or_else(|| Format::from_path(path)).ok_or_else(|| {
-        Error::param("format", path.display(), "a .ply, .xyz, .asc, .txt or .csv path, or WriteParams.format")
+        Error::param("format", path.display(), "a .ply, .e57, .xyz, .asc, .txt or .csv path, or WriteParams.format")
     })?;
-    if !matches!(format, Format::Ply | Format::Xyz) {
-        return Err(Error::param("format", format!("{format:?}"), "a writable format: ply, xyz/csv"));
+    if !matches!(format, Format::Ply | Format::Xyz | Format::E57) {
+        return Err(Error::param("format", format!("{format:?}"), "a writable format: ply, e57, xyz/csv"));
     }
     let unit = params.units.to_mm();
     let shift = if params.apply_shift { cloud.global_shift } else { nalgebra::Vector3::zeros() };
+    if format == Format::E57 {
+        return atomic::write_atomic_file(path, cloud.source_path.as_deref(), params.overwrite, |f| {
+            e57_write::write_e57(f, cloud, shift)
+        });
+    }
     atomic::write_atomic(path, cloud.source_path.as_deref(), params.overwrite, |w| match format {
-        Format::Ply => ply::write_ply(w, cloud, shift, unit),
+        Format::Ply => ply::write_ply(w, cloud, shift, params.units),
         Format::Xyz => xyz::write_xyz(w, cloud, shift, unit, &params.xyz, path),
         _ => Err(std::io::Error::other("no writer for this format")),
     })

@@ -12,15 +12,18 @@
 //! declares more records than the file can hold is a [`crate::Error::Parse`] at the header.
 //!
 //! The writer stores coordinates and normals as `double` (so a round trip is bit-exact),
-//! colours as `uchar`, intensity as `float` and scalars as `double`.
+//! colours as `uchar`, intensity as `float` and scalars as `double`, and records the source unit
+//! and the stations with their poses in `comment asbuilt ...` lines (see [`ply_meta`](super::ply_meta)),
+//! which the reader honours.
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Point3, Vector3};
 
+use super::finish::Raw;
 use super::ply_header::{parse_header, Element, Encoding, Header, Kind, ScalarType};
 use super::source::Source;
-use crate::cloud::PointCloud;
+use crate::cloud::{PointCloud, SourceUnits};
 use crate::{Error, Result};
 
 /// How a colour property's values map to 0–255.
@@ -178,7 +181,7 @@ impl Acc {
 }
 
 /// Reads a PLY file into a raw cloud (source units, unshifted) plus warnings.
-pub(crate) fn read_ply(path: &Path) -> Result<(PointCloud, Vec<String>)> {
+pub(crate) fn read_ply(path: &Path) -> Result<Raw> {
     let mut src = Source::open(path)?;
     let header = parse_header(&mut src)?;
     let mut warnings = Vec::new();
@@ -200,7 +203,13 @@ pub(crate) fn read_ply(path: &Path) -> Result<(PointCloud, Vec<String>)> {
     let cap = usize::try_from(cap).map_err(|_| src.err_at_line(e.line, "vertex count too large"))?;
     let mut acc = Acc::new(&plan, cap);
     read_element(&mut src, &header, e, Some((&plan, &mut acc)))?;
-    Ok((acc.into_cloud(plan), warnings))
+    let mut cloud = acc.into_cloud(plan);
+    let (units, stations) = super::ply_meta::parse(&header.comments, cloud.len(), &mut warnings);
+    let keep_stations = !stations.is_empty();
+    if keep_stations {
+        cloud.stations = stations;
+    }
+    Ok(Raw { cloud, warnings, units, keep_stations, records: None, dropped_invalid: 0 })
 }
 
 /// Fails if the elements up to the vertex element cannot fit in the file; warns for later ones.
@@ -258,7 +267,9 @@ fn truncated(src: &Source, at: u64, e: &Element, done: u64) -> Error {
 
 /// Binary records of fixed size `r`: decoded straight from the buffer, many at a time.
 fn read_fixed<const BE: bool>(src: &mut Source, e: &Element, r: usize, out: Option<(&Plan, &mut Acc)>) -> Result<()> {
-    let Some((plan, acc)) = out else { return Ok(()) };
+    let Some((plan, acc)) = out else {
+        return Ok(());
+    };
     let mut ops = Vec::new();
     let mut off = 0;
     for (i, p) in e.props.iter().enumerate() {
@@ -299,7 +310,15 @@ fn read_fixed<const BE: bool>(src: &mut Source, e: &Element, r: usize, out: Opti
 
 /// `stage[j * np + i]` = property at byte `o` of record `j` of `block` (records of `r` bytes).
 #[inline(never)]
-fn decode_column<const BE: bool>(t: ScalarType, block: &[u8], r: usize, o: usize, stage: &mut [f64], np: usize, i: usize) {
+fn decode_column<const BE: bool>(
+    t: ScalarType,
+    block: &[u8],
+    r: usize,
+    o: usize,
+    stage: &mut [f64],
+    np: usize,
+    i: usize,
+) {
     macro_rules! col {
         ($ty:ty, $n:literal) => {
             for (rec, out) in block.chunks_exact(r).zip(stage.chunks_exact_mut(np)) {
@@ -373,7 +392,9 @@ fn read_ascii(src: &mut Source, e: &Element, mut out: Option<(&Plan, &mut Acc)>)
             continue;
         }
         done += 1;
-        let Some((plan, acc)) = out.as_mut() else { continue };
+        let Some((plan, acc)) = out.as_mut() else {
+            continue;
+        };
         let text = std::str::from_utf8(raw).map_err(|_| line_err(&path, n, "not text".into()))?;
         let mut toks = text.split_ascii_whitespace();
         for (i, p) in e.props.iter().enumerate() {
@@ -426,9 +447,16 @@ fn scalar_names(cloud: &PointCloud) -> Vec<String> {
 
 /// Writes `cloud` as binary little-endian PLY; coordinates become `(p + shift) / unit`
 /// (`unit` = mm per output unit).
-pub(crate) fn write_ply(w: &mut dyn Write, cloud: &PointCloud, shift: Vector3<f64>, unit: f64) -> std::io::Result<()> {
+pub(crate) fn write_ply(
+    w: &mut dyn Write,
+    cloud: &PointCloud,
+    shift: Vector3<f64>,
+    units: SourceUnits,
+) -> std::io::Result<()> {
     let names = scalar_names(cloud);
+    let unit = units.to_mm();
     let mut h = String::from("ply\nformat binary_little_endian 1.0\ncomment written by AsBuilt\n");
+    h += &super::ply_meta::comments(cloud, &shift, units);
     h += &format!("element vertex {}\n", cloud.len());
     h += "property double x\nproperty double y\nproperty double z\n";
     if cloud.normals.is_some() {
@@ -448,7 +476,7 @@ pub(crate) fn write_ply(w: &mut dyn Write, cloud: &PointCloud, shift: Vector3<f6
     // Records are assembled in a local block so the (dynamic) writer sees few large writes.
     let mut block: Vec<u8> = Vec::with_capacity(1 << 16);
     for i in 0..cloud.len() {
-        let p = super::xyz::output_point(&cloud.points[i], &shift, unit);
+        let p = super::source_coords::output_point(&cloud.points[i], &shift, unit);
         for c in p {
             block.extend_from_slice(&c.to_le_bytes());
         }

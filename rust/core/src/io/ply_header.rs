@@ -137,6 +137,8 @@ pub(crate) struct Header {
     pub body_start: u64,
     /// Header lines (the body's first text line is `lines + 1`).
     pub lines: u64,
+    /// `comment` lines: (line number, text after `comment `).
+    pub comments: Vec<(u64, String)>,
 }
 
 /// Parses the header; `src` is left at the first body byte.
@@ -150,6 +152,7 @@ pub(crate) fn parse_header(src: &mut Source) -> Result<Header> {
     }
     let mut encoding = None;
     let mut elements: Vec<Element> = Vec::new();
+    let mut comments = Vec::new();
     loop {
         let (n, text) = match src.line()? {
             Some(l) => (l.no, std::str::from_utf8(l.text).map(str::to_owned)),
@@ -158,13 +161,16 @@ pub(crate) fn parse_header(src: &mut Source) -> Result<Header> {
                 return Err(src.err_at_line(n, "file ends inside the header (no `end_header`)"));
             }
         };
-        let Ok(text) = text else { return Err(src.err_at_line(n, "header line is not text")) };
+        let Ok(text) = text else {
+            return Err(src.err_at_line(n, "header line is not text"));
+        };
         let words: Vec<&str> = text.split_ascii_whitespace().collect();
         match words.as_slice() {
             ["ply"] if n == 1 => {}
             ["end_header"] => break,
             [] => {}
-            ["comment", ..] | ["obj_info", ..] => {}
+            ["comment", ..] => comments.push((n, text.trim_start()["comment".len()..].trim().to_owned())),
+            ["obj_info", ..] => {}
             ["format", enc, _version] => {
                 if encoding.is_some() {
                     return Err(src.err_at_line(n, "second `format` line"));
@@ -210,7 +216,7 @@ pub(crate) fn parse_header(src: &mut Source) -> Result<Header> {
     let Some(encoding) = encoding else {
         return Err(src.err_at_line(lines, "header has no `format` line"));
     };
-    Ok(Header { encoding, elements, body_start: src.pos(), lines })
+    Ok(Header { encoding, elements, body_start: src.pos(), lines, comments })
 }
 
 fn add_property(src: &Source, elements: &mut [Element], n: u64, name: &str, kind: Kind) -> Result<()> {

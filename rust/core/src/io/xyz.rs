@@ -380,20 +380,6 @@ fn assemble(mut cols: Vec<Vec<f64>>, layout: &[XyzField]) -> std::result::Result
     Ok(c)
 }
 
-/// `(p + shift) / unit`, leaving values untouched when shift is 0 / unit is 1 (keeps `-0.0`).
-pub(crate) fn output_point(p: &Point3<f64>, shift: &Vector3<f64>, unit: f64) -> [f64; 3] {
-    let mut o = [p.x, p.y, p.z];
-    for k in 0..3 {
-        if shift[k] != 0.0 {
-            o[k] += shift[k];
-        }
-        if unit != 1.0 {
-            o[k] /= unit;
-        }
-    }
-    o
-}
-
 /// Writes `cloud` as delimited text: `x y z [nx ny nz] [r g b] [intensity] [scalars...]`;
 /// coordinates become `(p + shift) / unit` (`unit` = mm per output unit).
 pub(crate) fn write_xyz(
@@ -432,7 +418,7 @@ pub(crate) fn write_xyz(
         None => write!(w, "{v}"),
     };
     for i in 0..cloud.len() {
-        let p = output_point(&cloud.points[i], &shift, unit);
+        let p = super::source_coords::output_point(&cloud.points[i], &shift, unit);
         num(w, p[0])?;
         for v in [p[1], p[2]] {
             write!(w, "{d}")?;
