@@ -151,6 +151,14 @@ impl PointCloud {
         self.points.is_empty()
     }
 
+    /// Axis-aligned bounds `(min, max)` of the points in `range`, in the cloud's (shifted)
+    /// frame; `None` when the range holds no point.
+    pub fn bounds(&self, range: Range<usize>) -> Option<(Point3<f64>, Point3<f64>)> {
+        let mut it = self.points.get(range)?.iter();
+        let first = *it.next()?;
+        Some(it.fold((first, first), |(lo, hi), p| (lo.inf(p), hi.sup(p))))
+    }
+
     /// The named scalar field, if present.
     pub fn scalar(&self, name: &str) -> Option<&[f64]> {
         self.scalars.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())

@@ -10,7 +10,7 @@ use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
 pub struct ConvertArgs {
     /// Input: E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ/ASC/TXT/CSV.
     pub input: PathBuf,
-    /// Output: .ply (binary, every field) or .xyz/.asc/.txt/.csv.
+    /// Output: .ply (binary, every field, stations), .e57 (a scan per station) or .xyz/.asc/.txt/.csv.
     pub output: PathBuf,
     /// Unit of the input for formats that state none: mm, m, in, ft, us_ft.
     #[arg(long)]
