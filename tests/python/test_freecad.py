@@ -197,7 +197,7 @@ def test_init_registers_import_types(bunny_ply):
 
     if "asbuilt_fc.importers" not in FreeCAD.getImportType("ply"):
         exec((WB / "Init.py").read_text(), {"__name__": "Init"})  # workbench not linked in Mod
-    for ext in ("ply", "xyz", "csv", "txt", "asc"):
+    for ext in ("e57", "ply", "pcd", "las", "laz", "ptx", "pts", "xyz", "csv", "txt", "asc"):
         assert "asbuilt_fc.importers" in FreeCAD.getImportType(ext), ext
     d = importers.open(str(bunny_ply))
     try:
@@ -220,3 +220,57 @@ def test_import_intensity_as_grey_values(doc, tmp_path):
     # Grey values follow the intensity order; the full-precision cloud keeps the raw values.
     assert np.corrcoef(grey, inten)[0, 1] > 0.99
     assert np.array_equal(scan.load_cloud(obj)["intensity"], inten)
+
+
+def test_multi_station_e57_becomes_a_group_of_scans(doc, tmp_path):
+    from conftest import data_file
+
+    src = data_file("e57", "PDAL_A_B.e57")
+    before = _names(doc)
+    group = importers.insert(str(src), doc.Name)
+    assert group.TypeId == "App::DocumentObjectGroup" and group.Label == "PDAL_A_B"
+    scans = [o for o in group.Group if scan.is_scan(o)]
+    assert [s.PointCount for s in scans] == [2, 4]
+    assert [s.Stations for s in scans] == [["B2 - Cloud: 2 points"], ["A4 - Cloud: 4 points"]]
+    for s in scans:
+        assert s.Display.TypeId.startswith("Points::Feature")
+        assert s.Display.Points.CountPoints == s.PointCount
+        full = scan.load_cloud(s)
+        assert full["colors"] is not None and full["intensity"] is not None
+        assert [st["name"] for st in full["stations"]] == [s.Stations[0].split(":")[0]]
+    # The station clouds together are the file's cloud, value for value.
+    whole = asbuilt.read_cloud(str(src))
+    got = np.vstack([scan.load_cloud(s)["points"] for s in scans])
+    assert np.array_equal(got, whole["points"])
+    # One undo step removes the group, both scans and their displays.
+    doc.undo()
+    assert _names(doc) == before
+    doc.redo()
+    assert len([o for o in doc.Objects if scan.is_scan(o)]) == 2
+    # Saved and reopened, the stations are still there.
+    d2 = _reopen(doc, tmp_path, "stations.FCStd")
+    try:
+        scans = sorted((o for o in d2.Objects if scan.is_scan(o)), key=lambda o: o.PointCount)
+        assert [s.PointCount for s in scans] == [2, 4]
+        assert scan.load_cloud(scans[1])["stations"][0]["name"] == "A4 - Cloud"
+    finally:
+        FreeCAD.closeDocument(d2.Name)
+
+
+@pytest.mark.parametrize("rel,count", [
+    (("e57", "pumpAVisualReferenceImage.e57"), 155201),
+    (("pcl", "milk_color.pcd"), None),
+    (("las", "autzen_trim.laz"), None),
+    (("ptx_pts", "1.2-with-color.ptx"), None),
+    (("ptx_pts", "bunny_8.pts"), None),
+])
+def test_every_scanner_format_imports(doc, rel, count):
+    from conftest import data_file
+
+    src = data_file(*rel)
+    expect = asbuilt.read_cloud(str(src))
+    n = len(expect["points"]) if count is None else count
+    obj = importers.insert(str(src), doc.Name)
+    scans = [o for o in obj.Group if scan.is_scan(o)] if obj.TypeId == "App::DocumentObjectGroup" else [obj]
+    assert sum(s.PointCount for s in scans) == n == len(expect["points"])
+    assert all(s.isValid() and s.Display.isValid() for s in scans)

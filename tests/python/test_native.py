@@ -62,6 +62,26 @@ def test_write_read_roundtrip_is_bit_exact(tmp_path, pawn_ply):
     asbuilt.write_cloud(out, c["points"], overwrite=True)
 
 
+def test_e57_stations_round_trip(tmp_path):
+    src = data_file("e57", "PDAL_A_moved_B.e57")
+    c = asbuilt.read_cloud(str(src))
+    assert [(s["name"], s["stop"] - s["start"]) for s in c["stations"]] == [("B2 - Cloud", 2), ("A4 - Cloud", 4)]
+    for name in ("back.e57", "back.ply"):
+        out = tmp_path / name
+        asbuilt.write_cloud(str(out), c, units="m")
+        b = asbuilt.read_cloud(str(out))
+        assert b["units"] == "m"
+        assert [(s["name"], s["start"], s["stop"]) for s in b["stations"]] == \
+            [(s["name"], s["start"], s["stop"]) for s in c["stations"]]
+        for sa, sb in zip(c["stations"], b["stations"]):
+            assert np.allclose(sa["pose"], sb["pose"], rtol=0, atol=1e-9)
+        assert np.array_equal(b["points"], c["points"]), name
+        assert np.array_equal(b["colors"], c["colors"]) and np.array_equal(b["intensity"], c["intensity"])
+    with pytest.raises(asbuilt.InvalidInputError, match="station `s`: pose has 3 numbers"):
+        asbuilt.write_cloud(str(tmp_path / "bad.e57"), c["points"],
+                            stations=[{"name": "s", "start": 0, "stop": 6, "pose": [1, 2, 3]}])
+
+
 def test_text_formats(tmp_path):
     pts = np.array([[1.5, 2.0, 3.25], [4.0, 5.0, 6.0], [7.0, 8.5, 9.0]])
     for ext in (".xyz", ".csv", ".txt", ".asc"):

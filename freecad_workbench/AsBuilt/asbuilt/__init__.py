@@ -89,14 +89,17 @@ def read_cloud(path, units=None, global_shift="auto", format=None, xyz=None):
 
 
 def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars=None,
-                shift=None, units="mm", apply_shift=True, overwrite=False):
-    """Write a point cloud atomically (binary PLY with float64 coordinates, or text).
+                shift=None, units="mm", apply_shift=True, overwrite=False, stations=None):
+    """Write a point cloud atomically: binary PLY (float64 coordinates, stations kept), E57 (a
+    scan per station with its pose; always metres) or text (XYZ/ASC/TXT/CSV), by extension.
 
     ``points`` is (N, 3) float64 mm in the shifted frame; ``shift`` (x, y, z) mm is added back
     when ``apply_shift``. ``colors`` (N, 3) uint8, ``intensity`` (N,) float32, ``scalars``
-    {name: (N,) float64}. An existing file is replaced only with ``overwrite=True``, and never
-    the file the cloud was read from. A cloud dict from :func:`read_cloud` can be passed as
-    ``points`` (its arrays and shift are used).
+    {name: (N,) float64}, ``stations`` a list of {``name``, ``start``, ``stop``, ``pose``
+    (4x4, scanner to cloud frame, mm)} tiling the points (default: one station). An existing
+    file is replaced only with ``overwrite=True``, and never the file the cloud was read from.
+    A cloud dict from :func:`read_cloud` can be passed as ``points`` (its arrays, shift and
+    stations are used).
 
     :raises OSError: the target exists (without ``overwrite``) or cannot be written; the
         target is then untouched.
@@ -112,6 +115,7 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
         intensity = c.get("intensity") if intensity is None else intensity
         scalars = c.get("scalars") if scalars is None else scalars
         shift = c.get("shift") if shift is None else shift
+        stations = c.get("stations") if stations is None else stations
     pts = np.ascontiguousarray(points, dtype=np.float64)
     nrm = None if normals is None else np.ascontiguousarray(normals, dtype=np.float64)
     col = None if colors is None else np.ascontiguousarray(colors, dtype=np.uint8)
@@ -120,7 +124,12 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
     if scalars:
         sc = [(str(k), np.ascontiguousarray(v, dtype=np.float64)) for k, v in dict(scalars).items()]
     sh = None if shift is None else [float(c) for c in shift]
-    _native.write_cloud(str(path), pts, nrm, col, inten, sc, sh, units, apply_shift, overwrite)
+    st = None
+    if stations is not None:
+        st = [(str(s["name"]), int(s["start"]), int(s["stop"]),
+               [float(v) for v in np.asarray(s.get("pose", np.eye(4)), dtype=np.float64).reshape(-1)])
+              for s in stations]
+    _native.write_cloud(str(path), pts, nrm, col, inten, sc, sh, units, apply_shift, overwrite, st)
 
 
 def clean_params(params=None, k=None, std_ratio=None, radius=None, min_neighbours=None,

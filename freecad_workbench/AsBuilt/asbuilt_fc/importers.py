@@ -1,7 +1,8 @@
 """FreeCAD import hooks for point clouds (registered by Init.py with ``addImportType``).
 
 ``open(path)`` makes a new document, ``insert(path, docname)`` adds to an existing one; both
-create an ``AsBuilt::Scan`` and its display (see :mod:`asbuilt_fc.objects.scan`). An error is
+create an ``AsBuilt::Scan`` and its display, or for a multi-station file (E57, PTX) a group
+with one scan per station (see :mod:`asbuilt_fc.objects.scan`). An error is
 reported in the report view and raised; the document is left as it was.
 """
 import os
@@ -33,10 +34,10 @@ def insert(filename, docname):
 
 
 def _import(filename, doc):
-    from asbuilt_fc.objects.scan import make_scan
+    from asbuilt_fc.objects.scan import import_scan
 
     try:
-        return make_scan(filename, doc)
+        return import_scan(filename, doc)
     except Exception as e:
         report_error(os.path.basename(filename), e)
         raise

@@ -1,9 +1,9 @@
 //! Point-cloud I/O wrappers: `read_cloud` and `write_cloud`, numpy arrays in and out.
 use std::path::PathBuf;
 
-use asbuilt_core::cloud::{PointCloud, SourceUnits};
+use asbuilt_core::cloud::{PointCloud, SourceUnits, Station};
 use asbuilt_core::io::{self, GlobalShift, Loaded, ReadParams, WriteParams};
-use asbuilt_core::transform::to_row_major;
+use asbuilt_core::transform::{from_row_major, to_row_major};
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -206,7 +206,7 @@ fn rows3(
 /// `apply_shift` (default true). `units` is the unit written ("mm" default). An existing file is
 /// replaced only with `overwrite=True`. Raises OSError on write failure (target untouched).
 #[pyfunction]
-#[pyo3(signature = (path, points, normals=None, colors=None, intensity=None, scalars=None, shift=None, units="mm", apply_shift=true, overwrite=false))]
+#[pyo3(signature = (path, points, normals=None, colors=None, intensity=None, scalars=None, shift=None, units="mm", apply_shift=true, overwrite=false, stations=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn write_cloud(
     py: Python<'_>,
@@ -220,6 +220,7 @@ pub fn write_cloud(
     units: &str,
     apply_shift: bool,
     overwrite: bool,
+    stations: Option<Vec<(String, usize, usize, Vec<f64>)>>,
 ) -> PyResult<()> {
     let pts = rows3("points", &points, None)?;
     let n = pts.len();
@@ -251,6 +252,16 @@ pub fn write_cloud(
     }
     if let Some(s) = shift {
         cloud.global_shift = Vector3::from(s);
+    }
+    if let Some(list) = stations {
+        cloud.stations = Vec::with_capacity(list.len());
+        for (name, start, stop, pose) in list {
+            let m: [f64; 16] = pose.try_into().map_err(|v: Vec<f64>| {
+                Failure::Input(format!("station `{name}`: pose has {} numbers, expected 16 (4x4)", v.len()))
+            })?;
+            let pose = from_row_major(&m).map_err(|e| Failure::Input(format!("station `{name}`: {e}")))?;
+            cloud.stations.push(Station { name, pose, range: start..stop });
+        }
     }
     let units = match parse_units(Some(units))? {
         SourceUnits::Unknown => SourceUnits::Millimetre,

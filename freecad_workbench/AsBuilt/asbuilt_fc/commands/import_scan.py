@@ -1,4 +1,5 @@
-"""Import scan: reads a PLY/XYZ/CSV cloud (worker thread) and adds it as an ``AsBuilt::Scan``.
+"""Import scan: reads a point cloud (worker thread) and adds it as an ``AsBuilt::Scan``, or
+a group of scans, one per station, for multi-station files.
 
 The full float64 cloud is kept in the document; a float32 ``Points::Feature`` shows it.
 Cancel leaves the document as it was.
@@ -14,9 +15,10 @@ from asbuilt_fc.objects import scan as scan_obj
 from . import worker
 
 __title__ = "Import scan"
-__doc__ = "Import a point cloud (PLY ascii/binary, XYZ, ASC, TXT, CSV) in full precision"
+__doc__ = "Import a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ/ASC/TXT/CSV) in full precision"
 
-FILTER = "Point cloud (*.ply *.xyz *.csv *.txt *.asc);;All files (*)"
+FILTER = ("Point cloud (*.e57 *.ply *.pcd *.las *.laz *.ptx *.pts *.xyz *.asc *.txt *.csv);;"
+          "All files (*)")
 
 
 class CommandImportScan:
@@ -39,7 +41,8 @@ class CommandImportScan:
 
     def run(self, path, units=None):
         """Imports ``path`` into the active document (a new one if none); returns the scan
-        object, or None when cancelled or failed (the error is shown)."""
+        object (or the group of station scans), or None when cancelled or failed (the error
+        is shown)."""
         progress = asbuilt.Progress()
         try:
             cloud = worker.run_with_progress(
@@ -50,10 +53,10 @@ class CommandImportScan:
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             doc = FreeCAD.ActiveDocument or FreeCAD.newDocument()
-            obj = scan_obj.make_scan(path, doc, units=units, cloud=cloud)
+            obj = scan_obj.import_scan(path, doc, units=units, cloud=cloud)
             worker.record(
                 "from asbuilt_fc.objects import scan\n"
-                f"scan.make_scan({path!r}, App.ActiveDocument, units={units!r})"
+                f"scan.import_scan({path!r}, App.ActiveDocument, units={units!r})"
             )
             FreeCADGui.SendMsgToActiveView("ViewFit")
             return obj

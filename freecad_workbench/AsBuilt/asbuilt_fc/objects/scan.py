@@ -33,6 +33,8 @@ class ScanProxy(BaseProxy):
              "Offset (mm) subtracted from the source coordinates; Cloud holds source - shift", None),
             ("App::PropertyString", "SourceUnits", "Scan", "Length unit of the source file", "unknown"),
             ("App::PropertyStringList", "Warnings", "Scan", "What the reader reported", None),
+            ("App::PropertyStringList", "Stations", "Scan",
+             "Scanner stations in Cloud: name, point count (poses are kept in Cloud)", None),
             ("App::PropertyLink", "Display", "Display", "Points::Feature showing the scan (float32)", None),
             ("App::PropertyInteger", "DisplayLimit", "Display", "Maximum number of displayed points", DISPLAY_LIMIT),
             ("App::PropertyInteger", "DisplayedPoints", "Display", "Number of points shown by Display", 0),
@@ -40,7 +42,7 @@ class ScanProxy(BaseProxy):
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for prop in ("PointCount", "DisplayedPoints", "SourceUnits", "Warnings", "GlobalShift"):
+        for prop in ("PointCount", "DisplayedPoints", "SourceUnits", "Warnings", "GlobalShift", "Stations"):
             obj.setEditorMode(prop, 1)
 
     def execute(self, obj):
@@ -59,13 +61,73 @@ def is_scan(obj):
 
 def load_cloud(obj):
     """The full-precision cloud of a scan object, as :func:`asbuilt.read_cloud` gives it
-    (``points`` in the shifted frame, ``shift`` = ``obj.GlobalShift``)."""
+    (``points`` in the shifted frame, ``shift`` = ``obj.GlobalShift``, its stations)."""
     c = asbuilt.read_cloud(obj.Cloud, units="mm", global_shift=(0.0, 0.0, 0.0))
     s = obj.GlobalShift
     c["shift"] = (s.x, s.y, s.z)
     c["units"] = obj.SourceUnits
     c["warnings"] = []
     return c
+
+
+def station_cloud(cloud, station):
+    """The part of a cloud dict (as :func:`asbuilt.read_cloud` gives it) that one of its
+    ``stations`` covers, as a cloud dict of its own with that one station."""
+    a, b = int(station["start"]), int(station["stop"])
+
+    def part(v):
+        return None if v is None else v[a:b]
+
+    return {
+        "points": cloud["points"][a:b],
+        "normals": part(cloud.get("normals")),
+        "colors": part(cloud.get("colors")),
+        "intensity": part(cloud.get("intensity")),
+        "scalars": {k: v[a:b] for k, v in (cloud.get("scalars") or {}).items()},
+        "shift": cloud["shift"],
+        "units": cloud.get("units", "unknown"),
+        "stations": [dict(station, start=0, stop=b - a)],
+        "warnings": [],
+    }
+
+
+def import_scan(path, doc=None, units=None, global_shift="auto", display_limit=DISPLAY_LIMIT, cloud=None):
+    """Imports a cloud file: one ``AsBuilt::Scan`` for a single-station file; for several
+    stations (E57, PTX), a group named after the file with one scan per station, each shown by
+    its own ``Points::Feature`` and keeping its pose. ``display_limit`` is shared among the
+    stations in proportion to their sizes. One undo step; on any error the document is left as
+    it was.
+
+    :returns: the scan object, or the group.
+    :raises OSError, asbuilt.AsBuiltError: as :func:`asbuilt.read_cloud`.
+    """
+    doc = doc or FreeCAD.ActiveDocument or FreeCAD.newDocument()
+    if cloud is None:
+        cloud = asbuilt.read_cloud(path, units=units, global_shift=global_shift)
+    stations = cloud.get("stations") or []
+    if len(stations) <= 1:
+        return make_scan(path, doc, units=units, display_limit=display_limit, cloud=cloud)
+    label = os.path.splitext(os.path.basename(path))[0]
+    total = max(1, len(cloud["points"]))
+    created = []
+    try:
+        with transaction(doc, "AsBuilt: import scan"):
+            group = doc.addObject("App::DocumentObjectGroup", "ScanGroup")
+            created.append(group)
+            group.Label = label
+            for st in stations:
+                n = int(st["stop"]) - int(st["start"])
+                limit = max(1, display_limit * n // total) if display_limit > 0 else 0
+                obj = make_scan(path, doc, display_limit=limit, cloud=station_cloud(cloud, st),
+                                label=f"{label} {st['name']}", warnings=False)
+                created += [obj, obj.Display]
+                group.addObject(obj)
+    except BaseException:
+        _remove_leftovers(doc, created)
+        raise
+    for w in cloud.get("warnings", []):
+        FreeCAD.Console.PrintWarning(f"AsBuilt: {label}: {w}\n")
+    return group
 
 
 def display_indices(n, limit):
@@ -118,7 +180,7 @@ def _write_display_ply(path, points, colors, grey=None):
 
 
 def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DISPLAY_LIMIT,
-              cloud=None, label=None):
+              cloud=None, label=None, warnings=True):
     """Imports the cloud file ``path`` into ``doc`` as an ``AsBuilt::Scan`` plus its display.
 
     One transaction ``"AsBuilt: import scan"``; on any error the document is left as it was.
@@ -174,6 +236,8 @@ def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DIS
                 obj.GlobalShift = shift
                 obj.SourceUnits = cloud.get("units", "unknown")
                 obj.Warnings = list(cloud.get("warnings", []))
+                obj.Stations = [f"{st['name']}: {int(st['stop']) - int(st['start'])} points"
+                                for st in cloud.get("stations") or []]
                 obj.Display = disp
                 obj.DisplayLimit = int(display_limit)
                 obj.DisplayedPoints = len(pts_d)
@@ -192,7 +256,7 @@ def make_scan(path, doc=None, units=None, global_shift="auto", display_limit=DIS
         except BaseException:
             _remove_leftovers(doc, created)
             raise
-    for w in obj.Warnings:
+    for w in obj.Warnings if warnings else []:
         FreeCAD.Console.PrintWarning(f"AsBuilt: {label}: {w}\n")
     return obj
 
