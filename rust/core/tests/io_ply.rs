@@ -1,5 +1,5 @@
 //! PLY reading and writing: real scans, synthetic round trips, every encoding, and bad input.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use asbuilt_core::cloud::{PointCloud, SourceUnits};
 use asbuilt_core::io::{read_cloud, write_cloud, GlobalShift, ReadParams, WriteParams};
@@ -9,10 +9,8 @@ use nalgebra::{Point3, Vector3};
 mod common;
 use common::tmp_dir;
 
-const BUNNY: &str = "/work/shared/data/real/stanford_bunny/bun000.ply";
-const PAWN: &str = "/work/shared/data/real/scanner_sim_pawn/pawn_ring.ply";
-
-/// A fresh, empty directory for one test.
+const BUNNY: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/real/stanford_bunny/bun000.ply");
+const PAWN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/real/scanner_sim_pawn/pawn_ring.ply");
 
 fn sample_cloud(n: usize) -> PointCloud {
     let pts = (0..n)
@@ -445,4 +443,40 @@ fn bench_binary_ply_throughput() {
     write_cloud(&g, &l.cloud, &WriteParams::default()).unwrap();
     println!("write: {:.1} Mpts/s", n as f64 / t.elapsed().as_secs_f64() / 1e6);
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Every Stanford bunny scan loads with the vertex count of SOURCES.md and the bounds that a
+/// plain independent parse of its text gives.
+#[test]
+fn every_stanford_scan_loads_with_its_count_and_bounds() {
+    let counts = [
+        ("bun000", 40256),
+        ("bun045", 40097),
+        ("bun090", 30379),
+        ("bun180", 40251),
+        ("bun270", 31701),
+        ("bun315", 35336),
+        ("chin", 37738),
+        ("ear_back", 32193),
+        ("top2", 38298),
+        ("top3", 36023),
+    ];
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real/stanford_bunny");
+    for (name, n) in counts {
+        let path = dir.join(format!("{name}.ply"));
+        let l = read_cloud(&path, &ReadParams { units: SourceUnits::Metre, ..Default::default() }).unwrap();
+        assert_eq!((l.cloud.len(), l.records), (n, n), "{name}");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let body = text.split("end_header\n").nth(1).unwrap();
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for line in body.lines().take(n) {
+            for (k, v) in line.split_whitespace().take(3).enumerate() {
+                let v: f64 = v.parse().unwrap();
+                lo[k] = lo[k].min(v * 1000.0);
+                hi[k] = hi[k].max(v * 1000.0);
+            }
+        }
+        let (a, b) = l.cloud.bounds(0..n).unwrap();
+        assert_eq!(([a.x, a.y, a.z], [b.x, b.y, b.z]), (lo, hi), "{name}");
+    }
 }
