@@ -31,6 +31,6 @@ mod stats;
 pub mod trim;
 
 pub use model::{ClosestPoint, DeviationModel, Location};
-pub use params::{DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
+pub use params::{DeviationMode, DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
 pub use stage::{deviation, measure, PointDeviations, NO_FACE};
 pub use stats::{statistics, DeviationStats, FaceStats, Histogram, Summary, WorstPoint};

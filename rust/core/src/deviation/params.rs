@@ -50,12 +50,33 @@ impl EngineParams {
     }
 }
 
+/// Which deviation is reported for each point (its foot is always the exact closest point).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "snake_case")]
+pub enum DeviationMode {
+    /// The signed shortest distance (default).
+    #[default]
+    Shortest,
+    /// The component of `point − foot` along the face's outward normal at the foot: equal to
+    /// the shortest distance inside a face, and without the tangential part where the foot is
+    /// on an edge or vertex.
+    Normal,
+    /// The component of `point − foot` along a fixed direction (normalised), e.g. `[0, 0, 1]`
+    /// for height deviations; positive along the direction.
+    Axis {
+        /// The direction (any non-zero length).
+        axis: [f64; 3],
+    },
+}
+
 /// Parameters of [`super::deviation`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct DeviationParams {
     /// Closest-point engine.
     pub engine: EngineParams,
+    /// The deviation reported per point. Default [`DeviationMode::Shortest`].
+    pub mode: DeviationMode,
     /// Points farther than this from every face are "no data" (mm). Default 10.
     pub max_distance: f64,
     /// Points per parallel work unit; progress and cancellation are checked once per chunk.
@@ -67,6 +88,7 @@ impl Default for DeviationParams {
     fn default() -> Self {
         DeviationParams {
             engine: EngineParams::default(),
+            mode: DeviationMode::Shortest,
             max_distance: 10.0,
             chunk_size: 4096,
         }
@@ -78,7 +100,8 @@ impl DeviationParams {
     ///
     /// # Errors
     /// [`Error::InvalidParam`] naming the field: `max_distance` (> 0, may be infinite),
-    /// `chunk_size` (>= 1), or those of [`EngineParams::validate`].
+    /// `chunk_size` (>= 1), `mode.axis` (finite, non-zero), or those of
+    /// [`EngineParams::validate`].
     pub fn validate(&self) -> Result<()> {
         self.engine.validate()?;
         if !(self.max_distance > 0.0) {
@@ -86,6 +109,12 @@ impl DeviationParams {
         }
         if self.chunk_size == 0 {
             return Err(Error::param("chunk_size", self.chunk_size, ">= 1"));
+        }
+        if let DeviationMode::Axis { axis } = self.mode {
+            let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+            if !(n.is_finite() && n > 0.0) {
+                return Err(Error::param("mode.axis", format!("{axis:?}"), "a finite, non-zero direction"));
+            }
         }
         Ok(())
     }

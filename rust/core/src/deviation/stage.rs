@@ -1,10 +1,10 @@
 //! The stage entry: closest points of a whole cloud, in parallel with fixed chunking.
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::model::{DeviationModel, Location};
-use super::params::DeviationParams;
+use super::params::{DeviationMode, DeviationParams};
 use crate::design::Design;
 use crate::{Progress, Result};
 
@@ -14,7 +14,8 @@ pub const NO_FACE: u32 = u32::MAX;
 /// Per-point results, structure of arrays in input order.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PointDeviations {
-    /// Signed distance (mm, + outside the material); NaN for no data.
+    /// Signed deviation (mm, + outside the material) as [`DeviationParams::mode`] asks
+    /// (default the shortest distance); NaN for no data.
     pub distance: Vec<f64>,
     /// Nearest face (MapShapes index), [`NO_FACE`] for no data.
     pub face: Vec<u32>,
@@ -111,6 +112,11 @@ pub fn measure(
         location: vec![None; n],
     };
     let cs = params.chunk_size;
+    let design = model.design();
+    let axis = match params.mode {
+        DeviationMode::Axis { axis } => Some(Vector3::from(axis).normalize()),
+        _ => None,
+    };
     out.distance
         .par_chunks_mut(cs)
         .zip(out.face.par_chunks_mut(cs))
@@ -122,7 +128,17 @@ pub fn measure(
             progress.check()?;
             for (k, p) in pts.iter().enumerate() {
                 if let Some(c) = model.closest_point(p, params.max_distance) {
-                    dist[k] = c.distance;
+                    dist[k] = match (params.mode, axis) {
+                        (DeviationMode::Normal, _) => {
+                            let f = &design.faces[c.face as usize];
+                            match f.surface.normal(c.uv[0], c.uv[1]) {
+                                Some(n) => (p - c.foot).dot(&n) * if f.reversed { -1.0 } else { 1.0 },
+                                None => c.distance,
+                            }
+                        }
+                        (_, Some(a)) => (p - c.foot).dot(&a),
+                        _ => c.distance,
+                    };
                     face[k] = c.face;
                     foot[k] = c.foot;
                     uv[k] = c.uv;
