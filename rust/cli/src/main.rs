@@ -25,9 +25,13 @@ enum Command {
     Roundtrip(cmd::roundtrip::RoundtripArgs),
     /// Generate a synthetic design + scan case with its ground truth.
     Synth(cmd::synth::SynthArgs),
-    /// Print sub-shape counts and validity of a STEP/IGES/BREP file as JSON.
+    /// What a file holds: sub-shapes and validity of a STEP/IGES/BREP file (JSON), or the
+    /// stations, counts, fields, bounds and units of a point cloud.
     Info(cmd::info::InfoArgs),
-    /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY or XYZ/CSV.
+    /// Deviation of a scan from its design: exact signed distances, statistics, verdict
+    /// (exit 0 pass, 1 fail, 2 error) and an optional report folder.
+    Inspect(cmd::inspect::InspectArgs),
+    /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY, E57 or XYZ/CSV.
     Convert(cmd::convert::ConvertArgs),
     /// Remove outliers from a point cloud (default stack, or the steps given); optionally
     /// normals and mean-shift smoothing. Prints a JSON summary.
@@ -43,6 +47,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),
+        Command::Inspect(a) => cmd::inspect::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Clean(a) => cmd::clean::run(a),

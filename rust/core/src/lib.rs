@@ -13,6 +13,7 @@ pub mod error;
 pub mod io;
 pub mod nurbs;
 pub mod progress;
+pub mod report;
 pub mod transform;
 pub mod cloud;
 pub mod clean;

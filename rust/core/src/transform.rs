@@ -52,6 +52,37 @@ pub fn unit_quaternion(q: nalgebra::Quaternion<f64>) -> Option<nalgebra::UnitQua
     }
 }
 
+/// A pose as JSON: 16 numbers row-major, a 4x4 array of rows, or an object holding either
+/// under `"matrix"` (or `"pose"`); checked to be rigid as [`from_row_major`] does.
+///
+/// # Errors
+/// [`Error::InvalidInput`] naming what is wrong (shape, a non-number, not rigid).
+pub fn pose_from_json(v: &serde_json::Value) -> Result<[f64; 16]> {
+    let v = match v {
+        serde_json::Value::Object(o) => o
+            .get("matrix")
+            .or_else(|| o.get("pose"))
+            .ok_or_else(|| Error::input("pose", "an object needs a `matrix` (4x4, row-major, mm)"))?,
+        v => v,
+    };
+    let flat: Vec<&serde_json::Value> = match v.as_array() {
+        Some(rows) if rows.len() == 4 && rows.iter().all(|r| r.is_array()) => {
+            rows.iter().flat_map(|r| r.as_array().into_iter().flatten()).collect()
+        }
+        Some(items) => items.iter().collect(),
+        None => return Err(Error::input("pose", "expected 16 numbers or a 4x4 array")),
+    };
+    if flat.len() != 16 {
+        return Err(Error::input("pose", format!("{} numbers, expected 16 (4x4 row-major)", flat.len())));
+    }
+    let mut m = [0.0; 16];
+    for (k, x) in flat.iter().enumerate() {
+        m[k] = x.as_f64().ok_or_else(|| Error::input("pose", format!("entry {k} is not a number: {x}")))?;
+    }
+    from_row_major(&m)?;
+    Ok(m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -64,5 +95,16 @@ mod tests {
         let mut scaled = to_row_major(&iso);
         scaled[0] *= 2.0;
         assert!(from_row_major(&scaled).is_err());
+    }
+
+    #[test]
+    fn pose_json_shapes() {
+        let flat = serde_json::json!([1, 0, 0, 5, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
+        let rows = serde_json::json!({"matrix": [[1, 0, 0, 5], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]});
+        assert_eq!(pose_from_json(&flat).unwrap(), pose_from_json(&rows).unwrap());
+        let short = serde_json::json!([1, 2, 3]);
+        assert!(pose_from_json(&short).unwrap_err().to_string().contains("3 numbers"));
+        let scaled = serde_json::json!([2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
+        assert!(pose_from_json(&scaled).unwrap_err().to_string().contains("not a proper rotation"));
     }
 }

@@ -3,6 +3,7 @@ pub mod clean;
 pub mod convert;
 pub mod demo;
 pub mod info;
+pub mod inspect;
 pub mod roundtrip;
 pub mod synth;
 

@@ -42,6 +42,7 @@ mod source;
 mod source_coords;
 pub mod xyz;
 
+pub(crate) use atomic::write_atomic;
 pub use params::{GlobalShift, Loaded, ReadParams, WriteParams, SHIFT_ROUNDING_MM, SHIFT_THRESHOLD_MM};
 
 /// A point-cloud file format.

@@ -1,0 +1,176 @@
+//! `asbuilt inspect --design D --scan S --tol T [--report DIR]`: deviation of a scan from its
+//! design, with a verdict in the exit code (0 pass, 1 fail, 2 error) for regression runs.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use asbuilt_core::cloud::SourceUnits;
+use asbuilt_core::deviation::{DeviationMode, FaceTolerance, Tolerance};
+use asbuilt_core::report::{write_report, ColorScale, InputFile, Provenance, ReportInput, ReportParams, ScaleKind};
+use asbuilt_core::Progress;
+use asbuilt_occt::{inspect_files, InspectParams};
+use serde_json::json;
+
+/// Arguments of `asbuilt inspect`.
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// Design: STEP, IGES or BREP.
+    #[arg(long)]
+    pub design: PathBuf,
+    /// Scan: any point-cloud format (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ/CSV).
+    #[arg(long)]
+    pub scan: PathBuf,
+    /// Tolerance (mm): `0.1` for ±0.1, or `+0.1/-0.05` for asymmetric limits.
+    #[arg(long, default_value = "0.1", allow_hyphen_values = true)]
+    pub tol: String,
+    /// Tolerance of one face, as FreeCAD numbers faces: `Face3=0.05` or `3=+0.1/-0.02`
+    /// (repeatable).
+    #[arg(long = "face-tol", allow_hyphen_values = true)]
+    pub face_tol: Vec<String>,
+    /// Share of a face's points (and of all points) that must be within tolerance to pass.
+    #[arg(long, default_value_t = 1.0)]
+    pub min_within: f64,
+    /// Scan → design transform: JSON file with a 4x4 row-major matrix in mm (16 numbers, rows,
+    /// or `{"matrix": ...}`).
+    #[arg(long)]
+    pub pose: Option<PathBuf>,
+    /// Unit of a scan file that states none: mm, m, in, ft, us_ft.
+    #[arg(long)]
+    pub units: Option<String>,
+    /// Points farther than this from the design are "no data" (mm).
+    #[arg(long, default_value_t = 10.0)]
+    pub max_distance: f64,
+    /// Deviation reported: shortest, normal (component along the face normal) or axis.
+    #[arg(long, default_value = "shortest")]
+    pub mode: String,
+    /// Direction for `--mode axis`: `x,y,z`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub axis: Option<String>,
+    /// Colour scale: banded (green inside the tolerance) or continuous.
+    #[arg(long, default_value = "banded")]
+    pub scale: String,
+    /// Colour range `lo,hi` (mm); default ±max(2 × tolerance, P99.5 of |deviation|).
+    #[arg(long, allow_hyphen_values = true)]
+    pub range: Option<String>,
+    /// Bands on each side of the tolerance (banded scale).
+    #[arg(long, default_value_t = 5)]
+    pub bands: usize,
+    /// Write the report folder (HTML, JSON, CSV, PLY, pictures) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Replace an existing report in the folder.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Leave out points.csv (one row per point; large for big scans).
+    #[arg(long)]
+    pub no_csv: bool,
+}
+
+fn parse_tol(s: &str) -> Result<Tolerance, String> {
+    let bad = || format!("tolerance `{s}`: expected `0.1` or `+0.1/-0.05` (mm)");
+    let num = |t: &str| t.trim().parse::<f64>().map_err(|_| bad());
+    let t = match s.split_once('/') {
+        Some((u, l)) => Tolerance { upper: num(u.trim().trim_start_matches('+'))?, lower: num(l)?.abs() },
+        None => Tolerance::symmetric(num(s)?.abs()),
+    };
+    if !(t.upper.is_finite() && t.lower.is_finite()) {
+        return Err(bad());
+    }
+    Ok(t)
+}
+
+fn parse_face_tol(s: &str) -> Result<FaceTolerance, String> {
+    let (face, tol) = s.split_once('=').ok_or_else(|| format!("--face-tol `{s}`: expected `Face3=0.05`"))?;
+    let n: usize = face
+        .trim()
+        .trim_start_matches("Face")
+        .parse()
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| format!("--face-tol `{s}`: face number must be 1 or more (FreeCAD's Face1 …)"))?;
+    Ok(FaceTolerance { face: n - 1, tolerance: parse_tol(tol)? })
+}
+
+fn parse_pair(what: &str, s: &str, n: usize) -> Result<Vec<f64>, String> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|t| t.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == n => Ok(v),
+        _ => Err(format!("{what} `{s}`: expected {n} comma-separated numbers")),
+    }
+}
+
+/// Runs the inspection, prints a JSON summary, writes the report; exit 0 pass, 1 fail.
+pub fn run(args: &InspectArgs) -> super::CmdResult {
+    let mut params = InspectParams::default();
+    params.stats.tolerance = parse_tol(&args.tol)?;
+    params.stats.face_tolerances = args.face_tol.iter().map(|s| parse_face_tol(s)).collect::<Result<_, _>>()?;
+    params.stats.min_within_share = args.min_within;
+    params.deviation.max_distance = args.max_distance;
+    params.deviation.mode = match (args.mode.as_str(), &args.axis) {
+        ("shortest", None) => DeviationMode::Shortest,
+        ("normal", None) => DeviationMode::Normal,
+        ("axis", Some(a)) => {
+            let v = parse_pair("--axis", a, 3)?;
+            DeviationMode::Axis { axis: [v[0], v[1], v[2]] }
+        }
+        ("axis", None) => return Err("--mode axis needs --axis x,y,z".into()),
+        (m, Some(_)) if m != "axis" => return Err("--axis goes with --mode axis".into()),
+        (m, _) => return Err(format!("--mode `{m}`: expected shortest, normal or axis").into()),
+    };
+    params.units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
+    if let Some(p) = &args.pose {
+        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+        params.pose = Some(asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))?);
+    }
+    let kind = match args.scale.as_str() {
+        "banded" => ScaleKind::Banded,
+        "continuous" => ScaleKind::Continuous,
+        s => return Err(format!("--scale `{s}`: expected banded or continuous").into()),
+    };
+
+    let r = inspect_files(&args.design, &args.scan, &params, &Progress::new())?;
+    for w in &r.warnings {
+        eprintln!("asbuilt: {}: {w}", args.scan.display());
+    }
+    let mut scale = match &args.range {
+        Some(s) => {
+            let v = parse_pair("--range", s, 2)?;
+            ColorScale { min: v[0], max: v[1], ..r.scale }
+        }
+        None => r.scale,
+    };
+    scale.kind = kind;
+    scale.bands = args.bands;
+    scale.validate()?;
+
+    let mut out = json!({
+        "verdict": if r.stats.pass { "pass" } else { "fail" },
+        "points": r.points.len(), "measured": r.stats.overall.count, "no_data": r.stats.no_data,
+        "within_share": r.stats.overall.within_share,
+        "min": r.stats.overall.min, "max": r.stats.overall.max, "mean": r.stats.overall.mean,
+        "rms": r.stats.overall.rms, "p50": r.stats.overall.p50,
+        "faces_failed": r.stats.faces.iter().filter(|f| !f.pass).map(|f| f.face + 1).collect::<Vec<_>>(),
+    });
+    if let Some(dir) = &args.report {
+        let mut inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
+        if let Some(p) = &args.pose {
+            inputs.push(InputFile::hash("pose", p)?);
+        }
+        let parameters = json!({ "inspect": params, "scale": scale });
+        let title = args.design.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let input = ReportInput {
+            title,
+            design: &r.design,
+            points: &r.points,
+            deviations: &r.deviations,
+            stats: &r.stats,
+            scale,
+            provenance: Provenance::now(inputs, parameters),
+        };
+        let rp = ReportParams { overwrite: args.overwrite, csv: !args.no_csv, ..Default::default() };
+        let files = write_report(dir, &input, &rp)?;
+        out["report"] = serde_json::to_value(&files)?;
+    }
+    println!("{out}");
+    Ok(if r.stats.pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

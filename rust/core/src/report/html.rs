@@ -1,0 +1,285 @@
+//! `report.html`: one self-contained page (pictures as data URIs, charts as inline SVG).
+use std::fmt::Write as _;
+
+use base64::Engine as _;
+
+use super::{ReportInput, WorstDetail};
+use crate::deviation::{Summary, Tolerance};
+use crate::design::SurfaceKind;
+
+/// A rendered view with the pixel positions of the call-outs (worst points, in rank order).
+pub(super) struct ViewPicture {
+    pub name: &'static str,
+    pub png: Vec<u8>,
+    pub callouts: Vec<[f64; 2]>,
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+fn mm(v: f64) -> String {
+    if v.is_finite() { format!("{v:+.4}") } else { "–".into() }
+}
+
+fn rgb(c: [u8; 3]) -> String {
+    format!("rgb({},{},{})", c[0], c[1], c[2])
+}
+
+fn tol(t: &Tolerance) -> String {
+    if t.upper == t.lower { format!("±{}", t.upper) } else { format!("+{} / −{}", t.upper, t.lower) }
+}
+
+fn kind_name(k: &SurfaceKind) -> String {
+    match k {
+        SurfaceKind::Plane { .. } => "plane".into(),
+        SurfaceKind::Cylinder { .. } => "cylinder".into(),
+        SurfaceKind::Cone { .. } => "cone".into(),
+        SurfaceKind::Sphere { .. } => "sphere".into(),
+        SurfaceKind::Torus { .. } => "torus".into(),
+        SurfaceKind::BSpline => "B-spline".into(),
+        SurfaceKind::Other { occt_type } => occt_type.trim_start_matches("Geom_").to_string(),
+    }
+}
+
+fn summary_row(label: &str, s: &Summary) -> String {
+    format!(
+        "<tr><th>{}</th><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.2} %</td></tr>",
+        esc(label),
+        s.count,
+        mm(s.min),
+        mm(s.max),
+        mm(s.mean),
+        mm(s.rms),
+        mm(s.std),
+        mm(s.p5),
+        mm(s.p50),
+        mm(s.p95),
+        100.0 * s.within_share
+    )
+}
+
+const STYLE: &str = "body{font:14px/1.4 system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
+h1{margin:0 0 4px}h2{margin-top:28px;border-bottom:1px solid #ccc}
+.verdict{display:inline-block;padding:6px 18px;border-radius:6px;color:#fff;font-weight:bold;font-size:22px}
+.pass{background:#2a9d3a}.fail{background:#c62828}
+table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
+th{background:#f4f4f4}tr.failrow td{background:#fdecea}tr.nodata td{color:#999}
+.views{display:flex;flex-wrap:wrap;gap:12px}.views figure{margin:0}figcaption{text-align:center;color:#555}
+code{font-size:12px}";
+
+/// The page.
+pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[ViewPicture]) -> String {
+    let s = input.stats;
+    let mut h = String::with_capacity(1 << 20);
+    let verdict = if s.pass { "PASS" } else { "FAIL" };
+    let _ = write!(
+        h,
+        "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{} — deviation report</title><style>{STYLE}</style></head><body>",
+        esc(&input.title)
+    );
+    let _ = write!(
+        h,
+        "<h1>{}</h1><p>Deviation of the scan from the exact design surfaces. <span class=\"verdict {}\">{verdict}</span></p>",
+        esc(&input.title),
+        verdict.to_lowercase()
+    );
+    let faces_failed = s.faces.iter().filter(|f| !f.pass).count();
+    let _ = write!(
+        h,
+        "<p>{} of {} points measured ({} without data within the search distance); {:.2} % within tolerance; {} of {} faces fail.</p>",
+        s.overall.count,
+        input.points.len(),
+        s.no_data,
+        100.0 * s.overall.within_share,
+        faces_failed,
+        s.faces.len()
+    );
+    h += "<table><tr><th></th><th>points</th><th>min</th><th>max</th><th>mean</th><th>RMS</th><th>std</th><th>P5</th><th>P50</th><th>P95</th><th>within</th></tr>";
+    h += &summary_row("all (mm)", &s.overall);
+    h += "</table>";
+
+    h += "<h2>Colour map</h2><div style=\"display:flex;gap:16px;align-items:flex-start\"><div class=\"views\">";
+    for v in views {
+        let b64 = base64::engine::general_purpose::STANDARD.encode(&v.png);
+        let (w, hh) = (input_size(&v.png).0, input_size(&v.png).1);
+        let _ = write!(
+            h,
+            "<figure><svg width=\"{}\" height=\"{}\" viewBox=\"0 0 {w} {hh}\" xmlns=\"http://www.w3.org/2000/svg\"><image width=\"{w}\" height=\"{hh}\" href=\"data:image/png;base64,{b64}\"/>",
+            w / 2,
+            hh / 2
+        );
+        for (k, p) in v.callouts.iter().enumerate() {
+            let _ = write!(
+                h,
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"9\" fill=\"none\" stroke=\"#000\" stroke-width=\"2\"/><text x=\"{:.1}\" y=\"{:.1}\" font-size=\"20\" font-weight=\"bold\">{}</text>",
+                p[0],
+                p[1],
+                p[0] + 11.0,
+                p[1] - 8.0,
+                k + 1
+            );
+        }
+        let _ = write!(h, "</svg><figcaption>{}</figcaption></figure>", v.name);
+    }
+    h += "</div>";
+    h += &legend_svg(input);
+    h += "</div>";
+
+    h += "<h2>Histogram</h2>";
+    h += &histogram_svg(input);
+
+    h += "<h2>Worst points</h2><table><tr><th>#</th><th>point index</th><th>deviation (mm)</th><th>face</th><th>x</th><th>y</th><th>z</th></tr>";
+    for w in worst {
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>Face{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td></tr>",
+            w.rank,
+            w.index,
+            mm(w.deviation),
+            w.face + 1,
+            w.point[0],
+            w.point[1],
+            w.point[2]
+        );
+    }
+    h += "</table>";
+
+    h += "<h2>Faces</h2><p>Face numbers as FreeCAD shows them (<code>Face1</code> … ).</p><table><tr><th>face</th><th>type</th><th>tolerance</th><th>points</th><th>min</th><th>max</th><th>mean</th><th>RMS</th><th>std</th><th>P5</th><th>P50</th><th>P95</th><th>within</th><th>verdict</th></tr>";
+    for f in &s.faces {
+        let kind = input.design.faces.get(f.face).map(|d| kind_name(&d.kind)).unwrap_or_default();
+        let class = if f.summary.count == 0 { "nodata" } else if f.pass { "" } else { "failrow" };
+        let m = &f.summary;
+        let _ = write!(
+            h,
+            "<tr class=\"{class}\"><td>Face{}</td><td>{kind}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            f.face + 1,
+            tol(&f.tolerance),
+            m.count,
+            mm(m.min),
+            mm(m.max),
+            mm(m.mean),
+            mm(m.rms),
+            mm(m.std),
+            mm(m.p5),
+            mm(m.p50),
+            mm(m.p95),
+            if m.count > 0 { format!("{:.2} %", 100.0 * m.within_share) } else { "–".into() },
+            if m.count == 0 { "no points" } else if f.pass { "pass" } else { "FAIL" }
+        );
+    }
+    h += "</table>";
+
+    let p = &input.provenance;
+    h += "<h2>Provenance</h2><table><tr><th>role</th><th>file</th><th>bytes</th><th>SHA-256</th></tr>";
+    for f in &p.inputs {
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td style=\"text-align:left\">{}</td><td>{}</td><td><code>{}</code></td></tr>",
+            esc(&f.role),
+            esc(&f.path.display().to_string()),
+            f.bytes,
+            f.sha256
+        );
+    }
+    let _ = write!(
+        h,
+        "</table><p>{} — report made {}.</p><h3>Parameters</h3><pre>{}</pre>",
+        esc(&p.software),
+        esc(&p.created),
+        esc(&serde_json::to_string_pretty(&p.parameters).unwrap_or_default())
+    );
+    h += "</body></html>\n";
+    h
+}
+
+/// Width and height from a PNG's IHDR.
+fn input_size(png: &[u8]) -> (u32, u32) {
+    if png.len() < 24 {
+        return (1, 1);
+    }
+    let be = |a: usize| u32::from_be_bytes([png[a], png[a + 1], png[a + 2], png[a + 3]]);
+    (be(16), be(20))
+}
+
+fn legend_svg(input: &ReportInput<'_>) -> String {
+    let entries = input.scale.legend();
+    let row = 22.0;
+    let hgt = row * (entries.len() + 1) as f64 + 10.0;
+    let mut s = format!("<svg width=\"190\" height=\"{hgt}\" xmlns=\"http://www.w3.org/2000/svg\" font-size=\"12\">");
+    let _ = write!(s, "<text x=\"0\" y=\"14\" font-weight=\"bold\">deviation (mm)</text>");
+    for (k, e) in entries.iter().rev().enumerate() {
+        let y = 20.0 + k as f64 * row;
+        let _ = write!(
+            s,
+            "<rect x=\"0\" y=\"{y}\" width=\"28\" height=\"{row}\" fill=\"{}\"/><text x=\"34\" y=\"{}\">{} … {}</text>",
+            rgb(e.color),
+            y + 15.0,
+            mm(e.lo),
+            mm(e.hi)
+        );
+    }
+    let y = 20.0 + entries.len() as f64 * row + 4.0;
+    let _ = write!(
+        s,
+        "<rect x=\"0\" y=\"{y}\" width=\"28\" height=\"{}\" fill=\"{}\"/><text x=\"34\" y=\"{}\">no data</text></svg>",
+        row - 6.0,
+        rgb(super::NO_DATA),
+        y + 12.0
+    );
+    s
+}
+
+fn histogram_svg(input: &ReportInput<'_>) -> String {
+    let hist = &input.stats.histogram;
+    let (w, h, pad) = (900.0, 260.0, 40.0);
+    let mut s = format!("<svg width=\"{w}\" height=\"{h}\" xmlns=\"http://www.w3.org/2000/svg\" font-size=\"12\">");
+    let (Some(&lo), Some(&hi)) = (hist.edges.first(), hist.edges.last()) else {
+        return s + "<text x=\"10\" y=\"20\">no measured points</text></svg>";
+    };
+    let top = hist.counts.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let span = (hi - lo).max(1e-12);
+    let x = |v: f64| pad + (v - lo) / span * (w - 2.0 * pad);
+    for (k, &c) in hist.counts.iter().enumerate() {
+        let (a, b) = (hist.edges[k], hist.edges[k + 1]);
+        let bh = c as f64 / top * (h - 2.0 * pad);
+        let _ = write!(
+            s,
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{bh:.1}\" fill=\"{}\" stroke=\"#555\" stroke-width=\"0.5\"/>",
+            x(a),
+            h - pad - bh,
+            (x(b) - x(a)).max(0.5),
+            rgb(input.scale.color(0.5 * (a + b)))
+        );
+    }
+    let t = input.stats.faces.first().map(|f| f.tolerance).unwrap_or_default();
+    for v in [-t.lower, t.upper] {
+        if v >= lo && v <= hi {
+            let _ = write!(
+                s,
+                "<line x1=\"{0:.1}\" x2=\"{0:.1}\" y1=\"{1}\" y2=\"{2}\" stroke=\"#000\" stroke-dasharray=\"4 3\"/>",
+                x(v),
+                pad - 10.0,
+                h - pad
+            );
+        }
+    }
+    let _ = write!(
+        s,
+        "<line x1=\"{pad}\" x2=\"{}\" y1=\"{}\" y2=\"{}\" stroke=\"#000\"/><text x=\"{pad}\" y=\"{}\">{}</text><text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text><text x=\"{}\" y=\"{}\" text-anchor=\"middle\">deviation (mm); dashed: tolerance; tallest bar {} points; {} below and {} above the range</text></svg>",
+        w - pad,
+        h - pad,
+        h - pad,
+        h - pad + 16.0,
+        mm(lo),
+        w - pad,
+        h - pad + 16.0,
+        mm(hi),
+        w / 2.0,
+        h - 6.0,
+        top,
+        hist.underflow,
+        hist.overflow
+    );
+    s
+}

@@ -1,0 +1,359 @@
+//! The inspection report folder: what a deviation run measured, for people and for machines.
+//!
+//! [`write_report`] writes, into one folder:
+//! - `report.html`: self-contained (pictures embedded): verdict, summary, the colour map from
+//!   the standard views with call-outs at the worst points, legend, histogram, per-face table,
+//!   worst points, parameters and provenance (input files with SHA-256, software version);
+//! - `summary.json`: the same numbers for regression runs;
+//! - `points.csv`: one row per scan point in input order;
+//! - `deviation.ply`: the points with the deviation and face id as scalars and the map colours;
+//! - `views/<name>.png`: the pictures of the HTML.
+//!
+//! Every file is written atomically; existing report files are replaced only when asked.
+use std::path::{Path, PathBuf};
+
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::cloud::PointCloud;
+use crate::deviation::{DeviationStats, PointDeviations, Tolerance};
+use crate::design::Design;
+use crate::io::{write_cloud, WriteParams};
+use crate::{Error, Result};
+
+pub mod colormap;
+mod html;
+pub mod render;
+
+pub use colormap::{ColorScale, LegendEntry, ScaleKind, NO_DATA};
+
+/// An input file of the run, identified by its content.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputFile {
+    /// What it is (`design`, `scan`, `pose`).
+    pub role: String,
+    /// Path as given.
+    pub path: PathBuf,
+    /// Size in bytes.
+    pub bytes: u64,
+    /// SHA-256 of the content, hex.
+    pub sha256: String,
+}
+
+impl InputFile {
+    /// Hashes `path`.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be read.
+    pub fn hash(role: &str, path: &Path) -> Result<InputFile> {
+        let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut h = Sha256::new();
+        let bytes = std::io::copy(&mut f, &mut h).map_err(|e| Error::io(path, e))?;
+        let sha256 = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+        Ok(InputFile { role: role.into(), path: path.to_path_buf(), bytes, sha256 })
+    }
+}
+
+/// Where the numbers came from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// Input files.
+    pub inputs: Vec<InputFile>,
+    /// `asbuilt <version>`.
+    pub software: String,
+    /// Every parameter of the run, as used.
+    pub parameters: serde_json::Value,
+    /// When the report was made (UTC, RFC 3339).
+    pub created: String,
+}
+
+impl Provenance {
+    /// Provenance of a run of this build now, with `inputs` and `parameters`.
+    pub fn now(inputs: Vec<InputFile>, parameters: serde_json::Value) -> Provenance {
+        Provenance {
+            inputs,
+            software: format!("asbuilt {}", env!("CARGO_PKG_VERSION")),
+            parameters,
+            created: utc_now(),
+        }
+    }
+}
+
+/// Everything a report shows.
+pub struct ReportInput<'a> {
+    /// Title (e.g. the design's file name).
+    pub title: String,
+    /// The design (its tessellation is drawn).
+    pub design: &'a Design,
+    /// The measured points, design frame (mm), in input order.
+    pub points: &'a [Point3<f64>],
+    /// Their deviations.
+    pub deviations: &'a PointDeviations,
+    /// The statistics.
+    pub stats: &'a DeviationStats,
+    /// The colour scale.
+    pub scale: ColorScale,
+    /// Where it all came from.
+    pub provenance: Provenance,
+}
+
+/// Options of [`write_report`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ReportParams {
+    /// Replace report files already in the folder. Default false.
+    pub overwrite: bool,
+    /// Write `points.csv` (large for big scans). Default true.
+    pub csv: bool,
+    /// Picture size in pixels. Default 960 × 720.
+    pub image_size: [usize; 2],
+    /// Worst points called out in the pictures. Default 10.
+    pub callouts: usize,
+}
+
+impl Default for ReportParams {
+    fn default() -> Self {
+        ReportParams { overwrite: false, csv: true, image_size: [960, 720], callouts: 10 }
+    }
+}
+
+/// The files [`write_report`] wrote.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReportFiles {
+    /// `report.html`.
+    pub html: PathBuf,
+    /// `summary.json`.
+    pub json: PathBuf,
+    /// `points.csv`, if written.
+    pub csv: Option<PathBuf>,
+    /// `deviation.ply`.
+    pub ply: PathBuf,
+    /// `views/*.png`.
+    pub images: Vec<PathBuf>,
+}
+
+/// The machine-readable summary (`summary.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct SummaryJson<'a> {
+    /// `"pass"` or `"fail"`.
+    pub verdict: &'static str,
+    /// Title.
+    pub title: &'a str,
+    /// Points in the scan.
+    pub points: usize,
+    /// The statistics (overall, per face, histogram, worst).
+    pub stats: &'a DeviationStats,
+    /// Worst points with their coordinates and feet.
+    pub worst: Vec<WorstDetail>,
+    /// The colour scale and its legend.
+    pub scale: ColorScale,
+    /// Legend entries.
+    pub legend: Vec<LegendEntry>,
+    /// Provenance.
+    pub provenance: &'a Provenance,
+}
+
+/// A worst point with where it is.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct WorstDetail {
+    /// Rank (1 = worst).
+    pub rank: usize,
+    /// Index in the scan.
+    pub index: usize,
+    /// Signed deviation (mm).
+    pub deviation: f64,
+    /// Face id (MapShapes index; FreeCAD `Face<id+1>`).
+    pub face: u32,
+    /// The point (design frame, mm).
+    pub point: [f64; 3],
+    /// Its foot on the design.
+    pub foot: [f64; 3],
+}
+
+fn worst_details(input: &ReportInput<'_>) -> Vec<WorstDetail> {
+    input
+        .stats
+        .worst
+        .iter()
+        .enumerate()
+        .map(|(k, w)| {
+            let p = input.points[w.index];
+            let f = input.deviations.foot[w.index];
+            WorstDetail {
+                rank: k + 1,
+                index: w.index,
+                deviation: w.distance,
+                face: w.face,
+                point: [p.x, p.y, p.z],
+                foot: [f.x, f.y, f.z],
+            }
+        })
+        .collect()
+}
+
+/// Writes the report folder `dir` (created if missing).
+///
+/// # Errors
+/// [`Error::InvalidInput`] when the arrays disagree in length; [`Error::InvalidParam`] for a bad
+/// colour scale; [`Error::Io`] when `dir` holds report files and `overwrite` is false, or on
+/// any write failure (files already complete stay; none is left half-written).
+pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) -> Result<ReportFiles> {
+    let n = input.points.len();
+    if input.deviations.len() != n {
+        return Err(Error::input("report", format!("{} deviations for {n} points", input.deviations.len())));
+    }
+    input.scale.validate()?;
+    let files = ReportFiles {
+        html: dir.join("report.html"),
+        json: dir.join("summary.json"),
+        csv: params.csv.then(|| dir.join("points.csv")),
+        ply: dir.join("deviation.ply"),
+        images: crate::report::render::STANDARD_VIEWS
+            .iter()
+            .map(|v| dir.join("views").join(format!("{}.png", v.name)))
+            .collect(),
+    };
+    if !params.overwrite {
+        let mut all = vec![&files.html, &files.json, &files.ply];
+        all.extend(files.csv.iter());
+        all.extend(files.images.iter());
+        if let Some(p) = all.into_iter().find(|p| p.exists()) {
+            return Err(Error::io(
+                p,
+                std::io::Error::new(std::io::ErrorKind::AlreadyExists, "a report is already there (use overwrite)"),
+            ));
+        }
+    }
+    std::fs::create_dir_all(dir.join("views")).map_err(|e| Error::io(dir, e))?;
+
+    let colors = input.scale.colors(&input.deviations.distance);
+    let worst = worst_details(input);
+
+    // Pictures.
+    let extent = {
+        let r = input.scale.max - input.scale.min;
+        let (lo, hi) = input.points.iter().fold(
+            (Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY), Point3::new(-f64::INFINITY, -f64::INFINITY, -f64::INFINITY)),
+            |(lo, hi), p| if p.iter().all(|c| c.is_finite()) { (lo.inf(p), hi.sup(p)) } else { (lo, hi) },
+        );
+        let diag = if lo.x.is_finite() { (hi - lo).norm() } else { 1.0 };
+        (3.0 * r).max(2e-3 * diag)
+    };
+    let [w, h] = params.image_size;
+    let mut views = Vec::new();
+    for (view, path) in crate::report::render::STANDARD_VIEWS.iter().zip(&files.images) {
+        let r = render::render(input.design, input.points, &colors, view, w, h, extent);
+        let png = r.image.to_png();
+        write_file(path, params.overwrite, &png)?;
+        let callouts: Vec<[f64; 2]> = worst.iter().take(params.callouts).map(|d| r.pixel(&Point3::from(d.point))).collect();
+        views.push(html::ViewPicture { name: view.name, png, callouts });
+    }
+
+    // summary.json
+    let summary = SummaryJson {
+        verdict: if input.stats.pass { "pass" } else { "fail" },
+        title: &input.title,
+        points: n,
+        stats: input.stats,
+        worst: worst.clone(),
+        scale: input.scale,
+        legend: input.scale.legend(),
+        provenance: &input.provenance,
+    };
+    let json = serde_json::to_vec_pretty(&summary).map_err(|e| Error::input("report", e.to_string()))?;
+    write_file(&files.json, params.overwrite, &json)?;
+
+    // points.csv
+    if let Some(csv) = &files.csv {
+        let tol: Vec<Tolerance> = input.stats.faces.iter().map(|f| f.tolerance).collect();
+        write_csv(csv, params.overwrite, input, &tol)?;
+    }
+
+    // deviation.ply
+    let mut cloud = PointCloud::new(input.points.to_vec());
+    cloud.colors = Some(colors);
+    cloud.scalars.push(("deviation".into(), input.deviations.distance.clone()));
+    cloud.scalars.push((
+        "face".into(),
+        input.deviations.face.iter().map(|&f| if f == crate::deviation::NO_FACE { -1.0 } else { f as f64 }).collect(),
+    ));
+    write_cloud(&files.ply, &cloud, &WriteParams { overwrite: params.overwrite, ..Default::default() })?;
+
+    // report.html
+    let page = html::page(input, &worst, &views);
+    write_file(&files.html, params.overwrite, page.as_bytes())?;
+    Ok(files)
+}
+
+fn write_file(path: &Path, overwrite: bool, bytes: &[u8]) -> Result<()> {
+    crate::io::write_atomic(path, None, overwrite, |w| w.write_all(bytes))
+}
+
+fn write_csv(path: &Path, overwrite: bool, input: &ReportInput<'_>, tol: &[Tolerance]) -> Result<()> {
+    use std::fmt::Write as _;
+    let dev = input.deviations;
+    crate::io::write_atomic(path, None, overwrite, |w| {
+        w.write_all(b"index,x,y,z,deviation,face,foot_x,foot_y,foot_z,u,v,location,within\n")?;
+        let mut line = String::with_capacity(256);
+        for (i, p) in input.points.iter().enumerate() {
+            line.clear();
+            if dev.has_data(i) {
+                let f = dev.foot[i];
+                let face = dev.face[i] as usize;
+                let within = tol.get(face).is_some_and(|t| t.contains(dev.distance[i]));
+                let loc = match dev.location[i] {
+                    Some(crate::deviation::Location::Face) => "face".to_string(),
+                    Some(crate::deviation::Location::Edge(e)) => format!("edge{e}"),
+                    Some(crate::deviation::Location::Vertex(v)) => format!("vertex{v}"),
+                    None => String::new(),
+                };
+                let _ = writeln!(
+                    line,
+                    "{i},{},{},{},{},{face},{},{},{},{},{},{loc},{}",
+                    p.x,
+                    p.y,
+                    p.z,
+                    dev.distance[i],
+                    f.x,
+                    f.y,
+                    f.z,
+                    dev.uv[i][0],
+                    dev.uv[i][1],
+                    u8::from(within)
+                );
+            } else {
+                let _ = writeln!(line, "{i},{},{},{},,,,,,,,no_data,", p.x, p.y, p.z);
+            }
+            w.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+/// Current UTC time as RFC 3339 (`2026-12-13T11:22:33Z`), from the system clock.
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn utc_now_is_well_formed() {
+        let s = super::utc_now();
+        assert_eq!(s.len(), 20, "{s}");
+        assert!(s.starts_with("20") && s.ends_with('Z') && &s[10..11] == "T", "{s}");
+    }
+}

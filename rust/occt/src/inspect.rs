@@ -1,0 +1,134 @@
+//! Inspection: a design shape against a scan, from files or from memory: the scan brought into
+//! the design frame (unit, shift, pose), the exact signed deviations, their statistics and the
+//! colour scale. The report folder is written by [`asbuilt_core::report`].
+use std::path::Path;
+
+use asbuilt_core::cloud::{PointCloud, SourceUnits};
+use asbuilt_core::design::Design;
+use asbuilt_core::deviation::{self, DeviationParams, DeviationStats, PointDeviations, StatsParams};
+use asbuilt_core::io::{read_cloud, ReadParams};
+use asbuilt_core::report::ColorScale;
+use asbuilt_core::Progress;
+use nalgebra::{Isometry3, Point3};
+use serde::{Deserialize, Serialize};
+
+use crate::{export_design, ExportOptions, OcctError, Shape};
+
+/// An inspection failure: from OCCT (reading the design) or from a core stage.
+#[derive(Debug, thiserror::Error)]
+pub enum InspectError {
+    /// Reading or exporting the design.
+    #[error(transparent)]
+    Occt(#[from] OcctError),
+    /// Reading the scan, a parameter, or a stage.
+    #[error(transparent)]
+    Core(#[from] asbuilt_core::Error),
+}
+
+/// Parameters of [`inspect`] / [`inspect_files`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct InspectParams {
+    /// The distance engine and the search distance.
+    pub deviation: DeviationParams,
+    /// Tolerances and statistics.
+    pub stats: StatsParams,
+    /// Scan → design frame (mm), applied to the scan's source coordinates; identity when None.
+    pub pose: Option<[f64; 16]>,
+    /// Unit of a scan file that states none (ignored when the file says). Default unknown (mm).
+    pub units: SourceUnits,
+    /// Deflection of the design tessellation the engine searches (mm); the distances are exact
+    /// whatever it is, only the speed changes. Default 0.1.
+    pub mesh_deflection: f64,
+    /// Colour scale of the map; None: [`ColorScale::auto`] for the global tolerance.
+    pub scale: Option<ColorScale>,
+}
+
+impl Default for InspectParams {
+    fn default() -> Self {
+        InspectParams {
+            deviation: DeviationParams::default(),
+            stats: StatsParams::default(),
+            pose: None,
+            units: SourceUnits::Unknown,
+            mesh_deflection: 0.1,
+            scale: None,
+        }
+    }
+}
+
+/// What an inspection measured.
+#[derive(Clone, Debug)]
+pub struct Inspection {
+    /// The design as plain data (faces by MapShapes index).
+    pub design: Design,
+    /// The scan points in the design frame (mm), input order.
+    pub points: Vec<Point3<f64>>,
+    /// Per-point deviations.
+    pub deviations: PointDeviations,
+    /// Statistics and verdict.
+    pub stats: DeviationStats,
+    /// The colour scale used.
+    pub scale: ColorScale,
+    /// What the scan reader reported.
+    pub warnings: Vec<String>,
+}
+
+/// The cloud's points in the design frame: source coordinates (shift added back) through `pose`.
+pub fn design_frame_points(cloud: &PointCloud, pose: Option<&Isometry3<f64>>) -> Vec<Point3<f64>> {
+    let s = cloud.global_shift;
+    cloud
+        .points
+        .iter()
+        .map(|p| {
+            let src = p + s;
+            pose.map_or(src, |t| t * src)
+        })
+        .collect()
+}
+
+/// Inspects `shape` against `cloud` (mm, shifted as loaded).
+///
+/// # Errors
+/// [`InspectError::Core`] for an invalid pose or parameter, or a cancelled run;
+/// [`InspectError::Occt`] when the design cannot be exported.
+pub fn inspect(
+    shape: &Shape,
+    cloud: &PointCloud,
+    params: &InspectParams,
+    progress: &Progress,
+) -> Result<Inspection, InspectError> {
+    params.deviation.validate()?;
+    params.stats.validate()?;
+    if let Some(s) = &params.scale {
+        s.validate()?;
+    }
+    let pose = params.pose.as_ref().map(asbuilt_core::transform::from_row_major).transpose()?;
+    let options = ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() };
+    if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
+        return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
+    }
+    let design = export_design(shape, &options)?;
+    let points = design_frame_points(cloud, pose.as_ref());
+    let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
+    let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;
+    let scale = params.scale.unwrap_or_else(|| ColorScale::auto(&deviations.distance, params.stats.tolerance));
+    Ok(Inspection { design, points, deviations, stats, scale, warnings: Vec::new() })
+}
+
+/// Reads the design (STEP/IGES/BREP) and the scan (any cloud format) and inspects them.
+///
+/// # Errors
+/// As [`inspect`], plus the readers' errors (naming the file).
+pub fn inspect_files(
+    design: &Path,
+    scan: &Path,
+    params: &InspectParams,
+    progress: &Progress,
+) -> Result<Inspection, InspectError> {
+    let shape = Shape::read(design)?;
+    let loaded = read_cloud(scan, &ReadParams { units: params.units, ..Default::default() })?;
+    let mut r = inspect(&shape, &loaded.cloud, params, progress)?;
+    r.warnings = loaded.warnings;
+    Ok(r)
+}
