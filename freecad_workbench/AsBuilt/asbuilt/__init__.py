@@ -23,6 +23,7 @@ Example::
     report["faithful"]
 """
 import json as _json
+import os
 
 try:
     from . import _native
@@ -52,13 +53,14 @@ __all__ = [
     "check_brep",
     "roundtrip_brep",
     "design_summary",
+    "inspect",
     "CLOUD_EXTENSIONS",
 ]
 
 __version__ = _native.__version__
 
 #: File extensions :func:`read_cloud` understands.
-CLOUD_EXTENSIONS = (".ply", ".xyz", ".asc", ".txt", ".csv")
+CLOUD_EXTENSIONS = (".e57", ".ply", ".pcd", ".las", ".laz", ".ptx", ".pts", ".xyz", ".asc", ".txt", ".csv")
 
 
 def read_cloud(path, units=None, global_shift="auto", format=None, xyz=None):
@@ -357,6 +359,112 @@ def synth(case, seed, out_dir, params=None):
     """
     text = _native.synth(case, int(seed), str(out_dir), None if params is None else _json.dumps(params))
     return _json.loads(text)
+
+
+def _tolerance(t):
+    """``0.1`` → symmetric; ``(upper, lower)`` → +upper/−lower (mm)."""
+    if isinstance(t, (tuple, list)):
+        if len(t) != 2:
+            raise InvalidInputError(f"tolerance {t!r}: expected a number or (upper, lower)")
+        return {"upper": float(t[0]), "lower": abs(float(t[1]))}
+    return {"upper": abs(float(t)), "lower": abs(float(t))}
+
+
+def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose=None, units=None,
+            max_distance=10.0, mode="shortest", axis=None, scale="banded", range=None, bands=5,
+            mesh_deflection=0.1, report=None, overwrite=False, csv=True, progress=None):
+    """Deviation of a scan from its design: exact signed distance of every point to the
+    trimmed design faces, statistics per face and overall, verdict, colours, and optionally
+    the report folder (HTML, JSON, CSV, PLY; as ``asbuilt inspect --report``).
+
+    :param design: a STEP/IGES/BREP path, a ``Part.Shape`` or a BREP string.
+    :param scan: a point-cloud path, a cloud dict from :func:`read_cloud`, or an (N, 3) array
+        (mm, scan frame).
+    :param tol: ``0.1`` for ±0.1 mm, or ``(upper, lower)`` for +upper/−lower.
+    :param face_tolerances: {face: tol} with FreeCAD face numbers (``3`` or ``"Face3"``).
+    :param min_within: share of points within tolerance for a face (and the part) to pass.
+    :param pose: 4x4 (row-major, mm) scan → design transform; identity if None.
+    :param units: unit of a scan file that states none.
+    :param mode: ``"shortest"``, ``"normal"`` (component along the face normal) or ``"axis"``
+        (component along ``axis``).
+    :param scale: ``"banded"`` or ``"continuous"``; ``range`` (lo, hi) mm, ``bands`` per side.
+    :returns: dict: ``distance`` (N,), ``face`` (N,) (MapShapes index, −1 no data),
+        ``foot`` (N, 3), ``uv`` (N, 2), ``location`` (N,) (0 none, 1 face, 2 edge, 3 vertex),
+        ``within`` (N,) bool, ``colors`` (N, 3) uint8, ``summary`` (statistics: ``overall``,
+        ``faces``, ``histogram``, ``worst``, ``pass``), ``scale``, ``legend``, ``report``
+        (files written, or None), ``warnings``.
+    :raises InvalidInputError, OSError, OcctError, CancelledError: as the readers and stages.
+    """
+    import numpy as np
+
+    inputs = []
+    if isinstance(design, (str, os.PathLike)) and not str(design).lstrip().startswith("DBRep_"):
+        inputs.append(("design", str(design)))
+        brep = read_shape_brep(str(design))
+    else:
+        brep = _brep_text(design)
+    warnings = []
+    if isinstance(scan, (str, os.PathLike)):
+        inputs.append(("scan", str(scan)))
+        c = read_cloud(str(scan), units=units)
+        pts, shift, warnings = c["points"], c["shift"], list(c["warnings"])
+    elif isinstance(scan, dict):
+        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
+    else:
+        pts, shift = scan, (0.0, 0.0, 0.0)
+    pts = _points_array(pts, "scan")
+    faces = []
+    for f, t in (face_tolerances or {}).items():
+        n = int(str(f).replace("Face", ""))
+        if n < 1:
+            raise InvalidInputError(f"face_tolerances: face number {f!r} must be 1 or more (Face1 ...)")
+        faces.append({"face": n - 1, "tolerance": _tolerance(t)})
+    if mode == "axis":
+        if axis is None:
+            raise InvalidInputError("mode 'axis' needs axis=(x, y, z)")
+        dev_mode = {"mode": "axis", "axis": [float(a) for a in axis]}
+    elif mode in ("shortest", "normal"):
+        dev_mode = {"mode": mode}
+    else:
+        raise InvalidInputError(f"mode {mode!r}: expected 'shortest', 'normal' or 'axis'")
+    tolerance = _tolerance(tol)
+    params = {
+        "deviation": {"max_distance": float(max_distance), "mode": dev_mode},
+        "stats": {"tolerance": tolerance, "face_tolerances": faces, "min_within_share": float(min_within)},
+        "mesh_deflection": float(mesh_deflection),
+    }
+    if pose is not None:
+        m = np.asarray(pose, dtype=np.float64).reshape(-1)
+        if m.size != 16:
+            raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
+        params["pose"] = [float(v) for v in m]
+    if scale not in ("banded", "continuous"):
+        raise InvalidInputError(f"scale {scale!r}: expected 'banded' or 'continuous'")
+    params["scale"] = {"kind": scale, "bands": int(bands),
+                       "range": None if range is None else [float(v) for v in range]}
+    report_json = None
+    if report is not None:
+        report_json = _json.dumps({
+            "title": os.path.basename(str(design)) if inputs and inputs[0][0] == "design" else "design",
+            "inputs": inputs,
+            "params": {"overwrite": bool(overwrite), "csv": bool(csv)},
+        })
+    r = _native.inspect(brep, pts, [float(v) for v in shift], _json.dumps(params),
+                        None if report is None else str(report), report_json, progress)
+    stats = _json.loads(r["stats_json"])
+    tol_by_face = [f["tolerance"] for f in stats["faces"]]
+    d, face = r["distance"], r["face"]
+    up = np.array([t["upper"] for t in tol_by_face] + [0.0])[face]
+    lo = np.array([t["lower"] for t in tol_by_face] + [0.0])[face]
+    with np.errstate(invalid="ignore"):
+        within = (face >= 0) & (d <= up) & (d >= -lo)
+    return {
+        "distance": d, "face": face, "foot": r["foot"], "uv": r["uv"], "location": r["location"],
+        "within": within, "colors": r["colors"], "summary": stats,
+        "scale": _json.loads(r["scale_json"]), "legend": _json.loads(r["legend_json"]),
+        "report": None if r["report_json"] is None else _json.loads(r["report_json"]),
+        "warnings": warnings + list(r["warnings"]),
+    }
 
 
 def _brep_text(brep):

@@ -5,9 +5,9 @@ use std::path::Path;
 
 use asbuilt_core::cloud::{PointCloud, SourceUnits};
 use asbuilt_core::design::Design;
-use asbuilt_core::deviation::{self, DeviationParams, DeviationStats, PointDeviations, StatsParams};
+use asbuilt_core::deviation::{self, DeviationParams, DeviationStats, PointDeviations, StatsParams, Tolerance};
 use asbuilt_core::io::{read_cloud, ReadParams};
-use asbuilt_core::report::ColorScale;
+use asbuilt_core::report::{ColorScale, ScaleKind};
 use asbuilt_core::Progress;
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
@@ -40,8 +40,41 @@ pub struct InspectParams {
     /// Deflection of the design tessellation the engine searches (mm); the distances are exact
     /// whatever it is, only the speed changes. Default 0.1.
     pub mesh_deflection: f64,
-    /// Colour scale of the map; None: [`ColorScale::auto`] for the global tolerance.
-    pub scale: Option<ColorScale>,
+    /// Colour scale of the map.
+    pub scale: ScaleRequest,
+}
+
+/// The colour scale asked for: kind, range (automatic when None: [`ColorScale::auto`] for the
+/// global tolerance) and bands.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ScaleRequest {
+    /// Banded (default) or continuous.
+    pub kind: ScaleKind,
+    /// `[min, max]` (mm); None: automatic.
+    pub range: Option<[f64; 2]>,
+    /// Bands on each side of the tolerance (banded). Default 5.
+    pub bands: usize,
+}
+
+impl Default for ScaleRequest {
+    fn default() -> Self {
+        ScaleRequest { kind: ScaleKind::Banded, range: None, bands: 5 }
+    }
+}
+
+impl ScaleRequest {
+    /// The scale for these deviations and the global tolerance.
+    ///
+    /// # Errors
+    /// [`asbuilt_core::Error::InvalidParam`] from [`ColorScale::validate`].
+    pub fn resolve(&self, distances: &[f64], tolerance: Tolerance) -> asbuilt_core::Result<ColorScale> {
+        let auto = ColorScale::auto(distances, tolerance);
+        let (min, max) = self.range.map_or((auto.min, auto.max), |[a, b]| (a, b));
+        let s = ColorScale { kind: self.kind, min, max, tolerance, bands: self.bands };
+        s.validate()?;
+        Ok(s)
+    }
 }
 
 impl Default for InspectParams {
@@ -52,7 +85,7 @@ impl Default for InspectParams {
             pose: None,
             units: SourceUnits::Unknown,
             mesh_deflection: 0.1,
-            scale: None,
+            scale: ScaleRequest::default(),
         }
     }
 }
@@ -100,10 +133,14 @@ pub fn inspect(
 ) -> Result<Inspection, InspectError> {
     params.deviation.validate()?;
     params.stats.validate()?;
-    if let Some(s) = &params.scale {
-        s.validate()?;
-    }
-    let pose = params.pose.as_ref().map(asbuilt_core::transform::from_row_major).transpose()?;
+    // A bad explicit scale fails before the (long) measurement.
+    params.scale.resolve(&[], params.stats.tolerance)?;
+    let pose = params
+        .pose
+        .as_ref()
+        .map(asbuilt_core::transform::from_row_major)
+        .transpose()
+        .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
     let options = ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() };
     if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
         return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
@@ -112,7 +149,7 @@ pub fn inspect(
     let points = design_frame_points(cloud, pose.as_ref());
     let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
     let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;
-    let scale = params.scale.unwrap_or_else(|| ColorScale::auto(&deviations.distance, params.stats.tolerance));
+    let scale = params.scale.resolve(&deviations.distance, params.stats.tolerance)?;
     Ok(Inspection { design, points, deviations, stats, scale, warnings: Vec::new() })
 }
 

@@ -181,7 +181,7 @@ pub fn read_cloud<'py>(
     Ok(d)
 }
 
-fn rows3(
+pub(crate) fn rows3(
     name: &str,
     a: &PyReadonlyArray2<'_, f64>,
     n: Option<usize>,

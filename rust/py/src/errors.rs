@@ -63,6 +63,15 @@ impl From<asbuilt_occt::OcctError> for Failure {
     }
 }
 
+impl From<asbuilt_occt::InspectError> for Failure {
+    fn from(e: asbuilt_occt::InspectError) -> Self {
+        match e {
+            asbuilt_occt::InspectError::Occt(e) => Failure::Occt(e),
+            asbuilt_occt::InspectError::Core(e) => Failure::Core(e),
+        }
+    }
+}
+
 impl From<Failure> for PyErr {
     fn from(f: Failure) -> PyErr {
         use asbuilt_core::Error as E;

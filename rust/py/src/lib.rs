@@ -2,7 +2,7 @@
 //!
 //! Thin wrappers, one file per stage: [`cloud`] (point-cloud I/O), [`clean`] (filters,
 //! normals, mean shift), [`shape`] (CAD: info,
-//! check, design summary, NURBS round trip). Arrays cross as numpy arrays, shapes as BREP
+//! check, design summary, NURBS round trip), [`inspect`] (deviation, statistics, report). Arrays cross as numpy arrays, shapes as BREP
 //! strings. Every core call runs with the GIL released and under `catch_unwind` (see
 //! [`errors::run`]); failures raise the `AsBuiltError` hierarchy or `OSError`.
 //! The documented API is the pure-Python package `asbuilt` that wraps this module.
@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 mod clean;
 mod cloud;
 mod errors;
+mod inspect;
 mod progress;
 mod shape;
 mod synth;
@@ -33,6 +34,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(clean::clean_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(clean::estimate_normals, m)?)?;
     m.add_function(wrap_pyfunction!(clean::mean_shift, m)?)?;
+    m.add_function(wrap_pyfunction!(inspect::inspect, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_info, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;

@@ -21,7 +21,7 @@ fn to_json<T: serde::Serialize>(v: &T) -> Result<String, Failure> {
     serde_json::to_string(v).map_err(|e| Failure::Internal(format!("serialising report: {e}")))
 }
 
-fn parse_brep(brep: &str) -> Result<Shape, Failure> {
+pub(crate) fn parse_brep(brep: &str) -> Result<Shape, Failure> {
     if brep.trim().is_empty() {
         return Err(Failure::Input("empty BREP string".into()));
     }

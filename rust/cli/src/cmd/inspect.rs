@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::deviation::{DeviationMode, FaceTolerance, Tolerance};
-use asbuilt_core::report::{write_report, ColorScale, InputFile, Provenance, ReportInput, ReportParams, ScaleKind};
+use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams, ScaleKind};
 use asbuilt_core::Progress;
 use asbuilt_occt::{inspect_files, InspectParams};
 use serde_json::json;
@@ -122,26 +122,22 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
         params.pose = Some(asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))?);
     }
-    let kind = match args.scale.as_str() {
+    params.scale.kind = match args.scale.as_str() {
         "banded" => ScaleKind::Banded,
         "continuous" => ScaleKind::Continuous,
         s => return Err(format!("--scale `{s}`: expected banded or continuous").into()),
     };
+    if let Some(s) = &args.range {
+        let v = parse_pair("--range", s, 2)?;
+        params.scale.range = Some([v[0], v[1]]);
+    }
+    params.scale.bands = args.bands;
 
     let r = inspect_files(&args.design, &args.scan, &params, &Progress::new())?;
     for w in &r.warnings {
         eprintln!("asbuilt: {}: {w}", args.scan.display());
     }
-    let mut scale = match &args.range {
-        Some(s) => {
-            let v = parse_pair("--range", s, 2)?;
-            ColorScale { min: v[0], max: v[1], ..r.scale }
-        }
-        None => r.scale,
-    };
-    scale.kind = kind;
-    scale.bands = args.bands;
-    scale.validate()?;
+    let scale = r.scale;
 
     let mut out = json!({
         "verdict": if r.stats.pass { "pass" } else { "fail" },
@@ -156,7 +152,7 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         if let Some(p) = &args.pose {
             inputs.push(InputFile::hash("pose", p)?);
         }
-        let parameters = json!({ "inspect": params, "scale": scale });
+        let parameters = json!({ "inspect": params, "scale": scale });  // the scale as resolved
         let title = args.design.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let input = ReportInput {
             title,

@@ -1,0 +1,113 @@
+//! Inspection: exact deviations of a scan from a design, statistics, colours, report folder.
+use std::path::PathBuf;
+
+use asbuilt_core::cloud::PointCloud;
+use asbuilt_core::deviation::{Location, NO_FACE};
+use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
+use asbuilt_occt::InspectParams;
+use nalgebra::{Point3, Vector3};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{IntoPyArray, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use serde::Deserialize;
+
+use crate::cloud::rows3;
+use crate::errors::{run, Failure};
+use crate::progress::{shared, PyProgress};
+use crate::shape::parse_brep;
+
+/// What the report needs beyond the measurements.
+#[derive(Deserialize, Default)]
+#[serde(default)]
+struct ReportRequest {
+    title: String,
+    /// `(role, path)` of the input files to hash.
+    inputs: Vec<(String, PathBuf)>,
+    params: ReportParams,
+}
+
+/// Inspects the BREP `brep` against `points` ((N, 3) mm, source frame less `shift`).
+///
+/// `params_json` is an `InspectParams` (deviation, stats, pose, scale, ...). With `report_dir`,
+/// the report folder is written (`report_json`: `title`, `inputs` [(role, path)], `params`).
+/// Returns a dict: `distance` (N,), `face` (N,) int64 (−1 no data), `foot` (N, 3), `uv` (N, 2),
+/// `location` (N,) int8 (0 no data, 1 face, 2 edge, 3 vertex), `colors` (N, 3) uint8,
+/// `stats_json`, `scale_json`, `report_json` (the files written, or None).
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json, report_dir=None, report_json=None, progress=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn inspect<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+    report_dir: Option<PathBuf>,
+    report_json: Option<String>,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pts = rows3("points", &points, None)?;
+    let params: InspectParams =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("inspect parameters: {e}")))?;
+    let request: ReportRequest = match &report_json {
+        Some(j) => serde_json::from_str(j).map_err(|e| Failure::Input(format!("report options: {e}")))?,
+        None => ReportRequest::default(),
+    };
+    let progress = shared(progress);
+    let (r, files) = run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
+        cloud.global_shift = Vector3::from(shift);
+        let r = asbuilt_occt::inspect(&shape, &cloud, &params, &progress)?;
+        let files = match report_dir {
+            Some(dir) => {
+                let inputs =
+                    request.inputs.iter().map(|(role, p)| InputFile::hash(role, p)).collect::<Result<Vec<_>, _>>()?;
+                let input = ReportInput {
+                    title: request.title.clone(),
+                    design: &r.design,
+                    points: &r.points,
+                    deviations: &r.deviations,
+                    stats: &r.stats,
+                    scale: r.scale,
+                    provenance: Provenance::now(inputs, serde_json::to_value(&params).unwrap_or_default()),
+                };
+                Some(write_report(&dir, &input, &request.params)?)
+            }
+            None => None,
+        };
+        Ok((r, files))
+    })?;
+    let n = r.points.len();
+    let dev = &r.deviations;
+    let d = PyDict::new(py);
+    d.set_item("distance", Array1::from_vec(dev.distance.clone()).into_pyarray(py))?;
+    let face: Vec<i64> = dev.face.iter().map(|&f| if f == NO_FACE { -1 } else { f as i64 }).collect();
+    d.set_item("face", Array1::from_vec(face).into_pyarray(py))?;
+    let foot: Vec<f64> = dev.foot.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let uv: Vec<f64> = dev.uv.iter().flat_map(|u| *u).collect();
+    let shape_err = |e: numpy::ndarray::ShapeError| PyErr::from(Failure::Internal(e.to_string()));
+    d.set_item("foot", Array2::from_shape_vec((n, 3), foot).map_err(shape_err)?.into_pyarray(py))?;
+    d.set_item("uv", Array2::from_shape_vec((n, 2), uv).map_err(shape_err)?.into_pyarray(py))?;
+    let loc: Vec<i8> = dev
+        .location
+        .iter()
+        .map(|l| match l {
+            None => 0,
+            Some(Location::Face) => 1,
+            Some(Location::Edge(_)) => 2,
+            Some(Location::Vertex(_)) => 3,
+        })
+        .collect();
+    d.set_item("location", Array1::from_vec(loc).into_pyarray(py))?;
+    let colors: Vec<u8> = r.scale.colors(&dev.distance).into_iter().flatten().collect();
+    d.set_item("colors", Array2::from_shape_vec((n, 3), colors).map_err(shape_err)?.into_pyarray(py))?;
+    let js = |v: serde_json::Result<String>| v.map_err(|e| PyErr::from(Failure::Internal(e.to_string())));
+    d.set_item("stats_json", js(serde_json::to_string(&r.stats))?)?;
+    d.set_item("scale_json", js(serde_json::to_string(&r.scale))?)?;
+    d.set_item("legend_json", js(serde_json::to_string(&r.scale.legend()))?)?;
+    d.set_item("report_json", files.map(|f| serde_json::to_string(&f)).transpose().map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?)?;
+    d.set_item("warnings", r.warnings)?;
+    Ok(d)
+}

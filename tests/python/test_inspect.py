@@ -1,0 +1,80 @@
+"""asbuilt.inspect: exact deviations against a box whose truth is known, the real pawn pair,
+the report folder, and errors."""
+import json
+
+import numpy as np
+import pytest
+
+import FreeCAD  # noqa: F401  (FreeCAD's OCCT loaded first, as in the GUI)
+import Part
+
+import asbuilt
+from conftest import data_file
+
+
+def test_box_deviations_are_exact_and_faces_are_freecads():
+    box = Part.makeBox(10, 20, 30)  # Face6 is the top, z = 30
+    pts = np.array([[5, 10, 30.05], [5, 10, 29.92], [5, 10, 30.3], [11, 10, 15], [50, 50, 50.0]])
+    r = asbuilt.inspect(box, pts, tol=0.1, max_distance=5)
+    d = r["distance"]
+    assert np.allclose(d[:4], [0.05, -0.08, 0.3, 1.0], rtol=0, atol=1e-9)
+    assert np.isnan(d[4]) and r["face"][4] == -1 and r["location"][4] == 0
+    top = [i for i, f in enumerate(box.Faces) if abs(f.CenterOfMass.z - 30) < 1e-9][0]
+    assert list(r["face"][:3]) == [top] * 3
+    assert np.allclose(r["foot"][0], [5, 10, 30], atol=1e-9)
+    assert list(r["within"]) == [True, True, False, False, False]
+    s = r["summary"]
+    assert s["overall"]["count"] == 4 and s["no_data"] == 1 and s["overall"]["within"] == 2
+    assert not s["pass"]
+    assert r["colors"].shape == (5, 3) and r["colors"].dtype == np.uint8
+    assert list(r["colors"][4]) == [160, 160, 160]  # no data is grey
+    assert r["colors"][0].tolist() == r["colors"][1].tolist()  # both inside the green band
+    # Asymmetric and per-face tolerances; the normal and axis modes.
+    r = asbuilt.inspect(box, pts[:3], tol=(0.5, 0.05), face_tolerances={f"Face{top + 1}": (0.4, 0.2)})
+    assert r["summary"]["pass"]
+    r = asbuilt.inspect(box, pts[:4], mode="axis", axis=(0, 0, -2))
+    assert np.allclose(r["distance"], [-0.05, 0.08, -0.3, 0.0], atol=1e-9)
+
+
+def test_pawn_scan_sits_0_22_mm_proud(tmp_path):
+    step = data_file("scanner_sim_pawn", "PawnTargetv6.step")
+    ply = data_file("scanner_sim_pawn", "pawn_ring.ply")
+    g = json.loads(data_file("scanner_sim_pawn", "pawn_geometry.json").read_text())
+    u, _, vt = np.linalg.svd(np.array(g["obj_rotation"]))
+    rot = u @ vt
+    pose = np.eye(4)
+    pose[:3, :3] = rot
+    pose[:3, 3] = -1000.0 * rot @ np.array(g["obj_translation"])
+    r = asbuilt.inspect(str(step), str(ply), tol=0.5, pose=pose, units="mm", report=tmp_path / "rep")
+    d = r["distance"]
+    assert len(d) == 204162 and not np.isnan(d).any()
+    med = np.median(d)
+    assert abs(med - 0.22) < 0.02, med
+    assert abs(1.4826 * np.median(np.abs(d - med)) - 0.08) < 0.03
+    assert r["summary"]["pass"] and r["within"].all()
+    files = r["report"]
+    for key in ("html", "json", "csv", "ply"):
+        assert (tmp_path / "rep" / files[key].split("/")[-1]).is_file(), key
+    summary = json.loads((tmp_path / "rep" / "summary.json").read_text())
+    assert summary["verdict"] == "pass" and summary["points"] == 204162
+    roles = [i["role"] for i in summary["provenance"]["inputs"]]
+    assert roles == ["design", "scan"]
+
+
+def test_inspect_errors(tmp_path):
+    box = Part.makeBox(1, 1, 1)
+    pts = np.zeros((3, 3))
+    with pytest.raises(asbuilt.InvalidInputError, match="mode"):
+        asbuilt.inspect(box, pts, mode="sideways")
+    with pytest.raises(asbuilt.InvalidInputError, match="axis"):
+        asbuilt.inspect(box, pts, mode="axis")
+    with pytest.raises(asbuilt.InvalidInputError, match="face number"):
+        asbuilt.inspect(box, pts, face_tolerances={0: 0.1})
+    with pytest.raises(asbuilt.InvalidInputError, match="pose"):
+        asbuilt.inspect(box, pts, pose=np.diag([2.0, 1, 1, 1]))
+    with pytest.raises(asbuilt.InvalidInputError, match="scale"):
+        asbuilt.inspect(box, pts, tol=0.1, range=(-0.05, 0.05))
+    with pytest.raises(asbuilt.InvalidInputError, match=r"shape \(N, 3\)"):
+        asbuilt.inspect(box, np.zeros((3, 2)))
+    with pytest.raises(OSError):
+        asbuilt.inspect(tmp_path / "missing.step", pts)
