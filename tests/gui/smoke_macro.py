@@ -97,7 +97,54 @@ def main():
     png = os.path.join(OUT, "smoke.png")
     view.saveImage(png, 800, 600, "White")
     result["png"] = png
+    deviation_map()
     result["ok"] = True
+
+
+def deviation_map():
+    """The Deviation map command on the real pawn: coloured scan, legend, task panel."""
+    import numpy as np
+    from PySide import QtGui
+    import Part
+
+    from asbuilt_fc.commands.deviation import CommandDeviation, TaskDeviation
+    from asbuilt_fc.objects import scan as scan_obj
+
+    doc = FreeCAD.newDocument("Dev")
+    doc.UndoMode = 1
+    design = doc.addObject("Part::Feature", "Pawn")
+    design.Shape = Part.read(os.environ["ASBUILT_SMOKE_PAWN_STEP"])
+    s = scan_obj.make_scan(SCAN, doc, units="mm")
+    g = json.load(open(os.environ["ASBUILT_SMOKE_PAWN_POSE"]))
+    u, _, vt = np.linalg.svd(np.array(g["obj_rotation"]))
+    rot = u @ vt
+    t = -1000.0 * rot @ np.array(g["obj_translation"])
+    s.Display.Placement = FreeCAD.Placement(FreeCAD.Matrix(*rot[0], t[0], *rot[1], t[1], *rot[2], t[2], 0, 0, 0, 1))
+    doc.recompute()
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(design)
+    FreeCADGui.Selection.addSelection(s)
+    result["deviation_active"] = bool(FreeCADGui.Command.get("AsBuilt_Deviation").isActive()) \
+        if hasattr(FreeCADGui, "Command") else None
+    obj = CommandDeviation().run(design, s, tol=0.1)
+    result["deviation_points"] = obj.PointCount if obj else 0
+    result["deviation_passed"] = bool(obj.Passed) if obj else None
+    result["undo_names_dev"] = list(doc.UndoNames)
+    panel = TaskDeviation(obj)
+    FreeCADGui.Control.showDialog(panel)
+    result["panel_rows"] = panel.table.rowCount()
+    panel.table.selectRow(0)
+    sel = FreeCADGui.Selection.getSelectionEx()
+    result["row_selects_face"] = [x.SubElementNames for x in sel if x.Object == design]
+    view = FreeCADGui.activeDocument().activeView()
+    view.viewIsometric()
+    view.fitAll()
+    for _ in range(5):
+        QtGui.QApplication.processEvents()
+    png = os.path.join(OUT, "deviation.png")
+    view.saveImage(png, 800, 600, "White")
+    result["deviation_png"] = png
+    FreeCADGui.Control.closeDialog()
 
 
 try:

@@ -30,6 +30,8 @@ def test_gui_smoke(tmp_path):
         ASBUILT_SMOKE_SCAN=str(scan),
         ASBUILT_SMOKE_STEP=str(step),
         ASBUILT_SMOKE_WB=str(WB),
+        ASBUILT_SMOKE_PAWN_STEP=str(DATA / "scanner_sim_pawn" / "PawnTargetv6.step"),
+        ASBUILT_SMOKE_PAWN_POSE=str(DATA / "scanner_sim_pawn" / "pawn_geometry.json"),
         QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
         QT_QPA_PLATFORM="xcb",
         PYTHONPATH=str(WB),
@@ -65,3 +67,24 @@ def test_gui_smoke(tmp_path):
                 drawn += 1
     # The part and the scan cover a good share of the fitted view.
     assert drawn / total > 0.03, f"only {drawn}/{total} non-background pixels in {res['png']}"
+
+
+    # Deviation map: the command ran in one undo step, the panel lists faces and selects them,
+    # and the picture shows the colour map (saturated yellow/red points: the band is 0.22 mm
+    # proud of a ±0.1 tolerance) and the legend's red and blue boxes at the right.
+    assert res["deviation_points"] == 204162 and res["deviation_passed"] is False
+    assert "AsBuilt: deviation map" in res["undo_names_dev"]
+    assert res["panel_rows"] >= 1 and res["row_selects_face"] and res["row_selects_face"][0][0].startswith("Face")
+    img = QtGui.QImage(res["deviation_png"])
+    warm = legend_red = legend_blue = 0
+    for y in range(0, img.height(), 2):
+        for x in range(0, img.width(), 2):
+            c = img.pixelColor(x, y)
+            r, g, b = c.red(), c.green(), c.blue()
+            if r > 200 and b < 80 and (g > 150 or g < 60) and x < 0.8 * img.width():
+                warm += 1
+            if x > 0.8 * img.width():
+                legend_red += r > 200 and g < 60 and b < 60  # noqa: E501
+                legend_blue += b > 200 and r < 60 and g < 80
+    assert warm > 200, f"colour map: only {warm} warm pixels in {res['deviation_png']}"
+    assert legend_red > 20 and legend_blue > 20, f"legend: red {legend_red}, blue {legend_blue} px"

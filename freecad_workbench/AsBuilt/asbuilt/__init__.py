@@ -372,7 +372,8 @@ def _tolerance(t):
 
 def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose=None, units=None,
             max_distance=10.0, mode="shortest", axis=None, scale="banded", range=None, bands=5,
-            mesh_deflection=0.1, report=None, overwrite=False, csv=True, progress=None):
+            mesh_deflection=0.1, report=None, overwrite=False, csv=True, title=None, inputs=None,
+            progress=None):
     """Deviation of a scan from its design: exact signed distance of every point to the
     trimmed design faces, statistics per face and overall, verdict, colours, and optionally
     the report folder (HTML, JSON, CSV, PLY; as ``asbuilt inspect --report``).
@@ -388,6 +389,9 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
     :param mode: ``"shortest"``, ``"normal"`` (component along the face normal) or ``"axis"``
         (component along ``axis``).
     :param scale: ``"banded"`` or ``"continuous"``; ``range`` (lo, hi) mm, ``bands`` per side.
+    :param report: folder for the report (``overwrite`` an existing one; ``csv`` for
+        points.csv); ``title`` and ``inputs`` ([(role, path)] of files to hash, besides the
+        design and scan paths given) go into its provenance.
     :returns: dict: ``distance`` (N,), ``face`` (N,) (MapShapes index, −1 no data),
         ``foot`` (N, 3), ``uv`` (N, 2), ``location`` (N,) (0 none, 1 face, 2 edge, 3 vertex),
         ``within`` (N,) bool, ``colors`` (N, 3) uint8, ``summary`` (statistics: ``overall``,
@@ -397,8 +401,8 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
     """
     import numpy as np
 
-    inputs = []
-    if isinstance(design, (str, os.PathLike)) and not str(design).lstrip().startswith("DBRep_"):
+    extra_inputs, inputs = inputs, []
+    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
         inputs.append(("design", str(design)))
         brep = read_shape_brep(str(design))
     else:
@@ -444,9 +448,10 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
                        "range": None if range is None else [float(v) for v in range]}
     report_json = None
     if report is not None:
+        files = list(inputs) + [(str(role), str(path)) for role, path in (extra_inputs or [])]
         report_json = _json.dumps({
-            "title": os.path.basename(str(design)) if inputs and inputs[0][0] == "design" else "design",
-            "inputs": inputs,
+            "title": title or (os.path.basename(str(design)) if inputs and inputs[0][0] == "design" else "design"),
+            "inputs": files,
             "params": {"overwrite": bool(overwrite), "csv": bool(csv)},
         })
     r = _native.inspect(brep, pts, [float(v) for v in shift], _json.dumps(params),

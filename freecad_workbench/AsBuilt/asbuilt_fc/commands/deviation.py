@@ -1,0 +1,166 @@
+"""Deviation map: select a design (Part object) and an AsBuilt scan; the exact deviations are
+measured on a worker thread and added as an ``AsBuilt::Deviation`` with a coloured display, a
+colour-bar legend in the 3D view, and a task panel with the per-face table (selecting a row
+highlights the face) and Export report. One undo step; Cancel leaves the document as it was.
+"""
+import json
+import os
+
+import FreeCAD
+import FreeCADGui
+
+import asbuilt
+import asbuilt_fc
+from asbuilt_fc.objects import deviation as dev_obj
+from asbuilt_fc.objects import scan as scan_obj
+from . import worker
+
+__title__ = "Deviation map"
+__doc__ = ("Colour the selected scan by its exact signed distance to the selected design, with "
+           "statistics per face, a verdict against the tolerance and an HTML/JSON/CSV report")
+
+
+def _selection():
+    sel = FreeCADGui.Selection.getSelection()
+    scans = [o for o in sel if scan_obj.is_scan(o)]
+    designs = [o for o in sel if not scan_obj.is_scan(o) and hasattr(o, "Shape") and not o.Shape.isNull()
+               and o.Shape.Faces]
+    return designs, scans
+
+
+class CommandDeviation:
+    def GetResources(self):
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_Deviation"), "MenuText": __title__, "ToolTip": __doc__}
+
+    def IsActive(self):
+        if FreeCAD.ActiveDocument is None:
+            return False
+        designs, scans = _selection()
+        return bool(designs) and bool(scans)
+
+    def Activated(self):
+        designs, scans = _selection()
+        obj = self.run(designs[0], scans[0])
+        if obj is not None:
+            FreeCADGui.Control.showDialog(TaskDeviation(obj))
+
+    def run(self, design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
+            scale="banded"):
+        """Measures and adds the deviation object; returns it, or None when cancelled or failed
+        (the error is shown, the document unchanged)."""
+        progress = asbuilt.Progress()
+        try:
+            up, lo = (tol, tol) if not isinstance(tol, (tuple, list)) else tol
+            ft = dev_obj.parse_face_tolerances(face_tolerances)
+            inputs = dev_obj.inputs_of(design, scan)
+            result = worker.run_with_progress(
+                f"Measuring {scan.Label} against {design.Label}",
+                lambda: dev_obj.compute(inputs, (up, lo), ft, max_distance, mode, scale, progress),
+                progress,
+            )
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            obj = dev_obj.make_deviation(design, scan, (up, lo), face_tolerances, max_distance, mode, scale,
+                                         result=result)
+            worker.record(
+                "from asbuilt_fc.objects import deviation\n"
+                f"deviation.make_deviation(App.ActiveDocument.getObject({design.Name!r}), "
+                f"App.ActiveDocument.getObject({scan.Name!r}), ({up!r}, {lo!r}), {face_tolerances!r}, "
+                f"{max_distance!r}, {mode!r}, {scale!r})"
+            )
+            if FreeCAD.GuiUp:
+                from asbuilt_fc.viewproviders.deviation import show_legend
+
+                show_legend(obj)
+            return obj
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: deviation map cancelled\n")
+        except Exception as e:
+            worker.show_error(__title__, e)
+        return None
+
+
+class TaskDeviation:
+    """Task panel: verdict, overall numbers, the per-face table and Export report."""
+
+    COLUMNS = ["Face", "Points", "Min", "Max", "Mean", "RMS", "P50", "Within %", "Tolerance", "Verdict"]
+
+    def __init__(self, obj):
+        from PySide import QtGui
+
+        self.obj = obj
+        s = json.loads(obj.Summary or "{}")
+        w = QtGui.QWidget()
+        w.setWindowTitle(__title__)
+        lay = QtGui.QVBoxLayout(w)
+        o = s.get("overall", {})
+        verdict = QtGui.QLabel(
+            f"<b style='font-size:16px;color:{'#2a9d3a' if obj.Passed else '#c62828'}'>"
+            f"{'PASS' if obj.Passed else 'FAIL'}</b> &nbsp; {o.get('count', 0)} points, "
+            f"{s.get('no_data', 0)} without data<br>median {o.get('p50', float('nan')):+.4f} mm, "
+            f"RMS {o.get('rms', float('nan')):.4f} mm, {100 * o.get('within_share', 0):.2f} % within")
+        lay.addWidget(verdict)
+        faces = [f for f in s.get("faces", []) if f["summary"]["count"] > 0]
+        self.table = QtGui.QTableWidget(len(faces), len(self.COLUMNS))
+        self.table.setHorizontalHeaderLabels(self.COLUMNS)
+        self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
+        self.table.setEditTriggers(QtGui.QAbstractItemView.NoEditTriggers)
+        self.faces = []
+        for row, f in enumerate(faces):
+            m, t = f["summary"], f["tolerance"]
+            tol = f"±{t['upper']}" if t["upper"] == t["lower"] else f"+{t['upper']}/-{t['lower']}"
+            cells = [f"Face{f['face'] + 1}", str(m["count"]), f"{m['min']:+.4f}", f"{m['max']:+.4f}",
+                     f"{m['mean']:+.4f}", f"{m['rms']:.4f}", f"{m['p50']:+.4f}",
+                     f"{100 * m['within_share']:.2f}", tol, "pass" if f["pass"] else "FAIL"]
+            for col, text in enumerate(cells):
+                item = QtGui.QTableWidgetItem(text)
+                if not f["pass"]:
+                    item.setBackground(QtGui.QColor(253, 236, 234))
+                self.table.setItem(row, col, item)
+            self.faces.append(f["face"])
+        self.table.resizeColumnsToContents()
+        self.table.itemSelectionChanged.connect(self.on_select)
+        lay.addWidget(self.table)
+        button = QtGui.QPushButton("Export report…")
+        button.clicked.connect(self.on_export)
+        lay.addWidget(button)
+        self.form = w
+
+    def selected_face(self):
+        rows = sorted(set(i.row() for i in self.table.selectedItems()))
+        return self.faces[rows[0]] if rows else None
+
+    def on_select(self):
+        face = self.selected_face()
+        FreeCADGui.Selection.clearSelection()
+        if face is not None and self.obj.Design is not None:
+            FreeCADGui.Selection.addSelection(self.obj.Design, f"Face{face + 1}")
+
+    def on_export(self, folder=None):
+        """Asks for a folder (unless given) and writes the report there; returns the files."""
+        if folder is None:
+            from PySide import QtGui
+
+            folder = QtGui.QFileDialog.getExistingDirectory(FreeCADGui.getMainWindow(), "Report folder")
+            if not folder:
+                return None
+        try:
+            files = dev_obj.export_report(self.obj, folder, overwrite=False)
+            FreeCAD.Console.PrintMessage(f"AsBuilt: report written to {os.path.join(folder, 'report.html')}\n")
+            return files
+        except Exception as e:
+            worker.show_error("Export report", e)
+        return None
+
+    def getStandardButtons(self):
+        from PySide import QtGui
+
+        return int(QtGui.QDialogButtonBox.Close)
+
+    def reject(self):
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Control.closeDialog()
+        return True
+
+
+FreeCADGui.addCommand("AsBuilt_Deviation", CommandDeviation())

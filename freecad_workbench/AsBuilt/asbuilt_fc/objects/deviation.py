@@ -1,0 +1,245 @@
+"""``AsBuilt::Deviation``: the deviation map of a scan against a design (Part) object.
+
+The object links the design and the scan and keeps what the inspection measured: the
+per-point results in full precision in an included binary PLY (``Results``: design-frame
+points with the scalars ``deviation`` and ``face``, and the map colours), the statistics as
+JSON (``Summary``), the verdict (``Passed``) and the colour scale (``Scale``, ``Legend``). A
+``Points::Feature`` (``Display``) shows the coloured points, decimated to ``DisplayLimit``.
+
+The scan is taken where the document shows it: its display's Placement (the global shift,
+plus any registration applied to it) maps the scan into the design frame.
+"""
+import json
+import os
+import tempfile
+
+import FreeCAD
+
+import asbuilt
+from . import scan as scan_obj
+from .base import BaseProxy, report_error, transaction
+
+
+class DeviationProxy(BaseProxy):
+    """Proxy of ``AsBuilt::Deviation`` (an ``App::FeaturePython``)."""
+
+    Type = "AsBuilt::Deviation"
+
+    def properties(self):
+        return [
+            ("App::PropertyLink", "Design", "Deviation", "Design shape (Part object)", None),
+            ("App::PropertyLink", "Scan", "Deviation", "AsBuilt scan measured against the design", None),
+            ("App::PropertyFloat", "TolUpper", "Tolerance", "Largest allowed deviation outside the material (mm)", 0.1),
+            ("App::PropertyFloat", "TolLower", "Tolerance", "Largest allowed deviation into the material (mm)", 0.1),
+            ("App::PropertyStringList", "FaceTolerances", "Tolerance",
+             "Per-face overrides: Face3=0.05 or Face3=+0.1/-0.02", None),
+            ("App::PropertyFloat", "MaxDistance", "Deviation", "Points farther than this are 'no data' (mm)", 10.0),
+            ("App::PropertyEnumeration", "Mode", "Deviation", "Deviation reported per point", None),
+            ("App::PropertyEnumeration", "ScaleKind", "Colour map", "Banded (green inside tolerance) or continuous", None),
+            ("App::PropertyFileIncluded", "Results", "Results",
+             "Per-point results, full precision (binary PLY: deviation, face, colours)", None),
+            ("App::PropertyString", "Summary", "Results", "Statistics per face and overall (JSON)", ""),
+            ("App::PropertyString", "Scale", "Results", "Colour scale used (JSON)", ""),
+            ("App::PropertyString", "Legend", "Results", "Legend entries (JSON)", ""),
+            ("App::PropertyBool", "Passed", "Results", "Every face passes its tolerance", False),
+            ("App::PropertyInteger", "PointCount", "Results", "Points measured against the design", 0),
+            ("App::PropertyLink", "Display", "Display", "Points::Feature showing the coloured points", None),
+            ("App::PropertyInteger", "DisplayLimit", "Display", "Maximum number of displayed points",
+             scan_obj.DISPLAY_LIMIT),
+        ]
+
+    def ensure_properties(self, obj):
+        super().ensure_properties(obj)
+        if not obj.Mode:
+            obj.Mode = ["shortest", "normal"]
+        if not obj.ScaleKind:
+            obj.ScaleKind = ["banded", "continuous"]
+        for prop in ("Summary", "Scale", "Legend", "Passed", "PointCount"):
+            obj.setEditorMode(prop, 1)
+
+    def execute(self, obj):
+        try:
+            if not obj.Results or not os.path.isfile(obj.Results):
+                raise asbuilt.AsBuiltError("the included results file is missing")
+        except Exception as e:
+            report_error(obj, e)
+            raise
+
+
+def is_deviation(obj):
+    """True for an ``AsBuilt::Deviation`` object."""
+    return getattr(getattr(obj, "Proxy", None), "Type", None) == DeviationProxy.Type
+
+
+def scan_pose(scan):
+    """4x4 (row-major, mm) mapping the scan's source coordinates into the document frame: its
+    display's Placement (shift + any registration) after removing the shift from the points."""
+    import numpy as np
+
+    m = scan.Display.Placement.toMatrix() if scan.Display is not None else FreeCAD.Matrix()
+    a = np.array([[m.A11, m.A12, m.A13, m.A14], [m.A21, m.A22, m.A23, m.A24],
+                  [m.A31, m.A32, m.A33, m.A34], [0.0, 0.0, 0.0, 1.0]])
+    s = scan.GlobalShift
+    unshift = np.eye(4)
+    unshift[:3, 3] = [-s.x, -s.y, -s.z]
+    return a @ unshift
+
+
+def parse_face_tolerances(items):
+    """``["Face3=0.05", "Face4=+0.1/-0.02"]`` → {3: 0.05, 4: (0.1, 0.02)} for :func:`asbuilt.inspect`."""
+    out = {}
+    for item in items or []:
+        face, sep, tol = str(item).partition("=")
+        if not sep:
+            raise asbuilt.InvalidInputError(f"face tolerance {item!r}: expected Face3=0.05 or Face3=+0.1/-0.02")
+        up, slash, lo = tol.partition("/")
+        try:
+            value = (float(up), abs(float(lo))) if slash else abs(float(up))
+            n = int(face.strip().replace("Face", ""))
+        except ValueError:
+            raise asbuilt.InvalidInputError(f"face tolerance {item!r}: expected Face3=0.05 or Face3=+0.1/-0.02")
+        out[n] = value
+    return out
+
+
+def inputs_of(design, scan):
+    """What a worker thread needs: ``(brep, cloud source, pose)``, read on the GUI thread."""
+    if not hasattr(design, "Shape") or design.Shape.isNull():
+        raise asbuilt.InvalidInputError(f"{getattr(design, 'Label', design)} has no shape")
+    if not scan_obj.is_scan(scan):
+        raise asbuilt.InvalidInputError(f"{getattr(scan, 'Label', scan)} is not an AsBuilt scan")
+    from .clean import source_of
+
+    return design.Shape.exportBrepToString(), source_of(scan), scan_pose(scan)
+
+
+def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mode="shortest",
+            scale="banded", progress=None):
+    """Runs the inspection; no document access (safe on a worker thread). Returns the dict of
+    :func:`asbuilt.inspect` plus ``points`` (design frame)."""
+    import numpy as np
+
+    from .clean import read_source
+
+    brep, source, pose = inputs
+    cloud = read_source(source)
+    r = asbuilt.inspect(brep, cloud, tol=tol, face_tolerances=face_tolerances, pose=pose,
+                        max_distance=max_distance, mode=mode, scale=scale, progress=progress)
+    p = cloud["points"] + np.asarray(cloud["shift"])
+    r["points"] = p @ pose[:3, :3].T + pose[:3, 3]
+    return r
+
+
+def _write_display(path, pts, colors):
+    scan_obj._write_display_ply(path, pts, colors)
+
+
+def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
+                   scale="banded", doc=None, result=None, display_limit=scan_obj.DISPLAY_LIMIT):
+    """Adds the deviation map of ``scan`` against ``design`` to the document.
+
+    One transaction ``"AsBuilt: deviation map"``; on any error the document is left as it
+    was. ``result`` may be a :func:`compute` result already made (on a worker thread).
+
+    :param tol: ``0.1`` or ``(upper, lower)`` (mm).
+    :param face_tolerances: {face number: tol}, FreeCAD numbering, or strings ``Face3=0.05``.
+    :returns: the ``AsBuilt::Deviation`` object.
+    """
+    import numpy as np
+    import Points
+
+    doc = doc or scan.Document
+    up, lo = (tol, tol) if not isinstance(tol, (tuple, list)) else (tol[0], abs(tol[1]))
+    ft_list = face_tolerances if isinstance(face_tolerances, list) else [
+        f"Face{k}={v if not isinstance(v, (tuple, list)) else f'+{v[0]}/-{abs(v[1])}'}"
+        for k, v in (face_tolerances or {}).items()]
+    ft = parse_face_tolerances(ft_list)
+    if result is None:
+        result = compute(inputs_of(design, scan), (up, lo), ft, max_distance, mode, scale)
+    pts = result["points"]
+    colors = result["colors"]
+    idx = scan_obj.display_indices(len(pts), display_limit)
+    pts_d, colors_d = (pts, colors) if idx is None else (pts[idx], colors[idx])
+    summary = result["summary"]
+    created = []
+    with tempfile.TemporaryDirectory(prefix="asbuilt_") as tmp:
+        full = os.path.join(tmp, "deviation.ply")
+        face = result["face"].astype(np.float64)
+        asbuilt.write_cloud(full, pts, colors=colors,
+                            scalars={"deviation": result["distance"], "face": face})
+        disp_path = os.path.join(tmp, "deviation_display.ply")
+        _write_display(disp_path, pts_d, colors_d)
+        try:
+            with transaction(doc, "AsBuilt: deviation map"):
+                before = set(o.Name for o in doc.Objects)
+                Points.insert(disp_path, doc.Name)
+                new = [o for o in doc.Objects if o.Name not in before]
+                created += new
+                if len(new) != 1:
+                    raise asbuilt.AsBuiltError(f"Points.insert created {len(new)} objects, expected 1")
+                disp = new[0]
+                disp.Label = f"{scan.Label} deviation (display)"
+                obj = doc.addObject("App::FeaturePython", "Deviation")
+                created.append(obj)
+                DeviationProxy(obj)
+                obj.Label = f"{scan.Label} vs {design.Label}"
+                obj.Design = design
+                obj.Scan = scan
+                obj.TolUpper, obj.TolLower = float(up), float(lo)
+                obj.FaceTolerances = ft_list
+                obj.MaxDistance = float(max_distance)
+                obj.Mode = mode
+                obj.ScaleKind = scale
+                obj.Results = full
+                obj.Summary = json.dumps(summary)
+                obj.Scale = json.dumps(result["scale"])
+                obj.Legend = json.dumps(result["legend"])
+                obj.Passed = bool(summary["pass"])
+                obj.PointCount = int(len(pts))
+                obj.Display = disp
+                obj.DisplayLimit = int(display_limit)
+                if FreeCAD.GuiUp:
+                    from asbuilt_fc.viewproviders.deviation import ViewProviderDeviation
+
+                    ViewProviderDeviation(obj.ViewObject)
+                    if "Color" in disp.ViewObject.listDisplayModes():
+                        disp.ViewObject.DisplayMode = "Color"
+                    if scan.Display is not None:
+                        scan.Display.ViewObject.Visibility = False
+                obj.recompute()
+                if not obj.isValid():
+                    raise asbuilt.AsBuiltError(obj.getStatusString())
+        except BaseException:
+            scan_obj._remove_leftovers(doc, created)
+            raise
+    o = summary["overall"]
+    FreeCAD.Console.PrintMessage(
+        f"AsBuilt: {obj.Label}: {'PASS' if obj.Passed else 'FAIL'}; {o['count']} points, "
+        f"median {o['p50']:+.4f} mm, RMS {o['rms']:.4f} mm, {100 * o['within_share']:.2f} % within\n")
+    return obj
+
+
+def load_results(obj):
+    """The per-point results of a deviation object: dict ``points`` (design frame),
+    ``distance``, ``face`` (int, −1 no data), ``colors``."""
+    import numpy as np
+
+    c = asbuilt.read_cloud(obj.Results, units="mm", global_shift=(0.0, 0.0, 0.0))
+    return {"points": c["points"], "distance": c["scalars"]["deviation"],
+            "face": np.asarray(c["scalars"]["face"]).astype(np.int64), "colors": c["colors"]}
+
+
+def export_report(obj, folder, overwrite=False):
+    """Writes the report folder (HTML, JSON, CSV, PLY, pictures) for a deviation object by
+    measuring again with its settings (the numbers are deterministic). Returns the files."""
+    from .clean import read_source
+
+    brep, source, pose = inputs_of(obj.Design, obj.Scan)
+    cloud = read_source(source)
+    ft = parse_face_tolerances(obj.FaceTolerances)
+    src = obj.Scan.SourceFile
+    inputs = [("scan", src)] if src and os.path.isfile(src) else []
+    r = asbuilt.inspect(brep, cloud, tol=(obj.TolUpper, obj.TolLower), face_tolerances=ft, pose=pose,
+                        max_distance=obj.MaxDistance, mode=obj.Mode, scale=obj.ScaleKind,
+                        report=folder, overwrite=overwrite, title=obj.Label, inputs=inputs)
+    return r["report"]
