@@ -78,3 +78,18 @@ def test_inspect_errors(tmp_path):
         asbuilt.inspect(box, np.zeros((3, 2)))
     with pytest.raises(OSError):
         asbuilt.inspect(tmp_path / "missing.step", pts)
+
+
+def test_modeling_error_both_ways():
+    box = Part.makeBox(10, 10, 10)
+    g = np.mgrid[0:10:201j, 0:10:201j].reshape(2, -1).T  # 0.05 mm grid over the top face
+    pts = np.column_stack([g, np.full(len(g), 10.2)])
+    m = asbuilt.modeling_error(box, pts, max_distance=1.0, sample_spacing=0.5)
+    assert abs(m["scan_to_model"]["max"] - 0.2) < 1e-9 and m["scan_to_model"]["count"] == len(pts)
+    # Top-face nodes lie under the grid; the side faces' top rows are 0.2 mm off too; the rest
+    # of the box is not covered.
+    assert 0.2 - 1e-9 < m["model_to_scan"]["max"] < 1.0
+    covered = [f for f in m["faces"] if f["matched"]]
+    assert 1 <= len(covered) <= 5
+    with pytest.raises(asbuilt.InvalidInputError, match="mesh_deflection"):
+        asbuilt.modeling_error(box, pts, sample_spacing=0)

@@ -54,6 +54,7 @@ __all__ = [
     "roundtrip_brep",
     "design_summary",
     "inspect",
+    "modeling_error",
     "CLOUD_EXTENSIONS",
 ]
 
@@ -470,6 +471,40 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
         "report": None if r["report_json"] is None else _json.loads(r["report_json"]),
         "warnings": warnings + list(r["warnings"]),
     }
+
+
+def modeling_error(design, scan, *, pose=None, units=None, max_distance=10.0, sample_spacing=0.1,
+                   progress=None):
+    """Modeling error both ways between a shape and a cloud (seed 001): the shape's
+    tessellation nodes (``sample_spacing`` = its deflection, mm) matched with their nearest
+    scan point (``model_to_scan``; its ``max`` is the paper's modeling error), and the scan
+    points' exact distance to the shape (``scan_to_model``). Samples or points farther than
+    ``max_distance`` count as not covered. Meant for a fitted as-built model against its scan.
+
+    ``design`` and ``scan`` as for :func:`inspect`. Returns a dict with ``model_to_scan``,
+    ``scan_to_model`` (``count``, ``max``, ``mean``, ``rms``, ``p95``) and ``faces``.
+    """
+    import numpy as np
+
+    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
+        brep = read_shape_brep(str(design))
+    else:
+        brep = _brep_text(design)
+    if isinstance(scan, (str, os.PathLike)):
+        c = read_cloud(str(scan), units=units)
+        pts, shift = c["points"], c["shift"]
+    elif isinstance(scan, dict):
+        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
+    else:
+        pts, shift = scan, (0.0, 0.0, 0.0)
+    params = {"deviation": {"max_distance": float(max_distance)}, "mesh_deflection": float(sample_spacing)}
+    if pose is not None:
+        m = np.asarray(pose, dtype=np.float64).reshape(-1)
+        if m.size != 16:
+            raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
+        params["pose"] = [float(v) for v in m]
+    return _json.loads(_native.modeling_error(brep, _points_array(pts, "scan"), [float(v) for v in shift],
+                                              _json.dumps(params), progress))
 
 
 def _brep_text(brep):

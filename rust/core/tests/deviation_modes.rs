@@ -1,12 +1,13 @@
-//! The deviation modes on a plane face whose truth is known by hand: shortest distance, normal
-//! component, and the component along a fixed axis, inside the face and beyond its edge.
-use asbuilt_core::deviation::{deviation, DeviationMode, DeviationParams, Location};
+//! The deviation modes and the modeling error on a plane face whose truth is known by hand:
+//! shortest distance, normal component, component along a fixed axis (inside the face and
+//! beyond its edge), and model → scan distances from the face's tessellation nodes.
+use asbuilt_core::deviation::{deviation, modeling_error, DeviationMode, DeviationParams, Location};
 use asbuilt_core::design::*;
 use asbuilt_core::nurbs::BSplineSurface;
 use nalgebra::{Point2, Point3};
 
-/// The square 0 ≤ x, y ≤ 10 of the plane z = 0, outward normal +z.
-fn square() -> Design {
+/// The square 0 ≤ x, y ≤ 10 of the plane z = 0, outward normal +z, meshed by `n` × `n` cells.
+fn square_meshed(n: usize) -> Design {
     let s = BSplineSurface::new(
         1,
         1,
@@ -18,11 +19,14 @@ fn square() -> Design {
         vec![],
     )
     .unwrap();
-    let mesh = Tessellation {
-        vertices: s.poles.clone(),
-        uv: vec![Point2::new(0.0, 0.0), Point2::new(0.0, 10.0), Point2::new(10.0, 0.0), Point2::new(10.0, 10.0)],
-        triangles: vec![[0, 2, 3], [0, 3, 1]],
-    };
+    let h = 10.0 / n as f64;
+    let uv: Vec<Point2<f64>> =
+        (0..=n).flat_map(|i| (0..=n).map(move |j| Point2::new(i as f64 * h, j as f64 * h))).collect();
+    let id = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+    let triangles = (0..n)
+        .flat_map(|i| (0..n).flat_map(move |j| [[id(i, j), id(i + 1, j), id(i + 1, j + 1)], [id(i, j), id(i + 1, j + 1), id(i, j + 1)]]))
+        .collect();
+    let mesh = Tessellation { vertices: uv.iter().map(|q| Point3::new(q.x, q.y, 0.0)).collect(), uv, triangles };
     let face = DesignFace {
         id: 0,
         kind: SurfaceKind::BSpline,
@@ -36,6 +40,26 @@ fn square() -> Design {
         mesh: Some(mesh),
     };
     Design { faces: vec![face], ..Default::default() }
+}
+
+fn square() -> Design {
+    square_meshed(1)
+}
+
+#[test]
+fn modeling_error_both_ways_on_an_offset_grid() {
+    let d = square_meshed(10); // nodes every 1 mm
+    // The scan: a 0.05 mm grid 0.1 mm above the left half (x ≤ 5) only.
+    let pts: Vec<Point3<f64>> =
+        (0..=100).flat_map(|i| (0..=200).map(move |j| Point3::new(i as f64 * 0.05, j as f64 * 0.05, 0.1))).collect();
+    let p = DeviationParams { max_distance: 0.5, ..Default::default() };
+    let e = modeling_error(&d, &pts, &p, &Default::default()).unwrap();
+    // Nodes on the covered half sit right under a scan point: 0.1 mm each; the rest is unmatched.
+    assert_eq!((e.faces[0].samples, e.faces[0].matched), (121, 66));
+    assert!((e.model_to_scan.max - 0.1).abs() < 1e-12 && (e.model_to_scan.mean - 0.1).abs() < 1e-12);
+    assert_eq!(e.scan_to_model.count, pts.len());
+    assert!((e.scan_to_model.max - 0.1).abs() < 1e-12 && (e.scan_to_model.rms - 0.1).abs() < 1e-12);
+    assert!(modeling_error(&d, &[], &p, &Default::default()).is_err());
 }
 
 #[test]

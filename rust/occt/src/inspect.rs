@@ -5,7 +5,9 @@ use std::path::Path;
 
 use asbuilt_core::cloud::{PointCloud, SourceUnits};
 use asbuilt_core::design::Design;
-use asbuilt_core::deviation::{self, DeviationParams, DeviationStats, PointDeviations, StatsParams, Tolerance};
+use asbuilt_core::deviation::{
+    self, DeviationParams, DeviationStats, ModelingError, PointDeviations, StatsParams, Tolerance,
+};
 use asbuilt_core::io::{read_cloud, ReadParams};
 use asbuilt_core::report::{ColorScale, ScaleKind};
 use asbuilt_core::Progress;
@@ -151,6 +153,32 @@ pub fn inspect(
     let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;
     let scale = params.scale.resolve(&deviations.distance, params.stats.tolerance)?;
     Ok(Inspection { design, points, deviations, stats, scale, warnings: Vec::new() })
+}
+
+/// Modeling error both ways (see [`asbuilt_core::deviation::modeling_error`]) of `shape` against
+/// `cloud`, with `params`' pose, search distance and mesh deflection (the sample spacing of
+/// the model → scan direction).
+///
+/// # Errors
+/// As [`inspect`].
+pub fn modeling_error(
+    shape: &Shape,
+    cloud: &PointCloud,
+    params: &InspectParams,
+    progress: &Progress,
+) -> Result<ModelingError, InspectError> {
+    let pose = params
+        .pose
+        .as_ref()
+        .map(asbuilt_core::transform::from_row_major)
+        .transpose()
+        .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
+    if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
+        return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
+    }
+    let design = export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
+    let points = design_frame_points(cloud, pose.as_ref());
+    Ok(deviation::modeling_error(&design, &points, &params.deviation, progress)?)
 }
 
 /// Reads the design (STEP/IGES/BREP) and the scan (any cloud format) and inspects them.

@@ -111,3 +111,29 @@ pub fn inspect<'py>(
     d.set_item("warnings", r.warnings)?;
     Ok(d)
 }
+
+/// Modeling error both ways of the BREP `brep` against `points` ((N, 3) mm, source frame less
+/// `shift`), with `params_json` (an `InspectParams`: pose, deviation.max_distance,
+/// mesh_deflection = sample spacing). Returns the `ModelingError` as JSON.
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json, progress=None))]
+pub fn modeling_error<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<String> {
+    let pts = rows3("points", &points, None)?;
+    let params: InspectParams =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("parameters: {e}")))?;
+    let progress = shared(progress);
+    run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
+        cloud.global_shift = Vector3::from(shift);
+        let m = asbuilt_occt::modeling_error(&shape, &cloud, &params, &progress)?;
+        serde_json::to_string(&m).map_err(|e| Failure::Internal(e.to_string()))
+    })
+}

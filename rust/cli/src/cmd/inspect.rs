@@ -63,6 +63,10 @@ pub struct InspectArgs {
     /// Leave out points.csv (one row per point; large for big scans).
     #[arg(long)]
     pub no_csv: bool,
+    /// Also measure the modeling error both ways (design tessellation nodes → nearest scan
+    /// point, and scan → design), as for a fitted as-built model against its scan.
+    #[arg(long)]
+    pub modeling_error: bool,
 }
 
 fn parse_tol(s: &str) -> Result<Tolerance, String> {
@@ -147,6 +151,12 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         "rms": r.stats.overall.rms, "p50": r.stats.overall.p50,
         "faces_failed": r.stats.faces.iter().filter(|f| !f.pass).map(|f| f.face + 1).collect::<Vec<_>>(),
     });
+    if args.modeling_error {
+        let shape = asbuilt_occt::Shape::read(&args.design)?;
+        let loaded = asbuilt_core::io::read_cloud(&args.scan, &asbuilt_core::io::ReadParams { units: params.units, ..Default::default() })?;
+        let m = asbuilt_occt::modeling_error(&shape, &loaded.cloud, &params, &Progress::new())?;
+        out["modeling_error"] = serde_json::to_value(&m)?;
+    }
     if let Some(dir) = &args.report {
         let mut inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
         if let Some(p) = &args.pose {

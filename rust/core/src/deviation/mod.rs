@@ -21,9 +21,11 @@
 //!
 //! [`statistics`] gives per-face and overall count, min, max, mean, RMS, std, P5/P50/P95,
 //! share within tolerance (symmetric or +upper/−lower, per-face overrides), a histogram, the
-//! worst points and pass/fail.
+//! worst points and pass/fail. [`modeling_error`] measures both directions between a shape
+//! and a cloud (model samples → nearest point, points → exact surface).
 pub mod bvh;
 mod model;
+mod modeling;
 mod params;
 pub mod project;
 mod stage;
@@ -31,6 +33,7 @@ mod stats;
 pub mod trim;
 
 pub use model::{ClosestPoint, DeviationModel, Location};
+pub use modeling::{modeling_error, DistanceSummary, FaceModelingError, ModelingError};
 pub use params::{DeviationMode, DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
 pub use stage::{deviation, measure, PointDeviations, NO_FACE};
 pub use stats::{statistics, DeviationStats, FaceStats, Histogram, Summary, WorstPoint};
