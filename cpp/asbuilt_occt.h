@@ -49,5 +49,8 @@ rust::Vec<double> eval_exported_surface(const Shape &shape, uint32_t face,
                                         rust::Slice<const double> uv);
 rust::Vec<double> distance_to_original_surface(const Shape &shape, uint32_t face,
                                                rust::Slice<const double> points);
+rust::Vec<double> distance_to_shape(const Shape &shape, rust::Slice<const double> points);
+rust::Vec<int8_t> classify_on_face(const Shape &shape, uint32_t face, rust::Slice<const double> points,
+                                   double tolerance);
 
 }  // namespace asbuilt

@@ -8,6 +8,11 @@
 #include <GeomAPI_ProjectPointOnCurve.hxx>
 #include <ShapeAnalysis_Surface.hxx>
 #include <Extrema_ExtPS.hxx>
+#include <BRepBuilderAPI_MakeVertex.hxx>
+#include <BRepExtrema_DistShapeShape.hxx>
+#include <BRepClass_FaceClassifier.hxx>
+#include <BRep_Builder.hxx>
+#include <TopoDS_Compound.hxx>
 #include <GeomAdaptor_Surface.hxx>
 #include <cmath>
 #include <memory>
@@ -145,6 +150,47 @@ rust::Vec<double> distance_to_original_surface(const Shape &shape, uint32_t face
   for (size_t k = 0; k + 2 < points.size(); k += 3) {
     sas.ValueOfUV(gp_Pnt(points[k], points[k + 1], points[k + 2]), 1e-12);
     out.push_back(sas.Gap());
+  }
+  return out;
+}
+
+rust::Vec<double> distance_to_shape(const Shape &shape, rust::Slice<const double> points) {
+  // The faces only (a compound, not the solid): the distance to the boundary, also for points
+  // inside the material.
+  TopoDS_Compound faces;
+  BRep_Builder builder;
+  builder.MakeCompound(faces);
+  for (TopExp_Explorer ex(shape.shape, TopAbs_FACE); ex.More(); ex.Next()) builder.Add(faces, ex.Current());
+  rust::Vec<double> out;
+  for (size_t k = 0; k + 2 < points.size(); k += 3) {
+    TopoDS_Vertex v = BRepBuilderAPI_MakeVertex(gp_Pnt(points[k], points[k + 1], points[k + 2]));
+    BRepExtrema_DistShapeShape dss(v, faces, Extrema_ExtFlag_MIN);
+    double d = -1.0, tol = 0.0;
+    if (dss.IsDone() && dss.NbSolution() > 0) {
+      d = dss.Value();
+      const TopoDS_Shape &support = dss.SupportOnShape2(1);
+      switch (support.ShapeType()) {
+        case TopAbs_VERTEX: tol = BRep_Tool::Tolerance(TopoDS::Vertex(support)); break;
+        case TopAbs_EDGE: tol = BRep_Tool::Tolerance(TopoDS::Edge(support)); break;
+        case TopAbs_FACE: tol = BRep_Tool::Tolerance(TopoDS::Face(support)); break;
+        default: break;
+      }
+    }
+    out.push_back(d);
+    out.push_back(tol);
+  }
+  return out;
+}
+
+rust::Vec<int8_t> classify_on_face(const Shape &shape, uint32_t face, rust::Slice<const double> points,
+                                   double tolerance) {
+  TopTools_IndexedMapOfShape faces;
+  TopoDS_Face F = face_at(shape.shape, face, faces);
+  rust::Vec<int8_t> out;
+  for (size_t k = 0; k + 2 < points.size(); k += 3) {
+    BRepClass_FaceClassifier c(F, gp_Pnt(points[k], points[k + 1], points[k + 2]), tolerance);
+    TopAbs_State st = c.State();
+    out.push_back(st == TopAbs_IN ? 0 : st == TopAbs_ON ? 1 : st == TopAbs_OUT ? 2 : 3);
   }
   return out;
 }

@@ -219,5 +219,12 @@ pub(crate) mod ffi {
         /// Distance from each xyz triple of `points` to the original (unconverted) surface of
         /// face `face` (one number per point).
         fn distance_to_original_surface(shape: &Shape, face: u32, points: &[f64]) -> Result<Vec<f64>>;
+        /// `BRepExtrema_DistShapeShape` from each xyz triple of `points` to the shape's faces:
+        /// `(distance, tolerance of the supporting vertex/edge/face)` per point, distance −1
+        /// when OCCT finds no solution.
+        fn distance_to_shape(shape: &Shape, points: &[f64]) -> Result<Vec<f64>>;
+        /// `BRepClass_FaceClassifier` of each xyz point (projected on the face's surface)
+        /// against the trimmed face `face`: 0 in, 1 on (within `tolerance`), 2 out, 3 unknown.
+        fn classify_on_face(shape: &Shape, face: u32, points: &[f64], tolerance: f64) -> Result<Vec<i8>>;
     }
 }

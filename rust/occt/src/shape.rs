@@ -182,6 +182,27 @@ impl Shape {
             .map_err(|e| OcctError::from_cxx("eval exported surface", e))
     }
 
+    /// OCCT's own distance (`BRepExtrema_DistShapeShape`) from each xyz point to the shape's
+    /// faces, with the tolerance of the sub-shape it lands on: `(distance, tolerance)` per
+    /// point, `None` where OCCT finds no solution. One OCCT query per point: a reference, slow.
+    pub fn extrema_distances(&self, points: &[f64]) -> Result<Vec<Option<(f64, f64)>>> {
+        let v = ffi::distance_to_shape(self.raw(), points).map_err(|e| OcctError::from_cxx("BRepExtrema distance", e))?;
+        Ok(v.chunks(2).map(|c| (c[0] >= 0.0).then_some((c[0], c[1]))).collect())
+    }
+
+    /// Whether each xyz point (projected on the surface) lies in the trimmed face `face`, by
+    /// OCCT's `BRepClass_FaceClassifier`: `Some(true)` in or on (within `tolerance`, mm),
+    /// `Some(false)` out, `None` unknown. A reference for tests.
+    pub fn face_contains_points(&self, face: u32, points: &[f64], tolerance: f64) -> Result<Vec<Option<bool>>> {
+        let v = ffi::classify_on_face(self.raw(), face, points, tolerance)
+            .map_err(|e| OcctError::from_cxx("classify on face", e))?;
+        Ok(v.into_iter().map(|s| match s {
+            0 | 1 => Some(true),
+            2 => Some(false),
+            _ => None,
+        }).collect())
+    }
+
     /// Distance of each xyz point to the original (unconverted) surface of face `face`.
     pub fn distance_to_original_surface(&self, face: u32, points: &[f64]) -> Result<Vec<f64>> {
         ffi::distance_to_original_surface(self.raw(), face, points)
