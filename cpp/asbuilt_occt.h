@@ -50,6 +50,7 @@ rust::Vec<double> eval_exported_surface(const Shape &shape, uint32_t face,
 rust::Vec<double> distance_to_original_surface(const Shape &shape, uint32_t face,
                                                rust::Slice<const double> points);
 rust::Vec<double> distance_to_shape(const Shape &shape, rust::Slice<const double> points);
+rust::Vec<double> section_polylines(const Shape &shape, rust::Slice<const double> plane, double deflection);
 rust::Vec<int8_t> classify_on_face(const Shape &shape, uint32_t face, rust::Slice<const double> points,
                                    double tolerance);
 

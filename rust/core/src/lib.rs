@@ -14,6 +14,7 @@ pub mod io;
 pub mod nurbs;
 pub mod progress;
 pub mod report;
+pub mod section;
 pub mod transform;
 pub mod cloud;
 pub mod clean;

@@ -223,6 +223,10 @@ pub(crate) mod ffi {
         /// `(distance, tolerance of the supporting vertex/edge/face)` per point, distance −1
         /// when OCCT finds no solution.
         fn distance_to_shape(shape: &Shape, points: &[f64]) -> Result<Vec<f64>>;
+        /// Section of the shape by the plane `[ox, oy, oz, nx, ny, nz]`: the intersection
+        /// curves joined into wires and discretised within `deflection` (mm). Flat layout:
+        /// wire count, then per wire its closed flag (0/1), point count and xyz triples.
+        fn section_polylines(shape: &Shape, plane: &[f64], deflection: f64) -> Result<Vec<f64>>;
         /// `BRepClass_FaceClassifier` of each xyz point (projected on the face's surface)
         /// against the trimmed face `face`: 0 in, 1 on (within `tolerance`), 2 out, 3 unknown.
         fn classify_on_face(shape: &Shape, face: u32, points: &[f64], tolerance: f64) -> Result<Vec<i8>>;

@@ -10,6 +10,7 @@ use asbuilt_core::deviation::{
 };
 use asbuilt_core::io::{read_cloud, ReadParams};
 use asbuilt_core::report::{ColorScale, ScaleKind};
+use asbuilt_core::section::{section_profile, SectionParams, SectionPlane, SectionProfile};
 use asbuilt_core::Progress;
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
@@ -179,6 +180,29 @@ pub fn modeling_error(
     let design = export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
     let points = design_frame_points(cloud, pose.as_ref());
     Ok(deviation::modeling_error(&design, &points, &params.deviation, progress)?)
+}
+
+/// Sections of `shape` and of the scan `points` (mm, design frame) by `planes`: the design
+/// profile from the exact B-rep (polylines within `deflection`), the fitted as-built profile,
+/// the deviation along it, and both areas and centroids.
+///
+/// # Errors
+/// [`InspectError::Occt`] when OCCT cannot cut the shape; [`InspectError::Core`] for bad
+/// parameters.
+pub fn sections(
+    shape: &Shape,
+    points: &[Point3<f64>],
+    planes: &[SectionPlane],
+    params: &SectionParams,
+    deflection: f64,
+) -> Result<Vec<SectionProfile>, InspectError> {
+    planes
+        .iter()
+        .map(|pl| {
+            let design = shape.section(pl.origin, pl.normal, deflection)?;
+            Ok(section_profile(pl, design, points, params)?)
+        })
+        .collect()
 }
 
 /// Reads the design (STEP/IGES/BREP) and the scan (any cloud format) and inspects them.

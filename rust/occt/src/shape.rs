@@ -190,6 +190,33 @@ impl Shape {
         Ok(v.chunks(2).map(|c| (c[0] >= 0.0).then_some((c[0], c[1]))).collect())
     }
 
+    /// The section of the shape by a plane (`origin`, `normal`): its curves joined into
+    /// polylines within `deflection` (mm), open or closed.
+    pub fn section(
+        &self,
+        origin: [f64; 3],
+        normal: [f64; 3],
+        deflection: f64,
+    ) -> Result<Vec<asbuilt_core::section::Polyline>> {
+        if !(deflection > 0.0 && deflection.is_finite()) {
+            return Err(OcctError::new("section", format!("deflection {deflection}: expected > 0 (mm)")));
+        }
+        let plane = [origin[0], origin[1], origin[2], normal[0], normal[1], normal[2]];
+        let v = ffi::section_polylines(self.raw(), &plane, deflection).map_err(|e| OcctError::from_cxx("section", e))?;
+        let bad = || OcctError::new("section", "malformed polyline data from the bridge");
+        let mut out = Vec::new();
+        let mut k = 1;
+        for _ in 0..(*v.first().ok_or_else(bad)? as usize) {
+            let closed = *v.get(k).ok_or_else(bad)? != 0.0;
+            let n = *v.get(k + 1).ok_or_else(bad)? as usize;
+            let xyz = v.get(k + 2..k + 2 + 3 * n).ok_or_else(bad)?;
+            let points = xyz.chunks(3).map(|c| nalgebra::Point3::new(c[0], c[1], c[2])).collect();
+            out.push(asbuilt_core::section::Polyline { points, closed });
+            k += 2 + 3 * n;
+        }
+        Ok(out)
+    }
+
     /// Whether each xyz point (projected on the surface) lies in the trimmed face `face`, by
     /// OCCT's `BRepClass_FaceClassifier`: `Some(true)` in or on (within `tolerance`, mm),
     /// `Some(false)` out, `None` unknown. A reference for tests.
