@@ -93,3 +93,23 @@ def test_modeling_error_both_ways():
     assert 1 <= len(covered) <= 5
     with pytest.raises(asbuilt.InvalidInputError, match="mesh_deflection"):
         asbuilt.modeling_error(box, pts, sample_spacing=0)
+
+
+def test_sections_of_a_cylinder(tmp_path):
+    cyl = Part.makeCylinder(10, 30)
+    t = np.linspace(0, 2 * np.pi, 2000, endpoint=False)
+    rings = [np.column_stack([10.1 * np.cos(t), 10.1 * np.sin(t), np.full_like(t, z)]) for z in np.arange(0, 30.01, 0.5)]
+    pts = np.vstack(rings)
+    r = asbuilt.inspect(cyl, pts, tol=0.2, sections={"axis": (0, 0, 1), "origin": (0, 0, 5), "step": 10, "count": 2},
+                        section_slab=0.3, section_bin=0.5, report=tmp_path / "rep")
+    secs = r["sections"]
+    assert len(secs) == 2 and secs[1]["plane"]["origin"] == [0.0, 0.0, 15.0]
+    for s in secs:
+        assert abs(s["design_area"]["area"] - np.pi * 100) < 0.01 * np.pi
+        assert abs(s["as_built_area"]["area"] - np.pi * 10.1 ** 2) < 0.01 * np.pi
+        offs = [x["offset"] for x in s["samples"]]
+        assert np.allclose(offs, 0.1, atol=2e-3)
+    html = (tmp_path / "rep" / "report.html").read_text()
+    assert "<h2>Sections</h2>" in html and "red deviation" in html
+    with pytest.raises(asbuilt.InvalidInputError, match="count"):
+        asbuilt.inspect(cyl, pts, sections={"axis": (0, 0, 1), "count": 0})

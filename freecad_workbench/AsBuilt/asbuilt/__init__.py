@@ -373,8 +373,8 @@ def _tolerance(t):
 
 def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose=None, units=None,
             max_distance=10.0, mode="shortest", axis=None, scale="banded", range=None, bands=5,
-            mesh_deflection=0.1, report=None, overwrite=False, csv=True, title=None, inputs=None,
-            progress=None):
+            mesh_deflection=0.1, sections=None, section_slab=1.0, section_bin=1.0, report=None,
+            overwrite=False, csv=True, title=None, inputs=None, progress=None):
     """Deviation of a scan from its design: exact signed distance of every point to the
     trimmed design faces, statistics per face and overall, verdict, colours, and optionally
     the report folder (HTML, JSON, CSV, PLY; as ``asbuilt inspect --report``).
@@ -390,6 +390,10 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
     :param mode: ``"shortest"``, ``"normal"`` (component along the face normal) or ``"axis"``
         (component along ``axis``).
     :param scale: ``"banded"`` or ``"continuous"``; ``range`` (lo, hi) mm, ``bands`` per side.
+    :param sections: planes to cut design and scan by, for sections: a list of
+        ``(origin, normal)`` (mm, design frame), or a dict ``{"axis": (x, y, z), "origin":
+        (x, y, z), "step": mm, "count": n}``; ``section_slab`` (mm) is the half thickness of
+        the scan slab, ``section_bin`` (mm) the arc-length bin of the fitted profile.
     :param report: folder for the report (``overwrite`` an existing one; ``csv`` for
         points.csv); ``title`` and ``inputs`` ([(role, path)] of files to hash, besides the
         design and scan paths given) go into its provenance.
@@ -447,6 +451,8 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
         raise InvalidInputError(f"scale {scale!r}: expected 'banded' or 'continuous'")
     params["scale"] = {"kind": scale, "bands": int(bands),
                        "range": None if range is None else [float(v) for v in range]}
+    params["sections"] = _section_planes(sections)
+    params["section"] = {"slab": float(section_slab), "bin": float(section_bin), "max_offset": 5.0}
     report_json = None
     if report is not None:
         files = list(inputs) + [(str(role), str(path)) for role, path in (extra_inputs or [])]
@@ -469,8 +475,31 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
         "within": within, "colors": r["colors"], "summary": stats,
         "scale": _json.loads(r["scale_json"]), "legend": _json.loads(r["legend_json"]),
         "report": None if r["report_json"] is None else _json.loads(r["report_json"]),
+        "sections": _json.loads(r["sections_json"]),
         "warnings": warnings + list(r["warnings"]),
     }
+
+
+def _section_planes(sections):
+    """Planes as the core takes them, from a list of (origin, normal) or an axis dict."""
+    if not sections:
+        return []
+    if isinstance(sections, dict):
+        axis = [float(v) for v in sections["axis"]]
+        origin = [float(v) for v in sections.get("origin", (0.0, 0.0, 0.0))]
+        step, count = float(sections.get("step", 10.0)), int(sections.get("count", 1))
+        if count < 1:
+            raise InvalidInputError("sections: count must be 1 or more")
+        n = sum(a * a for a in axis) ** 0.5
+        if not n > 0:
+            raise InvalidInputError("sections: axis must be non-zero")
+        return [{"origin": [o + a / n * step * i for o, a in zip(origin, axis)], "normal": axis}
+                for i in range(count)]
+    out = []
+    for item in sections:
+        o, nrm = item
+        out.append({"origin": [float(v) for v in o], "normal": [float(v) for v in nrm]})
+    return out
 
 
 def modeling_error(design, scan, *, pose=None, units=None, max_distance=10.0, sample_spacing=0.1,

@@ -65,9 +65,17 @@ fn summary(out: &Output) -> serde_json::Value {
 fn pawn_band_sits_0_22_mm_proud_and_the_report_agrees_with_itself() {
     let dir = tmp_dir("pawn");
     let report = dir.join("report");
-    let out = inspect(&dir, &["--tol", "0.5", "--report", report.to_str().unwrap()]);
+    let sec = ["--section-axis", "0,0,1", "--section-step", "2", "--section-count", "4", "--section-origin", "0,0,3"];
+    let mut args = vec!["--tol", "0.5", "--report", report.to_str().unwrap()];
+    args.extend(sec);
+    let out = inspect(&dir, &args);
     assert_eq!(out.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&out);
+    // Sections across the scanned band: the design profile is closed, the scan covers part of it.
+    let secs = s["sections"].as_array().unwrap();
+    assert_eq!(secs.len(), 4);
+    assert!(secs.iter().all(|x| x["design_area"]["area"].as_f64().unwrap() > 1000.0));
+    assert!(secs.iter().any(|x| x["points_used"].as_u64().unwrap() > 1000));
     assert_eq!(s["verdict"], "pass");
     assert_eq!(s["points"], 204162);
     assert_eq!(s["no_data"], 0);
@@ -106,7 +114,7 @@ fn pawn_band_sits_0_22_mm_proud_and_the_report_agrees_with_itself() {
     // report.html: self-contained, with the four views, legend, histogram and face table.
     let html = std::fs::read_to_string(report.join("report.html")).unwrap();
     assert_eq!(html.matches("data:image/png;base64,").count(), 4);
-    for needle in ["PASS", "deviation (mm)", "Histogram", "Face1", "SHA-256", "no data"] {
+    for needle in ["PASS", "deviation (mm)", "Histogram", "Face1", "SHA-256", "no data", "<h2>Sections</h2>"] {
         assert!(html.contains(needle), "report.html lacks {needle}");
     }
     assert!(!html.contains("src=\"http"), "no external resources");

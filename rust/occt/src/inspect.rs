@@ -45,6 +45,10 @@ pub struct InspectParams {
     pub mesh_deflection: f64,
     /// Colour scale of the map.
     pub scale: ScaleRequest,
+    /// Planes to cut design and scan by (none by default); see [`sections`].
+    pub sections: Vec<SectionPlane>,
+    /// How the as-built section profiles are fitted.
+    pub section: SectionParams,
 }
 
 /// The colour scale asked for: kind, range (automatic when None: [`ColorScale::auto`] for the
@@ -89,6 +93,8 @@ impl Default for InspectParams {
             units: SourceUnits::Unknown,
             mesh_deflection: 0.1,
             scale: ScaleRequest::default(),
+            sections: Vec::new(),
+            section: SectionParams::default(),
         }
     }
 }
@@ -106,6 +112,8 @@ pub struct Inspection {
     pub stats: DeviationStats,
     /// The colour scale used.
     pub scale: ColorScale,
+    /// The sections asked for by [`InspectParams::sections`].
+    pub sections: Vec<SectionProfile>,
     /// What the scan reader reported.
     pub warnings: Vec<String>,
 }
@@ -153,7 +161,8 @@ pub fn inspect(
     let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
     let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;
     let scale = params.scale.resolve(&deviations.distance, params.stats.tolerance)?;
-    Ok(Inspection { design, points, deviations, stats, scale, warnings: Vec::new() })
+    let sections = sections(shape, &points, &params.sections, &params.section, SECTION_DEFLECTION)?;
+    Ok(Inspection { design, points, deviations, stats, scale, sections, warnings: Vec::new() })
 }
 
 /// Modeling error both ways (see [`asbuilt_core::deviation::modeling_error`]) of `shape` against
@@ -181,6 +190,10 @@ pub fn modeling_error(
     let points = design_frame_points(cloud, pose.as_ref());
     Ok(deviation::modeling_error(&design, &points, &params.deviation, progress)?)
 }
+
+/// Deflection of the design section polylines (mm): the chord error of the areas is about
+/// ⅔ · deflection · perimeter (4e-4 mm² on a Ø 20 mm circle), far below any scan's noise.
+pub const SECTION_DEFLECTION: f64 = 1e-5;
 
 /// Sections of `shape` and of the scan `points` (mm, design frame) by `planes`: the design
 /// profile from the exact B-rep (polylines within `deflection`), the fitted as-built profile,

@@ -71,6 +71,7 @@ pub fn inspect<'py>(
                     deviations: &r.deviations,
                     stats: &r.stats,
                     scale: r.scale,
+                    sections: &r.sections,
                     provenance: Provenance::now(inputs, serde_json::to_value(&params).unwrap_or_default()),
                 };
                 Some(write_report(&dir, &input, &request.params)?)
@@ -108,6 +109,7 @@ pub fn inspect<'py>(
     d.set_item("scale_json", js(serde_json::to_string(&r.scale))?)?;
     d.set_item("legend_json", js(serde_json::to_string(&r.scale.legend()))?)?;
     d.set_item("report_json", files.map(|f| serde_json::to_string(&f)).transpose().map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?)?;
+    d.set_item("sections_json", js(serde_json::to_string(&r.sections))?)?;
     d.set_item("warnings", r.warnings)?;
     Ok(d)
 }

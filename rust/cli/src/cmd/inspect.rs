@@ -63,6 +63,24 @@ pub struct InspectArgs {
     /// Leave out points.csv (one row per point; large for big scans).
     #[arg(long)]
     pub no_csv: bool,
+    /// Cut design and scan by planes normal to this axis (`x,y,z`), for sections.
+    #[arg(long, allow_hyphen_values = true)]
+    pub section_axis: Option<String>,
+    /// First section plane passes through this point (`x,y,z`, mm; default the origin).
+    #[arg(long, allow_hyphen_values = true)]
+    pub section_origin: Option<String>,
+    /// Distance between section planes (mm).
+    #[arg(long, default_value_t = 10.0)]
+    pub section_step: f64,
+    /// Number of section planes.
+    #[arg(long, default_value_t = 1)]
+    pub section_count: usize,
+    /// Scan points within this distance of a plane make its as-built profile (mm).
+    #[arg(long, default_value_t = 1.0)]
+    pub section_slab: f64,
+    /// Arc-length bin of the fitted as-built profile (mm).
+    #[arg(long, default_value_t = 1.0)]
+    pub section_bin: f64,
     /// Also measure the modeling error both ways (design tessellation nodes → nearest scan
     /// point, and scan → design), as for a fitted as-built model against its scan.
     #[arg(long)]
@@ -137,6 +155,24 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
     }
     params.scale.bands = args.bands;
 
+    if let Some(a) = &args.section_axis {
+        let axis = parse_pair("--section-axis", a, 3)?;
+        let origin = match &args.section_origin {
+            Some(o) => parse_pair("--section-origin", o, 3)?,
+            None => vec![0.0; 3],
+        };
+        if args.section_count == 0 {
+            return Err("--section-count must be 1 or more".into());
+        }
+        params.sections = asbuilt_core::section::planes_along_axis(
+            [origin[0], origin[1], origin[2]],
+            [axis[0], axis[1], axis[2]],
+            args.section_step,
+            args.section_count,
+        );
+        params.section.slab = args.section_slab;
+        params.section.bin = args.section_bin;
+    }
     let r = inspect_files(&args.design, &args.scan, &params, &Progress::new())?;
     for w in &r.warnings {
         eprintln!("asbuilt: {}: {w}", args.scan.display());
@@ -151,6 +187,18 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         "rms": r.stats.overall.rms, "p50": r.stats.overall.p50,
         "faces_failed": r.stats.faces.iter().filter(|f| !f.pass).map(|f| f.face + 1).collect::<Vec<_>>(),
     });
+    if !r.sections.is_empty() {
+        out["sections"] = r
+            .sections
+            .iter()
+            .map(|s| {
+                json!({
+                    "origin": s.plane.origin, "normal": s.plane.normal, "points_used": s.points_used,
+                    "design_area": s.design_area, "as_built_area": s.as_built_area,
+                })
+            })
+            .collect();
+    }
     if args.modeling_error {
         let shape = asbuilt_occt::Shape::read(&args.design)?;
         let loaded = asbuilt_core::io::read_cloud(&args.scan, &asbuilt_core::io::ReadParams { units: params.units, ..Default::default() })?;
@@ -171,6 +219,7 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
             deviations: &r.deviations,
             stats: &r.stats,
             scale,
+            sections: &r.sections,
             provenance: Provenance::now(inputs, parameters),
         };
         let rp = ReportParams { overwrite: args.overwrite, csv: !args.no_csv, ..Default::default() };

@@ -145,6 +145,10 @@ pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[View
     }
     h += "</table>";
 
+    if !input.sections.is_empty() {
+        h += &sections_html(input.sections);
+    }
+
     h += "<h2>Faces</h2><p>Face numbers as FreeCAD shows them (<code>Face1</code> … ).</p><table><tr><th>face</th><th>type</th><th>tolerance</th><th>points</th><th>min</th><th>max</th><th>mean</th><th>RMS</th><th>std</th><th>P5</th><th>P50</th><th>P95</th><th>within</th><th>verdict</th></tr>";
     for f in &s.faces {
         let kind = input.design.faces.get(f.face).map(|d| kind_name(&d.kind)).unwrap_or_default();
@@ -282,4 +286,104 @@ fn histogram_svg(input: &ReportInput<'_>) -> String {
         hist.overflow
     );
     s
+}
+
+/// The sections: one plot per plane (design black, as-built blue, deviation whiskers red and
+/// magnified) and a table of areas and centroids.
+fn sections_html(sections: &[crate::section::SectionProfile]) -> String {
+    use nalgebra::{Point3, Vector3};
+    let mut h = String::from("<h2>Sections</h2><table><tr><th>#</th><th>origin</th><th>normal</th><th>scan points</th><th>design area (mm²)</th><th>as-built area (mm²)</th><th>Δ area</th><th>centroid shift (mm)</th><th>mean deviation</th><th>min</th><th>max</th></tr>");
+    for (k, sec) in sections.iter().enumerate() {
+        let offs: Vec<f64> = sec.samples.iter().map(|s| s.offset).filter(|e| e.is_finite()).collect();
+        let (mean, lo, hi) = if offs.is_empty() {
+            (f64::NAN, f64::NAN, f64::NAN)
+        } else {
+            (
+                offs.iter().sum::<f64>() / offs.len() as f64,
+                offs.iter().copied().fold(f64::INFINITY, f64::min),
+                offs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        let v3 = |a: [f64; 3]| format!("{:.3}, {:.3}, {:.3}", a[0], a[1], a[2]);
+        let (da, aa) = (sec.design_area, sec.as_built_area);
+        let darea = da.map_or("–".into(), |a| format!("{:.3}", a.area));
+        let aarea = aa.map_or("–".into(), |a| format!("{:.3}", a.area));
+        let (delta, shift) = match (da, aa) {
+            (Some(d), Some(a)) => (
+                format!("{:+.3} %", 100.0 * (a.area - d.area) / d.area),
+                format!("{:.4}", (Point3::from(a.centroid) - Point3::from(d.centroid)).norm()),
+            ),
+            _ => ("–".into(), "–".into()),
+        };
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{darea}</td><td>{aarea}</td><td>{delta}</td><td>{shift}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            k + 1,
+            v3(sec.plane.origin),
+            v3(sec.plane.normal),
+            sec.points_used,
+            mm(mean),
+            mm(lo),
+            mm(hi)
+        );
+    }
+    h += "</table><div class=\"views\">";
+    for (k, sec) in sections.iter().enumerate() {
+        let n = Vector3::from(sec.plane.normal).normalize();
+        let a = if n.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let u = n.cross(&a).normalize();
+        let v = n.cross(&u);
+        let o = Point3::from(sec.plane.origin);
+        let flat = |p: &Point3<f64>| ((p - o).dot(&u), (p - o).dot(&v));
+        let pts: Vec<(f64, f64)> = sec.design.iter().flat_map(|w| w.points.iter().map(flat)).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        let (x0, x1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
+        let (y0, y1) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        let ext = (x1 - x0).max(y1 - y0).max(1e-9);
+        let worst = sec.samples.iter().map(|s| s.offset.abs()).filter(|e| e.is_finite()).fold(0.0, f64::max);
+        // Whiskers magnified so the largest is 8 % of the profile's extent.
+        let mag = if worst > 0.0 { (0.08 * ext / worst).max(1.0).round() } else { 1.0 };
+        let (wpx, pad) = (420.0, 20.0);
+        let sc = (wpx - 2.0 * pad) / (ext * 1.25);
+        let cx = 0.5 * (x0 + x1);
+        let cy = 0.5 * (y0 + y1);
+        let px = |p: (f64, f64)| (wpx / 2.0 + (p.0 - cx) * sc, wpx / 2.0 - (p.1 - cy) * sc);
+        let _ = write!(h, "<figure><svg width=\"{wpx}\" height=\"{wpx}\" xmlns=\"http://www.w3.org/2000/svg\" font-size=\"12\">");
+        let path = |pl: &crate::section::Polyline, color: &str, width: f64| {
+            let mut d = String::new();
+            for (i, p) in pl.points.iter().enumerate() {
+                let (x, y) = px(flat(p));
+                let _ = write!(d, "{}{x:.2},{y:.2} ", if i == 0 { "M" } else { "L" });
+            }
+            if pl.closed {
+                d.push('Z');
+            }
+            format!("<path d=\"{d}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"{width}\"/>")
+        };
+        for w in &sec.design {
+            h += &path(w, "#000", 1.2);
+        }
+        for s in &sec.samples {
+            if !s.offset.is_finite() {
+                continue;
+            }
+            let f = Point3::from(s.design);
+            let tip = f + Vector3::from(s.normal) * (s.offset * mag);
+            let ((xa, ya), (xb, yb)) = (px(flat(&f)), px(flat(&tip)));
+            let _ = write!(h, "<line x1=\"{xa:.2}\" y1=\"{ya:.2}\" x2=\"{xb:.2}\" y2=\"{yb:.2}\" stroke=\"#c62828\" stroke-width=\"0.8\"/>");
+        }
+        for w in &sec.as_built {
+            h += &path(w, "#1565c0", 1.0);
+        }
+        let _ = write!(
+            h,
+            "<text x=\"6\" y=\"14\">section {}: black design, blue as-built, red deviation ×{mag}</text></svg><figcaption>section {}</figcaption></figure>",
+            k + 1,
+            k + 1
+        );
+    }
+    h += "</div>";
+    h
 }

@@ -3,7 +3,8 @@
 //! [`write_report`] writes, into one folder:
 //! - `report.html`: self-contained (pictures embedded): verdict, summary, the colour map from
 //!   the standard views with call-outs at the worst points, legend, histogram, per-face table,
-//!   worst points, parameters and provenance (input files with SHA-256, software version);
+//!   worst points, the sections (profiles with magnified deviation whiskers, areas and
+//!   centroids), parameters and provenance (input files with SHA-256, software version);
 //! - `summary.json`: the same numbers for regression runs;
 //! - `points.csv`: one row per scan point in input order;
 //! - `deviation.ply`: the points with the deviation and face id as scalars and the map colours;
@@ -94,6 +95,8 @@ pub struct ReportInput<'a> {
     pub stats: &'a DeviationStats,
     /// The colour scale.
     pub scale: ColorScale,
+    /// Sections (may be empty).
+    pub sections: &'a [crate::section::SectionProfile],
     /// Where it all came from.
     pub provenance: Provenance,
 }
@@ -150,6 +153,8 @@ pub struct SummaryJson<'a> {
     pub scale: ColorScale,
     /// Legend entries.
     pub legend: Vec<LegendEntry>,
+    /// Sections: planes, both profiles, deviation along them, areas and centroids.
+    pub sections: &'a [crate::section::SectionProfile],
     /// Provenance.
     pub provenance: &'a Provenance,
 }
@@ -259,6 +264,7 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
         worst: worst.clone(),
         scale: input.scale,
         legend: input.scale.legend(),
+        sections: input.sections,
         provenance: &input.provenance,
     };
     let json = serde_json::to_vec_pretty(&summary).map_err(|e| Error::input("report", e.to_string()))?;

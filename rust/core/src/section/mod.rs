@@ -350,8 +350,6 @@ pub fn section_profile(
                 acc.iter().sum::<f64>() / acc.len() as f64
             })
             .collect();
-        let mut run: Vec<Point3<f64>> = Vec::new();
-        let mut wire_pts = Vec::new();
         for (i, &e) in smooth.iter().enumerate() {
             let s = ((i as f64 + 0.5) * params.bin).min(total);
             let (f, nrm) = point_at(&pl.points, &w.cum, pl.closed, s, &n, w.sign);
@@ -363,8 +361,21 @@ pub fn section_profile(
                 offset: e,
                 count: bins[i].len(),
             });
+        }
+        // The as-built profile at every design vertex (offsets interpolated between bin
+        // centres), so its chords are as fine as the design's and the area carries no
+        // bin-sized chord error.
+        let m = pl.points.len();
+        let mut run: Vec<Point3<f64>> = Vec::new();
+        let mut wire_pts = Vec::with_capacity(m);
+        for j in 0..m {
+            let e = interpolate(&smooth, w.cum[j], params.bin, pl.closed);
+            let prev = if j > 0 { Some(pl.points[j - 1]) } else if pl.closed { Some(pl.points[m - 1]) } else { None };
+            let next = if j + 1 < m { Some(pl.points[j + 1]) } else if pl.closed { Some(pl.points[0]) } else { None };
+            let t = next.unwrap_or(pl.points[j]) - prev.unwrap_or(pl.points[j]);
+            let nrm = if t.norm() > 0.0 { n.cross(&t).normalize() * w.sign } else { Vector3::zeros() };
             if e.is_finite() {
-                let a = f + nrm * e;
+                let a = pl.points[j] + nrm * e;
                 run.push(a);
                 wire_pts.push(a);
             } else if !run.is_empty() {
@@ -385,6 +396,25 @@ pub fn section_profile(
     }
     let as_built_area = if all_closed_covered { area_centroid(&loops_ab, plane) } else { None };
     Ok(SectionProfile { plane: *plane, design, design_area, samples, as_built, as_built_area, points_used: used })
+}
+
+/// Offset at arc length `s` from bin values (bin `i` centred at `(i + ½)·bin`), linear between
+/// centres, periodic on a closed wire; NaN next to an empty bin.
+fn interpolate(bins: &[f64], s: f64, bin: f64, closed: bool) -> f64 {
+    let nb = bins.len();
+    let x = s / bin - 0.5;
+    let i0 = x.floor();
+    let t = x - i0;
+    let at = |i: f64| -> f64 {
+        let i = i as isize;
+        if closed {
+            bins[i.rem_euclid(nb as isize) as usize]
+        } else {
+            bins[i.clamp(0, nb as isize - 1) as usize]
+        }
+    };
+    let (a, b) = (at(i0), at(i0 + 1.0));
+    a + (b - a) * t
 }
 
 /// Point and outward in-plane normal at arc length `s` of a polyline.
