@@ -136,6 +136,12 @@ def deviation_map():
     panel.table.selectRow(0)
     sel = FreeCADGui.Selection.getSelectionEx()
     result["row_selects_face"] = [x.SubElementNames for x in sel if x.Object == design]
+    panel.sec_origin.setText("0, 0, 4")
+    panel.sec_step.setText("2")
+    panel.sec_count.setText("3")
+    panel.sec_slab.setText("0.3")
+    group = panel.on_sections()
+    result["section_objects"] = len(group.Group) if group else 0
     view = FreeCADGui.activeDocument().activeView()
     view.viewIsometric()
     view.fitAll()

@@ -74,6 +74,7 @@ def test_gui_smoke(tmp_path):
     # proud of a ±0.1 tolerance) and the legend's red and blue boxes at the right.
     assert res["deviation_points"] == 204162 and res["deviation_passed"] is False
     assert "AsBuilt: deviation map" in res["undo_names_dev"]
+    assert res["section_objects"] == 9
     assert res["panel_rows"] >= 1 and res["row_selects_face"] and res["row_selects_face"][0][0].startswith("Face")
     img = QtGui.QImage(res["deviation_png"])
     warm = legend_red = legend_blue = 0

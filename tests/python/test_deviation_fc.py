@@ -109,3 +109,28 @@ def test_bad_selection_is_an_error(doc, tmp_path):
         deviation.make_deviation(empty, s)
     with pytest.raises(asbuilt.InvalidInputError, match="face tolerance"):
         deviation.make_deviation(box, s, face_tolerances=["Face1:0.1"])
+
+
+def test_sections_as_wires(doc, tmp_path):
+    cyl = doc.addObject("Part::Feature", "Cylinder")
+    cyl.Shape = Part.makeCylinder(10, 30)
+    t = np.linspace(0, 2 * np.pi, 1500, endpoint=False)
+    pts = np.vstack([np.column_stack([10.1 * np.cos(t), 10.1 * np.sin(t), np.full_like(t, z)])
+                     for z in np.arange(0, 30.01, 0.5)])
+    path = tmp_path / "ring.xyz"
+    asbuilt.write_cloud(str(path), pts)
+    s = scan.make_scan(str(path), doc, units="mm")
+    obj = deviation.make_deviation(cyl, s, tol=0.2)
+    before = _names(doc)
+    group = deviation.make_sections(obj, axis=(0, 0, 1), origin=(0, 0, 5), step=10, count=2, slab=0.3, bin=0.5)
+    assert len(group.Group) == 6
+    design = [o for o in group.Group if o.Name.endswith("Design")]
+    data = json.loads(design[1].SectionData)
+    assert data["plane"]["origin"] == [0.0, 0.0, 15.0]
+    assert abs(data["as_built_area"]["area"] - np.pi * 10.1 ** 2) < 0.01 * np.pi
+    asb = [o for o in group.Group if o.Name.endswith("AsBuilt")][0]
+    assert asb.Shape.Wires and abs(asb.Shape.Wires[0].Length - 2 * np.pi * 10.1) < 0.01
+    whisk = [o for o in group.Group if o.Name.endswith("Deviation")][0]
+    assert len(whisk.Shape.Edges) > 50
+    doc.undo()
+    assert _names(doc) == before

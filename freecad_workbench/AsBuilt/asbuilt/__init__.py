@@ -55,6 +55,7 @@ __all__ = [
     "design_summary",
     "inspect",
     "modeling_error",
+    "sections",
     "CLOUD_EXTENSIONS",
 ]
 
@@ -478,6 +479,36 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
         "sections": _json.loads(r["sections_json"]),
         "warnings": warnings + list(r["warnings"]),
     }
+
+
+def sections(design, scan, planes, *, pose=None, units=None, slab=1.0, bin=1.0, max_offset=5.0):
+    """Sections of a design and a scan by ``planes`` (as ``sections=`` of :func:`inspect`):
+    per plane the design profile (exact B-rep), the as-built profile fitted through the scan
+    points within ``slab`` mm (offsets binned by ``bin`` mm along the design profile; points
+    farther than ``max_offset`` from it ignored), the deviation along it, and both areas and
+    centroids. ``design``/``scan`` as for :func:`inspect`. Returns a list of dicts."""
+    import numpy as np
+
+    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
+        brep = read_shape_brep(str(design))
+    else:
+        brep = _brep_text(design)
+    if isinstance(scan, (str, os.PathLike)):
+        c = read_cloud(str(scan), units=units)
+        pts, shift = c["points"], c["shift"]
+    elif isinstance(scan, dict):
+        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
+    else:
+        pts, shift = scan, (0.0, 0.0, 0.0)
+    params = {"sections": _section_planes(planes),
+              "section": {"slab": float(slab), "bin": float(bin), "max_offset": float(max_offset)}}
+    if pose is not None:
+        m = np.asarray(pose, dtype=np.float64).reshape(-1)
+        if m.size != 16:
+            raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
+        params["pose"] = [float(v) for v in m]
+    return _json.loads(_native.sections(brep, _points_array(pts, "scan"), [float(v) for v in shift],
+                                        _json.dumps(params)))
 
 
 def _section_planes(sections):

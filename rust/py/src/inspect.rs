@@ -139,3 +139,34 @@ pub fn modeling_error<'py>(
         serde_json::to_string(&m).map_err(|e| Failure::Internal(e.to_string()))
     })
 }
+
+/// Sections of the BREP `brep` and of `points` ((N, 3) mm, source frame less `shift`) by
+/// `params_json`'s `sections` planes (an `InspectParams`: pose, sections, section). Returns
+/// the profiles as JSON.
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json))]
+pub fn sections<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+) -> PyResult<String> {
+    let pts = rows3("points", &points, None)?;
+    let params: InspectParams =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("parameters: {e}")))?;
+    run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
+        cloud.global_shift = Vector3::from(shift);
+        let pose = params
+            .pose
+            .as_ref()
+            .map(asbuilt_core::transform::from_row_major)
+            .transpose()
+            .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
+        let design_pts = asbuilt_occt::design_frame_points(&cloud, pose.as_ref());
+        let s = asbuilt_occt::sections(&shape, &design_pts, &params.sections, &params.section, asbuilt_occt::SECTION_DEFLECTION)?;
+        serde_json::to_string(&s).map_err(|e| Failure::Internal(e.to_string()))
+    })
+}

@@ -124,7 +124,38 @@ class TaskDeviation:
         button = QtGui.QPushButton("Export report…")
         button.clicked.connect(self.on_export)
         lay.addWidget(button)
+        # Sections: planes normal to an axis.
+        box = QtGui.QGroupBox("Sections")
+        grid = QtGui.QFormLayout(box)
+        self.sec_axis = QtGui.QLineEdit("0, 0, 1")
+        self.sec_origin = QtGui.QLineEdit("0, 0, 0")
+        self.sec_step = QtGui.QLineEdit("10")
+        self.sec_count = QtGui.QLineEdit("5")
+        self.sec_slab = QtGui.QLineEdit("1")
+        for label, edit in (("Axis", self.sec_axis), ("First plane through", self.sec_origin),
+                            ("Step (mm)", self.sec_step), ("Count", self.sec_count),
+                            ("Slab ± (mm)", self.sec_slab)):
+            grid.addRow(label, edit)
+        make = QtGui.QPushButton("Make sections")
+        make.clicked.connect(self.on_sections)
+        grid.addRow(make)
+        lay.addWidget(box)
         self.form = w
+
+    def on_sections(self):
+        """Cuts design and scan by the planes in the Sections fields; returns the group."""
+        try:
+            vec = lambda t: [float(x) for x in t.replace(";", ",").split(",")]  # noqa: E731
+            axis, origin = vec(self.sec_axis.text()), vec(self.sec_origin.text())
+            if len(axis) != 3 or len(origin) != 3:
+                raise asbuilt.InvalidInputError("axis and first plane need three numbers each (x, y, z)")
+            group = dev_obj.make_sections(self.obj, axis=axis, origin=origin, step=float(self.sec_step.text()),
+                                          count=int(self.sec_count.text()), slab=float(self.sec_slab.text()))
+            self.obj.Document.recompute()
+            return group
+        except Exception as e:
+            worker.show_error("Sections", e)
+        return None
 
     def selected_face(self):
         rows = sorted(set(i.row() for i in self.table.selectedItems()))

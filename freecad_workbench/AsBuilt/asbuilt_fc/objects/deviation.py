@@ -243,3 +243,70 @@ def export_report(obj, folder, overwrite=False):
                         max_distance=obj.MaxDistance, mode=obj.Mode, scale=obj.ScaleKind,
                         report=folder, overwrite=overwrite, title=obj.Label, inputs=inputs)
     return r["report"]
+
+
+def make_sections(obj, axis=(0.0, 0.0, 1.0), origin=(0.0, 0.0, 0.0), step=10.0, count=5, slab=1.0,
+                  bin=1.0, magnify=None, doc=None):
+    """Cuts the design and the scan of deviation object ``obj`` by ``count`` planes normal to
+    ``axis`` (from ``origin``, ``step`` mm apart) and adds, in a group, per section: the design
+    profile and the as-built profile as wires, and the deviation whiskers (design → as-built,
+    magnified ``magnify`` times; default so the largest is 8 % of the profile size). Each
+    section's areas and centroids are in its ``SectionData`` (JSON). One undo step.
+
+    :returns: the group.
+    """
+    import Part
+
+    doc = doc or obj.Document
+    brep, source, pose = inputs_of(obj.Design, obj.Scan)
+    from .clean import read_source
+
+    cloud = read_source(source)
+    planes = {"axis": axis, "origin": origin, "step": step, "count": count}
+    profiles = asbuilt.sections(brep, cloud, planes, pose=pose, slab=slab, bin=bin)
+    created = []
+    try:
+        with transaction(doc, "AsBuilt: sections"):
+            group = doc.addObject("App::DocumentObjectGroup", "Sections")
+            created.append(group)
+            group.Label = f"{obj.Label} sections"
+            for k, p in enumerate(profiles):
+                def wires(polys):
+                    out = []
+                    for pl in polys:
+                        pts = [FreeCAD.Vector(*q) for q in pl["points"]]
+                        if pl["closed"] and len(pts) > 2:
+                            pts.append(pts[0])
+                        if len(pts) >= 2:
+                            out.append(Part.makePolygon(pts))
+                    return out
+
+                offs = [s["offset"] for s in p["samples"] if s["offset"] is not None]
+                worst = max((abs(e) for e in offs), default=0.0)
+                size = max((FreeCAD.Vector(*q).distanceToPoint(FreeCAD.Vector(*p["plane"]["origin"]))
+                            for pl in p["design"] for q in pl["points"]), default=1.0)
+                mag = magnify or (max(1.0, round(0.16 * size / worst)) if worst > 0 else 1.0)
+                whiskers = [Part.makeLine(FreeCAD.Vector(*s["design"]),
+                                          FreeCAD.Vector(*s["design"]) + FreeCAD.Vector(*s["normal"]) * (s["offset"] * mag))
+                            for s in p["samples"] if s["offset"] is not None and s["offset"] != 0.0]
+                for name, shapes in (("Design", wires(p["design"])), ("AsBuilt", wires(p["as_built"])),
+                                     ("Deviation", whiskers)):
+                    f = doc.addObject("Part::Feature", f"Section{k + 1}{name}")
+                    created.append(f)
+                    f.Label = f"Section {k + 1} {name.lower() if name != 'AsBuilt' else 'as-built'}"
+                    f.Shape = Part.makeCompound(shapes) if shapes else Part.Shape()
+                    if name == "Design":
+                        f.addProperty("App::PropertyString", "SectionData", "Section", "Plane, areas, centroids (JSON)")
+                        f.SectionData = json.dumps({"plane": p["plane"], "design_area": p["design_area"],
+                                                    "as_built_area": p["as_built_area"],
+                                                    "points_used": p["points_used"], "magnify": mag})
+                    if FreeCAD.GuiUp:
+                        color = {"Design": (0.0, 0.0, 0.0), "AsBuilt": (0.08, 0.4, 0.75),
+                                 "Deviation": (0.78, 0.16, 0.16)}[name]
+                        f.ViewObject.LineColor = color
+                        f.ViewObject.LineWidth = 2.0 if name != "Deviation" else 1.0
+                    group.addObject(f)
+    except BaseException:
+        scan_obj._remove_leftovers(doc, created)
+        raise
+    return group
