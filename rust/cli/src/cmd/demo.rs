@@ -1,7 +1,9 @@
 //! `asbuilt demo [--out DIR]`: the main job on an embedded default. It makes its own design and
 //! scan (the synthetic machined part, deformed and scanned from four stations), reads both back
-//! as a user's files would be read, rebuilds the design from its exact NURBS data, and writes
-//! the rebuilt STEP and a summary. It grows with each capability of AsBuilt.
+//! as a user's files would be read, measures the scan against the design (deviation report
+//! folder: HTML, JSON, CSV, PLY), rebuilds the design from its exact NURBS data, and writes the
+//! rebuilt STEP and a summary. It grows with each capability of AsBuilt; until registration
+//! lands, the scan is placed with the generator's true pose.
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -42,7 +44,39 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
     let design = Shape::read(&design_path)?;
     let scan = read_cloud(&scan_path, &ReadParams { units: SourceUnits::Millimetre, ..Default::default() })?;
 
-    // 3. Round trip: design → exact NURBS data → rebuilt, sewn, checked.
+    // 3. Deviation of the scan from the design, with a report folder.
+    let mut ip = asbuilt_occt::InspectParams::default();
+    ip.stats.tolerance = asbuilt_core::deviation::Tolerance::symmetric(0.1);
+    ip.pose = Some(asbuilt_core::transform::to_row_major(&case.scan.scan_pose));
+    ip.sections = asbuilt_core::section::planes_along_axis(
+        [0.0, 0.0, 0.5 * (case.scan.bbox[0][2] + case.scan.bbox[1][2])],
+        [0.0, 0.0, 1.0],
+        1.0,
+        1,
+    );
+    let insp = asbuilt_occt::inspect(&design, &scan.cloud, &ip, &asbuilt_core::Progress::new())?;
+    let report_dir = args.out.join("report");
+    let inputs = vec![
+        asbuilt_core::report::InputFile::hash("design", &design_path)?,
+        asbuilt_core::report::InputFile::hash("scan", &scan_path)?,
+    ];
+    let files = asbuilt_core::report::write_report(
+        &report_dir,
+        &asbuilt_core::report::ReportInput {
+            title: format!("demo: {} (seed {})", args.case, args.seed),
+            design: &insp.design,
+            points: &insp.points,
+            deviations: &insp.deviations,
+            stats: &insp.stats,
+            scale: insp.scale,
+            sections: &insp.sections,
+            provenance: asbuilt_core::report::Provenance::now(inputs, serde_json::to_value(&ip)?),
+        },
+        &asbuilt_core::report::ReportParams { overwrite: true, ..Default::default() },
+    )?;
+    let t_inspect = t0.elapsed().as_secs_f64();
+
+    // 4. Round trip: design → exact NURBS data → rebuilt, sewn, checked.
     let (rebuilt, report) = roundtrip(&design, &RoundtripParams::default(), &asbuilt_core::Progress::new())?;
     let rebuilt_path = args.out.join("design_rebuilt.step");
     rebuilt.write(&rebuilt_path)?;
@@ -58,6 +92,16 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
             "dropped_non_finite": scan.dropped_non_finite,
             "warnings": scan.warnings,
         },
+        "deviation": {
+            "report": files,
+            "verdict": if insp.stats.pass { "pass" } else { "fail" },
+            "tolerance_mm": 0.1,
+            "measured": insp.stats.overall.count,
+            "no_data": insp.stats.no_data,
+            "median_mm": insp.stats.overall.p50,
+            "rms_mm": insp.stats.overall.rms,
+            "within_share": insp.stats.overall.within_share,
+        },
         "rebuilt": {
             "file": rebuilt_path,
             "faithful": report.faithful,
@@ -68,16 +112,19 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
             "max_boundary_deviation_mm": report.max_boundary_deviation,
             "failures": report.failures,
         },
-        "seconds": { "synthesise": t_synth, "total": t0.elapsed().as_secs_f64() },
+        "seconds": { "synthesise": t_synth, "inspect": t_inspect - t_synth, "total": t0.elapsed().as_secs_f64() },
     });
     let summary_path = args.out.join("summary.json");
     write_atomic(&summary_path, &serde_json::to_string_pretty(&summary)?)?;
     println!("{}", serde_json::to_string_pretty(&summary)?);
     eprintln!(
-        "asbuilt demo: {} faces rebuilt ({}), {} scan points; outputs in {}",
+        "asbuilt demo: {} scan points, deviation median {:+.4} mm ({:.1} % within ±0.1 mm), report {}; {} faces rebuilt ({}); outputs in {}",
+        scan.cloud.len(),
+        insp.stats.overall.p50,
+        100.0 * insp.stats.overall.within_share,
+        files.html.display(),
         report.output.faces,
         if report.faithful { "faithful copy" } else { "NOT faithful" },
-        scan.cloud.len(),
         args.out.display()
     );
     Ok(if report.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })

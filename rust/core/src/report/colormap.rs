@@ -129,10 +129,13 @@ impl ColorScale {
                 }
                 let n = self.bands as f64;
                 let band = |x: f64, edge: f64, end: f64| ((x - edge) / (end - edge) * n).ceil().clamp(1.0, n);
+                // The first band beyond the tolerance starts a quarter along the ramp, so it
+                // reads clearly apart from the tolerance green.
+                let t = |k: f64| if n > 1.0 { 0.25 + 0.75 * (k - 1.0) / (n - 1.0) } else { 1.0 };
                 if d > up {
-                    ramp(band(d, up, self.max) / n)
+                    ramp(t(band(d, up, self.max)))
                 } else {
-                    ramp(-band(d, lo, self.min) / n)
+                    ramp(-t(band(d, lo, self.min)))
                 }
             }
         }
