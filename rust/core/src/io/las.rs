@@ -14,6 +14,8 @@
 //! Before the `las` crate sees the file, the header is checked against the file length: the
 //! point data of an uncompressed file must fit, a LAZ file may not claim more than
 //! [`MAX_LAZ_POINTS_PER_BYTE`] points per byte, and an extended VLR must lie inside the file.
+//! Corrupt compressed point data cannot be checked up front (LAZ has no checksums): a panic of
+//! the decoder on it is caught and reported with the point it failed on.
 use std::fs::File;
 use std::io::{BufReader, Read};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -80,7 +82,11 @@ fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
         let (evlr_start, evlr_n) = (le_u64(&h, 235), le_u32(&h, 243));
         if evlr_n > 0 {
             if evlr_start.saturating_add(60) > len {
-                return Err(perr(path, "byte 235", format!("first extended VLR at byte {evlr_start} lies past the end ({len} bytes)")));
+                return Err(perr(
+                    path,
+                    "byte 235",
+                    format!("first extended VLR at byte {evlr_start} lies past the end ({len} bytes)"),
+                ));
             }
             use std::io::{Seek, SeekFrom};
             file.seek(SeekFrom::Start(evlr_start + 20)).map_err(|e| Error::io(path, e))?;
@@ -191,9 +197,24 @@ fn decode(read: BufReader<File>, pre: &Pre, path: &Path, units: SourceUnits) -> 
     let mut read = 0u64;
     while read < n {
         let want = (n - read).min(BATCH);
-        let got = reader
-            .fill_points(want, &mut pd)
-            .map_err(|e| perr(path, format!("point {read}"), e))?;
+        // A decoder panic on corrupt point data (the `laz` arithmetic decoder asserts its
+        // symbol range in debug builds: found by fuzzing) is caught here so the error names
+        // the point; corrupt compressed data cannot be detected before decoding it.
+        let got = match catch_unwind(AssertUnwindSafe(|| reader.fill_points(want, &mut pd))) {
+            Ok(r) => r.map_err(|e| perr(path, format!("point {read}"), e))?,
+            Err(_) => {
+                let at = match failing_point(path, read, read + want) {
+                    Some(p) => format!("point {p}"),
+                    None => format!("points {read}–{}", read + want - 1),
+                };
+                let what = if pre.compressed {
+                    "LAZ decoder failed on corrupt compressed point data (the corruption may start at an earlier point)"
+                } else {
+                    "LAS decoder failed on malformed point data"
+                };
+                return Err(perr(path, at, what));
+            }
+        };
         if got == 0 {
             return Err(perr(path, format!("point {read}"), format!("file ends after {read} of {n} points")));
         }
@@ -234,6 +255,25 @@ fn decode(read: BufReader<File>, pre: &Pre, path: &Path, units: SourceUnits) -> 
         None => None,
     };
     Ok(Raw { cloud, warnings, units: stated, keep_stations: false, records: None, dropped_invalid: 0 })
+}
+
+/// After a decoder panic somewhere in points `first..end`, decodes the file again, one point
+/// at a time from `first`, to find the point it fails on (error path only).
+fn failing_point(path: &Path, first: u64, end: u64) -> Option<u64> {
+    let file = File::open(path).ok()?;
+    let mut reader = catch_unwind(|| las::Reader::new(BufReader::new(file))).ok()?.ok()?;
+    let header = reader.header().clone();
+    let mut pd = las::PointDataBuilder::new().for_header(&header).build();
+    let mut at = 0u64;
+    while at < end {
+        let want = if at < first { (first - at).min(BATCH) } else { 1 };
+        match catch_unwind(AssertUnwindSafe(|| reader.fill_points(want, &mut pd))) {
+            Ok(Ok(got)) if got > 0 => at += got,
+            Err(_) if want == 1 => return Some(at),
+            _ => return None,
+        }
+    }
+    None
 }
 
 /// Linear unit of the file's CRS (GeoTIFF key 3076, else the WKT), if it states one.
