@@ -96,11 +96,12 @@ fn agrees_with_brepextrema_on_real_files() {
     check_all(&[("scanner_sim_pawn/PawnTargetv6.step", 300), ("step/linkrods.step", 200), ("iges/bearing.iges", 200)]);
 }
 
-/// Found by this comparison: near some trim boundaries the engine accepts a foot just outside
+/// Found by this comparison: near some trim boundaries the engine accepted a foot just outside
 /// the face (screw Face7, a cone: 0.06 mm out, distance 2.5 µm short; plate Face19: 2.6e-4 mm
-/// short), so the trim test is not exact there yet.
+/// short). Two causes, both fixed in the trim test: consecutive pcurves met only to rounding,
+/// so a ray along a straight boundary could slip through the gap, and a point past the end of a
+/// straight pcurve piece was judged by the side of its end tangent.
 #[test]
-#[ignore = "engine bug: feet accepted just outside trimmed faces (screw Face7, plate Face19)"]
 fn agrees_with_brepextrema_near_trim_boundaries() {
     check_all(&[("step/screw.step", 400), ("step/bug27453_165-174_piattello.stp", 200)]);
 }

@@ -70,20 +70,35 @@ pub struct TriangleBvh {
 impl TriangleBvh {
     /// Builds the hierarchy; O(n log n).
     pub fn new(tris: Vec<[Point3<f64>; 3]>) -> Self {
-        let mut order: Vec<u32> = (0..tris.len() as u32).collect();
+        let order: Vec<u32> = (0..tris.len() as u32).collect();
+        Self::build(tris, order)
+    }
+
+    /// The hierarchy over the triangles `subset` of `tris` only; hits keep their index in
+    /// `tris`.
+    ///
+    /// # Panics
+    /// If an index of `subset` is out of range.
+    pub fn new_subset(tris: Vec<[Point3<f64>; 3]>, subset: Vec<u32>) -> Self {
+        assert!(subset.iter().all(|&i| (i as usize) < tris.len()), "triangle index out of range");
+        Self::build(tris, subset)
+    }
+
+    fn build(tris: Vec<[Point3<f64>; 3]>, mut order: Vec<u32>) -> Self {
         let centroids: Vec<Point3<f64>> = tris
             .iter()
             .map(|t| Point3::from((t[0].coords + t[1].coords + t[2].coords) / 3.0))
             .collect();
-        let mut nodes = Vec::with_capacity(2 * tris.len() / LEAF + 1);
-        if !tris.is_empty() {
+        let n = order.len();
+        let mut nodes = Vec::with_capacity(2 * n / LEAF + 1);
+        if n > 0 {
             nodes.push(Node {
                 bounds: Aabb::empty(),
                 start: 0,
                 count: 0,
             });
             // (node, begin, end) of `order`
-            let mut stack = vec![(0usize, 0usize, tris.len())];
+            let mut stack = vec![(0usize, 0usize, n)];
             while let Some((ni, b, e)) = stack.pop() {
                 let mut bounds = Aabb::empty();
                 let mut cb = Aabb::empty();
@@ -228,6 +243,108 @@ impl TriangleBvh {
     }
 }
 
+/// Axis-aligned boxes (one per item, e.g. per face) in a hierarchy, for nearest-first visits
+/// with a shrinking bound. Same layout and split as [`TriangleBvh`], leaves of at most 2 boxes.
+#[derive(Clone, Debug, Default)]
+pub struct BoxBvh {
+    boxes: Vec<Aabb>,
+    order: Vec<u32>,
+    nodes: Vec<Node>,
+}
+
+impl BoxBvh {
+    /// Builds the hierarchy over boxes `(min, max)`; O(n log n).
+    pub fn new(boxes: &[(Point3<f64>, Point3<f64>)]) -> Self {
+        let boxes: Vec<Aabb> = boxes.iter().map(|&(min, max)| Aabb { min, max }).collect();
+        let mut order: Vec<u32> = (0..boxes.len() as u32).collect();
+        let centre = |i: u32| Point3::from((boxes[i as usize].min.coords + boxes[i as usize].max.coords) * 0.5);
+        let mut nodes = Vec::with_capacity(2 * boxes.len() + 1);
+        if !boxes.is_empty() {
+            nodes.push(Node { bounds: Aabb::empty(), start: 0, count: 0 });
+            let mut stack = vec![(0usize, 0usize, boxes.len())];
+            while let Some((ni, b, e)) = stack.pop() {
+                let mut bounds = Aabb::empty();
+                let mut cb = Aabb::empty();
+                for &i in &order[b..e] {
+                    bounds.grow(&boxes[i as usize].min);
+                    bounds.grow(&boxes[i as usize].max);
+                    cb.grow(&centre(i));
+                }
+                nodes[ni].bounds = bounds;
+                if e - b <= 2 {
+                    nodes[ni].start = b as u32;
+                    nodes[ni].count = (e - b) as u32;
+                    continue;
+                }
+                let ext = cb.max - cb.min;
+                let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                    0
+                } else if ext.y >= ext.z {
+                    1
+                } else {
+                    2
+                };
+                let mid = (b + e) / 2;
+                order[b..e].select_nth_unstable_by(mid - b, |&i, &j| centre(i)[axis].total_cmp(&centre(j)[axis]).then(i.cmp(&j)));
+                let left = nodes.len();
+                nodes.push(Node { bounds: Aabb::empty(), start: 0, count: 0 });
+                nodes.push(Node { bounds: Aabb::empty(), start: 0, count: 0 });
+                nodes[ni].start = left as u32;
+                stack.push((left, b, mid));
+                stack.push((left + 1, mid, e));
+            }
+        }
+        BoxBvh { boxes, order, nodes }
+    }
+
+    /// True when there are no boxes.
+    pub fn is_empty(&self) -> bool {
+        self.boxes.is_empty()
+    }
+
+    /// Calls `f(item, box_dist2)` for the items whose box comes within `bound2` (squared, mm²)
+    /// of `p`, nearer subtrees first; `f` returns the new bound (it may only shrink). The order
+    /// depends on `p` and the boxes only.
+    #[inline]
+    pub fn visit(&self, p: &Point3<f64>, mut bound2: f64, mut f: impl FnMut(u32, f64) -> f64) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut stack = [(0u32, 0.0f64); 64];
+        stack[0] = (0, self.nodes[0].bounds.dist2(p));
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (ni, nd2) = stack[sp];
+            if nd2 > bound2 {
+                continue;
+            }
+            let node = &self.nodes[ni as usize];
+            if node.count > 0 {
+                for &i in &self.order[node.start as usize..(node.start + node.count) as usize] {
+                    let d2 = self.boxes[i as usize].dist2(p);
+                    if d2 <= bound2 {
+                        bound2 = f(i, d2);
+                    }
+                }
+            } else {
+                let (l, r) = (node.start, node.start + 1);
+                let dl = self.nodes[l as usize].bounds.dist2(p);
+                let dr = self.nodes[r as usize].bounds.dist2(p);
+                let (near, far) = if dl <= dr { ((l, dl), (r, dr)) } else { ((r, dr), (l, dl)) };
+                if far.1 <= bound2 {
+                    stack[sp] = far;
+                    sp += 1;
+                }
+                if near.1 <= bound2 {
+                    stack[sp] = near;
+                    sp += 1;
+                }
+            }
+        }
+    }
+}
+
 /// Squared distance from `p` to triangle `t` and the barycentric coordinates of the closest
 /// point (Ericson, Real-Time Collision Detection, 5.1.5: Voronoï regions of vertices, edges,
 /// face). Degenerate triangles fall into an edge or vertex region and stay finite.
@@ -364,6 +481,58 @@ mod tests {
             assert_eq!(got, want);
         }
         assert!(bvh.nearest(&Point3::new(1e6, 0.0, 0.0), 10.0).is_none());
+    }
+
+    #[test]
+    fn subset_and_boxes_match_linear_search() {
+        let mut s = 11u64;
+        let mut tris = Vec::new();
+        for _ in 0..500 {
+            let c = Point3::new(lcg(&mut s) * 50.0, lcg(&mut s) * 50.0, lcg(&mut s) * 50.0);
+            let mut t = [c; 3];
+            for p in t.iter_mut().skip(1) {
+                *p = c + Vector3::new(lcg(&mut s) * 6.0 - 3.0, lcg(&mut s) * 6.0 - 3.0, lcg(&mut s) * 6.0 - 3.0);
+            }
+            tris.push(t);
+        }
+        let subset: Vec<u32> = (0..500).filter(|i| i % 3 != 1).collect();
+        let bvh = TriangleBvh::new_subset(tris.clone(), subset.clone());
+        let boxes: Vec<(Point3<f64>, Point3<f64>)> = tris
+            .iter()
+            .map(|t| (t[0].inf(&t[1]).inf(&t[2]), t[0].sup(&t[1]).sup(&t[2])))
+            .collect();
+        let bb = BoxBvh::new(&boxes);
+        for _ in 0..300 {
+            let p = Point3::new(lcg(&mut s) * 70.0 - 10.0, lcg(&mut s) * 70.0 - 10.0, lcg(&mut s) * 70.0 - 10.0);
+            let lin = subset
+                .iter()
+                .map(|&i| (closest_on_triangle(&p, &tris[i as usize]).0, i))
+                .fold((f64::INFINITY, u32::MAX), |a, b| if b.0 < a.0 { b } else { a });
+            let hit = bvh.nearest(&p, f64::INFINITY).unwrap();
+            assert_eq!((hit.dist2, hit.triangle), lin);
+            // Nearest box by visiting with a shrinking bound; all boxes within a fixed bound.
+            let want = boxes
+                .iter()
+                .map(|b| Aabb { min: b.0, max: b.1 }.dist2(&p))
+                .fold(f64::INFINITY, f64::min);
+            let mut got = f64::INFINITY;
+            bb.visit(&p, f64::INFINITY, |_, d2| {
+                got = got.min(d2);
+                got
+            });
+            assert_eq!(got, want);
+            let r2 = want + 25.0;
+            let mut seen = Vec::new();
+            bb.visit(&p, r2, |i, _| {
+                seen.push(i);
+                r2
+            });
+            seen.sort();
+            let all: Vec<u32> = (0..boxes.len() as u32)
+                .filter(|&i| Aabb { min: boxes[i as usize].0, max: boxes[i as usize].1 }.dist2(&p) <= r2)
+                .collect();
+            assert_eq!(seen, all);
+        }
     }
 
     #[test]

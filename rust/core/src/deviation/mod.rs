@@ -23,6 +23,7 @@
 //! share within tolerance (symmetric or +upper/−lower, per-face overrides), a histogram, the
 //! worst points and pass/fail. [`modeling_error`] measures both directions between a shape
 //! and a cloud (model samples → nearest point, points → exact surface).
+mod analytic;
 pub mod bvh;
 mod model;
 mod modeling;

@@ -3,7 +3,8 @@
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
-use super::bvh::{triangle_normal, TriangleBvh};
+use super::analytic::{AnalyticFace, Feet};
+use super::bvh::{closest_on_triangle, triangle_normal, BoxBvh, TriangleBvh};
 use super::params::EngineParams;
 use super::project::{project_curve, project_surface};
 use super::trim::TrimRegion;
@@ -43,6 +44,9 @@ struct EdgeGeom {
     samples: Vec<(f64, Point3<f64>)>,
     lo: Point3<f64>,
     hi: Point3<f64>,
+    /// How far the curve strays from its sample polyline (twice the largest gap measured at
+    /// the quarter points of the chords; mm).
+    bulge: f64,
 }
 
 /// A candidate foot during a query.
@@ -55,6 +59,9 @@ struct Cand {
     location: Location,
     /// Curve parameter for an edge foot.
     t: f64,
+    /// Side of the surface when known in closed form (+1 outside, -1 inside), 0 otherwise
+    /// (then the pseudo-normal decides).
+    side: f64,
 }
 
 /// The closest-point structure of one design. Build once, query from many threads.
@@ -67,7 +74,6 @@ pub struct DeviationModel<'a> {
     tri_uv: Vec<[[f64; 2]; 3]>,
     tri_len: Vec<f64>,
     face_delta: Vec<f64>,
-    delta_max: f64,
     trims: Vec<TrimRegion>,
     face_edges: Vec<Vec<u32>>,
     face_points: Vec<Vec<u32>>,
@@ -76,6 +82,20 @@ pub struct DeviationModel<'a> {
     edge_uses: Vec<Vec<(u32, u32, u32)>>,
     vertex_normals: Vec<Vector3<f64>>,
     unmeshed: Vec<usize>,
+    /// Triangle range `[start, end)` of each face.
+    face_tris: Vec<[u32; 2]>,
+    /// Closed form per face (None: Newton from the tessellation).
+    analytic: Vec<Option<AnalyticFace>>,
+    /// Faces with a closed form, and their boxes (exact face, padded) in a hierarchy.
+    analytic_faces: Vec<u32>,
+    face_tree: BoxBvh,
+    /// How much closer than its untrimmed surface a face's boundary may be (edge and vertex
+    /// tolerances; mm).
+    face_slack: Vec<f64>,
+    /// Triangles of the faces without a closed form (None when there are none).
+    newton_bvh: Option<TriangleBvh>,
+    /// Largest deflection bound of those faces.
+    newton_delta_max: f64,
 }
 
 impl<'a> DeviationModel<'a> {
@@ -89,13 +109,29 @@ impl<'a> DeviationModel<'a> {
     /// [`Error::InvalidParam`] from [`EngineParams::validate`]; [`Error::InvalidInput`] when
     /// no face has a tessellation, or a triangle refers to a missing vertex.
     pub fn new(design: &'a Design, params: &EngineParams) -> Result<Self> {
+        Self::build(design, params, true)
+    }
+
+    /// As [`Self::new`], but every face is projected on by Newton from its tessellation, none in
+    /// closed form (planes, cylinders, cones, spheres and tori included): the reference the
+    /// closed forms are tested against.
+    ///
+    /// # Errors
+    /// As [`Self::new`].
+    pub fn new_newton_only(design: &'a Design, params: &EngineParams) -> Result<Self> {
+        Self::build(design, params, false)
+    }
+
+    fn build(design: &'a Design, params: &EngineParams, closed_form: bool) -> Result<Self> {
         params.validate()?;
         let nf = design.faces.len();
         let mut tris = Vec::new();
         let mut tri_face = Vec::new();
         let mut tri_uv = Vec::new();
         let mut unmeshed = Vec::new();
+        let mut face_tris = vec![[0u32; 2]; nf];
         for (fi, f) in design.faces.iter().enumerate() {
+            face_tris[fi] = [tris.len() as u32; 2];
             let Some(m) = f.mesh.as_ref().filter(|m| !m.triangles.is_empty()) else {
                 unmeshed.push(fi);
                 continue;
@@ -117,6 +153,7 @@ impl<'a> DeviationModel<'a> {
                 tri_uv.push(t.map(|k| [m.uv[k as usize].x, m.uv[k as usize].y]));
                 tri_face.push(fi as u32);
             }
+            face_tris[fi][1] = tris.len() as u32;
         }
         if tris.is_empty() {
             return Err(Error::input(
@@ -170,7 +207,7 @@ impl<'a> DeviationModel<'a> {
             face_delta[f] = face_delta[f].max(*g);
             face_tri_len[f] = face_tri_len[f].max(tri_len[i]);
         }
-        let bvh = TriangleBvh::new(tris);
+        let bvh = TriangleBvh::new(tris.clone());
 
         let ranges: Vec<[f64; 2]> = design.edges.iter().map(|e| e.range).collect();
         let trims: Vec<TrimRegion> = design
@@ -224,7 +261,6 @@ impl<'a> DeviationModel<'a> {
                 + face.tolerance.max(face.nurbs_tolerance)
                 + 1e-9;
         }
-        let delta_max = face_delta.iter().copied().fold(0.0, f64::max);
 
         let ne = design.edges.len();
         let mut edge_uses = vec![Vec::new(); ne];
@@ -285,10 +321,22 @@ impl<'a> DeviationModel<'a> {
                 }
                 // The curve bulges out of its sample box by at most about a chord's sagitta.
                 let pad = Vector3::repeat(0.5 * seg + e.tolerance);
+                let mut sag: f64 = 0.0;
+                for w in samples.windows(2) {
+                    let ((ta, a), (tb, b)) = (w[0], w[1]);
+                    for f in [0.25, 0.5, 0.75] {
+                        let q = c.point(ta + (tb - ta) * f);
+                        let ab = b - a;
+                        let l2 = ab.norm_squared();
+                        let s = if l2 > 0.0 { ((q - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+                        sag = sag.max((q - (a + ab * s)).norm());
+                    }
+                }
                 Some(EdgeGeom {
                     samples,
                     lo: lo - pad,
                     hi: hi + pad,
+                    bulge: 2.0 * sag + 1e-9 * (hi - lo).norm() + 1e-12,
                 })
             })
             .collect();
@@ -340,6 +388,75 @@ impl<'a> DeviationModel<'a> {
                 }
             }
         }
+        // Closed forms, verified per face against its NURBS.
+        let analytic: Vec<Option<AnalyticFace>> = design
+            .faces
+            .par_iter()
+            .enumerate()
+            .map(|(fi, f)| {
+                let meshed = face_tris[fi][1] > face_tris[fi][0];
+                (closed_form && meshed).then(|| AnalyticFace::new(f)).flatten()
+            })
+            .collect();
+        let mut face_slack = vec![0.0f64; nf];
+        for (fi, f) in design.faces.iter().enumerate() {
+            let mut t = f.tolerance;
+            for w in &f.wires {
+                for u in &w.edges {
+                    let e = &design.edges[u.edge];
+                    t = t.max(e.tolerance);
+                    for &v in &e.vertices {
+                        if let Some(v) = design.vertices.get(v) {
+                            t = t.max(v.tolerance);
+                        }
+                    }
+                }
+            }
+            face_slack[fi] = 2.0 * t + f.nurbs_tolerance + 1e-9;
+        }
+        let mut analytic_faces = Vec::new();
+        let mut boxes = Vec::new();
+        for (fi, a) in analytic.iter().enumerate() {
+            if a.is_none() {
+                continue;
+            }
+            // The exact face lies within its deflection bound of the mesh; its edges within
+            // their (padded) sample boxes.
+            let m = design.faces[fi].mesh.as_ref().expect("meshed");
+            let (mut lo, mut hi) = (m.vertices[0], m.vertices[0]);
+            for q in &m.vertices {
+                lo = lo.inf(q);
+                hi = hi.sup(q);
+            }
+            for &e in &face_edges[fi] {
+                if let Some(g) = &edge_geom[e as usize] {
+                    lo = lo.inf(&g.lo);
+                    hi = hi.sup(&g.hi);
+                }
+            }
+            for &v in &face_points[fi] {
+                lo = lo.inf(&design.vertices[v as usize].point);
+                hi = hi.sup(&design.vertices[v as usize].point);
+            }
+            let pad = Vector3::repeat(2.0 * face_delta[fi] + face_slack[fi] + 1e-9 * (hi - lo).norm());
+            analytic_faces.push(fi as u32);
+            boxes.push((lo - pad, hi + pad));
+        }
+        let face_tree = BoxBvh::new(&boxes);
+        let newton: Vec<u32> = (0..tri_face.len() as u32)
+            .filter(|&t| analytic[tri_face[t as usize] as usize].is_none())
+            .collect();
+        let newton_delta_max = newton
+            .iter()
+            .map(|&t| face_delta[tri_face[t as usize] as usize])
+            .fold(0.0, f64::max);
+        let newton_bvh = if newton.is_empty() {
+            None
+        } else if newton.len() == tri_face.len() {
+            Some(bvh.clone())
+        } else {
+            Some(TriangleBvh::new_subset(tris, newton))
+        };
         Ok(DeviationModel {
             design,
             params: params.clone(),
@@ -348,7 +465,6 @@ impl<'a> DeviationModel<'a> {
             tri_uv,
             tri_len,
             face_delta,
-            delta_max,
             trims,
             face_edges,
             face_points,
@@ -356,6 +472,13 @@ impl<'a> DeviationModel<'a> {
             edge_uses,
             vertex_normals,
             unmeshed,
+            face_tris,
+            analytic,
+            analytic_faces,
+            face_tree,
+            face_slack,
+            newton_bvh,
+            newton_delta_max,
         })
     }
 
@@ -373,6 +496,12 @@ impl<'a> DeviationModel<'a> {
     /// to select candidate faces.
     pub fn face_deflection_bounds(&self) -> &[f64] {
         &self.face_delta
+    }
+
+    /// Faces projected on in closed form (plane, cylinder, cone, sphere, ring torus whose
+    /// analytic parameters were verified against the NURBS); the others use Newton.
+    pub fn closed_form_faces(&self) -> Vec<usize> {
+        self.analytic_faces.iter().map(|&f| f as usize).collect()
     }
 
     /// Number of triangles in the BVH.
@@ -400,15 +529,200 @@ impl<'a> DeviationModel<'a> {
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             return None;
         }
-        let first = self.bvh.nearest(p, max_distance + self.delta_max)?;
         let mut q = Query::default();
-        self.run_seed(&mut q, p, first.triangle, first.bary);
-        let d_best = q
-            .best
-            .map_or(first.dist2.sqrt() + self.delta_max, |b| b.d2.sqrt());
+        if !self.face_tree.is_empty() {
+            // Faces in closed form, nearest box first; a face is skipped once its box or its
+            // untrimmed surface is farther than the best so far.
+            let limit2 = if max_distance.is_finite() {
+                let m = max_distance * (1.0 + 1e-12);
+                m * m
+            } else {
+                f64::INFINITY
+            };
+            // Interior feet right away; boundary searches (costly) once the best interior foot
+            // is known, nearest lower bound first.
+            let mut deferred = [(0.0f64, 0u32); MAX_DEFERRED];
+            let mut nd = 0;
+            self.face_tree.visit(p, limit2, |k, box_d2| {
+                let f = self.analytic_faces[k as usize];
+                if let Some(lb) = self.analytic_candidate(&mut q, f, p, limit2) {
+                    let lb = lb.max(box_d2.sqrt());
+                    if nd < MAX_DEFERRED {
+                        deferred[nd] = (lb, f);
+                        nd += 1;
+                    } else {
+                        self.analytic_boundary(&mut q, f, p, limit2);
+                    }
+                }
+                q.best.map_or(limit2, |b| b.d2.min(limit2))
+            });
+            let deferred = &mut deferred[..nd];
+            deferred.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            for &(lb, f) in deferred.iter() {
+                if lb * lb > q.best.map_or(limit2, |b| b.d2) {
+                    break;
+                }
+                self.analytic_boundary(&mut q, f, p, limit2);
+            }
+        }
+        if let Some(bvh) = &self.newton_bvh {
+            self.newton_candidates(&mut q, bvh, p, max_distance);
+        }
+        let b = q.best?;
+        let dist = b.d2.sqrt();
+        if dist > max_distance {
+            return None;
+        }
+        let negative = if b.side != 0.0 {
+            b.side < 0.0
+        } else {
+            (p - b.point).dot(&self.pseudo_normal(&b)) < 0.0
+        };
+        Some(ClosestPoint {
+            distance: if negative { -dist } else { dist },
+            face: b.face,
+            foot: b.point,
+            uv: b.uv,
+            location: b.location,
+        })
+    }
+
+    /// Closed-form candidate of face `f`: the nearest local minimum of its untrimmed surface
+    /// when that lies inside the trim. Otherwise the other minimum if inside, and the face's
+    /// boundary must be searched too: then returns a lower bound of the face's distance (mm)
+    /// for [`Self::analytic_boundary`]. Points in a degenerate zone (axis, pole, apex) go to
+    /// Newton.
+    fn analytic_candidate(&self, q: &mut Query, f: u32, p: &Point3<f64>, limit2: f64) -> Option<f64> {
+        let fi = f as usize;
+        let af = self.analytic[fi].as_ref()?;
+        let cur = q.best.map_or(limit2, |b| b.d2);
+        let (feet, count, lower_bound) = match af.surface().feet(p) {
+            Feet::Found { feet, count, lower_bound } => (feet, count, lower_bound),
+            Feet::Degenerate => {
+                self.newton_face(q, f, p);
+                return None;
+            }
+        };
+        // Every point of the face is at least this far (its edges and vertices lie within
+        // their tolerances of the surface).
+        let mut lb = (lower_bound - self.face_slack[fi]).max(0.0);
+        if lb * lb > cur {
+            return None;
+        }
+        let face = &self.design.faces[fi];
+        let mut best: Option<Cand> = None;
+        let mut boundary = true;
+        let mut in_domain = false;
+        for (i, ft) in feet[..count].iter().enumerate() {
+            if ft.dist2 > cur {
+                // Farther minima cannot win; the domain test below must not count them out.
+                in_domain = true;
+                break;
+            }
+            let Some(uv) = af.nurbs_uv(ft.params) else {
+                continue;
+            };
+            in_domain = true;
+            if !self.trims[fi].contains(face, uv) {
+                continue;
+            }
+            best = Some(Cand {
+                d2: ft.dist2,
+                face: f,
+                point: ft.point,
+                uv,
+                location: Location::Face,
+                t: 0.0,
+                side: if af.orientation() * ft.signed < 0.0 { -1.0 } else { 1.0 },
+            });
+            // The global minimum of the surface is inside: nothing on the face is closer.
+            boundary = i > 0;
+            break;
+        }
+        if let Some(c) = best {
+            q.offer(c);
+        }
+        if !boundary {
+            return None;
+        }
+        if !in_domain {
+            // No minimum inside the NURBS domain: the face is no closer than the domain's
+            // sides (a hole's wall seen from above the top face).
+            lb = lb.max(af.outside_lower_bound(p) - self.face_slack[fi]);
+            if lb * lb > cur {
+                return None;
+            }
+        }
+        Some(lb)
+    }
+
+    /// The boundary part of [`Self::analytic_candidate`]: the nearest edge or vertex of face
+    /// `f` when nearer than the best.
+    fn analytic_boundary(&self, q: &mut Query, f: u32, p: &Point3<f64>, limit2: f64) {
+        let b2 = q.best.map_or(limit2, |b| b.d2);
+        if let Some(c) = self.boundary_closest(f, p, b2) {
+            q.offer(c);
+        }
+    }
+
+    /// Newton candidates of face `f` from its own triangles (the nearest first, then others
+    /// within the deflection bound): the fallback of the closed form in its degenerate zones.
+    fn newton_face(&self, q: &mut Query, f: u32, p: &Point3<f64>) {
+        let [s, e] = self.face_tris[f as usize];
+        let mut cands: Vec<(f64, u32, [f64; 3])> = (s..e)
+            .map(|ti| {
+                let (d2, bary) = closest_on_triangle(p, self.bvh.triangle(ti));
+                (d2.sqrt(), ti, bary)
+            })
+            .collect();
+        cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut lq = Query { best: q.best, ..Query::default() };
+        self.run_candidates(&mut lq, p, &cands);
+        if let Some(c) = lq.best {
+            q.offer(c);
+        }
+    }
+
+    /// Seeds Newton from candidate triangles `(distance, triangle, bary)` sorted by distance,
+    /// skipping those that cannot beat the best (deflection bound) or fall in the basin of an
+    /// earlier seed of the same face.
+    fn run_candidates(&self, q: &mut Query, p: &Point3<f64>, cands: &[(f64, u32, [f64; 3])]) {
+        for &(d, ti, bary) in cands {
+            let f = self.tri_face[ti as usize];
+            let cur = q.best.map_or(f64::INFINITY, |b| b.d2.sqrt());
+            if d - self.face_delta[f as usize] >= cur {
+                continue;
+            }
+            if q.nseeds >= MAX_SEEDS {
+                break;
+            }
+            // Same basin as an earlier seed of this face: skip.
+            let t = self.bvh.triangle(ti);
+            let c = Point3::from(t[0].coords * bary[0] + t[1].coords * bary[1] + t[2].coords * bary[2]);
+            let reach = 2.0 * self.tri_len[ti as usize] + self.face_delta[f as usize];
+            if q.seeds[..q.nseeds]
+                .iter()
+                .any(|(sf, sp)| *sf == f && (sp - c).norm() <= reach)
+            {
+                continue;
+            }
+            self.run_seed(q, p, ti, bary);
+        }
+    }
+
+    /// Candidates of the faces without a closed form: Newton from the nearest triangle, then
+    /// from every other triangle within `best + δ_face`.
+    fn newton_candidates(&self, q: &mut Query, bvh: &TriangleBvh, p: &Point3<f64>, max_distance: f64) {
+        let reach = q.best.map_or(max_distance, |b| b.d2.sqrt().min(max_distance));
+        let Some(first) = bvh.nearest(p, reach + self.newton_delta_max) else {
+            return;
+        };
+        let delta_max = self.newton_delta_max;
+        self.run_seed(q, p, first.triangle, first.bary);
+        let d_best = q.best.map_or(first.dist2.sqrt() + delta_max, |b| b.d2.sqrt());
         CANDS.with_borrow_mut(|cands| {
             cands.clear();
-            self.bvh.for_each_within(p, d_best + self.delta_max, |h| {
+            bvh.for_each_within(p, d_best + delta_max, |h| {
                 if h.triangle != first.triangle {
                     let d = h.dist2.sqrt();
                     let f = self.tri_face[h.triangle as usize] as usize;
@@ -420,46 +734,8 @@ impl<'a> DeviationModel<'a> {
                 }
             });
             cands.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            for &(d, ti, bary) in cands.iter() {
-                let f = self.tri_face[ti as usize];
-                let cur = q.best.map_or(f64::INFINITY, |b| b.d2.sqrt());
-                if d - self.face_delta[f as usize] >= cur {
-                    continue;
-                }
-                if q.nseeds >= MAX_SEEDS {
-                    break;
-                }
-                // Same basin as an earlier seed of this face: skip.
-                let t = self.bvh.triangle(ti);
-                let c = Point3::from(
-                    t[0].coords * bary[0] + t[1].coords * bary[1] + t[2].coords * bary[2],
-                );
-                let reach = 2.0 * self.tri_len[ti as usize] + self.face_delta[f as usize];
-                if q.seeds[..q.nseeds]
-                    .iter()
-                    .any(|(sf, sp)| *sf == f && (sp - c).norm() <= reach)
-                {
-                    continue;
-                }
-                self.run_seed(&mut q, p, ti, bary);
-            }
+            self.run_candidates(q, p, cands);
         });
-        let best = q.best;
-        let b = best?;
-        let dist = b.d2.sqrt();
-        if dist > max_distance {
-            return None;
-        }
-        let n = self.pseudo_normal(&b);
-        let s = (p - b.point).dot(&n);
-        let distance = if s < 0.0 { -dist } else { dist };
-        Some(ClosestPoint {
-            distance,
-            face: b.face,
-            foot: b.point,
-            uv: b.uv,
-            location: b.location,
-        })
     }
 
     /// Runs one Newton seed from triangle `ti` at barycentric `bary`.
@@ -482,11 +758,7 @@ impl<'a> DeviationModel<'a> {
             q.nseeds += 1;
         }
         if let Some(c) = cand {
-            if q.best
-                .is_none_or(|b| c.d2 < b.d2 || (c.d2 == b.d2 && c.face < b.face))
-            {
-                q.best = Some(c);
-            }
+            q.offer(c);
         }
     }
 
@@ -511,6 +783,7 @@ impl<'a> DeviationModel<'a> {
                 uv: foot.uv,
                 location: Location::Face,
                 t: 0.0,
+                side: 0.0,
             })
         } else {
             None
@@ -575,6 +848,11 @@ impl<'a> DeviationModel<'a> {
                     seed = (d2, ta + (tb - ta) * s);
                 }
             }
+            // The curve is no nearer than its polyline less the bulge.
+            let lb = (seed.0.sqrt() - g.bulge).max(0.0);
+            if lb * lb >= b2 {
+                continue;
+            }
             let cf = project_curve(c, p, seed.1, edge.range, tol);
             if cf.dist2 < b2 {
                 let [r0, r1] = edge.range;
@@ -596,6 +874,7 @@ impl<'a> DeviationModel<'a> {
                     uv,
                     location,
                     t: cf.t,
+                    side: 0.0,
                 });
             }
         }
@@ -624,6 +903,7 @@ impl<'a> DeviationModel<'a> {
                     uv,
                     location: Location::Vertex(v),
                     t: 0.0,
+                    side: 0.0,
                 });
             }
         }
@@ -670,6 +950,10 @@ impl<'a> DeviationModel<'a> {
 /// Newton seeds per query point at most.
 const MAX_SEEDS: usize = 8;
 
+/// Boundary searches held back per query point until the interior feet are known (more run
+/// at once).
+const MAX_DEFERRED: usize = 16;
+
 thread_local! {
     /// Candidate triangles of the current query (reused: no allocation per point).
     static CANDS: std::cell::RefCell<Vec<(f64, u32, [f64; 3])>> = const { std::cell::RefCell::new(Vec::new()) };
@@ -682,6 +966,19 @@ struct Query {
     nseeds: usize,
     boundary_done: [u32; MAX_SEEDS],
     nbd: usize,
+}
+
+impl Query {
+    /// Keeps `c` if it is nearer than the best (ties: the lower face).
+    #[inline]
+    fn offer(&mut self, c: Cand) {
+        if self
+            .best
+            .is_none_or(|b| c.d2 < b.d2 || (c.d2 == b.d2 && c.face < b.face))
+        {
+            self.best = Some(c);
+        }
+    }
 }
 
 impl Default for Query {

@@ -50,6 +50,8 @@ impl TrimRegion {
         let size = ((bu1 - bu0).abs() + (bv1 - bv0).abs()).max(1e-300);
         let target = SAG_REL * size;
         let mut band: f64 = 0.0;
+        // First and last chord of each edge use: the loop junctions.
+        let mut ends: Vec<(usize, usize)> = Vec::new();
         for (wi, w) in face.wires.iter().enumerate() {
             for (ui, eu) in w.edges.iter().enumerate() {
                 let c = &eu.pcurve;
@@ -74,6 +76,7 @@ impl TrimRegion {
                     };
                     stack.push((ta, tb, 0));
                 }
+                let first = chords.len();
                 while let Some((ta, tb, depth)) = stack.pop() {
                     let a = c.point(ta);
                     let b = c.point(tb);
@@ -98,10 +101,26 @@ impl TrimRegion {
                         tb,
                     });
                 }
+                if chords.len() > first {
+                    ends.push((first, chords.len() - 1));
+                }
             }
         }
         if chords.is_empty() {
             return TrimRegion::default();
+        }
+        // Consecutive pcurves meet only to rounding: snap their end points together so the
+        // polygon closes exactly (else a ray along a straight boundary, as from a foot held at
+        // the domain bound, can pass through the gap and break the parity).
+        let snap = 1e-9 * size;
+        let mut junctions: Vec<Point2<f64>> = Vec::new();
+        let mut fix = |q: &mut Point2<f64>| match junctions.iter().find(|j| (**j - *q).norm() <= snap) {
+            Some(j) => *q = *j,
+            None => junctions.push(*q),
+        };
+        for &(f, l) in &ends {
+            fix(&mut chords[f].a);
+            fix(&mut chords[l].b);
         }
         let band = 2.0 * band + 1e-12 * size;
         let (mut vmin, mut vmax) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -186,6 +205,13 @@ impl TrimRegion {
                 let eu = &face.wires[c.wire as usize].edges[c.use_ as usize];
                 let t0 = 0.5 * (c.ta + c.tb);
                 let t = project_curve2(&eu.pcurve, &q, t0, [c.ta, c.tb]);
+                // A point of the lens between chord and pcurve has its foot inside the piece
+                // (the piece turns by little); one whose foot is an end lies beyond the piece,
+                // outside the lens, and its side of the end tangent says nothing (a point in
+                // line with a straight edge, past its end, is not on it).
+                if t <= c.ta || t >= c.tb {
+                    continue;
+                }
                 let cd = eu.pcurve.derivatives(t);
                 let side_curve = cross(&cd.d1, &(q - cd.point));
                 let side_chord = cross(&(c.b - c.a), &(q - c.a));
