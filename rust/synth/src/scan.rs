@@ -4,8 +4,10 @@
 //! Per station, every face is sampled uniformly by area on its tessellation (a face of area A
 //! gets `floor(A / spacing² + U)` candidates; triangle by cumulative area, uniform barycentric
 //! point), the barycentric (u, v) is mapped to the exact NURBS point S(u, v) and outward normal
-//! n (flipped when [`DesignFace::reversed`]), and the candidate is kept when the scanner sees it
-//! (see [`Visibility`]). The as-built point is `p = S + d(S) n`, the measured one
+//! n (flipped when [`DesignFace::reversed`]), and the candidate is kept when (u, v) lies inside
+//! the trimmed face (the tessellation overhangs the trim by its chord sag along concave
+//! boundaries such as holes, and a point there would have a foot off the face) and the scanner
+//! sees it (see [`Visibility`]). The as-built point is `p = S + d(S) n`, the measured one
 //! `p + e n` with `e ~ N(0, σ²)`. Then sphere targets (not deformed) are sampled the same way
 //! and the outliers are added. Every random draw comes from a ChaCha8 stream keyed by
 //! (seed, purpose, station, face), so the result does not depend on the thread count.
@@ -17,6 +19,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use asbuilt_core::design::{Design, DesignFace};
+use asbuilt_core::deviation::trim::TrimRegion;
 
 use crate::bvh::TriangleBvh;
 use crate::field::DeformationField;
@@ -314,6 +317,8 @@ pub fn simulate(design: &Design, case: &CaseParams, seed: u64) -> Result<ScanSim
     let eps = (3.0 * sp.mesh_deflection / cos_max).max(0.5);
     let noise = Normal::new(0.0, sp.noise_sigma).map_err(|e| Error::param("scan.noise_sigma", sp.noise_sigma, e.to_string()))?;
 
+    let ranges: Vec<[f64; 2]> = design.edges.iter().map(|e| e.range).collect();
+    let trims: Vec<TrimRegion> = design.faces.par_iter().map(|f| TrimRegion::new(f, &ranges)).collect();
     // Surface samples: one job per (station, face), collected in order.
     let jobs: Vec<(usize, usize)> = (0..origins.len()).flat_map(|s| (0..design.faces.len()).map(move |f| (s, f))).collect();
     let face_samples: Vec<Vec<Sample>> = jobs
@@ -321,7 +326,7 @@ pub fn simulate(design: &Design, case: &CaseParams, seed: u64) -> Result<ScanSim
         .map(|&(s, f)| {
             let vis = Visibility { origin: origins[s], cos_max, eps, occlusion: sp.occlusion, bvh: &bvh, targets: &targets };
             let mut rng = stream(seed, STREAM_FACE, s as u64, f as u64);
-            sample_face(&design.faces[f], &field, &vis, sp.spacing, &noise, &mut rng)
+            sample_face(&design.faces[f], &trims[f], &field, &vis, sp.spacing, &noise, &mut rng)
         })
         .collect();
     let target_samples: Vec<Vec<Sample>> = (0..origins.len())
@@ -382,6 +387,7 @@ fn random_isometry(rng: &mut ChaCha8Rng, max_angle: f64, max_t: f64) -> Isometry
 /// Area-uniform candidates on one face, kept when visible (see the module doc).
 fn sample_face(
     face: &DesignFace,
+    trim: &TrimRegion,
     field: &DeformationField,
     vis: &Visibility,
     spacing: f64,
@@ -411,6 +417,9 @@ fn sample_face(
         let e = noise.sample(rng);
         let [ia, ib, ic] = mesh.triangles[k].map(|i| i as usize);
         let uv = mesh.uv[ia].coords * (1.0 - r1 - r2) + mesh.uv[ib].coords * r1 + mesh.uv[ic].coords * r2;
+        if !trim.contains(face, [uv.x, uv.y]) {
+            continue;
+        }
         let s = face.surface.point(uv.x, uv.y);
         let Some(n) = face.surface.normal(uv.x, uv.y) else { continue };
         let n = if face.reversed { -n.into_inner() } else { n.into_inner() };

@@ -49,10 +49,11 @@ fn signed_distances_match_the_generator_truth() {
     check_cases(&["machined", "inlet"]);
 }
 
-/// Found by this test: near the edge between the nozzle's outer wall (Face1) and its flat end
-/// (Face4) the engine returns the wall at 0.028 mm where the end face is 0.010 mm away.
+/// Found by this test: the generator sampled points on the tessellation, which overhangs the
+/// trim by its chord sag inside the nozzle's bore, so some truth feet lay off their face (the
+/// engine was right: the wall at 0.028 mm, not the end face's plane at 0.010 mm). The
+/// generator now keeps only candidates inside the trimmed face.
 #[test]
-#[ignore = "engine bug: a closer face missed near the nozzle's end edge"]
 fn signed_distances_match_the_generator_truth_nozzle() {
     check_cases(&["nozzle"]);
 }
