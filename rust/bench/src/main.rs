@@ -9,12 +9,14 @@
 //!
 //! Jobs (N = 1M, and 10M with `--big`):
 //! - I/O: binary PLY written by `asbuilt_core::io::write_cloud`, E57 written with the `e57` crate
-//!   (asbuilt_core has no E57 writer), read with `read_cloud`; peers Open3D `read_point_cloud`
+//!   (independent of asbuilt's own E57 writer), read with `read_cloud`; peers Open3D `read_point_cloud`
 //!   and `pye57`; plus repeated reads of the real `pumpAVisualReferenceImage.e57`.
 //! - Cleaning on a noisy synthetic surface with 1 % outliers: statistical (k 20, 2σ), radius,
 //!   PCA normals (k 20), voxel downsampling; peers the same Open3D calls.
 //! - Deviation: points near the generator's machined part against its exact faces; peer Open3D
-//!   `RaycastingScene::compute_signed_distance` on the design tessellated at 0.01 mm.
+//!   `RaycastingScene::compute_signed_distance` on the design tessellated at 0.01 mm, and
+//!   FreeCAD's `Inspection::Feature` (Debian's FreeCAD as a library) on the first
+//!   `--freecad-points` points of the same file, compared per point.
 use std::collections::HashMap;
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -79,6 +81,16 @@ struct Cli {
     /// Skip the deviation benchmark.
     #[arg(long)]
     no_deviation: bool,
+    /// Run only these parts (comma-separated: io, real_e57, clean, deviation); default all.
+    #[arg(long, value_delimiter = ',')]
+    only: Option<Vec<String>>,
+    /// Python that imports FreeCAD (the FreeCAD Inspection peer of the deviation job).
+    #[arg(long, default_value = "/usr/bin/python3")]
+    freecad_python: String,
+    /// Points given to FreeCAD Inspection (it does one OCCT extrema query per point; its time
+    /// is reported per point); 0 skips it.
+    #[arg(long, default_value_t = 2000)]
+    freecad_points: usize,
     #[command(subcommand)]
     cmd: Option<Cmd>,
 }
@@ -520,10 +532,10 @@ fn run_all(cli: &Cli) -> Res<Value> {
         "each measurement runs in its own process (asbuilt-bench one JOB, python SCRIPT JOB); peak = VmHWM after − VmRSS before the timed call, VmHWM reset via /proc/self/clear_refs; multiples are of the raw array N·3·8 bytes".into(),
         "files are read from the page cache (written just before); times are the minimum over the repetitions, all listed in all_seconds".into(),
         "ratio = asbuilt seconds / peer seconds (< 1: asbuilt faster)".into(),
-        "asbuilt_core has no E57 writer: the synthetic E57 (double cartesian, one scan) is written with the e57 crate".into(),
+        "the synthetic E57 (double cartesian, one scan) is written with the e57 crate directly, independent of asbuilt's own writer".into(),
         "asbuilt cleaning times include building its neighbourhoods (kNN / radius lists), as Open3D's calls include their KD-tree searches".into(),
         format!("normals: asbuilt 'normals' = plain PCA (orientation none, no smoothing) to match Open3D estimate_normals(KNN {NORMAL_K}); 'normals_default' = asbuilt defaults (1 smoothing pass + consistent orientation), no peer"),
-        "not run here: FreeCAD Inspection and CloudCompare C2M (issue 4 peers) — outside this benchmark's brief".into(),
+        "not run here: CloudCompare C2M (issue 4 peer): not packaged for Debian 12 nor on PyPI as a command-line program".into(),
     ];
     let runner = Runner {
         exe: std::env::current_exe()?,
@@ -545,7 +557,8 @@ fn run_all(cli: &Cli) -> Res<Value> {
 
     let mut io = Vec::new();
     let mut clean = Vec::new();
-    for &n in &sizes {
+    let part = |name: &str| cli.only.as_ref().is_none_or(|o| o.iter().any(|x| x == name));
+    for &n in sizes.iter().filter(|_| part("io") || part("clean")) {
         eprintln!("asbuilt-bench: data for N = {n}");
         let ply = work.join(format!("surface_{n}.ply"));
         let e57 = work.join(format!("surface_{n}.e57"));
@@ -555,7 +568,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
         }
         write_ply_points(&ply, pts)?;
         let (plys, e57s) = (ply.to_string_lossy().to_string(), e57.to_string_lossy().to_string());
-        for (fmt, file, peer_name) in [("ply", &plys, "open3d"), ("e57", &e57s, "pye57")] {
+        for (fmt, file, peer_name) in [("ply", &plys, "open3d"), ("e57", &e57s, "pye57")].into_iter().filter(|_| part("io")) {
             eprintln!("asbuilt-bench: read {fmt} N = {n}");
             let bytes = fs::metadata(file)?.len();
             let peer = match fmt {
@@ -579,7 +592,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
             ("normals_default", vec![], "normals kNN 20, asbuilt defaults (smoothing + consistent orientation)"),
             ("voxel", vec!["voxel", plys.as_str(), "2.0"], "voxel downsampling 2 mm, centroids"),
         ];
-        for (job, pargs, what) in jobs {
+        for (job, pargs, what) in jobs.into_iter().filter(|_| part("clean")) {
             eprintln!("asbuilt-bench: {job} N = {n}");
             let peer = (o3d && !pargs.is_empty()).then(|| ("open3d_jobs.py", pargs.clone()));
             let has_peer = peer.is_some();
@@ -599,7 +612,8 @@ fn run_all(cli: &Cli) -> Res<Value> {
 
     // Real E57, repeated reads.
     let mut real = Value::Null;
-    if cli.real_e57.exists() {
+    if !part("real_e57") {
+    } else if cli.real_e57.exists() {
         eprintln!("asbuilt-bench: real E57");
         let f = fs::canonicalize(&cli.real_e57)?.to_string_lossy().to_string();
         let reps = "10";
@@ -628,7 +642,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
 
     // Deviation.
     let mut dev = Vec::new();
-    if !cli.no_deviation {
+    if !cli.no_deviation && part("deviation") {
         eprintln!("asbuilt-bench: machined part");
         let t = Instant::now();
         let case = asbuilt_synth::generate(&asbuilt_synth::CaseParams::preset("machined")?, 1)?;
@@ -639,6 +653,14 @@ fn run_all(cli: &Cli) -> Res<Value> {
         let (nv, nt) = write_mesh_ply(&mesh, &fine)?;
         let fine_secs = t.elapsed().as_secs_f64();
         let fine_sag = mesh_sag(&fine)?;
+        let brep = work.join("machined_design.brep");
+        asbuilt_synth::design::build_design(&asbuilt_synth::CaseParams::preset("machined")?.design)?
+            .write(&brep)
+            .map_err(|e| format!("write {}: {}", brep.display(), e.message))?;
+        let freecad = (cli.freecad_points > 0).then(|| probe_freecad(&cli.freecad_python)).flatten();
+        if cli.freecad_points > 0 && freecad.is_none() {
+            notes.push(format!("peer FreeCAD Inspection: `import FreeCAD, Inspection` fails for {}: skipped", cli.freecad_python));
+        }
         notes.push(format!("deviation: points are area-weighted samples of the machined design's tessellation (generate(machined, 1), {} faces) offset along the triangle normal by N(0, 0.3 mm); the child rebuilds the same design (build_design + export_design with generate's options) untimed; Open3D gets the design tessellated at {FINE_DEFLECTION_MM} mm ({nv} vertices, {nt} triangles, welded), float32; Open3D's error is against asbuilt's exact distances", case.design.faces.len()));
         for &n in &sizes {
             eprintln!("asbuilt-bench: deviation N = {n}");
@@ -664,7 +686,33 @@ fn run_all(cli: &Cli) -> Res<Value> {
                 (Some((x, xb)), Some((y, yb))) => json!((x + xb) / (y + yb)),
                 _ => Value::Null,
             };
+            // FreeCAD Inspection on the first points of the same file (once: it is slow and
+            // its time per point does not depend on n), per point against ours.
+            let mut fc = json!("skipped: not installed");
+            let mut fc_ratio = Value::Null;
+            let mut fc_error = Value::Null;
+            if let (Some(version), true) = (&freecad, n == sizes[0]) {
+                let count = cli.freecad_points.min(n).to_string();
+                let fc_out = work.join("dist_freecad.f64");
+                let fos = fc_out.to_string_lossy().to_string();
+                let mut c = Command::new(&cli.freecad_python);
+                c.arg(runner.scripts.join("freecad_inspection.py"))
+                    .args(["inspect", &brep.to_string_lossy(), &pfs, &count, &fos]);
+                let mut v = run_cmd(c);
+                v["freecad_version"] = json!(version);
+                if let (Some(fs_), Some(np)) = (v["seconds"].as_f64(), v["points"].as_u64()) {
+                    let fc_per = fs_ / np as f64;
+                    v["seconds_per_point"] = json!(fc_per);
+                    if let Some(ours) = a["seconds"].as_f64() {
+                        fc_ratio = json!((ours / n as f64) / fc_per);
+                    }
+                    fc_error = compare_f64_prefix(&ours_out, &fc_out).unwrap_or_else(|e| json!({"error": e.to_string()}));
+                }
+                fc = v;
+            }
             dev.push(json!({"n": n, "design_faces": case.design.faces.len(), "generate_seconds": gen_secs,
+                "freecad_inspection": fc, "ratio_per_point_vs_freecad_inspection": fc_ratio,
+                "freecad_difference_vs_asbuilt": fc_error,
                 "fine_mesh": {"deflection_mm": FINE_DEFLECTION_MM, "vertices": nv, "triangles": nt, "export_seconds": fine_secs,
                     "max_sag_mm": fine_sag},
                 "asbuilt": a, "open3d": p.clone().unwrap_or(json!("skipped: not installed")),
@@ -692,6 +740,37 @@ fn run_all(cli: &Cli) -> Res<Value> {
         "notes": notes,
         "wall_seconds": started.elapsed().as_secs_f64(),
     }))
+}
+
+/// FreeCAD's version when `python` imports FreeCAD and its Inspection module.
+fn probe_freecad(python: &str) -> Option<String> {
+    let o = Command::new(python)
+        .args(["-c", "import sys; sys.path.append('/usr/lib/freecad-python3/lib'); import FreeCAD, Inspection; print('.'.join(FreeCAD.Version()[:3]))"])
+        .output()
+        .ok()?;
+    o.status.success().then(|| String::from_utf8_lossy(&o.stdout).lines().last().unwrap_or("?").trim().to_string())
+}
+
+/// |FreeCAD − asbuilt| over the points FreeCAD measured (the first ones of `ours`), both f64;
+/// FreeCAD's NaN (no distance within its search radius) are counted apart.
+fn compare_f64_prefix(ours: &Path, freecad: &Path) -> Res<Value> {
+    let read = |p: &Path| -> Res<Vec<f64>> {
+        Ok(fs::read(p)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect())
+    };
+    let (a, b) = (read(ours)?, read(freecad)?);
+    let (mut max, mut both, mut missing) = (0.0f64, 0usize, 0usize);
+    for (x, y) in a.iter().zip(&b) {
+        match (x.is_finite(), y.is_finite()) {
+            (true, true) => {
+                both += 1;
+                max = max.max((x - y).abs());
+            }
+            (true, false) => missing += 1,
+            _ => {}
+        }
+    }
+    Ok(json!({"points_compared": both, "max_abs_difference_mm": max, "freecad_no_distance_where_asbuilt_has_one": missing,
+        "note": "FreeCAD stores points as float32: differences up to ~1e-5 mm are its rounding"}))
 }
 
 /// Largest exact distance from the tessellation's triangle centroids and edge midpoints to the
