@@ -166,6 +166,12 @@ impl TriangleBvh {
 
     /// The nearest triangle to `p` within `max_dist` (mm); ties go to the lower index.
     pub fn nearest(&self, p: &Point3<f64>, max_dist: f64) -> Option<TriangleHit> {
+        self.nearest_where(p, max_dist, |_| true)
+    }
+
+    /// As [`Self::nearest`], among the triangles `i` with `keep(i)` only.
+    #[inline]
+    pub fn nearest_where(&self, p: &Point3<f64>, max_dist: f64, keep: impl Fn(u32) -> bool) -> Option<TriangleHit> {
         if self.nodes.is_empty() {
             return None;
         }
@@ -181,6 +187,9 @@ impl TriangleBvh {
             }
             if node.count > 0 {
                 for &ti in &self.order[node.start as usize..(node.start + node.count) as usize] {
+                    if !keep(ti) {
+                        continue;
+                    }
                     let (d2, bary) = closest_on_triangle(p, &self.tris[ti as usize]);
                     let better = match best {
                         None => d2 <= best_d2,

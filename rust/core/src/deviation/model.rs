@@ -240,14 +240,10 @@ impl<'a> DeviationModel<'a> {
                         let n = (spans * (c.degree + 1) * 8).clamp(32, 8192);
                         for k in 0..=n {
                             let q = c.point(a + (b - a) * k as f64 / n as f64);
-                            let mut m = f64::INFINITY;
-                            bvh.for_each_within(&q, r, |h| {
-                                if tri_face[h.triangle as usize] as usize == f {
-                                    m = m.min(h.dist2);
-                                }
-                            });
-                            if m.is_finite() {
-                                gap = gap.max(m.sqrt());
+                            // The face's own nearest triangle (a radius search would visit
+                            // every triangle within the face's longest edge: slow on big faces).
+                            if let Some(h) = bvh.nearest_where(&q, r, |t| tri_face[t as usize] as usize == f) {
+                                gap = gap.max(h.dist2.sqrt());
                             }
                         }
                     }
