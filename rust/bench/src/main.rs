@@ -254,10 +254,25 @@ fn rayon_threads() -> usize {
     std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
 }
 
-/// The machined preset's design as `asbuilt_synth::generate` exports it (`deflection` None), or
+/// The generator's machined block with 15 more chamfered through holes Ø4 (50 faces: the
+/// issue's "machined part with 50+ faces"); everything else as the preset.
+fn bench_case() -> Res<asbuilt_synth::CaseParams> {
+    let mut case = asbuilt_synth::CaseParams::preset("machined")?;
+    if let asbuilt_synth::params::DesignParams::Machined(m) = &mut case.design {
+        for (x, y) in [(-46.0, -26.0), (-46.0, -8.0), (-46.0, 8.0), (-46.0, 26.0), (-22.0, -26.0), (-22.0, -8.0), (-22.0, 8.0),
+            (-22.0, 26.0), (-8.0, -26.0), (-8.0, -8.0), (-8.0, 8.0), (-8.0, 26.0), (20.0, -26.0), (20.0, -8.0), (20.0, 8.0)]
+        {
+            m.holes.push(asbuilt_synth::params::Hole { x, y, diameter: 4.0, depth: 0.0 });
+        }
+    }
+    case.name = "machined_50_faces".into();
+    Ok(case)
+}
+
+/// The benchmark case's design as `asbuilt_synth::generate` exports it (`deflection` None), or
 /// tessellated at another deflection.
 fn machined_design(deflection: Option<f64>) -> Res<asbuilt_core::design::Design> {
-    let case = asbuilt_synth::CaseParams::preset("machined")?;
+    let case = bench_case()?;
     let shape = asbuilt_synth::design::build_design(&case.design)?;
     let options = asbuilt_occt::ExportOptions {
         mesh_deflection: deflection.unwrap_or(case.scan.mesh_deflection),
@@ -645,7 +660,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
     if !cli.no_deviation && part("deviation") {
         eprintln!("asbuilt-bench: machined part");
         let t = Instant::now();
-        let case = asbuilt_synth::generate(&asbuilt_synth::CaseParams::preset("machined")?, 1)?;
+        let case = asbuilt_synth::generate(&bench_case()?, 1)?;
         let gen_secs = t.elapsed().as_secs_f64();
         let mesh = work.join("machined_fine_0.01mm.ply");
         let t = Instant::now();
@@ -654,14 +669,14 @@ fn run_all(cli: &Cli) -> Res<Value> {
         let fine_secs = t.elapsed().as_secs_f64();
         let fine_sag = mesh_sag(&fine)?;
         let brep = work.join("machined_design.brep");
-        asbuilt_synth::design::build_design(&asbuilt_synth::CaseParams::preset("machined")?.design)?
+        asbuilt_synth::design::build_design(&bench_case()?.design)?
             .write(&brep)
             .map_err(|e| format!("write {}: {}", brep.display(), e.message))?;
         let freecad = (cli.freecad_points > 0).then(|| probe_freecad(&cli.freecad_python)).flatten();
         if cli.freecad_points > 0 && freecad.is_none() {
             notes.push(format!("peer FreeCAD Inspection: `import FreeCAD, Inspection` fails for {}: skipped", cli.freecad_python));
         }
-        notes.push(format!("deviation: points are area-weighted samples of the machined design's tessellation (generate(machined, 1), {} faces) offset along the triangle normal by N(0, 0.3 mm); the child rebuilds the same design (build_design + export_design with generate's options) untimed; Open3D gets the design tessellated at {FINE_DEFLECTION_MM} mm ({nv} vertices, {nt} triangles, welded), float32; Open3D's error is against asbuilt's exact distances", case.design.faces.len()));
+        notes.push(format!("deviation: points are area-weighted samples of the machined design's tessellation (generate(machined + 15 holes, 1), {} faces) offset along the triangle normal by N(0, 0.3 mm); the child rebuilds the same design (build_design + export_design with generate's options) untimed; Open3D gets the design tessellated at {FINE_DEFLECTION_MM} mm ({nv} vertices, {nt} triangles, welded), float32; Open3D's error is against asbuilt's exact distances", case.design.faces.len()));
         for &n in &sizes {
             eprintln!("asbuilt-bench: deviation N = {n}");
             let pf = work.join(format!("machined_points_{n}.ply"));
