@@ -1,25 +1,22 @@
 //! kNN and radius neighbourhoods, built once per point set and shared by the stages of a run.
-use std::num::NonZero;
-
-use kiddo::immutable::float::kdtree::ImmutableKdTree;
-use kiddo::SquaredEuclidean;
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
-use super::par::{map_chunks, map_points};
+use super::batch::Scratch;
+use super::kdtree::{Best, KdTree};
+use super::par::{map_chunks, scatter_rows};
 use crate::{Error, Progress, Result};
 
 /// kd-tree over a point set, answering kNN and radius queries with point indices.
 ///
 /// Results are sorted by distance, ties by index, so they do not depend on the tree layout.
 pub struct SpatialIndex {
-    tree: ImmutableKdTree<f64, u32, 3, 32>,
-    points: Vec<[f64; 3]>,
+    tree: KdTree,
 }
 
 impl std::fmt::Debug for SpatialIndex {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("SpatialIndex").field("len", &self.points.len()).finish()
+        f.debug_struct("SpatialIndex").field("len", &self.tree.len()).finish()
     }
 }
 
@@ -41,59 +38,41 @@ pub fn check_points(points: &[Point3<f64>]) -> Result<()> {
 }
 
 impl SpatialIndex {
-    /// Builds the tree. O(n log n), single-threaded.
+    /// Builds the tree. O(n log n), parallel at the top levels.
     ///
     /// # Errors
     /// [`Error::InvalidInput`] if a point is not finite (see [`check_points`]).
     pub fn new(points: &[Point3<f64>]) -> Result<Self> {
         check_points(points)?;
-        let points: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let tree = ImmutableKdTree::new_from_slice(&points);
-        Ok(SpatialIndex { tree, points })
+        Ok(SpatialIndex { tree: KdTree::new(points.iter().map(|p| [p.x, p.y, p.z])) })
     }
 
     /// Number of indexed points.
     pub fn len(&self) -> usize {
-        self.points.len()
+        self.tree.len()
     }
 
     /// True when no point is indexed.
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.tree.len() == 0
     }
 
     /// The `k` nearest points to `q` as `(index, dist2)`, nearest first, ties by index.
     ///
-    /// Fewer than `k` when the set is smaller. Ties at the k-th distance are broken by the tree,
-    /// not by index (the distances are exact either way).
+    /// Fewer than `k` when the set is smaller. Of points tied at the k-th distance, the lowest
+    /// indices are kept.
     pub fn nearest_n(&self, q: &Point3<f64>, k: usize) -> Vec<(u32, f64)> {
-        let Some(k) = NonZero::new(k.min(self.points.len())) else { return Vec::new() };
-        let mut v: Vec<(u32, f64)> = self
-            .tree
-            .nearest_n::<SquaredEuclidean>(&[q.x, q.y, q.z], k)
-            .into_iter()
-            .map(|nn| (nn.item, nn.distance))
-            .collect();
-        v.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-        v
+        let mut best = Best::new(k);
+        self.tree.nearest(&[q.x, q.y, q.z], k, usize::MAX, &mut best);
+        best.id.iter().copied().zip(best.d2.iter().copied()).collect()
     }
 
     /// All points within `radius` (inclusive) of `q` as `(index, dist2)`, nearest first, ties by index.
     pub fn within(&self, q: &Point3<f64>, radius: f64) -> Vec<(u32, f64)> {
-        if self.points.is_empty() {
-            return Vec::new();
-        }
-        let r2 = radius * radius;
-        let mut v: Vec<(u32, f64)> = self
-            .tree
-            // kiddo's bound may be strict: query a hair wider, then keep `<= r2` exactly.
-            .within_unsorted::<SquaredEuclidean>(&[q.x, q.y, q.z], r2 * (1.0 + 1e-12) + f64::MIN_POSITIVE)
-            .into_iter()
-            .filter(|nn| nn.distance <= r2)
-            .map(|nn| (nn.item, nn.distance))
-            .collect();
-        v.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-        v
+        let mut v = Vec::new();
+        self.tree.within(&[q.x, q.y, q.z], radius * radius, usize::MAX, &mut v);
+        v.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        v.into_iter().map(|(d, i)| (i, d)).collect()
     }
 }
 
@@ -176,24 +155,17 @@ impl Neighbourhoods {
         let n = points.len();
         let k = params.k.min(n.saturating_sub(1));
         progress.start(if params.radius.is_some() { 2 * n as u64 } else { n as u64 });
+        let tree = &index.tree;
+        // Queries run in tree order (neighbouring queries share their tree paths and leaves);
+        // each chunk's rows are then scattered to the points' own indices.
         let rows = map_chunks(n, progress, |r| {
             let mut out = Vec::with_capacity(r.len() * k);
-            for i in r {
-                let nn = index.nearest_n(&points[i], k + 1);
-                let mut row: Vec<u32> = nn.iter().map(|x| x.0).filter(|&j| j as usize != i).collect();
-                row.truncate(k);
-                // With more than k+1 coincident points the query may miss `i` itself; the
-                // truncation above then keeps k others, which is the defined result.
-                out.extend_from_slice(&row);
-            }
+            tree.knn_slots(r, k, &mut Scratch::default(), &mut out);
             out
         })?;
-        let mut knn = Vec::with_capacity(n * k);
-        for r in rows {
-            knn.extend(r);
-        }
+        let knn = scatter_rows(n, k, |s| tree.id(s) as usize, &rows);
         let (offsets, within) = match params.radius {
-            Some(rad) => radius_lists(index, points, rad, progress)?,
+            Some(rad) => radius_lists(tree, rad, progress)?,
             None => (Vec::new(), Vec::new()),
         };
         Ok(Neighbourhoods { n, k, knn, radius: params.radius, offsets, within })
@@ -241,10 +213,7 @@ impl Neighbourhoods {
     /// `k` if they hold fewer neighbours than asked while the point set has more.
     pub fn require(&self, n: usize, k: usize) -> Result<()> {
         if self.n != n {
-            return Err(Error::input(
-                "neighbourhoods",
-                format!("built over {} points, used with {n}", self.len()),
-            ));
+            return Err(Error::input("neighbourhoods", format!("built over {} points, used with {n}", self.len())));
         }
         if k > self.k && self.k < n.saturating_sub(1) {
             return Err(Error::param("k", k, format!("<= {} (the k the neighbourhoods were built with)", self.k)));
@@ -253,23 +222,37 @@ impl Neighbourhoods {
     }
 }
 
-/// Radius lists in CSR form (self excluded).
-fn radius_lists(
-    index: &SpatialIndex,
-    points: &[Point3<f64>],
-    radius: f64,
-    progress: &Progress,
-) -> Result<(Vec<usize>, Vec<u32>)> {
-    let rows = map_points(points.len(), progress, |i| {
-        index.within(&points[i], radius).into_iter().map(|x| x.0).filter(|&j| j as usize != i).collect::<Vec<u32>>()
+/// Radius lists in CSR form (self excluded), each sorted by distance, ties by index.
+fn radius_lists(tree: &KdTree, radius: f64, progress: &Progress) -> Result<(Vec<usize>, Vec<u32>)> {
+    let n = tree.len();
+    // Per chunk (tree order): the rows back to back and each row's length.
+    let rows = map_chunks(n, progress, |r| {
+        let mut ids = Vec::new();
+        let mut lens = Vec::with_capacity(r.len());
+        tree.within_slots(r, radius, &mut Scratch::default(), &mut ids, &mut lens);
+        (ids, lens)
     })?;
-    let mut offsets = Vec::with_capacity(points.len() + 1);
-    offsets.push(0);
-    let total: usize = rows.iter().map(Vec::len).sum();
-    let mut within = Vec::with_capacity(total);
-    for r in rows {
-        within.extend_from_slice(&r);
-        offsets.push(within.len());
+    let mut offsets = vec![0usize; n + 1];
+    let mut s = 0;
+    for (_, lens) in &rows {
+        for &l in lens {
+            offsets[tree.id(s) as usize + 1] = l as usize;
+            s += 1;
+        }
+    }
+    for i in 0..n {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut within = vec![0u32; offsets[n]];
+    let mut s = 0;
+    for (ids, lens) in &rows {
+        let mut a = 0;
+        for &l in lens {
+            let o = offsets[tree.id(s) as usize];
+            within[o..o + l as usize].copy_from_slice(&ids[a..a + l as usize]);
+            a += l as usize;
+            s += 1;
+        }
     }
     Ok((offsets, within))
 }
@@ -281,8 +264,7 @@ pub fn median_spacing(points: &[Point3<f64>], nb: &Neighbourhoods) -> f64 {
     if nb.k() == 0 {
         return 0.0;
     }
-    let mut d: Vec<f64> =
-        (0..points.len()).map(|i| (points[nb.knn(i)[0] as usize] - points[i]).norm()).collect();
+    let mut d: Vec<f64> = (0..points.len()).map(|i| (points[nb.knn(i)[0] as usize] - points[i]).norm()).collect();
     median_in_place(&mut d)
 }
 

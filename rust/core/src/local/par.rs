@@ -48,3 +48,26 @@ where
 pub(crate) fn ordered_sum(v: impl IntoIterator<Item = f64>) -> f64 {
     v.into_iter().fold(0.0, |a, b| a + b)
 }
+
+/// Reorders fixed-length rows: `chunks` holds, chunk after chunk as [`map_chunks`] returns them,
+/// `k` values for each of the positions `0..n`; the row of position `s` goes to row `to(s)`.
+pub(crate) fn scatter_rows<T: Copy + Default>(
+    n: usize,
+    k: usize,
+    to: impl Fn(usize) -> usize,
+    chunks: &[Vec<T>],
+) -> Vec<T> {
+    let mut out = vec![T::default(); n * k];
+    if k == 0 {
+        return out;
+    }
+    let mut s = 0;
+    for c in chunks {
+        for row in c.chunks_exact(k) {
+            let t = to(s) * k;
+            out[t..t + k].copy_from_slice(row);
+            s += 1;
+        }
+    }
+    out
+}
