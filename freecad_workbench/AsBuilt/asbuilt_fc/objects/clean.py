@@ -50,8 +50,22 @@ def subset(cloud, keep):
         if cloud.get(key) is not None:
             out[key] = cloud[key][keep]
     out["scalars"] = {k: v[keep] for k, v in (cloud.get("scalars") or {}).items()}
-    out["stations"] = []
+    out["stations"] = _kept_stations(cloud.get("stations") or [], keep)
     return out
+
+
+def _kept_stations(stations, keep):
+    """The stations (name, pose) renumbered over the kept points; stations left without a
+    point are dropped (the rest still tile the kept points); None for none at all."""
+    import numpy as np
+
+    before = np.concatenate([[0], np.cumsum(np.asarray(keep, dtype=np.int64))])
+    out = []
+    for st in stations:
+        a, b = int(before[int(st["start"])]), int(before[int(st["stop"])])
+        if b > a:
+            out.append(dict(st, start=a, stop=b))
+    return out or None
 
 
 def compute_clean(cloud, params=None, normals=False, mean_shift=False, progress=None):
@@ -60,7 +74,9 @@ def compute_clean(cloud, params=None, normals=False, mean_shift=False, progress=
     :param params: filter stack, as :func:`asbuilt.clean_params` takes it (dict, JSON string
         or None for the default stack).
     :param normals: estimate normals (k = 20, consistent orientation) on the kept points.
-    :param mean_shift: also smooth the kept points along their normals (implies ``normals``).
+    :param mean_shift: also smooth the kept points along their normals (implies ``normals``);
+        a dict gives :func:`asbuilt.mean_shift` keyword arguments (e.g. ``{"k": 20,
+        "normal_bandwidth": 0.3}``).
     :returns: dict ``cloud`` (the kept points and attributes), ``keep``, ``reasons``,
         ``reason_names`` (as :func:`asbuilt.clean_cloud`) and ``summary`` (with
         ``mean_shift`` when run).
@@ -71,7 +87,8 @@ def compute_clean(cloud, params=None, normals=False, mean_shift=False, progress=
     if normals or mean_shift:
         n = asbuilt.estimate_normals(kept["points"], progress=progress)
         if mean_shift:
-            kept["points"], info = asbuilt.mean_shift(kept["points"], n, full=True, progress=progress)
+            opts = dict(mean_shift) if isinstance(mean_shift, dict) else {}
+            kept["points"], info = asbuilt.mean_shift(kept["points"], n, full=True, progress=progress, **opts)
             summary["mean_shift"] = dict(info)
         kept["normals"] = n
     return {"cloud": kept, "keep": res["keep"], "reasons": res["reasons"],
