@@ -1,5 +1,6 @@
 """pye57 peer for asbuilt-bench: reads every scan of an E57 file REPS times (cartesian XYZ,
-transformed, invalid points dropped), JSON on the last stdout line.
+transformed, invalid points dropped, and intensity, colour and row/column where the file has
+them, as asbuilt's reader loads them), JSON on the last stdout line.
 
   pye57_read.py FILE REPS
 seconds = the whole loop; times = each read (open + all scans).
@@ -18,7 +19,7 @@ def read_all(path):
     e = pye57.E57(path)
     n = 0
     for i in range(e.scan_count):
-        d = e.read_scan(i, ignore_missing_fields=True)
+        d = e.read_scan(i, intensity=True, colors=True, row_column=True, ignore_missing_fields=True)
         n += len(d["cartesianX"])
     return n
 
