@@ -1,7 +1,11 @@
-"""Clean scan: runs the outlier filters on the selected AsBuilt scan (worker thread, GIL
-released) and adds the kept points as a new scan, in one transaction ``"AsBuilt: clean"``.
+"""Clean scan: a task panel with the filter stack of the selected AsBuilt scans (each
+filter on/off with its parameters, defaults from the measured spacing), Preview (points each
+filter removes, the scan coloured by removal reason) and OK, which adds the kept points as a
+new scan in one transaction ``"AsBuilt: clean"`` (see :mod:`asbuilt_fc.taskpanels.clean`).
+The filters run on a worker thread with the GIL released.
 
-The source scan stays; Cancel leaves the document as it was.
+The source scan stays; Cancel leaves the document as it was. :meth:`CommandClean.run` is the
+same without the panel (scripts, tests).
 """
 import FreeCAD
 import FreeCADGui
@@ -14,8 +18,8 @@ from asbuilt_fc.objects.base import transaction
 from . import worker
 
 __title__ = "Clean scan"
-__doc__ = ("Remove outliers from the selected scan (small isolated clusters, then points off the "
-           "local surface; radius from the measured spacing) into a new scan; the original stays")
+__doc__ = ("Remove outliers from the selected scan into a new scan (task panel: filter stack with "
+           "defaults from the measured spacing, preview of what each filter removes); the original stays")
 
 
 def _selected_scans():
@@ -36,7 +40,24 @@ class CommandClean:
         return any(scan_obj.is_scan(o) for o in FreeCADGui.Selection.getSelection())
 
     def Activated(self):
-        self.run(_selected_scans())
+        from asbuilt_fc.taskpanels.clean import TaskClean
+
+        scans = _selected_scans()
+        if not scans:
+            worker.show_error(__title__, "select an AsBuilt scan")
+            return
+        if FreeCADGui.Control.activeDialog():
+            worker.show_error(__title__, "close the open task panel first")
+            return
+        try:
+            panel = TaskClean(scans)
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: clean scan cancelled\n")
+            return
+        except Exception as e:
+            worker.show_error(__title__, e)
+            return
+        FreeCADGui.Control.showDialog(panel)
 
     def run(self, scans, params=None, normals=False, mean_shift=False):
         """Cleans each scan of ``scans``; returns the new scan objects ([] when cancelled or

@@ -4,5 +4,7 @@
   shown by a ``Points::Feature`` (float32, decimated for big clouds, global shift in its
   Placement).
 * :mod:`.clean`: the kept points of a scan's outlier filters, as a new ``AsBuilt::Scan``.
+* :mod:`.normals`: PCA normals of a scan, stored in its cloud file (station or consistent
+  orientation).
 * :mod:`.rebuild`: ``AsBuilt::Rebuild``, a Part object rebuilt from the NURBS data of its source.
 """

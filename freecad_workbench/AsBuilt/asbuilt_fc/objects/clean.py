@@ -82,17 +82,25 @@ def compute_clean(cloud, params=None, normals=False, mean_shift=False, progress=
         ``mean_shift`` when run).
     """
     res = asbuilt.clean_cloud(cloud["points"], params, progress=progress)
-    kept = subset(cloud, res["keep"])
-    summary = res["summary"]
-    if normals or mean_shift:
-        n = asbuilt.estimate_normals(kept["points"], progress=progress)
-        if mean_shift:
-            opts = dict(mean_shift) if isinstance(mean_shift, dict) else {}
-            kept["points"], info = asbuilt.mean_shift(kept["points"], n, full=True, progress=progress, **opts)
-            summary["mean_shift"] = dict(info)
-        kept["normals"] = n
-    return {"cloud": kept, "keep": res["keep"], "reasons": res["reasons"],
-            "reason_names": res["reason_names"], "summary": summary}
+    result = {"cloud": subset(cloud, res["keep"]), "keep": res["keep"], "reasons": res["reasons"],
+              "reason_names": res["reason_names"], "summary": res["summary"]}
+    return smooth_clean(result, normals, mean_shift, progress)
+
+
+def smooth_clean(result, normals=False, mean_shift=False, progress=None):
+    """The normals / mean-shift part of :func:`compute_clean`, on a filter result of it (e.g.
+    one made for a preview): a new result, ``result`` itself untouched; no document access."""
+    if not (normals or mean_shift):
+        return result
+    kept = dict(result["cloud"])
+    summary = dict(result["summary"])
+    n = asbuilt.estimate_normals(kept["points"], progress=progress)
+    if mean_shift:
+        opts = dict(mean_shift) if isinstance(mean_shift, dict) else {}
+        kept["points"], info = asbuilt.mean_shift(kept["points"], n, full=True, progress=progress, **opts)
+        summary["mean_shift"] = dict(info)
+    kept["normals"] = n
+    return dict(result, cloud=kept, summary=summary)
 
 
 def make_clean(scan, params=None, normals=False, mean_shift=False, doc=None, result=None,
