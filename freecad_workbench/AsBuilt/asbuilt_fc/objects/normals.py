@@ -29,14 +29,18 @@ POSED_FORMATS = (".e57", ".ptx")
 
 def stations_with_poses(cloud, source_file=""):
     """The stations of a cloud dict that give scanner origins, or [] when the cloud has none
-    (a plain file's single default station with an identity pose is no scanner position)."""
+    (a plain file's single default station, identity in the source frame, is no scanner
+    position). Poses are in the shifted cloud frame: source pose = pose + shift."""
     import numpy as np
 
     stations = cloud.get("stations") or []
     posed = os.path.splitext(str(source_file or ""))[1].lower() in POSED_FORMATS
     if not posed:
-        posed = any(not np.allclose(np.asarray(s.get("pose", np.eye(4)), dtype=np.float64), np.eye(4))
-                    for s in stations)
+        shift = np.asarray(cloud.get("shift") or (0.0, 0.0, 0.0), dtype=np.float64)
+        for s in stations:
+            m = np.array(s.get("pose", np.eye(4)), dtype=np.float64).reshape(4, 4)
+            m[:3, 3] += shift
+            posed = posed or not np.allclose(m, np.eye(4), rtol=0.0, atol=1e-9)
     return list(stations) if posed else []
 
 
