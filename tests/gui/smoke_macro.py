@@ -98,6 +98,7 @@ def main():
     view.saveImage(png, 800, 600, "White")
     result["png"] = png
     deviation_map()
+    clean_and_normals()
     result["ok"] = True
 
 
@@ -151,6 +152,56 @@ def deviation_map():
     view.saveImage(png, 800, 600, "White")
     result["deviation_png"] = png
     FreeCADGui.Control.closeDialog()
+
+
+def clean_and_normals():
+    """Clean scan task panel (Preview colours the display, Cancel, then OK) and Compute normals."""
+    from PySide import QtGui
+
+    from asbuilt_fc.objects import scan as scan_obj
+    from asbuilt_fc.taskpanels.clean import TaskClean
+
+    doc = FreeCAD.newDocument("Clean")
+    doc.UndoMode = 1
+    s = scan_obj.make_scan(SCAN, doc, units="mm", display_limit=50000)
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(s)
+    names, undos = sorted(o.Name for o in doc.Objects), doc.UndoCount
+    panel = TaskClean([s])
+    FreeCADGui.Control.showDialog(panel)
+    panel.checks["statistical"].setChecked(True)
+    counts = panel.preview()
+    result["clean_counts"] = counts
+    result["clean_labels"] = {f: lab.text() for f, lab in panel.count_labels.items()}
+    result["clean_overlay"] = [ov.showing for ov in panel.overlays]
+    result["clean_display_hidden"] = not s.Display.ViewObject.Visibility
+    view = FreeCADGui.activeDocument().activeView()
+    view.viewIsometric()
+    view.fitAll()
+    for _ in range(5):
+        QtGui.QApplication.processEvents()
+    png = os.path.join(OUT, "clean_preview.png")
+    view.saveImage(png, 800, 600, "White")
+    result["clean_png"] = png
+    panel.reject()
+    result["clean_cancel_unchanged"] = (sorted(o.Name for o in doc.Objects) == names
+                                        and doc.UndoCount == undos and bool(s.Display.ViewObject.Visibility))
+    panel = TaskClean([s])
+    FreeCADGui.Control.showDialog(panel)
+    result["clean_ok_preview_kept"] = panel.preview()["kept"]
+    result["clean_ok"] = bool(panel.accept())
+    made = getattr(panel, "made", [])
+    result["clean_made_points"] = made[0].PointCount if made else 0
+    result["clean_new_objects"] = len(doc.Objects) - len(names)
+    result["clean_undo"] = [doc.UndoCount - undos] + list(doc.UndoNames[:1])
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(made[0])
+    result["normals_active"] = bool(FreeCADGui.Command.get("AsBuilt_Normals").isActive()) \
+        if hasattr(FreeCADGui, "Command") else None
+    FreeCADGui.runCommand("AsBuilt_Normals")
+    c = scan_obj.load_cloud(made[0])
+    result["normals_stored"] = None if c["normals"] is None else len(c["normals"])
+    result["normals_undo"] = list(doc.UndoNames[:1])
 
 
 try:

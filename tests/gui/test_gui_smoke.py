@@ -89,3 +89,27 @@ def test_gui_smoke(tmp_path):
                 legend_blue += b > 200 and r < 60 and g < 80
     assert warm > 200, f"colour map: only {warm} warm pixels in {res['deviation_png']}"
     assert legend_red > 20 and legend_blue > 20, f"legend: red {legend_red}, blue {legend_blue} px"
+
+    # Clean scan panel: Preview counts per filter, the display coloured (overlay shown, the
+    # display hidden), Cancel changes nothing, OK adds one scan (+ display) in one undo step
+    # with exactly the previewed count; Compute normals stores one normal per point.
+    c = res["clean_counts"]
+    assert c and c["points"] == 204162 and 0 < c["kept"] < c["points"]
+    assert c["removed"]["statistical"] > 0
+    assert res["clean_labels"]["statistical"] == f"−{c['removed']['statistical']}"
+    assert res["clean_labels"]["voxel"] == "–"
+    assert res["clean_overlay"] == [True] and res["clean_display_hidden"]
+    assert res["clean_cancel_unchanged"]
+    assert res["clean_ok"] and res["clean_new_objects"] == 2
+    assert res["clean_made_points"] == res["clean_ok_preview_kept"] > 0
+    assert res["clean_undo"] == [1, "AsBuilt: clean"]
+    assert res["normals_active"] is not False
+    assert res["normals_stored"] == res["clean_made_points"]
+    assert res["normals_undo"] == ["AsBuilt: compute normals"]
+    img = QtGui.QImage(res["clean_png"])
+    red = 0
+    for y in range(0, img.height(), 2):
+        for x in range(0, img.width(), 2):
+            col = img.pixelColor(x, y)
+            red += col.red() > 180 and col.green() < 150 and col.blue() < 80
+    assert red > 20, f"preview: only {red} red/orange pixels in {res['clean_png']}"
