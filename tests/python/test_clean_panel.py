@@ -208,3 +208,10 @@ def test_bad_panel_input(doc, planted_scan):
     with pytest.raises(asbuilt.InvalidInputError, match=r"\bk\b"):
         st.apply()
     assert _state(doc) == before
+
+
+def test_packed_colours_for_the_3d_view():
+    cols = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 1.0], [90 / 255, 90 / 255, 90 / 255]], dtype=np.float32)
+    p = panel.packed_rgba(cols)
+    assert p.dtype == np.uint32
+    assert p.tolist() == [0xFF0000FF, 0x0080FFFF, 0x5A5A5AFF]

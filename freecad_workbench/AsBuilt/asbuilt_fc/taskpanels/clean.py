@@ -107,6 +107,15 @@ def preview_colors(base, reasons, names):
     return np.where((reasons > 0)[:, None], pal[reasons], b).astype(np.float32, copy=False)
 
 
+def packed_rgba(colors):
+    """float (N, 3) colours in [0, 1] as coin's packed 0xRRGGBBAA uint32 (opaque), numpy only
+    (``SoPackedColor`` takes them about 5 x faster than float triples)."""
+    import numpy as np
+
+    u = np.clip(np.rint(np.asarray(colors, dtype=np.float32) * 255.0), 0, 255).astype(np.uint32)
+    return (u[:, 0] << 24) | (u[:, 1] << 16) | (u[:, 2] << 8) | np.uint32(255)
+
+
 def display_base_colors(cloud, idx, mode, shape_color):
     """The colours a scan's display shows for its points ``idx`` (None: all): the point colours
     in ``"Color"`` mode, the intensity grey in ``"Intensity"`` mode, else ``shape_color``;

@@ -56,7 +56,7 @@ class RemovalPreview:
         light.model = coin.SoLightModel.BASE_COLOR
         binding = coin.SoMaterialBinding()
         binding.value = coin.SoMaterialBinding.PER_VERTEX
-        mat = coin.SoMaterial()
+        mat = coin.SoPackedColor()
         coords = coin.SoCoordinate3()
         coords.point.setValues(0, len(self.points), self.points)
         ps = coin.SoPointSet()
@@ -75,12 +75,14 @@ class RemovalPreview:
         point); returns the colours (float32 (n, 3)) or None when there is no 3D view."""
         from asbuilt_fc.taskpanels.clean import preview_colors
 
-        if len(reasons) != len(self.points):
+        if self.disp is None or len(reasons) != len(self.points):
             return None
         colors = preview_colors(self.base, reasons, names)
         if self.node is None and not self._build():
             return None
-        self.material.diffuseColor.setValues(0, len(colors), colors)
+        from asbuilt_fc.taskpanels.clean import packed_rgba
+
+        self.material.orderedRGBA.setValues(0, len(colors), packed_rgba(colors))
         return colors
 
     def restore(self):
