@@ -401,7 +401,8 @@ class TaskClean:
                     wdg.setRange(0, 1_000_000)
                     wdg.setValue(int(v))
                 else:
-                    text = ", ".join(_fmt(x) for x in v) if kind == "vec3" else _fmt(v)
+                    # Coordinates keep 0.001 mm at survey scale (1e6 mm and more).
+                    text = ", ".join(f"{x:.10g}" for x in v) if kind == "vec3" else _fmt(v)
                     wdg = QtGui.QLineEdit(text)
                     wdg.setProperty("initial", text)
                     wdg.setMinimumWidth(150 if kind == "vec3" else 60)
