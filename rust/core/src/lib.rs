@@ -13,6 +13,7 @@ pub mod error;
 pub mod io;
 pub mod nurbs;
 pub mod progress;
+pub mod register;
 pub mod report;
 pub mod section;
 pub mod transform;
