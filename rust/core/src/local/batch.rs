@@ -10,13 +10,14 @@
 //! For kNN, `t` is the largest k-th distance of the previous leaf times [`GROW`]: when fewer than
 //! `k` points lie within it the query widens to its full guarantee radius, then falls back to a
 //! single tree search, so results stay exact whatever the estimate.
-use std::cmp::Ordering;
 use std::ops::Range;
 
 use super::kdtree::{dist2, Best, KdTree};
 
 /// Most slots queried from one gather.
 const BATCH: usize = 24;
+/// Points per prefilter mask.
+const LANES: usize = 16;
 /// Margin on the k-th distance carried from one leaf to the next.
 const GROW: f64 = 1.15;
 /// Relative widening of the gather radius: covers the rounding of `h + t − |q − c|`.
@@ -30,18 +31,10 @@ pub(crate) struct Scratch {
     xs: Vec<f32>,
     ys: Vec<f32>,
     zs: Vec<f32>,
-    /// `f32` squared distances of the current query to the gathered points.
-    d: Vec<f32>,
-    /// Positions (in `slots`) passing the `f32` prefilter.
-    idx: Vec<u32>,
-    /// Exact `(dist2, id)` candidates of the current query.
-    cand: Vec<(f64, u32)>,
+    /// Exact candidates of the current query as [`key`]s.
+    cand: Vec<u128>,
     dk2: Vec<f64>,
     best: Best,
-}
-
-fn by_dist_then_id(a: &(f64, u32), b: &(f64, u32)) -> Ordering {
-    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
 }
 
 /// A gather: centre and radius.
@@ -72,35 +65,52 @@ impl Scratch {
         }
     }
 
-    /// `f32` squared distances from `q` (relative to the centre) to every loaded point.
-    fn distances(&mut self, q: [f32; 3]) {
-        self.d.clear();
-        self.d.extend(self.xs.iter().zip(&self.ys).zip(&self.zs).map(|((x, y), z)| {
-            let (dx, dy, dz) = (x - q[0], y - q[1], z - q[2]);
-            dx * dx + dy * dy + dz * dz
-        }));
-    }
-
-    /// Loaded points within `r` of `q` (exact `f64` test after an `f32` prefilter widened by
-    /// `slack`), slot `skip` left out, into `cand`.
-    fn filter(&mut self, tree: &KdTree, q: &[f64; 3], r: f64, slack: f64, skip: usize) {
+    /// Loaded points within `r` of `q` (exact `f64` test after an `f32` prefilter, relative to
+    /// the centre `c`, widened by `slack`), slot `skip` left out, into `cand` as [`key`]s.
+    fn filter(&mut self, tree: &KdTree, q: &[f64; 3], c: &[f64; 3], r: f64, slack: f64, skip: usize) {
         let t = ((r + slack) * (r + slack)) as f32 * (1.0 + 1e-6);
-        self.idx.resize(self.d.len(), 0);
-        let mut c = 0;
-        for (j, &d) in self.d.iter().enumerate() {
-            self.idx[c] = j as u32;
-            c += usize::from(d <= t);
-        }
+        let qr = [(q[0] - c[0]) as f32, (q[1] - c[1]) as f32, (q[2] - c[2]) as f32];
         let r2 = r * r;
         self.cand.clear();
-        for &j in &self.idx[..c] {
-            let s = self.slots[j as usize] as usize;
-            let d = dist2(&tree.pts[s], q);
-            if d <= r2 && s != skip {
-                self.cand.push((d, tree.ids[s]));
+        let (xs, ys, zs) = (&self.xs, &self.ys, &self.zs);
+        let m = xs.len();
+        let mut base = 0;
+        while base < m {
+            let end = (base + LANES).min(m);
+            // A mask of the lanes that pass (vectorises; most chunks have none).
+            let mut mask = 0u32;
+            for (i, ((x, y), z)) in xs[base..end].iter().zip(&ys[base..end]).zip(&zs[base..end]).enumerate() {
+                let (dx, dy, dz) = (x - qr[0], y - qr[1], z - qr[2]);
+                mask |= u32::from(dx * dx + dy * dy + dz * dz <= t) << i;
             }
+            while mask != 0 {
+                let j = base + mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let s = self.slots[j] as usize;
+                let d = dist2(&tree.pts[s], q);
+                if d <= r2 && s != skip {
+                    self.cand.push(key(d, tree.ids[s]));
+                }
+            }
+            base = end;
         }
     }
+}
+
+/// `(dist2, id)` as one integer with the same order (`dist2 >= +0`, so its bits sort as it does).
+#[inline]
+fn key(d: f64, id: u32) -> u128 {
+    (u128::from(d.to_bits()) << 32) | u128::from(id)
+}
+
+#[inline]
+fn key_id(k: u128) -> u32 {
+    k as u32
+}
+
+#[inline]
+fn key_dist2(k: u128) -> f64 {
+    f64::from_bits((k >> 32) as u64)
 }
 
 impl KdTree {
@@ -217,25 +227,27 @@ impl KdTree {
         let mut singles = 0;
         for s in start..qs.end {
             let q = self.pts[s];
-            sc.distances([(q[0] - b.c[0]) as f32, (q[1] - b.c[1]) as f32, (q[2] - b.c[2]) as f32]);
-            sc.filter(self, &q, t, slack, s);
+            sc.filter(self, &q, &b.c, t, slack, s);
             if sc.cand.len() < k {
                 // Every point within `g - |q - c|` of `q` was gathered.
                 let gq = b.g - dist2(&q, &b.c).sqrt();
-                sc.filter(self, &q, gq, slack, s);
+                sc.filter(self, &q, &b.c, gq, slack, s);
                 if sc.cand.len() < k {
                     single(s, sc, out);
                     singles += 1;
                     continue;
                 }
             }
-            if sc.cand.len() > k {
-                sc.cand.select_nth_unstable_by(k - 1, by_dist_then_id);
+            // Mostly a few more than k: sorting them all beats a selection first.
+            if sc.cand.len() > 2 * k {
+                sc.cand.select_nth_unstable(k - 1);
+                sc.cand[..k].sort_unstable();
+            } else {
+                sc.cand.sort_unstable();
             }
-            let best = &mut sc.cand[..k];
-            best.sort_unstable_by(by_dist_then_id);
-            sc.dk2.push(best[k - 1].0);
-            out.extend(best.iter().map(|x| x.1));
+            let best = &sc.cand[..k];
+            sc.dk2.push(key_dist2(best[k - 1]));
+            out.extend(best.iter().map(|&x| key_id(x)));
         }
         if 2 * singles > qs.len() {
             return None;
@@ -259,22 +271,22 @@ impl KdTree {
         for (leaf, qs) in self.batches_in(range) {
             let Some(b) = self.load_ball(leaf, radius, usize::MAX, sc) else {
                 // Only for coordinates beyond 1e15 mm: single queries.
+                let mut hits = Vec::new();
                 for s in qs {
-                    sc.cand.clear();
-                    self.within(&self.pts[s], radius * radius, s, &mut sc.cand);
-                    sc.cand.sort_unstable_by(by_dist_then_id);
-                    ids.extend(sc.cand.iter().map(|x| x.1));
-                    lens.push(sc.cand.len() as u32);
+                    hits.clear();
+                    self.within(&self.pts[s], radius * radius, s, &mut hits);
+                    hits.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                    ids.extend(hits.iter().map(|x| x.1));
+                    lens.push(hits.len() as u32);
                 }
                 continue;
             };
             let slack = b.slack();
             for s in qs {
                 let q = self.pts[s];
-                sc.distances([(q[0] - b.c[0]) as f32, (q[1] - b.c[1]) as f32, (q[2] - b.c[2]) as f32]);
-                sc.filter(self, &q, radius, slack, s);
-                sc.cand.sort_unstable_by(by_dist_then_id);
-                ids.extend(sc.cand.iter().map(|x| x.1));
+                sc.filter(self, &q, &b.c, radius, slack, s);
+                sc.cand.sort_unstable();
+                ids.extend(sc.cand.iter().map(|&x| key_id(x)));
                 lens.push(sc.cand.len() as u32);
             }
         }
@@ -293,7 +305,7 @@ mod tests {
     fn brute(pts: &[[f64; 3]], i: usize) -> Vec<(f64, u32)> {
         let mut v: Vec<(f64, u32)> =
             (0..pts.len()).filter(|&j| j != i).map(|j| (dist2(&pts[j], &pts[i]), j as u32)).collect();
-        v.sort_by(by_dist_then_id);
+        v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         v
     }
 

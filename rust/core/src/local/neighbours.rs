@@ -154,20 +154,43 @@ impl Neighbourhoods {
         }
         let n = points.len();
         let k = params.k.min(n.saturating_sub(1));
-        progress.start(if params.radius.is_some() { 2 * n as u64 } else { n as u64 });
+        progress.start(n as u64);
         let tree = &index.tree;
         // Queries run in tree order (neighbouring queries share their tree paths and leaves);
         // each chunk's rows are then scattered to the points' own indices.
-        let rows = map_chunks(n, progress, |r| {
-            let mut out = Vec::with_capacity(r.len() * k);
-            tree.knn_slots(r, k, &mut Scratch::default(), &mut out);
-            out
-        })?;
-        let knn = scatter_rows(n, k, |s| tree.id(s) as usize, &rows);
-        let (offsets, within) = match params.radius {
-            Some(rad) => radius_lists(tree, rad, progress)?,
-            None => (Vec::new(), Vec::new()),
+        let Some(rad) = params.radius else {
+            let rows = map_chunks(n, progress, |r| {
+                let mut out = Vec::with_capacity(r.len() * k);
+                tree.knn_slots(r, k, &mut Scratch::default(), &mut out);
+                out
+            })?;
+            let knn = scatter_rows(n, k, |s| tree.id(s) as usize, &rows);
+            return Ok(Neighbourhoods { n, k, knn, radius: None, offsets: Vec::new(), within: Vec::new() });
         };
+        let rows = map_chunks(n, progress, |r| {
+            let (mut ids, mut lens) = (Vec::new(), Vec::with_capacity(r.len()));
+            tree.within_slots(r.clone(), rad, &mut Scratch::default(), &mut ids, &mut lens);
+            // Both lists are sorted by (dist2, index): a radius list of k or more starts with
+            // the kNN list. Only the points with fewer neighbours in the radius need a search.
+            let mut knn = Vec::with_capacity(r.len() * k);
+            let mut best = Best::new(k);
+            let mut a = 0;
+            for (s, &l) in r.zip(&lens) {
+                let l = l as usize;
+                if l >= k {
+                    knn.extend_from_slice(&ids[a..a + k]);
+                } else {
+                    tree.nearest(tree.point(s), k, s, &mut best);
+                    knn.extend_from_slice(&best.id);
+                }
+                a += l;
+            }
+            (knn, (ids, lens))
+        })?;
+        let (knn_rows, radius_rows): (Vec<_>, Vec<_>) = rows.into_iter().unzip();
+        let knn = scatter_rows(n, k, |s| tree.id(s) as usize, &knn_rows);
+        drop(knn_rows);
+        let (offsets, within) = radius_csr(tree, &radius_rows);
         Ok(Neighbourhoods { n, k, knn, radius: params.radius, offsets, within })
     }
 
@@ -222,19 +245,13 @@ impl Neighbourhoods {
     }
 }
 
-/// Radius lists in CSR form (self excluded), each sorted by distance, ties by index.
-fn radius_lists(tree: &KdTree, radius: f64, progress: &Progress) -> Result<(Vec<usize>, Vec<u32>)> {
+/// Radius lists in CSR form over the points' own indices, from per-chunk rows in tree order
+/// (the rows back to back, and each row's length).
+fn radius_csr(tree: &KdTree, rows: &[(Vec<u32>, Vec<u32>)]) -> (Vec<usize>, Vec<u32>) {
     let n = tree.len();
-    // Per chunk (tree order): the rows back to back and each row's length.
-    let rows = map_chunks(n, progress, |r| {
-        let mut ids = Vec::new();
-        let mut lens = Vec::with_capacity(r.len());
-        tree.within_slots(r, radius, &mut Scratch::default(), &mut ids, &mut lens);
-        (ids, lens)
-    })?;
     let mut offsets = vec![0usize; n + 1];
     let mut s = 0;
-    for (_, lens) in &rows {
+    for (_, lens) in rows {
         for &l in lens {
             offsets[tree.id(s) as usize + 1] = l as usize;
             s += 1;
@@ -245,7 +262,7 @@ fn radius_lists(tree: &KdTree, radius: f64, progress: &Progress) -> Result<(Vec<
     }
     let mut within = vec![0u32; offsets[n]];
     let mut s = 0;
-    for (ids, lens) in &rows {
+    for (ids, lens) in rows {
         let mut a = 0;
         for &l in lens {
             let o = offsets[tree.id(s) as usize];
@@ -254,7 +271,7 @@ fn radius_lists(tree: &KdTree, radius: f64, progress: &Progress) -> Result<(Vec<
             s += 1;
         }
     }
-    Ok((offsets, within))
+    (offsets, within)
 }
 
 /// Median distance (mm) from each point to its nearest other point: the scan's point spacing.

@@ -141,8 +141,53 @@ pub(crate) fn pca(points: &[Point3<f64>], i: usize, nbrs: &[u32]) -> (Vector3<f6
     plane_of(cov / m)
 }
 
+/// Smallest eigenvalue gap, relative to the largest eigenvalue, solved in closed form; below
+/// it (near-degenerate spreads) the iterative solver is used.
+const CLOSED_FORM_GAP: f64 = 1e-3;
+
+/// Eigenvalues (ascending) and the eigenvector of the smallest of a symmetric 3×3 matrix, in
+/// closed form (trigonometric solution of the characteristic cubic, the eigenvector as the
+/// largest cross product of two rows of `A − λ0 I`). None when the two smallest eigenvalues
+/// are closer than [`CLOSED_FORM_GAP`] of the largest, where the cross products lose accuracy.
+fn smallest_eigen_closed_form(a: &Matrix3<f64>) -> Option<([f64; 3], Vector3<f64>)> {
+    let (a00, a01, a02, a11, a12, a22) = (a[(0, 0)], a[(0, 1)], a[(0, 2)], a[(1, 1)], a[(1, 2)], a[(2, 2)]);
+    let q = (a00 + a11 + a22) / 3.0;
+    let p1 = a01 * a01 + a02 * a02 + a12 * a12;
+    let (b00, b11, b22) = (a00 - q, a11 - q, a22 - q);
+    let p = ((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1) / 6.0).sqrt();
+    if !(p > 0.0 && p.is_finite()) {
+        return None;
+    }
+    // det((A − qI)/p) / 2, in [−1, 1].
+    let det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02);
+    let r = (det / (2.0 * p * p * p)).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let l2 = q + 2.0 * p * phi.cos();
+    let l0 = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let l1 = 3.0 * q - l0 - l2;
+    if !(l1 - l0 > CLOSED_FORM_GAP * l2.abs()) {
+        return None;
+    }
+    let r0 = Vector3::new(a00 - l0, a01, a02);
+    let r1 = Vector3::new(a01, a11 - l0, a12);
+    let r2 = Vector3::new(a02, a12, a22 - l0);
+    let c = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = c.iter().max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))?;
+    let norm = best.norm();
+    if !(norm > 0.0 && norm.is_finite()) {
+        return None;
+    }
+    Some(([l0, l1, l2], best / norm))
+}
+
 /// Normal, surface variation and degeneracy of a covariance matrix.
 pub(crate) fn plane_of(cov: Matrix3<f64>) -> (Vector3<f64>, f64, bool) {
+    if let Some(([l0, l1, l2], n)) = smallest_eigen_closed_form(&cov) {
+        let (l0, l1, l2) = (l0.max(0.0), l1.max(0.0), l2.max(0.0));
+        let sum = l0 + l1 + l2;
+        let degenerate = !(l1 > 1e-12 * l2);
+        return (canonical(n), if sum > 0.0 { l0 / sum } else { 0.0 }, degenerate);
+    }
     let eig = SymmetricEigen::new(cov);
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
@@ -250,4 +295,40 @@ pub fn estimate_normals(
         Orientation::Consistent(c) => orient_consistent(points, &mut out.normals, nb, c, progress)?,
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_agrees_with_symmetric_eigen() {
+        let mut seed = 3u64;
+        let mut u = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut closed = 0;
+        for t in 0..2000 {
+            // Random rotations of diagonal spreads from isotropic to nearly planar.
+            let axis = Vector3::new(u(), u(), u()).normalize();
+            let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), 6.0 * u());
+            let s = 10f64.powf(-4.0 * (t % 7) as f64 / 6.0);
+            let d = Matrix3::from_diagonal(&Vector3::new(1.0 + u(), 0.5 + 0.4 * u(), s * (0.5 + u())));
+            let a = rot.matrix() * d * rot.matrix().transpose() * 10f64.powi((t % 5) as i32 - 2);
+            let eig = SymmetricEigen::new(a);
+            let mut ev: Vec<f64> = eig.eigenvalues.iter().copied().collect();
+            ev.sort_by(f64::total_cmp);
+            let i0 = (0..3).min_by(|&x, &y| eig.eigenvalues[x].total_cmp(&eig.eigenvalues[y])).unwrap();
+            let want = eig.eigenvectors.column(i0).into_owned();
+            if let Some((l, n)) = smallest_eigen_closed_form(&a) {
+                closed += 1;
+                for j in 0..3 {
+                    assert!((l[j] - ev[j]).abs() <= 1e-12 * ev[2], "{t}: {l:?} vs {ev:?}");
+                }
+                assert!(n.dot(&want).abs() > 1.0 - 1e-12, "{t}: {n} vs {want}");
+            }
+        }
+        assert!(closed > 1500, "{closed}");
+    }
 }
