@@ -31,6 +31,9 @@ enum Command {
     /// Deviation of a scan from its design: exact signed distances, statistics, verdict
     /// (exit 0 pass, 1 fail, 2 error) and an optional report folder.
     Inspect(cmd::inspect::InspectArgs),
+    /// Fine registration of a scan on its design (ICP against the exact faces): prints the
+    /// pose and its log, writes it for `inspect --pose` (exit 0 converged, 1 not, 2 error).
+    Register(cmd::register::RegisterArgs),
     /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY, E57 or XYZ/CSV.
     Convert(cmd::convert::ConvertArgs),
     /// Remove outliers from a point cloud (default stack, or the steps given); optionally
@@ -48,6 +51,7 @@ fn main() -> ExitCode {
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Inspect(a) => cmd::inspect::run(a),
+        Command::Register(a) => cmd::register::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Clean(a) => cmd::clean::run(a),

@@ -11,13 +11,15 @@
 //! rigid; iterations stop when the step falls below the tolerances.
 use nalgebra::{DMatrix, DVector, Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::deviation::{DeviationModel, Location};
 use crate::{Error, Progress, Result};
 
 /// Which of the six degrees of freedom ICP may change, in the design frame (rotations about
 /// axes through the scan's centroid).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct Dof {
     /// Rotation about x, y, z.
     pub rotate: [bool; 3],
@@ -38,7 +40,8 @@ impl Dof {
 }
 
 /// Parameters of [`icp`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct IcpParams {
     /// Iterations at most. Default 60.
     pub max_iterations: usize,
@@ -116,7 +119,7 @@ impl IcpParams {
 }
 
 /// One iteration of [`icp`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct IcpIteration {
     /// Weighted RMS of the signed distances before the step (mm).
     pub rms: f64,
@@ -131,7 +134,7 @@ pub struct IcpIteration {
 }
 
 /// Residuals of the points whose closest face is `face`, after the final pose.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FaceResidual {
     /// Face id.
     pub face: usize,
@@ -144,9 +147,10 @@ pub struct FaceResidual {
 }
 
 /// Result of [`icp`].
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct IcpResult {
-    /// Scan frame → design frame.
+    /// Scan frame → design frame (as a row-major 4x4 in JSON).
+    #[serde(serialize_with = "row_major")]
     pub pose: Isometry3<f64>,
     /// Weighted RMS of the signed distances at `pose` (mm).
     pub rms: f64,
@@ -158,6 +162,10 @@ pub struct IcpResult {
     pub iterations: Vec<IcpIteration>,
     /// Per face, at `pose`, the faces with inliers only.
     pub face_residuals: Vec<FaceResidual>,
+}
+
+fn row_major<S: serde::Serializer>(pose: &Isometry3<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+    crate::transform::to_row_major(pose).serialize(s)
 }
 
 /// A correspondence: signed distance, outward normal at the foot, face, point (design frame).

@@ -1,0 +1,57 @@
+//! Registration of a scan to a design shape: the design exported once, then the core's ICP
+//! against its exact faces ([`asbuilt_core::register::icp`]).
+use asbuilt_core::cloud::PointCloud;
+use asbuilt_core::deviation::{DeviationModel, EngineParams};
+use asbuilt_core::register::{icp, IcpParams, IcpResult};
+use asbuilt_core::Progress;
+use serde::{Deserialize, Serialize};
+
+use crate::inspect::{design_frame_points, InspectError};
+use crate::{export_design, ExportOptions, Shape};
+
+/// Parameters of [`refine_pose`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RegisterParams {
+    /// Initial scan → design transform (row-major 4x4, mm), applied to the scan's source
+    /// coordinates; identity when None.
+    pub pose: Option<[f64; 16]>,
+    /// The ICP stage.
+    pub icp: IcpParams,
+    /// Deflection of the design tessellation the closest-point engine starts from (mm); the
+    /// distances are exact whatever it is. Default 0.1.
+    pub mesh_deflection: f64,
+}
+
+impl Default for RegisterParams {
+    fn default() -> Self {
+        RegisterParams { pose: None, icp: IcpParams::default(), mesh_deflection: 0.1 }
+    }
+}
+
+/// Refines the pose of `cloud` (mm, shifted as loaded) on `shape`'s exact faces; the result's
+/// pose maps the cloud's source coordinates to the design frame (as `inspect --pose` takes it).
+///
+/// # Errors
+/// [`InspectError::Core`] for bad parameters, a lost scan or a degenerate problem (see
+/// [`icp`]); [`InspectError::Occt`] when the design cannot be exported.
+pub fn refine_pose(
+    shape: &Shape,
+    cloud: &PointCloud,
+    params: &RegisterParams,
+    progress: &Progress,
+) -> Result<IcpResult, InspectError> {
+    let initial = match &params.pose {
+        Some(m) => asbuilt_core::transform::from_row_major(m)
+            .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?,
+        None => nalgebra::Isometry3::identity(),
+    };
+    if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
+        return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
+    }
+    let design =
+        export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
+    let model = DeviationModel::new(&design, &EngineParams::default())?;
+    let points = design_frame_points(cloud, None);
+    Ok(icp(&model, &points, &initial, &params.icp, progress)?)
+}
