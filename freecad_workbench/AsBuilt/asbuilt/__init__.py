@@ -55,6 +55,7 @@ __all__ = [
     "design_summary",
     "inspect",
     "modeling_error",
+    "refine_pose",
     "sections",
     "CLOUD_EXTENSIONS",
 ]
@@ -565,6 +566,58 @@ def modeling_error(design, scan, *, pose=None, units=None, max_distance=10.0, sa
         params["pose"] = [float(v) for v in m]
     return _json.loads(_native.modeling_error(brep, _points_array(pts, "scan"), [float(v) for v in shift],
                                               _json.dumps(params), progress))
+
+
+_DOF_NAMES = ("rx", "ry", "rz", "tx", "ty", "tz")
+
+
+def refine_pose(design, scan, *, pose=None, units=None, max_distance=5.0, max_iterations=60, lock=(),
+                faces=(), face_weights=None, progress=None):
+    """Fine registration of a scan on its design: point-to-plane ICP against the exact trimmed
+    faces, robust (Tukey) weights, so outliers, uncovered parts and the real deformation weigh
+    little.
+
+    ``design`` and ``scan`` as for :func:`inspect`; ``pose`` the initial scan → design 4x4
+    (identity when None); ``lock`` degrees of freedom to keep (names from ``rx ry rz tx ty tz``,
+    design frame); ``faces`` datum faces (0-based ids; FreeCAD's ``FaceN`` is ``N - 1``) whose
+    points alone are used; ``face_weights`` ``{face: weight}``. Returns a dict: ``pose`` (4, 4)
+    array, ``rms``, ``overlap``, ``converged``, ``iterations`` (per-iteration log) and
+    ``face_residuals``. Raises :class:`InvalidInputError` when the scan does not reach the design
+    within ``max_distance`` from ``pose``, or a free degree of freedom is not fixed by the data.
+    """
+    import numpy as np
+
+    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
+        brep = read_shape_brep(str(design))
+    else:
+        brep = _brep_text(design)
+    if isinstance(scan, (str, os.PathLike)):
+        c = read_cloud(str(scan), units=units)
+        pts, shift = c["points"], c["shift"]
+    elif isinstance(scan, dict):
+        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
+    else:
+        pts, shift = scan, (0.0, 0.0, 0.0)
+    bad = [d for d in lock if d not in _DOF_NAMES]
+    if bad:
+        raise InvalidInputError(f"lock: {bad} not among {list(_DOF_NAMES)}")
+    icp = {
+        "max_distance": float(max_distance),
+        "max_iterations": int(max_iterations),
+        "dof": {"rotate": [n not in lock for n in _DOF_NAMES[:3]], "translate": [n not in lock for n in _DOF_NAMES[3:]]},
+        "faces": [int(f) for f in faces],
+        "face_weights": [[int(f), float(w)] for f, w in (face_weights or {}).items()],
+    }
+    params = {"icp": icp}
+    if pose is not None:
+        m = np.asarray(pose, dtype=np.float64).reshape(-1)
+        if m.size != 16:
+            raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
+        params["pose"] = [float(v) for v in m]
+    r = _json.loads(_native.refine_pose(brep, _points_array(pts, "scan"), [float(v) for v in shift],
+                                        _json.dumps(params), progress))
+    r["pose"] = np.asarray(r["pose"], dtype=np.float64).reshape(4, 4)
+    return r
 
 
 def _brep_text(brep):

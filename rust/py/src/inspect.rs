@@ -140,6 +140,34 @@ pub fn modeling_error<'py>(
     })
 }
 
+/// Fine registration of `points` ((N, 3) mm, source frame less `shift`) on the BREP `brep`:
+/// ICP against its exact faces with `params_json` (a `RegisterParams`: initial `pose`, `icp`
+/// {max_distance, max_iterations, dof, faces, face_weights, ...}, mesh_deflection). Returns
+/// the `IcpResult` as JSON (pose row-major 4x4, rms, overlap, converged, iterations,
+/// face_residuals).
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json, progress=None))]
+pub fn refine_pose<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<String> {
+    let pts = rows3("points", &points, None)?;
+    let params: asbuilt_occt::RegisterParams =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("registration parameters: {e}")))?;
+    let progress = shared(progress);
+    run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
+        cloud.global_shift = Vector3::from(shift);
+        let r = asbuilt_occt::refine_pose(&shape, &cloud, &params, &progress)?;
+        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
+    })
+}
+
 /// Sections of the BREP `brep` and of `points` ((N, 3) mm, source frame less `shift`) by
 /// `params_json`'s `sections` planes (an `InspectParams`: pose, sections, section). Returns
 /// the profiles as JSON.

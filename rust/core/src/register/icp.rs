@@ -3,7 +3,7 @@
 //! Each iteration moves the scan by the current pose, takes every point's closest point on the
 //! trimmed faces from the deviation engine ([`DeviationModel::closest_point`]) and solves the
 //! linearised point-to-plane problem `min Σ w_i (d_i + ω·((p_i − c) × n_i) + t·n_i)²` for a
-//! small rotation ω about the centroid `c` and a translation `t` (the free degrees of freedom
+//! small rotation ω about the scan's centroid `c` and a translation `t` (the free degrees of freedom
 //! only). The weights are Tukey's biweight on the signed distance, scaled by the median
 //! absolute distance (× 1.4826): outliers, parts of the scan the design does not
 //! cover and the real deformation of the part weigh little or nothing, as in the robust ICP of
@@ -278,6 +278,10 @@ pub fn icp(
     for &(f, w) in &params.face_weights {
         face_weight[f] = w;
     }
+    if points.is_empty() {
+        return Err(Error::input("icp", "the scan has no points"));
+    }
+    let centroid = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len() as f64);
     progress.start(params.max_iterations as u64);
     let mut pose = *initial;
     let mut log = Vec::new();
@@ -293,15 +297,9 @@ pub fn icp(
                 format!("only {inliers} of {} points found the design within {} mm with a non-zero weight: check the initial pose", points.len(), params.max_distance),
             ));
         }
-        // Centroid of the weighted points: rotations turn about it.
-        let (mut c, mut sw) = (Vector3::zeros(), 0.0);
-        for (p, &w) in pairs.iter().zip(&w) {
-            if let (Some(p), true) = (p, w > 0.0) {
-                c += p.p.coords * w;
-                sw += w;
-            }
-        }
-        let c = c / sw;
+        // Rotations turn about the scan's centroid (a fixed point of the scan, moved with the
+        // pose), so a locked translation keeps it in place along that axis.
+        let c = (pose * centroid).coords;
         // Normal equations over the free parameters.
         let k = free.len();
         let mut a = DMatrix::<f64>::zeros(k, k);
