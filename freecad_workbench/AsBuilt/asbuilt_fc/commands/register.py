@@ -1,0 +1,66 @@
+"""Refine pose: select a design (Part object) and an AsBuilt scan placed roughly on it; ICP
+against the design's exact faces (worker thread, progress and Cancel) moves the scan onto it,
+in one transaction ``"AsBuilt: refine pose"``. The RMS, overlap and iterations are reported in
+the report view and kept on the scan (``Registration``). Cancel or a failure leaves the
+document as it was.
+"""
+import FreeCAD
+import FreeCADGui
+
+import asbuilt
+import asbuilt_fc
+from asbuilt_fc.objects import register as reg_obj
+from . import worker
+from .deviation import _selection
+
+__title__ = "Refine pose"
+__doc__ = ("Move the selected scan onto the selected design: point-to-plane ICP against the exact "
+           "faces from where the scan is now (robust to outliers and partial coverage)")
+
+
+class CommandRegister:
+    def GetResources(self):
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_Register"), "MenuText": __title__, "ToolTip": __doc__}
+
+    def IsActive(self):
+        if FreeCAD.ActiveDocument is None:
+            return False
+        designs, scans = _selection()
+        return bool(designs) and bool(scans)
+
+    def Activated(self):
+        designs, scans = _selection()
+        self.run(designs[0], scans[0])
+
+    def run(self, design, scan, max_distance=5.0, lock=(), faces=()):
+        """Refines and applies the pose; returns the result dict, or None when cancelled or
+        failed (the error is shown, the document unchanged)."""
+        progress = asbuilt.Progress()
+        try:
+            inputs = reg_obj.inputs_of(design, scan)
+            r = worker.run_with_progress(
+                f"Registering {scan.Label} on {design.Label}",
+                lambda: reg_obj.compute(inputs, max_distance, lock, faces, progress),
+                progress,
+            )
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            reg_obj.apply_pose(design, scan, r)
+            worker.record(
+                "from asbuilt_fc.objects import register\n"
+                f"register.refine_pose(App.ActiveDocument.getObject({design.Name!r}), "
+                f"App.ActiveDocument.getObject({scan.Name!r}), {max_distance!r}, {tuple(lock)!r}, {tuple(faces)!r})"
+            )
+            state = "converged" if r["converged"] else "NOT converged"
+            FreeCAD.Console.PrintMessage(
+                f"AsBuilt: {scan.Label} on {design.Label}: {state} in {len(r['iterations'])} iterations, "
+                f"RMS {r['rms']:.4f} mm, overlap {100 * r['overlap']:.1f} %\n")
+            return r
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: refine pose cancelled\n")
+        except Exception as e:
+            worker.show_error(__title__, e)
+        return None
+
+
+FreeCADGui.addCommand("AsBuilt_Register", CommandRegister())
