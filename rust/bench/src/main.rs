@@ -16,7 +16,8 @@
 //! - Deviation: points near the generator's machined part against its exact faces; peer Open3D
 //!   `RaycastingScene::compute_signed_distance` on the design tessellated at 0.01 mm, and
 //!   FreeCAD's `Inspection::Feature` (Debian's FreeCAD as a library) on the first
-//!   `--freecad-points` points of the same file, compared per point.
+//!   `--freecad-points` points of the same file, and CloudCompare's `-C2M_DIST` on the same
+//!   points and mesh as Open3D; each compared per point with asbuilt's exact distances.
 use std::collections::HashMap;
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -394,7 +395,8 @@ fn write_mesh_ply(path: &Path, design: &asbuilt_core::design::Design) -> Res<(us
         for t in &m.triangles {
             let (a, b, c) = (ids[t[0] as usize], ids[t[1] as usize], ids[t[2] as usize]);
             if a != b && b != c && a != c {
-                faces.push(if f.reversed { [a, c, b] } else { [a, b, c] });
+                // Design meshes are counter-clockwise seen from outside (orientation applied).
+                faces.push([a, b, c]);
             }
         }
     }
@@ -550,7 +552,6 @@ fn run_all(cli: &Cli) -> Res<Value> {
         "the synthetic E57 (double cartesian, one scan) is written with the e57 crate directly, independent of asbuilt's own writer".into(),
         "asbuilt cleaning times include building its neighbourhoods (kNN / radius lists), as Open3D's calls include their KD-tree searches".into(),
         format!("normals: asbuilt 'normals' = plain PCA (orientation none, no smoothing) to match Open3D estimate_normals(KNN {NORMAL_K}); 'normals_default' = asbuilt defaults (1 smoothing pass + consistent orientation), no peer"),
-        "not run here: CloudCompare C2M (issue 4 peer): not packaged for Debian 12 nor on PyPI as a command-line program".into(),
     ];
     let runner = Runner {
         exe: std::env::current_exe()?,
@@ -673,6 +674,12 @@ fn run_all(cli: &Cli) -> Res<Value> {
             .write(&brep)
             .map_err(|e| format!("write {}: {}", brep.display(), e.message))?;
         let freecad = (cli.freecad_points > 0).then(|| probe_freecad(&cli.freecad_python)).flatten();
+        let cloudcompare = probe_cloudcompare();
+        if cloudcompare.is_none() {
+            notes.push("peer CloudCompare (`CloudCompare -SILENT`) not installed: skipped (Debian package cloudcompare)".into());
+        } else {
+            notes.push(format!("CloudCompare -C2M_DIST gets the same points and the same {FINE_DEFLECTION_MM} mm mesh as Open3D; its seconds are its own distance timers, without file loading"));
+        }
         if cli.freecad_points > 0 && freecad.is_none() {
             notes.push(format!("peer FreeCAD Inspection: `import FreeCAD, Inspection` fails for {}: skipped", cli.freecad_python));
         }
@@ -725,7 +732,17 @@ fn run_all(cli: &Cli) -> Res<Value> {
                 }
                 fc = v;
             }
+            let (cc, cc_ratio) = match &cloudcompare {
+                Some(version) => {
+                    let mut v = cloudcompare_c2m(&pf, &mesh, &work.join("dist_cloudcompare.asc"), &ours_out);
+                    v["version"] = json!(version);
+                    let r = a["seconds"].as_f64().zip(v["seconds"].as_f64()).map(|(x, y)| x / y);
+                    (v, json!(r))
+                }
+                None => (json!("skipped: not installed"), Value::Null),
+            };
             dev.push(json!({"n": n, "design_faces": case.design.faces.len(), "generate_seconds": gen_secs,
+                "cloudcompare_c2m": cc, "ratio_vs_cloudcompare_c2m": cc_ratio,
                 "freecad_inspection": fc, "ratio_per_point_vs_freecad_inspection": fc_ratio,
                 "freecad_difference_vs_asbuilt": fc_error,
                 "fine_mesh": {"deflection_mm": FINE_DEFLECTION_MM, "vertices": nv, "triangles": nt, "export_seconds": fine_secs,
@@ -755,6 +772,53 @@ fn run_all(cli: &Cli) -> Res<Value> {
         "notes": notes,
         "wall_seconds": started.elapsed().as_secs_f64(),
     }))
+}
+
+/// CloudCompare's version when its command line runs here (Qt offscreen, no display needed).
+fn probe_cloudcompare() -> Option<String> {
+    let o = Command::new("CloudCompare").env("QT_QPA_PLATFORM", "offscreen").args(["-SILENT", "-AUTO_SAVE", "OFF"]).output().ok()?;
+    o.status.success().then(|| {
+        let v = Command::new("dpkg-query").args(["-W", "-f=${Version}", "cloudcompare"]).output().ok();
+        v.map(|v| String::from_utf8_lossy(&v.stdout).trim().to_string()).filter(|v| !v.is_empty()).unwrap_or("?".into())
+    })
+}
+
+/// CloudCompare `-C2M_DIST` (signed cloud-to-mesh distances) of `points` to `mesh`, the
+/// distances saved as ASCII and compared with asbuilt's (`ours`). The time is CloudCompare's
+/// own for the distance computation (its `[computeApproxDistances]` and `[ComputeDistances]`
+/// timers), not its file loading; `process_seconds` is the whole run.
+fn cloudcompare_c2m(points: &Path, mesh: &Path, out: &Path, ours: &Path) -> Value {
+    let t = Instant::now();
+    let o = Command::new("CloudCompare")
+        .env("QT_QPA_PLATFORM", "offscreen")
+        .args(["-SILENT", "-AUTO_SAVE", "OFF", "-C_EXPORT_FMT", "ASC", "-PREC", "12", "-O"])
+        .arg(points)
+        .arg("-O")
+        .arg(mesh)
+        .args(["-C2M_DIST", "-SAVE_CLOUDS", "FILE"])
+        .arg(out)
+        .output();
+    let process = t.elapsed().as_secs_f64();
+    let o = match o {
+        Ok(o) if o.status.success() => o,
+        Ok(o) => return json!({"error": format!("exit {:?}: {}", o.status.code(), String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or(""))}),
+        Err(e) => return json!({"error": e.to_string()}),
+    };
+    let log = String::from_utf8_lossy(&o.stdout);
+    let timer = |key: &str| -> f64 {
+        log.lines()
+            .filter(|l| l.contains(key))
+            .filter_map(|l| l.split("Time:").nth(1)?.trim().trim_end_matches('.').trim_end_matches('s').trim().parse::<f64>().ok())
+            .sum()
+    };
+    let seconds = timer("[computeApproxDistances]") + timer("[ComputeDistances]");
+    let d: Vec<f64> = match fs::read_to_string(out) {
+        Ok(text) => text.lines().filter_map(|l| l.split_whitespace().nth(3)?.parse::<f64>().ok()).collect(),
+        Err(e) => return json!({"error": format!("{}: {e}", out.display())}),
+    };
+    let _ = fs::remove_file(out);
+    let error = compare_values(ours, &d).unwrap_or_else(|e| json!({"error": e.to_string()}));
+    json!({"peer": "cloudcompare_c2m", "seconds": seconds, "process_seconds": process, "points": d.len(), "error_vs_exact": error})
 }
 
 /// FreeCAD's version when `python` imports FreeCAD and its Inspection module.
@@ -808,16 +872,21 @@ fn mesh_sag(design: &asbuilt_core::design::Design) -> Res<f64> {
 }
 
 fn compare(ours: &Path, peer: &Path) -> Res<Value> {
-    let a: Vec<f64> = fs::read(ours)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
     let b: Vec<f64> = fs::read(peer)?.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64).collect();
+    compare_values(ours, &b)
+}
+
+/// |peer − asbuilt| per point (asbuilt's f64 distances in `ours`, input order).
+fn compare_values(ours: &Path, b: &[f64]) -> Res<Value> {
+    let a: Vec<f64> = fs::read(ours)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
     if a.len() != b.len() {
         return Err(format!("length {} vs {}", a.len(), b.len()).into());
     }
-    let mut err: Vec<f64> = a.iter().zip(&b).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (x - y).abs()).collect();
-    let sign = a.iter().zip(&b).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() > 1e-3 && x.signum() != y.signum()).count();
+    let mut err: Vec<f64> = a.iter().zip(b).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (x - y).abs()).collect();
+    let sign = a.iter().zip(b).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() > 1e-3 && x.signum() != y.signum()).count();
     let same_sign = a
         .iter()
-        .zip(&b)
+        .zip(b)
         .filter(|(x, y)| x.is_finite() && y.is_finite() && (x.abs() <= 1e-3 || x.signum() == y.signum()))
         .map(|(x, y)| (x - y).abs())
         .fold(0.0f64, f64::max);
