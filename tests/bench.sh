@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Benchmark (not a test): installs the peers (Open3D, pye57) in a venv made from Debian's python
+# and CloudCompare from Debian's packages
 # with numpy pinned to Debian's, builds `asbuilt-bench` in release mode and runs it. Prints one
 # JSON document (also written to target/bench.json). Extra arguments go to asbuilt-bench
 # (e.g. `bash tests/bench.sh --big` for the 10M sizes).
@@ -35,6 +36,14 @@ if [[ "${BENCH_NO_INSTALL:-0}" != 1 ]]; then
             "${PIP[@]}" install -c "$CONS" pye57 >&2 || log "pye57 install failed; it will be skipped"
         fi
     fi
+fi
+
+if [[ "${BENCH_NO_INSTALL:-0}" != 1 ]] && ! command -v CloudCompare >/dev/null 2>&1; then
+    # CloudCompare's command line (the -C2M_DIST peer of the deviation job), from Debian.
+    SUDO=""; [[ "$(id -u)" -ne 0 ]] && SUDO="sudo"
+    log "installing cloudcompare (apt)"
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q cloudcompare >&2 \
+        || log "cloudcompare install failed; it will be skipped"
 fi
 
 PY="$SYSPY"
