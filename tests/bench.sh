@@ -1,7 +1,6 @@
 #!/usr/bin/env bash
-# Benchmark (not a test): installs the peers (Open3D, pye57) in a venv made from Debian's python
-# and CloudCompare from Debian's packages
-# with numpy pinned to Debian's, builds `asbuilt-bench` in release mode and runs it. Prints one
+# Benchmark (not a test): installs the peers (Open3D, pye57 in a venv made from Debian's python
+# with numpy pinned to Debian's; CloudCompare from Debian's packages), builds `asbuilt-bench` in release mode and runs it. Prints one
 # JSON document (also written to target/bench.json). Extra arguments go to asbuilt-bench
 # (e.g. `bash tests/bench.sh --big` for the 10M sizes).
 # Environment: BENCH_VENV (default target/.venv-bench), BENCH_NO_INSTALL=1 to skip pip.
