@@ -160,27 +160,20 @@ pub fn downsample_voxel(points: &[Point3<f64>], params: &VoxelParams, progress: 
         let q = (p.coords - lo) / params.size;
         [q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64]
     };
-    let mut order: Vec<([i64; 3], u32)> =
-        (0..points.len()).filter(|&i| finite(&points[i])).map(|i| (key(&points[i]), i as u32)).collect();
-    progress.check()?;
-    order.sort_unstable();
+    let (order, starts) = voxel_order(points, &key, extent / params.size, progress)?;
     let mut voxel_of = vec![u32::MAX; points.len()];
     let mut reasons = vec![Some(Reason::NonFinite); points.len()];
     let (mut reps, mut out_pts, mut counts) = (Vec::new(), Vec::new(), Vec::new());
-    let mut s = 0;
-    while s < order.len() {
-        let mut e = s;
-        while e < order.len() && order[e].0 == order[s].0 {
-            e += 1;
-        }
+    for w in starts.windows(2) {
+        let (s, e) = (w[0] as usize, w[1] as usize);
         let v = reps.len() as u32;
         let mut c = Vector3::zeros();
-        for &(_, i) in &order[s..e] {
+        for &i in &order[s..e] {
             c += points[i as usize].coords;
         }
         c /= (e - s) as f64;
         let mut best = (f64::INFINITY, u32::MAX);
-        for &(_, i) in &order[s..e] {
+        for &i in &order[s..e] {
             let d = (points[i as usize].coords - c).norm_squared();
             if d < best.0 || (d == best.0 && i < best.1) {
                 best = (d, i);
@@ -195,8 +188,76 @@ pub fn downsample_voxel(points: &[Point3<f64>], params: &VoxelParams, progress: 
             VoxelMode::NearestToCentroid => points[best.1 as usize],
         });
         counts.push((e - s) as u32);
-        s = e;
     }
     progress.advance(points.len() as u64);
     Ok(Voxels { selection: Selection { reasons }, representatives: reps, points: out_pts, voxel_of, counts })
+}
+
+/// Indices of the finite points sorted by voxel key (x, then y, then z), then index, and the
+/// start of each voxel's run in them (then their count).
+///
+/// When every key fits in 21 bits per axis, key and index are packed into one integer (x, y,
+/// z, index from the high bits down: the same order) and sorted in parallel.
+fn voxel_order(
+    points: &[Point3<f64>],
+    key: &(impl Fn(&Point3<f64>) -> [i64; 3] + Sync),
+    cells: f64,
+    progress: &Progress,
+) -> Result<(Vec<u32>, Vec<u32>)> {
+    use rayon::prelude::*;
+    let finite = |p: &Point3<f64>| p.coords.iter().all(|c| c.is_finite());
+    let runs = |same: &dyn Fn(usize) -> bool, n: usize| -> Vec<u32> {
+        let mut starts: Vec<u32> = (0..n).filter(|&e| e == 0 || !same(e)).map(|e| e as u32).collect();
+        starts.push(n as u32);
+        starts
+    };
+    const BITS: u32 = 21;
+    if !(cells < ((1u64 << BITS) - 2) as f64) {
+        let mut order: Vec<([i64; 3], u32)> =
+            (0..points.len()).filter(|&i| finite(&points[i])).map(|i| (key(&points[i]), i as u32)).collect();
+        progress.check()?;
+        order.sort_unstable();
+        let starts = runs(&|e| order[e].0 == order[e - 1].0, order.len());
+        return Ok((order.iter().map(|x| x.1).collect(), starts));
+    }
+    let mask = (1i64 << BITS) - 1;
+    let pack = |k: [i64; 3]| -> u128 {
+        let c = |v: i64| v.clamp(0, mask) as u128;
+        (c(k[0]) << (2 * BITS + 32)) | (c(k[1]) << (BITS + 32)) | (c(k[2]) << 32)
+    };
+    let mut packed: Vec<u128> = points
+        .par_iter()
+        .enumerate()
+        .with_min_len(4096)
+        .filter(|(_, p)| finite(p))
+        .map(|(i, p)| pack(key(p)) | i as u128)
+        .collect();
+    progress.check()?;
+    packed.par_sort_unstable();
+    let starts = runs(&|e| packed[e] >> 32 == packed[e - 1] >> 32, packed.len());
+    Ok((packed.iter().map(|&v| v as u32).collect(), starts))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packed_and_generic_orders_agree() {
+        let mut s = 5u64;
+        let mut u = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pts: Vec<Point3<f64>> = (0..20000).map(|_| Point3::new(30.0 * u(), 20.0 * u(), 3.0 * u())).collect();
+        pts[7] = Point3::new(f64::NAN, 0.0, 0.0);
+        pts.extend_from_slice(&pts[100..200].to_vec());
+        let key =
+            |p: &Point3<f64>| [(p.x / 0.7).floor() as i64, (p.y / 0.7).floor() as i64, (p.z / 0.7).floor() as i64];
+        let p = Progress::new();
+        let packed = voxel_order(&pts, &key, 60.0, &p).unwrap();
+        let generic = voxel_order(&pts, &key, f64::INFINITY, &p).unwrap();
+        assert_eq!(packed, generic);
+        assert_eq!(packed.0.len(), pts.len() - 1);
+    }
 }
