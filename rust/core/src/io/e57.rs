@@ -81,7 +81,10 @@ struct Fields {
 }
 
 /// Reads from any seekable byte source; `file_len` bounds the record counts.
-pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64, path: &Path) -> Result<Raw> {
+/// Records decoded per batch handed from the decoding thread to the converting one.
+const DECODE_BATCH: usize = 16 * 1024;
+
+pub(crate) fn read_from<R: std::io::Read + std::io::Seek + Send>(src: R, file_len: u64, path: &Path) -> Result<Raw> {
     let mut reader = E57Reader::new(src).map_err(|e| parse_err(path, "header", describe(&e)))?;
     let scans = reader.pointclouds();
     let mut warnings = Vec::new();
@@ -140,34 +143,58 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek>(src: R, file_len: u64,
         it.intensity_to_color(false);
         it.normalize_intensity(false);
         it.normalize_color(true);
-        for (k, p) in it.enumerate() {
-            let p = p.map_err(|e| parse_err(path, format!("scan {i} record {k}"), describe(&e)))?;
-            let CartesianCoordinate::Valid { x, y, z } = p.cartesian else {
-                invalid += 1;
-                continue;
-            };
-            let k = k as u64;
-            let p_local = Point3::new(x, y, z);
-            points.push(if identity { p_local } else { pose * p_local });
-            if let Some(v) = valid.as_mut() {
-                v.push(k);
-            }
-            if fields.color {
-                let c = if has_color { p.color.as_ref() } else { None };
-                colors.push(c.map_or([0; 3], |c| [to_u8(c.red), to_u8(c.green), to_u8(c.blue)]));
-            }
-            if fields.intensity {
-                let v = if has_int { p.intensity.unwrap_or(0.0) } else { 0.0 };
-                if !v.is_finite() {
-                    non_finite_intensity += 1;
+        // The crate decodes (unpacking, checksums) on a second thread, in batches, while this
+        // one converts and stores: the two halves of a read overlap.
+        let decoded = std::thread::scope(|scope| -> Result<()> {
+            let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<e57::Result<e57::Point>>>(4);
+            scope.spawn(move || {
+                let mut batch = Vec::with_capacity(DECODE_BATCH);
+                for p in it {
+                    let stop = p.is_err();
+                    batch.push(p);
+                    if batch.len() == DECODE_BATCH || stop {
+                        if tx.send(std::mem::replace(&mut batch, Vec::with_capacity(DECODE_BATCH))).is_err() || stop {
+                            return;
+                        }
+                    }
                 }
-                intensity.push(v);
+                let _ = tx.send(batch);
+            });
+            let mut k = 0usize;
+            for batch in rx {
+                for p in batch {
+                    let p = p.map_err(|e| parse_err(path, format!("scan {i} record {k}"), describe(&e)))?;
+                    let rec = k;
+                    k += 1;
+                    let CartesianCoordinate::Valid { x, y, z } = p.cartesian else {
+                        invalid += 1;
+                        continue;
+                    };
+                    let p_local = Point3::new(x, y, z);
+                    points.push(if identity { p_local } else { pose * p_local });
+                    if let Some(v) = valid.as_mut() {
+                        v.push(rec as u64);
+                    }
+                    if fields.color {
+                        let c = if has_color { p.color.as_ref() } else { None };
+                        colors.push(c.map_or([0; 3], |c| [to_u8(c.red), to_u8(c.green), to_u8(c.blue)]));
+                    }
+                    if fields.intensity {
+                        let v = if has_int { p.intensity.unwrap_or(0.0) } else { 0.0 };
+                        if !v.is_finite() {
+                            non_finite_intensity += 1;
+                        }
+                        intensity.push(v);
+                    }
+                    if fields.grid {
+                        rows.push(if has_grid { p.row as f64 } else { -1.0 });
+                        cols.push(if has_grid { p.column as f64 } else { -1.0 });
+                    }
+                }
             }
-            if fields.grid {
-                rows.push(if has_grid { p.row as f64 } else { -1.0 });
-                cols.push(if has_grid { p.column as f64 } else { -1.0 });
-            }
-        }
+            Ok(())
+        });
+        decoded?;
         if let Some(valid) = valid {
             let mut values = read_extension_fields(&mut reader, pc, &ext, &valid, path, i)?;
             let at = NORMAL_KEYS.map(|key| ext.iter().position(|f| f.key == key));
