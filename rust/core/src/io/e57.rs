@@ -18,7 +18,7 @@
 //! (see [`e57_write`](super::e57_write)) under their names, others as `namespace_name`
 //! scalars (NaN in scans without them). E57 is metres by definition.
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
@@ -48,6 +48,66 @@ fn describe(e: &e57::Error) -> String {
     msg
 }
 
+/// A buffered reader whose seeks within its buffer cost nothing. The `e57` crate seeks before
+/// every 1 KiB page, and `BufReader::seek` drops its buffer each time: one `lseek` and one
+/// 8 KiB `read` per page. Here a page inside the 256 KiB window is a copy.
+struct PageReader<R> {
+    inner: R,
+    buf: Vec<u8>,
+    /// File offset of `buf[0]`, and of the inner reader.
+    start: u64,
+    inner_pos: u64,
+    /// Valid bytes in `buf`.
+    len: usize,
+    /// Logical position.
+    pos: u64,
+}
+
+impl<R: Read + Seek> PageReader<R> {
+    fn new(inner: R) -> Self {
+        PageReader { inner, buf: vec![0; 256 * 1024], start: 0, inner_pos: 0, len: 0, pos: 0 }
+    }
+}
+
+impl<R: Read + Seek> Read for PageReader<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        if self.pos < self.start || self.pos >= self.start + self.len as u64 {
+            if self.inner_pos != self.pos {
+                self.inner_pos = self.inner.seek(SeekFrom::Start(self.pos))?;
+            }
+            self.start = self.pos;
+            self.len = 0;
+            let n = self.inner.read(&mut self.buf)?;
+            self.len = n;
+            self.inner_pos += n as u64;
+            if n == 0 {
+                return Ok(0);
+            }
+        }
+        let off = (self.pos - self.start) as usize;
+        let n = out.len().min(self.len - off);
+        out[..n].copy_from_slice(&self.buf[off..off + n]);
+        self.pos += n as u64;
+        Ok(n)
+    }
+}
+
+impl<R: Read + Seek> Seek for PageReader<R> {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        self.pos = match to {
+            SeekFrom::Start(p) => p,
+            SeekFrom::Current(d) => self.pos.checked_add_signed(d).ok_or_else(|| {
+                std::io::Error::new(std::io::ErrorKind::InvalidInput, "seek before the start of the file")
+            })?,
+            SeekFrom::End(d) => {
+                self.inner_pos = self.inner.seek(SeekFrom::End(d))?;
+                self.inner_pos
+            }
+        };
+        Ok(self.pos)
+    }
+}
+
 /// Reads an E57 file (all scans) into a raw cloud in metres.
 pub(crate) fn read_e57(path: &Path) -> Result<Raw> {
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
@@ -59,7 +119,7 @@ pub(crate) fn read_e57(path: &Path) -> Result<Raw> {
     }
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     // NOTE: the decoder is third-party; a panic on hostile input must not reach the caller.
-    match catch_unwind(AssertUnwindSafe(|| read_from(BufReader::new(file), meta.len(), path))) {
+    match catch_unwind(AssertUnwindSafe(|| read_from(PageReader::new(file), meta.len(), path))) {
         Ok(r) => r,
         Err(p) => {
             let what = p
