@@ -7,6 +7,10 @@ use super::params::{GlobalShift, Loaded, ReadParams, SHIFT_ROUNDING_MM, SHIFT_TH
 use crate::cloud::{PointCloud, SourceUnits, Station};
 use crate::Result;
 
+/// Largest |coordinate| kept (mm): far beyond any scan, and small enough that the centre, the
+/// shift and the shifted coordinates stay finite.
+const MAX_ABS_MM: f64 = 1e300;
+
 /// What a reader produced, before [`finish_raw`]: source units, unshifted.
 pub(crate) struct Raw {
     /// The cloud (station poses, if kept, have translations in source units).
@@ -42,14 +46,6 @@ pub(crate) fn finish_raw(raw: Raw, path: &Path, params: &ReadParams) -> Result<L
     }
     cloud.validate()?;
 
-    let finite = |p: &nalgebra::Point3<f64>| p.iter().all(|c| c.is_finite());
-    let dropped = cloud.points.iter().filter(|p| !finite(p)).count();
-    if dropped > 0 {
-        let keep: Vec<usize> = (0..n).filter(|&i| finite(&cloud.points[i])).collect();
-        cloud = cloud.select(&keep);
-        warnings.push(format!("dropped {dropped} of {n} points with NaN or infinite coordinates"));
-    }
-
     let units = match stated {
         Some(u) => {
             if params.units != SourceUnits::Unknown && params.units != u {
@@ -68,6 +64,17 @@ pub(crate) fn finish_raw(raw: Raw, path: &Path, params: &ReadParams) -> Result<L
         warnings.push("the file states no length unit: coordinates taken as millimetres".into());
     }
     let k = units.to_mm();
+    // A coordinate that is not finite in millimetres (NaN, infinite, or overflowing when scaled)
+    // or so large that the shift could overflow is dropped and counted.
+    let finite = |p: &nalgebra::Point3<f64>| p.iter().all(|c| c.is_finite() && (c * k).abs() <= MAX_ABS_MM);
+    let dropped = cloud.points.iter().filter(|p| !finite(p)).count();
+    if dropped > 0 {
+        let keep: Vec<usize> = (0..n).filter(|&i| finite(&cloud.points[i])).collect();
+        cloud = cloud.select(&keep);
+        warnings.push(format!(
+            "dropped {dropped} of {n} points with NaN or infinite coordinates (or beyond ±{MAX_ABS_MM:e} mm)"
+        ));
+    }
     if k != 1.0 {
         for p in &mut cloud.points {
             p.coords *= k;
@@ -127,5 +134,5 @@ fn rounded_centre(cloud: &PointCloud) -> Vector3<f64> {
         lo = lo.inf(&p.coords);
         hi = hi.sup(&p.coords);
     }
-    (lo + hi).map(|c| (c * 0.5 / SHIFT_ROUNDING_MM).round() * SHIFT_ROUNDING_MM)
+    (lo * 0.5 + hi * 0.5).map(|c| (c / SHIFT_ROUNDING_MM).round() * SHIFT_ROUNDING_MM)
 }
