@@ -134,3 +134,35 @@ fn register_errors_name_what_is_wrong() {
     assert!(String::from_utf8_lossy(&lost.stderr).contains("initial pose"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn register_starts_from_picked_point_pairs() {
+    let dir = tmp_dir("pairs");
+    let truth = synth(&dir);
+    // Four picked pairs, one picked 0.3 mm off: the design points and where the scan has them.
+    let design = [Point3::new(-60.0, -40.0, 0.0), Point3::new(60.0, -40.0, 0.0), Point3::new(-60.0, 40.0, 30.0), Point3::new(0.0, 0.0, 30.0)];
+    let mut scan: Vec<Point3<f64>> = design.iter().map(|p| truth.inverse() * p).collect();
+    scan[1].x += 0.3;
+    let rows = |v: &[Point3<f64>]| v.iter().map(|p| vec![p.x, p.y, p.z]).collect::<Vec<_>>();
+    let pairs = dir.join("pairs.json");
+    std::fs::write(&pairs, serde_json::json!({"scan": rows(&scan), "design": rows(&design)}).to_string()).unwrap();
+    let (d, s) = (dir.join("design.step"), dir.join("scan.ply"));
+    let out = run(&["register", "--design", d.to_str().unwrap(), "--scan", s.to_str().unwrap(), "--pairs", pairs.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let res: Vec<f64> = v["pair_residuals"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect();
+    assert_eq!(res.len(), 4);
+    assert!(res.iter().cloned().fold(0.0, f64::max) > 0.1, "the off pick shows: {res:?}");
+    let m: Vec<f64> = v["pose"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let got = iso(&m);
+    let deg = (got.rotation.inverse() * truth.rotation).angle().to_degrees();
+    let centre = Point3::new(0.0, 0.0, 15.0);
+    let mm = (got * (truth.inverse() * centre) - centre).norm();
+    assert!(deg < 0.01 && mm < 0.004, "{deg} deg {mm} mm");
+    // Too few pairs is an error naming the file.
+    std::fs::write(&pairs, serde_json::json!({"scan": rows(&scan[..2]), "design": rows(&design[..2])}).to_string()).unwrap();
+    let bad = run(&["register", "--design", d.to_str().unwrap(), "--scan", s.to_str().unwrap(), "--pairs", pairs.to_str().unwrap()]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("at least 3"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

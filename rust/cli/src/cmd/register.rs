@@ -24,6 +24,11 @@ pub struct RegisterArgs {
     /// Initial scan → design transform: JSON 4x4 row-major (as `inspect --pose`); default identity.
     #[arg(long)]
     pub pose: Option<PathBuf>,
+    /// Initial pose from three or more picked point pairs instead of --pose: JSON
+    /// `{"scan": [[x, y, z], ...], "design": [[x, y, z], ...]}` (mm, scan source frame and
+    /// design frame); the pair residuals are printed.
+    #[arg(long, conflicts_with = "pose")]
+    pub pairs: Option<PathBuf>,
     /// Write the refined pose here (JSON `{"matrix": ...}`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -86,6 +91,27 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
         let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
         params.pose = Some(asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))?);
     }
+    let mut pair_residuals = None;
+    if let Some(p) = &args.pairs {
+        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+        let list = |key: &str| -> Result<Vec<nalgebra::Point3<f64>>, String> {
+            let rows = v[key].as_array().ok_or_else(|| format!("{}: no `{key}` list of [x, y, z]", p.display()))?;
+            rows.iter()
+                .enumerate()
+                .map(|(i, r)| {
+                    let c: Vec<f64> = r.as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
+                    (c.len() == 3)
+                        .then(|| nalgebra::Point3::new(c[0], c[1], c[2]))
+                        .ok_or_else(|| format!("{}: `{key}`[{i}] is not [x, y, z]", p.display()))
+                })
+                .collect()
+        };
+        let (pose, res) = asbuilt_core::register::pose_from_pairs(&list("scan")?, &list("design")?)
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        params.pose = Some(asbuilt_core::transform::to_row_major(&pose));
+        pair_residuals = Some(res);
+    }
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let shape = Shape::read(&args.design)?;
     let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
@@ -109,6 +135,7 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
         "overlap": r.overlap,
         "iterations": r.iterations,
         "faces": faces,
+        "pair_residuals": pair_residuals,
         "warnings": loaded.warnings,
         "out": args.out,
     });
