@@ -67,3 +67,19 @@ def test_locked_translation_stays_and_bad_input_is_an_error():
         asbuilt.refine_pose(Part.makeBox(40, 30, 20), scan, lock=("qq",))
     with pytest.raises(asbuilt.InvalidInputError, match="initial pose"):
         asbuilt.refine_pose(Part.makeBox(40, 30, 20), scan, pose=pose(0, (0, 0, 1), (500, 0, 0)))
+
+
+def test_pose_from_picked_pairs_then_refine():
+    rng = np.random.default_rng(6)
+    design_pts = box_points(rng)
+    truth = pose(25.0, (0, 1, 1), (30.0, -12.0, 5.0))  # far beyond ICP's reach alone
+    scan = apply(np.linalg.inv(truth), design_pts)
+    picked_design = np.array([[0, 0, 0], [40, 0, 0], [0, 30, 0], [40, 30, 20.0]])
+    picked_scan = apply(np.linalg.inv(truth), picked_design) + [[0.2, 0, 0], [0, -0.2, 0], [0, 0, 0.1], [0, 0, 0]]
+    start, res = asbuilt.pose_from_pairs(picked_scan, picked_design)
+    assert start.shape == (4, 4) and res.shape == (4,) and res.max() > 0.05
+    r = asbuilt.refine_pose(Part.makeBox(40, 30, 20), scan, pose=start)
+    assert r["converged"]
+    assert np.abs(apply(r["pose"], scan) - design_pts).max() < 0.005
+    with pytest.raises(asbuilt.InvalidInputError, match="at least 3"):
+        asbuilt.pose_from_pairs(picked_scan[:2], picked_design[:2])

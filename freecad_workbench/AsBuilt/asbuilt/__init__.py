@@ -56,6 +56,7 @@ __all__ = [
     "inspect",
     "modeling_error",
     "refine_pose",
+    "pose_from_pairs",
     "sections",
     "CLOUD_EXTENSIONS",
 ]
@@ -566,6 +567,17 @@ def modeling_error(design, scan, *, pose=None, units=None, max_distance=10.0, sa
         params["pose"] = [float(v) for v in m]
     return _json.loads(_native.modeling_error(brep, _points_array(pts, "scan"), [float(v) for v in shift],
                                               _json.dumps(params), progress))
+
+
+def pose_from_pairs(scan_points, design_points):
+    """The rigid pose (Kabsch) mapping three or more picked ``scan_points`` onto their
+    ``design_points`` ((N, 3) mm each): ``(pose, residuals)``, a (4, 4) array and the distance
+    left at each pair (mm). A start for :func:`refine_pose`. Raises :class:`InvalidInputError`
+    for fewer than 3 pairs, different counts or collinear points."""
+    import numpy as np
+
+    m, res = _native.pose_from_pairs(_points_array(scan_points, "scan_points"), _points_array(design_points, "design_points"))
+    return np.asarray(m, dtype=np.float64).reshape(4, 4), np.asarray(res, dtype=np.float64)
 
 
 _DOF_NAMES = ("rx", "ry", "rz", "tx", "ty", "tz")

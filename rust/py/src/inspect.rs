@@ -168,6 +168,19 @@ pub fn refine_pose<'py>(
     })
 }
 
+/// The rigid pose of point pairs `scan` → `design` ((N, 3) each, N >= 3, mm): a row-major 4x4
+/// list and the residual of each pair (mm).
+#[pyfunction]
+pub fn pose_from_pairs<'py>(
+    scan: PyReadonlyArray2<'py, f64>,
+    design: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    let a: Vec<Point3<f64>> = rows3("scan", &scan, None)?.into_iter().map(Point3::from).collect();
+    let b: Vec<Point3<f64>> = rows3("design", &design, None)?.into_iter().map(Point3::from).collect();
+    let (pose, res) = asbuilt_core::register::pose_from_pairs(&a, &b).map_err(Failure::from)?;
+    Ok((asbuilt_core::transform::to_row_major(&pose).to_vec(), res))
+}
+
 /// Sections of the BREP `brep` and of `points` ((N, 3) mm, source frame less `shift`) by
 /// `params_json`'s `sections` planes (an `InspectParams`: pose, sections, section). Returns
 /// the profiles as JSON.

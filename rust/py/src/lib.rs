@@ -38,6 +38,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(inspect::modeling_error, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::sections, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::refine_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(inspect::pose_from_pairs, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_info, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;
