@@ -491,17 +491,7 @@ def sections(design, scan, planes, *, pose=None, units=None, slab=1.0, bin=1.0, 
     centroids. ``design``/``scan`` as for :func:`inspect`. Returns a list of dicts."""
     import numpy as np
 
-    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
-        brep = read_shape_brep(str(design))
-    else:
-        brep = _brep_text(design)
-    if isinstance(scan, (str, os.PathLike)):
-        c = read_cloud(str(scan), units=units)
-        pts, shift = c["points"], c["shift"]
-    elif isinstance(scan, dict):
-        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
-    else:
-        pts, shift = scan, (0.0, 0.0, 0.0)
+    brep, pts, shift = _design_and_scan(design, scan, units)
     params = {"sections": _section_planes(planes),
               "section": {"slab": float(slab), "bin": float(bin), "max_offset": float(max_offset)}}
     if pose is not None:
@@ -548,17 +538,7 @@ def modeling_error(design, scan, *, pose=None, units=None, max_distance=10.0, sa
     """
     import numpy as np
 
-    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
-        brep = read_shape_brep(str(design))
-    else:
-        brep = _brep_text(design)
-    if isinstance(scan, (str, os.PathLike)):
-        c = read_cloud(str(scan), units=units)
-        pts, shift = c["points"], c["shift"]
-    elif isinstance(scan, dict):
-        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
-    else:
-        pts, shift = scan, (0.0, 0.0, 0.0)
+    brep, pts, shift = _design_and_scan(design, scan, units)
     params = {"deviation": {"max_distance": float(max_distance)}, "mesh_deflection": float(sample_spacing)}
     if pose is not None:
         m = np.asarray(pose, dtype=np.float64).reshape(-1)
@@ -599,17 +579,7 @@ def refine_pose(design, scan, *, pose=None, units=None, max_distance=5.0, max_it
     """
     import numpy as np
 
-    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
-        brep = read_shape_brep(str(design))
-    else:
-        brep = _brep_text(design)
-    if isinstance(scan, (str, os.PathLike)):
-        c = read_cloud(str(scan), units=units)
-        pts, shift = c["points"], c["shift"]
-    elif isinstance(scan, dict):
-        pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
-    else:
-        pts, shift = scan, (0.0, 0.0, 0.0)
+    brep, pts, shift = _design_and_scan(design, scan, units)
     bad = [d for d in lock if d not in _DOF_NAMES]
     if bad:
         raise InvalidInputError(f"lock: {bad} not among {list(_DOF_NAMES)}")
@@ -630,6 +600,21 @@ def refine_pose(design, scan, *, pose=None, units=None, max_distance=5.0, max_it
                                         _json.dumps(params), progress))
     r["pose"] = np.asarray(r["pose"], dtype=np.float64).reshape(4, 4)
     return r
+
+
+def _design_and_scan(design, scan, units):
+    """``(brep, points, shift)`` of a design (file path, BREP text or Part.Shape) and a scan
+    (file path, cloud dict or (N, 3) array), as :func:`inspect` and its siblings take them."""
+    if isinstance(design, os.PathLike) or (isinstance(design, str) and "CASCADE Topology" not in design[:200]):
+        brep = read_shape_brep(str(design))
+    else:
+        brep = _brep_text(design)
+    if isinstance(scan, (str, os.PathLike)):
+        c = read_cloud(str(scan), units=units)
+        return brep, c["points"], c["shift"]
+    if isinstance(scan, dict):
+        return brep, scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
+    return brep, scan, (0.0, 0.0, 0.0)
 
 
 def _brep_text(brep):

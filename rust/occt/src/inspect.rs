@@ -131,6 +131,22 @@ pub fn design_frame_points(cloud: &PointCloud, pose: Option<&Isometry3<f64>>) ->
         .collect()
 }
 
+/// The rigid pose of a row-major 4x4 parameter (None: identity is meant).
+pub(crate) fn pose_of(m: Option<&[f64; 16]>) -> Result<Option<Isometry3<f64>>, asbuilt_core::Error> {
+    m.map(asbuilt_core::transform::from_row_major)
+        .transpose()
+        .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))
+}
+
+/// A tessellation deflection must be finite and > 0.
+pub(crate) fn check_deflection(d: f64) -> Result<(), asbuilt_core::Error> {
+    if d > 0.0 && d.is_finite() {
+        Ok(())
+    } else {
+        Err(asbuilt_core::Error::param("mesh_deflection", d, "finite and > 0 (mm)"))
+    }
+}
+
 /// Inspects `shape` against `cloud` (mm, shifted as loaded).
 ///
 /// # Errors
@@ -146,16 +162,9 @@ pub fn inspect(
     params.stats.validate()?;
     // A bad explicit scale fails before the (long) measurement.
     params.scale.resolve(&[], params.stats.tolerance)?;
-    let pose = params
-        .pose
-        .as_ref()
-        .map(asbuilt_core::transform::from_row_major)
-        .transpose()
-        .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
+    let pose = pose_of(params.pose.as_ref())?;
     let options = ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() };
-    if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
-        return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
-    }
+    check_deflection(params.mesh_deflection)?;
     let design = export_design(shape, &options)?;
     let points = design_frame_points(cloud, pose.as_ref());
     let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
@@ -177,15 +186,8 @@ pub fn modeling_error(
     params: &InspectParams,
     progress: &Progress,
 ) -> Result<ModelingError, InspectError> {
-    let pose = params
-        .pose
-        .as_ref()
-        .map(asbuilt_core::transform::from_row_major)
-        .transpose()
-        .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
-    if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
-        return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
-    }
+    let pose = pose_of(params.pose.as_ref())?;
+    check_deflection(params.mesh_deflection)?;
     let design = export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
     let points = design_frame_points(cloud, pose.as_ref());
     Ok(deviation::modeling_error(&design, &points, &params.deviation, progress)?)

@@ -6,7 +6,7 @@ use asbuilt_core::register::{icp, IcpParams, IcpResult};
 use asbuilt_core::Progress;
 use serde::{Deserialize, Serialize};
 
-use crate::inspect::{design_frame_points, InspectError};
+use crate::inspect::{check_deflection, design_frame_points, pose_of, InspectError};
 use crate::{export_design, ExportOptions, Shape};
 
 /// Parameters of [`refine_pose`].
@@ -41,14 +41,8 @@ pub fn refine_pose(
     params: &RegisterParams,
     progress: &Progress,
 ) -> Result<IcpResult, InspectError> {
-    let initial = match &params.pose {
-        Some(m) => asbuilt_core::transform::from_row_major(m)
-            .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?,
-        None => nalgebra::Isometry3::identity(),
-    };
-    if !(params.mesh_deflection > 0.0 && params.mesh_deflection.is_finite()) {
-        return Err(asbuilt_core::Error::param("mesh_deflection", params.mesh_deflection, "finite and > 0 (mm)").into());
-    }
+    let initial = pose_of(params.pose.as_ref())?.unwrap_or_else(nalgebra::Isometry3::identity);
+    check_deflection(params.mesh_deflection)?;
     let design =
         export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
     let model = DeviationModel::new(&design, &EngineParams::default())?;

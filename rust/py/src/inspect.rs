@@ -27,6 +27,13 @@ struct ReportRequest {
     params: ReportParams,
 }
 
+/// The cloud of `pts` (source frame less `shift`) with its shift.
+fn shifted_cloud(pts: Vec<Vector3<f64>>, shift: [f64; 3]) -> PointCloud {
+    let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
+    cloud.global_shift = Vector3::from(shift);
+    cloud
+}
+
 /// Inspects the BREP `brep` against `points` ((N, 3) mm, source frame less `shift`).
 ///
 /// `params_json` is an `InspectParams` (deviation, stats, pose, scale, ...). With `report_dir`,
@@ -57,8 +64,7 @@ pub fn inspect<'py>(
     let progress = shared(progress);
     let (r, files) = run(py, move || {
         let shape = parse_brep(&brep)?;
-        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
-        cloud.global_shift = Vector3::from(shift);
+        let cloud = shifted_cloud(pts, shift);
         let r = asbuilt_occt::inspect(&shape, &cloud, &params, &progress)?;
         let files = match report_dir {
             Some(dir) => {
@@ -133,8 +139,7 @@ pub fn modeling_error<'py>(
     let progress = shared(progress);
     run(py, move || {
         let shape = parse_brep(&brep)?;
-        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
-        cloud.global_shift = Vector3::from(shift);
+        let cloud = shifted_cloud(pts, shift);
         let m = asbuilt_occt::modeling_error(&shape, &cloud, &params, &progress)?;
         serde_json::to_string(&m).map_err(|e| Failure::Internal(e.to_string()))
     })
@@ -161,8 +166,7 @@ pub fn refine_pose<'py>(
     let progress = shared(progress);
     run(py, move || {
         let shape = parse_brep(&brep)?;
-        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
-        cloud.global_shift = Vector3::from(shift);
+        let cloud = shifted_cloud(pts, shift);
         let r = asbuilt_occt::refine_pose(&shape, &cloud, &params, &progress)?;
         serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
     })
@@ -198,8 +202,7 @@ pub fn sections<'py>(
         serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("parameters: {e}")))?;
     run(py, move || {
         let shape = parse_brep(&brep)?;
-        let mut cloud = PointCloud::new(pts.into_iter().map(Point3::from).collect());
-        cloud.global_shift = Vector3::from(shift);
+        let cloud = shifted_cloud(pts, shift);
         let pose = params
             .pose
             .as_ref()

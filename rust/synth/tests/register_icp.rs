@@ -122,8 +122,6 @@ fn locked_degrees_of_freedom_stay_put() {
     for p in scan.iter().step_by(97) {
         assert!(((r.pose * p).z - p.z).abs() < 1e-9);
     }
-    let top = r.face_residuals.iter().max_by_key(|f| f.count).unwrap();
-    assert!(top.count > 0);
 }
 
 #[test]

@@ -102,14 +102,9 @@ fn parse_tol(s: &str) -> Result<Tolerance, String> {
 
 fn parse_face_tol(s: &str) -> Result<FaceTolerance, String> {
     let (face, tol) = s.split_once('=').ok_or_else(|| format!("--face-tol `{s}`: expected `Face3=0.05`"))?;
-    let n: usize = face
-        .trim()
-        .trim_start_matches("Face")
-        .parse()
-        .ok()
-        .filter(|&n| n >= 1)
+    let face = super::face_id(face)
         .ok_or_else(|| format!("--face-tol `{s}`: face number must be 1 or more (FreeCAD's Face1 …)"))?;
-    Ok(FaceTolerance { face: n - 1, tolerance: parse_tol(tol)? })
+    Ok(FaceTolerance { face, tolerance: parse_tol(tol)? })
 }
 
 fn parse_pair(what: &str, s: &str, n: usize) -> Result<Vec<f64>, String> {
@@ -140,9 +135,7 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
     };
     params.units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     if let Some(p) = &args.pose {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
-        params.pose = Some(asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))?);
+        params.pose = Some(super::read_pose_file(p)?);
     }
     params.scale.kind = match args.scale.as_str() {
         "banded" => ScaleKind::Banded,

@@ -10,3 +10,16 @@ pub mod synth;
 
 /// Error type of the verbs: anything displayable, printed once by `main`.
 pub type CmdResult = Result<std::process::ExitCode, Box<dyn std::error::Error>>;
+
+/// The scan → design pose in a JSON file (4x4 row-major, rows, or `{"matrix": ...}`), as
+/// `inspect --pose` and `register --pose` take it.
+pub fn read_pose_file(p: &std::path::Path) -> Result<[f64; 16], String> {
+    let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+    asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))
+}
+
+/// 0-based face id of FreeCAD's `Face3` or `3` (None below 1 or not a number).
+pub fn face_id(s: &str) -> Option<usize> {
+    s.trim().trim_start_matches("Face").parse::<usize>().ok().filter(|&n| n >= 1).map(|n| n - 1)
+}

@@ -53,13 +53,7 @@ pub struct RegisterArgs {
 }
 
 fn face_id(s: &str) -> Result<usize, String> {
-    s.trim()
-        .trim_start_matches("Face")
-        .parse::<usize>()
-        .ok()
-        .filter(|&n| n >= 1)
-        .map(|n| n - 1)
-        .ok_or_else(|| format!("--faces `{s}`: expected Face3 or 3 (FreeCAD's numbering starts at 1)"))
+    super::face_id(s).ok_or_else(|| format!("--faces `{s}`: expected Face3 or 3 (FreeCAD's numbering starts at 1)"))
 }
 
 /// Runs the registration and prints its summary.
@@ -87,9 +81,7 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
     params.icp.dof = dof;
     params.icp.faces = args.faces.iter().map(|s| face_id(s)).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
-        params.pose = Some(asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))?);
+        params.pose = Some(super::read_pose_file(p)?);
     }
     let mut pair_residuals = None;
     if let Some(p) = &args.pairs {
