@@ -5,8 +5,18 @@
 //!   datum faces, a per-iteration log.
 //! - [`pose_from_pairs`]: the rigid pose of three or more point pairs (Kabsch), e.g. the
 //!   initial pose from picked points.
+//! - Station to station ([`join_stations`]): sphere targets ([`detect_spheres`],
+//!   [`match_targets`]), pairwise cloud ICP ([`icp_pair`]), the pose graph ([`adjust_poses`]).
 mod icp;
 mod pairs;
+mod icp_pair;
+mod pose_graph;
+mod stations;
+mod targets;
 
 pub use icp::{icp, Dof, FaceResidual, IcpIteration, IcpParams, IcpResult};
 pub use pairs::pose_from_pairs;
+pub use icp_pair::{icp_pair, PairIcpParams, PairIcpResult};
+pub use pose_graph::{adjust_poses, PoseEdge, PoseGraphParams, PoseGraphResult};
+pub use stations::{join_cloud, join_stations, EdgeIcp, EdgeReport, JoinParams, JoinResult, JoinVerdict, Start, StationReport, TargetResidual};
+pub use targets::{detect_spheres, match_targets, Sphere, SphereParams, TargetMatch};

@@ -1,0 +1,586 @@
+//! Station to station: joining the scanner set-ups of one scan into one frame (seed 000).
+//!
+//! [`join_stations`] runs, in order:
+//! 1. per station: an even-stride sample of at most `max_points` points, PCA normals, a kd-tree;
+//!    sphere targets of the known radius ([`super::detect_spheres`]) when `targets` is set;
+//! 2. per pair of stations: targets matched by their mutual distances ([`super::match_targets`]); with
+//!    >= 3 shared targets, their Kabsch pose ([`super::pose_from_pairs`]) is a measurement of the pair's
+//!    relative pose. A symmetric target layout gives several such poses; the one the points
+//!    overlap best at wins when it is clearly better, otherwise the pair is ambiguous;
+//! 3. the starting poses: the given ones (E57/PTX station poses, see [`join_cloud`]), or a
+//!    spanning tree of target poses from station 0. A station that shares fewer than 3 targets
+//!    with the others and has no given pose cannot be placed: a channel is (nearly) two-fold
+//!    symmetric, so geometry alone may join it turned by 180°; the result says so (failed);
+//! 4. pairwise point-to-plane ICP ([`super::icp_pair`]) of every pair that overlaps at the start;
+//! 5. the pose graph ([`super::adjust_poses`]) over the ICP and target edges, station 0 pinned at its
+//!    starting pose; an edge that disagrees with the adjusted poses by more than
+//!    `max_edge_residual` is dropped (worst first) as long as the rest still joins every
+//!    station, else the join fails.
+use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::icp_pair::{icp_clouds, overlap_at, IcpCloud, PairIcpParams};
+use super::pose_graph::{adjust_poses, PoseEdge, PoseGraphParams};
+use super::targets::{detect_spheres_with_normals, match_targets, Sphere, SphereParams};
+use super::pose_from_pairs;
+use crate::cloud::PointCloud;
+use crate::local::check_points;
+use crate::{Error, Progress, Result};
+
+pub(crate) fn row_major<S: serde::Serializer>(pose: &Isometry3<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+    crate::transform::to_row_major(pose).serialize(s)
+}
+
+fn row_major_all<S: serde::Serializer>(poses: &[Isometry3<f64>], s: S) -> std::result::Result<S::Ok, S::Error> {
+    poses.iter().map(crate::transform::to_row_major).collect::<Vec<_>>().serialize(s)
+}
+
+/// Parameters of [`join_stations`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct JoinParams {
+    /// Sphere targets (their known radius and detection settings); `None` uses none. Default `None`.
+    pub targets: Option<SphereParams>,
+    /// Two target distances agree when they differ by at most this (mm). Default 1.
+    pub target_tolerance: f64,
+    /// Neighbours of the PCA normals. Default 16.
+    pub normal_k: usize,
+    /// Points per station used at most (an even stride; every point keeps its pose). Default 60000.
+    pub max_points: usize,
+    /// Pairwise ICP.
+    pub icp: PairIcpParams,
+    /// A pair joins the graph by ICP when at least this share of the source sample overlaps.
+    /// Default 0.1.
+    pub min_overlap: f64,
+    /// Global adjustment.
+    pub graph: PoseGraphParams,
+    /// An edge whose measurement moves its overlap centre farther than this (mm) from where
+    /// the adjusted poses put it is inconsistent. Default 1.
+    pub max_edge_residual: f64,
+}
+
+impl Default for JoinParams {
+    fn default() -> Self {
+        JoinParams {
+            targets: None,
+            target_tolerance: 1.0,
+            normal_k: 16,
+            max_points: 60_000,
+            icp: PairIcpParams::default(),
+            min_overlap: 0.1,
+            graph: PoseGraphParams::default(),
+            max_edge_residual: 1.0,
+        }
+    }
+}
+
+impl JoinParams {
+    /// Checks the parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        if let Some(t) = &self.targets {
+            t.validate()?;
+        }
+        let pos = |name: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::param(name, v, "a finite number > 0"))
+            }
+        };
+        pos("target_tolerance", self.target_tolerance)?;
+        pos("max_edge_residual", self.max_edge_residual)?;
+        if self.normal_k < 3 {
+            return Err(Error::param("normal_k", self.normal_k, ">= 3"));
+        }
+        if self.max_points < 100 {
+            return Err(Error::param("max_points", self.max_points, ">= 100"));
+        }
+        if !(self.min_overlap > 0.0 && self.min_overlap <= 1.0) {
+            return Err(Error::param("min_overlap", self.min_overlap, "a fraction in (0, 1]"));
+        }
+        self.icp.validate()?;
+        self.graph.validate()
+    }
+}
+
+/// Where a station's starting pose came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Start {
+    /// Given by the caller (e.g. the E57/PTX station pose).
+    Given,
+    /// The pinned station without a given pose: the identity.
+    Pinned,
+    /// Chained from shared targets.
+    Targets,
+    /// Not placed.
+    None,
+}
+
+/// One station of a [`JoinResult`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StationReport {
+    /// Points of the station.
+    pub points: usize,
+    /// Points used (the even-stride sample).
+    pub used_points: usize,
+    /// Sphere targets found, in the station's frame.
+    pub spheres: Vec<Sphere>,
+    /// Where its starting pose came from.
+    pub start: Start,
+}
+
+/// One pair of stations of a [`JoinResult`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EdgeReport {
+    /// Station i (the target of the ICP).
+    pub from: usize,
+    /// Station j (moved onto i).
+    pub to: usize,
+    /// Targets the two share (matched by distances), with their Kabsch residuals (mm).
+    pub target_residuals: Vec<f64>,
+    /// The shared-target match was ambiguous (a symmetric layout) and the points did not decide.
+    pub ambiguous: bool,
+    /// Overlap share at the starting poses.
+    pub start_overlap: f64,
+    /// ICP: weighted RMS (mm), overlap share, pairs, converged; `None` when not run or failed.
+    pub icp: Option<EdgeIcp>,
+    /// Why ICP was not run or failed.
+    pub note: Option<String>,
+    /// Used in the final adjustment.
+    pub used: bool,
+    /// After adjustment: displacement (mm) of the overlap centre between this edge's
+    /// measurement and the adjusted poses (the ICP one when there is one).
+    pub residual_mm: f64,
+    /// ... and their rotation difference (degrees).
+    pub residual_deg: f64,
+}
+
+/// ICP figures of an [`EdgeReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EdgeIcp {
+    /// Weighted RMS of the point-to-plane distances (mm).
+    pub rms: f64,
+    /// Share of the source sample with a non-zero weight.
+    pub overlap: f64,
+    /// Pairs with a non-zero weight.
+    pub pairs: usize,
+    /// Converged before the iteration limit.
+    pub converged: bool,
+    /// Iterations done.
+    pub iterations: usize,
+}
+
+/// A target seen by a station: how far its centre lies, with the adjusted poses, from the mean
+/// of every station's view of the same target.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TargetResidual {
+    /// Station.
+    pub station: usize,
+    /// Index in that station's `spheres`.
+    pub sphere: usize,
+    /// The physical target (one id per group of matched spheres).
+    pub track: usize,
+    /// Stations that saw it.
+    pub seen_by: usize,
+    /// Distance (mm) from the mean position over those stations, joined frame.
+    pub residual: f64,
+}
+
+/// The verdict of [`join_stations`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum JoinVerdict {
+    /// Every station is joined and every used measurement agrees with the result.
+    Success,
+    /// The stations could not be joined; `reason` says why (poses are then not to be used).
+    Failed {
+        /// What is missing or inconsistent.
+        reason: String,
+    },
+}
+
+/// Result of [`join_stations`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JoinResult {
+    /// Per station: its frame → the joined frame (station 0's starting frame), row-major 4x4 in JSON.
+    #[serde(serialize_with = "row_major_all")]
+    pub poses: Vec<Isometry3<f64>>,
+    /// Per station.
+    pub stations: Vec<StationReport>,
+    /// Per pair of stations that share targets or overlap.
+    pub edges: Vec<EdgeReport>,
+    /// Per target seen by two or more stations.
+    pub targets: Vec<TargetResidual>,
+    /// Gauss–Newton iterations of the adjustment.
+    pub graph_iterations: usize,
+    /// Success, or failed with the reason.
+    pub verdict: JoinVerdict,
+}
+
+impl JoinResult {
+    /// True for [`JoinVerdict::Success`].
+    pub fn is_success(&self) -> bool {
+        self.verdict == JoinVerdict::Success
+    }
+}
+
+/// Target-derived relative pose of a pair.
+struct TargetEdge {
+    pairs: Vec<(usize, usize)>,
+    pose: Isometry3<f64>,
+    residuals: Vec<f64>,
+    ambiguous: bool,
+}
+
+fn find(parent: &mut [usize], mut x: usize) -> usize {
+    while parent[x] != x {
+        parent[x] = parent[parent[x]];
+        x = parent[x];
+    }
+    x
+}
+
+fn connected(n: usize, links: impl Iterator<Item = (usize, usize)>) -> Vec<usize> {
+    let mut parent: Vec<usize> = (0..n).collect();
+    for (a, b) in links {
+        let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+        parent[ra.max(rb)] = ra.min(rb);
+    }
+    (0..n).map(|k| find(&mut parent, k)).collect()
+}
+
+/// Information of a target edge: point-to-point on each shared centre, frame i.
+fn target_information(ci: &[Point3<f64>], sigma: &[f64]) -> Matrix6<f64> {
+    let mut info = Matrix6::zeros();
+    for (c, s) in ci.iter().zip(sigma) {
+        let mut j = nalgebra::Matrix3x6::<f64>::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0).copy_from(&-c.coords.cross_matrix());
+        j.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+        info += j.transpose() * j / (s * s);
+    }
+    info
+}
+
+fn failed(reason: String, poses: Vec<Isometry3<f64>>, stations: Vec<StationReport>, edges: Vec<EdgeReport>) -> JoinResult {
+    JoinResult { poses, stations, edges, targets: Vec::new(), graph_iterations: 0, verdict: JoinVerdict::Failed { reason } }
+}
+
+/// Joins `stations` (each one's points in its own frame) into the frame of station 0; see the
+/// module doc. `initial`, when given, holds one starting pose per station (station frame →
+/// joined frame), e.g. the scanner poses of an E57 file; station 0 stays at its pose.
+///
+/// A join that cannot be done (no targets and no poses, too few shared targets, no overlap, an
+/// inconsistent loop) is `Ok` with [`JoinVerdict::Failed`] and the reason; errors are for bad
+/// input.
+///
+/// # Errors
+/// [`Error::InvalidParam`]; [`Error::InvalidInput`] for no stations, a wrong number of initial
+/// poses or a non-finite point (naming the station); [`Error::TooFewPoints`] for a station of
+/// fewer than `normal_k + 1` points; [`Error::Cancelled`].
+pub fn join_stations(
+    stations: &[&[Point3<f64>]],
+    initial: Option<&[Isometry3<f64>]>,
+    params: &JoinParams,
+    progress: &Progress,
+) -> Result<JoinResult> {
+    params.validate()?;
+    let n = stations.len();
+    if n == 0 {
+        return Err(Error::input("stations", "no station to join"));
+    }
+    if let Some(init) = initial {
+        if init.len() != n {
+            return Err(Error::input("stations", format!("{} initial poses for {n} stations", init.len())));
+        }
+    }
+    let mut clouds = Vec::with_capacity(n);
+    let mut reports = Vec::with_capacity(n);
+    for (s, pts) in stations.iter().enumerate() {
+        check_points(pts).map_err(|e| Error::input(format!("station {s}"), e.to_string()))?;
+        let stride = pts.len().div_ceil(params.max_points).max(1);
+        let used: Vec<Point3<f64>> = pts.iter().step_by(stride).copied().collect();
+        let cloud = IcpCloud::new(used, params.normal_k, params.icp.max_source_points, progress).map_err(|e| match e {
+            Error::TooFewPoints { need, got, .. } => Error::TooFewPoints { stage: "join stations", need, got },
+            e => e,
+        })?;
+        let spheres = match &params.targets {
+            Some(tp) => detect_spheres_with_normals(&cloud.points, &cloud.normals, &cloud.degenerate, tp, progress)?,
+            None => Vec::new(),
+        };
+        reports.push(StationReport { points: pts.len(), used_points: cloud.points.len(), spheres, start: Start::None });
+        clouds.push(cloud);
+    }
+    let mut poses: Vec<Isometry3<f64>> = match initial {
+        Some(p) => p.to_vec(),
+        None => vec![Isometry3::identity(); n],
+    };
+    if n == 1 {
+        reports[0].start = if initial.is_some() { Start::Given } else { Start::Pinned };
+        return Ok(JoinResult { poses, stations: reports, edges: Vec::new(), targets: Vec::new(), graph_iterations: 0, verdict: JoinVerdict::Success });
+    }
+
+    // Target measurements of every pair (j's frame → i's frame).
+    let mut tedges: Vec<Vec<Option<TargetEdge>>> = (0..n).map(|_| (0..n).map(|_| None).collect()).collect();
+    for i in 0..n {
+        for j in i + 1..n {
+            progress.check()?;
+            let ci: Vec<Point3<f64>> = reports[i].spheres.iter().map(|s| s.centre).collect();
+            let cj: Vec<Point3<f64>> = reports[j].spheres.iter().map(|s| s.centre).collect();
+            if ci.len() < 3 || cj.len() < 3 {
+                continue;
+            }
+            let m = match_targets(&ci, &cj, params.target_tolerance);
+            if m.pairs.len() < 3 {
+                continue;
+            }
+            let kabsch = |pairs: &[(usize, usize)]| {
+                let from: Vec<_> = pairs.iter().map(|&(_, b)| cj[b]).collect();
+                let to: Vec<_> = pairs.iter().map(|&(a, _)| ci[a]).collect();
+                pose_from_pairs(&from, &to).ok()
+            };
+            let Some((pose, residuals)) = kabsch(&m.pairs) else { continue };
+            let mut cands = vec![(m.pairs.clone(), pose, residuals)];
+            for alt in &m.alternatives {
+                if let Some((p, r)) = kabsch(alt) {
+                    let moved = cj.iter().map(|c| (p * c - pose * c).norm()).fold(0.0, f64::max);
+                    if moved > params.target_tolerance && !cands.iter().any(|(_, q, _)| cj.iter().all(|c| (p * c - q * c).norm() <= params.target_tolerance)) {
+                        cands.push((alt.clone(), p, r));
+                    }
+                }
+            }
+            let ambiguous = if cands.len() > 1 {
+                // A symmetric layout: let the points decide, clearly or not at all.
+                let mut scored: Vec<(f64, usize)> =
+                    cands.iter().enumerate().map(|(k, c)| (overlap_at(&clouds[j], &clouds[i], &c.1, &params.icp), k)).collect();
+                scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let best = scored[0].1;
+                cands.swap(0, best);
+                !(scored[0].0 > 1.25 * scored[1].0 && scored[0].0 >= params.min_overlap)
+            } else {
+                false
+            };
+            let (pairs, pose, residuals) = cands.swap_remove(0);
+            tedges[i][j] = Some(TargetEdge { pairs, pose, residuals, ambiguous });
+        }
+    }
+
+    // Starting poses.
+    match initial {
+        Some(_) => reports.iter_mut().for_each(|r| r.start = Start::Given),
+        None => {
+            reports[0].start = Start::Pinned;
+            let mut queue = vec![0usize];
+            while let Some(i) = queue.pop() {
+                for j in 0..n {
+                    if reports[j].start != Start::None {
+                        continue;
+                    }
+                    let (a, b) = (i.min(j), i.max(j));
+                    let Some(te) = tedges[a][b].as_ref().filter(|t| !t.ambiguous) else { continue };
+                    // te.pose: b's frame → a's frame.
+                    poses[j] = if a == i { poses[i] * te.pose } else { poses[i] * te.pose.inverse() };
+                    reports[j].start = Start::Targets;
+                    queue.push(j);
+                }
+            }
+        }
+    }
+    let mut edges: Vec<EdgeReport> = Vec::new();
+    let edge_report = |i: usize, j: usize, te: Option<&TargetEdge>| EdgeReport {
+        from: i,
+        to: j,
+        target_residuals: te.map(|t| t.residuals.clone()).unwrap_or_default(),
+        ambiguous: te.is_some_and(|t| t.ambiguous),
+        start_overlap: 0.0,
+        icp: None,
+        note: None,
+        used: false,
+        residual_mm: f64::NAN,
+        residual_deg: f64::NAN,
+    };
+    let unplaced: Vec<usize> = (0..n).filter(|&k| reports[k].start == Start::None).collect();
+    if !unplaced.is_empty() {
+        for i in 0..n {
+            for j in i + 1..n {
+                if let Some(te) = &tedges[i][j] {
+                    edges.push(edge_report(i, j, Some(te)));
+                }
+            }
+        }
+        let why = if params.targets.is_none() {
+            "no sphere targets were asked for and no station poses were given".to_string()
+        } else {
+            let found: Vec<String> = unplaced.iter().map(|&k| format!("station {k}: {} spheres", reports[k].spheres.len())).collect();
+            format!(
+                "stations {unplaced:?} share fewer than 3 unambiguous sphere targets with the joined stations ({})",
+                found.join(", ")
+            )
+        };
+        return Ok(failed(
+            format!("targets missing: {why}. Without targets or station poses a (nearly) symmetric scene such as a channel cannot be joined reliably: place at least 3 sphere targets seen by each pair of neighbouring stations, or give the stations' poses"),
+            poses,
+            reports,
+            edges,
+        ));
+    }
+
+    // Pairwise ICP of every overlapping pair (j onto i).
+    let mut gedges: Vec<(usize, PoseEdge, Point3<f64>)> = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            progress.check()?;
+            let te = tedges[i][j].as_ref().filter(|t| !t.ambiguous);
+            let mut rep = edge_report(i, j, tedges[i][j].as_ref());
+            let z0 = poses[i].inverse() * poses[j];
+            rep.start_overlap = overlap_at(&clouds[j], &clouds[i], &z0, &params.icp);
+            if rep.start_overlap >= 0.5 * params.min_overlap {
+                match icp_clouds(&clouds[j], &clouds[i], &z0, &params.icp, progress) {
+                    Ok(r) => {
+                        rep.icp = Some(EdgeIcp { rms: r.rms, overlap: r.overlap, pairs: r.pairs, converged: r.converged, iterations: r.iterations });
+                        if r.overlap >= params.min_overlap {
+                            gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: r.pose, information: r.information }, r.centroid));
+                        } else {
+                            rep.note = Some(format!("overlap {:.3} below min_overlap {}", r.overlap, params.min_overlap));
+                        }
+                    }
+                    Err(Error::Cancelled) => return Err(Error::Cancelled),
+                    Err(e) => rep.note = Some(format!("ICP failed: {e}")),
+                }
+            } else {
+                rep.note = Some(format!("overlap {:.3} at the start", rep.start_overlap));
+            }
+            if let Some(te) = te {
+                let ci: Vec<Point3<f64>> = te.pairs.iter().map(|&(a, _)| reports[i].spheres[a].centre).collect();
+                let sigma: Vec<f64> = te
+                    .pairs
+                    .iter()
+                    .map(|&(a, b)| {
+                        let (sa, sb) = (&reports[i].spheres[a], &reports[j].spheres[b]);
+                        (sa.rms.powi(2) / sa.points as f64 + sb.rms.powi(2) / sb.points as f64).sqrt().max(1e-4)
+                    })
+                    .collect();
+                let c = Point3::from(ci.iter().map(|c| c.coords).sum::<Vector3<f64>>() / ci.len() as f64);
+                gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: te.pose, information: target_information(&ci, &sigma) }, c));
+            }
+            if rep.icp.is_some() || te.is_some() || !rep.target_residuals.is_empty() {
+                edges.push(rep);
+            }
+        }
+    }
+
+    // Global adjustment; inconsistent edges dropped, worst first, while every station stays joined.
+    let mut graph_iterations = 0;
+    loop {
+        let comp = connected(n, gedges.iter().map(|(_, e, _)| (e.from, e.to)));
+        if comp.iter().any(|&c| c != comp[0]) {
+            let alone: Vec<usize> = (0..n).filter(|&k| comp[k] != comp[0]).collect();
+            return Ok(failed(
+                format!("stations {alone:?} neither overlap the others (min_overlap {}) nor share 3 targets with them", params.min_overlap),
+                poses,
+                reports,
+                edges,
+            ));
+        }
+        let pinned = poses[0];
+        let pg = adjust_poses(&poses, &gedges.iter().map(|(_, e, _)| e.clone()).collect::<Vec<_>>(), 0, &params.graph)?;
+        graph_iterations += pg.iterations;
+        // Residual of each edge: the overlap centre moved by the measurement vs the result.
+        let res: Vec<(f64, f64)> = gedges
+            .iter()
+            .map(|(_, e, c)| {
+                let m = pg.poses[e.from].inverse() * pg.poses[e.to] * e.measured.inverse();
+                ((m * c - c).norm(), m.rotation.angle().to_degrees())
+            })
+            .collect();
+        let worst = (0..gedges.len()).max_by(|&a, &b| res[a].0.total_cmp(&res[b].0));
+        if let Some(w) = worst.filter(|&w| res[w].0 > params.max_edge_residual) {
+            let rest = connected(n, gedges.iter().enumerate().filter(|&(k, _)| k != w).map(|(_, (_, e, _))| (e.from, e.to)));
+            if rest.iter().all(|&c| c == rest[0]) {
+                let (k, _, _) = gedges.remove(w);
+                edges[k].note = Some(format!("dropped: {:.3} mm from the adjusted poses", res[w].0));
+                continue;
+            }
+            poses = pg.poses;
+            return Ok(failed(
+                format!(
+                    "the measurements of stations {} and {} disagree with the others by {:.3} mm (max_edge_residual {}) and cannot be dropped",
+                    gedges[w].1.from, gedges[w].1.to, res[w].0, params.max_edge_residual
+                ),
+                poses,
+                reports,
+                edges,
+            ));
+        }
+        for (k, (ei, _, _)) in gedges.iter().enumerate() {
+            let e = &mut edges[*ei];
+            e.used = true;
+            // The ICP measurement speaks for the pair when there is one (pushed first).
+            if e.residual_mm.is_nan() || e.icp.is_none() {
+                e.residual_mm = res[k].0;
+                e.residual_deg = res[k].1;
+            }
+        }
+        poses = pinned_first(pg.poses, pinned);
+        break;
+    }
+
+    // Target residuals: tracks of matched spheres, each view against the track's mean.
+    let offs: Vec<usize> = reports.iter().scan(0, |o, r| { let s = *o; *o += r.spheres.len(); Some(s) }).collect();
+    let total = offs.last().map_or(0, |o| o + reports[n - 1].spheres.len());
+    let mut links = Vec::new();
+    for e in edges.iter().filter(|e| e.used && !e.ambiguous) {
+        if let Some(te) = &tedges[e.from][e.to] {
+            links.extend(te.pairs.iter().map(|&(a, b)| (offs[e.from] + a, offs[e.to] + b)));
+        }
+    }
+    let comp = connected(total, links.into_iter());
+    let mut targets = Vec::new();
+    let roots: Vec<usize> = {
+        let mut r: Vec<usize> = comp.clone();
+        r.sort();
+        r.dedup();
+        r
+    };
+    for (track, &root) in roots.iter().enumerate() {
+        let views: Vec<(usize, usize, Point3<f64>)> = (0..n)
+            .flat_map(|s| (0..reports[s].spheres.len()).map(move |k| (s, k)))
+            .filter(|&(s, k)| comp[offs[s] + k] == root)
+            .map(|(s, k)| (s, k, poses[s] * reports[s].spheres[k].centre))
+            .collect();
+        if views.len() < 2 {
+            continue;
+        }
+        let mean = Point3::from(views.iter().map(|v| v.2.coords).sum::<Vector3<f64>>() / views.len() as f64);
+        for &(station, sphere, c) in &views {
+            targets.push(TargetResidual { station, sphere, track, seen_by: views.len(), residual: (c - mean).norm() });
+        }
+    }
+    Ok(JoinResult { poses, stations: reports, edges, targets, graph_iterations, verdict: JoinVerdict::Success })
+}
+
+/// Station 0 is pinned: its pose is exactly the starting one.
+fn pinned_first(mut poses: Vec<Isometry3<f64>>, pinned: Isometry3<f64>) -> Vec<Isometry3<f64>> {
+    poses[0] = pinned;
+    poses
+}
+
+/// [`join_stations`] on the stations of one cloud. Its points are already in the cloud frame
+/// (each station moved by its scanner pose at load), so when any station has a pose other than
+/// the identity, those poses are the start (every station starts where it is); otherwise there
+/// is no start and the targets must give one. The result's poses map the cloud-frame points of
+/// each station into the joined frame (station 0 stays where it is).
+///
+/// # Errors
+/// As [`join_stations`], and [`Error::InvalidInput`] for a cloud that fails
+/// [`PointCloud::validate`].
+pub fn join_cloud(cloud: &PointCloud, params: &JoinParams, progress: &Progress) -> Result<JoinResult> {
+    cloud.validate()?;
+    let parts: Vec<&[Point3<f64>]> = cloud.stations.iter().map(|s| &cloud.points[s.range.clone()]).collect();
+    let posed = cloud.stations.iter().any(|s| s.pose != Isometry3::identity());
+    let start = vec![Isometry3::identity(); parts.len()];
+    join_stations(&parts, posed.then_some(start.as_slice()), params, progress)
+}
