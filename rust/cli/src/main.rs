@@ -34,6 +34,10 @@ enum Command {
     /// Fine registration of a scan on its design (ICP against the exact faces): prints the
     /// pose and its log, writes it for `inspect --pose` (exit 0 converged, 1 not, 2 error).
     Register(cmd::register::RegisterArgs),
+    /// Join the scanner stations of a scan into one frame (sphere targets, pairwise ICP,
+    /// pose-graph adjustment): writes the joined cloud and prints the per-station poses, target
+    /// residuals and verdict as JSON (exit 0 joined, 1 failed, 2 error).
+    JoinStations(cmd::join::JoinArgs),
     /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY, E57 or XYZ/CSV.
     Convert(cmd::convert::ConvertArgs),
     /// Remove outliers from a point cloud (default stack, or the steps given); optionally
@@ -52,6 +56,7 @@ fn main() -> ExitCode {
         Command::Info(a) => cmd::info::run(a),
         Command::Inspect(a) => cmd::inspect::run(a),
         Command::Register(a) => cmd::register::run(a),
+        Command::JoinStations(a) => cmd::join::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Clean(a) => cmd::clean::run(a),

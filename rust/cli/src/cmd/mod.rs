@@ -4,6 +4,7 @@ pub mod convert;
 pub mod demo;
 pub mod info;
 pub mod inspect;
+pub mod join;
 pub mod register;
 pub mod roundtrip;
 pub mod synth;
