@@ -56,7 +56,10 @@ __all__ = [
     "inspect",
     "modeling_error",
     "refine_pose",
+    "register",
     "pose_from_pairs",
+    "detect_spheres",
+    "join_stations",
     "sections",
     "CLOUD_EXTENSIONS",
 ]
@@ -574,32 +577,157 @@ def refine_pose(design, scan, *, pose=None, units=None, max_distance=5.0, max_it
     design frame); ``faces`` datum faces (0-based ids; FreeCAD's ``FaceN`` is ``N - 1``) whose
     points alone are used; ``face_weights`` ``{face: weight}``. Returns a dict: ``pose`` (4, 4)
     array, ``rms``, ``overlap``, ``converged``, ``iterations`` (per-iteration log) and
-    ``face_residuals``. Raises :class:`InvalidInputError` when the scan does not reach the design
-    within ``max_distance`` from ``pose``, or a free degree of freedom is not fixed by the data.
+    ``face_residuals``, and ``weak``: the motions the data does not fix (a plane alone leaves
+    two translations free; those stay at ``pose``). Raises :class:`InvalidInputError` when the
+    scan does not reach the design within ``max_distance`` from ``pose``.
     """
     import numpy as np
 
     brep, pts, shift = _design_and_scan(design, scan, units)
+    params = {"icp": _icp_params(max_distance, max_iterations, lock, faces, face_weights)}
+    if pose is not None:
+        params["pose"] = _pose16(pose)
+    r = _json.loads(_native.refine_pose(brep, _points_array(pts, "scan"), [float(v) for v in shift],
+                                        _json.dumps(params), progress))
+    r["pose"] = np.asarray(r["pose"], dtype=np.float64).reshape(4, 4)
+    return r
+
+
+def _sphere_params(radius, options):
+    if radius is None or not float(radius) > 0:
+        raise InvalidInputError(f"target radius: {radius!r}, expected the known sphere radius in mm (> 0)")
+    p = {"radius": float(radius)}
+    p.update(options or {})
+    return p
+
+
+def detect_spheres(points, radius, *, options=None, progress=None):
+    """Sphere targets of the known ``radius`` (mm) in one station's ``points`` ((N, 3) mm):
+    a list of dicts ``centre`` (3,) array, ``rms`` (radial residuals, mm), ``points`` (inliers),
+    ``band`` (mm), ``cap_deg`` (half-angle of the covered cap), most inliers first. ``options``
+    overrides the detection settings (``min_points``, ``vote_tolerance``, ``max_band``,
+    ``min_cap_deg``, ``max_inside_fraction``, ``max_shell_fraction``, ``max_rms``, ``k``).
+    Raises :class:`InvalidInputError` for a bad radius or option."""
+    import numpy as np
+
+    out = _json.loads(_native.detect_spheres(_points_array(points, "points"),
+                                             _json.dumps(_sphere_params(radius, options)), progress))
+    for s in out:
+        s["centre"] = np.asarray(s["centre"], dtype=np.float64)
+    return out
+
+
+def _cloud_stations(cloud):
+    """Per-station point arrays of a :func:`read_cloud` dict, and the starting poses: the
+    identity for each (the points are already moved by their scanner poses) when the file had
+    any pose, else None."""
+    import numpy as np
+
+    pts = np.asarray(cloud["points"], dtype=np.float64)
+    stations = cloud.get("stations") or [{"start": 0, "stop": len(pts)}]
+    parts = [pts[int(s["start"]):int(s["stop"])] for s in stations]
+    posed = any(s.get("pose") is not None and not np.array_equal(np.asarray(s["pose"], float).reshape(4, 4), np.eye(4))
+                for s in stations)
+    return parts, ([np.eye(4)] * len(parts) if posed else None)
+
+
+def join_stations(stations, *, poses=None, target_radius=None, params=None, progress=None):
+    """Joins the stations of one scan into the frame of station 0: sphere targets (when
+    ``target_radius`` mm is given) matched by their mutual distances, pairwise point-to-plane ICP
+    on the overlaps, and a pose-graph adjustment so that loops close.
+
+    ``stations`` is a list of (N, 3) mm arrays (each in its own frame), or a :func:`read_cloud`
+    dict with several stations (its scanner poses, if any, are the start). ``poses`` is an
+    optional list of starting (4, 4) station → joined-frame poses. ``params`` overrides the
+    join settings (``JoinParams``: ``target_tolerance``, ``min_overlap``, ``max_edge_residual``,
+    ``icp`` {...}, ``targets`` {...}, ...).
+
+    Returns a dict: ``success`` (bool), ``verdict`` ({``status``: ``success``|``failed``,
+    ``reason``}), ``poses`` (list of (4, 4) arrays, station → joined frame), ``stations``
+    (spheres found, start), ``edges`` (per pair: target residuals, ICP rms/overlap, residual after
+    adjustment), ``targets`` (per target view: residual in mm). A join that cannot be done (no
+    targets and no poses, too few shared targets, an inconsistent loop) is not an exception: it
+    has ``success`` False and the reason. Raises :class:`InvalidInputError` for bad input."""
+    import numpy as np
+
+    if isinstance(stations, dict):
+        stations, start = _cloud_stations(stations)
+        poses = start if poses is None else poses
+    arrays = [_points_array(s, f"stations[{k}]") for k, s in enumerate(stations)]
+    p = dict(params or {})
+    if target_radius is not None:
+        p["targets"] = _sphere_params(target_radius, p.get("targets"))
+    init = None
+    if poses is not None:
+        init = []
+        for k, m in enumerate(poses):
+            m = np.asarray(m, dtype=np.float64).reshape(-1)
+            if m.size != 16:
+                raise InvalidInputError(f"poses[{k}]: {m.size} numbers, expected a 4x4 matrix")
+            init.append([float(v) for v in m])
+    r = _json.loads(_native.join_stations(arrays, init, _json.dumps(p), progress))
+    r["poses"] = [np.asarray(m, dtype=np.float64).reshape(4, 4) for m in r["poses"]]
+    r["success"] = r["verdict"]["status"] == "success"
+    for st in r["stations"]:
+        for s in st["spheres"]:
+            s["centre"] = np.asarray(s["centre"], dtype=np.float64)
+    return r
+
+
+def register(design, scan, *, pose=None, units=None, voxel=None, max_distance=5.0, max_iterations=60,
+             lock=(), faces=(), face_weights=None, progress=None):
+    """Registration of a scan on its design with no initial guess: coarse (FPFH descriptors of
+    scan and design samples, RANSAC), then ICP against the exact faces; or ICP alone from
+    ``pose``. The verdict says how far to trust the result.
+
+    Arguments as for :func:`refine_pose`; ``voxel`` the coarse stage's sample spacing (mm;
+    default the design's bounding-box diagonal / 50). Returns a dict: ``verdict``
+    (``"success"``, ``"ambiguous"`` or ``"failed"``), ``reason``, ``pose`` (4, 4) array,
+    ``score`` (share of the scan within ``score_distance`` mm of the design), ``rms``,
+    ``overlap``, ``face_residuals``, ``weak`` (motions the scan does not fix: ``direction``,
+    ``axis_point`` for a rotation, ``pitch``), ``alternatives`` (other poses that fit, each
+    with ``pose`` and ``score``), ``iterations`` (the final ICP's log). A scan that matches
+    nothing is no error: the verdict is ``"failed"``.
+    """
+    import numpy as np
+
+    brep, pts, shift = _design_and_scan(design, scan, units)
+    params = {"align": {"icp": _icp_params(max_distance, max_iterations, lock, faces, face_weights)}}
+    if voxel is not None:
+        params["align"]["coarse"] = {"voxel": float(voxel)}
+    if pose is not None:
+        params["pose"] = _pose16(pose)
+    r = _json.loads(_native.register_scan(brep, _points_array(pts, "scan"), [float(v) for v in shift],
+                                          _json.dumps(params), progress))
+    icp = r.pop("icp")
+    r["pose"] = np.asarray(r["pose"], dtype=np.float64).reshape(4, 4)
+    for a in r["alternatives"]:
+        a["pose"] = np.asarray(a["pose"], dtype=np.float64).reshape(4, 4)
+    for k in ("rms", "overlap", "converged", "face_residuals", "weak", "iterations"):
+        r[k] = icp[k]
+    return r
+
+
+def _icp_params(max_distance, max_iterations, lock, faces, face_weights):
     bad = [d for d in lock if d not in _DOF_NAMES]
     if bad:
         raise InvalidInputError(f"lock: {bad} not among {list(_DOF_NAMES)}")
-    icp = {
+    return {
         "max_distance": float(max_distance),
         "max_iterations": int(max_iterations),
         "dof": {"rotate": [n not in lock for n in _DOF_NAMES[:3]], "translate": [n not in lock for n in _DOF_NAMES[3:]]},
         "faces": [int(f) for f in faces],
         "face_weights": [[int(f), float(w)] for f, w in (face_weights or {}).items()],
     }
-    params = {"icp": icp}
-    if pose is not None:
-        m = np.asarray(pose, dtype=np.float64).reshape(-1)
-        if m.size != 16:
-            raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
-        params["pose"] = [float(v) for v in m]
-    r = _json.loads(_native.refine_pose(brep, _points_array(pts, "scan"), [float(v) for v in shift],
-                                        _json.dumps(params), progress))
-    r["pose"] = np.asarray(r["pose"], dtype=np.float64).reshape(4, 4)
-    return r
+
+
+def _pose16(pose):
+    import numpy as np
+
+    m = np.asarray(pose, dtype=np.float64).reshape(-1)
+    if m.size != 16:
+        raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
+    return [float(v) for v in m]
 
 
 def _design_and_scan(design, scan, units):

@@ -2,7 +2,8 @@
 //!
 //! Thin wrappers, one file per stage: [`cloud`] (point-cloud I/O), [`clean`] (filters,
 //! normals, mean shift), [`shape`] (CAD: info,
-//! check, design summary, NURBS round trip), [`inspect`] (deviation, statistics, report). Arrays cross as numpy arrays, shapes as BREP
+//! check, design summary, NURBS round trip), [`inspect`] (deviation, statistics, report),
+//! [`stations`] (sphere targets, joining stations). Arrays cross as numpy arrays, shapes as BREP
 //! strings. Every core call runs with the GIL released and under `catch_unwind` (see
 //! [`errors::run`]); failures raise the `AsBuiltError` hierarchy or `OSError`.
 //! The documented API is the pure-Python package `asbuilt` that wraps this module.
@@ -14,6 +15,7 @@ mod errors;
 mod inspect;
 mod progress;
 mod shape;
+mod stations;
 mod synth;
 
 /// Panics inside a wrapped call (for the test that a panic arrives as `AsBuiltError`).
@@ -38,7 +40,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(inspect::modeling_error, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::sections, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::refine_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(inspect::register_scan, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::pose_from_pairs, m)?)?;
+    m.add_function(wrap_pyfunction!(stations::detect_spheres, m)?)?;
+    m.add_function(wrap_pyfunction!(stations::join_stations, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_info, m)?)?;
     m.add_function(wrap_pyfunction!(shape::read_shape_brep, m)?)?;
     m.add_function(wrap_pyfunction!(shape::check_brep, m)?)?;
