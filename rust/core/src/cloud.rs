@@ -209,6 +209,30 @@ impl PointCloud {
         Ok(())
     }
 
+    /// The cloud moved by `pose`, which maps its source coordinates (point + shift) to the new
+    /// frame: every point and attribute kept, in order; normals and station poses turn with it.
+    /// The shift moves with the pose so the stored offsets stay small; the source path is dropped
+    /// (the result is a new cloud).
+    pub fn transformed(&self, pose: &Isometry3<f64>) -> PointCloud {
+        let shift = pose * Point3::from(self.global_shift);
+        // p' + shift' = pose (p + shift)  ⇒  p' = R p (the translations cancel).
+        let points = self.points.iter().map(|p| Point3::from(pose.rotation * p.coords)).collect();
+        let normals = self.normals.as_ref().map(|v| v.iter().map(|n| pose.rotation * n).collect());
+        let moved = Isometry3::from_parts(nalgebra::Translation3::identity(), pose.rotation);
+        let stations = self.stations.iter().map(|s| Station { pose: moved * s.pose, ..s.clone() }).collect();
+        PointCloud {
+            points,
+            normals,
+            colors: self.colors.clone(),
+            intensity: self.intensity.clone(),
+            scalars: self.scalars.clone(),
+            stations,
+            units: self.units,
+            global_shift: shift.coords,
+            source_path: None,
+        }
+    }
+
     /// A new cloud with the points at `indices` (in that order), keeping every attribute.
     ///
     /// Stations keep their name and pose; each one's new range holds the selected points that came

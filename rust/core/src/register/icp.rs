@@ -9,6 +9,13 @@
 //! cover and the real deformation of the part weigh little or nothing, as in the robust ICP of
 //! metrology tools. The update is applied as an exact rotation (Rodrigues), so the pose stays
 //! rigid; iterations stop when the step falls below the tolerances.
+//!
+//! A scan that does not fix every degree of freedom (a band around a cylinder cannot tell a
+//! spin about its axis or a slide along it; a surface of revolution, its spin) makes the
+//! normal equations (nearly) singular. The step is then solved in the observable subspace only
+//! (eigenvectors of the normal matrix, rotations scaled by the scan's radius of gyration so both
+//! kinds compare) and the unobservable motions are reported as [`WeakMotion`]s: the pose along
+//! them is the initial one, and a registration built on this says "ambiguous".
 use nalgebra::{DMatrix, DVector, Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -62,6 +69,12 @@ pub struct IcpParams {
     pub faces: Vec<usize>,
     /// Weight per face (face, weight ≥ 0) multiplying the robust weight; others weigh 1.
     pub face_weights: Vec<(usize, f64)>,
+    /// A motion is unobservable when its eigenvalue of the (scaled) normal matrix is below this
+    /// share of the largest. The closest points' normals come from the exact design, so a motion
+    /// the design's geometry leaves free (the spin of a surface of revolution) has an eigenvalue
+    /// of rounding size, while a motion fixed by a few percent of the points scores 1e-3 or more.
+    /// Default 1e-5.
+    pub weak_ratio: f64,
 }
 
 impl Default for IcpParams {
@@ -76,6 +89,7 @@ impl Default for IcpParams {
             dof: Dof::default(),
             faces: Vec::new(),
             face_weights: Vec::new(),
+            weak_ratio: 1e-5,
         }
     }
 }
@@ -97,6 +111,9 @@ impl IcpParams {
         pos("min_scale", self.min_scale)?;
         pos("angle_tolerance_deg", self.angle_tolerance_deg)?;
         pos("translation_tolerance", self.translation_tolerance)?;
+        if !(self.weak_ratio >= 0.0 && self.weak_ratio < 1.0) {
+            return Err(Error::param("weak_ratio", self.weak_ratio, "a number in [0, 1)"));
+        }
         if self.dof.free().is_empty() {
             return Err(Error::param("dof", "all locked", "at least one free degree of freedom"));
         }
@@ -146,6 +163,19 @@ pub struct FaceResidual {
     pub rms: f64,
 }
 
+/// A rigid motion the scan cannot observe (see the module doc), in the design frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WeakMotion {
+    /// Unit axis of the rotation, or direction of the translation.
+    pub direction: Vector3<f64>,
+    /// A point on the rotation axis; `None` for a pure translation.
+    pub axis_point: Option<Point3<f64>>,
+    /// Translation along the axis per radian of rotation (mm/rad; 0 for a pure rotation).
+    pub pitch: f64,
+    /// Its eigenvalue over the largest one (0 = not seen at all).
+    pub ratio: f64,
+}
+
 /// Result of [`icp`].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct IcpResult {
@@ -162,9 +192,11 @@ pub struct IcpResult {
     pub iterations: Vec<IcpIteration>,
     /// Per face, at `pose`, the faces with inliers only.
     pub face_residuals: Vec<FaceResidual>,
+    /// Motions the final correspondences do not fix (empty when the pose is fully determined).
+    pub weak: Vec<WeakMotion>,
 }
 
-fn row_major<S: serde::Serializer>(pose: &Isometry3<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+pub(crate) fn row_major<S: serde::Serializer>(pose: &Isometry3<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
     crate::transform::to_row_major(pose).serialize(s)
 }
 
@@ -261,9 +293,9 @@ fn weighted_rms(pairs: &[Option<Pair>], w: &[f64]) -> f64 {
 ///
 /// # Errors
 /// [`Error::InvalidParam`] for bad parameters; [`Error::InvalidInput`] when fewer than 6 points
-/// (or fewer points than free degrees of freedom) find a correspondence, or the problem is
-/// degenerate in a free direction (e.g. a plane alone cannot fix a translation along itself:
-/// lock it); [`Error::Cancelled`].
+/// (or fewer points than free degrees of freedom) find a correspondence; [`Error::Cancelled`].
+/// A problem degenerate in some free direction (a plane alone cannot fix a translation along
+/// itself) is no error: those motions stay at `initial` and come back in [`IcpResult::weak`].
 pub fn icp(
     model: &DeviationModel,
     points: &[Point3<f64>],
@@ -300,46 +332,8 @@ pub fn icp(
         // Rotations turn about the scan's centroid (a fixed point of the scan, moved with the
         // pose), so a locked translation keeps it in place along that axis.
         let c = (pose * centroid).coords;
-        // Normal equations over the free parameters.
-        let k = free.len();
-        let mut a = DMatrix::<f64>::zeros(k, k);
-        let mut b = DVector::<f64>::zeros(k);
-        let mut row = vec![0.0; k];
-        for (p, &w) in pairs.iter().zip(&w) {
-            let Some(p) = p else { continue };
-            if w == 0.0 {
-                continue;
-            }
-            let r = (p.p.coords - c).cross(&p.n);
-            let full = [r.x, r.y, r.z, p.n.x, p.n.y, p.n.z];
-            for (j, &f) in free.iter().enumerate() {
-                row[j] = full[f];
-            }
-            for i in 0..k {
-                b[i] -= w * row[i] * p.d;
-                for j in i..k {
-                    a[(i, j)] += w * row[i] * row[j];
-                }
-            }
-        }
-        for i in 0..k {
-            for j in 0..i {
-                a[(i, j)] = a[(j, i)];
-            }
-        }
-        let eig = a.clone().symmetric_eigen();
-        let (lo, hi) = eig.eigenvalues.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
-        if !(lo > 1e-12 * hi) {
-            return Err(Error::input(
-                "icp",
-                "the correspondences do not fix every free degree of freedom (a plane or a surface of revolution alone leaves some free): lock them or add faces",
-            ));
-        }
-        let x = a.cholesky().ok_or_else(|| Error::input("icp", "singular normal equations"))?.solve(&b);
-        let mut full = [0.0; 6];
-        for (j, &f) in free.iter().enumerate() {
-            full[f] = x[j];
-        }
+        let system = NormalSystem::new(&pairs, &w, c, &free);
+        let full = system.solve(params.weak_ratio);
         let omega = Vector3::new(full[0], full[1], full[2]);
         let t = Vector3::new(full[3], full[4], full[5]);
         let rot = UnitQuaternion::from_scaled_axis(omega);
@@ -373,6 +367,8 @@ pub fn icp(
             e.2 += p.d * p.d;
         }
     }
+    let c = (pose * centroid).coords;
+    let weak = NormalSystem::new(&pairs, &w, c, &free).weak(params.weak_ratio);
     let face_residuals = per
         .iter()
         .enumerate()
@@ -386,5 +382,108 @@ pub fn icp(
         converged,
         iterations: log,
         face_residuals,
+        weak,
     })
+}
+
+/// The linearised point-to-plane problem over the free parameters, rotations scaled by the
+/// radius of gyration `scale` of the points about `c` so that its eigenvalues compare.
+struct NormalSystem<'a> {
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    c: Vector3<f64>,
+    scale: f64,
+    free: &'a [usize],
+}
+
+impl<'a> NormalSystem<'a> {
+    fn new(pairs: &[Option<Pair>], w: &[f64], c: Vector3<f64>, free: &'a [usize]) -> Self {
+        let (mut s2, mut sw) = (0.0, 0.0);
+        for (p, &w) in pairs.iter().zip(w) {
+            if let (Some(p), true) = (p, w > 0.0) {
+                s2 += w * (p.p.coords - c).norm_squared();
+                sw += w;
+            }
+        }
+        let scale = if sw > 0.0 { (s2 / sw).sqrt().max(1e-9) } else { 1.0 };
+        let k = free.len();
+        let mut a = DMatrix::<f64>::zeros(k, k);
+        let mut b = DVector::<f64>::zeros(k);
+        let mut row = vec![0.0; k];
+        for (p, &w) in pairs.iter().zip(w) {
+            let Some(p) = p else { continue };
+            if w == 0.0 {
+                continue;
+            }
+            let r = (p.p.coords - c).cross(&p.n) / scale;
+            let full = [r.x, r.y, r.z, p.n.x, p.n.y, p.n.z];
+            for (j, &f) in free.iter().enumerate() {
+                row[j] = full[f];
+            }
+            for i in 0..k {
+                b[i] -= w * row[i] * p.d;
+                for j in i..k {
+                    a[(i, j)] += w * row[i] * row[j];
+                }
+            }
+        }
+        for i in 0..k {
+            for j in 0..i {
+                a[(i, j)] = a[(j, i)];
+            }
+        }
+        NormalSystem { a, b, c, scale, free }
+    }
+
+    /// The step (ω, t) over all six parameters, solved in the observable subspace only.
+    fn solve(&self, weak_ratio: f64) -> [f64; 6] {
+        let eig = self.a.clone().symmetric_eigen();
+        let top = eig.eigenvalues.iter().fold(0.0f64, |m, &e| m.max(e));
+        let mut y = DVector::<f64>::zeros(self.free.len());
+        for (j, &l) in eig.eigenvalues.iter().enumerate() {
+            if l > weak_ratio * top && l > 0.0 {
+                let v = eig.eigenvectors.column(j);
+                y += v * (v.dot(&self.b) / l);
+            }
+        }
+        let mut full = [0.0; 6];
+        for (j, &f) in self.free.iter().enumerate() {
+            full[f] = if f < 3 { y[j] / self.scale } else { y[j] };
+        }
+        full
+    }
+
+    /// The unobservable motions, as rotation axes or translation directions.
+    fn weak(&self, weak_ratio: f64) -> Vec<WeakMotion> {
+        let eig = self.a.clone().symmetric_eigen();
+        let top = eig.eigenvalues.iter().fold(0.0f64, |m, &e| m.max(e));
+        let mut out = Vec::new();
+        for (j, &l) in eig.eigenvalues.iter().enumerate() {
+            if l > weak_ratio * top && top > 0.0 {
+                continue;
+            }
+            let v = eig.eigenvectors.column(j);
+            let mut full = [0.0; 6];
+            for (i, &f) in self.free.iter().enumerate() {
+                full[f] = v[i];
+            }
+            let (rot, t) = (Vector3::new(full[0], full[1], full[2]), Vector3::new(full[3], full[4], full[5]));
+            let ratio = if top > 0.0 { (l / top).max(0.0) } else { 0.0 };
+            // The twist p ↦ ω × (p − c) + t (ω = rot / scale) is a screw about the line through
+            // c + ω × t / |ω|² along ω, with pitch ω·t / |ω|².
+            out.push(if rot.norm() > 0.1 {
+                let omega = rot / self.scale;
+                let w2 = omega.norm_squared();
+                WeakMotion {
+                    direction: omega.normalize(),
+                    axis_point: Some(Point3::from(self.c + omega.cross(&t) / w2)),
+                    pitch: omega.dot(&t) / w2,
+                    ratio,
+                }
+            } else {
+                WeakMotion { direction: t.normalize(), axis_point: None, pitch: 0.0, ratio }
+            });
+        }
+        out
+    }
 }

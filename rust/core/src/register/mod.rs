@@ -3,10 +3,15 @@
 //! - [`icp`]: fine registration, point-to-plane ICP against the exact trimmed faces (closest
 //!   points from the deviation engine), robust (Tukey) weights, locked degrees of freedom,
 //!   datum faces, a per-iteration log.
+//! - [`align`]: scan → design with no initial guess: [`coarse`] (FPFH descriptors of
+//!   [`fpfh`], RANSAC) then ICP, with a verdict (success, ambiguous, failed).
 //! - [`pose_from_pairs`]: the rigid pose of three or more point pairs (Kabsch), e.g. the
 //!   initial pose from picked points.
 //! - Station to station ([`join_stations`]): sphere targets ([`detect_spheres`],
 //!   [`match_targets`]), pairwise cloud ICP ([`icp_pair`]), the pose graph ([`adjust_poses`]).
+mod align;
+mod coarse;
+pub mod fpfh;
 mod icp;
 mod pairs;
 mod icp_pair;
@@ -14,7 +19,10 @@ mod pose_graph;
 mod stations;
 mod targets;
 
-pub use icp::{icp, Dof, FaceResidual, IcpIteration, IcpParams, IcpResult};
+pub use align::{align, align_from, align_to_design, AlignParams, Alignment, Alternative, Verdict};
+pub use coarse::{coarse, coarse_samples, CoarseParams, DesignSamples, Hypothesis, Samples};
+
+pub use icp::{icp, Dof, FaceResidual, IcpIteration, IcpParams, IcpResult, WeakMotion};
 pub use pairs::pose_from_pairs;
 pub use icp_pair::{icp_pair, PairIcpParams, PairIcpResult};
 pub use pose_graph::{adjust_poses, PoseEdge, PoseGraphParams, PoseGraphResult};

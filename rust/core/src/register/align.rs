@@ -1,0 +1,369 @@
+//! Scan → design registration with no initial guess, and an honest verdict.
+//!
+//! [`coarse`] proposes a few distinct poses; each is refined by ICP on the exact faces on a
+//! subsample of the scan and scored by the share of those points within
+//! [`AlignParams::score_distance`] of the design. The best is refined on (up to
+//! [`AlignParams::max_points`]) all points. The verdict then says how far to trust it:
+//! - **failed**: even the best pose leaves most of the scan off the design;
+//! - **ambiguous**: another distinct pose fits nearly as well (a symmetric part: the
+//!   alternatives come with their scores), or the scan does not fix every motion (a band
+//!   around a cylinder: ICP's [`WeakMotion`]s, e.g. the spin about the axis, which itself is
+//!   fixed);
+//! - **success** otherwise.
+use nalgebra::{Isometry3, Point3};
+use serde::{Deserialize, Serialize};
+
+use super::coarse::{coarse, design_diagonal, distinct, CoarseParams, DesignSamples, Hypothesis};
+use super::icp::{icp, IcpParams, IcpResult, WeakMotion};
+use crate::deviation::DeviationModel;
+use crate::{Error, Progress, Result};
+
+/// Parameters of [`align`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AlignParams {
+    /// The coarse stage (used when the [`DesignSamples`] are built by [`align_to_design`]).
+    pub coarse: CoarseParams,
+    /// The final ICP (its `max_distance`, locks, datum faces and weights apply there).
+    pub icp: IcpParams,
+    /// Scan points each coarse hypothesis is refined and scored on. Default 3000.
+    pub refine_points: usize,
+    /// ICP iterations of that refinement. Default 25.
+    pub refine_iterations: usize,
+    /// Scan points of the final ICP at most (an even subsample beyond). Default 200 000.
+    pub max_points: usize,
+    /// A scan point fits when it lies within this distance of the design, in voxels of the
+    /// coarse stage. Default 0.5.
+    pub score_distance: f64,
+    /// Below this share of fitting points the registration has failed. Default 0.5.
+    pub min_score: f64,
+    /// A distinct pose scoring at least this share of the best one makes the result ambiguous.
+    /// Default 0.95.
+    pub ambiguity: f64,
+}
+
+impl Default for AlignParams {
+    fn default() -> Self {
+        AlignParams {
+            coarse: CoarseParams::default(),
+            icp: IcpParams::default(),
+            refine_points: 3000,
+            refine_iterations: 25,
+            max_points: 200_000,
+            score_distance: 0.5,
+            min_score: 0.5,
+            ambiguity: 0.95,
+        }
+    }
+}
+
+impl AlignParams {
+    /// Checks the parameters (the ICP ones when it runs).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        self.coarse.validate()?;
+        if self.refine_points < 16 {
+            return Err(Error::param("refine_points", self.refine_points, ">= 16"));
+        }
+        if self.refine_iterations == 0 {
+            return Err(Error::param("refine_iterations", 0, ">= 1"));
+        }
+        if self.max_points < 16 {
+            return Err(Error::param("max_points", self.max_points, ">= 16"));
+        }
+        if !(self.score_distance.is_finite() && self.score_distance > 0.0) {
+            return Err(Error::param("score_distance", self.score_distance, "a finite number > 0"));
+        }
+        if !(0.0..=1.0).contains(&self.min_score) {
+            return Err(Error::param("min_score", self.min_score, "a share in [0, 1]"));
+        }
+        if !(self.ambiguity > 0.0 && self.ambiguity <= 1.0) {
+            return Err(Error::param("ambiguity", self.ambiguity, "a share in (0, 1]"));
+        }
+        Ok(())
+    }
+}
+
+/// How far to trust an [`Alignment`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// One pose fits clearly best and the scan fixes all six degrees of freedom.
+    Success,
+    /// Another pose fits nearly as well, or some motion is not fixed by the scan.
+    Ambiguous,
+    /// No pose puts enough of the scan on the design.
+    Failed,
+}
+
+/// A distinct pose that fits too (ambiguous results), after its refinement.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Alternative {
+    /// Scan frame → design frame (row-major 4x4 in JSON).
+    #[serde(serialize_with = "super::icp::row_major")]
+    pub pose: Isometry3<f64>,
+    /// Share of the refinement points within `score_distance` of the design.
+    pub score: f64,
+    /// Share of them within the result's `fit_distance`: the number compared with the
+    /// result's `fit` (within `ambiguity` of it, the result is ambiguous).
+    pub fit: f64,
+    /// ICP RMS at that pose (mm).
+    pub rms: f64,
+}
+
+/// Result of [`align`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Alignment {
+    /// How far to trust `pose`.
+    pub verdict: Verdict,
+    /// Why, in words.
+    pub reason: String,
+    /// Scan frame → design frame (row-major 4x4 in JSON).
+    #[serde(serialize_with = "super::icp::row_major")]
+    pub pose: Isometry3<f64>,
+    /// Share of the final ICP's points within `score_distance` of the design.
+    pub score: f64,
+    /// The distance behind `score` (mm).
+    pub score_distance: f64,
+    /// Share of the refinement points within `fit_distance` of the design (compared with the
+    /// alternatives' `fit`; 0 when there was no coarse stage).
+    pub fit: f64,
+    /// Three robust standard deviations of the final residuals (mm).
+    pub fit_distance: f64,
+    /// The final ICP (RMS, overlap, per-face residuals, weak motions, log).
+    pub icp: IcpResult,
+    /// Other distinct poses, best first, with their scores (the ones within `ambiguity` of the
+    /// best make the verdict ambiguous).
+    pub alternatives: Vec<Alternative>,
+    /// Coarse hypotheses tried.
+    pub hypotheses: usize,
+}
+
+/// An even subsample of at most `n` points (every k-th, from the first).
+fn subsample(points: &[Point3<f64>], n: usize) -> Vec<Point3<f64>> {
+    let step = points.len().div_ceil(n.max(1)).max(1);
+    points.iter().step_by(step).copied().collect()
+}
+
+/// Share of `points` within `thr` of the design after `pose`.
+fn score(model: &DeviationModel, points: &[Point3<f64>], pose: &Isometry3<f64>, thr: f64) -> f64 {
+    use rayon::prelude::*;
+    let fit = points
+        .par_iter()
+        .filter(|p| model.closest_point(&(pose * *p), thr).is_some_and(|c| c.distance.abs() <= thr))
+        .count();
+    fit as f64 / points.len().max(1) as f64
+}
+
+/// Registers `points` (mm, scan frame) on the design of `model` with no initial guess; see the
+/// module doc. `design` holds the coarse stage's samples of the same design.
+///
+/// # Errors
+/// [`Error::InvalidParam`] for bad parameters; [`Error::TooFewPoints`] or
+/// [`Error::InvalidInput`] for a scan too small or not finite; [`Error::Cancelled`]. A scan that
+/// matches nothing is no error: the verdict is [`Verdict::Failed`].
+pub fn align(
+    model: &DeviationModel,
+    design: &DesignSamples,
+    points: &[Point3<f64>],
+    params: &AlignParams,
+    progress: &Progress,
+) -> Result<Alignment> {
+    params.validate()?;
+    let voxel = design.voxel;
+    let thr = params.score_distance * voxel;
+    let hypotheses = match coarse(design, points, progress) {
+        Ok(h) => h,
+        Err(Error::InvalidInput { msg, .. }) => return Ok(failed(msg)),
+        Err(e) => return Err(e),
+    };
+    let few = subsample(points, params.refine_points);
+    let refine = IcpParams {
+        max_iterations: params.refine_iterations,
+        max_distance: 3.0 * voxel,
+        angle_tolerance_deg: 1e-4,
+        translation_tolerance: 1e-4 * voxel,
+        ..params.icp.clone()
+    };
+    let mut refined: Vec<(Alternative, &Hypothesis)> = Vec::new();
+    for h in &hypotheses {
+        progress.check()?;
+        let Ok(r) = icp(model, &few, &h.pose, &refine, &Progress::new()) else { continue };
+        refined.push((Alternative { score: score(model, &few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms }, h));
+    }
+    refined.sort_by(|a, b| b.0.score.total_cmp(&a.0.score));
+    let centre = super::coarse::centroid(&few);
+    let mut distinct_poses: Vec<Alternative> = Vec::new();
+    for (a, _) in refined {
+        if distinct_poses.iter().all(|d| distinct(&d.pose, &a.pose, &centre, voxel)) {
+            distinct_poses.push(a);
+        }
+    }
+    let Some(best) = distinct_poses.first().cloned() else {
+        return Ok(failed("ICP found the design from none of the coarse poses".into()));
+    };
+    let alternatives: Vec<Alternative> = distinct_poses.into_iter().skip(1).collect();
+    let mut a = match finish(model, points, &best.pose, voxel, params, progress)? {
+        Ok(a) => a,
+        Err(reason) => return Ok(failed(reason)),
+    };
+    // Rivals are judged at the noise of the result (3 robust σ of its residuals), where a
+    // local optimum a few degrees off, which still puts most points within a voxel, falls away
+    // and a symmetric twin does not. A close contender gets the same full ICP as the result
+    // before the comparison.
+    let scale = a.icp.iterations.last().map_or(params.icp.min_scale, |i| i.scale);
+    a.fit_distance = (3.0 * scale).max(1e-3 * voxel);
+    let best_fit = score(model, &few, &a.pose, a.fit_distance);
+    a.fit = best_fit;
+    let mut alternatives = alternatives;
+    for alt in &mut alternatives {
+        progress.check()?;
+        alt.fit = score(model, &few, &alt.pose, a.fit_distance);
+        if alt.fit >= 0.75 * params.ambiguity * best_fit {
+            if let Ok(r) = icp(model, &few, &alt.pose, &params.icp, &Progress::new()) {
+                (alt.pose, alt.rms) = (r.pose, r.rms);
+                alt.score = score(model, &few, &r.pose, thr);
+                alt.fit = score(model, &few, &r.pose, a.fit_distance);
+            }
+        }
+    }
+    alternatives.retain(|x| distinct(&x.pose, &a.pose, &centre, voxel));
+    let rivals: Vec<&Alternative> = alternatives.iter().filter(|x| x.fit >= params.ambiguity * best_fit).collect();
+    if a.verdict == Verdict::Success && !rivals.is_empty() {
+        a.verdict = Verdict::Ambiguous;
+        a.reason = format!(
+            "{} other pose(s) fit nearly as well ({} of the points within {:.3} mm against {:.3}): the part may be symmetric",
+            rivals.len(),
+            rivals.iter().map(|x| format!("{:.3}", x.fit)).collect::<Vec<_>>().join(", "),
+            a.fit_distance,
+            best_fit
+        );
+    }
+    a.alternatives = alternatives;
+    a.hypotheses = hypotheses.len();
+    Ok(a)
+}
+
+/// ICP from `initial` (a pose picked or known, no coarse stage) and the verdict on its result:
+/// failed or ambiguous as for [`align`], without alternatives.
+///
+/// # Errors
+/// As [`icp`], except that a scan that finds no design is a [`Verdict::Failed`].
+pub fn align_from(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    initial: &Isometry3<f64>,
+    params: &AlignParams,
+    progress: &Progress,
+) -> Result<Alignment> {
+    params.validate()?;
+    let voxel = if params.coarse.voxel > 0.0 { params.coarse.voxel } else { design_diagonal(model.design())? / 50.0 };
+    Ok(finish(model, points, initial, voxel, params, progress)?.unwrap_or_else(failed))
+}
+
+/// The final ICP on up to `max_points` points and the verdict from its score and weak motions;
+/// `Err(reason)` when ICP finds too little of the design.
+fn finish(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    initial: &Isometry3<f64>,
+    voxel: f64,
+    params: &AlignParams,
+    progress: &Progress,
+) -> Result<std::result::Result<Alignment, String>> {
+    let thr = params.score_distance * voxel;
+    let all = subsample(points, params.max_points);
+    let fine = match icp(model, &all, initial, &params.icp, progress) {
+        Ok(r) => r,
+        Err(Error::InvalidInput { msg, .. }) => return Ok(Err(msg)),
+        Err(e) => return Err(e),
+    };
+    let score = score(model, &all, &fine.pose, thr);
+    let (verdict, reason) = if score < params.min_score {
+        (
+            Verdict::Failed,
+            format!(
+                "only {:.0} % of the scan lies within {thr:.3} mm of the design at the best pose (at least {:.0} % expected)",
+                100.0 * score,
+                100.0 * params.min_score
+            ),
+        )
+    } else if !fine.weak.is_empty() {
+        (
+            Verdict::Ambiguous,
+            format!("the scan does not fix {} degree(s) of freedom: {}", fine.weak.len(), describe(&fine.weak)),
+        )
+    } else {
+        (
+            Verdict::Success,
+            format!("{:.1} % of the scan within {thr:.3} mm of the design; RMS {:.4} mm", 100.0 * score, fine.rms),
+        )
+    };
+    Ok(Ok(Alignment {
+        verdict,
+        reason,
+        pose: fine.pose,
+        score,
+        score_distance: thr,
+        fit: 0.0,
+        fit_distance: 0.0,
+        icp: fine,
+        alternatives: Vec::new(),
+        hypotheses: 0,
+    }))
+}
+
+/// Builds the design's samples with `params.coarse`, then [`align`].
+///
+/// # Errors
+/// As [`DesignSamples::new`] and [`align`].
+pub fn align_to_design(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    params: &AlignParams,
+    progress: &Progress,
+) -> Result<Alignment> {
+    let design = DesignSamples::new(model.design(), &params.coarse, progress)?;
+    align(model, &design, points, params, progress)
+}
+
+fn describe(weak: &[WeakMotion]) -> String {
+    weak.iter()
+        .map(|w| {
+            let d = w.direction;
+            match w.axis_point {
+                Some(p) => format!(
+                    "rotation about the axis ({:.4}, {:.4}, {:.4}) through ({:.2}, {:.2}, {:.2})",
+                    d.x, d.y, d.z, p.x, p.y, p.z
+                ),
+                None => format!("translation along ({:.4}, {:.4}, {:.4})", d.x, d.y, d.z),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn failed(reason: String) -> Alignment {
+    Alignment {
+        verdict: Verdict::Failed,
+        reason,
+        pose: Isometry3::identity(),
+        score: 0.0,
+        score_distance: 0.0,
+        fit: 0.0,
+        fit_distance: 0.0,
+        icp: IcpResult {
+            pose: Isometry3::identity(),
+            rms: f64::NAN,
+            overlap: 0.0,
+            converged: false,
+            iterations: Vec::new(),
+            face_residuals: Vec::new(),
+            weak: Vec::new(),
+        },
+        alternatives: Vec::new(),
+        hypotheses: 0,
+    }
+}
