@@ -1,6 +1,7 @@
 //! `asbuilt register` end to end on a generated machined part (no deformation, noise 0.02 mm):
-//! started 2° and 1.5 mm off the generating pose, the written pose is the generating one to
-//! < 0.01° and < 0.004 mm, and `inspect --pose` then measures the noise; exit codes and the
+//! with no initial pose (coarse + ICP) and started 2° and 1.5 mm off the generating pose, the
+//! written pose is the generating one to < 0.01° and < 0.004 mm, the aligned cloud keeps every
+//! point in order, and `inspect --pose` then measures the noise; verdicts, exit codes and the
 //! refusal to overwrite.
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -126,12 +127,17 @@ fn register_errors_name_what_is_wrong() {
     assert!(String::from_utf8_lossy(&bad_lock.stderr).contains("--lock `rq`"));
     let bad_face = run(&["register", "--design", d, "--scan", s, "--faces", "Face0"]);
     assert!(String::from_utf8_lossy(&bad_face.stderr).contains("--faces `Face0`"));
-    // 1 m off: nothing within the search distance.
+    // 1 m off: nothing within the search distance: a failed registration (exit 3), not a pose.
     let far = dir.join("far.json");
     std::fs::write(&far, matrix_json(&Isometry3::translation(1000.0, 0.0, 0.0))).unwrap();
     let lost = run(&["register", "--design", d, "--scan", s, "--pose", far.to_str().unwrap()]);
-    assert_eq!(lost.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&lost.stderr).contains("initial pose"));
+    assert_eq!(lost.status.code(), Some(3), "{}", String::from_utf8_lossy(&lost.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&lost.stdout).unwrap();
+    assert_eq!(v["verdict"], "failed");
+    assert!(v["reason"].as_str().unwrap().contains("initial pose"), "{v}");
+    let both = run(&["register", "--design", d, "--scan", s, "--out", "x.json", "--report", "y.json"]);
+    assert_eq!(both.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&both.stderr).contains("--report"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -140,14 +146,27 @@ fn register_starts_from_picked_point_pairs() {
     let dir = tmp_dir("pairs");
     let truth = synth(&dir);
     // Four picked pairs, one picked 0.3 mm off: the design points and where the scan has them.
-    let design = [Point3::new(-60.0, -40.0, 0.0), Point3::new(60.0, -40.0, 0.0), Point3::new(-60.0, 40.0, 30.0), Point3::new(0.0, 0.0, 30.0)];
+    let design = [
+        Point3::new(-60.0, -40.0, 0.0),
+        Point3::new(60.0, -40.0, 0.0),
+        Point3::new(-60.0, 40.0, 30.0),
+        Point3::new(0.0, 0.0, 30.0),
+    ];
     let mut scan: Vec<Point3<f64>> = design.iter().map(|p| truth.inverse() * p).collect();
     scan[1].x += 0.3;
     let rows = |v: &[Point3<f64>]| v.iter().map(|p| vec![p.x, p.y, p.z]).collect::<Vec<_>>();
     let pairs = dir.join("pairs.json");
     std::fs::write(&pairs, serde_json::json!({"scan": rows(&scan), "design": rows(&design)}).to_string()).unwrap();
     let (d, s) = (dir.join("design.step"), dir.join("scan.ply"));
-    let out = run(&["register", "--design", d.to_str().unwrap(), "--scan", s.to_str().unwrap(), "--pairs", pairs.to_str().unwrap()]);
+    let out = run(&[
+        "register",
+        "--design",
+        d.to_str().unwrap(),
+        "--scan",
+        s.to_str().unwrap(),
+        "--pairs",
+        pairs.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let res: Vec<f64> = v["pair_residuals"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect();
@@ -160,9 +179,69 @@ fn register_starts_from_picked_point_pairs() {
     let mm = (got * (truth.inverse() * centre) - centre).norm();
     assert!(deg < 0.01 && mm < 0.004, "{deg} deg {mm} mm");
     // Too few pairs is an error naming the file.
-    std::fs::write(&pairs, serde_json::json!({"scan": rows(&scan[..2]), "design": rows(&design[..2])}).to_string()).unwrap();
-    let bad = run(&["register", "--design", d.to_str().unwrap(), "--scan", s.to_str().unwrap(), "--pairs", pairs.to_str().unwrap()]);
+    std::fs::write(&pairs, serde_json::json!({"scan": rows(&scan[..2]), "design": rows(&design[..2])}).to_string())
+        .unwrap();
+    let bad = run(&[
+        "register",
+        "--design",
+        d.to_str().unwrap(),
+        "--scan",
+        s.to_str().unwrap(),
+        "--pairs",
+        pairs.to_str().unwrap(),
+    ]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("at least 3"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn register_with_no_initial_pose_writes_the_aligned_cloud() {
+    let dir = tmp_dir("coarse");
+    let truth = synth(&dir);
+    let (d, s) = (dir.join("design.step"), dir.join("scan.ply"));
+    let aligned = dir.join("aligned.ply");
+    let args = [
+        "register",
+        "--design",
+        d.to_str().unwrap(),
+        "--scan",
+        s.to_str().unwrap(),
+        "--out",
+        aligned.to_str().unwrap(),
+    ];
+    let out = run(&args);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["verdict"], "success", "{}", v["reason"]);
+    let m: Vec<f64> = v["matrix"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let got = iso(&m);
+    let deg = (got.rotation.inverse() * truth.rotation).angle().to_degrees();
+    let centre = Point3::new(0.0, 0.0, 15.0);
+    let mm = (got * (truth.inverse() * centre) - centre).norm();
+    assert!(deg < 0.01 && mm < 0.004, "{deg} deg {mm} mm");
+    // The summary beside the cloud equals stdout; the aligned cloud holds every point, in order,
+    // moved by the pose.
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("aligned.register.json")).unwrap()).unwrap();
+    assert_eq!(report["matrix"], v["matrix"]);
+    let read = |p: &Path| {
+        let o = asbuilt_core::io::read_cloud(p, &asbuilt_core::io::ReadParams::default()).unwrap();
+        let sh = o.cloud.global_shift;
+        o.cloud.points.iter().map(|p| p + sh).collect::<Vec<_>>()
+    };
+    let (src, dst) = (read(&s), read(&aligned));
+    assert_eq!(src.len(), dst.len());
+    let worst = src.iter().zip(&dst).map(|(a, b)| (got * a - b).norm()).fold(0.0, f64::max);
+    assert!(worst < 1e-3, "aligned point off its pose by {worst} mm");
+    // Again: refused, nothing overwritten.
+    let again = run(&args);
+    assert_eq!(again.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,8 +1,9 @@
 //! Registration of a scan to a design shape: the design exported once, then the core's ICP
-//! against its exact faces ([`asbuilt_core::register::icp`]).
+//! against its exact faces ([`asbuilt_core::register::icp`]), or the whole scan → design
+//! registration with its verdict ([`asbuilt_core::register::align`]).
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
-use asbuilt_core::register::{icp, IcpParams, IcpResult};
+use asbuilt_core::register::{align_from, align_to_design, icp, AlignParams, Alignment, IcpParams, IcpResult};
 use asbuilt_core::Progress;
 use serde::{Deserialize, Serialize};
 
@@ -48,4 +49,50 @@ pub fn refine_pose(
     let model = DeviationModel::new(&design, &EngineParams::default())?;
     let points = design_frame_points(cloud, None);
     Ok(icp(&model, &points, &initial, &params.icp, progress)?)
+}
+
+/// Parameters of [`register_scan`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct AlignRequest {
+    /// Initial scan → design transform (row-major 4x4, mm, applied to the scan's source
+    /// coordinates): ICP from there, no coarse stage. None (default): coarse + ICP.
+    pub pose: Option<[f64; 16]>,
+    /// Coarse stage, ICP and verdict parameters.
+    pub align: AlignParams,
+    /// Deflection of the design tessellation (mm): where coarse samples come from and where the
+    /// closest-point engine starts (distances are exact whatever it is). Default 0.1.
+    pub mesh_deflection: f64,
+}
+
+impl Default for AlignRequest {
+    fn default() -> Self {
+        AlignRequest { pose: None, align: AlignParams::default(), mesh_deflection: 0.1 }
+    }
+}
+
+/// Registers `cloud` (mm, shifted as loaded) on `shape` with no initial guess (coarse FPFH +
+/// RANSAC, then ICP on the exact faces), or from `params.pose`; the verdict says success,
+/// ambiguous (with the alternatives or the unobserved motions) or failed. The pose maps the
+/// cloud's source coordinates to the design frame.
+///
+/// # Errors
+/// [`InspectError::Core`] for bad parameters or a scan too small; [`InspectError::Occt`] when
+/// the design cannot be exported. A scan that does not match is no error: the verdict says so.
+pub fn register_scan(
+    shape: &Shape,
+    cloud: &PointCloud,
+    params: &AlignRequest,
+    progress: &Progress,
+) -> Result<Alignment, InspectError> {
+    let initial = pose_of(params.pose.as_ref())?;
+    check_deflection(params.mesh_deflection)?;
+    let design =
+        export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
+    let model = DeviationModel::new(&design, &EngineParams::default())?;
+    let points = design_frame_points(cloud, None);
+    Ok(match initial {
+        Some(p) => align_from(&model, &points, &p, &params.align, progress)?,
+        None => align_to_design(&model, &points, &params.align, progress)?,
+    })
 }

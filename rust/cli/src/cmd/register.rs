@@ -1,15 +1,19 @@
-//! `asbuilt register --design D --scan S [--pose INIT] [--out POSE]`: fine registration of a
-//! scan on its design (point-to-plane ICP against the exact faces). Prints a JSON summary with
-//! the per-iteration log; writes the pose as `{"matrix": [16 numbers]}`, which
-//! `asbuilt inspect --pose` reads. Exit 0 converged, 1 not converged, 2 error.
+//! `asbuilt register --design D --scan S [--out aligned.ply | --out result.json]`: registration
+//! of a scan on its design with no initial pose (coarse FPFH + RANSAC, then point-to-plane ICP
+//! against the exact faces), or ICP from `--pose` / `--pairs`. Prints a JSON summary: verdict
+//! and its reason, the 4x4 `matrix` (which `asbuilt inspect --pose` reads), RMS, overlap,
+//! per-face residuals, alternatives of an ambiguous result, unobserved motions, the ICP log.
+//! `--out` a `.json` path writes that summary; any other path writes the aligned cloud (every
+//! input point, in input order, with its attributes) and the summary beside it (or at
+//! `--report`). Exit 0 success, 1 ambiguous, 3 failed, 2 error.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use asbuilt_core::cloud::SourceUnits;
-use asbuilt_core::io::{read_cloud, ReadParams};
-use asbuilt_core::register::Dof;
+use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
+use asbuilt_core::register::{Dof, Verdict};
 use asbuilt_core::Progress;
-use asbuilt_occt::{refine_pose, RegisterParams, Shape};
+use asbuilt_occt::{register_scan, AlignRequest, Shape};
 use serde_json::json;
 
 /// Arguments of `asbuilt register`.
@@ -29,9 +33,14 @@ pub struct RegisterArgs {
     /// design frame); the pair residuals are printed.
     #[arg(long, conflicts_with = "pose")]
     pub pairs: Option<PathBuf>,
-    /// Write the refined pose here (JSON `{"matrix": ...}`).
+    /// `result.json`: write the summary (with its `matrix`); any cloud path (.ply, .e57,
+    /// .xyz, ...): write the aligned cloud there and the summary at --report or beside it
+    /// (`aligned.register.json`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Where the summary JSON goes when --out is a cloud.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
     /// Replace an existing `--out` file.
     #[arg(long)]
     pub overwrite: bool,
@@ -44,6 +53,9 @@ pub struct RegisterArgs {
     /// Iterations at most.
     #[arg(long, default_value_t = 60)]
     pub max_iterations: usize,
+    /// Voxel of the coarse stage (mm); default: the design's bounding-box diagonal / 50.
+    #[arg(long)]
+    pub voxel: Option<f64>,
     /// Degrees of freedom to lock, comma-separated from rx, ry, rz, tx, ty, tz (design frame).
     #[arg(long, value_delimiter = ',')]
     pub lock: Vec<String>,
@@ -56,16 +68,48 @@ fn face_id(s: &str) -> Result<usize, String> {
     super::face_id(s).ok_or_else(|| format!("--faces `{s}`: expected Face3 or 3 (FreeCAD's numbering starts at 1)"))
 }
 
-/// Runs the registration and prints its summary.
-pub fn run(args: &RegisterArgs) -> super::CmdResult {
-    if let Some(out) = &args.out {
-        if out.exists() && !args.overwrite {
-            return Err(format!("{} exists (pass --overwrite to replace it)", out.display()).into());
+/// Where the aligned cloud and the summary go.
+struct Outputs {
+    cloud: Option<PathBuf>,
+    summary: Option<PathBuf>,
+}
+
+fn outputs(args: &RegisterArgs) -> Result<Outputs, String> {
+    let is_json = |p: &PathBuf| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    let o = match &args.out {
+        None => Outputs { cloud: None, summary: args.report.clone() },
+        Some(p) if is_json(p) => {
+            if args.report.is_some() {
+                return Err("--report is for a cloud --out; a .json --out is the report itself".into());
+            }
+            Outputs { cloud: None, summary: Some(p.clone()) }
+        }
+        Some(p) => Outputs {
+            cloud: Some(p.clone()),
+            summary: Some(args.report.clone().unwrap_or_else(|| p.with_extension("register.json"))),
+        },
+    };
+    for p in o.cloud.iter().chain(&o.summary) {
+        if p.exists() && !args.overwrite {
+            return Err(format!("{} exists (pass --overwrite to replace it)", p.display()));
         }
     }
-    let mut params = RegisterParams::default();
-    params.icp.max_distance = args.max_distance;
-    params.icp.max_iterations = args.max_iterations;
+    if o.cloud.is_some() && o.cloud == o.summary {
+        return Err("--report and --out name the same file".into());
+    }
+    Ok(o)
+}
+
+/// Runs the registration and prints its summary.
+pub fn run(args: &RegisterArgs) -> super::CmdResult {
+    let outs = outputs(args)?;
+    let mut params = AlignRequest::default();
+    let icp = &mut params.align.icp;
+    icp.max_distance = args.max_distance;
+    icp.max_iterations = args.max_iterations;
+    if let Some(v) = args.voxel {
+        params.align.coarse.voxel = v;
+    }
     let mut dof = Dof::default();
     for l in &args.lock {
         match l.trim() {
@@ -78,8 +122,8 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
             other => return Err(format!("--lock `{other}`: expected rx, ry, rz, tx, ty or tz").into()),
         }
     }
-    params.icp.dof = dof;
-    params.icp.faces = args.faces.iter().map(|s| face_id(s)).collect::<Result<_, _>>()?;
+    params.align.icp.dof = dof;
+    params.align.icp.faces = args.faces.iter().map(|s| face_id(s)).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
     }
@@ -92,7 +136,8 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
             rows.iter()
                 .enumerate()
                 .map(|(i, r)| {
-                    let c: Vec<f64> = r.as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
+                    let c: Vec<f64> =
+                        r.as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
                     (c.len() == 3)
                         .then(|| nalgebra::Point3::new(c[0], c[1], c[2]))
                         .ok_or_else(|| format!("{}: `{key}`[{i}] is not [x, y, z]", p.display()))
@@ -107,30 +152,48 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let shape = Shape::read(&args.design)?;
     let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
-    let r = refine_pose(&shape, &loaded.cloud, &params, &Progress::new())?;
+    let r = register_scan(&shape, &loaded.cloud, &params, &Progress::new())?;
     let matrix = asbuilt_core::transform::to_row_major(&r.pose);
-    if let Some(out) = &args.out {
-        let tmp = out.with_extension("json.partial");
-        std::fs::write(&tmp, serde_json::to_string_pretty(&json!({"matrix": matrix}))?)
-            .map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
-    }
     let faces: Vec<_> = r
+        .icp
         .face_residuals
         .iter()
         .map(|f| json!({"face": format!("Face{}", f.face + 1), "count": f.count, "mean": f.mean, "rms": f.rms}))
         .collect();
     let summary = json!({
-        "converged": r.converged,
+        "verdict": r.verdict,
+        "reason": r.reason,
+        "matrix": matrix,
         "pose": matrix,
-        "rms": r.rms,
-        "overlap": r.overlap,
-        "iterations": r.iterations,
+        "score": r.score,
+        "score_distance": r.score_distance,
+        "converged": r.icp.converged,
+        "rms": r.icp.rms,
+        "overlap": r.icp.overlap,
         "faces": faces,
+        "weak": r.icp.weak,
+        "alternatives": r.alternatives,
+        "hypotheses": r.hypotheses,
+        "iterations": r.icp.iterations,
         "pair_residuals": pair_residuals,
         "warnings": loaded.warnings,
-        "out": args.out,
+        "out": outs.cloud.as_ref().or(outs.summary.as_ref()),
     });
-    println!("{}", serde_json::to_string_pretty(&summary)?);
-    Ok(if r.converged { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    let text = serde_json::to_string_pretty(&summary)?;
+    if let Some(path) = &outs.cloud {
+        let aligned = loaded.cloud.transformed(&r.pose);
+        let units = if aligned.units == SourceUnits::Unknown { SourceUnits::Millimetre } else { aligned.units };
+        write_cloud(path, &aligned, &WriteParams { units, overwrite: args.overwrite, ..Default::default() })?;
+    }
+    if let Some(path) = &outs.summary {
+        let tmp = path.with_extension("json.partial");
+        std::fs::write(&tmp, &text).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    println!("{text}");
+    Ok(ExitCode::from(match r.verdict {
+        Verdict::Success => 0,
+        Verdict::Ambiguous => 1,
+        Verdict::Failed => 3,
+    }))
 }
