@@ -83,3 +83,60 @@ def test_pose_from_picked_pairs_then_refine():
     assert np.abs(apply(r["pose"], scan) - design_pts).max() < 0.005
     with pytest.raises(asbuilt.InvalidInputError, match="at least 3"):
         asbuilt.pose_from_pairs(picked_scan[:2], picked_design[:2])
+
+
+def holed_box_points(rng, n=12000, noise=0.01):
+    """Points on a 60 x 40 x 20 box with a through hole of radius 5 at (15, 10): one hole breaks
+    every symmetry of the box."""
+    size = np.array([60.0, 40.0, 20.0])
+    area = np.array([size[1] * size[2], size[0] * size[2], size[0] * size[1]])
+    out = []
+    for axis in range(3):
+        for side in (0.0, 1.0):
+            p = rng.random((int(n * area[axis] / (2 * area.sum())), 3)) * size
+            p[:, axis] = side * size[axis] + rng.normal(0, noise, len(p))
+            if axis == 2:
+                p = p[np.hypot(p[:, 0] - 15, p[:, 1] - 10) > 5]
+            out.append(p)
+    a = rng.random(600) * 2 * np.pi
+    r = 5 + rng.normal(0, noise, 600)
+    out.append(np.c_[15 + r * np.cos(a), 10 + r * np.sin(a), rng.random(600) * 20])
+    return np.vstack(out)
+
+
+def holed_box():
+    return Part.makeBox(60, 40, 20).cut(Part.makeCylinder(5, 20, FreeCAD.Vector(15, 10, 0)))
+
+
+def test_register_needs_no_initial_pose_and_says_when_it_is_unsure():
+    rng = np.random.default_rng(8)
+    design_pts = holed_box_points(rng)
+    truth = pose(130.0, (1, -2, 0.5), (40.0, -25.0, 60.0))
+    scan = apply(np.linalg.inv(truth), design_pts)
+    r = asbuilt.register(holed_box(), scan)
+    assert r["verdict"] == "success", r["reason"]
+    err = apply(r["pose"], scan) - design_pts
+    assert np.abs(err).max() < 0.005, np.abs(err).max()
+    assert r["score"] > 0.99 and 0.007 < r["rms"] < 0.013
+    assert r["weak"] == []
+    # The plain box is symmetric: the 180 degree turns fit as well, and the result says so.
+    plain = box_points(rng)
+    r = asbuilt.register(Part.makeBox(40, 30, 20), apply(np.linalg.inv(truth), plain))
+    assert r["verdict"] == "ambiguous", r["reason"]
+    assert "symmetric" in r["reason"]
+    assert any(a["fit"] > 0.95 * r["fit"] for a in r["alternatives"])
+    for a in r["alternatives"]:
+        assert a["pose"].shape == (4, 4)
+    # A cylinder leaves its spin free: ambiguous, with the rotation about its axis reported.
+    t = rng.random(4000) * 2 * np.pi
+    cyl = np.c_[10 * np.cos(t), 10 * np.sin(t), rng.random(4000) * 50]
+    r = asbuilt.register(Part.makeCylinder(10, 50), cyl, pose=np.eye(4))
+    assert r["verdict"] == "ambiguous", r["reason"]
+    spin = [w for w in r["weak"] if w["axis_point"] is not None]
+    assert spin and abs(abs(spin[0]["direction"][2]) - 1) < 1e-6, r["weak"]
+    # Nothing like the design: failed, not an error.
+    junk = rng.random((3000, 3)) * 500
+    r = asbuilt.register(holed_box(), junk)
+    assert r["verdict"] == "failed", r["reason"]
+    with pytest.raises(asbuilt.InvalidInputError, match="pose"):
+        asbuilt.register(holed_box(), scan, pose=np.eye(3))

@@ -73,3 +73,68 @@ def test_scan_out_of_reach_is_an_error_and_nothing_changes(doc, tmp_path):
         raise AssertionError("expected InvalidInputError")
     assert _same(s.Display.Placement, before, 0.0)
     assert doc.UndoCount == undo and "Registration" not in s.PropertiesList
+
+
+def _holed_box_scan(doc, tmp_path, rng):
+    """A 60 x 40 x 20 box with an off-centre hole (no symmetry), and its scan written far from it
+    (turned 120 degrees, 1 km away: survey-like coordinates)."""
+    shape = Part.makeBox(60, 40, 20).cut(Part.makeCylinder(5, 20, FreeCAD.Vector(15, 10, 0)))
+    box = doc.addObject("Part::Feature", "HoledBox")
+    box.Shape = shape
+    size = np.array([60.0, 40.0, 20.0])
+    out = []
+    for axis in range(3):
+        for side in (0.0, 1.0):
+            p = rng.random((1500, 3)) * size
+            p[:, axis] = side * size[axis] + rng.normal(0, 0.005, 1500)
+            if axis == 2:
+                p = p[np.hypot(p[:, 0] - 15, p[:, 1] - 10) > 5]
+            out.append(p)
+    a = rng.random(500) * 2 * np.pi
+    out.append(np.c_[15 + 5 * np.cos(a), 10 + 5 * np.sin(a), rng.random(500) * 20])
+    pts = np.vstack(out)
+    rot = FreeCAD.Rotation(FreeCAD.Vector(1, -1, 2), 120).toMatrix().A
+    rot = np.array(rot).reshape(4, 4)[:3, :3]
+    far = pts @ rot.T + [1000.0, -500.0, 30.0]
+    path = tmp_path / "holed.xyz"
+    asbuilt.write_cloud(str(path), far)
+    s = scan.make_scan(str(path), doc, units="mm")
+    doc.recompute()
+    return box, s, pts
+
+
+def test_register_to_design_needs_no_start_and_is_one_undo_step(doc, tmp_path):
+    from asbuilt_fc.taskpanels import register as panel
+
+    box, s, pts = _holed_box_scan(doc, tmp_path, np.random.default_rng(3))
+    before = s.Display.Placement
+    r = register.register_to_design(box, s)
+    assert r["verdict"] == "success", r["reason"]
+    src = np.asarray(asbuilt.read_cloud(s.SourceFile, units="mm")["points"]) + asbuilt.read_cloud(
+        s.SourceFile, units="mm")["shift"]
+    pose = deviation.scan_pose(s)
+    moved = src @ pose[:3, :3].T + pose[:3, 3]
+    assert np.abs(moved - pts).max() < 0.01
+    rec = json.loads(s.Registration)
+    assert rec["verdict"] == "success" and rec["design"] == box.Name
+    view = panel.RegisterResult(box, s, r)
+    assert view.headline().startswith("SUCCESS")
+    assert view.face_rows() and all(row[0].startswith("Face") for row in view.face_rows())
+    assert view.weak_rows() == [] and len(view.summary_rows()) == 4
+    doc.undo()
+    assert _same(s.Display.Placement, before, 1e-12)
+
+
+def test_register_to_design_failed_changes_nothing(doc, tmp_path):
+    box = doc.addObject("Part::Feature", "Box")
+    box.Shape = Part.makeBox(60, 40, 20)
+    junk = np.random.default_rng(5).random((3000, 3)) * 400
+    path = tmp_path / "junk.xyz"
+    asbuilt.write_cloud(str(path), junk)
+    s = scan.make_scan(str(path), doc, units="mm")
+    doc.recompute()
+    before, undo = s.Display.Placement, doc.UndoCount
+    r = register.register_to_design(box, s)
+    assert r["verdict"] == "failed", r["reason"]
+    assert _same(s.Display.Placement, before, 0.0)
+    assert doc.UndoCount == undo and "Registration" not in s.PropertiesList

@@ -56,6 +56,7 @@ __all__ = [
     "inspect",
     "modeling_error",
     "refine_pose",
+    "register",
     "pose_from_pairs",
     "detect_spheres",
     "join_stations",
@@ -576,28 +577,16 @@ def refine_pose(design, scan, *, pose=None, units=None, max_distance=5.0, max_it
     design frame); ``faces`` datum faces (0-based ids; FreeCAD's ``FaceN`` is ``N - 1``) whose
     points alone are used; ``face_weights`` ``{face: weight}``. Returns a dict: ``pose`` (4, 4)
     array, ``rms``, ``overlap``, ``converged``, ``iterations`` (per-iteration log) and
-    ``face_residuals``. Raises :class:`InvalidInputError` when the scan does not reach the design
-    within ``max_distance`` from ``pose``, or a free degree of freedom is not fixed by the data.
+    ``face_residuals``, and ``weak``: the motions the data does not fix (a plane alone leaves
+    two translations free; those stay at ``pose``). Raises :class:`InvalidInputError` when the
+    scan does not reach the design within ``max_distance`` from ``pose``.
     """
     import numpy as np
 
     brep, pts, shift = _design_and_scan(design, scan, units)
-    bad = [d for d in lock if d not in _DOF_NAMES]
-    if bad:
-        raise InvalidInputError(f"lock: {bad} not among {list(_DOF_NAMES)}")
-    icp = {
-        "max_distance": float(max_distance),
-        "max_iterations": int(max_iterations),
-        "dof": {"rotate": [n not in lock for n in _DOF_NAMES[:3]], "translate": [n not in lock for n in _DOF_NAMES[3:]]},
-        "faces": [int(f) for f in faces],
-        "face_weights": [[int(f), float(w)] for f, w in (face_weights or {}).items()],
-    }
-    params = {"icp": icp}
+    params = {"icp": _icp_params(max_distance, max_iterations, lock, faces, face_weights)}
     if pose is not None:
-        m = np.asarray(pose, dtype=np.float64).reshape(-1)
-        if m.size != 16:
-            raise InvalidInputError(f"pose: {m.size} numbers, expected a 4x4 matrix")
-        params["pose"] = [float(v) for v in m]
+        params["pose"] = _pose16(pose)
     r = _json.loads(_native.refine_pose(brep, _points_array(pts, "scan"), [float(v) for v in shift],
                                         _json.dumps(params), progress))
     r["pose"] = np.asarray(r["pose"], dtype=np.float64).reshape(4, 4)

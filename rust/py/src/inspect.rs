@@ -172,6 +172,33 @@ pub fn refine_pose<'py>(
     })
 }
 
+/// Registration of `points` ((N, 3) mm, source frame less `shift`) on the BREP `brep` with no
+/// initial guess (coarse FPFH + RANSAC, then ICP on the exact faces) or from `params_json`'s
+/// `pose` (an `AlignRequest`: pose, align {coarse, icp, score_distance, min_score, ambiguity,
+/// ...}, mesh_deflection). Returns the `Alignment` as JSON (verdict, reason, pose row-major 4x4,
+/// score, icp {rms, overlap, face_residuals, weak, iterations}, alternatives).
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json, progress=None))]
+pub fn register_scan<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<String> {
+    let pts = rows3("points", &points, None)?;
+    let params: asbuilt_occt::AlignRequest =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("registration parameters: {e}")))?;
+    let progress = shared(progress);
+    run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let cloud = shifted_cloud(pts, shift);
+        let r = asbuilt_occt::register_scan(&shape, &cloud, &params, &progress)?;
+        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
+    })
+}
+
 /// The rigid pose of point pairs `scan` → `design` ((N, 3) each, N >= 3, mm): a row-major 4x4
 /// list and the residual of each pair (mm).
 #[pyfunction]

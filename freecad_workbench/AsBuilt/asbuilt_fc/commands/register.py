@@ -1,4 +1,9 @@
-"""Refine pose: select a design (Part object) and an AsBuilt scan placed roughly on it; ICP
+"""Register to design: select a design (Part object) and an AsBuilt scan anywhere; coarse
+registration (descriptors + RANSAC) then ICP on the exact faces (worker thread, progress and
+Cancel) moves the scan onto it in one transaction ``"AsBuilt: register to design"`` unless the
+verdict is failed, and the result panel shows the verdict, residuals and alternatives.
+
+Refine pose: select a design (Part object) and an AsBuilt scan placed roughly on it; ICP
 against the design's exact faces (worker thread, progress and Cancel) moves the scan onto it,
 in one transaction ``"AsBuilt: refine pose"``. The RMS, overlap and iterations are reported in
 the report view and kept on the scan (``Registration``). Cancel or a failure leaves the
@@ -63,4 +68,52 @@ class CommandRegister:
         return None
 
 
+class CommandRegisterDesign:
+    def GetResources(self):
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_Register"), "MenuText": "Register to design",
+                "ToolTip": "Move the selected scan onto the selected design from anywhere: coarse "
+                           "registration, then ICP on the exact faces; says whether the result is "
+                           "sure, ambiguous (symmetric part) or failed"}
+
+    def IsActive(self):
+        return CommandRegister.IsActive(self)
+
+    def Activated(self):
+        designs, scans = _selection()
+        r = self.run(designs[0], scans[0])
+        if r is not None:
+            from asbuilt_fc.taskpanels import register as panel
+
+            FreeCADGui.Control.showDialog(panel.TaskRegister(panel.RegisterResult(designs[0], scans[0], r)))
+
+    def run(self, design, scan, voxel=None, max_distance=5.0):
+        """Registers and applies the pose unless failed; returns the result dict, or None when
+        cancelled or on an error (shown, the document unchanged)."""
+        progress = asbuilt.Progress()
+        try:
+            inputs = reg_obj.inputs_of(design, scan)
+            r = worker.run_with_progress(
+                f"Registering {scan.Label} to {design.Label}",
+                lambda: reg_obj.compute_register(inputs, voxel, max_distance, progress=progress),
+                progress,
+            )
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            if r["verdict"] != "failed":
+                reg_obj.apply_pose(design, scan, r, name="AsBuilt: register to design")
+                worker.record(
+                    "from asbuilt_fc.objects import register\n"
+                    f"register.register_to_design(App.ActiveDocument.getObject({design.Name!r}), "
+                    f"App.ActiveDocument.getObject({scan.Name!r}), {voxel!r}, {max_distance!r})"
+                )
+            FreeCAD.Console.PrintMessage(f"AsBuilt: {scan.Label} to {design.Label}: {r['verdict']}: {r['reason']}\n")
+            return r
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: registration cancelled\n")
+        except Exception as e:
+            worker.show_error("Register to design", e)
+        return None
+
+
 FreeCADGui.addCommand("AsBuilt_Register", CommandRegister())
+FreeCADGui.addCommand("AsBuilt_RegisterDesign", CommandRegisterDesign())

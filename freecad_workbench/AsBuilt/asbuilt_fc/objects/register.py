@@ -1,8 +1,10 @@
-"""Refine pose: ICP of an AsBuilt scan on the exact faces of a design, applied as the scan's
-pose (its display's Placement, which every AsBuilt measurement takes as scan → design).
+"""Register to design (no initial pose: coarse + ICP, with a verdict) and Refine pose (ICP
+from where the scan is), applied as the scan's pose (its display's Placement, which every
+AsBuilt measurement takes as scan → design).
 
 The scan's data stays as it is; the result of the last run is kept on the scan as
-``Registration`` (JSON: rms, overlap, converged, iterations, per-face residuals, the design).
+``Registration`` (JSON: verdict, reason, rms, overlap, converged, iterations, per-face
+residuals, alternatives, the design). A failed registration changes nothing.
 """
 import json
 
@@ -30,6 +32,26 @@ def compute(inputs, max_distance=5.0, lock=(), faces=(), progress=None):
                                progress=progress)
 
 
+def compute_register(inputs, voxel=None, max_distance=5.0, lock=(), faces=(), progress=None):
+    """Registers the scan with no initial pose (its current placement is ignored); no document
+    access. Returns the dict of :func:`asbuilt.register`."""
+    from .clean import read_source
+
+    brep, source, _pose = inputs
+    cloud = read_source(source)
+    return asbuilt.register(brep, cloud, voxel=voxel, max_distance=max_distance, lock=lock, faces=faces,
+                            progress=progress)
+
+
+def register_to_design(design, scan, voxel=None, max_distance=5.0, lock=(), faces=(), progress=None):
+    """Computes (:func:`compute_register`) and, unless the verdict is ``"failed"``, applies the
+    pose in one undo step ``"AsBuilt: register to design"``; returns the result."""
+    r = compute_register(inputs_of(design, scan), voxel, max_distance, lock, faces, progress)
+    if r["verdict"] != "failed":
+        apply_pose(design, scan, r, name="AsBuilt: register to design")
+    return r
+
+
 def _placement(pose, shift):
     """The display Placement that puts the display points (source coordinates less ``shift``)
     where ``pose`` puts the source coordinates."""
@@ -40,18 +62,27 @@ def _placement(pose, shift):
     return FreeCAD.Placement(FreeCAD.Matrix(*[float(v) for v in m.reshape(-1)]))
 
 
-def apply_pose(design, scan, result, doc=None):
-    """Sets the scan's pose to ``result["pose"]`` and records the run, in one transaction
-    ``"AsBuilt: refine pose"``."""
+#: What :func:`apply_pose` keeps of a result on the scan, when the result has it.
+_KEPT = ("verdict", "reason", "score", "rms", "overlap", "converged", "iterations", "face_residuals", "weak")
+
+
+def apply_pose(design, scan, result, doc=None, name="AsBuilt: refine pose", pose=None):
+    """Sets the scan's pose to ``pose`` (default ``result["pose"]``) and records the run, in one
+    transaction ``name``."""
     doc = doc or scan.Document
-    with transaction(doc, "AsBuilt: refine pose"):
+    pose = result["pose"] if pose is None else pose
+    with transaction(doc, name):
         if "Registration" not in scan.PropertiesList:
             scan.addProperty("App::PropertyString", "Registration", "Registration",
-                             "Last Refine pose run (JSON): rms, overlap, converged, iterations, faces")
-        scan.Display.Placement = _placement(result["pose"], scan.GlobalShift)
-        summary = {k: result[k] for k in ("rms", "overlap", "converged", "iterations", "face_residuals")}
+                             "Last registration (JSON): verdict, rms, overlap, converged, iterations, faces")
+        scan.Display.Placement = _placement(pose, scan.GlobalShift)
+        summary = {k: result[k] for k in _KEPT if k in result}
+        summary["alternatives"] = [
+            {"score": a["score"], "fit": a["fit"], "pose": [float(v) for v in a["pose"].reshape(-1)]}
+            for a in result.get("alternatives", [])
+        ]
         summary["design"] = design.Name
-        summary["pose"] = [float(v) for v in result["pose"].reshape(-1)]
+        summary["pose"] = [float(v) for v in pose.reshape(-1)]
         scan.Registration = json.dumps(summary)
     doc.recompute()
     return scan
