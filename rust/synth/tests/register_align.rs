@@ -170,3 +170,32 @@ fn a_scan_of_another_part_is_never_a_success() {
     eprintln!("{:?} score {:.3}: {}", r.verdict, r.score, r.reason);
     assert_ne!(r.verdict, Verdict::Success, "{}", r.reason);
 }
+
+#[test]
+fn normals_are_oriented_by_the_design_once_registered() {
+    use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+    use asbuilt_core::register::orient_by_design;
+    use asbuilt_synth::PointKind;
+    let c = case("machined", 0.0, 2.0);
+    let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
+    let pts = measured(&c);
+    let nb = Neighbourhoods::build(&pts, &NeighbourParams::default(), &Progress::new()).unwrap();
+    let params = NormalParams { orientation: Orientation::None, ..Default::default() };
+    let mut normals = estimate_normals(&pts, &nb, &params, &Progress::new()).unwrap().normals;
+    // Against the true outward normals of the surface points.
+    let truth: Vec<Option<Vector3<f64>>> = c
+        .scan
+        .stations
+        .iter()
+        .flat_map(|s| s.truth.kind.iter().zip(&s.truth.normal).map(|(k, n)| (*k == PointKind::Surface).then_some(*n)))
+        .collect();
+    let outward =
+        |normals: &[Vector3<f64>]| truth.iter().zip(normals).filter(|(t, n)| t.is_some_and(|t| t.dot(n) > 0.0)).count();
+    let surface = truth.iter().flatten().count();
+    let before = outward(&normals);
+    let flipped = orient_by_design(&model, &pts, &mut normals, 1.0);
+    let after = outward(&normals);
+    eprintln!("{flipped} flipped; outward before {before}, after {after} of {surface} surface normals");
+    assert!((before as f64) < 0.9 * surface as f64, "{before}");
+    assert!(after as f64 > 0.999 * surface as f64, "{after} of {surface}");
+}

@@ -13,8 +13,10 @@ mod align;
 mod coarse;
 pub mod fpfh;
 mod icp;
+mod orient;
 mod pairs;
 mod icp_pair;
+mod multistart;
 mod pose_graph;
 mod stations;
 mod targets;
@@ -23,8 +25,10 @@ pub use align::{align, align_from, align_to_design, AlignParams, Alignment, Alte
 pub use coarse::{coarse, coarse_samples, CoarseParams, DesignSamples, Hypothesis, Samples};
 
 pub use icp::{icp, Dof, FaceResidual, IcpIteration, IcpParams, IcpResult, WeakMotion};
+pub use orient::orient_by_design;
 pub use pairs::pose_from_pairs;
 pub use icp_pair::{icp_pair, PairIcpParams, PairIcpResult};
+pub use multistart::MultiStartParams;
 pub use pose_graph::{adjust_poses, PoseEdge, PoseGraphParams, PoseGraphResult};
 pub use stations::{join_cloud, join_stations, EdgeIcp, EdgeReport, JoinParams, JoinResult, JoinVerdict, Start, StationReport, TargetResidual};
 pub use targets::{detect_spheres, match_targets, Sphere, SphereParams, TargetMatch};
