@@ -3,7 +3,9 @@
 //! registration with its verdict ([`asbuilt_core::register::align`]).
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
-use asbuilt_core::register::{align_from, align_to_design, icp, AlignParams, Alignment, IcpParams, IcpResult};
+use asbuilt_core::register::{
+    align_from, align_to_design, icp, orient_by_design, AlignParams, Alignment, IcpParams, IcpResult, Verdict,
+};
 use asbuilt_core::Progress;
 use serde::{Deserialize, Serialize};
 
@@ -71,6 +73,17 @@ impl Default for AlignRequest {
     }
 }
 
+/// Result of [`register_scan`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScanRegistration {
+    /// Pose, verdict, residuals.
+    pub alignment: Alignment,
+    /// The cloud's normals turned into the design frame and oriented by the design's faces
+    /// ([`asbuilt_core::register::orient_by_design`]); None when the cloud has none or the
+    /// registration failed.
+    pub normals: Option<Vec<nalgebra::Vector3<f64>>>,
+}
+
 /// Registers `cloud` (mm, shifted as loaded) on `shape` with no initial guess (coarse FPFH +
 /// RANSAC, then ICP on the exact faces), or from `params.pose`; the verdict says success,
 /// ambiguous (with the alternatives or the unobserved motions) or failed. The pose maps the
@@ -84,15 +97,23 @@ pub fn register_scan(
     cloud: &PointCloud,
     params: &AlignRequest,
     progress: &Progress,
-) -> Result<Alignment, InspectError> {
+) -> Result<ScanRegistration, InspectError> {
     let initial = pose_of(params.pose.as_ref())?;
     check_deflection(params.mesh_deflection)?;
     let design =
         export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
     let model = DeviationModel::new(&design, &EngineParams::default())?;
     let points = design_frame_points(cloud, None);
-    Ok(match initial {
+    let alignment = match initial {
         Some(p) => align_from(&model, &points, &p, &params.align, progress)?,
         None => align_to_design(&model, &points, &params.align, progress)?,
-    })
+    };
+    let normals = cloud.normals.as_ref().filter(|_| alignment.verdict != Verdict::Failed).map(|n| {
+        let pose = alignment.pose;
+        let moved: Vec<_> = points.iter().map(|p| pose * p).collect();
+        let mut turned: Vec<_> = n.iter().map(|n| pose.rotation * n).collect();
+        orient_by_design(&model, &moved, &mut turned, params.align.icp.max_distance);
+        turned
+    });
+    Ok(ScanRegistration { alignment, normals })
 }

@@ -114,7 +114,13 @@ pub fn inspect<'py>(
     d.set_item("stats_json", js(serde_json::to_string(&r.stats))?)?;
     d.set_item("scale_json", js(serde_json::to_string(&r.scale))?)?;
     d.set_item("legend_json", js(serde_json::to_string(&r.scale.legend()))?)?;
-    d.set_item("report_json", files.map(|f| serde_json::to_string(&f)).transpose().map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?)?;
+    d.set_item(
+        "report_json",
+        files
+            .map(|f| serde_json::to_string(&f))
+            .transpose()
+            .map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?,
+    )?;
     d.set_item("sections_json", js(serde_json::to_string(&r.sections))?)?;
     d.set_item("warnings", r.warnings)?;
     Ok(d)
@@ -194,7 +200,7 @@ pub fn register_scan<'py>(
     run(py, move || {
         let shape = parse_brep(&brep)?;
         let cloud = shifted_cloud(pts, shift);
-        let r = asbuilt_occt::register_scan(&shape, &cloud, &params, &progress)?;
+        let r = asbuilt_occt::register_scan(&shape, &cloud, &params, &progress)?.alignment;
         serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
     })
 }
@@ -237,7 +243,13 @@ pub fn sections<'py>(
             .transpose()
             .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
         let design_pts = asbuilt_occt::design_frame_points(&cloud, pose.as_ref());
-        let s = asbuilt_occt::sections(&shape, &design_pts, &params.sections, &params.section, asbuilt_occt::SECTION_DEFLECTION)?;
+        let s = asbuilt_occt::sections(
+            &shape,
+            &design_pts,
+            &params.sections,
+            &params.section,
+            asbuilt_occt::SECTION_DEFLECTION,
+        )?;
         serde_json::to_string(&s).map_err(|e| Failure::Internal(e.to_string()))
     })
 }

@@ -4,8 +4,8 @@
 //! and its reason, the 4x4 `matrix` (which `asbuilt inspect --pose` reads), RMS, overlap,
 //! per-face residuals, alternatives of an ambiguous result, unobserved motions, the ICP log.
 //! `--out` a `.json` path writes that summary; any other path writes the aligned cloud (every
-//! input point, in input order, with its attributes) and the summary beside it (or at
-//! `--report`). Exit 0 success, 1 ambiguous, 3 failed, 2 error.
+//! input point, in input order, with its attributes; normals turned and oriented by the
+//! design's faces) and the summary beside it (or at `--report`). Exit 0 success, 1 ambiguous, 3 failed, 2 error.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -152,7 +152,8 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let shape = Shape::read(&args.design)?;
     let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
-    let r = register_scan(&shape, &loaded.cloud, &params, &Progress::new())?;
+    let registered = register_scan(&shape, &loaded.cloud, &params, &Progress::new())?;
+    let r = &registered.alignment;
     let matrix = asbuilt_core::transform::to_row_major(&r.pose);
     let faces: Vec<_> = r
         .icp
@@ -181,7 +182,10 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
     });
     let text = serde_json::to_string_pretty(&summary)?;
     if let Some(path) = &outs.cloud {
-        let aligned = loaded.cloud.transformed(&r.pose);
+        let mut aligned = loaded.cloud.transformed(&r.pose);
+        if registered.normals.is_some() {
+            aligned.normals = registered.normals.clone();
+        }
         let units = if aligned.units == SourceUnits::Unknown { SourceUnits::Millimetre } else { aligned.units };
         write_cloud(path, &aligned, &WriteParams { units, overwrite: args.overwrite, ..Default::default() })?;
     }

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::coarse::{coarse, design_diagonal, distinct, CoarseParams, DesignSamples, Hypothesis};
 use super::icp::{icp, IcpParams, IcpResult, WeakMotion};
+use super::primitive::{cylinder_poses, fit_cylinder, refine_cylinder, CylinderFit};
 use crate::deviation::DeviationModel;
 use crate::{Error, Progress, Result};
 
@@ -174,12 +175,17 @@ pub fn align(
     params.validate()?;
     let voxel = design.voxel;
     let thr = params.score_distance * voxel;
-    let hypotheses = match coarse(design, points, progress) {
+    let few = subsample(points, params.refine_points);
+    let mut hypotheses = match coarse(design, points, progress) {
         Ok(h) => h,
-        Err(Error::InvalidInput { msg, .. }) => return Ok(failed(msg)),
+        Err(Error::InvalidInput { .. }) => Vec::new(),
         Err(e) => return Err(e),
     };
-    let few = subsample(points, params.refine_points);
+    let (from_cylinder, cylinder) = primitive_hypotheses(model.design(), &few, voxel, progress)?;
+    hypotheses.extend(from_cylinder);
+    if hypotheses.is_empty() {
+        return Ok(failed("no pose found: the scan matches no part of the design (descriptors or primitives)".into()));
+    }
     let refine = IcpParams {
         max_iterations: params.refine_iterations,
         max_distance: 3.0 * voxel,
@@ -243,6 +249,19 @@ pub fn align(
     }
     a.alternatives = alternatives;
     a.hypotheses = hypotheses.len();
+    if let Some(c) = cylinder.and_then(|fit| axis_from_cylinder(model, points, &a, &fit, voxel)) {
+        let tilt = (a.pose.rotation.inverse() * c.pose.rotation).angle().to_degrees();
+        a.pose = c.pose;
+        a.score = score(model, &subsample(points, params.max_points), &c.pose, thr);
+        a.icp.weak = c.weak;
+        a.reason = format!(
+            "the scan is one cylinder: it does not fix {}: {}; its axis comes from a cylinder fit of the scan (radius {:.3} mm, the design's {:.3} mm; {tilt:.3}° from the rigid fit)",
+            if a.icp.weak.len() == 2 { "the spin about its axis nor the slide along it" } else { "the spin about its axis" },
+            describe(&a.icp.weak),
+            c.fit.radius,
+            c.design_radius
+        );
+    }
     Ok(a)
 }
 
@@ -313,6 +332,96 @@ fn finish(
         alternatives: Vec::new(),
         hypotheses: 0,
     }))
+}
+
+/// Poses from a cylinder fitted to the scan, when most of it is one (see [`super::primitive`]).
+fn primitive_hypotheses(
+    design: &crate::design::Design,
+    few: &[Point3<f64>],
+    voxel: f64,
+    progress: &Progress,
+) -> Result<(Vec<Hypothesis>, Option<CylinderFit>)> {
+    use crate::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+    if few.len() < 32 {
+        return Ok((Vec::new(), None));
+    }
+    let nb = Neighbourhoods::build(few, &NeighbourParams::default(), progress)?;
+    let params = NormalParams { orientation: Orientation::None, ..Default::default() };
+    let normals = estimate_normals(few, &nb, &params, progress)?.normals;
+    let Some(fit) = fit_cylinder(few, &normals, 0.25 * voxel, 7) else { return Ok((Vec::new(), None)) };
+    if fit.inliers < 0.6 {
+        return Ok((Vec::new(), None));
+    }
+    let tol = (0.05 * fit.radius).max(0.5 * voxel);
+    let poses = cylinder_poses(design, few, &fit, tol)
+        .into_iter()
+        .map(|pose| Hypothesis { pose, fitness: 0.0, inliers: 0, flipped: false })
+        .collect();
+    Ok((poses, Some(fit)))
+}
+
+/// A scan that is one cylinder, put on a design cylinder by its own axis.
+struct CylinderAxis {
+    pose: Isometry3<f64>,
+    fit: CylinderFit,
+    design_radius: f64,
+    /// The motions left free: the spin, and the slide when the scan is shorter than the face.
+    weak: Vec<WeakMotion>,
+}
+
+/// For a scan that is one cylinder and leaves the spin about it free: the pose whose axis is
+/// the scan's own least-squares cylinder axis (radius free) put on the axis of the design face
+/// most of the scan lies on, keeping the ICP pose's spin and slide. With the design's radius
+/// held, as in ICP, a part a little larger or smaller than designed is fitted by tilting the
+/// axis (3° on the real pawn, whose band is 0.23 mm larger in radius) and by sliding its edge
+/// onto the next face; the free fit is not. The slide is free when the scan's length along the
+/// axis is shorter than the face's by more than a quarter voxel.
+fn axis_from_cylinder(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    a: &Alignment,
+    fit: &CylinderFit,
+    voxel: f64,
+) -> Option<CylinderAxis> {
+    let mapped = a.pose.rotation * fit.axis;
+    let spins = a.icp.weak.iter().any(|w| w.axis_point.is_some() && w.direction.cross(&mapped).norm() < 0.2);
+    if !spins {
+        return None;
+    }
+    let face = a.icp.face_residuals.iter().max_by_key(|f| f.count)?;
+    let crate::design::SurfaceKind::Cylinder { frame, radius } = &model.design().faces[face.face].kind else {
+        return None;
+    };
+    let pts = subsample(points, 50_000);
+    let refined = refine_cylinder(&pts, fit, 0.25 * voxel, 30);
+    let z = frame.z.normalize();
+    let m = a.pose.rotation * refined.axis;
+    let target = if m.dot(&z) >= 0.0 { z } else { -z };
+    let fix = nalgebra::UnitQuaternion::rotation_between(&m, &target)?;
+    let rotation = fix * a.pose.rotation;
+    // Keep the slide: the refined axis point goes where the ICP pose puts it along the axis.
+    let q = a.pose * refined.point;
+    let on_axis = frame.origin + z * z.dot(&(q - frame.origin));
+    let t = on_axis.coords - rotation * refined.point.coords;
+    let pose = Isometry3::from_parts(nalgebra::Translation3::from(t), rotation);
+    // Lengths along the axis: the scan's points on the cylinder, and the face's tessellation.
+    let extent =
+        |v: &mut dyn Iterator<Item = f64>| v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let tol = 0.25 * voxel;
+    let (sl, sh) = extent(
+        &mut pts
+            .iter()
+            .filter(|p| ((*p - refined.point).cross(&refined.axis).norm() - refined.radius).abs() < tol)
+            .map(|p| refined.axis.dot(&(p - refined.point))),
+    );
+    let mesh = model.design().faces[face.face].mesh.as_ref()?;
+    let (fl, fh) = extent(&mut mesh.vertices.iter().map(|v| z.dot(&(v - frame.origin))));
+    let mut weak =
+        vec![WeakMotion { direction: z, axis_point: Some(frame.origin), pitch: 0.0, ratio: 0.0, support: 0.0 }];
+    if (fh - fl) - (sh - sl) > tol {
+        weak.push(WeakMotion { direction: z, axis_point: None, pitch: 0.0, ratio: 0.0, support: 0.0 });
+    }
+    Some(CylinderAxis { pose, fit: refined, design_radius: *radius, weak })
 }
 
 /// Builds the design's samples with `params.coarse`, then [`align`].

@@ -75,6 +75,11 @@ pub struct IcpParams {
     /// of rounding size, while a motion fixed by a few percent of the points scores 1e-3 or more.
     /// Default 1e-5.
     pub weak_ratio: f64,
+    /// A motion is also reported weak when fewer than this share of the inliers bear on it
+    /// (their residual changes by at least 0.3 mm per mm of the motion): it is then fixed by a
+    /// few points only, e.g. a band's slide along its cylinder by the points where the next face
+    /// begins, and any local deviation there moves it. Default 0.02.
+    pub min_support: f64,
 }
 
 impl Default for IcpParams {
@@ -90,6 +95,7 @@ impl Default for IcpParams {
             faces: Vec::new(),
             face_weights: Vec::new(),
             weak_ratio: 1e-5,
+            min_support: 0.02,
         }
     }
 }
@@ -111,6 +117,9 @@ impl IcpParams {
         pos("min_scale", self.min_scale)?;
         pos("angle_tolerance_deg", self.angle_tolerance_deg)?;
         pos("translation_tolerance", self.translation_tolerance)?;
+        if !(0.0..1.0).contains(&self.min_support) {
+            return Err(Error::param("min_support", self.min_support, "a share in [0, 1)"));
+        }
         if !(self.weak_ratio >= 0.0 && self.weak_ratio < 1.0) {
             return Err(Error::param("weak_ratio", self.weak_ratio, "a number in [0, 1)"));
         }
@@ -174,6 +183,8 @@ pub struct WeakMotion {
     pub pitch: f64,
     /// Its eigenvalue over the largest one (0 = not seen at all).
     pub ratio: f64,
+    /// Share of the inliers that bear on it (see [`IcpParams::min_support`]).
+    pub support: f64,
 }
 
 /// Result of [`icp`].
@@ -368,7 +379,7 @@ pub fn icp(
         }
     }
     let c = (pose * centroid).coords;
-    let weak = NormalSystem::new(&pairs, &w, c, &free).weak(params.weak_ratio);
+    let weak = NormalSystem::new(&pairs, &w, c, &free).weak(&pairs, &w, params);
     let face_residuals = per
         .iter()
         .enumerate()
@@ -453,16 +464,30 @@ impl<'a> NormalSystem<'a> {
         full
     }
 
-    /// The unobservable motions, as rotation axes or translation directions.
-    fn weak(&self, weak_ratio: f64) -> Vec<WeakMotion> {
+    /// The unobservable or poorly supported motions, as rotation axes or translation directions.
+    fn weak(&self, pairs: &[Option<Pair>], w: &[f64], params: &IcpParams) -> Vec<WeakMotion> {
         let eig = self.a.clone().symmetric_eigen();
         let top = eig.eigenvalues.iter().fold(0.0f64, |m, &e| m.max(e));
+        let rows: Vec<[f64; 6]> = pairs
+            .iter()
+            .zip(w)
+            .filter_map(|(p, &w)| {
+                let p = p.as_ref().filter(|_| w > 0.0)?;
+                let r = (p.p.coords - self.c).cross(&p.n) / self.scale;
+                Some([r.x, r.y, r.z, p.n.x, p.n.y, p.n.z])
+            })
+            .collect();
         let mut out = Vec::new();
         for (j, &l) in eig.eigenvalues.iter().enumerate() {
-            if l > weak_ratio * top && top > 0.0 {
+            let v = eig.eigenvectors.column(j);
+            let bearing = rows
+                .iter()
+                .filter(|r| self.free.iter().enumerate().map(|(i, &f)| r[f] * v[i]).sum::<f64>().abs() > 0.3)
+                .count();
+            let support = bearing as f64 / rows.len().max(1) as f64;
+            if l > params.weak_ratio * top && top > 0.0 && support >= params.min_support {
                 continue;
             }
-            let v = eig.eigenvectors.column(j);
             let mut full = [0.0; 6];
             for (i, &f) in self.free.iter().enumerate() {
                 full[f] = v[i];
@@ -479,9 +504,10 @@ impl<'a> NormalSystem<'a> {
                     axis_point: Some(Point3::from(self.c + omega.cross(&t) / w2)),
                     pitch: omega.dot(&t) / w2,
                     ratio,
+                    support,
                 }
             } else {
-                WeakMotion { direction: t.normalize(), axis_point: None, pitch: 0.0, ratio }
+                WeakMotion { direction: t.normalize(), axis_point: None, pitch: 0.0, ratio, support }
             });
         }
         out

@@ -15,7 +15,9 @@ pub mod fpfh;
 mod icp;
 mod orient;
 mod pairs;
+mod primitive;
 mod icp_pair;
+mod joint;
 mod multistart;
 mod pose_graph;
 mod stations;
@@ -27,6 +29,7 @@ pub use coarse::{coarse, coarse_samples, CoarseParams, DesignSamples, Hypothesis
 pub use icp::{icp, Dof, FaceResidual, IcpIteration, IcpParams, IcpResult, WeakMotion};
 pub use orient::orient_by_design;
 pub use pairs::pose_from_pairs;
+pub use primitive::{cylinder_poses, fit_cylinder, refine_cylinder, CylinderFit};
 pub use icp_pair::{icp_pair, PairIcpParams, PairIcpResult};
 pub use multistart::MultiStartParams;
 pub use pose_graph::{adjust_poses, PoseEdge, PoseGraphParams, PoseGraphResult};
