@@ -4,6 +4,7 @@ scan out of reach is an error that leaves the document unchanged."""
 import json
 
 import numpy as np
+import pytest
 
 import FreeCAD
 import Part
@@ -138,3 +139,38 @@ def test_register_to_design_failed_changes_nothing(doc, tmp_path):
     assert r["verdict"] == "failed", r["reason"]
     assert _same(s.Display.Placement, before, 0.0)
     assert doc.UndoCount == undo and "Registration" not in s.PropertiesList
+
+
+def test_pick_point_pairs_registers_the_scan_in_one_undo_step(doc, tmp_path):
+    from asbuilt_fc.taskpanels import pairs as pairs_panel
+
+    box, s, pts = _holed_box_scan(doc, tmp_path, np.random.default_rng(4))
+    before = s.Display.Placement
+    picker = pairs_panel.PairPicker(box, s)
+    # Where the document shows four box corners of the scan, and the same corners on the box;
+    # one pick 0.4 mm off.
+    pose = deviation.scan_pose(s)
+    src = np.asarray(asbuilt.read_cloud(s.SourceFile, units="mm")["points"]) + asbuilt.read_cloud(
+        s.SourceFile, units="mm")["shift"]
+    corners = np.array([[0, 0, 0], [60, 0, 0], [60, 40, 20], [0, 40, 20.0]])
+    for c in corners:
+        k = np.argmin(np.linalg.norm(pts - c, axis=1))  # the scan point nearest the corner
+        shown = pose[:3, :3] @ src[k] + pose[:3, 3]
+        assert picker.pick(box.Name, c) is None  # out of turn: a scan point comes first
+        assert picker.pick(s.Name, shown) == "scan"
+        assert picker.pick(box.Name, c + np.array([0.4, 0, 0]) * (c[0] == 60 and c[1] == 0)) == "design"
+    assert picker.pick("Elsewhere", (0, 0, 0)) is None
+    picker.undo_last()
+    assert len(picker.pairs()[0]) == 3
+    picker.pick(s.Name, pose[:3, :3] @ src[np.argmin(np.linalg.norm(pts - corners[3], axis=1))] + pose[:3, 3])
+    picker.pick(box.Name, corners[3])
+    r = picker.apply()
+    assert len(r["pair_residuals"]) == 4 and max(r["pair_residuals"]) > 0.1
+    moved = src @ deviation.scan_pose(s)[:3, :3].T + deviation.scan_pose(s)[:3, 3]
+    assert np.abs(moved - pts).max() < 0.01
+    assert json.loads(s.Registration)["converged"]
+    doc.undo()
+    assert _same(s.Display.Placement, before, 1e-12)
+    short = pairs_panel.PairPicker(box, s)
+    with pytest.raises(asbuilt.InvalidInputError, match="at least 3"):
+        short.apply()

@@ -115,5 +115,23 @@ class CommandRegisterDesign:
         return None
 
 
+class CommandPickPairs:
+    def GetResources(self):
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_Register"), "MenuText": "Pick point pairs",
+                "ToolTip": "Register the selected scan on the selected design from three or more "
+                           "point pairs picked in the 3D view, refined by ICP"}
+
+    def IsActive(self):
+        return CommandRegister.IsActive(self)
+
+    def Activated(self):
+        from asbuilt_fc.taskpanels import pairs
+
+        designs, scans = _selection()
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Control.showDialog(pairs.TaskPickPairs(pairs.PairPicker(designs[0], scans[0])))
+
+
 FreeCADGui.addCommand("AsBuilt_Register", CommandRegister())
+FreeCADGui.addCommand("AsBuilt_PickPairs", CommandPickPairs())
 FreeCADGui.addCommand("AsBuilt_RegisterDesign", CommandRegisterDesign())
