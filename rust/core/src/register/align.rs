@@ -14,7 +14,7 @@ use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
 
 use super::coarse::{coarse, design_diagonal, distinct, CoarseParams, DesignSamples, Hypothesis};
-use super::icp::{icp, IcpParams, IcpResult, WeakMotion};
+use super::icp::{evaluate_at, icp, IcpParams, IcpResult, WeakMotion};
 use super::primitive::{cylinder_poses, fit_cylinder, refine_cylinder, CylinderFit};
 use crate::deviation::DeviationModel;
 use crate::{Error, Progress, Result};
@@ -251,8 +251,11 @@ pub fn align(
     a.hypotheses = hypotheses.len();
     if let Some(c) = cylinder.and_then(|fit| axis_from_cylinder(model, points, &a, &fit, voxel)) {
         let tilt = (a.pose.rotation.inverse() * c.pose.rotation).angle().to_degrees();
+        let all = subsample(points, params.max_points);
+        let at = evaluate_at(model, &all, &c.pose, &params.icp);
         a.pose = c.pose;
-        a.score = score(model, &subsample(points, params.max_points), &c.pose, thr);
+        a.score = score(model, &all, &c.pose, thr);
+        (a.icp.pose, a.icp.rms, a.icp.overlap, a.icp.face_residuals) = (c.pose, at.rms, at.overlap, at.face_residuals);
         a.icp.weak = c.weak;
         a.reason = format!(
             "the scan is one cylinder: it does not fix {}: {}; its axis comes from a cylinder fit of the scan (radius {:.3} mm, the design's {:.3} mm; {tilt:.3}° from the rigid fit)",

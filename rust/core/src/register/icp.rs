@@ -365,11 +365,45 @@ pub fn icp(
             break;
         }
     }
-    // Final state.
-    let pairs = correspondences(model, points, &pose, params);
-    let (w, _) = weights(&pairs, params, &face_weight);
+    Ok(IcpResult {
+        converged,
+        iterations: log,
+        ..evaluate(model, points, &pose, &centroid, params, &face_weight, &free)
+    })
+}
+
+/// Residuals, overlap and weak motions of `points` at `pose` (no step), as [`icp`] reports
+/// them at its end.
+pub(crate) fn evaluate_at(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    pose: &Isometry3<f64>,
+    params: &IcpParams,
+) -> IcpResult {
+    let nf = model.design().faces.len();
+    let mut face_weight = vec![1.0; nf];
+    for &(f, w) in &params.face_weights {
+        if f < nf {
+            face_weight[f] = w;
+        }
+    }
+    let centroid = Point3::from(points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / points.len().max(1) as f64);
+    evaluate(model, points, pose, &centroid, params, &face_weight, &params.dof.free())
+}
+
+fn evaluate(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    pose: &Isometry3<f64>,
+    centroid: &Point3<f64>,
+    params: &IcpParams,
+    face_weight: &[f64],
+    free: &[usize],
+) -> IcpResult {
+    let pairs = correspondences(model, points, pose, params);
+    let (w, _) = weights(&pairs, params, face_weight);
     let inliers = w.iter().filter(|&&w| w > 0.0).count();
-    let mut per = vec![(0usize, 0.0f64, 0.0f64); nf];
+    let mut per = vec![(0usize, 0.0f64, 0.0f64); face_weight.len()];
     for (p, &w) in pairs.iter().zip(&w) {
         if let (Some(p), true) = (p, w > 0.0) {
             let e = &mut per[p.face];
@@ -379,22 +413,22 @@ pub fn icp(
         }
     }
     let c = (pose * centroid).coords;
-    let weak = NormalSystem::new(&pairs, &w, c, &free).weak(&pairs, &w, params);
+    let weak = NormalSystem::new(&pairs, &w, c, free).weak(&pairs, &w, params);
     let face_residuals = per
         .iter()
         .enumerate()
         .filter(|(_, e)| e.0 > 0)
         .map(|(face, &(n, s, s2))| FaceResidual { face, count: n, mean: s / n as f64, rms: (s2 / n as f64).sqrt() })
         .collect();
-    Ok(IcpResult {
-        pose,
+    IcpResult {
+        pose: *pose,
         rms: weighted_rms(&pairs, &w),
         overlap: inliers as f64 / points.len().max(1) as f64,
-        converged,
-        iterations: log,
+        converged: false,
+        iterations: Vec::new(),
         face_residuals,
         weak,
-    })
+    }
 }
 
 /// The linearised point-to-plane problem over the free parameters, rotations scaled by the
