@@ -93,7 +93,9 @@ fn three_stations_with_targets_join_within_half_sigma() {
     // Target residuals are reported for every target seen twice, and agree to < σ.
     assert!(r.targets.len() >= 6, "{:?}", r.targets);
     assert!(r.targets.iter().all(|t| t.seen_by >= 2 && t.residual < SIGMA), "{:?}", r.targets);
-    assert!(r.edges.iter().filter(|e| e.used && e.icp.is_some()).count() >= 2);
+    // Stations 120° apart round a closed channel: only 0 and 2 overlap (21 % of the sample
+    // within 3 σ); the other pairs are joined by their targets alone.
+    assert!(r.edges.iter().any(|e| e.used && e.icp.as_ref().is_some_and(|i| i.overlap > 0.15)), "{:?}", r.edges);
     assert!(r.edges.iter().all(|e| !e.used || e.residual_mm < 0.5 * SIGMA), "{:?}", r.edges);
 }
 

@@ -121,23 +121,26 @@ pub(crate) struct Best {
     k: usize,
     pub(crate) d2: Vec<f64>,
     pub(crate) id: Vec<u32>,
+    /// Candidates farther than this (dist2) are never taken (∞ unless bounded).
+    bound: f64,
 }
 
 impl Best {
     pub(crate) fn new(k: usize) -> Self {
-        Best { k, d2: Vec::with_capacity(k + 1), id: Vec::with_capacity(k + 1) }
+        Best { k, d2: Vec::with_capacity(k + 1), id: Vec::with_capacity(k + 1), bound: f64::INFINITY }
     }
 
     pub(crate) fn clear(&mut self, k: usize) {
         self.k = k;
         self.d2.clear();
         self.id.clear();
+        self.bound = f64::INFINITY;
     }
 
     #[inline]
     fn worst(&self) -> f64 {
         if self.d2.len() < self.k {
-            f64::INFINITY
+            self.bound
         } else {
             self.d2[self.k - 1]
         }
@@ -205,6 +208,18 @@ impl KdTree {
 
     /// The `k` nearest points to `q` into `best`, ascending by `(dist2, id)`; slot `skip` (a
     /// query's own slot, or `usize::MAX`) is left out.
+    /// As [`Self::nearest`], only points with `dist2 <= bound2`: a query far from the points
+    /// then prunes at once instead of visiting every cell its nearest-point ball crosses.
+    pub(crate) fn nearest_bounded(&self, q: &[f64; 3], k: usize, skip: usize, bound2: f64, best: &mut Best) {
+        best.clear(k);
+        best.bound = bound2;
+        if k == 0 || self.nodes.is_empty() {
+            return;
+        }
+        let mut off = [0.0; 3];
+        self.nearest_rec(0, q, 0.0, &mut off, skip, best);
+    }
+
     pub(crate) fn nearest(&self, q: &[f64; 3], k: usize, skip: usize, best: &mut Best) {
         best.clear(k);
         if k == 0 || self.nodes.is_empty() {

@@ -67,6 +67,15 @@ impl SpatialIndex {
         best.id.iter().copied().zip(best.d2.iter().copied()).collect()
     }
 
+    /// The nearest point to `q` within `radius` (inclusive) as `(index, dist2)`, ties by index;
+    /// `None` when there is none. Cheap for a query far from every point (ICP correspondences
+    /// from a poor start), where [`Self::nearest_n`] visits much of the tree.
+    pub fn nearest_within(&self, q: &Point3<f64>, radius: f64) -> Option<(u32, f64)> {
+        let mut best = Best::new(1);
+        self.tree.nearest_bounded(&[q.x, q.y, q.z], 1, usize::MAX, radius * radius, &mut best);
+        best.id.first().copied().zip(best.d2.first().copied())
+    }
+
     /// All points within `radius` (inclusive) of `q` as `(index, dist2)`, nearest first, ties by index.
     pub fn within(&self, q: &Point3<f64>, radius: f64) -> Vec<(u32, f64)> {
         let mut v = Vec::new();

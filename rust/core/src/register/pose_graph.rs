@@ -80,7 +80,7 @@ pub struct PoseGraphResult {
 }
 
 /// `exp(δ)`: rotation vector δ[0..3] (rad), translation δ[3..6] (mm); `p ↦ R p + t`.
-fn exp(d: &Vector6<f64>) -> Isometry3<f64> {
+pub(crate) fn exp(d: &Vector6<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(d[3], d[4], d[5]),
         UnitQuaternion::from_scaled_axis(Vector3::new(d[0], d[1], d[2])),

@@ -8,18 +8,24 @@
 //!    relative pose. A symmetric target layout gives several such poses; the one the points
 //!    overlap best at wins when it is clearly better, otherwise the pair is ambiguous;
 //! 3. the starting poses: the given ones (E57/PTX station poses, see [`join_cloud`]), or a
-//!    spanning tree of target poses from station 0. A station that shares fewer than 3 targets
-//!    with the others and has no given pose cannot be placed: a channel is (nearly) two-fold
-//!    symmetric, so geometry alone may join it turned by 180°; the result says so (failed);
+//!    spanning tree of target poses from station 0, then, when `coarse` is set, multi-start ICP
+//!    for the stations still without one ([`MultiStartParams`]). A station that shares fewer
+//!    than 3 targets with the others and has no given pose is otherwise not placed: a channel
+//!    is (nearly) two-fold symmetric, so geometry alone may join it turned by 180°; the result
+//!    says so (failed);
 //! 4. pairwise point-to-plane ICP ([`super::icp_pair`]) of every pair that overlaps at the start;
 //! 5. the pose graph ([`super::adjust_poses`]) over the ICP and target edges, station 0 pinned at its
 //!    starting pose; an edge that disagrees with the adjusted poses by more than
 //!    `max_edge_residual` is dropped (worst first) as long as the rest still joins every
-//!    station, else the join fails.
+//!    station, else the join fails;
+//! 6. the joint refinement of all poses on all the kept overlaps at once, the target edges as
+//!    priors (`joint_iterations`, see the `joint` module).
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::icp_pair::{icp_clouds, overlap_at, IcpCloud, PairIcpParams};
+use super::multistart::{start_pair, MultiStartParams, PairStart};
+use super::joint::refine_jointly;
 use super::pose_graph::{adjust_poses, PoseEdge, PoseGraphParams};
 use super::targets::{detect_spheres_with_normals, match_targets, Sphere, SphereParams};
 use super::pose_from_pairs;
@@ -41,6 +47,10 @@ fn row_major_all<S: serde::Serializer>(poses: &[Isometry3<f64>], s: S) -> std::r
 pub struct JoinParams {
     /// Sphere targets (their known radius and detection settings); `None` uses none. Default `None`.
     pub targets: Option<SphereParams>,
+    /// Geometry-only start for the stations that neither targets nor given poses place
+    /// (multi-start ICP, see [`MultiStartParams`]); `None` leaves them unplaced, and the join
+    /// fails. Only for distinctive shapes: a symmetric one is reported ambiguous. Default `None`.
+    pub coarse: Option<MultiStartParams>,
     /// Two target distances agree when they differ by at most this (mm). Default 1.
     pub target_tolerance: f64,
     /// Neighbours of the PCA normals. Default 16.
@@ -54,6 +64,9 @@ pub struct JoinParams {
     pub min_overlap: f64,
     /// Global adjustment.
     pub graph: PoseGraphParams,
+    /// Iterations of the joint (multi-view) refinement after the pose graph; 0 skips it.
+    /// Default 20.
+    pub joint_iterations: usize,
     /// An edge whose measurement moves its overlap centre farther than this (mm) from where
     /// the adjusted poses put it is inconsistent. Default 1.
     pub max_edge_residual: f64,
@@ -63,12 +76,14 @@ impl Default for JoinParams {
     fn default() -> Self {
         JoinParams {
             targets: None,
+            coarse: None,
             target_tolerance: 1.0,
             normal_k: 16,
             max_points: 60_000,
             icp: PairIcpParams::default(),
             min_overlap: 0.1,
             graph: PoseGraphParams::default(),
+            joint_iterations: 20,
             max_edge_residual: 1.0,
         }
     }
@@ -82,6 +97,9 @@ impl JoinParams {
     pub fn validate(&self) -> Result<()> {
         if let Some(t) = &self.targets {
             t.validate()?;
+        }
+        if let Some(c) = &self.coarse {
+            c.validate()?;
         }
         let pos = |name: &'static str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -116,6 +134,8 @@ pub enum Start {
     Pinned,
     /// Chained from shared targets.
     Targets,
+    /// From the geometry alone (multi-start ICP).
+    Coarse,
     /// Not placed.
     None,
 }
@@ -217,6 +237,8 @@ pub struct JoinResult {
     pub targets: Vec<TargetResidual>,
     /// Gauss–Newton iterations of the adjustment.
     pub graph_iterations: usize,
+    /// Iterations of the joint refinement.
+    pub joint_iterations: usize,
     /// Success, or failed with the reason.
     pub verdict: JoinVerdict,
 }
@@ -266,7 +288,7 @@ fn target_information(ci: &[Point3<f64>], sigma: &[f64]) -> Matrix6<f64> {
 }
 
 fn failed(reason: String, poses: Vec<Isometry3<f64>>, stations: Vec<StationReport>, edges: Vec<EdgeReport>) -> JoinResult {
-    JoinResult { poses, stations, edges, targets: Vec::new(), graph_iterations: 0, verdict: JoinVerdict::Failed { reason } }
+    JoinResult { poses, stations, edges, targets: Vec::new(), graph_iterations: 0, joint_iterations: 0, verdict: JoinVerdict::Failed { reason } }
 }
 
 /// Joins `stations` (each one's points in its own frame) into the frame of station 0; see the
@@ -320,7 +342,7 @@ pub fn join_stations(
     };
     if n == 1 {
         reports[0].start = if initial.is_some() { Start::Given } else { Start::Pinned };
-        return Ok(JoinResult { poses, stations: reports, edges: Vec::new(), targets: Vec::new(), graph_iterations: 0, verdict: JoinVerdict::Success });
+        return Ok(JoinResult { poses, stations: reports, edges: Vec::new(), targets: Vec::new(), graph_iterations: 0, joint_iterations: 0, verdict: JoinVerdict::Success });
     }
 
     // Target measurements of every pair (j's frame → i's frame).
@@ -402,7 +424,22 @@ pub fn join_stations(
         residual_mm: f64::NAN,
         residual_deg: f64::NAN,
     };
+    let mut notes: Vec<String> = Vec::new();
+    if let Some(cp) = &params.coarse {
+        place_by_geometry(&clouds, &mut poses, &mut reports, cp, params, &mut notes, progress)?;
+    }
     let unplaced: Vec<usize> = (0..n).filter(|&k| reports[k].start == Start::None).collect();
+    if !unplaced.is_empty() && params.coarse.is_some() {
+        return Ok(failed(
+            format!(
+                "stations {unplaced:?} could not be placed: no target or given pose places them, and the geometry does not either{}",
+                if notes.is_empty() { String::new() } else { format!(" ({})", notes.join("; ")) }
+            ),
+            poses,
+            reports,
+            edges_of_targets(n, &tedges),
+        ));
+    }
     if !unplaced.is_empty() {
         for i in 0..n {
             for j in i + 1..n {
@@ -421,7 +458,7 @@ pub fn join_stations(
             )
         };
         return Ok(failed(
-            format!("targets missing: {why}. Without targets or station poses a (nearly) symmetric scene such as a channel cannot be joined reliably: place at least 3 sphere targets seen by each pair of neighbouring stations, or give the stations' poses"),
+            format!("targets missing: {why}. Without targets or station poses a (nearly) symmetric scene such as a channel cannot be joined reliably: place at least 3 sphere targets seen by each pair of neighbouring stations, give the stations' poses, or (for a distinctive shape only) enable the geometry-only start `coarse`"),
             poses,
             reports,
             edges,
@@ -429,7 +466,7 @@ pub fn join_stations(
     }
 
     // Pairwise ICP of every overlapping pair (j onto i).
-    let mut gedges: Vec<(usize, PoseEdge, Point3<f64>)> = Vec::new();
+    let mut gedges: Vec<(usize, PoseEdge, Point3<f64>, bool)> = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
             progress.check()?;
@@ -442,7 +479,7 @@ pub fn join_stations(
                     Ok(r) => {
                         rep.icp = Some(EdgeIcp { rms: r.rms, overlap: r.overlap, pairs: r.pairs, converged: r.converged, iterations: r.iterations });
                         if r.overlap >= params.min_overlap {
-                            gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: r.pose, information: r.information }, r.centroid));
+                            gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: r.pose, information: r.information }, r.centroid, true));
                         } else {
                             rep.note = Some(format!("overlap {:.3} below min_overlap {}", r.overlap, params.min_overlap));
                         }
@@ -464,7 +501,7 @@ pub fn join_stations(
                     })
                     .collect();
                 let c = Point3::from(ci.iter().map(|c| c.coords).sum::<Vector3<f64>>() / ci.len() as f64);
-                gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: te.pose, information: target_information(&ci, &sigma) }, c));
+                gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: te.pose, information: target_information(&ci, &sigma) }, c, false));
             }
             if rep.icp.is_some() || te.is_some() || !rep.target_residuals.is_empty() {
                 edges.push(rep);
@@ -475,7 +512,7 @@ pub fn join_stations(
     // Global adjustment; inconsistent edges dropped, worst first, while every station stays joined.
     let mut graph_iterations = 0;
     loop {
-        let comp = connected(n, gedges.iter().map(|(_, e, _)| (e.from, e.to)));
+        let comp = connected(n, gedges.iter().map(|(_, e, _, _)| (e.from, e.to)));
         if comp.iter().any(|&c| c != comp[0]) {
             let alone: Vec<usize> = (0..n).filter(|&k| comp[k] != comp[0]).collect();
             return Ok(failed(
@@ -486,21 +523,15 @@ pub fn join_stations(
             ));
         }
         let pinned = poses[0];
-        let pg = adjust_poses(&poses, &gedges.iter().map(|(_, e, _)| e.clone()).collect::<Vec<_>>(), 0, &params.graph)?;
+        let pg = adjust_poses(&poses, &gedges.iter().map(|(_, e, _, _)| e.clone()).collect::<Vec<_>>(), 0, &params.graph)?;
         graph_iterations += pg.iterations;
         // Residual of each edge: the overlap centre moved by the measurement vs the result.
-        let res: Vec<(f64, f64)> = gedges
-            .iter()
-            .map(|(_, e, c)| {
-                let m = pg.poses[e.from].inverse() * pg.poses[e.to] * e.measured.inverse();
-                ((m * c - c).norm(), m.rotation.angle().to_degrees())
-            })
-            .collect();
+        let res = edge_residuals(&gedges, &pg.poses);
         let worst = (0..gedges.len()).max_by(|&a, &b| res[a].0.total_cmp(&res[b].0));
         if let Some(w) = worst.filter(|&w| res[w].0 > params.max_edge_residual) {
-            let rest = connected(n, gedges.iter().enumerate().filter(|&(k, _)| k != w).map(|(_, (_, e, _))| (e.from, e.to)));
+            let rest = connected(n, gedges.iter().enumerate().filter(|&(k, _)| k != w).map(|(_, (_, e, _, _))| (e.from, e.to)));
             if rest.iter().all(|&c| c == rest[0]) {
-                let (k, _, _) = gedges.remove(w);
+                let (k, _, _, _) = gedges.remove(w);
                 edges[k].note = Some(format!("dropped: {:.3} mm from the adjusted poses", res[w].0));
                 continue;
             }
@@ -515,17 +546,22 @@ pub fn join_stations(
                 edges,
             ));
         }
-        for (k, (ei, _, _)) in gedges.iter().enumerate() {
-            let e = &mut edges[*ei];
-            e.used = true;
-            // The ICP measurement speaks for the pair when there is one (pushed first).
-            if e.residual_mm.is_nan() || e.icp.is_none() {
-                e.residual_mm = res[k].0;
-                e.residual_deg = res[k].1;
-            }
-        }
         poses = pinned_first(pg.poses, pinned);
         break;
+    }
+    // Multi-view refinement on the data itself, the target measurements as priors.
+    let icp_pairs: Vec<(usize, usize)> = gedges.iter().filter(|g| g.3).map(|g| (g.1.from, g.1.to)).collect();
+    let priors: Vec<PoseEdge> = gedges.iter().filter(|g| !g.3).map(|g| g.1.clone()).collect();
+    let joint_iterations = refine_jointly(&clouds, &mut poses, &icp_pairs, &priors, 0, &params.icp, params.joint_iterations, progress)?;
+    let res = edge_residuals(&gedges, &poses);
+    for (k, (ei, _, _, is_icp)) in gedges.iter().enumerate() {
+        let e = &mut edges[*ei];
+        e.used = true;
+        // The ICP measurement speaks for the pair when there is one.
+        if *is_icp || e.icp.is_none() {
+            e.residual_mm = res[k].0;
+            e.residual_deg = res[k].1;
+        }
     }
 
     // Target residuals: tracks of matched spheres, each view against the track's mean.
@@ -559,7 +595,106 @@ pub fn join_stations(
             targets.push(TargetResidual { station, sphere, track, seen_by: views.len(), residual: (c - mean).norm() });
         }
     }
-    Ok(JoinResult { poses, stations: reports, edges, targets, graph_iterations, verdict: JoinVerdict::Success })
+    Ok(JoinResult { poses, stations: reports, edges, targets, graph_iterations, joint_iterations, verdict: JoinVerdict::Success })
+}
+
+fn edges_of_targets(n: usize, tedges: &[Vec<Option<TargetEdge>>]) -> Vec<EdgeReport> {
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            if let Some(te) = &tedges[i][j] {
+                out.push(EdgeReport {
+                    from: i,
+                    to: j,
+                    target_residuals: te.residuals.clone(),
+                    ambiguous: te.ambiguous,
+                    start_overlap: 0.0,
+                    icp: None,
+                    note: None,
+                    used: false,
+                    residual_mm: f64::NAN,
+                    residual_deg: f64::NAN,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Places the stations still without a start by multi-start ICP against placed ones, one at a
+/// time: the first pair that overlaps by `accept_overlap`, else the best pair found.
+fn place_by_geometry(
+    clouds: &[IcpCloud],
+    poses: &mut [Isometry3<f64>],
+    reports: &mut [StationReport],
+    cp: &MultiStartParams,
+    params: &JoinParams,
+    notes: &mut Vec<String>,
+    progress: &Progress,
+) -> Result<()> {
+    let n = clouds.len();
+    let coarse: Vec<IcpCloud> = clouds
+        .iter()
+        .map(|c| {
+            let stride = c.points.len().div_ceil(cp.coarse_points).max(1);
+            let pts: Vec<Point3<f64>> = c.points.iter().step_by(stride).copied().collect();
+            IcpCloud::new(pts, params.normal_k, cp.points, progress)
+        })
+        .collect::<Result<_>>()?;
+    let mut order: Vec<usize> = (0..n).filter(|&k| reports[k].start != Start::None).collect();
+    let mut tried = vec![vec![false; n]; n];
+    // Pairs found but not yet used: (j, i, j → i, overlap).
+    let mut found: Vec<(usize, usize, Isometry3<f64>, f64)> = Vec::new();
+    loop {
+        let unplaced: Vec<usize> = (0..n).filter(|&k| reports[k].start == Start::None).collect();
+        if unplaced.is_empty() || order.is_empty() {
+            return Ok(());
+        }
+        let mut accepted = None;
+        'search: for &j in &unplaced {
+            for &i in &order {
+                if tried[i][j] {
+                    continue;
+                }
+                tried[i][j] = true;
+                let raw = poses[i].inverse() * poses[j];
+                match start_pair(&coarse[j], &coarse[i], &clouds[j], &clouds[i], &raw, cp, &params.icp, params.min_overlap, progress)? {
+                    PairStart::Found { pose, overlap } => {
+                        found.push((j, i, pose, overlap));
+                        if overlap >= cp.accept_overlap {
+                            accepted = Some(found.len() - 1);
+                            break 'search;
+                        }
+                    }
+                    PairStart::Ambiguous { overlaps } => notes.push(format!(
+                        "stations {i} and {j}: two distinct poses overlap {:.3} and {:.3}, the shape is ambiguous",
+                        overlaps.0, overlaps.1
+                    )),
+                    PairStart::None => {}
+                }
+            }
+        }
+        let pick = accepted.or_else(|| {
+            (0..found.len()).filter(|&k| reports[found[k].0].start == Start::None).max_by(|&a, &b| found[a].3.total_cmp(&found[b].3))
+        });
+        let Some(k) = pick else { return Ok(()) };
+        let (j, i, pose, _) = found[k];
+        poses[j] = poses[i] * pose;
+        reports[j].start = Start::Coarse;
+        order.push(j);
+    }
+}
+
+/// Per graph edge: displacement (mm) of its overlap centre between the measurement and
+/// `poses`, and their rotation difference (degrees).
+fn edge_residuals(gedges: &[(usize, PoseEdge, Point3<f64>, bool)], poses: &[Isometry3<f64>]) -> Vec<(f64, f64)> {
+    gedges
+        .iter()
+        .map(|(_, e, c, _)| {
+            let m = poses[e.from].inverse() * poses[e.to] * e.measured.inverse();
+            ((m * c - c).norm(), m.rotation.angle().to_degrees())
+        })
+        .collect()
 }
 
 /// Station 0 is pinned: its pose is exactly the starting one.
