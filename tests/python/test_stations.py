@@ -75,3 +75,29 @@ def test_without_targets_the_join_fails(inlet):
         asbuilt.join_stations(stations, target_radius=RADIUS, params={"min_overlap": 0})
     with pytest.raises(asbuilt.InvalidInputError, match="stations\\[1\\]"):
         asbuilt.join_stations([stations[0], np.zeros((4, 2))], target_radius=RADIUS)
+
+
+def test_two_bunny_views_join_from_their_geometry():
+    """Two Stanford bunny views 34° apart (metres, read as mm), no targets and no poses: the
+    geometry-only start (coarse=True) and ICP recover bun.conf's relative pose to 0.2° / 0.5 mm
+    (largest point displacement); without it the join fails."""
+    from conftest import data_file
+
+    views = [asbuilt.read_cloud(str(data_file("stanford_bunny", f)), units="m", global_shift="off")["points"]
+             for f in ("bun000.ply", "bun045.ply")]
+    r = asbuilt.join_stations(views, coarse=True)
+    assert r["success"], r["verdict"]
+    assert [s["start"] for s in r["stations"]] == ["pinned", "coarse"]
+    # bun.conf: bun045 = R(q)ᵀ p + t with q = (0.00548449, -0.294635, -0.0038555, 0.955586) (x, y, z, w).
+    x, y, z, w = 0.00548449, -0.294635, -0.0038555, 0.955586
+    rq = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                   [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                   [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    truth = np.eye(4)
+    truth[:3, :3] = rq.T
+    truth[:3, 3] = [-52.0211, -0.383981, -10.9223]
+    est = r["poses"][1]
+    d = np.linalg.norm((views[1] @ est[:3, :3].T + est[:3, 3]) - (views[1] @ truth[:3, :3].T + truth[:3, 3]), axis=1)
+    angle = np.degrees(np.arccos(np.clip((np.trace(est[:3, :3].T @ truth[:3, :3]) - 1) / 2, -1, 1)))
+    assert angle < 0.2 and d.max() < 0.5, (angle, d.max())
+    assert not asbuilt.join_stations(views)["success"]

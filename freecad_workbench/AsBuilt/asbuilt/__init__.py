@@ -631,14 +631,16 @@ def _cloud_stations(cloud):
     return parts, ([np.eye(4)] * len(parts) if posed else None)
 
 
-def join_stations(stations, *, poses=None, target_radius=None, params=None, progress=None):
+def join_stations(stations, *, poses=None, target_radius=None, coarse=False, params=None, progress=None):
     """Joins the stations of one scan into the frame of station 0: sphere targets (when
     ``target_radius`` mm is given) matched by their mutual distances, pairwise point-to-plane ICP
     on the overlaps, and a pose-graph adjustment so that loops close.
 
     ``stations`` is a list of (N, 3) mm arrays (each in its own frame), or a :func:`read_cloud`
     dict with several stations (its scanner poses, if any, are the start). ``poses`` is an
-    optional list of starting (4, 4) station → joined-frame poses. ``params`` overrides the
+    optional list of starting (4, 4) station → joined-frame poses. ``coarse`` places the
+    stations that neither targets nor poses place from their geometry alone (multi-start ICP;
+    for distinctive shapes only, a symmetric one is reported ambiguous). ``params`` overrides the
     join settings (``JoinParams``: ``target_tolerance``, ``min_overlap``, ``max_edge_residual``,
     ``icp`` {...}, ``targets`` {...}, ...).
 
@@ -657,6 +659,8 @@ def join_stations(stations, *, poses=None, target_radius=None, params=None, prog
     p = dict(params or {})
     if target_radius is not None:
         p["targets"] = _sphere_params(target_radius, p.get("targets"))
+    if coarse and p.get("coarse") is None:
+        p["coarse"] = {}
     init = None
     if poses is not None:
         init = []

@@ -5,7 +5,8 @@
 //! several), in input order. The start: when all stations come from one file whose stations
 //! carry scanner poses (E57/PTX; the reader has already moved the points by them), the stations
 //! start where they are; otherwise (separate files) there is no start and the sphere targets
-//! (`--target-radius`) must give one, or the join fails and says why. The joined cloud keeps
+//! (`--target-radius`) or, with `--coarse`, the geometry must give one, or the join fails and
+//! says why. The joined cloud keeps
 //! every input point, in input order, moved by its station's pose into station 0's frame
 //! (station 0 stays where it is); it is written only when the join succeeded. A JSON summary
 //! (per-station 4x4 poses, target residuals, per-pair ICP figures, verdict) goes to stdout and,
@@ -34,6 +35,10 @@ pub struct JoinArgs {
     /// Known radius of the sphere targets (mm); without it no targets are used.
     #[arg(long)]
     pub target_radius: Option<f64>,
+    /// Place the stations that neither targets nor poses place from their geometry alone
+    /// (multi-start ICP). Only for distinctive shapes; a symmetric one is reported ambiguous.
+    #[arg(long)]
+    pub coarse: bool,
     /// JoinParams as JSON, inline or a path to a .json file (e.g. '{"min_overlap":0.05}').
     #[arg(long)]
     pub params: Option<String>,
@@ -85,6 +90,9 @@ pub fn run(args: &JoinArgs) -> super::CmdResult {
     if let Some(r) = args.target_radius {
         let base = params.targets.take().unwrap_or_default();
         params.targets = Some(SphereParams { radius: r, ..base });
+    }
+    if args.coarse && params.coarse.is_none() {
+        params.coarse = Some(Default::default());
     }
     params.validate()?;
     for input in &args.inputs {
