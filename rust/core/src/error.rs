@@ -76,6 +76,14 @@ impl Error {
     pub fn param(name: &'static str, value: impl std::fmt::Display, expected: impl Into<String>) -> Self {
         Error::InvalidParam { name, value: value.to_string(), expected: expected.into() }
     }
+    /// `Ok` for a finite `v > 0`, else [`Error::InvalidParam`] naming `name`.
+    pub(crate) fn positive(name: &'static str, v: f64) -> Result<(), Self> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(Error::param(name, v, "a finite number > 0"))
+        }
+    }
     /// Shorthand for [`Error::InvalidInput`].
     pub fn input(what: impl Into<String>, msg: impl Into<String>) -> Self {
         Error::InvalidInput { what: what.into(), msg: msg.into() }

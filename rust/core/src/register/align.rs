@@ -74,9 +74,7 @@ impl AlignParams {
         if self.max_points < 16 {
             return Err(Error::param("max_points", self.max_points, ">= 16"));
         }
-        if !(self.score_distance.is_finite() && self.score_distance > 0.0) {
-            return Err(Error::param("score_distance", self.score_distance, "a finite number > 0"));
-        }
+        Error::positive("score_distance", self.score_distance)?;
         if !(0.0..=1.0).contains(&self.min_score) {
             return Err(Error::param("min_score", self.min_score, "a share in [0, 1]"));
         }

@@ -83,13 +83,7 @@ impl CoarseParams {
     /// # Errors
     /// [`Error::InvalidParam`] naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        let pos = |name: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, v, "a finite number > 0"))
-            }
-        };
+        let pos = Error::positive;
         if !(self.voxel.is_finite() && self.voxel >= 0.0) {
             return Err(Error::param("voxel", self.voxel, "a finite edge >= 0 mm (0 = automatic)"));
         }

@@ -102,13 +102,7 @@ impl Default for IcpParams {
 
 impl IcpParams {
     fn validate(&self, faces: usize) -> Result<()> {
-        let pos = |name: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, v, "a finite number > 0"))
-            }
-        };
+        let pos = Error::positive;
         if self.max_iterations == 0 {
             return Err(Error::param("max_iterations", 0, ">= 1"));
         }
