@@ -17,6 +17,7 @@ mod orient;
 mod pairs;
 mod primitive;
 mod icp_pair;
+mod join_result;
 mod joint;
 mod multistart;
 mod pose_graph;

@@ -14,6 +14,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::icp_pair::{icp_sample, IcpCloud, PairIcpParams};
+use super::join_result::{Start, StationReport};
+use super::JoinParams;
 use crate::{Error, Progress, Result};
 
 /// Parameters of the geometry-only start ([`super::JoinParams::coarse`]).
@@ -198,6 +200,70 @@ pub(crate) fn start_pair(
         [best, ..] if best.1 < min_overlap => Ok(PairStart::None),
         [best, second, ..] if second.1 >= params.ambiguity_ratio * best.1 => Ok(PairStart::Ambiguous { overlaps: (best.1, second.1) }),
         [best, ..] => Ok(PairStart::Found { pose: best.0, overlap: best.1 }),
+    }
+}
+
+/// Places the stations still without a start by multi-start ICP against placed ones, one at a
+/// time: the first pair that overlaps by `accept_overlap`, else the best pair found.
+pub(crate) fn place_by_geometry(
+    clouds: &[IcpCloud],
+    poses: &mut [Isometry3<f64>],
+    reports: &mut [StationReport],
+    cp: &MultiStartParams,
+    params: &JoinParams,
+    notes: &mut Vec<String>,
+    progress: &Progress,
+) -> Result<()> {
+    let n = clouds.len();
+    let coarse: Vec<IcpCloud> = clouds
+        .iter()
+        .map(|c| {
+            let stride = c.points.len().div_ceil(cp.coarse_points).max(1);
+            let pts: Vec<Point3<f64>> = c.points.iter().step_by(stride).copied().collect();
+            IcpCloud::new(pts, params.normal_k, cp.points, progress)
+        })
+        .collect::<Result<_>>()?;
+    let mut order: Vec<usize> = (0..n).filter(|&k| reports[k].start != Start::None).collect();
+    let mut tried = vec![vec![false; n]; n];
+    // Pairs found but not yet used: (j, i, j → i, overlap).
+    let mut found: Vec<(usize, usize, Isometry3<f64>, f64)> = Vec::new();
+    loop {
+        let unplaced: Vec<usize> = (0..n).filter(|&k| reports[k].start == Start::None).collect();
+        if unplaced.is_empty() || order.is_empty() {
+            return Ok(());
+        }
+        let mut accepted = None;
+        'search: for &j in &unplaced {
+            for &i in &order {
+                if tried[i][j] {
+                    continue;
+                }
+                tried[i][j] = true;
+                let raw = poses[i].inverse() * poses[j];
+                match start_pair(&coarse[j], &coarse[i], &clouds[j], &clouds[i], &raw, cp, &params.icp, params.min_overlap, progress)? {
+                    PairStart::Found { pose, overlap } => {
+                        found.push((j, i, pose, overlap));
+                        if overlap >= cp.accept_overlap {
+                            accepted = Some(found.len() - 1);
+                            break 'search;
+                        }
+                    }
+                    PairStart::Ambiguous { overlaps } => notes.push(format!(
+                        "stations {i} and {j}: two distinct poses overlap {:.3} and {:.3}, the shape is ambiguous",
+                        overlaps.0, overlaps.1
+                    )),
+                    PairStart::None => {}
+                }
+            }
+        }
+        let pick = accepted.or_else(|| {
+            (0..found.len()).filter(|&k| reports[found[k].0].start == Start::None).max_by(|&a, &b| found[a].3.total_cmp(&found[b].3))
+        });
+        let Some(k) = pick else { return Ok(()) };
+        let (j, i, pose, _) = found[k];
+        poses[j] = poses[i] * pose;
+        reports[j].start = Start::Coarse;
+        order.push(j);
     }
 }
 

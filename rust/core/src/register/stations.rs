@@ -24,10 +24,11 @@ use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::icp_pair::{icp_clouds, overlap_at, IcpCloud, PairIcpParams};
-use super::multistart::{start_pair, MultiStartParams, PairStart};
+use super::multistart::{place_by_geometry, MultiStartParams};
+pub use super::join_result::{EdgeIcp, EdgeReport, JoinResult, JoinVerdict, Start, StationReport, TargetResidual};
 use super::joint::refine_jointly;
 use super::pose_graph::{adjust_poses, PoseEdge, PoseGraphParams};
-use super::targets::{detect_spheres_with_normals, match_targets, Sphere, SphereParams};
+use super::targets::{detect_spheres_with_normals, match_targets, SphereParams};
 use super::pose_from_pairs;
 use crate::cloud::PointCloud;
 use crate::local::check_points;
@@ -37,9 +38,6 @@ pub(crate) fn row_major<S: serde::Serializer>(pose: &Isometry3<f64>, s: S) -> st
     crate::transform::to_row_major(pose).serialize(s)
 }
 
-fn row_major_all<S: serde::Serializer>(poses: &[Isometry3<f64>], s: S) -> std::result::Result<S::Ok, S::Error> {
-    poses.iter().map(crate::transform::to_row_major).collect::<Vec<_>>().serialize(s)
-}
 
 /// Parameters of [`join_stations`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -121,132 +119,6 @@ impl JoinParams {
         }
         self.icp.validate()?;
         self.graph.validate()
-    }
-}
-
-/// Where a station's starting pose came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Start {
-    /// Given by the caller (e.g. the E57/PTX station pose).
-    Given,
-    /// The pinned station without a given pose: the identity.
-    Pinned,
-    /// Chained from shared targets.
-    Targets,
-    /// From the geometry alone (multi-start ICP).
-    Coarse,
-    /// Not placed.
-    None,
-}
-
-/// One station of a [`JoinResult`].
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct StationReport {
-    /// Points of the station.
-    pub points: usize,
-    /// Points used (the even-stride sample).
-    pub used_points: usize,
-    /// Sphere targets found, in the station's frame.
-    pub spheres: Vec<Sphere>,
-    /// Where its starting pose came from.
-    pub start: Start,
-}
-
-/// One pair of stations of a [`JoinResult`].
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct EdgeReport {
-    /// Station i (the target of the ICP).
-    pub from: usize,
-    /// Station j (moved onto i).
-    pub to: usize,
-    /// Targets the two share (matched by distances), with their Kabsch residuals (mm).
-    pub target_residuals: Vec<f64>,
-    /// The shared-target match was ambiguous (a symmetric layout) and the points did not decide.
-    pub ambiguous: bool,
-    /// Overlap share at the starting poses.
-    pub start_overlap: f64,
-    /// ICP: weighted RMS (mm), overlap share, pairs, converged; `None` when not run or failed.
-    pub icp: Option<EdgeIcp>,
-    /// Why ICP was not run or failed.
-    pub note: Option<String>,
-    /// Used in the final adjustment.
-    pub used: bool,
-    /// After adjustment: displacement (mm) of the overlap centre between this edge's
-    /// measurement and the adjusted poses (the ICP one when there is one).
-    pub residual_mm: f64,
-    /// ... and their rotation difference (degrees).
-    pub residual_deg: f64,
-}
-
-/// ICP figures of an [`EdgeReport`].
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct EdgeIcp {
-    /// Weighted RMS of the point-to-plane distances (mm).
-    pub rms: f64,
-    /// Share of the source sample with a non-zero weight.
-    pub overlap: f64,
-    /// Pairs with a non-zero weight.
-    pub pairs: usize,
-    /// Converged before the iteration limit.
-    pub converged: bool,
-    /// Iterations done.
-    pub iterations: usize,
-}
-
-/// A target seen by a station: how far its centre lies, with the adjusted poses, from the mean
-/// of every station's view of the same target.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct TargetResidual {
-    /// Station.
-    pub station: usize,
-    /// Index in that station's `spheres`.
-    pub sphere: usize,
-    /// The physical target (one id per group of matched spheres).
-    pub track: usize,
-    /// Stations that saw it.
-    pub seen_by: usize,
-    /// Distance (mm) from the mean position over those stations, joined frame.
-    pub residual: f64,
-}
-
-/// The verdict of [`join_stations`].
-#[derive(Clone, Debug, PartialEq, Serialize)]
-#[serde(tag = "status", rename_all = "snake_case")]
-pub enum JoinVerdict {
-    /// Every station is joined and every used measurement agrees with the result.
-    Success,
-    /// The stations could not be joined; `reason` says why (poses are then not to be used).
-    Failed {
-        /// What is missing or inconsistent.
-        reason: String,
-    },
-}
-
-/// Result of [`join_stations`].
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct JoinResult {
-    /// Per station: its frame → the joined frame (station 0's starting frame), row-major 4x4 in JSON.
-    #[serde(serialize_with = "row_major_all")]
-    pub poses: Vec<Isometry3<f64>>,
-    /// Per station.
-    pub stations: Vec<StationReport>,
-    /// Per pair of stations that share targets or overlap.
-    pub edges: Vec<EdgeReport>,
-    /// Per target seen by two or more stations.
-    pub targets: Vec<TargetResidual>,
-    /// Gauss–Newton iterations of the adjustment.
-    pub graph_iterations: usize,
-    /// Iterations of the joint refinement.
-    pub joint_iterations: usize,
-    /// Success, or failed with the reason.
-    pub verdict: JoinVerdict,
-}
-
-impl JoinResult {
-    /// True for [`JoinVerdict::Success`].
-    pub fn is_success(&self) -> bool {
-        self.verdict == JoinVerdict::Success
     }
 }
 
@@ -619,70 +491,6 @@ fn edges_of_targets(n: usize, tedges: &[Vec<Option<TargetEdge>>]) -> Vec<EdgeRep
         }
     }
     out
-}
-
-/// Places the stations still without a start by multi-start ICP against placed ones, one at a
-/// time: the first pair that overlaps by `accept_overlap`, else the best pair found.
-fn place_by_geometry(
-    clouds: &[IcpCloud],
-    poses: &mut [Isometry3<f64>],
-    reports: &mut [StationReport],
-    cp: &MultiStartParams,
-    params: &JoinParams,
-    notes: &mut Vec<String>,
-    progress: &Progress,
-) -> Result<()> {
-    let n = clouds.len();
-    let coarse: Vec<IcpCloud> = clouds
-        .iter()
-        .map(|c| {
-            let stride = c.points.len().div_ceil(cp.coarse_points).max(1);
-            let pts: Vec<Point3<f64>> = c.points.iter().step_by(stride).copied().collect();
-            IcpCloud::new(pts, params.normal_k, cp.points, progress)
-        })
-        .collect::<Result<_>>()?;
-    let mut order: Vec<usize> = (0..n).filter(|&k| reports[k].start != Start::None).collect();
-    let mut tried = vec![vec![false; n]; n];
-    // Pairs found but not yet used: (j, i, j → i, overlap).
-    let mut found: Vec<(usize, usize, Isometry3<f64>, f64)> = Vec::new();
-    loop {
-        let unplaced: Vec<usize> = (0..n).filter(|&k| reports[k].start == Start::None).collect();
-        if unplaced.is_empty() || order.is_empty() {
-            return Ok(());
-        }
-        let mut accepted = None;
-        'search: for &j in &unplaced {
-            for &i in &order {
-                if tried[i][j] {
-                    continue;
-                }
-                tried[i][j] = true;
-                let raw = poses[i].inverse() * poses[j];
-                match start_pair(&coarse[j], &coarse[i], &clouds[j], &clouds[i], &raw, cp, &params.icp, params.min_overlap, progress)? {
-                    PairStart::Found { pose, overlap } => {
-                        found.push((j, i, pose, overlap));
-                        if overlap >= cp.accept_overlap {
-                            accepted = Some(found.len() - 1);
-                            break 'search;
-                        }
-                    }
-                    PairStart::Ambiguous { overlaps } => notes.push(format!(
-                        "stations {i} and {j}: two distinct poses overlap {:.3} and {:.3}, the shape is ambiguous",
-                        overlaps.0, overlaps.1
-                    )),
-                    PairStart::None => {}
-                }
-            }
-        }
-        let pick = accepted.or_else(|| {
-            (0..found.len()).filter(|&k| reports[found[k].0].start == Start::None).max_by(|&a, &b| found[a].3.total_cmp(&found[b].3))
-        });
-        let Some(k) = pick else { return Ok(()) };
-        let (j, i, pose, _) = found[k];
-        poses[j] = poses[i] * pose;
-        reports[j].start = Start::Coarse;
-        order.push(j);
-    }
 }
 
 /// Per graph edge: displacement (mm) of its overlap centre between the measurement and
