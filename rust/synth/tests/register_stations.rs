@@ -118,3 +118,41 @@ fn without_targets_the_join_fails_and_says_so() {
     assert!(e.to_string().contains("1 initial poses for 3 stations"), "{e}");
 }
 
+
+#[test]
+fn a_cloud_with_station_poses_starts_from_them() {
+    use asbuilt_core::cloud::{PointCloud, Station};
+    use asbuilt_core::register::join_cloud;
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    let c = case(true);
+    // As an E57 reader gives it: every station moved into one frame by a scanner pose that is
+    // a little off (0.2° and 0.4 mm, as a survey would be), the pose kept on the station.
+    let mut cloud = PointCloud::new(Vec::new());
+    cloud.stations.clear();
+    let mut given = Vec::new();
+    for (k, st) in c.scan.stations.iter().enumerate() {
+        let off = Isometry3::from_parts(
+            Translation3::new(0.4, -0.2 * k as f64, 0.1),
+            UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(1.0, k as f64, 2.0)), 0.2f64.to_radians()),
+        );
+        let pose = if k == 0 { st.pose } else { off * st.pose };
+        let start = cloud.points.len();
+        cloud.points.extend(st.points.iter().map(|p| pose * p));
+        cloud.stations.push(Station { name: st.name.clone(), pose, range: start..cloud.points.len() });
+        given.push(pose);
+    }
+    let r = join_cloud(&cloud, &params(), &Progress::new()).unwrap();
+    assert_eq!(r.verdict, JoinVerdict::Success);
+    assert!(r.stations.iter().all(|s| s.start == Start::Given));
+    // The result maps cloud-frame points: station k's scanner points go by `r.poses[k] * given[k]`.
+    let est: Vec<Isometry3<f64>> = r.poses.iter().zip(&given).map(|(p, g)| p * g).collect();
+    assert!(r.poses[0] == Isometry3::identity());
+    for s in 1..3 {
+        let d = displacement(&c, &est, s);
+        assert!(d <= 0.5 * SIGMA, "station {s}: {d} mm");
+    }
+    // Without the targets the poses are the start, but station 1 overlaps no other station.
+    let r = join_cloud(&cloud, &JoinParams::default(), &Progress::new()).unwrap();
+    let JoinVerdict::Failed { reason } = &r.verdict else { panic!("{:?}", r.verdict) };
+    assert!(reason.contains("stations [1] neither overlap"), "{reason}");
+}
