@@ -182,6 +182,34 @@ pub struct DesignFace {
     pub mesh: Option<Tessellation>,
 }
 
+impl DesignFace {
+    /// Points on the exact surface spread uniformly by area over the face's tessellation
+    /// (`floor(area × density + U)` per triangle, uniform barycentric points mapped through the
+    /// triangle's (u, v) onto the NURBS), with their outward unit normals; seeded per face, so
+    /// the same on any thread count. Empty without a tessellation.
+    pub fn sample_by_area(&self, density: f64, seed: u64) -> Vec<(Point3<f64>, Vector3<f64>)> {
+        use rand::{Rng, SeedableRng};
+        let mut out = Vec::new();
+        let Some(m) = &self.mesh else { return out };
+        let mut rng =
+            rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ (self.id as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|i| i as usize);
+            let area = 0.5 * (m.vertices[b] - m.vertices[a]).cross(&(m.vertices[c] - m.vertices[a])).norm();
+            let count = (area * density + rng.random::<f64>()) as usize;
+            for _ in 0..count {
+                let (r1, r2): (f64, f64) = (rng.random::<f64>().sqrt(), rng.random());
+                let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
+                let uv = m.uv[a].coords * wa + m.uv[b].coords * wb + m.uv[c].coords * wc;
+                let Some(n) = self.surface.normal(uv.x, uv.y) else { continue };
+                let n = if self.reversed { -n.into_inner() } else { n.into_inner() };
+                out.push((self.surface.point(uv.x, uv.y), n));
+            }
+        }
+        out
+    }
+}
+
 /// A vertex with its tolerance.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct DesignVertex {

@@ -16,6 +16,7 @@ pub mod progress;
 pub mod register;
 pub mod report;
 pub mod section;
+pub mod segment;
 pub mod transform;
 pub mod cloud;
 pub mod clean;

@@ -180,23 +180,7 @@ impl DesignSamples {
             .par_iter()
             .map(|f| {
                 progress.check()?;
-                let mut out = Vec::new();
-                let Some(m) = &f.mesh else { return Ok(out) };
-                let mut rng =
-                    ChaCha8Rng::seed_from_u64(params.seed ^ (f.id as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                for t in &m.triangles {
-                    let [a, b, c] = t.map(|i| i as usize);
-                    let area = 0.5 * (m.vertices[b] - m.vertices[a]).cross(&(m.vertices[c] - m.vertices[a])).norm();
-                    let count = (area * density + rng.random::<f64>()) as usize;
-                    for _ in 0..count {
-                        let (r1, r2): (f64, f64) = (rng.random::<f64>().sqrt(), rng.random());
-                        let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
-                        let uv = m.uv[a].coords * wa + m.uv[b].coords * wb + m.uv[c].coords * wc;
-                        let Some(n) = f.surface.normal(uv.x, uv.y) else { continue };
-                        let n = if f.reversed { -n.into_inner() } else { n.into_inner() };
-                        out.push((f.surface.point(uv.x, uv.y), n));
-                    }
-                }
+                let out = f.sample_by_area(density, params.seed);
                 progress.advance(1);
                 Ok(out)
             })

@@ -1,0 +1,268 @@
+//! Segmentation of a registered scan by the design's faces (seed 001 §3.3.1, with the seeds
+//! chosen automatically).
+//!
+//! 1. **Seeds**: each point's closest point on the exact trimmed faces (the deviation engine):
+//!    a point within [`SegmentParams::max_distance`] whose foot lies inside a face (not on its
+//!    boundary) and, when normals are given, whose normal is within
+//!    [`SegmentParams::max_angle_deg`] of the face's, belongs to that face.
+//! 2. **Edge band**: points whose foot lies within [`SegmentParams::edge_band`] of a design edge
+//!    (seams excluded) are ambiguous between the faces meeting there and stay unassigned.
+//! 3. **Regions**: the assigned points of each face are grown into regions over the kNN graph
+//!    (neighbours assigned to the same face); regions of a face smaller than
+//!    [`SegmentParams::min_region`] points, such as a few points the deformation carried across
+//!    an edge, are unassigned.
+//! 4. **Coverage**: per face, the share of its area (samples spread by area on the exact
+//!    surface) with an assigned point of the face within 3 spacings; faces under
+//!    [`SegmentParams::min_points`] points are flagged.
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::deviation::{DeviationModel, Location};
+use crate::local::{median_spacing, NeighbourParams, Neighbourhoods, SpatialIndex};
+use crate::{Error, Progress, Result};
+
+/// Parameters of [`segment`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SegmentParams {
+    /// Points farther than this from the design are left out (mm). Default 1.
+    pub max_distance: f64,
+    /// Largest angle between a point's normal (either sign) and its face's (degrees). Default 30.
+    pub max_angle_deg: f64,
+    /// Half width of the ambiguous band around design edges (mm); 0 = 2 point spacings.
+    /// Default 0.
+    pub edge_band: f64,
+    /// Neighbours of the spacing estimate and of the region graph. Default 10.
+    pub k: usize,
+    /// Regions of a face with fewer points are dropped. Default 20.
+    pub min_region: usize,
+    /// Faces with fewer assigned points are flagged. Default 50.
+    pub min_points: usize,
+}
+
+impl Default for SegmentParams {
+    fn default() -> Self {
+        SegmentParams { max_distance: 1.0, max_angle_deg: 30.0, edge_band: 0.0, k: 10, min_region: 20, min_points: 50 }
+    }
+}
+
+impl SegmentParams {
+    /// Checks the parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        Error::positive("max_distance", self.max_distance)?;
+        if !(self.max_angle_deg > 0.0 && self.max_angle_deg <= 90.0) {
+            return Err(Error::param("max_angle_deg", self.max_angle_deg, "an angle in (0, 90]"));
+        }
+        if !(self.edge_band.is_finite() && self.edge_band >= 0.0) {
+            return Err(Error::param("edge_band", self.edge_band, "a width >= 0 mm (0 = 2 spacings)"));
+        }
+        if self.k < 2 {
+            return Err(Error::param("k", self.k, ">= 2"));
+        }
+        Ok(())
+    }
+}
+
+/// Why a point has no face.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[repr(u8)]
+pub enum Unassigned {
+    /// It has a face.
+    No = 0,
+    /// Farther than `max_distance` from the design, or its foot is off every face.
+    OffDesign = 1,
+    /// In the band around a design edge.
+    EdgeBand = 2,
+    /// Its normal disagrees with the face's.
+    Normal = 3,
+    /// In a region of its face too small to trust.
+    SmallRegion = 4,
+}
+
+/// Coverage of one face.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaceCoverage {
+    /// Face id.
+    pub face: usize,
+    /// Points assigned to it.
+    pub points: usize,
+    /// Share of its area with data (0–1).
+    pub covered: f64,
+    /// Fewer than `min_points` points: too little data to fit.
+    pub flagged: bool,
+}
+
+/// Result of [`segment`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segmentation {
+    /// Per point: its face, or -1.
+    pub face: Vec<i32>,
+    /// Per point: why it has none ([`Unassigned::No`] when it has one).
+    pub unassigned: Vec<Unassigned>,
+    /// Per design face.
+    pub faces: Vec<FaceCoverage>,
+    /// Median point spacing measured (mm).
+    pub spacing: f64,
+    /// Edge band used (mm).
+    pub edge_band: f64,
+}
+
+/// Samples of the design's edges (seams left out), at most `step` apart.
+fn edge_samples(model: &DeviationModel, step: f64) -> Vec<Point3<f64>> {
+    let design = model.design();
+    let mut seam = vec![false; design.edges.len()];
+    for f in &design.faces {
+        for u in f.wires.iter().flat_map(|w| &w.edges) {
+            if u.seam {
+                seam[u.edge] = true;
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for (e, s) in design.edges.iter().zip(&seam) {
+        let Some(c) = e.curve.as_ref().filter(|_| !*s && !e.degenerate) else { continue };
+        let [a, b] = e.range;
+        // Length from a coarse polyline, then even samples.
+        let coarse: Vec<Point3<f64>> = (0..=16).map(|i| c.point(a + (b - a) * i as f64 / 16.0)).collect();
+        let len: f64 = coarse.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let n = ((len / step).ceil() as usize).clamp(1, 1_000_000);
+        out.extend((0..=n).map(|i| c.point(a + (b - a) * i as f64 / n as f64)));
+    }
+    out
+}
+
+/// Segments `points` (design frame, registered) by the faces of `model`'s design; see the module
+/// doc. `normals` (any sign) enable the normal check.
+///
+/// # Errors
+/// [`Error::InvalidParam`] for bad parameters or normals of another length;
+/// [`Error::TooFewPoints`] below `k` + 1 points; [`Error::InvalidInput`] for non-finite points;
+/// [`Error::Cancelled`].
+pub fn segment(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    normals: Option<&[Vector3<f64>]>,
+    params: &SegmentParams,
+    progress: &Progress,
+) -> Result<Segmentation> {
+    params.validate()?;
+    if let Some(n) = normals {
+        if n.len() != points.len() {
+            return Err(Error::param("normals", n.len(), format!("{} normals, one per point", points.len())));
+        }
+    }
+    if points.len() <= params.k {
+        return Err(Error::TooFewPoints { stage: "segmentation", need: params.k + 1, got: points.len() });
+    }
+    let design = model.design();
+    let nb = Neighbourhoods::build(points, &NeighbourParams { k: params.k, radius: None }, progress)?;
+    let spacing = median_spacing(points, &nb);
+    let band = if params.edge_band > 0.0 { params.edge_band } else { 2.0 * spacing };
+    let edges = edge_samples(model, 0.25 * band);
+    let edge_index = if edges.is_empty() { None } else { Some(SpatialIndex::new(&edges)?) };
+    let cos_max = params.max_angle_deg.to_radians().cos();
+    progress.check()?;
+    // 1–2: seeds from the closest faces, the edge band and the normal check.
+    let mut label: Vec<(i32, Unassigned)> = points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let Some(c) = model.closest_point(p, params.max_distance) else { return (-1, Unassigned::OffDesign) };
+            if c.location != Location::Face {
+                return (-1, Unassigned::OffDesign);
+            }
+            let near_edge = |q: &Point3<f64>| {
+                edge_index.as_ref().is_some_and(|x| x.nearest_n(q, 1).first().is_some_and(|&(_, d2)| d2 < band * band))
+            };
+            if near_edge(&c.foot) {
+                return (-1, Unassigned::EdgeBand);
+            }
+            if let Some(n) = normals {
+                let f = &design.faces[c.face as usize];
+                let ok = f.surface.normal(c.uv[0], c.uv[1]).is_some_and(|m| m.dot(&n[i]).abs() >= cos_max);
+                if !ok {
+                    return (-1, Unassigned::Normal);
+                }
+            }
+            (c.face as i32, Unassigned::No)
+        })
+        .collect();
+    progress.check()?;
+    // 3: regions of each face over the kNN graph; small ones are dropped.
+    let mut region = vec![u32::MAX; points.len()];
+    let mut sizes: Vec<usize> = Vec::new();
+    for s in 0..points.len() {
+        if label[s].0 < 0 || region[s] != u32::MAX {
+            continue;
+        }
+        let id = sizes.len() as u32;
+        let (mut stack, mut size) = (vec![s], 0usize);
+        region[s] = id;
+        while let Some(i) = stack.pop() {
+            size += 1;
+            for &j in nb.knn(i) {
+                let j = j as usize;
+                if region[j] == u32::MAX && label[j].0 == label[i].0 {
+                    region[j] = id;
+                    stack.push(j);
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    for (l, &r) in label.iter_mut().zip(&region) {
+        if l.0 >= 0 && sizes[r as usize] < params.min_region {
+            *l = (-1, Unassigned::SmallRegion);
+        }
+    }
+    // 4: coverage by triangle centroids near an assigned point of the same face.
+    let assigned: Vec<usize> = (0..points.len()).filter(|&i| label[i].0 >= 0).collect();
+    let assigned_pts: Vec<Point3<f64>> = assigned.iter().map(|&i| points[i]).collect();
+    let index = if assigned_pts.is_empty() { None } else { Some(SpatialIndex::new(&assigned_pts)?) };
+    let mut counts = vec![0usize; design.faces.len()];
+    for l in &label {
+        if l.0 >= 0 {
+            counts[l.0 as usize] += 1;
+        }
+    }
+    // A sample of the face is covered when an assigned point of the face lies within 3
+    // spacings (areas seen by one station only are sparser than the median).
+    let reach = 3.0 * spacing;
+    let density = 1.0 / (reach * reach);
+    let faces = design
+        .faces
+        .par_iter()
+        .enumerate()
+        .map(|(fi, f)| {
+            let samples = f.sample_by_area(density, 5);
+            let covered = match &index {
+                Some(index) if !samples.is_empty() => {
+                    let hit = samples
+                        .iter()
+                        .filter(|(q, _)| {
+                            index
+                                .nearest_n(q, 8)
+                                .iter()
+                                .any(|&(j, d2)| d2 <= reach * reach && label[assigned[j as usize]].0 == fi as i32)
+                        })
+                        .count();
+                    hit as f64 / samples.len() as f64
+                }
+                _ => 0.0,
+            };
+            FaceCoverage { face: fi, points: counts[fi], covered, flagged: counts[fi] < params.min_points }
+        })
+        .collect();
+    Ok(Segmentation {
+        face: label.iter().map(|l| l.0).collect(),
+        unassigned: label.iter().map(|l| l.1).collect(),
+        faces,
+        spacing,
+        edge_band: band,
+    })
+}
