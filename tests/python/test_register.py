@@ -140,3 +140,25 @@ def test_register_needs_no_initial_pose_and_says_when_it_is_unsure():
     assert r["verdict"] == "failed", r["reason"]
     with pytest.raises(asbuilt.InvalidInputError, match="pose"):
         asbuilt.register(holed_box(), scan, pose=np.eye(3))
+
+
+def test_segment_puts_points_on_their_faces_and_leaves_the_edges_out():
+    rng = np.random.default_rng(12)
+    pts = holed_box_points(rng, n=20000, noise=0.005)
+    r = asbuilt.segment(holed_box(), pts)
+    face = r["face"]
+    assert face.shape == (len(pts),) and face.dtype == np.int32
+    # Far from every edge (2 mm inside the top face, off the hole), points are on the top face.
+    top = (pts[:, 2] > 19.9) & (pts[:, 0] > 2) & (pts[:, 0] < 58) & (pts[:, 1] > 2) & (pts[:, 1] < 38) \
+        & (np.hypot(pts[:, 0] - 15, pts[:, 1] - 10) > 7)
+    ids, counts = np.unique(face[top], return_counts=True)
+    assert counts.max() > 0.99 * top.sum(), (ids, counts)
+    # Near an edge: left out, and said why.
+    edge = np.abs(pts[:, 2] - 20) < 0.02
+    edge &= (np.abs(pts[:, 0] - 60) < 0.1 * r["edge_band"])
+    assert edge.sum() > 0 and (face[edge] == -1).all()
+    assert {r["unassigned"][i] for i in np.flatnonzero(edge)} == {"edge_band"}
+    assert len(r["faces"]) == len(holed_box().Faces)
+    assert all(0 <= f["covered"] <= 1 for f in r["faces"])
+    with pytest.raises(asbuilt.InvalidInputError, match="max_distance"):
+        asbuilt.segment(holed_box(), pts, max_distance=-1)

@@ -57,6 +57,7 @@ __all__ = [
     "modeling_error",
     "refine_pose",
     "register",
+    "segment",
     "pose_from_pairs",
     "detect_spheres",
     "join_stations",
@@ -709,6 +710,33 @@ def register(design, scan, *, pose=None, units=None, voxel=None, max_distance=5.
         a["pose"] = np.asarray(a["pose"], dtype=np.float64).reshape(4, 4)
     for k in ("rms", "overlap", "converged", "face_residuals", "weak", "iterations"):
         r[k] = icp[k]
+    return r
+
+
+def segment(design, scan, *, pose=None, units=None, max_distance=1.0, max_angle=30.0, edge_band=0.0,
+            min_region=20, min_points=50, progress=None):
+    """Segments a registered scan by the design's faces: each point goes to the exact face it
+    lies on (within ``max_distance`` mm, foot inside the face); points within ``edge_band`` mm
+    of a design edge (0: two point spacings) are left out as ambiguous, as are regions of a
+    face smaller than ``min_region`` points.
+
+    ``design`` and ``scan`` as for :func:`inspect`, ``pose`` the scan → design 4x4. Returns a
+    dict: ``face`` (N,) int32 array (0-based face ids, -1 unassigned), ``unassigned`` (N,)
+    list of reasons (``"no"``, ``"off_design"``, ``"edge_band"``, ``"normal"``,
+    ``"small_region"``), ``faces`` (per face: ``face``, ``points``, ``covered`` share of its
+    area, ``flagged`` when under ``min_points``), ``spacing`` and ``edge_band`` (mm).
+    """
+    import numpy as np
+
+    brep, pts, shift = _design_and_scan(design, scan, units)
+    params = {"segment": {"max_distance": float(max_distance), "max_angle_deg": float(max_angle),
+                          "edge_band": float(edge_band), "min_region": int(min_region),
+                          "min_points": int(min_points)}}
+    if pose is not None:
+        params["pose"] = _pose16(pose)
+    r = _json.loads(_native.segment(brep, _points_array(pts, "scan"), [float(v) for v in shift],
+                                    _json.dumps(params), progress))
+    r["face"] = np.asarray(r["face"], dtype=np.int32)
     return r
 
 

@@ -188,7 +188,8 @@ pub fn modeling_error(
 ) -> Result<ModelingError, InspectError> {
     let pose = pose_of(params.pose.as_ref())?;
     check_deflection(params.mesh_deflection)?;
-    let design = export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
+    let design =
+        export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
     let points = design_frame_points(cloud, pose.as_ref());
     Ok(deviation::modeling_error(&design, &points, &params.deviation, progress)?)
 }
@@ -235,4 +236,37 @@ pub fn inspect_files(
     let mut r = inspect(&shape, &loaded.cloud, params, progress)?;
     r.warnings = loaded.warnings;
     Ok(r)
+}
+
+/// Parameters of [`segment_scan`].
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SegmentRequest {
+    /// Scan → design pose (row-major 4x4, mm, applied to the source coordinates); identity when None.
+    pub pose: Option<[f64; 16]>,
+    /// The segmentation stage.
+    pub segment: asbuilt_core::segment::SegmentParams,
+}
+
+/// Segments the registered `cloud` by the faces of `shape` ([`asbuilt_core::segment::segment`]),
+/// using the cloud's normals when it has them (turned by the pose).
+///
+/// # Errors
+/// As [`inspect`].
+pub fn segment_scan(
+    shape: &Shape,
+    cloud: &PointCloud,
+    params: &SegmentRequest,
+    progress: &Progress,
+) -> Result<asbuilt_core::segment::Segmentation, InspectError> {
+    let pose = pose_of(params.pose.as_ref())?;
+    let design = export_design(shape, &ExportOptions::default())?;
+    let model =
+        asbuilt_core::deviation::DeviationModel::new(&design, &asbuilt_core::deviation::EngineParams::default())?;
+    let points = design_frame_points(cloud, pose.as_ref());
+    let normals: Option<Vec<_>> = cloud.normals.as_ref().map(|n| match &pose {
+        Some(p) => n.iter().map(|v| p.rotation * v).collect(),
+        None => n.clone(),
+    });
+    Ok(asbuilt_core::segment::segment(&model, &points, normals.as_deref(), &params.segment, progress)?)
 }

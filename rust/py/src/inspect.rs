@@ -205,6 +205,32 @@ pub fn register_scan<'py>(
     })
 }
 
+/// Segmentation of `points` ((N, 3) mm, source frame less `shift`) by the faces of the BREP
+/// `brep` with `params_json` (a `SegmentRequest`: pose, segment {max_distance, max_angle_deg,
+/// edge_band, k, min_region, min_points}). Returns the `Segmentation` as JSON (face and
+/// unassigned reason per point, per-face coverage, spacing, edge_band).
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json, progress=None))]
+pub fn segment<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<String> {
+    let pts = rows3("points", &points, None)?;
+    let params: asbuilt_occt::SegmentRequest =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("segmentation parameters: {e}")))?;
+    let progress = shared(progress);
+    run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let cloud = shifted_cloud(pts, shift);
+        let r = asbuilt_occt::segment_scan(&shape, &cloud, &params, &progress)?;
+        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
+    })
+}
+
 /// The rigid pose of point pairs `scan` → `design` ((N, 3) each, N >= 3, mm): a row-major 4x4
 /// list and the residual of each pair (mm).
 #[pyfunction]
