@@ -18,6 +18,11 @@
 //!   FreeCAD's `Inspection::Feature` (Debian's FreeCAD as a library) on the first
 //!   `--freecad-points` points of the same file, and CloudCompare's `-C2M_DIST` on the same
 //!   points and mesh as Open3D; each compared per point with asbuilt's exact distances.
+//! - Registration (`--only register`): a ~1M-point scan of the same part (σ 0.02 mm, 2 % outliers,
+//!   2 stations) from `--register-poses` seeded random poses with no initial guess: asbuilt's
+//!   `register::align` (DesignSamples built once) against Open3D's tutorial pipeline (FPFH +
+//!   RANSAC + point-to-plane ICP) on a dense exact sampling of the design; both judged by the
+//!   same rotation / centroid error test against the generating pose.
 use std::collections::HashMap;
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -30,12 +35,13 @@ use asbuilt_core::clean::{
     VoxelParams,
 };
 use asbuilt_core::cloud::{PointCloud, SourceUnits};
-use asbuilt_core::deviation::{measure, DeviationModel, DeviationParams};
+use asbuilt_core::deviation::{measure, DeviationModel, DeviationParams, EngineParams};
 use asbuilt_core::io::{read_cloud, write_cloud, GlobalShift, ReadParams, WriteParams};
 use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+use asbuilt_core::register::{align, AlignParams, DesignSamples};
 use asbuilt_core::Progress;
 use clap::{Parser, Subcommand};
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -50,6 +56,21 @@ const RADIUS_MIN: usize = 4;
 const NORMAL_K: usize = 20;
 const VOXEL_MM: f64 = 2.0;
 const FINE_DEFLECTION_MM: f64 = 0.01;
+/// Default poses of the registration benchmark: 100 poses of both tools took more than
+/// 10 minutes here (2 shared cores), so the default run does 20; `--register-poses 100` is the
+/// issue's full run.
+const REGISTER_POSES: usize = 20;
+/// Noise σ of the registration scan (mm); success = rotation < 0.01° and centroid < 0.2 σ.
+const REGISTER_SIGMA: f64 = 0.02;
+const REGISTER_MAX_DEG: f64 = 0.01;
+const REGISTER_MAX_SIGMAS: f64 = 0.2;
+/// Spacing of the exact design samples given to Open3D as its target cloud (mm). At the scan's
+/// own spacing (~0.15 mm, 1.6M points) one ICP iteration of Open3D took 10.8 s instead of 0.9 s
+/// (KD-tree build and the denser radius search), which made 100 poses take hours; at 0.5 mm
+/// (~150k points, a sixth of the voxel, exact normals) point-to-plane ICP loses nothing on the
+/// planes; on curved faces the tangent plane of a sample ~0.25 mm away is off by ~d²/2R
+/// (0.016 mm on the Ø4 holes).
+const OPEN3D_TARGET_SPACING_MM: f64 = 0.5;
 const REAL_E57: &str = "../shared/data/real/e57/pumpAVisualReferenceImage.e57";
 
 #[derive(Parser)]
@@ -82,7 +103,7 @@ struct Cli {
     /// Skip the deviation benchmark.
     #[arg(long)]
     no_deviation: bool,
-    /// Run only these parts (comma-separated: io, real_e57, clean, deviation); default all.
+    /// Run only these parts (comma-separated: io, real_e57, clean, deviation, register); default all.
     #[arg(long, value_delimiter = ',')]
     only: Option<Vec<String>>,
     /// Python that imports FreeCAD (the FreeCAD Inspection peer of the deviation job).
@@ -92,6 +113,12 @@ struct Cli {
     /// is reported per point); 0 skips it.
     #[arg(long, default_value_t = 2000)]
     freecad_points: usize,
+    /// Random poses of the registration benchmark (the same, seeded, for asbuilt and Open3D).
+    #[arg(long, default_value_t = REGISTER_POSES)]
+    register_poses: usize,
+    /// Points of the registration benchmark's scan (about: the generator's spacing is set for it).
+    #[arg(long, default_value_t = 1_000_000)]
+    register_points: usize,
     #[command(subcommand)]
     cmd: Option<Cmd>,
 }
@@ -101,7 +128,7 @@ enum Cmd {
     /// Runs one measurement in this process and prints its JSON (used by the parent).
     #[command(hide = true)]
     One {
-        /// read | sor | radius | normals | normals_default | voxel | deviation
+        /// read | sor | radius | normals | normals_default | voxel | deviation | register
         job: String,
         /// Job arguments (files).
         args: Vec<String>,
@@ -245,10 +272,200 @@ fn run_one(job: &str, args: &[String]) -> Res<Value> {
             m["triangles"] = json!(model.triangle_count());
             m
         }
+        "register" => {
+            // Design-frame points (every station, outliers included) and the generating poses
+            // (scan frame → design frame); each pose's scan is truth⁻¹ · points, made untimed
+            // in a buffer allocated once, then aligned with no initial guess.
+            let design_pts = read_mm(Path::new(arg(0)?))?.points;
+            let poses = read_poses(Path::new(arg(1)?))?;
+            let t = Instant::now();
+            let design = machined_design(None)?;
+            let design_secs = t.elapsed().as_secs_f64();
+            let (model, model_build) = timed(|| DeviationModel::new(&design, &EngineParams::default()));
+            let model = model?;
+            let params = AlignParams::default();
+            let (samples, samples_build) = timed(|| DesignSamples::new(&design, &params.coarse, &prog));
+            let samples = samples?;
+            let mut scan = design_pts.clone();
+            let mut per = Vec::with_capacity(poses.len());
+            for (k, truth) in poses.iter().enumerate() {
+                let inv = truth.inverse();
+                for (s, p) in scan.iter_mut().zip(&design_pts) {
+                    *s = inv * p;
+                }
+                let (r, m) = timed(|| align(&model, &samples, &scan, &params, &Progress::new()));
+                let r = r?;
+                let peak = m["hwm_after"].as_f64().zip(m["rss_before"].as_f64()).map(|(h, r)| h - r);
+                eprintln!("asbuilt-bench: register pose {k}: {:?} in {:.2} s", r.verdict, m["seconds"].as_f64().unwrap_or(f64::NAN));
+                per.push(json!({"seconds": m["seconds"], "peak_extra_bytes": peak, "hwm_after": m["hwm_after"],
+                    "verdict": r.verdict, "pose": row_major(&r.pose), "score": r.score, "rms": r.icp.rms,
+                    "overlap": r.icp.overlap, "weak_motions": r.icp.weak.len(), "alternatives": r.alternatives.len(),
+                    "hypotheses": r.hypotheses, "reason": r.reason}));
+            }
+            json!({"points": design_pts.len(), "poses": per, "model_build": model_build, "design_samples_build": samples_build,
+                "design_samples": samples.samples.len(), "voxel": samples.voxel, "design_export_seconds": design_secs,
+                "faces": design.faces.len(), "hwm_reset": reset_hwm()})
+        }
         _ => return Err(format!("unknown job {job}").into()),
     };
     v["threads"] = json!(rayon_threads());
     Ok(v)
+}
+
+// ---------------------------------------------------------------- registration helpers
+
+/// Row-major 4x4 of a pose.
+fn row_major(p: &Isometry3<f64>) -> Vec<f64> {
+    let m = p.to_homogeneous();
+    (0..16).map(|i| m[(i / 4, i % 4)]).collect()
+}
+
+/// A pose from a row-major 4x4 (the rotation made orthonormal: Open3D's matrices are close
+/// to it already).
+fn from_row_major(v: &[f64]) -> Option<Isometry3<f64>> {
+    if v.len() != 16 || v.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let r = Matrix3::from_fn(|i, j| v[4 * i + j]);
+    let q = UnitQuaternion::from_matrix(&r);
+    Some(Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), q))
+}
+
+/// The poses file: a list of {"quaternion": [w, x, y, z], "translation": [x, y, z], "matrix": [16]}.
+fn read_poses(path: &Path) -> Res<Vec<Isometry3<f64>>> {
+    let v: Value = serde_json::from_str(&fs::read_to_string(path)?)?;
+    let f = |x: &Value, i: usize| x.get(i).and_then(Value::as_f64).ok_or("poses: bad number");
+    v.as_array()
+        .ok_or("poses: not a list")?
+        .iter()
+        .map(|p| -> Res<Isometry3<f64>> {
+            let (q, t) = (&p["quaternion"], &p["translation"]);
+            let q = UnitQuaternion::from_quaternion(Quaternion::new(f(q, 0)?, f(q, 1)?, f(q, 2)?, f(q, 3)?));
+            Ok(Isometry3::from_parts(Translation3::new(f(t, 0)?, f(t, 1)?, f(t, 2)?), q))
+        })
+        .collect()
+}
+
+/// A uniformly random rotation (a normalised 4D Gaussian) and a translation uniform in
+/// [-max_mm, max_mm] per axis.
+fn random_pose(rng: &mut ChaCha8Rng, max_mm: f64) -> Isometry3<f64> {
+    let g = Normal::new(0.0, 1.0).expect("sigma");
+    let q = Quaternion::new(g.sample(rng), g.sample(rng), g.sample(rng), g.sample(rng));
+    let t = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * max_mm;
+    Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_quaternion(q))
+}
+
+/// Rotation error (degrees) of `est` against `truth`, and the displacement (mm) of the scan
+/// centroid between them (`centroid` in the design frame: truth⁻¹ · centroid in the scan).
+fn pose_error(est: &Isometry3<f64>, truth: &Isometry3<f64>, centroid: &Point3<f64>) -> (f64, f64) {
+    let c_scan = truth.inverse() * centroid;
+    ((est.rotation.inverse() * truth.rotation).angle().to_degrees(), (est * c_scan - centroid).norm())
+}
+
+/// Exact samples of the design's faces at about one per `spacing`² of area, with outward
+/// normals, as a binary PLY with normals (Open3D's target cloud). Returns the count.
+fn write_design_cloud(path: &Path, design: &asbuilt_core::design::Design, spacing: f64) -> Res<usize> {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let density = 1.0 / (spacing * spacing);
+    let mut out: Vec<(Point3<f64>, Vector3<f64>)> = Vec::new();
+    for f in &design.faces {
+        let Some(m) = &f.mesh else { continue };
+        for t in &m.triangles {
+            let [a, b, c] = t.map(|i| i as usize);
+            let area = 0.5 * (m.vertices[b] - m.vertices[a]).cross(&(m.vertices[c] - m.vertices[a])).norm();
+            let count = (area * density + rng.random::<f64>()) as usize;
+            for _ in 0..count {
+                let (r1, r2): (f64, f64) = (rng.random::<f64>().sqrt(), rng.random());
+                let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
+                let uv = m.uv[a].coords * wa + m.uv[b].coords * wb + m.uv[c].coords * wc;
+                let Some(n) = f.surface.normal(uv.x, uv.y) else { continue };
+                let n = if f.reversed { -n.into_inner() } else { n.into_inner() };
+                out.push((f.surface.point(uv.x, uv.y), n));
+            }
+        }
+    }
+    let mut w = BufWriter::new(fs::File::create(path)?);
+    write!(
+        w,
+        "ply\nformat binary_little_endian 1.0\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nproperty double nx\nproperty double ny\nproperty double nz\nend_header\n",
+        out.len()
+    )?;
+    for (p, n) in &out {
+        for c in [p.x, p.y, p.z, n.x, n.y, n.z] {
+            w.write_all(&c.to_le_bytes())?;
+        }
+    }
+    w.flush()?;
+    Ok(out.len())
+}
+
+fn design_bbox(design: &asbuilt_core::design::Design) -> (Vector3<f64>, Vector3<f64>) {
+    let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+    for v in design.faces.iter().filter_map(|f| f.mesh.as_ref()).flat_map(|m| &m.vertices) {
+        lo = lo.inf(&v.coords);
+        hi = hi.sup(&v.coords);
+    }
+    (lo, hi)
+}
+
+/// The registration case: the 50-face machined part, undeformed, noise σ, 2 stations, no
+/// targets, the generator's outliers (0.5 % far, 0.5 % near, 1 % clustered), at `spacing`.
+fn register_case(spacing: f64) -> Res<asbuilt_synth::CaseParams> {
+    let mut p = bench_case()?;
+    p.deformation.amplitude = 0.0;
+    p.scan.noise_sigma = REGISTER_SIGMA;
+    p.scan.stations = 2;
+    p.scan.targets = 0;
+    p.scan.spacing = spacing;
+    Ok(p)
+}
+
+fn quantile(sorted: &[f64], q: f64) -> Value {
+    if sorted.is_empty() {
+        return Value::Null;
+    }
+    json!(sorted[((sorted.len() - 1) as f64 * q).round() as usize])
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.retain(|x| x.is_finite());
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// Per-pose errors and the summary of one tool's run (`per` = its "poses" list).
+fn register_summary(per: &[Value], truths: &[Isometry3<f64>], centroid: &Point3<f64>) -> (Value, Vec<bool>) {
+    let (mut deg, mut mm, mut secs, mut peaks, mut right) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (p, truth) in per.iter().zip(truths) {
+        let est = p["pose"].as_array().and_then(|a| from_row_major(&a.iter().filter_map(Value::as_f64).collect::<Vec<_>>()));
+        let (d, m) = est.map_or((f64::NAN, f64::NAN), |e| pose_error(&e, truth, centroid));
+        deg.push(d);
+        mm.push(m);
+        right.push(d < REGISTER_MAX_DEG && m < REGISTER_MAX_SIGMAS * REGISTER_SIGMA);
+        secs.push(p["seconds"].as_f64().unwrap_or(f64::NAN));
+        peaks.push(p["peak_extra_bytes"].as_f64().unwrap_or(f64::NAN));
+    }
+    let ok = right.iter().filter(|&&r| r).count();
+    let pick = |v: &[f64], sel: &dyn Fn(usize) -> bool| sorted(v.iter().enumerate().filter(|(i, _)| sel(*i)).map(|(_, x)| *x).collect());
+    let errs = |sel: &dyn Fn(usize) -> bool| {
+        let (d, m) = (pick(&deg, sel), pick(&mm, sel));
+        json!({"poses": d.len(), "median_rotation_deg": quantile(&d, 0.5), "max_rotation_deg": d.last(),
+            "median_translation_mm": quantile(&m, 0.5), "max_translation_mm": m.last()})
+    };
+    let s = sorted(secs.clone());
+    let p = sorted(peaks);
+    let n = per.len();
+    (
+        json!({"poses": n, "succeeded": ok, "success_rate": if n > 0 { json!(ok as f64 / n as f64) } else { Value::Null },
+            "seconds_per_pose": {"median": quantile(&s, 0.5), "p90": quantile(&s, 0.9), "min": s.first(), "max": s.last(),
+                "total": s.iter().sum::<f64>()},
+            "peak_extra_bytes_max": p.last(), "peak_extra_bytes_median": quantile(&p, 0.5),
+            "errors_all": errs(&|_| true), "errors_successful": errs(&|i| right[i]),
+            "per_pose": {"rotation_deg": deg.iter().map(|x| json!(x)).collect::<Vec<_>>(),
+                "translation_mm": mm.iter().map(|x| json!(x)).collect::<Vec<_>>(),
+                "seconds": secs.iter().map(|x| json!(x)).collect::<Vec<_>>()}}),
+        right,
+    )
 }
 
 fn rayon_threads() -> usize {
@@ -753,6 +970,12 @@ fn run_all(cli: &Cli) -> Res<Value> {
         }
     }
 
+    // Registration: scan → design with no initial guess from random poses.
+    let mut reg = Value::Null;
+    if part("register") && cli.register_poses > 0 {
+        reg = register_bench(cli, &runner, &work, &mut notes)?;
+    }
+
     Ok(json!({
         "benchmark": "asbuilt-bench",
         "machine": {
@@ -769,8 +992,125 @@ fn run_all(cli: &Cli) -> Res<Value> {
         "real_e57": real,
         "clean": clean,
         "deviation": dev,
+        "register": reg,
         "notes": notes,
         "wall_seconds": started.elapsed().as_secs_f64(),
+    }))
+}
+
+/// The registration part: the scan (design frame), the poses and Open3D's design cloud are
+/// written under `work`; ours and Open3D's pipeline each run every pose in one child process.
+fn register_bench(cli: &Cli, runner: &Runner, work: &Path, notes: &mut Vec<String>) -> Res<Value> {
+    eprintln!("asbuilt-bench: registration case");
+    let t = Instant::now();
+    // The generator's count goes as 1 / spacing²: a small trial run sets the spacing.
+    let trial_spacing = 1.0;
+    let trial = asbuilt_synth::generate(&register_case(trial_spacing)?, 11)?;
+    let trial_n: usize = trial.scan.stations.iter().map(|s| s.truth.measured.len()).sum();
+    let spacing = trial_spacing * (trial_n as f64 / cli.register_points as f64).sqrt();
+    let case = asbuilt_synth::generate(&register_case(spacing)?, 11)?;
+    let gen_secs = t.elapsed().as_secs_f64();
+    let design_pts: Vec<Point3<f64>> = case.scan.stations.iter().flat_map(|s| s.truth.measured.iter().copied()).collect();
+    let per_station: Vec<usize> = case.scan.stations.iter().map(|s| s.truth.measured.len()).collect();
+    let n = design_pts.len();
+    let centroid = Point3::from(design_pts.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n as f64);
+    let scan_file = work.join("register_scan.ply");
+    write_ply_points(&scan_file, design_pts)?;
+    let (lo, hi) = design_bbox(&case.design);
+    let size = (hi - lo).max();
+    let diagonal = (hi - lo).norm();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let truths: Vec<Isometry3<f64>> = (0..cli.register_poses).map(|_| random_pose(&mut rng, size)).collect();
+    let poses_file = work.join(format!("register_poses_{}.json", truths.len()));
+    let poses_json: Vec<Value> = truths
+        .iter()
+        .map(|p| {
+            let q = p.rotation.quaternion();
+            json!({"quaternion": [q.w, q.i, q.j, q.k], "translation": [p.translation.x, p.translation.y, p.translation.z],
+                "matrix": row_major(p)})
+        })
+        .collect();
+    fs::write(&poses_file, serde_json::to_string(&poses_json)?)?;
+    let cloud_file = work.join("register_design_cloud.ply");
+    let t = Instant::now();
+    let cloud_n = write_design_cloud(&cloud_file, &case.design, OPEN3D_TARGET_SPACING_MM)?;
+    let cloud_secs = t.elapsed().as_secs_f64();
+    let (sf, pf, cf) = (scan_file.to_string_lossy().to_string(), poses_file.to_string_lossy().to_string(), cloud_file.to_string_lossy().to_string());
+
+    eprintln!("asbuilt-bench: register {} poses, {n} points (asbuilt)", truths.len());
+    let mut ours = runner.ours("register", &[&sf, &pf]);
+    ours["loadavg_after"] = json!(loadavg());
+    let voxel = ours["voxel"].as_f64().unwrap_or(diagonal / 50.0);
+    let empty = Vec::new();
+    let ours_per = ours["poses"].as_array().unwrap_or(&empty).clone();
+    let (mut ours_sum, ours_right) = register_summary(&ours_per, &truths, &centroid);
+    let verdicts: Vec<&str> = ours_per.iter().map(|p| p["verdict"].as_str().unwrap_or("?")).collect();
+    let count = |v: &str| verdicts.iter().filter(|&&x| x == v).count();
+    let wrong_success = verdicts.iter().zip(&ours_right).filter(|(v, r)| **v == "success" && !**r).count();
+    let right_not_success = verdicts.iter().zip(&ours_right).filter(|(v, r)| **v != "success" && **r).count();
+    ours_sum["verdicts"] = json!({"success": count("success"), "ambiguous": count("ambiguous"), "failed": count("failed")});
+    ours_sum["wrong_pose_reported_success"] = json!(wrong_success);
+    ours_sum["right_pose_not_reported_success"] = json!(right_not_success);
+    ours_sum["per_pose"]["verdict"] = json!(verdicts);
+    for k in ["model_build", "design_samples_build", "design_samples", "voxel", "design_export_seconds", "faces", "threads", "error"] {
+        if !ours[k].is_null() {
+            ours_sum[k] = ours[k].clone();
+        }
+    }
+    ours_sum["loadavg_after"] = ours["loadavg_after"].clone();
+    if let Some(p) = ours_per.iter().zip(&ours_right).find(|(p, r)| !**r && p["verdict"] != "failed") {
+        ours_sum["first_unsuccessful_pose_reason"] = p.0["reason"].clone();
+    }
+
+    let mut peer = json!("skipped: not installed");
+    let mut time_ratio = Value::Null;
+    if runner.open3d.is_some() {
+        eprintln!("asbuilt-bench: register {} poses, {n} points (Open3D)", truths.len());
+        let mut o = runner.py("open3d_jobs.py", &["register", &sf, &cf, &pf, &voxel.to_string(), "1"]);
+        o["loadavg_after"] = json!(loadavg());
+        let per = o["poses"].as_array().unwrap_or(&empty).clone();
+        let (mut s, right) = register_summary(&per, &truths, &centroid);
+        let fit = |sel: bool| sorted(per.iter().zip(&right).filter(|(_, r)| **r == sel).filter_map(|(p, _)| p["fitness"].as_f64()).collect());
+        let (fr, fw) = (fit(true), fit(false));
+        s["fitness"] = json!({"note": "Open3D's only verdict is its ICP fitness (share of source points within the ICP threshold) and inlier RMSE: no success/failure",
+            "min_of_right_poses": fr.first(), "max_of_wrong_poses": fw.last(), "median_of_wrong_poses": quantile(&fw, 0.5)});
+        let stage = |k: &str| sorted(per.iter().filter_map(|p| p[k].as_f64()).collect());
+        s["stage_seconds_median"] = json!({"preprocess": quantile(&stage("preprocess_seconds"), 0.5),
+            "ransac": quantile(&stage("ransac_seconds"), 0.5), "icp": quantile(&stage("icp_seconds"), 0.5)});
+        s["per_pose"]["fitness"] = json!(per.iter().map(|p| p["fitness"].clone()).collect::<Vec<_>>());
+        for k in ["version", "design_build", "design_points", "design_down_points", "error", "seed_note"] {
+            if !o[k].is_null() {
+                s[k] = o[k].clone();
+            }
+        }
+        s["loadavg_after"] = o["loadavg_after"].clone();
+        time_ratio = match (ours_sum["seconds_per_pose"]["median"].as_f64(), s["seconds_per_pose"]["median"].as_f64()) {
+            (Some(a), Some(b)) if b > 0.0 => json!(a / b),
+            _ => Value::Null,
+        };
+        peer = s;
+    }
+    let full = truths.len() >= 100;
+    notes.push(format!(
+        "register: {} poses (default {REGISTER_POSES}: 100 poses of both tools take more than 10 min on 2 cores{}); each tool runs all poses once in one process (no repetitions), ours first; seconds per pose exclude the design's preprocessing (asbuilt: DeviationModel + DesignSamples, Open3D: the target's voxel_down_sample + normals + FPFH), reported apart; peak = the largest VmHWM − VmRSS over the poses, each pose's scan made before the reset",
+        truths.len(),
+        if full { "" } else { "; `--register-poses 100` for the issue's full run" }
+    ));
+    notes.push(format!("register: success = rotation error < {REGISTER_MAX_DEG}° and the scan centroid within {REGISTER_MAX_SIGMAS} σ = {:.4} mm of where the generating pose puts it, the same test for both tools", REGISTER_MAX_SIGMAS * REGISTER_SIGMA));
+    Ok(json!({
+        "case": {"design": "machined part + 15 holes (bench_case, 50 faces), undeformed", "faces": case.design.faces.len(),
+            "noise_sigma_mm": REGISTER_SIGMA, "stations": per_station.len(), "points_per_station": per_station, "points": n,
+            "spacing_mm": spacing, "outliers": "generator defaults: 0.5 % far, 0.5 % near-surface, 1 % clustered",
+            "generate_seconds": gen_secs, "bbox_size_mm": [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z],
+            "poses": truths.len(), "pose_seed": 5, "max_translation_mm_per_axis": size,
+            "rotation": "uniform (normalised 4D Gaussian quaternion)", "voxel_mm": voxel},
+        "open3d_target": {"points": cloud_n, "file": cf, "write_seconds": cloud_secs,
+            "spacing_mm": OPEN3D_TARGET_SPACING_MM,
+            "what": "exact samples of the design's faces (one per spacing² of area, outward normals from the NURBS); coarser than the scan (~0.15 mm) because at the scan's spacing (1.6M points) Open3D's ICP was ~10x slower per iteration (10.8 s vs 0.9 s measured) and 100 poses would have taken hours"},
+        "open3d_pipeline": "its 'Global registration' tutorial: voxel_down_sample(v); estimate_normals(hybrid 2v, 30); compute_fpfh_feature(hybrid 5v, 100); registration_ransac_based_on_feature_matching(mutual_filter True, 1.5v, PointToPoint, 3, [EdgeLength(0.9), Distance(1.5v)], RANSACConvergenceCriteria(100000, 0.999)); registration_icp(full scan, full target cloud, 0.4v, point-to-plane, default criteria); v = the same voxel as asbuilt's",
+        "asbuilt": ours_sum,
+        "open3d": peer,
+        "ratio_median_seconds_vs_open3d": time_ratio,
     }))
 }
 
