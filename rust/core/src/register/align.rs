@@ -38,6 +38,9 @@ pub struct AlignParams {
     pub score_distance: f64,
     /// Below this share of fitting points the registration has failed. Default 0.5.
     pub min_score: f64,
+    /// Below this share of the scan within 3 robust σ of the design the result is not a
+    /// success (ambiguous). Default 0.8.
+    pub min_fit: f64,
     /// A distinct pose scoring at least this share of the best one makes the result ambiguous.
     /// Default 0.95.
     pub ambiguity: f64,
@@ -53,6 +56,7 @@ impl Default for AlignParams {
             max_points: 200_000,
             score_distance: 0.5,
             min_score: 0.5,
+            min_fit: 0.8,
             ambiguity: 0.95,
         }
     }
@@ -77,6 +81,9 @@ impl AlignParams {
         Error::positive("score_distance", self.score_distance)?;
         if !(0.0..=1.0).contains(&self.min_score) {
             return Err(Error::param("min_score", self.min_score, "a share in [0, 1]"));
+        }
+        if !(0.0..=1.0).contains(&self.min_fit) {
+            return Err(Error::param("min_fit", self.min_fit, "a share in [0, 1]"));
         }
         if !(self.ambiguity > 0.0 && self.ambiguity <= 1.0) {
             return Err(Error::param("ambiguity", self.ambiguity, "a share in (0, 1]"));
@@ -126,8 +133,8 @@ pub struct Alignment {
     pub score: f64,
     /// The distance behind `score` (mm).
     pub score_distance: f64,
-    /// Share of the refinement points within `fit_distance` of the design (compared with the
-    /// alternatives' `fit`; 0 when there was no coarse stage).
+    /// Share of the refinement points within `fit_distance` of the design (below `min_fit`: not
+    /// a success; compared with the alternatives' `fit`).
     pub fit: f64,
     /// Three robust standard deviations of the final residuals (mm).
     pub fit_distance: f64,
@@ -147,7 +154,7 @@ fn subsample(points: &[Point3<f64>], n: usize) -> Vec<Point3<f64>> {
 }
 
 /// Share of `points` within `thr` of the design after `pose`.
-fn score(model: &DeviationModel, points: &[Point3<f64>], pose: &Isometry3<f64>, thr: f64) -> f64 {
+fn score_of(model: &DeviationModel, points: &[Point3<f64>], pose: &Isometry3<f64>, thr: f64) -> f64 {
     use rayon::prelude::*;
     let fit = points
         .par_iter()
@@ -195,7 +202,8 @@ pub fn align(
     for h in &hypotheses {
         progress.check()?;
         let Ok(r) = icp(model, &few, &h.pose, &refine, &Progress::new()) else { continue };
-        refined.push((Alternative { score: score(model, &few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms }, h));
+        refined
+            .push((Alternative { score: score_of(model, &few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms }, h));
     }
     refined.sort_by(|a, b| b.0.score.total_cmp(&a.0.score));
     let centre = super::coarse::centroid(&few);
@@ -217,19 +225,16 @@ pub fn align(
     // local optimum a few degrees off, which still puts most points within a voxel, falls away
     // and a symmetric twin does not. A close contender gets the same full ICP as the result
     // before the comparison.
-    let scale = a.icp.iterations.last().map_or(params.icp.min_scale, |i| i.scale);
-    a.fit_distance = (3.0 * scale).max(1e-3 * voxel);
-    let best_fit = score(model, &few, &a.pose, a.fit_distance);
-    a.fit = best_fit;
+    let best_fit = a.fit;
     let mut alternatives = alternatives;
     for alt in &mut alternatives {
         progress.check()?;
-        alt.fit = score(model, &few, &alt.pose, a.fit_distance);
+        alt.fit = score_of(model, &few, &alt.pose, a.fit_distance);
         if alt.fit >= 0.75 * params.ambiguity * best_fit {
             if let Ok(r) = icp(model, &few, &alt.pose, &params.icp, &Progress::new()) {
                 (alt.pose, alt.rms) = (r.pose, r.rms);
-                alt.score = score(model, &few, &r.pose, thr);
-                alt.fit = score(model, &few, &r.pose, a.fit_distance);
+                alt.score = score_of(model, &few, &r.pose, thr);
+                alt.fit = score_of(model, &few, &r.pose, a.fit_distance);
             }
         }
     }
@@ -252,7 +257,7 @@ pub fn align(
         let all = subsample(points, params.max_points);
         let at = evaluate_at(model, &all, &c.pose, &params.icp);
         a.pose = c.pose;
-        a.score = score(model, &all, &c.pose, thr);
+        a.score = score_of(model, &all, &c.pose, thr);
         (a.icp.pose, a.icp.rms, a.icp.overlap, a.icp.face_residuals) = (c.pose, at.rms, at.overlap, at.face_residuals);
         a.icp.weak = c.weak;
         a.reason = format!(
@@ -300,7 +305,12 @@ fn finish(
         Err(Error::InvalidInput { msg, .. }) => return Ok(Err(msg)),
         Err(e) => return Err(e),
     };
-    let score = score(model, &all, &fine.pose, thr);
+    let score = score_of(model, &all, &fine.pose, thr);
+    // The fit at the result's own noise (3 robust σ of its residuals): a wrong pose that still
+    // puts most of the scan near the design (a part turned 180° about a near-symmetry) leaves
+    // a good share of it far outside that.
+    let fit_distance = (3.0 * fine.iterations.last().map_or(params.icp.min_scale, |i| i.scale)).max(1e-3 * voxel);
+    let fit = score_of(model, &subsample(points, params.refine_points), &fine.pose, fit_distance);
     let (verdict, reason) = if score < params.min_score {
         (
             Verdict::Failed,
@@ -315,6 +325,14 @@ fn finish(
             Verdict::Ambiguous,
             format!("the scan does not fix {} degree(s) of freedom: {}", fine.weak.len(), describe(&fine.weak)),
         )
+    } else if fit < params.min_fit {
+        (
+            Verdict::Ambiguous,
+            format!(
+                "only {:.0} % of the scan lies within {fit_distance:.3} mm (3 robust sigma) of the design: the pose may be wrong, or the scan holds much that is not the part",
+                100.0 * fit
+            ),
+        )
     } else {
         (
             Verdict::Success,
@@ -327,8 +345,8 @@ fn finish(
         pose: fine.pose,
         score,
         score_distance: thr,
-        fit: 0.0,
-        fit_distance: 0.0,
+        fit,
+        fit_distance,
         icp: fine,
         alternatives: Vec::new(),
         hypotheses: 0,

@@ -214,7 +214,7 @@ impl DesignSamples {
     }
 
     /// Samples of a scan (mm, any frame) at this design's voxel: centroids with consistently
-    /// oriented PCA normals.
+    /// oriented PCA normals, voxels holding under a tenth of the median count left out.
     ///
     /// # Errors
     /// [`Error::TooFewPoints`] when fewer than `normal_k` + 1 voxels are occupied;
@@ -222,7 +222,14 @@ impl DesignSamples {
     pub fn scan_samples(&self, points: &[Point3<f64>], progress: &Progress) -> Result<Samples> {
         let p = &self.params;
         let vox = downsample_voxel(points, &VoxelParams { size: self.voxel, mode: VoxelMode::Centroid }, progress)?;
-        let pts = vox.points;
+        // A dense scan fills its surface voxels with many points; scattered outliers, which grow
+        // with the point count, occupy voxels of their own with one or two (at 1M points they
+        // outnumbered the surface voxels). Voxels under a tenth of the median count go.
+        let mut counts: Vec<u32> = vox.counts.clone();
+        let median = if counts.is_empty() { 0 } else { *counts.select_nth_unstable(vox.counts.len() / 2).1 };
+        let min_count = (median / 10).max(1);
+        let pts: Vec<Point3<f64>> =
+            vox.points.iter().zip(&vox.counts).filter(|(_, &c)| c >= min_count).map(|(p, _)| *p).collect();
         if pts.len() <= p.normal_k {
             return Err(Error::TooFewPoints { stage: "coarse registration", need: p.normal_k + 1, got: pts.len() });
         }
