@@ -224,10 +224,18 @@ impl DesignSamples {
         let vox = downsample_voxel(points, &VoxelParams { size: self.voxel, mode: VoxelMode::Centroid }, progress)?;
         // A dense scan fills its surface voxels with many points; scattered outliers, which grow
         // with the point count, occupy voxels of their own with one or two (at 1M points they
-        // outnumbered the surface voxels). Voxels under a tenth of the median count go.
+        // outnumbered the surface voxels). Voxels under a tenth of the typical count go, typical
+        // being that of the voxel the median point lies in (the plain median voxel would be an
+        // outlier's).
         let mut counts: Vec<u32> = vox.counts.clone();
-        let median = if counts.is_empty() { 0 } else { *counts.select_nth_unstable(vox.counts.len() / 2).1 };
-        let min_count = (median / 10).max(1);
+        counts.sort_unstable_by(|a, b| b.cmp(a));
+        let half = counts.iter().map(|&c| c as u64).sum::<u64>().div_ceil(2);
+        let mut acc = 0u64;
+        let typical = counts.iter().find(|&&c| {
+            acc += c as u64;
+            acc >= half
+        });
+        let min_count = typical.map_or(1, |&c| (c / 10).max(1));
         let pts: Vec<Point3<f64>> =
             vox.points.iter().zip(&vox.counts).filter(|(_, &c)| c >= min_count).map(|(p, _)| *p).collect();
         if pts.len() <= p.normal_k {

@@ -76,9 +76,9 @@ pub struct IcpParams {
     /// Default 1e-5.
     pub weak_ratio: f64,
     /// A motion is also reported weak when fewer than this share of the inliers bear on it
-    /// (their residual changes by at least 0.3 mm per mm of the motion): it is then fixed by a
-    /// few points only, e.g. a band's slide along its cylinder by the points where the next face
-    /// begins, and any local deviation there moves it. Default 0.02.
+    /// (their residual changes by at least 0.3 mm per mm of the motion): fixed by a few points
+    /// only, so that a local deviation there moves it. Default 0 (off): on a 1M-point scan of
+    /// the machined part the holes alone, 1–2 % of the points, fix a translation well.
     pub min_support: f64,
 }
 
@@ -95,7 +95,7 @@ impl Default for IcpParams {
             faces: Vec::new(),
             face_weights: Vec::new(),
             weak_ratio: 1e-5,
-            min_support: 0.02,
+            min_support: 0.0,
         }
     }
 }
