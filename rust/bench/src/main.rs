@@ -1052,6 +1052,7 @@ fn register_bench(cli: &Cli, runner: &Runner, work: &Path, notes: &mut Vec<Strin
     ours_sum["wrong_pose_reported_success"] = json!(wrong_success);
     ours_sum["right_pose_not_reported_success"] = json!(right_not_success);
     ours_sum["per_pose"]["verdict"] = json!(verdicts);
+    ours_sum["per_pose"]["reason"] = json!(ours_per.iter().map(|p| p["reason"].clone()).collect::<Vec<_>>());
     for k in ["model_build", "design_samples_build", "design_samples", "voxel", "design_export_seconds", "faces", "threads", "error"] {
         if !ours[k].is_null() {
             ours_sum[k] = ours[k].clone();
