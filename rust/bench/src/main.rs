@@ -365,25 +365,8 @@ fn pose_error(est: &Isometry3<f64>, truth: &Isometry3<f64>, centroid: &Point3<f6
 /// Exact samples of the design's faces at about one per `spacing`² of area, with outward
 /// normals, as a binary PLY with normals (Open3D's target cloud). Returns the count.
 fn write_design_cloud(path: &Path, design: &asbuilt_core::design::Design, spacing: f64) -> Res<usize> {
-    let mut rng = ChaCha8Rng::seed_from_u64(3);
     let density = 1.0 / (spacing * spacing);
-    let mut out: Vec<(Point3<f64>, Vector3<f64>)> = Vec::new();
-    for f in &design.faces {
-        let Some(m) = &f.mesh else { continue };
-        for t in &m.triangles {
-            let [a, b, c] = t.map(|i| i as usize);
-            let area = 0.5 * (m.vertices[b] - m.vertices[a]).cross(&(m.vertices[c] - m.vertices[a])).norm();
-            let count = (area * density + rng.random::<f64>()) as usize;
-            for _ in 0..count {
-                let (r1, r2): (f64, f64) = (rng.random::<f64>().sqrt(), rng.random());
-                let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
-                let uv = m.uv[a].coords * wa + m.uv[b].coords * wb + m.uv[c].coords * wc;
-                let Some(n) = f.surface.normal(uv.x, uv.y) else { continue };
-                let n = if f.reversed { -n.into_inner() } else { n.into_inner() };
-                out.push((f.surface.point(uv.x, uv.y), n));
-            }
-        }
-    }
+    let out: Vec<(Point3<f64>, Vector3<f64>)> = design.faces.iter().flat_map(|f| f.sample_by_area(density, 3)).collect();
     let mut w = BufWriter::new(fs::File::create(path)?);
     write!(
         w,

@@ -34,6 +34,31 @@ fn shifted_cloud(pts: Vec<Vector3<f64>>, shift: [f64; 3]) -> PointCloud {
     cloud
 }
 
+/// The common body of the design-and-scan calls: parses `params_json` (naming `what` when it
+/// is bad), runs `f` on the BREP and the shifted cloud off the GIL, returns its result as JSON.
+fn design_and_cloud_json<P, R, F>(
+    py: Python<'_>,
+    brep: String,
+    points: &PyReadonlyArray2<'_, f64>,
+    shift: [f64; 3],
+    params_json: &str,
+    what: &str,
+    f: F,
+) -> PyResult<String>
+where
+    P: serde::de::DeserializeOwned + Send,
+    R: serde::Serialize,
+    F: FnOnce(&asbuilt_occt::Shape, &PointCloud, &P) -> Result<R, asbuilt_occt::InspectError> + Send,
+{
+    let pts = rows3("points", points, None)?;
+    let params: P = serde_json::from_str(params_json).map_err(|e| Failure::Input(format!("{what}: {e}")))?;
+    run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let r = f(&shape, &shifted_cloud(pts, shift), &params)?;
+        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
+    })
+}
+
 /// Inspects the BREP `brep` against `points` ((N, 3) mm, source frame less `shift`).
 ///
 /// `params_json` is an `InspectParams` (deviation, stats, pose, scale, ...). With `report_dir`,
@@ -139,16 +164,16 @@ pub fn modeling_error<'py>(
     params_json: String,
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<String> {
-    let pts = rows3("points", &points, None)?;
-    let params: InspectParams =
-        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("parameters: {e}")))?;
     let progress = shared(progress);
-    run(py, move || {
-        let shape = parse_brep(&brep)?;
-        let cloud = shifted_cloud(pts, shift);
-        let m = asbuilt_occt::modeling_error(&shape, &cloud, &params, &progress)?;
-        serde_json::to_string(&m).map_err(|e| Failure::Internal(e.to_string()))
-    })
+    design_and_cloud_json(
+        py,
+        brep,
+        &points,
+        shift,
+        &params_json,
+        "parameters",
+        move |shape, cloud, params: &InspectParams| asbuilt_occt::modeling_error(shape, cloud, params, &progress),
+    )
 }
 
 /// Fine registration of `points` ((N, 3) mm, source frame less `shift`) on the BREP `brep`:
@@ -166,16 +191,18 @@ pub fn refine_pose<'py>(
     params_json: String,
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<String> {
-    let pts = rows3("points", &points, None)?;
-    let params: asbuilt_occt::RegisterParams =
-        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("registration parameters: {e}")))?;
     let progress = shared(progress);
-    run(py, move || {
-        let shape = parse_brep(&brep)?;
-        let cloud = shifted_cloud(pts, shift);
-        let r = asbuilt_occt::refine_pose(&shape, &cloud, &params, &progress)?;
-        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
-    })
+    design_and_cloud_json(
+        py,
+        brep,
+        &points,
+        shift,
+        &params_json,
+        "registration parameters",
+        move |shape, cloud, params: &asbuilt_occt::RegisterParams| {
+            asbuilt_occt::refine_pose(shape, cloud, params, &progress)
+        },
+    )
 }
 
 /// Registration of `points` ((N, 3) mm, source frame less `shift`) on the BREP `brep` with no
@@ -193,16 +220,18 @@ pub fn register_scan<'py>(
     params_json: String,
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<String> {
-    let pts = rows3("points", &points, None)?;
-    let params: asbuilt_occt::AlignRequest =
-        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("registration parameters: {e}")))?;
     let progress = shared(progress);
-    run(py, move || {
-        let shape = parse_brep(&brep)?;
-        let cloud = shifted_cloud(pts, shift);
-        let r = asbuilt_occt::register_scan(&shape, &cloud, &params, &progress)?.alignment;
-        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
-    })
+    design_and_cloud_json(
+        py,
+        brep,
+        &points,
+        shift,
+        &params_json,
+        "registration parameters",
+        move |shape, cloud, params: &asbuilt_occt::AlignRequest| {
+            Ok(asbuilt_occt::register_scan(shape, cloud, params, &progress)?.alignment)
+        },
+    )
 }
 
 /// Segmentation of `points` ((N, 3) mm, source frame less `shift`) by the faces of the BREP
@@ -219,16 +248,18 @@ pub fn segment<'py>(
     params_json: String,
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<String> {
-    let pts = rows3("points", &points, None)?;
-    let params: asbuilt_occt::SegmentRequest =
-        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("segmentation parameters: {e}")))?;
     let progress = shared(progress);
-    run(py, move || {
-        let shape = parse_brep(&brep)?;
-        let cloud = shifted_cloud(pts, shift);
-        let r = asbuilt_occt::segment_scan(&shape, &cloud, &params, &progress)?;
-        serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
-    })
+    design_and_cloud_json(
+        py,
+        brep,
+        &points,
+        shift,
+        &params_json,
+        "segmentation parameters",
+        move |shape, cloud, params: &asbuilt_occt::SegmentRequest| {
+            asbuilt_occt::segment_scan(shape, cloud, params, &progress)
+        },
+    )
 }
 
 /// The rigid pose of point pairs `scan` → `design` ((N, 3) each, N >= 3, mm): a row-major 4x4
