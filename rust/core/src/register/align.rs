@@ -198,17 +198,16 @@ pub fn align(
         translation_tolerance: 1e-4 * voxel,
         ..params.icp.clone()
     };
-    let mut refined: Vec<(Alternative, &Hypothesis)> = Vec::new();
+    let mut refined: Vec<Alternative> = Vec::new();
     for h in &hypotheses {
         progress.check()?;
         let Ok(r) = icp(model, &few, &h.pose, &refine, &Progress::new()) else { continue };
-        refined
-            .push((Alternative { score: score_of(model, &few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms }, h));
+        refined.push(Alternative { score: score_of(model, &few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms });
     }
-    refined.sort_by(|a, b| b.0.score.total_cmp(&a.0.score));
+    refined.sort_by(|a, b| b.score.total_cmp(&a.score));
     let centre = super::coarse::centroid(&few);
     let mut distinct_poses: Vec<Alternative> = Vec::new();
-    for (a, _) in refined {
+    for a in refined {
         if distinct_poses.iter().all(|d| distinct(&d.pose, &a.pose, &centre, voxel)) {
             distinct_poses.push(a);
         }
