@@ -7,20 +7,21 @@
 //! transform convention, a row-major 4x4 mapping scan coordinates into the design frame.
 #![warn(missing_docs)]
 
+pub mod clean;
+pub mod cloud;
 pub mod design;
 pub mod deviation;
 pub mod error;
 pub mod io;
+pub mod local;
 pub mod nurbs;
 pub mod progress;
+pub mod rebuild;
 pub mod register;
 pub mod report;
 pub mod section;
 pub mod segment;
 pub mod transform;
-pub mod cloud;
-pub mod clean;
-pub mod local;
 
 pub use error::{Error, Result};
 pub use progress::Progress;

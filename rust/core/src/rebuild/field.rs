@@ -1,0 +1,365 @@
+//! A scalar field over a face's parameter rectangle: a uniform bicubic B-spline, periodic in a
+//! direction where the face is closed, and its weighted least-squares fit with a fairing term.
+//!
+//! Uniform unclamped knots keep the field C2 everywhere and let it extend past the rectangle
+//! (the end spans' polynomials continue), which the intersection of neighbouring faces needs.
+//! The normal equations of a tensor-product spline are banded when the control values are
+//! numbered with the periodic direction (if any) innermost, so a banded Cholesky solves them in
+//! O(n b²).
+
+/// One parameter direction of a [`SplineField`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axis {
+    /// Start of the rectangle.
+    pub start: f64,
+    /// Span width.
+    pub step: f64,
+    /// Number of spans over the rectangle.
+    pub spans: usize,
+    /// Closed direction: the field repeats with period `spans * step`.
+    pub periodic: bool,
+}
+
+impl Axis {
+    /// `spans` uniform spans over `[a, b]`.
+    pub fn new(a: f64, b: f64, spans: usize, periodic: bool) -> Axis {
+        let spans = spans.max(1);
+        Axis { start: a, step: (b - a) / spans as f64, spans, periodic }
+    }
+
+    /// Number of control values along this direction.
+    pub fn count(&self) -> usize {
+        if self.periodic {
+            self.spans.max(3)
+        } else {
+            self.spans + 3
+        }
+    }
+
+    /// Control indices and the cubic basis (value, first derivative) at `t`.
+    fn basis(&self, t: f64) -> ([usize; 4], [f64; 4], [f64; 4]) {
+        let x = (t - self.start) / self.step;
+        let n = self.count();
+        let (i, s) = if self.periodic {
+            let f = x.floor();
+            (f as i64, x - f)
+        } else {
+            // Outside the rectangle the end span's polynomial continues.
+            let i = (x.floor() as i64).clamp(0, self.spans as i64 - 1);
+            (i, x - i as f64)
+        };
+        let idx =
+            [0i64, 1, 2, 3]
+                .map(|k| if self.periodic { (i + k).rem_euclid(n as i64) as usize } else { (i + k) as usize });
+        let s2 = s * s;
+        let s3 = s2 * s;
+        let m = 1.0 - s;
+        let b = [
+            m * m * m / 6.0,
+            (3.0 * s3 - 6.0 * s2 + 4.0) / 6.0,
+            (-3.0 * s3 + 3.0 * s2 + 3.0 * s + 1.0) / 6.0,
+            s3 / 6.0,
+        ];
+        let h = 1.0 / self.step;
+        let d = [-0.5 * m * m * h, (1.5 * s2 - 2.0 * s) * h, (-1.5 * s2 + s + 0.5) * h, 0.5 * s2 * h];
+        (idx, b, d)
+    }
+}
+
+/// f(u, v) = Σ c_ij B_i(u) B_j(v) on uniform knots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SplineField {
+    /// The u direction.
+    pub u: Axis,
+    /// The v direction.
+    pub v: Axis,
+    /// Control values, `c[i * v.count() + j]`.
+    pub coef: Vec<f64>,
+}
+
+impl SplineField {
+    /// The zero field.
+    pub fn zero(u: Axis, v: Axis) -> SplineField {
+        SplineField { u, v, coef: vec![0.0; u.count() * v.count()] }
+    }
+
+    /// f(u, v).
+    pub fn value(&self, u: f64, v: f64) -> f64 {
+        self.value_grad(u, v).0
+    }
+
+    /// f and its gradient (∂f/∂u, ∂f/∂v).
+    pub fn value_grad(&self, u: f64, v: f64) -> (f64, [f64; 2]) {
+        let (iu, bu, du) = self.u.basis(u);
+        let (iv, bv, dv) = self.v.basis(v);
+        let nv = self.v.count();
+        let (mut f, mut fu, mut fv) = (0.0, 0.0, 0.0);
+        for a in 0..4 {
+            for b in 0..4 {
+                let c = self.coef[iu[a] * nv + iv[b]];
+                f += c * bu[a] * bv[b];
+                fu += c * du[a] * bv[b];
+                fv += c * bu[a] * dv[b];
+            }
+        }
+        (f, [fu, fv])
+    }
+}
+
+/// Weighted least squares for a [`SplineField`]: value and directional-derivative rows, a
+/// fairing term, then one banded solve.
+pub struct FieldFit {
+    u: Axis,
+    v: Axis,
+    /// Control values are numbered `outer * inner_count + inner`.
+    u_inner: bool,
+    n: usize,
+    band: usize,
+    /// Lower band of the normal matrix: `ata[i * (band + 1) + k]` = A[i][i - k].
+    ata: Vec<f64>,
+    atb: Vec<f64>,
+    /// Sum of row weights, for scaling the fairing term.
+    weight: f64,
+}
+
+impl FieldFit {
+    /// An empty problem for a field on `u` × `v`.
+    pub fn new(u: Axis, v: Axis) -> FieldFit {
+        // The periodic direction innermost keeps the wrap-around couplings inside the band.
+        let u_inner = u.periodic && !v.periodic;
+        let (inner, outer) = if u_inner { (u, v) } else { (v, u) };
+        let n = u.count() * v.count();
+        // Data rows reach 3 control values away in each direction; a periodic inner direction wraps.
+        let reach = 3 * inner.count() + if inner.periodic { inner.count() } else { 3 };
+        let band = if outer.periodic { n - 1 } else { reach.min(n - 1) };
+        FieldFit { u, v, u_inner, n, band, ata: vec![0.0; n * (band + 1)], atb: vec![0.0; n], weight: 0.0 }
+    }
+
+    fn index(&self, i: usize, j: usize) -> usize {
+        if self.u_inner {
+            j * self.u.count() + i
+        } else {
+            i * self.v.count() + j
+        }
+    }
+
+    fn add_row(&mut self, idx: &[usize; 16], a: &[f64; 16], target: f64, w: f64) {
+        for r in 0..16 {
+            if a[r] == 0.0 {
+                continue;
+            }
+            self.atb[idx[r]] += w * a[r] * target;
+            for c in 0..16 {
+                if a[c] != 0.0 && idx[c] <= idx[r] {
+                    let k = idx[r] - idx[c];
+                    self.ata[idx[r] * (self.band + 1) + k] += w * a[r] * a[c];
+                }
+            }
+        }
+        self.weight += w;
+    }
+
+    fn row(&self, u: f64, v: f64, du_dir: f64, dv_dir: f64) -> ([usize; 16], [f64; 16]) {
+        let (iu, bu, du) = self.u.basis(u);
+        let (iv, bv, dv) = self.v.basis(v);
+        let mut idx = [0; 16];
+        let mut a = [0.0; 16];
+        for p in 0..4 {
+            for q in 0..4 {
+                idx[p * 4 + q] = self.index(iu[p], iv[q]);
+                a[p * 4 + q] = if du_dir == 0.0 && dv_dir == 0.0 {
+                    bu[p] * bv[q]
+                } else {
+                    du_dir * du[p] * bv[q] + dv_dir * bu[p] * dv[q]
+                };
+            }
+        }
+        (idx, a)
+    }
+
+    /// Asks f(u, v) = `target` with weight `w`.
+    pub fn add_value(&mut self, u: f64, v: f64, target: f64, w: f64) {
+        let (idx, a) = self.row(u, v, 0.0, 0.0);
+        self.add_row(&idx, &a, target, w);
+    }
+
+    /// Asks the derivative of f along the parameter direction `dir` to be `target`.
+    pub fn add_slope(&mut self, u: f64, v: f64, dir: [f64; 2], target: f64, w: f64) {
+        let (idx, a) = self.row(u, v, dir[0], dir[1]);
+        self.add_row(&idx, &a, target, w);
+    }
+
+    /// Solves with fairing weight `fairing` (relative to the mean data weight per control
+    /// value): the squared second differences of the control values in u, v and across, which
+    /// is the thin-plate energy of the field on its uniform net. A tiny ridge keeps a field with
+    /// no data at all at zero.
+    ///
+    /// Returns `None` when the system is not positive definite (which the ridge prevents for
+    /// finite input).
+    pub fn solve(mut self, fairing: f64) -> Option<SplineField> {
+        let (nu, nv) = (self.u.count(), self.v.count());
+        let scale = fairing * (self.weight / self.n as f64).max(1e-12);
+        let wrap = |k: i64, n: usize, periodic: bool| -> Option<usize> {
+            if periodic {
+                Some(k.rem_euclid(n as i64) as usize)
+            } else if k >= 0 && (k as usize) < n {
+                Some(k as usize)
+            } else {
+                None
+            }
+        };
+        let mut terms: Vec<([usize; 16], [f64; 16])> = Vec::new();
+        for i in 0..nu as i64 {
+            for j in 0..nv as i64 {
+                // Second differences along u and v, and the mixed one (weighted √2: thin plate).
+                let stencils: [[(i64, i64, f64); 4]; 3] = [
+                    [(i - 1, j, 1.0), (i, j, -2.0), (i + 1, j, 1.0), (i, j, 0.0)],
+                    [(i, j - 1, 1.0), (i, j, -2.0), (i, j + 1, 1.0), (i, j, 0.0)],
+                    [
+                        (i, j, std::f64::consts::SQRT_2),
+                        (i + 1, j, -std::f64::consts::SQRT_2),
+                        (i, j + 1, -std::f64::consts::SQRT_2),
+                        (i + 1, j + 1, std::f64::consts::SQRT_2),
+                    ],
+                ];
+                for st in stencils {
+                    let mut idx = [0; 16];
+                    let mut a = [0.0; 16];
+                    let mut ok = true;
+                    for (k, &(a_i, a_j, c)) in st.iter().enumerate() {
+                        match (wrap(a_i, nu, self.u.periodic), wrap(a_j, nv, self.v.periodic)) {
+                            (Some(x), Some(y)) => {
+                                idx[k] = self.index(x, y);
+                                a[k] = c;
+                            }
+                            _ => ok = false,
+                        }
+                    }
+                    if ok {
+                        terms.push((idx, a));
+                    }
+                }
+            }
+        }
+        let w = self.weight;
+        for (idx, a) in &terms {
+            self.add_row(idx, a, 0.0, scale);
+        }
+        self.weight = w;
+        let ridge = 1e-9 * scale.max(1e-12);
+        for i in 0..self.n {
+            self.ata[i * (self.band + 1)] += ridge;
+        }
+        let x = banded_cholesky_solve(self.n, self.band, &mut self.ata, &self.atb)?;
+        let mut coef = vec![0.0; nu * nv];
+        for i in 0..nu {
+            for j in 0..nv {
+                coef[i * nv + j] = x[self.index(i, j)];
+            }
+        }
+        Some(SplineField { u: self.u, v: self.v, coef })
+    }
+}
+
+/// Solves A x = b for a symmetric positive definite A given by its lower band
+/// (`a[i * (band + 1) + k]` = A[i][i - k]); `a` is overwritten by the Cholesky factor.
+fn banded_cholesky_solve(n: usize, band: usize, a: &mut [f64], b: &[f64]) -> Option<Vec<f64>> {
+    let w = band + 1;
+    for i in 0..n {
+        let j0 = i.saturating_sub(band);
+        for j in j0..=i {
+            // L[i][j] = (A[i][j] - Σ_k L[i][k] L[j][k]) / L[j][j]
+            let mut s = a[i * w + (i - j)];
+            let k0 = j0.max(j.saturating_sub(band));
+            for k in k0..j {
+                s -= a[i * w + (i - k)] * a[j * w + (j - k)];
+            }
+            if i == j {
+                if s.is_nan() || s <= 0.0 {
+                    return None;
+                }
+                a[i * w] = s.sqrt();
+            } else {
+                a[i * w + (i - j)] = s / a[j * w];
+            }
+        }
+    }
+    let mut y = b.to_vec();
+    for i in 0..n {
+        let mut s = y[i];
+        for k in i.saturating_sub(band)..i {
+            s -= a[i * w + (i - k)] * y[k];
+        }
+        y[i] = s / a[i * w];
+    }
+    for i in (0..n).rev() {
+        let mut s = y[i];
+        for k in i + 1..(i + band + 1).min(n) {
+            s -= a[k * w + (k - i)] * y[k];
+        }
+        y[i] = s / a[i * w];
+    }
+    Some(y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reproduces_a_smooth_function_and_extends_past_the_rectangle() {
+        let f = |u: f64, v: f64| 0.3 * (0.2 * u).sin() + 0.1 * v - 0.02 * u * v;
+        let (u, v) = (Axis::new(0.0, 20.0, 10, false), Axis::new(-5.0, 5.0, 6, false));
+        let mut fit = FieldFit::new(u, v);
+        for i in 0..=60 {
+            for j in 0..=30 {
+                let (x, y) = (20.0 * i as f64 / 60.0, -5.0 + 10.0 * j as f64 / 30.0);
+                fit.add_value(x, y, f(x, y), 1.0);
+            }
+        }
+        let s = fit.solve(1e-6).expect("solves");
+        let worst = (0..200).map(|k| {
+            let (x, y) = (0.1 * k as f64, -5.0 + 0.05 * k as f64);
+            (s.value(x, y) - f(x, y)).abs()
+        });
+        assert!(worst.fold(0.0, f64::max) < 2e-4);
+        // Gradient against finite differences; and a smooth continuation past the end.
+        let (_, g) = s.value_grad(7.3, 1.1);
+        let h = 1e-5;
+        assert!((g[0] - (s.value(7.3 + h, 1.1) - s.value(7.3 - h, 1.1)) / (2.0 * h)).abs() < 1e-6);
+        assert!((g[1] - (s.value(7.3, 1.1 + h) - s.value(7.3, 1.1 - h)) / (2.0 * h)).abs() < 1e-6);
+        assert!((s.value(20.5, 0.0) - f(20.5, 0.0)).abs() < 2e-3);
+    }
+
+    #[test]
+    fn periodic_field_closes_and_slope_rows_are_honoured() {
+        let tau = std::f64::consts::TAU;
+        let (u, v) = (Axis::new(0.0, tau, 16, true), Axis::new(0.0, 10.0, 4, false));
+        let fit_with = |slope: bool| {
+            let mut fit = FieldFit::new(u, v);
+            for i in 0..64 {
+                for j in 0..=10 {
+                    let (x, y) = (tau * i as f64 / 64.0, j as f64);
+                    fit.add_value(x, y, x.cos() + 0.01 * y, 1.0);
+                }
+            }
+            if slope {
+                fit.add_slope(1.0, 5.0, [0.0, 1.0], 0.5, 1e8);
+            }
+            fit.solve(1e-6).expect("solves")
+        };
+        let s = fit_with(false);
+        assert!((s.value(0.0, 3.0) - s.value(tau, 3.0)).abs() < 1e-12);
+        let e = (s.value(2.0, 3.0) - (2.0f64.cos() + 0.03)).abs();
+        assert!(e < 1e-3, "{e}");
+        let s = fit_with(true);
+        assert!((s.value_grad(1.0, 5.0).1[1] - 0.5).abs() < 1e-3);
+    }
+
+    #[test]
+    fn no_data_gives_the_zero_field() {
+        let fit = FieldFit::new(Axis::new(0.0, 1.0, 4, false), Axis::new(0.0, 1.0, 4, false));
+        let s = fit.solve(1.0).expect("solves");
+        assert!(s.coef.iter().all(|c| c.abs() < 1e-12));
+    }
+}

@@ -1,0 +1,706 @@
+//! Reverse modeling with the CAD prior (seed 001 §3.3–3.4): the registered scan segmented by the
+//! design's faces, one B-spline surface fitted per face on the design's own parameters, and the
+//! faces joined along as-built edges that follow the design topology.
+//!
+//! 1. **Segmentation** ([`crate::segment`]) and, per assigned point, its exact foot and signed
+//!    distance on its face.
+//! 2. **Grid-point offset** ([`grid`]): a grid of mesh size `mesh` on each face's parameters,
+//!    each grid point moved along the design normal onto the scan by a robust local plane fit.
+//! 3. **Offset field** ([`field`]): per face, a bicubic B-spline d(u, v) fitted to the grid
+//!    offsets with a fairing term; its spans are doubled while that still lowers the residual
+//!    and the control points keep at least `points_per_control` scan points each.
+//! 4. **Edges** ([`edges`]): tangent edges get a shared boundary (faces refitted to it, G1);
+//!    vertices and sharp edges come from intersecting the neighbouring offset surfaces.
+//! 5. **Surfaces** ([`surface`]): each face's offset surface O = S + d n as a bicubic B-spline on
+//!    the design's parameters, grown past the design's edges as far as the as-built edges
+//!    reach; each edge's curve interpolates its samples and each pcurve the samples' feet on
+//!    its face (the design's pcurves recomputed on the as-built surfaces).
+//!
+//! The result is the as-built model as [`Design`] data (same faces, edges, vertices and wires;
+//! new surfaces, edge curves, pcurves, vertex positions and tolerances), which the OCCT bridge turns
+//! into a sewn shell or solid.
+mod edges;
+mod field;
+mod grid;
+mod offset;
+mod surface;
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::design::{Design, EdgeContinuity, SurfaceKind};
+use crate::deviation::{DeviationModel, Location};
+use crate::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
+use crate::segment::{segment, SegmentParams, Segmentation};
+use crate::{Error, Progress, Result};
+use edges::Constraint;
+use field::{Axis, FieldFit, SplineField};
+use grid::{FacePoint, GridValue};
+use offset::{BaseSurface, OffsetFace};
+
+/// Parameters of [`rebuild`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RebuildParams {
+    /// The segmentation by design faces.
+    pub segment: SegmentParams,
+    /// Grid mesh size (mm); 0 = `mesh_spacings` × the scan's point spacing. Default 0.
+    pub mesh: f64,
+    /// Grid mesh size in point spacings when `mesh` is 0. Default 2.
+    pub mesh_spacings: f64,
+    /// Radius of a grid point's local fit, in point spacings (at least 0.75 mesh). Default 2.5.
+    pub radius_spacings: f64,
+    /// Fewest scan points a grid point's fit needs. Default 12.
+    pub min_grid_points: usize,
+    /// Fewest scan points per control value of a face's offset field. Default 25.
+    pub points_per_control: f64,
+    /// Most spans of an offset field per direction. Default 48.
+    pub max_spans: usize,
+    /// Fairing weight of the offset fields (relative). Default 1e-3.
+    pub fairing: f64,
+    /// Largest distance between a face's B-spline and its as-built offset surface (mm).
+    /// Default 1e-4.
+    pub surface_tolerance: f64,
+    /// Most spans of a face's B-spline per direction. Default 128.
+    pub max_surface_spans: usize,
+}
+
+impl Default for RebuildParams {
+    fn default() -> Self {
+        RebuildParams {
+            segment: SegmentParams::default(),
+            mesh: 0.0,
+            mesh_spacings: 2.0,
+            radius_spacings: 2.5,
+            min_grid_points: 12,
+            points_per_control: 25.0,
+            max_spans: 48,
+            fairing: 1e-3,
+            surface_tolerance: 1e-4,
+            max_surface_spans: 128,
+        }
+    }
+}
+
+impl RebuildParams {
+    /// Checks the parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParam`] naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        self.segment.validate()?;
+        if !(self.mesh.is_finite() && self.mesh >= 0.0) {
+            return Err(Error::param("mesh", self.mesh, "a size >= 0 mm (0 = mesh_spacings × spacing)"));
+        }
+        Error::positive("mesh_spacings", self.mesh_spacings)?;
+        Error::positive("radius_spacings", self.radius_spacings)?;
+        Error::positive("points_per_control", self.points_per_control)?;
+        Error::positive("surface_tolerance", self.surface_tolerance)?;
+        if !(self.fairing.is_finite() && self.fairing >= 0.0) {
+            return Err(Error::param("fairing", self.fairing, "a weight >= 0"));
+        }
+        if self.min_grid_points < 3 {
+            return Err(Error::param("min_grid_points", self.min_grid_points, ">= 3"));
+        }
+        if !(4..=1000).contains(&self.max_spans) {
+            return Err(Error::param("max_spans", self.max_spans, "4..=1000"));
+        }
+        if !(4..=1000).contains(&self.max_surface_spans) {
+            return Err(Error::param("max_surface_spans", self.max_surface_spans, "4..=1000"));
+        }
+        Ok(())
+    }
+}
+
+/// How one face was rebuilt.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaceFit {
+    /// Face id.
+    pub face: usize,
+    /// Scan points assigned to it.
+    pub points: usize,
+    /// Share of its area with data (0–1); the rest follows the smooth offset field.
+    pub covered: f64,
+    /// Grid points with an offset.
+    pub grid_points: usize,
+    /// Spans of the offset field (u, v).
+    pub spans: [usize; 2],
+    /// Control values of the offset field.
+    pub controls: usize,
+    /// Scan points per control value.
+    pub points_per_control: f64,
+    /// RMS / largest residual of the face's points to the as-built offset surface (mm, first
+    /// order: signed distance to the design minus the field).
+    pub residual_rms: f64,
+    /// See `residual_rms`.
+    pub residual_max: f64,
+    /// Poles of the B-spline surface (u, v).
+    pub poles: [usize; 2],
+    /// Largest distance between the B-spline and the offset surface it approximates (mm).
+    pub surface_error: f64,
+    /// Why the face is not a plain fit of its own data, when it is not: too little data, or a
+    /// large uncovered share that follows the extrapolated offset.
+    pub flag: Option<String>,
+}
+
+/// How one edge was rebuilt.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EdgeFit {
+    /// Edge id.
+    pub edge: usize,
+    /// As in the design.
+    pub continuity: EdgeContinuity,
+    /// Largest distance between the edge curve and its faces' surfaces along their pcurves (mm).
+    pub gap: f64,
+    /// Largest angle between the two faces' normals along a tangent edge (degrees).
+    pub normal_jump_deg: Option<f64>,
+}
+
+/// Result of [`rebuild`].
+#[derive(Clone, Debug, Serialize)]
+pub struct Rebuild {
+    /// The as-built model as design data.
+    pub design: Design,
+    /// Per design face.
+    pub faces: Vec<FaceFit>,
+    /// Per design edge.
+    pub edges: Vec<EdgeFit>,
+    /// The segmentation used.
+    pub segmentation: Segmentation,
+    /// Point spacing measured (mm).
+    pub spacing: f64,
+    /// Grid mesh size used (mm).
+    pub mesh: f64,
+    /// Radius of the grid points' local fits (mm).
+    pub radius: f64,
+    /// Wall time of each step (s).
+    pub seconds: BTreeMap<String, f64>,
+}
+
+/// Per face, while it is being fitted.
+struct FaceWork<'a> {
+    base: BaseSurface<'a>,
+    points: Vec<(FacePoint, [f64; 2])>,
+    index: Option<SpatialIndex>,
+    /// The offset field's rectangle [u0, u1, v0, v1] and metric lengths (mm) along u and v.
+    rect: [f64; 4],
+    lengths: [f64; 2],
+    grid: Vec<GridValue>,
+    spans: [usize; 2],
+    field: SplineField,
+}
+
+fn weighted_rms(grid: &[GridValue], f: &SplineField) -> f64 {
+    let (mut s, mut w) = (0.0, 0.0);
+    for g in grid {
+        let r = g.offset - f.value(g.uv[0], g.uv[1]);
+        s += g.weight * r * r;
+        w += g.weight;
+    }
+    if w > 0.0 {
+        (s / w).sqrt()
+    } else {
+        0.0
+    }
+}
+
+impl<'a> FaceWork<'a> {
+    fn axes(&self, spans: [usize; 2]) -> [Axis; 2] {
+        [
+            Axis::new(self.rect[0], self.rect[1], spans[0], self.base.closed[0]),
+            Axis::new(self.rect[2], self.rect[3], spans[1], self.base.closed[1]),
+        ]
+    }
+
+    fn fit(&self, spans: [usize; 2], constraints: &[Constraint], fairing: f64, mesh: f64) -> Option<SplineField> {
+        let [u, v] = self.axes(spans);
+        let mut fit = FieldFit::new(u, v);
+        for g in &self.grid {
+            fit.add_value(g.uv[0], g.uv[1], g.offset, g.weight);
+        }
+        // Far above the data so that both faces of a tangent edge take the shared boundary.
+        let w = 1e4;
+        for c in constraints {
+            fit.add_value(c.uv[0], c.uv[1], c.value, w);
+            if let Some((dir, s)) = c.slope {
+                fit.add_slope(c.uv[0], c.uv[1], dir, s, w * mesh * mesh);
+            }
+        }
+        fit.solve(fairing)
+    }
+
+    /// Spans per direction at refinement level `k`, proportional to the face's lengths.
+    fn level(&self, k: u32) -> [usize; 2] {
+        let big = self.lengths[0].max(self.lengths[1]).max(1e-9);
+        let s = |len: f64, closed: bool| {
+            let n = ((2f64.powi(k as i32) * len / big).round() as usize).max(1);
+            if closed {
+                n.max(4)
+            } else {
+                n
+            }
+        };
+        [s(self.lengths[0], self.base.closed[0]), s(self.lengths[1], self.base.closed[1])]
+    }
+
+    /// Pass 1: spans doubled (within the control budget) until the residual at the grid points
+    /// is down to their own noise (the model error is then below a quarter of it) or stops
+    /// falling.
+    fn fit_adaptive(&mut self, params: &RebuildParams, mesh: f64) {
+        // Each control value needs its share of scan points and of grid values.
+        let budget = (self.points.len() as f64 / params.points_per_control).min(self.grid.len() as f64 / 4.0).max(4.0);
+        let floor2 = {
+            let w: f64 = self.grid.iter().map(|g| g.weight).sum();
+            self.grid.iter().map(|g| g.weight * g.se * g.se).sum::<f64>() / w.max(1e-300)
+        };
+        let min_spans = |closed: bool| if closed { 4 } else { 1 };
+        let grid_cap = [
+            ((self.lengths[0] / mesh) as usize / 2).clamp(min_spans(self.base.closed[0]), params.max_spans),
+            ((self.lengths[1] / mesh) as usize / 2).clamp(min_spans(self.base.closed[1]), params.max_spans),
+        ];
+        let mut best: Option<(SplineField, [usize; 2], f64)> = None;
+        for k in 0..12 {
+            let level = self.level(k);
+            let spans = [level[0].min(grid_cap[0]), level[1].min(grid_cap[1])];
+            let [u, v] = self.axes(spans);
+            if best.is_some() && (u.count() * v.count()) as f64 > budget {
+                break;
+            }
+            if best.as_ref().is_some_and(|b| b.1 == spans) {
+                break;
+            }
+            let Some(f) = self.fit(spans, &[], params.fairing, mesh) else { break };
+            let rms = weighted_rms(&self.grid, &f);
+            if best.as_ref().is_some_and(|b| rms > 0.99 * b.2) {
+                break;
+            }
+            best = Some((f, spans, rms));
+            if rms * rms <= 1.06 * floor2 {
+                break;
+            }
+        }
+        if let Some((f, spans, _)) = best {
+            self.field = f;
+            self.spans = spans;
+        }
+    }
+}
+
+impl FaceWork<'_> {
+    /// Grid offsets from the face's points, then the pass-1 fit.
+    fn grid_and_fit(&mut self, us: &[f64], vs: &[f64], radius: f64, params: &RebuildParams, mesh: f64) -> Result<()> {
+        self.index = if self.points.is_empty() {
+            None
+        } else {
+            Some(SpatialIndex::new(&self.points.iter().map(|p| p.0.foot).collect::<Vec<_>>())?)
+        };
+        let plain: Vec<FacePoint> = self.points.iter().map(|p| p.0).collect();
+        self.grid = match &self.index {
+            Some(ix) => {
+                grid::grid_offsets(&self.base, us, vs, &plain, ix, radius, 3.0 * radius, params.min_grid_points)
+            }
+            None => Vec::new(),
+        };
+        if self.grid.len() >= 6 {
+            self.fit_adaptive(params, mesh);
+        }
+        Ok(())
+    }
+
+    /// Drops points more than 4 robust σ (of the face's residuals to its field) off the field;
+    /// true when any went.
+    fn drop_outliers(&mut self) -> bool {
+        if self.grid.len() < 6 {
+            return false;
+        }
+        let res: Vec<f64> = self.points.iter().map(|(p, uv)| p.distance - self.field.value(uv[0], uv[1])).collect();
+        let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let limit = 4.0 * 1.4826 * abs[abs.len() / 2];
+        let before = self.points.len();
+        let mut k = 0;
+        self.points.retain(|_| {
+            k += 1;
+            res[k - 1].abs() <= limit
+        });
+        self.points.len() < before
+    }
+
+    /// Pass 2: refits to the shared boundary of its tangent edges, doubling the spans (down to
+    /// one span per grid mesh) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
+    /// boundary carries the finer of the two faces' fits.
+    fn fit_constrained(&mut self, constraints: &[Constraint], params: &RebuildParams, mesh: f64) {
+        if constraints.is_empty() {
+            return;
+        }
+        let mut spans = self.spans;
+        let finest = [(self.lengths[0] / mesh).ceil() as usize, (self.lengths[1] / mesh).ceil() as usize];
+        for _ in 0..6 {
+            let Some(f) = self.fit(spans, constraints, params.fairing, mesh) else { return };
+            let misfit = constraints.iter().fold(0.0f64, |m, c| {
+                let (v, g) = f.value_grad(c.uv[0], c.uv[1]);
+                let slope = c.slope.map_or(0.0, |(dir, s)| (g[0] * dir[0] + g[1] * dir[1] - s).abs());
+                m.max((v - c.value).abs()).max(slope)
+            });
+            self.field = f;
+            self.spans = spans;
+            let next = [(spans[0] * 2).min(finest[0].max(spans[0])), (spans[1] * 2).min(finest[1].max(spans[1]))];
+            if misfit <= 1e-4 || next == spans {
+                return;
+            }
+            spans = next;
+        }
+    }
+}
+
+/// Metric lengths of the face's parameter rectangle `b` along u and v (mm): the longest of three
+/// iso-lines each.
+fn lengths(base: &BaseSurface, b: [f64; 4]) -> [f64; 2] {
+    let line = |f: &dyn Fn(f64) -> [f64; 2]| -> f64 {
+        let pts: Vec<Point3<f64>> = (0..=32).filter_map(|i| base.local(f(i as f64 / 32.0)).map(|l| l.point)).collect();
+        pts.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+    };
+    let mut out = [0.0f64; 2];
+    for s in [0.0, 0.5, 1.0] {
+        let v = b[2] + (b[3] - b[2]) * s;
+        let u = b[0] + (b[1] - b[0]) * s;
+        out[0] = out[0].max(line(&|x| [b[0] + (b[1] - b[0]) * x, v]));
+        out[1] = out[1].max(line(&|x| [u, b[2] + (b[3] - b[2]) * x]));
+    }
+    out
+}
+
+/// Rebuilds the as-built model of `model`'s design from `points` (design frame, registered);
+/// `normals` (any sign) feed the segmentation's normal check. See the module doc.
+///
+/// # Errors
+/// [`Error::InvalidParam`] for bad parameters; the segmentation's errors (too few points,
+/// non-finite points, normals of another length); [`Error::InvalidInput`] naming the face or
+/// edge whose geometry cannot be evaluated; [`Error::Cancelled`].
+pub fn rebuild(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    normals: Option<&[Vector3<f64>]>,
+    params: &RebuildParams,
+    progress: &Progress,
+) -> Result<Rebuild> {
+    params.validate()?;
+    let design = model.design();
+    let mut seconds = BTreeMap::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &str, seconds: &mut BTreeMap<String, f64>| {
+        seconds.insert(name.to_string(), clock.elapsed().as_secs_f64());
+        clock = Instant::now();
+    };
+    progress.start(6);
+    // The segmentation's normal check keeps points of a neighbouring face (a chamfer's near
+    // the top plane, say) out of a face's fit: unsigned PCA normals when none are given.
+    let estimated = match normals {
+        Some(_) => None,
+        None if points.len() > 20 => {
+            let nb = Neighbourhoods::build(points, &NeighbourParams { k: 20, radius: None }, &Progress::new())?;
+            let np = NormalParams { k: 20, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
+            Some(estimate_normals(points, &nb, &np, &Progress::new())?.normals)
+        }
+        None => None,
+    };
+    let normals = normals.or(estimated.as_deref());
+    let seg = segment(model, points, normals, &params.segment, &Progress::new())?;
+    lap("segment", &mut seconds);
+    progress.advance(1);
+    progress.check()?;
+
+    let spacing = seg.spacing;
+    let mesh = if params.mesh > 0.0 { params.mesh } else { params.mesh_spacings * spacing };
+    let radius = (params.radius_spacings * spacing).max(0.75 * mesh);
+    // How far each face's field reaches past its edges, for the neighbours' intersections.
+    let margin = (3.0 * mesh).max(5.0 * spacing);
+
+    // 1. Feet of the assigned points on their faces.
+    let feet: Vec<Option<(usize, FacePoint, [f64; 2])>> = points
+        .par_iter()
+        .zip(&seg.face)
+        .map(|(p, &f)| {
+            if f < 0 {
+                return None;
+            }
+            let c = model.closest_point(p, params.segment.max_distance)?;
+            (c.location == Location::Face && c.face as i32 == f).then_some((
+                f as usize,
+                FacePoint { foot: c.foot, distance: c.distance },
+                c.uv,
+            ))
+        })
+        .collect();
+    let mut per_face: Vec<Vec<(FacePoint, [f64; 2])>> = vec![Vec::new(); design.faces.len()];
+    for (f, p, uv) in feet.into_iter().flatten() {
+        per_face[f].push((p, uv));
+    }
+    lap("feet", &mut seconds);
+    progress.advance(1);
+    progress.check()?;
+
+    // 2–3. Grid offsets and the first fit of each face's offset field.
+    let mut work: Vec<FaceWork> = design
+        .faces
+        .par_iter()
+        .zip(per_face)
+        .map(|(face, pts)| -> Result<FaceWork> {
+            let base = BaseSurface::new(face);
+            let b = face.uv_bounds;
+            let len = lengths(&base, b);
+            let mut rect = b;
+            for k in 0..2 {
+                if base.closed[k] {
+                    rect[2 * k] = base.domain[2 * k];
+                    rect[2 * k + 1] = base.domain[2 * k + 1];
+                } else {
+                    let per_mm = (b[2 * k + 1] - b[2 * k]) / len[k].max(1e-9);
+                    rect[2 * k] -= margin * per_mm;
+                    rect[2 * k + 1] += margin * per_mm;
+                }
+            }
+            let rect_len = [
+                len[0] * (rect[1] - rect[0]) / (b[1] - b[0]).max(1e-300),
+                len[1] * (rect[3] - rect[2]) / (b[3] - b[2]).max(1e-300),
+            ];
+            let steps = |k: usize| -> Vec<f64> {
+                let n = ((rect_len[k] / mesh).ceil() as usize).clamp(2, 2000);
+                let (a, c) = (rect[2 * k], rect[2 * k + 1]);
+                let last = if base.closed[k] { n - 1 } else { n };
+                (0..=last).map(|i| a + (c - a) * i as f64 / n as f64).collect()
+            };
+            let (us, vs) = (steps(0), steps(1));
+            let mut w = FaceWork {
+                base,
+                points: pts,
+                index: None,
+                rect,
+                lengths: rect_len,
+                grid: Vec::new(),
+                spans: [1, 1],
+                field: SplineField::zero(Axis::new(rect[0], rect[1], 1, false), Axis::new(rect[2], rect[3], 1, false)),
+            };
+            w.spans = w.level(0);
+            let [au, av] = w.axes(w.spans);
+            w.field = SplineField::zero(au, av);
+            // Fit, then drop the points far off the fit (another face's points that its
+            // segmentation could not tell apart, such as the part of a deformed wall that rises
+            // past the design's edge) and fit again.
+            for round in 0..3 {
+                if round > 0 && !w.drop_outliers() {
+                    break;
+                }
+                w.grid_and_fit(&us, &vs, radius, params, mesh)?;
+            }
+            Ok(w)
+        })
+        .collect::<Result<_>>()?;
+    lap("grid+fit", &mut seconds);
+    progress.advance(1);
+    progress.check()?;
+
+    // 4. Tangent edges: shared boundary, then refit.
+    let offset_faces: Vec<OffsetFace> =
+        work.iter().map(|w| OffsetFace { base: w.base, offset: w.field.clone() }).collect();
+    let support: Vec<Option<SpatialIndex>> = work.iter_mut().map(|w| w.index.take()).collect();
+    let span_mm: Vec<f64> =
+        work.iter().map(|w| (w.lengths[0] / w.spans[0] as f64).max(w.lengths[1] / w.spans[1] as f64)).collect();
+    let constraints =
+        edges::tangent_constraints(design, model, &offset_faces, &support, &span_mm, radius, mesh, margin);
+    drop(offset_faces);
+    work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params, mesh));
+    lap("tangent edges", &mut seconds);
+    progress.advance(1);
+    progress.check()?;
+
+    // Vertices and edge samples.
+    let faces: Vec<OffsetFace> = work.iter().map(|w| OffsetFace { base: w.base, offset: w.field.clone() }).collect();
+    let vertex = edges::vertices(design, &faces);
+    let samples = edges::edge_samples(design, &faces, &vertex, mesh);
+    lap("edges", &mut seconds);
+    progress.advance(1);
+    progress.check()?;
+
+    // 5. B-spline surfaces over the design's parameter box grown to the recomputed pcurves.
+    let mut reach: Vec<[f64; 4]> = design.faces.iter().map(|f| f.uv_bounds).collect();
+    for s in samples.iter().flatten() {
+        for (f, _, t) in &s.targets {
+            for (_, w) in t {
+                let r = &mut reach[*f];
+                r[0] = r[0].min(w[0]);
+                r[1] = r[1].max(w[0]);
+                r[2] = r[2].min(w[1]);
+                r[3] = r[3].max(w[1]);
+            }
+        }
+    }
+    let fitted: Vec<(crate::nurbs::BSplineSurface, f64)> = faces
+        .par_iter()
+        .zip(&work)
+        .zip(&reach)
+        .map(|((face, w), r)| {
+            let b = face.base.face.uv_bounds;
+            let mut rect = *r;
+            for k in 0..2 {
+                if face.base.closed[k] {
+                    rect[2 * k] = face.base.domain[2 * k];
+                    rect[2 * k + 1] = face.base.domain[2 * k + 1];
+                } else {
+                    let pad = 0.02 * (b[2 * k + 1] - b[2 * k]);
+                    rect[2 * k] -= pad;
+                    rect[2 * k + 1] += pad;
+                }
+            }
+            let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
+            surface::fit_surface(face, rect, start, params.surface_tolerance, params.max_surface_spans)
+        })
+        .collect::<Result<_>>()?;
+    let mut out = design.clone();
+    for (f, (s, err)) in out.faces.iter_mut().zip(&fitted) {
+        f.surface = s.clone();
+        f.kind = SurfaceKind::BSpline;
+        f.nurbs_tolerance = 0.0;
+        f.mesh = None;
+        f.tolerance = f.tolerance.max(*err);
+    }
+    // Edge curves through the samples; pcurves through the samples' feet on each face.
+    let mut edge_fits = Vec::with_capacity(design.edges.len());
+    for (e, s) in design.edges.iter().zip(&samples) {
+        let mut fit = EdgeFit { edge: e.id, continuity: e.continuity, gap: 0.0, normal_jump_deg: None };
+        let named = |x: Error| Error::input(format!("Edge{}", e.id + 1), x.to_string());
+        let mut new_pcurves: Vec<(usize, usize, crate::nurbs::BSplineCurve2)> = Vec::new();
+        match s {
+            Some(s) => {
+                let curve = surface::interpolate_curve(&s.t, &s.points, 3).map_err(named)?;
+                let dense = edges::edge_params(e.range, 2 * (s.t.len() - 1));
+                for (f, k, t) in &s.targets {
+                    let uv: Vec<nalgebra::Point2<f64>> =
+                        t.iter().map(|(_, w)| nalgebra::Point2::new(w[0], w[1])).collect();
+                    let pc = surface::interpolate_curve(&s.t, &uv, 2).map_err(named)?;
+                    for &x in &dense {
+                        let q = pc.point(x);
+                        fit.gap = fit.gap.max((out.faces[*f].surface.point(q.x, q.y) - curve.point(x)).norm());
+                    }
+                    new_pcurves.push((*f, *k, pc));
+                }
+                if e.continuity == EdgeContinuity::Tangent && e.faces.len() == 2 && e.faces[0] != e.faces[1] {
+                    let pick = |f: usize| new_pcurves.iter().find(|p| p.0 == f).map(|p| &p.2);
+                    let (fa, fb) = (e.faces[0], e.faces[1]);
+                    if let (Some(pa), Some(pb)) = (pick(fa), pick(fb)) {
+                        let mut worst = 0.0f64;
+                        for &x in &dense {
+                            let (a, b) = (pa.point(x), pb.point(x));
+                            let na = out.faces[fa].surface.normal(a.x, a.y);
+                            let nb = out.faces[fb].surface.normal(b.x, b.y);
+                            if let (Some(na), Some(nb)) = (na, nb) {
+                                let sa = if out.faces[fa].reversed { -1.0 } else { 1.0 };
+                                let sb = if out.faces[fb].reversed { -1.0 } else { 1.0 };
+                                worst = worst.max((sa * sb * na.dot(&nb)).clamp(-1.0, 1.0).acos().to_degrees());
+                            }
+                        }
+                        fit.normal_jump_deg = Some(worst);
+                    }
+                }
+                out.edges[e.id].curve = Some(curve);
+            }
+            None => {
+                // Degenerate: every face using it must collapse onto the vertex.
+                let v = vertex[e.vertices[0]];
+                for &f in &e.faces {
+                    for pc in edges::pcurves(design, f, e.id) {
+                        for t in edges::edge_params(e.range, 16) {
+                            let uv = pc.point(t);
+                            fit.gap = fit.gap.max((out.faces[f].surface.point(uv.x, uv.y) - v).norm());
+                        }
+                    }
+                }
+            }
+        }
+        out.edges[e.id].tolerance = (1.5 * fit.gap).max(1e-6);
+        for (fi, f) in out.faces.iter_mut().enumerate() {
+            for (k, u) in f.wires.iter_mut().flat_map(|w| w.edges.iter_mut()).filter(|u| u.edge == e.id).enumerate() {
+                if let Some(p) = new_pcurves.iter().find(|p| p.0 == fi && p.1 == k) {
+                    u.pcurve = p.2.clone();
+                }
+                u.pcurve_error = fit.gap;
+                u.recomputed = true;
+                u.source_gap = 0.0;
+                u.pcurve_deviation = 0.0;
+            }
+        }
+        edge_fits.push(fit);
+    }
+    for (i, v) in out.vertices.iter_mut().enumerate() {
+        v.point = vertex[i];
+        v.tolerance = design
+            .edges
+            .iter()
+            .filter(|e| e.vertices.contains(&i))
+            .map(|e| out.edges[e.id].tolerance)
+            .fold(1e-6, f64::max);
+    }
+    for f in out.faces.iter_mut() {
+        let [mut u0, mut u1, mut v0, mut v1] = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        for u in f.wires.iter().flat_map(|w| &w.edges) {
+            for p in &u.pcurve.poles {
+                u0 = u0.min(p.x);
+                u1 = u1.max(p.x);
+                v0 = v0.min(p.y);
+                v1 = v1.max(p.y);
+            }
+        }
+        if u0.is_finite() {
+            let [a, b, c, d] = f.surface.domain();
+            f.uv_bounds = [u0.max(a), u1.min(b), v0.max(c), v1.min(d)];
+        }
+    }
+    lap("surfaces", &mut seconds);
+    progress.advance(1);
+
+    let face_fits = work
+        .iter()
+        .zip(&fitted)
+        .zip(&seg.faces)
+        .map(|((w, (s, err)), cov)| {
+            let res: Vec<f64> = w.points.iter().map(|(p, uv)| p.distance - w.field.value(uv[0], uv[1])).collect();
+            let rms =
+                if res.is_empty() { 0.0 } else { (res.iter().map(|r| r * r).sum::<f64>() / res.len() as f64).sqrt() };
+            let max = res.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+            let [au, av] = w.axes(w.spans);
+            let controls = au.count() * av.count();
+            let flag = if w.grid.len() < 6 || cov.flagged {
+                Some(format!(
+                    "too little data ({} points): the design surface, offset smoothly to meet its neighbours",
+                    w.points.len()
+                ))
+            } else if cov.covered < 0.95 {
+                Some(format!(
+                    "{:.0} % of the face has no data: there the offset is extrapolated smoothly",
+                    100.0 * (1.0 - cov.covered)
+                ))
+            } else {
+                None
+            };
+            FaceFit {
+                face: w.base.face.id,
+                points: w.points.len(),
+                covered: cov.covered,
+                grid_points: w.grid.len(),
+                spans: w.spans,
+                controls,
+                points_per_control: w.points.len() as f64 / controls as f64,
+                residual_rms: rms,
+                residual_max: max,
+                poles: [s.nu(), s.nv()],
+                surface_error: *err,
+                flag,
+            }
+        })
+        .collect();
+    Ok(Rebuild { design: out, faces: face_fits, edges: edge_fits, segmentation: seg, spacing, mesh, radius, seconds })
+}

@@ -1,0 +1,135 @@
+//! One design face seen as the base of an offset surface: O(w) = S(w) + d(w) n(w), with S
+//! continued past its NURBS domain (the as-built face may reach beyond the design's edge).
+use nalgebra::{Matrix2, Point3, Vector2, Vector3};
+
+use super::field::SplineField;
+use crate::design::DesignFace;
+
+/// The design face's surface with closed directions wrapped and a second-order continuation
+/// past its domain.
+#[derive(Clone, Copy)]
+pub(crate) struct BaseSurface<'a> {
+    pub face: &'a DesignFace,
+    /// NURBS domain [u0, u1, v0, v1].
+    pub domain: [f64; 4],
+    /// Closed in u / v: the face wraps there (a seam), so parameters are taken modulo the period.
+    pub closed: [bool; 2],
+    /// +1, or -1 for a reversed face: the outward normal is `sign (S_u × S_v)`.
+    sign: f64,
+}
+
+/// S, its first derivatives and the outward unit normal at one parameter.
+pub(crate) struct Local {
+    pub point: Point3<f64>,
+    pub du: Vector3<f64>,
+    pub dv: Vector3<f64>,
+    pub normal: Vector3<f64>,
+}
+
+impl<'a> BaseSurface<'a> {
+    pub fn new(face: &'a DesignFace) -> Self {
+        let s = &face.surface;
+        let domain = s.domain();
+        let [u0, u1, v0, v1] = domain;
+        let b = face.uv_bounds;
+        let full =
+            |a: f64, c: f64, lo: f64, hi: f64| (a - lo).abs() <= 1e-9 * (hi - lo) && (c - hi).abs() <= 1e-9 * (hi - lo);
+        let gap = |p: Point3<f64>, q: Point3<f64>| (p - q).norm();
+        let vm = 0.5 * (v0 + v1);
+        let um = 0.5 * (u0 + u1);
+        let closed_u = s.periodic_u
+            || (full(b[0], b[1], u0, u1)
+                && gap(s.point(u0, vm), s.point(u1, vm)) < 1e-7
+                && gap(s.point(u0, v0), s.point(u1, v0)) < 1e-7);
+        let closed_v = s.periodic_v
+            || (full(b[2], b[3], v0, v1)
+                && gap(s.point(um, v0), s.point(um, v1)) < 1e-7
+                && gap(s.point(u0, v0), s.point(u0, v1)) < 1e-7);
+        BaseSurface { face, domain, closed: [closed_u, closed_v], sign: if face.reversed { -1.0 } else { 1.0 } }
+    }
+
+    /// `w` with closed directions brought into the domain.
+    pub fn wrap(&self, w: [f64; 2]) -> [f64; 2] {
+        let [u0, u1, v0, v1] = self.domain;
+        let f = |t: f64, a: f64, b: f64, c: bool| if c && (t < a || t > b) { a + (t - a).rem_euclid(b - a) } else { t };
+        [f(w[0], u0, u1, self.closed[0]), f(w[1], v0, v1, self.closed[1])]
+    }
+
+    /// S, S_u, S_v and the outward normal at `w`; past the domain, the second-order Taylor
+    /// expansion from the nearest point of the domain. None where the normal is undefined.
+    pub fn local(&self, w: [f64; 2]) -> Option<Local> {
+        let [u0, u1, v0, v1] = self.domain;
+        let w = self.wrap(w);
+        let c = [w[0].clamp(u0, u1), w[1].clamp(v0, v1)];
+        let d = self.face.surface.derivatives(c[0], c[1]);
+        let (a, b) = (w[0] - c[0], w[1] - c[1]);
+        let (point, du, dv) = if a == 0.0 && b == 0.0 {
+            (d.point, d.du, d.dv)
+        } else {
+            (
+                d.point + d.du * a + d.dv * b + (d.duu * (a * a) + d.duv * (2.0 * a * b) + d.dvv * (b * b)) * 0.5,
+                d.du + d.duu * a + d.duv * b,
+                d.dv + d.duv * a + d.dvv * b,
+            )
+        };
+        let n = du.cross(&dv);
+        let len = n.norm();
+        if len.is_nan() || len <= 1e-14 * (du.norm() + dv.norm()).powi(2) {
+            return None;
+        }
+        Some(Local { point, du, dv, normal: n * (self.sign / len) })
+    }
+
+    /// The parameter direction whose image is the tangent vector closest to `t` (least squares
+    /// through the first fundamental form).
+    pub fn param_direction(l: &Local, t: &Vector3<f64>) -> [f64; 2] {
+        let g = Matrix2::new(l.du.dot(&l.du), l.du.dot(&l.dv), l.du.dot(&l.dv), l.dv.dot(&l.dv));
+        let r = Vector2::new(l.du.dot(t), l.dv.dot(t));
+        g.try_inverse().map_or([0.0, 0.0], |gi| {
+            let x = gi * r;
+            [x.x, x.y]
+        })
+    }
+}
+
+/// The as-built face being built: base surface and offset field d.
+#[derive(Clone)]
+pub(crate) struct OffsetFace<'a> {
+    pub base: BaseSurface<'a>,
+    pub offset: SplineField,
+}
+
+impl<'a> OffsetFace<'a> {
+    /// O(w) = S(w) + d(w) n(w).
+    pub fn offset_point(&self, w: [f64; 2]) -> Option<Point3<f64>> {
+        let l = self.base.local(w)?;
+        let w = self.base.wrap(w);
+        Some(l.point + l.normal * self.offset.value(w[0], w[1]))
+    }
+
+    /// ∂O/∂u, ∂O/∂v by central differences (step relative to the domain).
+    pub fn offset_jacobian(&self, w: [f64; 2]) -> Option<[Vector3<f64>; 2]> {
+        let [u0, u1, v0, v1] = self.base.domain;
+        let (hu, hv) = (1e-6 * (u1 - u0).max(1e-9), 1e-6 * (v1 - v0).max(1e-9));
+        let du = (self.offset_point([w[0] + hu, w[1]])? - self.offset_point([w[0] - hu, w[1]])?) / (2.0 * hu);
+        let dv = (self.offset_point([w[0], w[1] + hv])? - self.offset_point([w[0], w[1] - hv])?) / (2.0 * hv);
+        Some([du, dv])
+    }
+
+    /// The parameter w near `start` whose offset point is closest to `x` (Gauss–Newton).
+    pub fn foot(&self, x: &Point3<f64>, start: [f64; 2]) -> Option<[f64; 2]> {
+        let mut w = start;
+        for _ in 0..20 {
+            let o = self.offset_point(w)?;
+            let [ju, jv] = self.offset_jacobian(w)?;
+            let g = Matrix2::new(ju.dot(&ju), ju.dot(&jv), ju.dot(&jv), jv.dot(&jv));
+            let r = x - o;
+            let step = g.try_inverse()? * Vector2::new(ju.dot(&r), jv.dot(&r));
+            w = [w[0] + step.x, w[1] + step.y];
+            if (ju * step.x + jv * step.y).norm() < 1e-11 {
+                return Some(w);
+            }
+        }
+        Some(w)
+    }
+}

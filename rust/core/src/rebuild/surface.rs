@@ -1,0 +1,184 @@
+//! The final B-spline forms (seed 001 §3.4): each as-built face as a bicubic surface fitted by
+//! least squares to its offset surface on the design's own parameters; each as-built edge, and
+//! each of its pcurves, as a cubic interpolating its samples on the design edge's parameters.
+use nalgebra::{DMatrix, Point3};
+
+use super::offset::OffsetFace;
+use crate::nurbs::{eval_basis, BSplineCurve, BSplineSurface, ControlPoint};
+use crate::{Error, Result};
+
+const DEGREE: usize = 3;
+
+/// Distinct knots and multiplicities of a clamped cubic on [a, b]: `spans` uniform spans plus
+/// the interior knots `extra` (with the multiplicity each needs), merged.
+fn knots(a: f64, b: f64, spans: usize, extra: &[(f64, u32)]) -> (Vec<f64>, Vec<u32>) {
+    let mut k: Vec<(f64, u32)> = (0..=spans).map(|i| (a + (b - a) * i as f64 / spans as f64, 1)).collect();
+    let near = 1e-3 * (b - a) / spans as f64;
+    for &(t, m) in extra {
+        if !(t > a + near && t < b - near) {
+            continue;
+        }
+        match k.iter_mut().find(|x| (x.0 - t).abs() < near) {
+            Some(x) => {
+                x.0 = t;
+                x.1 = x.1.max(m);
+            }
+            None => k.push((t, m)),
+        }
+    }
+    k.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let last = k.len() - 1;
+    k[0].1 = DEGREE as u32 + 1;
+    k[last].1 = DEGREE as u32 + 1;
+    k.into_iter().unzip()
+}
+
+/// Sample parameters: `per` per knot interval and the end.
+fn samples(knots: &[f64], per: usize) -> Vec<f64> {
+    let mut t: Vec<f64> =
+        knots.windows(2).flat_map(|w| (0..per).map(move |i| w[0] + (w[1] - w[0]) * i as f64 / per as f64)).collect();
+    t.push(knots[knots.len() - 1]);
+    t
+}
+
+/// Collocation matrix of the clamped cubic basis at `t`.
+fn collocation(knots: &[f64], mults: &[u32], t: &[f64]) -> DMatrix<f64> {
+    let n = mults.iter().map(|&m| m as usize).sum::<usize>() - DEGREE - 1;
+    let mut b = DMatrix::zeros(t.len(), n);
+    for (i, &x) in t.iter().enumerate() {
+        let bs = eval_basis(x, DEGREE, knots, mults, 0);
+        for r in 0..=DEGREE {
+            b[(i, bs.first + r)] = bs.ders[0][r];
+        }
+    }
+    b
+}
+
+/// `(BᵀB)⁻¹ Bᵀ`: the least-squares operator of one direction.
+fn lsq_operator(b: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let bt = b.transpose();
+    let chol = (&bt * b).cholesky().ok_or_else(|| Error::input("as-built fit", "singular collocation matrix"))?;
+    Ok(chol.solve(&bt))
+}
+
+/// Interior knots of the design surface in one direction, with the multiplicity a cubic needs
+/// to keep the design's continuity there.
+pub(crate) fn design_knots(knots: &[f64], mults: &[u32], degree: usize) -> Vec<(f64, u32)> {
+    let n = knots.len();
+    (1..n.saturating_sub(1))
+        .map(|i| (knots[i], (mults[i] as usize + DEGREE).saturating_sub(degree).clamp(1, DEGREE) as u32))
+        .collect()
+}
+
+/// The offset surface of `face` over `rect` = [u0, u1, v0, v1] as a bicubic B-spline: start at
+/// `spans` and double the spans until the fit is within `tolerance` at the points between the
+/// samples, or `max_spans` is reached. Returns the surface and its largest measured error.
+pub(crate) fn fit_surface(
+    face: &OffsetFace,
+    rect: [f64; 4],
+    spans: [usize; 2],
+    tolerance: f64,
+    max_spans: usize,
+) -> Result<(BSplineSurface, f64)> {
+    let s = &face.base.face.surface;
+    let extra_u = design_knots(&s.knots_u, &s.mults_u, s.degree_u);
+    let extra_v = design_knots(&s.knots_v, &s.mults_v, s.degree_v);
+    let mut spans = [spans[0].max(1), spans[1].max(1)];
+    loop {
+        let (ku, mu) = knots(rect[0], rect[1], spans[0], &extra_u);
+        let (kv, mv) = knots(rect[2], rect[3], spans[1], &extra_v);
+        let (tu, tv) = (samples(&ku, 3), samples(&kv, 3));
+        let (ou, ov) = (lsq_operator(&collocation(&ku, &mu, &tu))?, lsq_operator(&collocation(&kv, &mv, &tv))?);
+        let mut x = [
+            DMatrix::zeros(tu.len(), tv.len()),
+            DMatrix::zeros(tu.len(), tv.len()),
+            DMatrix::zeros(tu.len(), tv.len()),
+        ];
+        for (i, &u) in tu.iter().enumerate() {
+            for (j, &v) in tv.iter().enumerate() {
+                let q = face.offset_point([u, v]).ok_or_else(|| {
+                    Error::input(format!("Face{}", face.base.face.id + 1), format!("no normal at (u, v) = ({u}, {v})"))
+                })?;
+                for c in 0..3 {
+                    x[c][(i, j)] = q[c];
+                }
+            }
+        }
+        let p: Vec<DMatrix<f64>> = x.iter().map(|xc| &ou * xc * ov.transpose()).collect();
+        let (nu, nv) = (p[0].nrows(), p[0].ncols());
+        let poles: Vec<Point3<f64>> = (0..nu)
+            .flat_map(|i| (0..nv).map(move |j| (i, j)))
+            .map(|(i, j)| Point3::new(p[0][(i, j)], p[1][(i, j)], p[2][(i, j)]))
+            .collect();
+        let surface = BSplineSurface::new(DEGREE, DEGREE, ku, mu, kv, mv, poles, Vec::new())?;
+        // Check between the samples.
+        let mut err = [0.0f64; 2];
+        for w in tu.windows(2) {
+            for z in tv.windows(2) {
+                let (u, v) = (0.5 * (w[0] + w[1]), 0.5 * (z[0] + z[1]));
+                let Some(q) = face.offset_point([u, v]) else { continue };
+                let e = (surface.point(u, v) - q).norm();
+                // Blame the direction whose span is coarser in the parameter metric.
+                let k = if (w[1] - w[0]) * (rect[3] - rect[2]) >= (z[1] - z[0]) * (rect[1] - rect[0]) { 0 } else { 1 };
+                err[k] = err[k].max(e);
+            }
+        }
+        let worst = err[0].max(err[1]);
+        if worst <= tolerance || (spans[0] >= max_spans && spans[1] >= max_spans) {
+            return Ok((surface, worst));
+        }
+        for k in 0..2 {
+            if err[k] > tolerance || err[1 - k] <= tolerance {
+                spans[k] = (spans[k] * 2).min(max_spans);
+            }
+        }
+    }
+}
+
+/// The cubic through `points` at parameters `t` (increasing), knots by averaging (The NURBS
+/// Book eq. 9.8), so it passes through every sample and keeps the edge's parameterisation.
+pub(crate) fn interpolate_curve<P: ControlPoint + Copy>(
+    t: &[f64],
+    points: &[P],
+    dim: usize,
+) -> Result<BSplineCurve<P>> {
+    let m = t.len();
+    if m < 2 || points.len() != m {
+        return Err(Error::input("as-built edge", format!("{m} samples: need at least 2")));
+    }
+    let p = DEGREE.min(m - 1);
+    let mut full = vec![t[0]; p + 1];
+    for j in 1..m - p {
+        full.push(t[j..j + p].iter().sum::<f64>() / p as f64);
+    }
+    full.extend(std::iter::repeat_n(t[m - 1], p + 1));
+    let (mut knots, mut mults): (Vec<f64>, Vec<u32>) = (Vec::new(), Vec::new());
+    for &k in &full {
+        if knots.last() == Some(&k) {
+            if let Some(x) = mults.last_mut() {
+                *x += 1;
+            }
+        } else {
+            knots.push(k);
+            mults.push(1);
+        }
+    }
+    let mut a = DMatrix::zeros(m, m);
+    for (i, &x) in t.iter().enumerate() {
+        let b = eval_basis(x, p, &knots, &mults, 0);
+        for r in 0..=p {
+            a[(i, b.first + r)] = b.ders[0][r];
+        }
+    }
+    let lu = a.lu();
+    let mut coords = vec![[0.0; 3]; m];
+    for c in 0..dim {
+        let rhs = nalgebra::DVector::from_iterator(m, points.iter().map(|q| q.to_xyz()[c]));
+        let x = lu.solve(&rhs).ok_or_else(|| Error::input("as-built edge", "singular interpolation"))?;
+        for (pole, v) in coords.iter_mut().zip(x.iter()) {
+            pole[c] = *v;
+        }
+    }
+    let poles = coords.into_iter().map(P::point_from_xyz).collect();
+    BSplineCurve::new(p, knots, mults, poles, Vec::new())
+}

@@ -1,0 +1,167 @@
+//! Reverse modeling (issue 7) against the generator's truth: the machined part deformed by up to
+//! 0.5 mm, noise σ = 0.02 mm, spacing 0.5 mm, 2 % outliers, three stations, registered.
+//!
+//! - Fit: per face, over the true surface points of the face (edge bands included), the distance
+//!   from the true deformed surface to the rebuilt face: RMS <= 0.2 σ and max <= 2 σ on the faces
+//!   covered >= 90 %; RMS <= 0.3 σ on every face with >= 300 points.
+//! - Topology: the as-built shape from `build_shape` (shared edges, sewn) is valid, one closed
+//!   solid with the design's face and edge counts; edge gaps <= 0.1 σ; normals across tangent
+//!   edges within 0.2°.
+use asbuilt_core::deviation::{DeviationModel, EngineParams};
+use asbuilt_core::nurbs::BSplineSurface;
+use asbuilt_core::rebuild::{rebuild, RebuildParams};
+use asbuilt_core::Progress;
+use asbuilt_synth::{generate, CaseParams, PointKind};
+use nalgebra::{Matrix2, Point3, Vector2};
+
+/// Distance from `x` to `s` near parameter `start` (Gauss–Newton on the foot).
+fn distance_to(s: &BSplineSurface, x: &Point3<f64>, start: [f64; 2]) -> f64 {
+    let mut w = start;
+    for _ in 0..30 {
+        let d = s.derivatives(w[0], w[1]);
+        let r = x - d.point;
+        let g = Matrix2::new(d.du.dot(&d.du), d.du.dot(&d.dv), d.du.dot(&d.dv), d.dv.dot(&d.dv));
+        let Some(gi) = g.try_inverse() else { break };
+        let step = gi * Vector2::new(d.du.dot(&r), d.dv.dot(&r));
+        let (u, v) = s.normalize_params(w[0] + step.x, w[1] + step.y);
+        w = [u, v];
+        if step.norm() < 1e-13 {
+            break;
+        }
+    }
+    (x - s.point(w[0], w[1])).norm()
+}
+
+#[test]
+fn machined_part_rebuilt_within_a_fifth_of_sigma() {
+    let sigma = 0.02;
+    let mut p = CaseParams::preset("machined").unwrap();
+    p.deformation.amplitude = 0.5;
+    p.scan.noise_sigma = sigma;
+    p.scan.stations = 3;
+    p.scan.spacing = 0.5;
+    p.scan.targets = 0;
+    let c = generate(&p, 4).unwrap();
+    let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
+    let st = &c.scan.stations;
+    let pts: Vec<Point3<f64>> = st.iter().flat_map(|s| s.truth.measured.iter().copied()).collect();
+    let t0 = std::time::Instant::now();
+    let r = rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()).unwrap();
+    eprintln!(
+        "{} points, spacing {:.3} mm, mesh {:.3} mm, radius {:.3} mm, {:.2} s {:?}",
+        pts.len(),
+        r.spacing,
+        r.mesh,
+        r.radius,
+        t0.elapsed().as_secs_f64(),
+        r.seconds
+    );
+    let mut edge_pts = Vec::new();
+    let mut edge_of = Vec::new();
+    for e in &c.design.edges {
+        if let Some(cv) = &e.curve {
+            let [a, b] = e.range;
+            edge_pts.extend((0..=2000).map(|i| cv.point(a + (b - a) * i as f64 / 2000.0)));
+            edge_of.extend(std::iter::repeat_n(e.id, 2001));
+        }
+    }
+    let edge_index = asbuilt_core::local::SpatialIndex::new(&edge_pts).unwrap();
+    // Fit against the truth, per face.
+    let mut worst_rms = 0.0f64;
+    let mut worst_small = 0.0f64;
+    let mut covered_faces = 0;
+    let mut worst_max = 0.0f64;
+    for f in &r.faces {
+        let mut d = Vec::new();
+        let mut worst = (0.0, [0.0; 2]);
+        let mut bands: Vec<Vec<f64>> = vec![Vec::new(); 6];
+        let mut by_edge = std::collections::BTreeMap::new();
+        for s in st {
+            let t = &s.truth;
+            for i in 0..t.len() {
+                if t.kind[i] == PointKind::Surface && t.face[i] == f.face as i32 {
+                    let x = distance_to(&r.design.faces[f.face].surface, &t.clean[i], t.uv[i]);
+                    if x > worst.0 {
+                        worst = (x, t.uv[i]);
+                    }
+                    let (ei, near2) = edge_index.nearest_n(&t.clean[i], 1)[0];
+                    let near = near2.sqrt();
+                    if near < 0.5 {
+                        let b = by_edge.entry(edge_of[ei as usize] + 1).or_insert((0.0f64, 0usize, 0.0f64));
+                        b.0 += x * x;
+                        b.1 += 1;
+                        b.2 = b.2.max(x);
+                    }
+                    bands[(near / 0.5).min(5.0) as usize].push(x);
+                    d.push(x);
+                }
+            }
+        }
+        let band_rms: Vec<String> = bands
+            .iter()
+            .map(|b| if b.is_empty() { "-".into() } else { format!("{:.4}", (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt()) })
+            .collect();
+        eprintln!("  rms by distance to edges (0.5 mm bands): {band_rms:?}");
+        let be: Vec<String> = by_edge.iter().map(|(k, v)| format!("E{k}: {:.4}/{:.4}", (v.0 / v.1 as f64).sqrt(), v.2)).collect();
+        eprintln!("  within 0.5 mm, by edge: {be:?}");
+        if worst.0 > 2.0 * sigma {
+            eprintln!("  worst at uv {:?}: {:.4}", worst.1, worst.0);
+        }
+        let rms = if d.is_empty() { 0.0 } else { (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt() };
+        let max = d.iter().copied().fold(0.0, f64::max);
+        eprintln!(
+            "Face{:>2}: {:>6} pts, cov {:.2}, spans {:?}, {:>5.0} pts/ctrl, resid {:.4}/{:.4}, poles {:?}, surf err {:.1e}, truth rms {:.4} max {:.4} ({} samples){}",
+            f.face + 1,
+            f.points,
+            f.covered,
+            f.spans,
+            f.points_per_control,
+            f.residual_rms,
+            f.residual_max,
+            f.poles,
+            f.surface_error,
+            rms,
+            max,
+            d.len(),
+            f.flag.as_deref().map(|x| format!(" [{x}]")).unwrap_or_default()
+        );
+        if f.covered >= 0.9 {
+            worst_rms = worst_rms.max(rms);
+            worst_max = worst_max.max(max);
+            covered_faces += 1;
+        }
+        if f.points >= 300 {
+            worst_small = worst_small.max(rms);
+        }
+    }
+    let mut gap = 0.0f64;
+    let mut jump = 0.0f64;
+    for e in &r.edges {
+        let de = &c.design.edges[e.edge];
+        if e.gap > 0.1 * sigma || e.normal_jump_deg.is_some_and(|j| j > 0.2) {
+            eprintln!("Edge{}: {:?} faces {:?} gap {:.4} jump {:?}", e.edge + 1, e.continuity, de.faces.iter().map(|f| f + 1).collect::<Vec<_>>(), e.gap, e.normal_jump_deg);
+        }
+        gap = gap.max(e.gap);
+        if let Some(j) = e.normal_jump_deg {
+            jump = jump.max(j);
+        }
+    }
+    eprintln!(
+        "{covered_faces} faces covered >= 90 %: worst rms {worst_rms:.4} max {worst_max:.4}; every face with >= 300 points: worst rms {worst_small:.4}; edge gap {gap:.2e} mm; tangent jump {jump:.3} deg"
+    );
+    let (shape, build) =
+        asbuilt_occt::build_shape(&r.design, &asbuilt_occt::BuildParams { sew_tolerance: 1e-3, share_edges: true }).unwrap();
+    let info = shape.info().unwrap();
+    let check = shape.check().unwrap();
+    eprintln!("build failures {:?}; {:?}; check {:?}", build.failures, info, check);
+    assert!(covered_faces >= 5, "{covered_faces}");
+    assert!(worst_rms <= 0.2 * sigma, "rms {worst_rms}");
+    // Small fillets and chamfers (400-1400 points, 10-90 % covered) are noise-limited.
+    assert!(worst_small <= 0.3 * sigma, "rms {worst_small}");
+    assert!(worst_max <= 2.0 * sigma, "max {worst_max}");
+    assert!(gap <= 0.1 * sigma, "gap {gap}");
+    assert!(jump <= 0.2, "jump {jump}");
+    assert!(check.valid, "{check:?}");
+    let design_info = c.shape.info().unwrap();
+    assert_eq!((info.faces, info.edges, info.solids), (design_info.faces, design_info.edges, design_info.solids));
+}
