@@ -38,6 +38,10 @@ enum Command {
     /// pose-graph adjustment): writes the joined cloud and prints the per-station poses, target
     /// residuals and verdict as JSON (exit 0 joined, 1 failed, 2 error).
     JoinStations(cmd::join::JoinArgs),
+    /// The exact as-built model of a registered scan: one B-spline face per design face,
+    /// trimmed and sewn like the design, written as STEP/IGES/BREP, with its fit and modeling
+    /// error as JSON (exit 0 faithful, 1 not, 2 error).
+    Rebuild(cmd::rebuild::RebuildArgs),
     /// Convert a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ) to PLY, E57 or XYZ/CSV.
     Convert(cmd::convert::ConvertArgs),
     /// Remove outliers from a point cloud (default stack, or the steps given); optionally
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
         Command::Inspect(a) => cmd::inspect::run(a),
         Command::Register(a) => cmd::register::run(a),
         Command::JoinStations(a) => cmd::join::run(a),
+        Command::Rebuild(a) => cmd::rebuild::run(a),
         Command::Synth(a) => cmd::synth::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Clean(a) => cmd::clean::run(a),

@@ -5,6 +5,7 @@ pub mod demo;
 pub mod info;
 pub mod inspect;
 pub mod join;
+pub mod rebuild;
 pub mod register;
 pub mod roundtrip;
 pub mod synth;

@@ -1,0 +1,176 @@
+//! `asbuilt rebuild --design D --scan S --mesh 2x --out asbuilt.step [--report DIR]`: the exact
+//! as-built model of a registered scan (seed 001): the scan segmented by the design's faces, one
+//! B-spline surface per face fitted on the design's parameters, joined on the design's edges and
+//! sewn into a shell or solid, written as STEP, IGES or BREP (by `--out`'s extension). Prints a
+//! JSON summary: validity, face and edge counts against the design, per-face fit, edge gaps,
+//! tangent-edge normal jumps, the modeling error both ways. `--report DIR` writes that summary
+//! (`rebuild.json`) and the deviation report of the scan against the as-built model. Exit 0
+//! when the model is faithful (valid, the design's topology), 1 when not, 2 on error.
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use asbuilt_core::cloud::SourceUnits;
+use asbuilt_core::io::{read_cloud, ReadParams};
+use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
+use asbuilt_core::Progress;
+use asbuilt_occt::{inspect, rebuild_scan, InspectParams, RebuildRequest, Shape};
+use serde_json::json;
+
+/// Arguments of `asbuilt rebuild`.
+#[derive(clap::Args)]
+pub struct RebuildArgs {
+    /// Design: STEP, IGES or BREP.
+    #[arg(long)]
+    pub design: PathBuf,
+    /// Registered scan (any point-cloud format), in the design frame unless --pose is given.
+    #[arg(long)]
+    pub scan: PathBuf,
+    /// Scan → design transform: JSON 4x4 row-major (as `register` writes it).
+    #[arg(long)]
+    pub pose: Option<PathBuf>,
+    /// Grid mesh size: `2x` = 2 point spacings, or a size in mm (`0.8`).
+    #[arg(long, default_value = "2x")]
+    pub mesh: String,
+    /// The as-built model: .step/.stp, .iges/.igs or .brep.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Folder for `rebuild.json` and the deviation report of the scan against the model.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Replace existing outputs.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Unit of a scan file that states none: mm, m, in, ft, us_ft.
+    #[arg(long)]
+    pub units: Option<String>,
+    /// Points farther than this from the design are left out (mm).
+    #[arg(long, default_value_t = 1.0)]
+    pub max_distance: f64,
+    /// Fewest scan points per control value of a face's offset field.
+    #[arg(long, default_value_t = 25.0)]
+    pub points_per_control: f64,
+    /// Largest distance between a face's B-spline and its offset surface (mm).
+    #[arg(long, default_value_t = 1e-4)]
+    pub surface_tolerance: f64,
+}
+
+/// `2x` → (0, 2) spacings; `0.8` → (0.8 mm, _).
+fn parse_mesh(s: &str) -> Result<(f64, Option<f64>), String> {
+    let bad = || format!("--mesh `{s}`: expected a multiple of the point spacing (`2x`) or a size in mm (`0.8`)");
+    match s.trim().strip_suffix(['x', 'X']) {
+        Some(k) => {
+            let k: f64 = k.trim().parse().map_err(|_| bad())?;
+            (k.is_finite() && k > 0.0).then_some((0.0, Some(k))).ok_or_else(bad)
+        }
+        None => {
+            let mm: f64 = s.trim().parse().map_err(|_| bad())?;
+            (mm.is_finite() && mm > 0.0).then_some((mm, None)).ok_or_else(bad)
+        }
+    }
+}
+
+fn check_free(p: &Path, overwrite: bool) -> Result<(), String> {
+    if p.exists() && !overwrite {
+        return Err(format!("{} exists (pass --overwrite to replace it)", p.display()));
+    }
+    Ok(())
+}
+
+/// Runs the rebuild and prints its summary.
+pub fn run(args: &RebuildArgs) -> super::CmdResult {
+    let ext = args.out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    if !matches!(ext.as_str(), "step" | "stp" | "iges" | "igs" | "brep") {
+        return Err(format!("--out {}: expected a .step, .iges or .brep path", args.out.display()).into());
+    }
+    check_free(&args.out, args.overwrite)?;
+    let mut params = RebuildRequest::default();
+    let (mm, spacings) = parse_mesh(&args.mesh)?;
+    params.rebuild.mesh = mm;
+    if let Some(k) = spacings {
+        params.rebuild.mesh_spacings = k;
+    }
+    params.rebuild.segment.max_distance = args.max_distance;
+    params.rebuild.points_per_control = args.points_per_control;
+    params.rebuild.surface_tolerance = args.surface_tolerance;
+    if let Some(p) = &args.pose {
+        params.pose = Some(super::read_pose_file(p)?);
+    }
+    let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
+    let shape = Shape::read(&args.design)?;
+    let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
+    for w in &loaded.warnings {
+        eprintln!("asbuilt: {}: {w}", args.scan.display());
+    }
+    let built = rebuild_scan(&shape, &loaded.cloud, &params, &Progress::new())?;
+    let r = &built.report;
+    // Written beside, then moved: a failed write leaves no half file under the asked name.
+    let tmp = args.out.with_file_name(format!(
+        ".{}.partial.{ext}",
+        args.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    ));
+    built.shape.write(&tmp)?;
+    std::fs::rename(&tmp, &args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+
+    let flagged: Vec<_> = r
+        .faces
+        .iter()
+        .filter_map(|f| f.flag.as_ref().map(|why| json!({"face": format!("Face{}", f.face + 1), "why": why})))
+        .collect();
+    let mut summary = json!({
+        "faithful": r.faithful,
+        "valid": r.check.valid,
+        "design": r.design,
+        "output": r.output,
+        "failures": r.failures,
+        "points": r.points,
+        "assigned": r.assigned,
+        "spacing": r.spacing,
+        "mesh": r.mesh,
+        "max_gap": r.max_gap,
+        "max_tangent_jump_deg": r.max_tangent_jump_deg,
+        "modeling_error": r.modeling_error,
+        "flagged": flagged,
+        "faces": r.faces,
+        "edges": r.edges,
+        "seconds": r.seconds,
+        "out": args.out,
+    });
+    if let Some(dir) = &args.report {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let json_path = dir.join("rebuild.json");
+        check_free(&json_path, args.overwrite)?;
+        let mut ip = InspectParams::default();
+        ip.pose = params.pose;
+        let dev = inspect(&built.shape, &loaded.cloud, &ip, &Progress::new())?;
+        let inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
+        let title = format!("As-built model of {}", args.design.file_name().map(|s| s.to_string_lossy()).unwrap_or_default());
+        let input = ReportInput {
+            title,
+            design: &dev.design,
+            points: &dev.points,
+            deviations: &dev.deviations,
+            stats: &dev.stats,
+            scale: dev.scale,
+            sections: &dev.sections,
+            provenance: Provenance::now(inputs, json!({ "rebuild": params })),
+        };
+        let files = write_report(dir, &input, &ReportParams { overwrite: args.overwrite, ..Default::default() })?;
+        summary["report"] = serde_json::to_value(&files)?;
+        summary["scan_to_model_rms"] = json!(dev.stats.overall.rms);
+        std::fs::write(&json_path, serde_json::to_string_pretty(&summary)?).map_err(|e| format!("{}: {e}", json_path.display()))?;
+    }
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(if r.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_mesh;
+
+    #[test]
+    fn mesh_in_spacings_or_mm() {
+        assert_eq!(parse_mesh("2x").unwrap(), (0.0, Some(2.0)));
+        assert_eq!(parse_mesh("0.8").unwrap(), (0.8, None));
+        assert!(parse_mesh("x").is_err() && parse_mesh("-1").is_err() && parse_mesh("0x").is_err());
+    }
+}
