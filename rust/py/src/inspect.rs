@@ -262,6 +262,36 @@ pub fn segment<'py>(
     )
 }
 
+/// The as-built model of the BREP `brep` from the registered `points` ((N, 3) mm, source frame
+/// less `shift`) with `params_json` (a `RebuildRequest`: pose, rebuild {segment, mesh,
+/// mesh_spacings, points_per_control, fairing, surface_tolerance, ...}, mesh_deflection,
+/// sew_tolerance, modeling_error). Returns `(model_brep, report_json, face)`: the sewn model as
+/// a BREP string, its `RebuildReport` as JSON, and per point its design face ((N,) int64, −1
+/// none).
+#[pyfunction]
+#[pyo3(signature = (brep, points, shift, params_json, progress=None))]
+pub fn rebuild_scan<'py>(
+    py: Python<'py>,
+    brep: String,
+    points: PyReadonlyArray2<'py, f64>,
+    shift: [f64; 3],
+    params_json: String,
+    progress: Option<&Bound<'py, PyProgress>>,
+) -> PyResult<(String, String, Bound<'py, numpy::PyArray1<i64>>)> {
+    let progress = shared(progress);
+    let pts = rows3("points", &points, None)?;
+    let params: asbuilt_occt::RebuildRequest =
+        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("rebuild parameters: {e}")))?;
+    let (model, report, face) = run(py, move || {
+        let shape = parse_brep(&brep)?;
+        let built = asbuilt_occt::rebuild_scan(&shape, &shifted_cloud(pts, shift), &params, &progress)?;
+        let report = serde_json::to_string(&built.report).map_err(|e| Failure::Internal(e.to_string()))?;
+        Ok((built.shape.to_brep_string()?, report, built.face))
+    })?;
+    let face: Vec<i64> = face.into_iter().map(i64::from).collect();
+    Ok((model, report, Array1::from(face).into_pyarray(py)))
+}
+
 /// The rigid pose of point pairs `scan` → `design` ((N, 3) each, N >= 3, mm): a row-major 4x4
 /// list and the residual of each pair (mm).
 #[pyfunction]

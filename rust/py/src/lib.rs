@@ -42,6 +42,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(inspect::refine_pose, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::register_scan, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::segment, m)?)?;
+    m.add_function(wrap_pyfunction!(inspect::rebuild_scan, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::pose_from_pairs, m)?)?;
     m.add_function(wrap_pyfunction!(stations::detect_spheres, m)?)?;
     m.add_function(wrap_pyfunction!(stations::join_stations, m)?)?;
