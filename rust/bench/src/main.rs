@@ -23,6 +23,8 @@
 //!   `register::align` (DesignSamples built once) against Open3D's tutorial pipeline (FPFH +
 //!   RANSAC + point-to-plane ICP) on a dense exact sampling of the design; both judged by the
 //!   same rotation / centroid error test against the generating pose.
+mod rebuild;
+
 use std::collections::HashMap;
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -103,7 +105,8 @@ struct Cli {
     /// Skip the deviation benchmark.
     #[arg(long)]
     no_deviation: bool,
-    /// Run only these parts (comma-separated: io, real_e57, clean, deviation, register); default all.
+    /// Run only these parts (comma-separated: io, real_e57, clean, deviation, register, rebuild);
+    /// default all.
     #[arg(long, value_delimiter = ',')]
     only: Option<Vec<String>>,
     /// Python that imports FreeCAD (the FreeCAD Inspection peer of the deviation job).
@@ -119,6 +122,12 @@ struct Cli {
     /// Points of the registration benchmark's scan (about: the generator's spacing is set for it).
     #[arg(long, default_value_t = 1_000_000)]
     register_points: usize,
+    /// Points of each case of the rebuild speed job (machined 50 faces, nozzle).
+    #[arg(long, default_value_t = 1_000_000)]
+    rebuild_points: usize,
+    /// Point spacing = noise σ of the Table 1 nozzle (mm); 0 skips Table 1.
+    #[arg(long, default_value_t = 1.0)]
+    table1_spacing: f64,
     #[command(subcommand)]
     cmd: Option<Cmd>,
 }
@@ -272,6 +281,8 @@ fn run_one(job: &str, args: &[String]) -> Res<Value> {
             m["triangles"] = json!(model.triangle_count());
             m
         }
+        "rebuild" => rebuild::speed_job(arg(0)?, arg(1)?.parse()?, Path::new(arg(2)?))?,
+        "rebuild_table1" => rebuild::table1_job(arg(0)?.parse()?)?,
         "register" => {
             // Design-frame points (every station, outliers included) and the generating poses
             // (scan frame → design frame); each pose's scan is truth⁻¹ · points, made untimed
@@ -959,6 +970,27 @@ fn run_all(cli: &Cli) -> Res<Value> {
         reg = register_bench(cli, &runner, &work, &mut notes)?;
     }
 
+    // Reverse modeling: speed per stage, and seed 001's Table 1.
+    let mut rebuild_part = Value::Null;
+    if part("rebuild") {
+        let mut speed = Vec::new();
+        for case in ["machined", "nozzle"] {
+            eprintln!("asbuilt-bench: rebuild {case}, {} points", cli.rebuild_points);
+            let out = work.join(format!("asbuilt_{case}.step"));
+            let mut v = runner.ours("rebuild", &[case, &cli.rebuild_points.to_string(), &out.to_string_lossy()]);
+            v["peak_extra_bytes"] = json!(v["hwm_after"].as_f64().zip(v["rss_before"].as_f64()).map(|(h, r)| h - r));
+            v["peak_over_raw"] = json!(v["peak_extra_bytes"].as_f64().zip(v["raw_bytes"].as_f64()).map(|(p, r)| p / r));
+            speed.push(v);
+        }
+        let table1 = if cli.table1_spacing > 0.0 {
+            eprintln!("asbuilt-bench: rebuild table 1 (nozzle, spacing = sigma = {} mm)", cli.table1_spacing);
+            runner.ours("rebuild_table1", &[&cli.table1_spacing.to_string()])
+        } else {
+            Value::Null
+        };
+        rebuild_part = json!({"speed": speed, "table1": table1, "target_seconds": 20.0});
+    }
+
     Ok(json!({
         "benchmark": "asbuilt-bench",
         "machine": {
@@ -976,6 +1008,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
         "clean": clean,
         "deviation": dev,
         "register": reg,
+        "rebuild": rebuild_part,
         "notes": notes,
         "wall_seconds": started.elapsed().as_secs_f64(),
     }))

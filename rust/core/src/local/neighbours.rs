@@ -76,6 +76,14 @@ impl SpatialIndex {
         best.id.first().copied().zip(best.d2.first().copied())
     }
 
+    /// The `k` nearest points to `q` within `radius` (inclusive) as `(index, dist2)`, nearest
+    /// first: fewer (maybe none) when fewer lie that close. Cheap for a query far from the data.
+    pub fn nearest_n_within(&self, q: &Point3<f64>, k: usize, radius: f64) -> Vec<(u32, f64)> {
+        let mut best = Best::new(k);
+        self.tree.nearest_bounded(&[q.x, q.y, q.z], k, usize::MAX, radius * radius, &mut best);
+        best.id.iter().copied().zip(best.d2.iter().copied()).collect()
+    }
+
     /// All points within `radius` (inclusive) of `q` as `(index, dist2)`, nearest first, ties by index.
     pub fn within(&self, q: &Point3<f64>, radius: f64) -> Vec<(u32, f64)> {
         let mut v = Vec::new();

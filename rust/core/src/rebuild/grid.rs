@@ -5,6 +5,7 @@
 //! exact signed distances of the face's points nearby (Gaussian weights in distance, Tukey
 //! reweighting against stray points), in the tangent plane of the design at the grid point.
 use nalgebra::{Matrix3, Point3, Vector3};
+use rayon::prelude::*;
 
 use super::offset::BaseSurface;
 use crate::local::SpatialIndex;
@@ -44,15 +45,10 @@ pub(crate) fn grid_offsets(
     min_points: usize,
 ) -> Vec<GridValue> {
     let full = (min_points * 2) as f64;
-    let mut out = Vec::new();
-    for &u in us {
-        for &v in vs {
-            let Some(l) = base.local([u, v]) else { continue };
-            let nearest = index.nearest_n(&l.point, min_points);
-            let Some(&(_, far2)) = nearest.last().filter(|_| nearest.len() == min_points) else { continue };
-            if far2 > reach * reach {
-                continue;
-            }
+    us.par_iter().flat_map_iter(|&u| vs.iter().filter_map(move |&v| {
+            let l = base.local([u, v])?;
+            let nearest = index.nearest_n_within(&l.point, min_points, reach);
+            let Some(&(_, far2)) = nearest.last().filter(|_| nearest.len() == min_points) else { return None };
             let scale = radius.max(far2.sqrt());
             let near = if far2 <= radius * radius { index.within(&l.point, radius) } else { nearest };
             // Inside the data, not past its rim: the neighbours must surround the grid point.
@@ -60,7 +56,7 @@ pub(crate) fn grid_offsets(
                 near.iter().fold(nalgebra::Vector3::zeros(), |a, &(i, _)| a + points[i as usize].foot.coords)
                     / near.len() as f64;
             if (centroid - l.point.coords).norm() > 0.5 * scale.min(radius.max(0.5 * reach)) {
-                continue;
+                return None;
             }
             let e1 = l.du.normalize();
             let e2 = l.normal.cross(&e1);
@@ -72,13 +68,11 @@ pub(crate) fn grid_offsets(
                     (r.dot(&e1), r.dot(&e2), p.distance, (-2.0 * d2 / (scale * scale)).exp())
                 })
                 .collect();
-            if let Some((offset, se)) = robust_plane_value(&samples) {
-                let weight = (samples.iter().map(|s| s.3).sum::<f64>() / full).min(1.0);
-                out.push(GridValue { uv: [u, v], offset, weight, se });
-            }
-        }
-    }
-    out
+            let (offset, se) = robust_plane_value(&samples)?;
+            let weight = (samples.iter().map(|s| s.3).sum::<f64>() / full).min(1.0);
+            Some(GridValue { uv: [u, v], offset, weight, se })
+        }))
+        .collect()
 }
 
 /// The value at (0, 0) of the weighted least-squares plane h = a + b x + c y through samples

@@ -271,7 +271,11 @@ impl<'a> FaceWork<'a> {
                 break;
             }
             if best.as_ref().is_some_and(|b| b.1 == spans) {
-                break;
+                // A closed direction's minimum of 4 spans can make the first levels alike.
+                if spans == grid_cap {
+                    break;
+                }
+                continue;
             }
             let Some(f) = self.fit(spans, &[], params.fairing, mesh) else { break };
             let rms = weighted_rms(&self.grid, &f);
@@ -468,13 +472,12 @@ pub fn rebuild(
                 len[0] * (rect[1] - rect[0]) / (b[1] - b[0]).max(1e-300),
                 len[1] * (rect[3] - rect[2]) / (b[3] - b[2]).max(1e-300),
             ];
-            let steps = |k: usize| -> Vec<f64> {
-                let n = ((rect_len[k] / mesh).ceil() as usize).clamp(2, 2000);
+            let steps = |k: usize, step: f64| -> Vec<f64> {
+                let n = ((rect_len[k] / step).ceil() as usize).clamp(2, 2000);
                 let (a, c) = (rect[2 * k], rect[2 * k + 1]);
                 let last = if base.closed[k] { n - 1 } else { n };
                 (0..=last).map(|i| a + (c - a) * i as f64 / n as f64).collect()
             };
-            let (us, vs) = (steps(0), steps(1));
             let mut w = FaceWork {
                 base,
                 points: pts,
@@ -491,12 +494,16 @@ pub fn rebuild(
             // Fit, then drop the points far off the fit (another face's points that its
             // segmentation could not tell apart, such as the part of a deformed wall that rises
             // past the design's edge) and fit again.
-            for round in 0..3 {
-                if round > 0 && !w.drop_outliers() {
+            // The first two fits, which only have to tell the stray points, on a grid of twice
+            // the mesh.
+            let coarse = (steps(0, 2.0 * mesh), steps(1, 2.0 * mesh));
+            for _ in 0..2 {
+                w.grid_and_fit(&coarse.0, &coarse.1, radius, params, 2.0 * mesh)?;
+                if !w.drop_outliers() {
                     break;
                 }
-                w.grid_and_fit(&us, &vs, radius, params, mesh)?;
             }
+            w.grid_and_fit(&steps(0, mesh), &steps(1, mesh), radius, params, mesh)?;
             Ok(w)
         })
         .collect::<Result<_>>()?;

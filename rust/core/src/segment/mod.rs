@@ -246,7 +246,7 @@ pub fn segment(
                         .iter()
                         .filter(|(q, _)| {
                             index
-                                .nearest_n(q, 8)
+                                .nearest_n_within(q, 8, reach)
                                 .iter()
                                 .any(|&(j, d2)| d2 <= reach * reach && label[assigned[j as usize]].0 == fi as i32)
                         })

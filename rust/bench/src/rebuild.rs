@@ -1,0 +1,236 @@
+//! `--only rebuild`: reverse modeling with the CAD prior (issue 7).
+//!
+//! - **Speed**: the 50-face machined part and the nozzle, about `--rebuild-points` points each
+//!   (registered, design frame), from the scan to the sewn STEP: time per stage, total, peak
+//!   memory (child process per case).
+//! - **Table 1** of seed 001 on the nozzle with noise σ equal to the point spacing: the scan
+//!   denoised by mean shift, then rebuilt at mesh sizes 0.4, 2, 4, ..., 20 spacings; per size
+//!   the paper's modeling error (largest distance from the model's samples to the nearest
+//!   denoised point, in spacings), the error against the true deformed surface, and the time
+//!   of the paper's scope (grid points, nearest points, surfaces: after registration and
+//!   segmentation) and of the whole rebuild.
+use std::path::Path;
+use std::time::Instant;
+
+use asbuilt_core::clean::{mean_shift, MeanShiftParams};
+use asbuilt_core::cloud::PointCloud;
+use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, EngineParams};
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+use asbuilt_core::nurbs::BSplineSurface;
+use asbuilt_core::rebuild::{rebuild, RebuildParams};
+use asbuilt_core::Progress;
+use asbuilt_occt::{rebuild_scan, BuildParams, ExportOptions, RebuildRequest};
+use asbuilt_synth::{CaseParams, PointKind, SynthCase};
+use nalgebra::{Matrix2, Point3, Vector2};
+use serde_json::{json, Value};
+
+use crate::Res;
+
+/// The paper's Table 1 (mesh size and maximum error in point spacings, time in s).
+pub const PAPER_TABLE_1: [(f64, f64, f64); 10] = [
+    (0.4, 1.36, 91.03),
+    (2.0, 1.56, 42.72),
+    (4.0, 2.18, 30.88),
+    (6.0, 2.97, 27.16),
+    (8.0, 4.02, 24.71),
+    (10.0, 4.70, 23.72),
+    (12.0, 5.31, 23.22),
+    (14.0, 5.62, 22.46),
+    (16.0, 5.66, 22.14),
+    (18.0, 5.73, 23.65),
+];
+/// Mesh sizes of Table 1 (spacings); the paper failed at 20.
+pub const TABLE_1_MESH: [f64; 11] = [0.4, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0];
+
+/// A case of the speed job: the preset (the 50-face machined part or the nozzle) at the
+/// spacing that gives about `points` points.
+pub fn speed_case(name: &str, points: usize) -> Res<SynthCase> {
+    let base = |spacing: f64| -> Res<CaseParams> {
+        let mut c = match name {
+            "machined" => crate::bench_case()?,
+            _ => CaseParams::preset(name)?,
+        };
+        c.scan.spacing = spacing;
+        c.scan.noise_sigma = 0.02;
+        c.scan.stations = 3;
+        c.scan.targets = 0;
+        c.deformed_cad.enabled = false;
+        Ok(c)
+    };
+    // The generator's count goes as 1 / spacing²: a small trial sets the spacing.
+    let trial = asbuilt_synth::generate(&base(2.0)?, 3)?;
+    let n: usize = trial.scan.stations.iter().map(|s| s.truth.measured.len()).sum();
+    let spacing = 2.0 * (n as f64 / points as f64).sqrt();
+    Ok(asbuilt_synth::generate(&base(spacing)?, 3)?)
+}
+
+fn measured(case: &SynthCase) -> Vec<Point3<f64>> {
+    case.scan.stations.iter().flat_map(|s| s.truth.measured.iter().copied()).collect()
+}
+
+/// Child job `rebuild CASE POINTS OUT.step`: registered scan → sewn STEP, timed.
+pub fn speed_job(name: &str, points: usize, out: &Path) -> Res<Value> {
+    let t = Instant::now();
+    let case = speed_case(name, points)?;
+    let generate = t.elapsed().as_secs_f64();
+    let cloud = PointCloud::new(measured(&case));
+    let request = RebuildRequest { modeling_error: false, ..Default::default() };
+    let (r, mut m) = crate::timed(|| -> Res<_> {
+        let built = rebuild_scan(&case.shape, &cloud, &request, &Progress::new())?;
+        let t = Instant::now();
+        built.shape.write(out)?;
+        Ok((built, t.elapsed().as_secs_f64()))
+    });
+    let (built, write) = r?;
+    let mut stages = built.report.seconds.clone();
+    stages.insert("write step".into(), write);
+    m["case"] = json!(name);
+    m["points"] = json!(cloud.len());
+    m["faces"] = json!(built.report.design.faces);
+    m["faithful"] = json!(built.report.faithful);
+    m["valid"] = json!(built.report.check.valid);
+    m["max_gap"] = json!(built.report.max_gap);
+    m["max_tangent_jump_deg"] = json!(built.report.max_tangent_jump_deg);
+    m["spacing"] = json!(built.report.spacing);
+    m["mesh"] = json!(built.report.mesh);
+    m["stages"] = json!(stages);
+    m["generate_seconds"] = json!(generate);
+    m["raw_bytes"] = json!(cloud.len() * 24);
+    Ok(m)
+}
+
+/// Distance from `x` to `s` near parameter `start` (Gauss–Newton on the foot).
+fn distance_to(s: &BSplineSurface, x: &Point3<f64>, start: [f64; 2]) -> f64 {
+    let mut w = start;
+    for _ in 0..30 {
+        let d = s.derivatives(w[0], w[1]);
+        let r = x - d.point;
+        let g = Matrix2::new(d.du.dot(&d.du), d.du.dot(&d.dv), d.du.dot(&d.dv), d.dv.dot(&d.dv));
+        let Some(gi) = g.try_inverse() else { break };
+        let step = gi * Vector2::new(d.du.dot(&r), d.dv.dot(&r));
+        let (u, v) = s.normalize_params(w[0] + step.x, w[1] + step.y);
+        w = [u, v];
+        if step.norm() < 1e-13 {
+            break;
+        }
+    }
+    (x - s.point(w[0], w[1])).norm()
+}
+
+/// Child job `rebuild_table1 SPACING`: seed 001's Table 1 on the nozzle (σ = spacing).
+pub fn table1_job(spacing: f64) -> Res<Value> {
+    let mut c = CaseParams::preset("nozzle")?;
+    c.scan.spacing = spacing;
+    c.scan.noise_sigma = spacing;
+    c.scan.stations = 3;
+    c.scan.targets = 0;
+    c.deformed_cad.enabled = false;
+    let case = asbuilt_synth::generate(&c, 7)?;
+    let pts = measured(&case);
+    let prog = Progress::new();
+    // Denoising (seed 000): PCA normals, then mean shift along them.
+    let t = Instant::now();
+    let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: 20, radius: None }, &prog)?;
+    let normals = estimate_normals(&pts, &nb, &NormalParams { k: 20, orientation: Orientation::None, ..Default::default() }, &prog)?;
+    let ms = mean_shift(&pts, &normals.normals, &nb, &MeanShiftParams::default(), &prog)?;
+    let denoised = ms.points;
+    let denoise_seconds = t.elapsed().as_secs_f64();
+    let truth_rms = |p: &[Point3<f64>]| {
+        let (mut s, mut n) = (0.0, 0usize);
+        for (k, q) in p.iter().enumerate() {
+            if let Some((clean, _)) = clean_of(&case, k) {
+                s += (q - clean).norm_squared();
+                n += 1;
+            }
+        }
+        (s / n.max(1) as f64).sqrt()
+    };
+    let model = DeviationModel::new(&case.design, &EngineParams::default())?;
+    let mut rows = Vec::new();
+    for &k in &TABLE_1_MESH {
+        let params = RebuildParams {
+            mesh: k * spacing,
+            segment: asbuilt_core::segment::SegmentParams { max_distance: 4.0 * spacing, ..Default::default() },
+            ..Default::default()
+        };
+        let t = Instant::now();
+        let r = rebuild(&model, &denoised, None, &params, &prog);
+        let core_seconds = t.elapsed().as_secs_f64();
+        let r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                rows.push(json!({"mesh_spacings": k, "error": e.to_string()}));
+                continue;
+            }
+        };
+        let t = Instant::now();
+        let built = asbuilt_occt::build_shape(&r.design, &BuildParams { sew_tolerance: 0.01, share_edges: true });
+        let build_seconds = t.elapsed().as_secs_f64();
+        let (shape, report) = match built {
+            Ok(b) => b,
+            Err(e) => {
+                rows.push(json!({"mesh_spacings": k, "error": e.to_string()}));
+                continue;
+            }
+        };
+        let check = shape.check()?;
+        // The paper's modeling error: model samples → nearest denoised point, largest.
+        let sampled = asbuilt_occt::export_design(&shape, &ExportOptions { mesh_deflection: 0.1 * spacing, ..Default::default() })?;
+        let me = modeling_error(&sampled, &denoised, &DeviationParams { max_distance: 5.0 * spacing, ..Default::default() }, &prog)?;
+        // Against the truth: every true surface point of a face with data, to its rebuilt face.
+        let mut d = Vec::new();
+        for s in &case.scan.stations {
+            let t = &s.truth;
+            for i in 0..t.len() {
+                let f = t.face[i];
+                if t.kind[i] == PointKind::Surface && f >= 0 && r.faces[f as usize].points > 0 {
+                    d.push(distance_to(&r.design.faces[f as usize].surface, &t.clean[i], t.uv[i]));
+                }
+            }
+        }
+        let truth_rms_model = (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
+        let truth_max = d.iter().copied().fold(0.0, f64::max);
+        let paper = PAPER_TABLE_1.iter().find(|p| (p.0 - k).abs() < 1e-9);
+        let scope: f64 = ["grid+fit", "tangent edges", "edges", "surfaces"].iter().filter_map(|s| r.seconds.get(*s)).sum();
+        rows.push(json!({
+            "mesh_spacings": k,
+            "mesh_mm": k * spacing,
+            "max_modeling_error_spacings": me.model_to_scan.max / spacing,
+            "modeling_error_mm": me.model_to_scan,
+            "scan_to_model_mm": me.scan_to_model,
+            "truth_rms_spacings": truth_rms_model / spacing,
+            "truth_max_spacings": truth_max / spacing,
+            "seconds_paper_scope": scope,
+            "seconds_rebuild": core_seconds,
+            "seconds_build": build_seconds,
+            "valid": check.valid,
+            "faces": report.face_map.iter().filter(|f| f.is_some()).count(),
+            "spans": r.faces.iter().map(|f| f.spans).collect::<Vec<_>>(),
+            "paper": paper.map(|p| json!({"max_error_spacings": p.1, "seconds": p.2})),
+            "beats_paper_error": paper.map(|p| me.model_to_scan.max / spacing < p.1),
+        }));
+        eprintln!("asbuilt-bench: table 1 mesh {k}: max error {:.2} spacings, truth rms {:.3}, {:.2} s", me.model_to_scan.max / spacing, truth_rms_model / spacing, scope);
+    }
+    Ok(json!({
+        "case": "nozzle",
+        "spacing_mm": spacing,
+        "noise_sigma_mm": spacing,
+        "points": pts.len(),
+        "denoise_seconds": denoise_seconds,
+        "noise_rms_before_mm": truth_rms(&pts),
+        "noise_rms_after_mean_shift_mm": truth_rms(&denoised),
+        "rows": rows,
+    }))
+}
+
+/// The clean (true) position of the k-th point of all stations, for a surface point.
+fn clean_of(case: &SynthCase, mut k: usize) -> Option<(Point3<f64>, i32)> {
+    for s in &case.scan.stations {
+        let t = &s.truth;
+        if k < t.len() {
+            return (t.kind[k] == PointKind::Surface).then(|| (t.clean[k], t.face[k]));
+        }
+        k -= t.len();
+    }
+    None
+}
