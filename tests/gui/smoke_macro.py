@@ -99,6 +99,7 @@ def main():
     result["png"] = png
     deviation_map()
     clean_and_normals()
+    rebuild_as_built()
     result["ok"] = True
 
 
@@ -202,6 +203,72 @@ def clean_and_normals():
     c = scan_obj.load_cloud(made[0])
     result["normals_stored"] = None if c["normals"] is None else len(c["normals"])
     result["normals_undo"] = list(doc.UndoNames[:1])
+
+
+def rebuild_as_built():
+    """Rebuild as-built on a generated machined block: the command is active for design + scan,
+    the panel runs (worker thread), Apply adds one model coloured by fit error (DiffuseColor per
+    face) in one undo step, Deviation map adds the scan against the model."""
+    import tempfile
+
+    import numpy as np
+    from PySide import QtGui
+    import Part
+
+    import asbuilt
+    from asbuilt_fc.objects import register as reg_obj
+    from asbuilt_fc.objects import scan as scan_obj
+    from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt, TaskRebuildAsBuilt
+
+    case = tempfile.mkdtemp(prefix="asbuilt_smoke_machined_", dir=OUT)
+    params = {"name": "machined", "design": {"kind": "machined"}, "deformed_cad": {"enabled": False},
+              "scan": {"spacing": 2.0, "noise_sigma": 0.05}}
+    truth = asbuilt.synth("machined", 7, case, params)
+    doc = FreeCAD.newDocument("AsBuiltModel")
+    doc.UndoMode = 1
+    design = doc.addObject("Part::Feature", "Design")
+    design.Shape = Part.read(os.path.join(case, "design.step"))
+    s = scan_obj.make_scan(os.path.join(case, "scan.ply"), doc, units="mm")
+    s.Display.Placement = reg_obj._placement(np.array(truth["scan_pose"]).reshape(4, 4), s.GlobalShift)
+    doc.recompute()
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(design)
+    FreeCADGui.Selection.addSelection(s)
+    result["rba_active"] = bool(FreeCADGui.Command.get("AsBuilt_RebuildAsBuilt").isActive()) \
+        if hasattr(FreeCADGui, "Command") else None
+    names, undos = sorted(o.Name for o in doc.Objects), doc.UndoCount
+    panel = TaskRebuildAsBuilt(RebuildAsBuilt(design, s))
+    FreeCADGui.Control.showDialog(panel)
+    panel.mesh.setValue(2.0)
+    run = panel.on_run()
+    result["rba_run_unchanged"] = sorted(o.Name for o in doc.Objects) == names and doc.UndoCount == undos
+    result["rba_faithful"] = bool(run and run["report"]["faithful"])
+    result["rba_rows"] = panel.table.rowCount()
+    result["rba_verdict"] = panel.verdict.text()
+    panel.clicked(QtGui.QDialogButtonBox.Apply)
+    made = [o for o in doc.Objects if o.Name not in names]
+    result["rba_new"] = len(made)
+    result["rba_undo"] = [doc.UndoCount - undos] + list(doc.UndoNames[:1])
+    obj = made[0] if made else None
+    result["rba_faces"] = len(obj.Shape.Faces) if obj else 0
+    result["rba_diffuse"] = len(obj.ViewObject.DiffuseColor) if obj else 0
+    result["rba_diffuse_matches"] = bool(obj) and all(
+        abs(a - b) < 1.5 / 255 for c, d in zip(obj.ViewObject.DiffuseColor, obj.FaceColors) for a, b in zip(c[:3], d[:3]))
+    result["rba_dev_enabled"] = panel.dev_button.isEnabled()
+    dev = panel.on_deviation()
+    result["rba_dev_points"] = dev.PointCount if dev else 0
+    dev.ViewObject.Visibility = False
+    dev.Display.ViewObject.Visibility = False
+    s.Display.ViewObject.Visibility = False
+    view = FreeCADGui.activeDocument().activeView()
+    view.viewIsometric()
+    view.fitAll()
+    for _ in range(5):
+        QtGui.QApplication.processEvents()
+    png = os.path.join(OUT, "asbuilt_model.png")
+    view.saveImage(png, 800, 600, "White")
+    result["rba_png"] = png
+    panel.reject()
 
 
 try:

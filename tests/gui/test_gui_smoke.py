@@ -113,3 +113,20 @@ def test_gui_smoke(tmp_path):
             col = img.pixelColor(x, y)
             red += col.red() > 180 and col.green() < 150 and col.blue() < 80
     assert red > 20, f"preview: only {red} red/orange pixels in {res['clean_png']}"
+
+    # Rebuild as-built: the panel runs without touching the document, Apply adds one model in
+    # one undo step with one fit-error colour per face on the view, Deviation map maps the scan
+    # against it; the picture shows the coloured faces (saturated, not the grey of a plain part).
+    assert res["rba_active"] is not False
+    assert res["rba_run_unchanged"] and res["rba_faithful"] and res["rba_rows"] == 20
+    assert "FAITHFUL" in res["rba_verdict"]
+    assert res["rba_new"] == 1 and res["rba_undo"] == [1, "AsBuilt: rebuild as-built"]
+    assert res["rba_faces"] == res["rba_diffuse"] == 20 and res["rba_diffuse_matches"]
+    assert res["rba_dev_enabled"] and res["rba_dev_points"] > 10000
+    img = QtGui.QImage(res["rba_png"])
+    vivid = 0
+    for y in range(0, img.height(), 2):
+        for x in range(0, img.width(), 2):
+            c = img.pixelColor(x, y)
+            vivid += max(c.red(), c.green(), c.blue()) - min(c.red(), c.green(), c.blue()) > 120
+    assert vivid > 500, f"only {vivid} saturated pixels in {res['rba_png']}"

@@ -58,6 +58,7 @@ __all__ = [
     "refine_pose",
     "register",
     "segment",
+    "rebuild",
     "pose_from_pairs",
     "detect_spheres",
     "join_stations",
@@ -738,6 +739,115 @@ def segment(design, scan, *, pose=None, units=None, max_distance=1.0, max_angle=
                                     _json.dumps(params), progress))
     r["face"] = np.asarray(r["face"], dtype=np.int32)
     return r
+
+
+def _mesh_params(mesh):
+    """``mesh=`` of :func:`rebuild` as the core's ``(mesh, mesh_spacings)``: ``"2x"`` is 2 point
+    spacings, a number (or ``"0.8"``) a size in mm."""
+    import math
+
+    bad = InvalidInputError(f"mesh = {mesh!r}: expected a multiple of the point spacing ('2x') "
+                            "or a size in mm (0.8)")
+    if isinstance(mesh, bool):
+        raise bad
+    if isinstance(mesh, str):
+        text = mesh.strip()
+        spacings = text[-1:] in ("x", "X")
+        try:
+            value = float(text[:-1] if spacings else text)
+        except ValueError:
+            raise bad from None
+    else:
+        spacings = False
+        try:
+            value = float(mesh)
+        except (TypeError, ValueError):
+            raise bad from None
+    if not (math.isfinite(value) and value > 0):
+        raise bad
+    return (0.0, value) if spacings else (value, None)
+
+
+def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0, points_per_control=25.0,
+            fairing=None, surface_tolerance=1e-4, modeling_error=True, progress=None):
+    """The exact as-built model of a registered scan (seed 001, reverse modeling with the design
+    as prior): the scan segmented by the design's faces, a grid on each face moved onto the
+    scan, one B-spline surface per face fitted on the design's parameters, joined on the
+    design's own edges and sewn into a shell or solid with the design's topology, checked with
+    ``BRepCheck_Analyzer``; as ``asbuilt rebuild``.
+
+    :param design: a STEP/IGES/BREP path, a ``Part.Shape`` or a BREP string.
+    :param scan: a point-cloud path (read with ``units``), a cloud dict from :func:`read_cloud`,
+        or an (N, 3) array (mm); registered already, or mapped onto the design by ``pose``.
+    :param pose: 4x4 (row-major, mm) scan → design transform; identity if None.
+    :param mesh: grid mesh size: ``"2x"`` (default) = 2 point spacings, or a size in mm
+        (``0.8`` or ``"0.8"``).
+    :param max_distance: points farther than this from the design are left out (mm).
+    :param points_per_control: fewest scan points per control value of a face's offset field.
+    :param fairing: fairing weight of the offset fields (relative; None: the core's 1e-3).
+    :param surface_tolerance: largest distance between a face's B-spline and its as-built
+        offset surface (mm).
+    :param modeling_error: also measure model → scan and scan → model distances.
+    :param progress: optional :class:`Progress` (the GIL is released during the work).
+    :returns: dict with ``brep`` (the model as a BREP string: faces in the design's face
+        order), ``report`` (``faithful``, ``check``, ``design``/``output`` sub-shape counts,
+        ``faces`` per face: ``face``, ``points``, ``covered``, ``spans``, ``controls``,
+        ``residual_rms``, ``residual_max``, ``surface_error``, ``flag``; ``edges`` (gap,
+        tangent normal jump), ``max_gap``, ``max_tangent_jump_deg``, ``modeling_error``
+        (``model_to_scan``, ``scan_to_model``, ``faces``), ``spacing``, ``mesh``, ``points``,
+        ``assigned``, ``seconds``) and ``face`` ((N,) int64: each point's design face, -1 none).
+    :raises InvalidInputError: a bad parameter (named) or array, or a scan with no point within
+        ``max_distance`` of the design (not registered); :raises OcctError: the model could not
+        be built; :raises CancelledError: cancelled through ``progress``.
+
+    Example::
+
+        import asbuilt
+        r = asbuilt.rebuild("design.step", "scan.ply", pose=pose, mesh="2x")
+        r["report"]["faithful"], r["report"]["max_gap"]
+        shape = Part.Shape(); shape.importBrepFromString(r["brep"])
+        shape.exportStep("asbuilt.step")
+    """
+    import math
+
+    import numpy as np
+
+    mm, spacings = _mesh_params(mesh)
+    for name, v in (("max_distance", max_distance), ("points_per_control", points_per_control),
+                    ("surface_tolerance", surface_tolerance)):
+        try:
+            ok = math.isfinite(float(v)) and float(v) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InvalidInputError(f"{name} = {v!r}: expected a number > 0")
+    params = {"segment": {"max_distance": float(max_distance)}, "mesh": mm,
+              "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance)}
+    if spacings is not None:
+        params["mesh_spacings"] = spacings
+    if fairing is not None:
+        try:
+            ok = math.isfinite(float(fairing)) and float(fairing) >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InvalidInputError(f"fairing = {fairing!r}: expected a weight >= 0")
+        params["fairing"] = float(fairing)
+    request = {"rebuild": params, "modeling_error": bool(modeling_error)}
+    if pose is not None:
+        request["pose"] = _pose16(pose)
+    if not (isinstance(design, (str, os.PathLike)) or hasattr(design, "exportBrepToString")):
+        raise InvalidInputError(f"design: expected a STEP/IGES/BREP path, a BREP string or a Part.Shape, "
+                                f"got {type(design).__name__}")
+    brep, pts, shift = _design_and_scan(design, scan, units)
+    pts = _points_array(pts, "scan")
+    model, report, face = _native.rebuild_scan(brep, pts, [float(v) for v in shift], _json.dumps(request), progress)
+    report = _json.loads(report)
+    if report["assigned"] == 0:
+        # The core still returns the design (offset by nothing): no model of the scan at all.
+        raise InvalidInputError(f"scan: none of its {len(pts)} points lies within max_distance = "
+                                f"{float(max_distance):g} mm of the design; is it registered (pose)?")
+    return {"brep": model, "report": report, "face": np.asarray(face, dtype=np.int64)}
 
 
 def _icp_params(max_distance, max_iterations, lock, faces, face_weights):

@@ -7,4 +7,6 @@
 * :mod:`.normals`: PCA normals of a scan, stored in its cloud file (station or consistent
   orientation).
 * :mod:`.rebuild`: ``AsBuilt::Rebuild``, a Part object rebuilt from the NURBS data of its source.
+* :mod:`.rebuild_asbuilt`: ``AsBuilt::AsBuiltModel``, the as-built model of a registered scan
+  with the design as prior (faces coloured by fit error, the report as JSON).
 """

@@ -1,0 +1,84 @@
+"""Rebuild as-built: select a design (Part object) and a registered AsBuilt scan (its display's
+Placement is its pose, as Register to design sets it); a task panel takes the settings, runs the
+rebuild on a worker thread (progress and Cancel), shows the verdict and the per-face fit, and
+Apply adds the exact as-built model (one B-spline face per design face, sewn with the design's
+topology, faces coloured by fit error) in one transaction ``"AsBuilt: rebuild as-built"``
+(see :mod:`asbuilt_fc.taskpanels.rebuild_asbuilt`). A failure or Cancel leaves the document as
+it was.
+
+Not to be confused with "Rebuild design from NURBS" (:mod:`.rebuild`), which rebuilds a design
+from its own NURBS data.
+"""
+import FreeCAD
+import FreeCADGui
+
+import asbuilt
+import asbuilt_fc
+from asbuilt_fc.objects import rebuild_asbuilt as model_obj
+from . import worker
+from .deviation import _selection
+
+__title__ = "Rebuild as-built"
+__doc__ = ("Fit the exact as-built CAD model of the selected registered scan, with the selected "
+           "design as prior: one B-spline face per design face, sewn with the design's topology, "
+           "coloured by fit error")
+
+
+class CommandRebuildAsBuilt:
+    def GetResources(self):
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_RebuildAsBuilt"), "MenuText": __title__, "ToolTip": __doc__}
+
+    def IsActive(self):
+        if FreeCAD.ActiveDocument is None:
+            return False
+        designs, scans = _selection()
+        return bool(designs) and bool(scans)
+
+    def Activated(self):
+        from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt, TaskRebuildAsBuilt
+
+        designs, scans = _selection()
+        if not designs or not scans:
+            worker.show_error(__title__, "select a design (Part object) and a registered AsBuilt scan")
+            return
+        if FreeCADGui.Control.activeDialog():
+            worker.show_error(__title__, "close the open task panel first")
+            return
+        try:
+            panel = TaskRebuildAsBuilt(RebuildAsBuilt(designs[0], scans[0]))
+        except Exception as e:
+            worker.show_error(__title__, e)
+            return
+        FreeCADGui.Control.showDialog(panel)
+
+    def run(self, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4):
+        """Rebuilds and adds the model without the panel (scripts, tests); returns it, or None
+        when cancelled or failed (the error is shown, the document unchanged)."""
+        progress = asbuilt.Progress()
+        try:
+            inputs = model_obj.inputs_of(design, scan)
+            result = worker.run_with_progress(
+                f"Rebuilding {design.Label} as built from {scan.Label}",
+                lambda: model_obj.compute(inputs, mesh, max_distance, points_per_control, surface_tolerance,
+                                          progress=progress),
+                progress,
+            )
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            obj = model_obj.rebuild_as_built(design.Document, design, scan, result=result)
+            design.Document.recompute()
+            worker.record(
+                "from asbuilt_fc.objects import rebuild_asbuilt\n"
+                f"rebuild_asbuilt.rebuild_as_built(App.ActiveDocument, App.ActiveDocument.getObject({design.Name!r}), "
+                f"App.ActiveDocument.getObject({scan.Name!r}), mesh={mesh!r}, max_distance={max_distance!r}, "
+                f"points_per_control={points_per_control!r}, surface_tolerance={surface_tolerance!r})"
+            )
+            return obj
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: rebuild as-built cancelled\n")
+        except Exception as e:
+            worker.show_error(__title__, e)
+        return None
+
+
+FreeCADGui.addCommand("AsBuilt_RebuildAsBuilt", CommandRebuildAsBuilt())

@@ -1,0 +1,296 @@
+"""``AsBuilt::AsBuiltModel``: the exact as-built model of a registered scan (Rebuild as-built).
+
+The design (a Part object) is the prior: the scan is segmented by its faces, one B-spline face
+is fitted per design face on the design's parameters, and the faces are joined on the design's
+own edges and sewn (:func:`asbuilt.rebuild`). The result is a ``Part::FeaturePython`` holding
+the sewn shape, its faces in the design's face order (``FaceN`` of the model is ``FaceN`` of
+the design), coloured by fit error: each face's RMS residual (``FaceRms``) on a blue → red
+scale from ``ColorMin`` to ``ColorMax`` (default: the best and the worst face), grey for a face
+without scan points (``FaceColors``; the view's ``DiffuseColor`` follows it).
+
+The scan is taken where the document shows it: its display's Placement (as Register to design
+sets it) maps it into the design frame. What was run and measured stays on the object:
+``Report`` (the core's report, JSON), ``ModelVsDesign`` (JSON: distance of the model's
+tessellation nodes to the design, per face: the as-built departure the model shows), and typed
+copies of the verdict (``Faithful``, ``Valid``, face/edge counts, ``MaxGap``,
+``MaxTangentJump``, ``ModelingError``). A recompute keeps the shape: run the command again for
+other settings. :func:`deviation_map` adds the Deviation map of the scan against the model.
+"""
+import colorsys
+import json
+
+import FreeCAD
+
+import asbuilt
+from . import deviation as dev_obj
+from . import scan as scan_obj
+from .base import BaseProxy, report_error, transaction
+
+#: Colour of a face without scan points (RGB, 0-1).
+NO_DATA_COLOR = (0.6, 0.6, 0.6)
+
+
+class AsBuiltModelProxy(BaseProxy):
+    """Proxy of ``AsBuilt::AsBuiltModel`` (a ``Part::FeaturePython``)."""
+
+    Type = "AsBuilt::AsBuiltModel"
+
+    def properties(self):
+        return [
+            ("App::PropertyLink", "Design", "Rebuild", "Design (Part object): the prior whose topology the model keeps", None),
+            ("App::PropertyLink", "Scan", "Rebuild", "Registered AsBuilt scan the model was fitted to", None),
+            ("App::PropertyString", "Mesh", "Rebuild", "Grid mesh size run: '2x' (point spacings) or mm", ""),
+            ("App::PropertyFloat", "MaxDistance", "Rebuild", "Points farther from the design were left out (mm)", 0.0),
+            ("App::PropertyFloat", "PointsPerControl", "Rebuild", "Fewest scan points per control value", 0.0),
+            ("App::PropertyFloat", "SurfaceTolerance", "Rebuild", "B-spline to offset-surface tolerance (mm)", 0.0),
+            ("App::PropertyString", "Params", "Rebuild", "Everything run (JSON): settings and the scan pose", ""),
+            ("App::PropertyBool", "Faithful", "Report", "Valid, and the design's face, edge and solid counts", False),
+            ("App::PropertyBool", "Valid", "Report", "The model passes BRepCheck_Analyzer", False),
+            ("App::PropertyInteger", "FacesOut", "Report", "Faces of the model", 0),
+            ("App::PropertyInteger", "FacesDesign", "Report", "Faces of the design", 0),
+            ("App::PropertyInteger", "EdgesOut", "Report", "Edges of the model", 0),
+            ("App::PropertyInteger", "EdgesDesign", "Report", "Edges of the design", 0),
+            ("App::PropertyFloat", "MaxGap", "Report", "Largest gap between adjacent faces (mm)", 0.0),
+            ("App::PropertyFloat", "MaxTangentJump", "Report", "Largest normal jump across a tangent edge (degrees)", 0.0),
+            ("App::PropertyFloat", "ModelingError", "Report",
+             "Model samples to their nearest scan point, max (mm; seed 001's modeling error)", 0.0),
+            ("App::PropertyFloat", "ScanToModelRms", "Report", "Scan points to the model, RMS (mm)", 0.0),
+            ("App::PropertyStringList", "Flagged", "Report", "Faces that are not a plain fit of their own data, and why", None),
+            ("App::PropertyString", "Report", "Report", "Full rebuild report (JSON)", ""),
+            ("App::PropertyString", "ModelVsDesign", "Report",
+             "Distance of the model's tessellation nodes to the design, per face (JSON)", ""),
+            ("App::PropertyFloatList", "FaceRms", "Colour map", "Per face (design order): RMS fit residual (mm)", None),
+            ("App::PropertyFloat", "ColorMin", "Colour map", "Fit RMS shown blue (mm)", 0.0),
+            ("App::PropertyFloat", "ColorMax", "Colour map", "Fit RMS shown red (mm)", 0.0),
+            ("App::PropertyColorList", "FaceColors", "Colour map", "Per face colour by fit RMS (the view's DiffuseColor)", None),
+        ]
+
+    def ensure_properties(self, obj):
+        super().ensure_properties(obj)
+        for prop in ("Mesh", "MaxDistance", "PointsPerControl", "SurfaceTolerance", "Params", "Faithful", "Valid",
+                     "FacesOut", "FacesDesign", "EdgesOut", "EdgesDesign", "MaxGap", "MaxTangentJump",
+                     "ModelingError", "ScanToModelRms", "Flagged", "Report", "ModelVsDesign", "FaceRms",
+                     "FaceColors"):
+            obj.setEditorMode(prop, 1)
+
+    def execute(self, obj):
+        # The shape is the result of a run (kept in the document): nothing to redo here.
+        try:
+            if obj.Shape.isNull():
+                raise asbuilt.AsBuiltError("the as-built shape is missing: run Rebuild as-built again")
+        except Exception as e:
+            report_error(obj, e)
+            raise
+
+    def onChanged(self, obj, prop):
+        if "Restore" in obj.State:  # loading a file: the colours are saved as they were
+            return
+        if prop in ("ColorMin", "ColorMax") and "FaceColors" in obj.PropertiesList and obj.FaceRms:
+            apply_colors(obj)
+
+
+def is_asbuilt_model(obj):
+    """True for an ``AsBuilt::AsBuiltModel`` object."""
+    return getattr(getattr(obj, "Proxy", None), "Type", None) == AsBuiltModelProxy.Type
+
+
+def rms_color(value, lo, hi):
+    """Blue (``lo``) → cyan → green → yellow → red (``hi``) as an (r, g, b) in [0, 1]."""
+    t = 0.0 if not hi > lo else min(1.0, max(0.0, (value - lo) / (hi - lo)))
+    return colorsys.hsv_to_rgb((1.0 - t) * 2.0 / 3.0, 1.0, 1.0)
+
+
+def color_range(report):
+    """``(lo, hi)``: the smallest and largest per-face RMS residual over faces with points."""
+    vals = [f["residual_rms"] for f in report["faces"] if f["points"] > 0]
+    return (min(vals), max(vals)) if vals else (0.0, 0.0)
+
+
+def face_colors(rms, points, lo, hi):
+    """Per face (design order) the colour of its RMS fit residual, grey without points."""
+    return [NO_DATA_COLOR if n == 0 else rms_color(r, lo, hi) for r, n in zip(rms, points)]
+
+
+def _face_points(obj):
+    report = json.loads(obj.Report or "{}")
+    by_face = {f["face"]: f["points"] for f in report.get("faces", [])}
+    return [by_face.get(i, 0) for i in range(len(obj.FaceRms))]
+
+
+def apply_colors(obj):
+    """Sets ``FaceColors`` from ``FaceRms`` and the range, and the view's ``DiffuseColor``."""
+    colors = face_colors(obj.FaceRms, _face_points(obj), obj.ColorMin, obj.ColorMax)
+    obj.FaceColors = [tuple(float(c) for c in col) for col in colors]
+    show_colors(obj)
+
+
+def show_colors(obj):
+    """Copies ``FaceColors`` to the view's per-face ``DiffuseColor`` (GUI only), when the shape
+    has one face per colour."""
+    if not FreeCAD.GuiUp or getattr(obj, "ViewObject", None) is None:
+        return
+    colors = list(obj.FaceColors)
+    if colors and len(colors) == len(obj.Shape.Faces):
+        obj.ViewObject.DiffuseColor = [(c[0], c[1], c[2], 0.0) for c in colors]
+
+
+def inputs_of(design, scan):
+    """``(design brep, cloud source, scan pose)`` for :func:`compute`, read on the GUI thread."""
+    return dev_obj.inputs_of(design, scan)
+
+
+def model_vs_design(design_brep, model_brep, deflection=0.2, max_distance=10.0):
+    """How far the model is from the design: the nodes of each model face's tessellation
+    (``deflection`` mm) measured against the exact design faces. Returns a dict ``overall``
+    and ``faces`` (per model face = design face: ``face``, ``samples``, ``max`` |d|, ``rms``,
+    ``mean`` signed, mm; samples beyond ``max_distance`` left out), ``deflection``."""
+    import numpy as np
+    import Part
+
+    shape = Part.Shape()
+    shape.importBrepFromString(model_brep)
+    pts, ids = [], []
+    for i, f in enumerate(shape.Faces):
+        nodes = f.tessellate(deflection)[0]
+        pts.extend((p.x, p.y, p.z) for p in nodes)
+        ids.extend([i] * len(nodes))
+    ids = np.asarray(ids, dtype=np.int64)
+    if not pts:
+        return {"overall": None, "faces": [], "deflection": deflection}
+    d = asbuilt.inspect(design_brep, np.asarray(pts, dtype=np.float64), tol=max_distance,
+                        max_distance=max_distance)["distance"]
+    ok = np.isfinite(d)
+
+    def stats(sel):
+        v = d[sel & ok]
+        if not len(v):
+            return {"samples": int(sel.sum()), "max": None, "rms": None, "mean": None}
+        return {"samples": int(sel.sum()), "max": float(np.abs(v).max()), "rms": float(np.sqrt(np.mean(v * v))),
+                "mean": float(v.mean())}
+
+    faces = [dict(face=i, **stats(ids == i)) for i in range(len(shape.Faces))]
+    return {"overall": stats(np.ones(len(d), dtype=bool)), "faces": faces, "deflection": deflection}
+
+
+def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
+            fairing=None, design_deviation=True, progress=None):
+    """Runs the rebuild; no document access (safe on a worker thread). Returns the dict of
+    :func:`asbuilt.rebuild` plus ``model_vs_design`` (see :func:`model_vs_design`; None when
+    ``design_deviation`` is False) and ``params`` (what was run)."""
+    from .clean import read_source
+
+    brep, source, pose = inputs
+    asbuilt._mesh_params(mesh)  # a bad mesh fails before the cloud is read
+    cloud = read_source(source)
+    r = asbuilt.rebuild(brep, cloud, pose=pose, mesh=mesh, max_distance=max_distance,
+                        points_per_control=points_per_control, surface_tolerance=surface_tolerance,
+                        fairing=fairing, progress=progress)
+    r["model_vs_design"] = model_vs_design(brep, r["brep"]) if design_deviation else None
+    r["params"] = {"mesh": str(mesh), "max_distance": float(max_distance),
+                   "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
+                   "fairing": None if fairing is None else float(fairing),
+                   "pose": [float(v) for v in pose.reshape(-1)]}
+    return r
+
+
+def flagged(report):
+    """``["Face2: too little data ...", ...]``: the faces the model does not fit from their own data."""
+    return [f"Face{f['face'] + 1}: {f['flag']}" for f in report["faces"] if f.get("flag")]
+
+
+def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0,
+                     surface_tolerance=1e-4, fairing=None, result=None, label=None, progress=None):
+    """Adds the as-built model of ``scan`` (an AsBuilt scan, registered: its display's Placement
+    is its pose) with ``design`` (a Part object) as prior, as an ``AsBuilt::AsBuiltModel``.
+
+    One transaction ``"AsBuilt: rebuild as-built"``; on any error (bad input, a scan not on the
+    design, a failed build, cancel through ``progress``) nothing in the document changes and
+    the error is raised. ``result`` may be a :func:`compute` result made already (on a worker
+    thread); ``doc`` None means the design's document.
+
+    :param mesh: grid mesh size: ``"2x"`` = 2 point spacings, or mm (``0.8``).
+    :returns: the new object (not faithful models are kept too, with a warning: see
+        ``Faithful`` and ``Report``).
+    """
+    import Part
+
+    doc = doc or design.Document
+    if result is None:
+        result = compute(inputs_of(design, scan), mesh, max_distance, points_per_control, surface_tolerance,
+                         fairing, progress=progress)
+    report = result["report"]
+    shape = Part.Shape()
+    shape.importBrepFromString(result["brep"])
+    if shape.isNull() or not shape.Faces:
+        raise asbuilt.OcctError("the as-built shape is null")
+    n = len(shape.Faces)
+    by_face = {f["face"]: f for f in report["faces"]}
+    rms = [float(by_face[i]["residual_rms"]) if i in by_face else 0.0 for i in range(n)]
+    lo, hi = color_range(report)
+    me = report.get("modeling_error") or {}
+    created = []
+    try:
+        with transaction(doc, "AsBuilt: rebuild as-built"):
+            obj = doc.addObject("Part::FeaturePython", "AsBuiltModel")
+            created.append(obj)
+            AsBuiltModelProxy(obj)
+            obj.Label = label or f"{design.Label} as built"
+            obj.Design = design
+            obj.Scan = scan
+            p = result.get("params", {})
+            obj.Mesh = str(p.get("mesh", mesh))
+            obj.MaxDistance = float(p.get("max_distance", max_distance))
+            obj.PointsPerControl = float(p.get("points_per_control", points_per_control))
+            obj.SurfaceTolerance = float(p.get("surface_tolerance", surface_tolerance))
+            obj.Params = json.dumps(p)
+            obj.Shape = shape
+            obj.Faithful = bool(report["faithful"])
+            obj.Valid = bool(report["check"]["valid"])
+            obj.FacesOut, obj.EdgesOut = int(report["output"]["faces"]), int(report["output"]["edges"])
+            obj.FacesDesign, obj.EdgesDesign = int(report["design"]["faces"]), int(report["design"]["edges"])
+            obj.MaxGap = float(report["max_gap"])
+            obj.MaxTangentJump = float(report["max_tangent_jump_deg"])
+            if me.get("model_to_scan", {}).get("max") is not None:
+                obj.ModelingError = float(me["model_to_scan"]["max"])
+            if me.get("scan_to_model", {}).get("rms") is not None:
+                obj.ScanToModelRms = float(me["scan_to_model"]["rms"])
+            obj.Flagged = flagged(report)
+            obj.Report = json.dumps(report)
+            obj.ModelVsDesign = json.dumps(result.get("model_vs_design"))
+            obj.FaceRms = rms
+            obj.ColorMin, obj.ColorMax = float(lo), float(hi)
+            if FreeCAD.GuiUp:
+                from asbuilt_fc.viewproviders.rebuild_asbuilt import ViewProviderAsBuiltModel
+
+                ViewProviderAsBuiltModel(obj.ViewObject)
+                if design.ViewObject is not None:
+                    design.ViewObject.Visibility = False
+            obj.recompute()
+            apply_colors(obj)
+            if not obj.isValid():
+                raise asbuilt.AsBuiltError(obj.getStatusString())
+    except BaseException:
+        scan_obj._remove_leftovers(doc, created)
+        raise
+    if not obj.Faithful:
+        why = "; ".join(report["failures"] + report["check"]["messages"]) or "see Report"
+        FreeCAD.Console.PrintWarning(f"AsBuilt: {obj.Label}: the model is not faithful to the design: {why}\n")
+    FreeCAD.Console.PrintMessage(
+        f"AsBuilt: {obj.Label}: {'faithful' if obj.Faithful else 'NOT faithful'}, {obj.FacesOut}/{obj.FacesDesign} "
+        f"faces, {obj.EdgesOut}/{obj.EdgesDesign} edges, max gap {obj.MaxGap:.4f} mm, tangent jump "
+        f"{obj.MaxTangentJump:.3f} deg, {len(obj.Flagged)} face(s) flagged\n")
+    return obj
+
+
+def deviation_map(model, tol=0.1, max_distance=None, result=None):
+    """The Deviation map of the model's scan against the model (``AsBuilt::Deviation``, one
+    undo step ``"AsBuilt: deviation map"``): how far every scan point is from the as-built
+    surfaces. ``max_distance`` (mm) defaults to the model's ``MaxDistance``, so the map measures
+    the points the fit could use (the others show as no data). ``result`` may be a
+    :func:`asbuilt_fc.objects.deviation.compute` result made on a worker thread."""
+    if not is_asbuilt_model(model):
+        raise asbuilt.InvalidInputError(f"{getattr(model, 'Label', model)} is not an as-built model")
+    if model.Scan is None:
+        raise asbuilt.InvalidInputError(f"{model.Label} has no scan")
+    md = float(model.MaxDistance) if max_distance is None else float(max_distance)
+    return dev_obj.make_deviation(model, model.Scan, tol=tol, max_distance=md, result=result)

@@ -1,0 +1,392 @@
+"""Rebuild as-built task panel: the settings (grid mesh size in point spacings or mm, B-spline
+tolerance, points per control value, max distance), **Run** (worker thread, progress and
+Cancel; the document is not touched), then the verdict (faithful, valid, faces/edges against
+the design, max gap, tangent jump, modeling error both ways, model vs design) and the per-face
+table (points, coverage, fit RMS/max, model vs design, flag). **Apply** adds the model as one
+``AsBuilt::AsBuiltModel`` in one undo step ``"AsBuilt: rebuild as-built"`` (faces coloured by
+fit RMS); **Deviation map** then adds the Deviation map of the scan against the model. Close
+before Apply leaves the document as it was.
+
+The logic is :class:`RebuildAsBuilt` (no Qt), so tests drive it headless;
+:class:`TaskRebuildAsBuilt` is its Qt form.
+"""
+import json
+
+import FreeCAD
+
+import asbuilt
+from asbuilt_fc.objects import deviation as dev_obj
+from asbuilt_fc.objects import rebuild_asbuilt as model_obj
+
+__title__ = "Rebuild as-built"
+
+#: Verdict colours (RGB) of the panel's headline.
+VERDICT_COLORS = {True: (0, 140, 0), False: (200, 0, 0)}
+
+
+def _mm(v, digits=4):
+    return "–" if v is None else f"{v:.{digits}f} mm"
+
+
+class RebuildAsBuilt:
+    """The Rebuild as-built panel without Qt: settings, run, result rows, apply.
+
+    Nothing here changes a document before :meth:`apply`; :meth:`run` touches no document (safe
+    on a worker thread).
+    """
+
+    def __init__(self, design, scan):
+        self.design, self.scan = design, scan
+        self.doc = design.Document
+        self.inputs = model_obj.inputs_of(design, scan)  # raises for a bad selection
+        self.settings = {"mesh": 2.0, "mesh_unit": "spacings", "surface_tolerance": 1e-4,
+                         "points_per_control": 25.0, "max_distance": 1.0}
+        self.result = None
+        self._result_key = None
+        self.made = None  # the object of the last apply
+        self.deviation = None
+
+    # -- settings ----------------------------------------------------------------------------
+    def mesh(self):
+        """``mesh=`` of :func:`asbuilt.rebuild`: ``"2x"`` or mm."""
+        s = self.settings
+        return f"{float(s['mesh']):g}x" if s["mesh_unit"] == "spacings" else float(s["mesh"])
+
+    def kwargs(self):
+        """The keyword arguments of :func:`asbuilt_fc.objects.rebuild_asbuilt.compute` (checked)."""
+        s = self.settings
+        mesh = self.mesh()
+        asbuilt._mesh_params(mesh)
+        for name in ("surface_tolerance", "points_per_control", "max_distance"):
+            v = float(s[name])
+            if not v > 0:
+                raise asbuilt.InvalidInputError(f"{name} = {v!r}: expected a number > 0")
+        return {"mesh": mesh, "max_distance": float(s["max_distance"]),
+                "points_per_control": float(s["points_per_control"]),
+                "surface_tolerance": float(s["surface_tolerance"])}
+
+    def _key(self):
+        return json.dumps(self.kwargs(), sort_keys=True)
+
+    def fresh(self):
+        """True when :attr:`result` was run with the current settings."""
+        return self.result is not None and self._result_key == self._key()
+
+    # -- worker-thread part ------------------------------------------------------------------
+    def run(self, progress=None):
+        """Runs the rebuild with the current settings; keeps and returns the result."""
+        key = self._key()
+        r = model_obj.compute(self.inputs, progress=progress, **self.kwargs())
+        self.result, self._result_key, self.made = r, key, None
+        return r
+
+    # -- result rows -------------------------------------------------------------------------
+    def _report(self):
+        if self.result is None:
+            raise asbuilt.AsBuiltError("rebuild as-built: run first")
+        return self.result["report"]
+
+    def headline(self):
+        r = self._report()
+        if r["faithful"]:
+            return "FAITHFUL: valid, with the design's faces, edges and solids"
+        why = []
+        if not r["check"]["valid"]:
+            why.append("BRepCheck finds it invalid")
+        for k in ("faces", "edges", "solids"):
+            if r["output"][k] != r["design"][k]:
+                why.append(f"{r['output'][k]} {k} for the design's {r['design'][k]}")
+        why += r["failures"]
+        return "NOT FAITHFUL: " + ("; ".join(why) or "see the report")
+
+    def summary_rows(self):
+        """``(label, value)`` rows of the verdict."""
+        r = self._report()
+        me = r.get("modeling_error") or {}
+        m2s, s2m = me.get("model_to_scan") or {}, me.get("scan_to_model") or {}
+        d, o = r["design"], r["output"]
+        mvd = (self.result.get("model_vs_design") or {}).get("overall") or {}
+        closed = f"{r['check']['closed_solids']} of {r['check']['solids']}"
+        rows = [
+            ("Valid (BRepCheck)", "yes" if r["check"]["valid"] else "NO"),
+            ("Faces / edges", f"{o['faces']} / {o['edges']} (design {d['faces']} / {d['edges']})"),
+            ("Solids closed", f"{closed} (design {d['solids']})"),
+            ("Max gap between faces", _mm(r["max_gap"])),
+            ("Max tangent-edge normal jump", f"{r['max_tangent_jump_deg']:.3f}°"),
+            ("Modeling error, model → scan (max / RMS)",
+             f"{_mm(m2s.get('max'))} / {_mm(m2s.get('rms'))}" if m2s else "not measured"),
+            ("Scan → model (RMS / p95)", f"{_mm(s2m.get('rms'))} / {_mm(s2m.get('p95'))}" if s2m else "not measured"),
+            ("Model vs design (max / RMS)", f"{_mm(mvd.get('max'))} / {_mm(mvd.get('rms'))}" if mvd else "not measured"),
+            ("Points on faces", f"{r['assigned']} of {r['points']}"),
+            ("Point spacing / grid mesh", f"{r['spacing']:.3f} / {r['mesh']:.3f} mm"),
+            ("Faces flagged", str(sum(1 for f in r["faces"] if f.get("flag")))),
+            ("Time", f"{sum(r['seconds'].values()):.1f} s"),
+        ]
+        return rows
+
+    def face_rows(self):
+        """Per face in design order: ``(FaceN, points, coverage 0-1, fit RMS, fit max, model vs
+        design max or None, flag or "")``."""
+        r = self._report()
+        mvd = {f["face"]: f for f in (self.result.get("model_vs_design") or {}).get("faces", [])}
+        return [(f"Face{f['face'] + 1}", f["points"], f["covered"], f["residual_rms"], f["residual_max"],
+                 mvd.get(f["face"], {}).get("max"), f.get("flag") or "")
+                for f in sorted(r["faces"], key=lambda f: f["face"])]
+
+    def face_color(self, face):
+        """The colour (r, g, b in 0-1) Apply gives face ``face`` (0-based)."""
+        r = self._report()
+        lo, hi = model_obj.color_range(r)
+        f = next(f for f in r["faces"] if f["face"] == face)
+        return model_obj.face_colors([f["residual_rms"]], [f["points"]], lo, hi)[0]
+
+    # -- document ----------------------------------------------------------------------------
+    def apply(self, progress=None):
+        """Adds the model of the current settings (running them first when the kept result is
+        for other settings) in one undo step; returns the new object. Nothing changes on an
+        error."""
+        if not self.fresh():
+            self.run(progress)
+        self.made = model_obj.rebuild_as_built(self.doc, self.design, self.scan, result=self.result)
+        self.doc.recompute()
+        return self.made
+
+    def applied(self):
+        """The object :meth:`apply` made from the kept result, while it is in the document."""
+        m = self.made
+        try:
+            return m if m is not None and self.doc.getObject(m.Name) is m else None
+        except Exception:  # deleted (e.g. undone)
+            return None
+
+    def deviation_inputs(self):
+        """What :meth:`deviation_compute` needs, read on the GUI thread (after :meth:`apply`):
+        the model and scan, and the model's max distance."""
+        if self.applied() is None:
+            raise asbuilt.AsBuiltError("apply the model first")
+        return dev_obj.inputs_of(self.made, self.scan), float(self.made.MaxDistance)
+
+    @staticmethod
+    def deviation_compute(inputs, progress=None):
+        """The scan against the model (worker thread), with the tolerance and max distance of
+        :meth:`deviation_map`: :func:`asbuilt_fc.objects.deviation.compute`."""
+        inputs, max_distance = inputs
+        return dev_obj.compute(inputs, (0.1, 0.1), max_distance=max_distance, progress=progress)
+
+    def deviation_map(self, result=None):
+        """Adds the Deviation map of the scan against the applied model; returns it."""
+        if self.applied() is None:
+            raise asbuilt.AsBuiltError("apply the model first")
+        self.deviation = model_obj.deviation_map(self.made, result=result)
+        return self.deviation
+
+    def script(self):
+        """The console line that repeats :meth:`apply`."""
+        return ("from asbuilt_fc.objects import rebuild_asbuilt\n"
+                f"rebuild_asbuilt.rebuild_as_built(App.ActiveDocument, App.ActiveDocument.getObject({self.design.Name!r}), "
+                f"App.ActiveDocument.getObject({self.scan.Name!r}), "
+                + ", ".join(f"{k}={v!r}" for k, v in self.kwargs().items()) + ")")
+
+
+class TaskRebuildAsBuilt:
+    """The Qt form of :class:`RebuildAsBuilt` (``Gui.Control.showDialog(TaskRebuildAsBuilt(m))``)."""
+
+    COLUMNS = ["Face", "Points", "Coverage %", "Fit RMS (mm)", "Fit max (mm)", "vs design max (mm)", "Flag"]
+
+    def __init__(self, model):
+        from PySide import QtGui
+
+        self.model = model
+        w = QtGui.QWidget()
+        w.setWindowTitle(__title__)
+        lay = QtGui.QVBoxLayout(w)
+        lay.addWidget(QtGui.QLabel(f"<b>{model.design.Label}</b> (design) from <b>{model.scan.Label}</b> (scan)"))
+        form = QtGui.QFormLayout()
+        row = QtGui.QHBoxLayout()
+        self.mesh = QtGui.QDoubleSpinBox()
+        self.mesh.setDecimals(3)
+        self.mesh.setRange(0.001, 1e4)
+        self.mesh.setValue(model.settings["mesh"])
+        self.mesh_unit = QtGui.QComboBox()
+        self.mesh_unit.addItems(["× point spacing", "mm"])
+        row.addWidget(self.mesh)
+        row.addWidget(self.mesh_unit)
+        form.addRow("Grid mesh size", row)
+        self.tolerance = QtGui.QLineEdit(f"{model.settings['surface_tolerance']:g}")
+        self.tolerance.setToolTip("Largest distance between a face's B-spline and its as-built offset surface (mm)")
+        form.addRow("Surface tolerance (mm)", self.tolerance)
+        self.ppc = QtGui.QDoubleSpinBox()
+        self.ppc.setRange(0.1, 1e6)
+        self.ppc.setValue(model.settings["points_per_control"])
+        self.ppc.setToolTip("Fewest scan points per control value of a face's offset field")
+        form.addRow("Points per control", self.ppc)
+        self.max_distance = QtGui.QDoubleSpinBox()
+        self.max_distance.setDecimals(3)
+        self.max_distance.setRange(0.001, 1e4)
+        self.max_distance.setValue(model.settings["max_distance"])
+        self.max_distance.setToolTip("Points farther than this from the design are left out (mm)")
+        form.addRow("Max distance (mm)", self.max_distance)
+        lay.addLayout(form)
+        self.run_button = QtGui.QPushButton("Run")
+        self.run_button.clicked.connect(self.on_run)
+        lay.addWidget(self.run_button)
+        self.verdict = QtGui.QLabel("Run fits the model; Apply adds it to the document.")
+        self.verdict.setWordWrap(True)
+        lay.addWidget(self.verdict)
+        self.summary = QtGui.QLabel("")
+        self.summary.setWordWrap(True)
+        lay.addWidget(self.summary)
+        self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
+        self.table.setHorizontalHeaderLabels(self.COLUMNS)
+        self.table.setEditTriggers(QtGui.QAbstractItemView.NoEditTriggers)
+        self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
+        self.table.itemSelectionChanged.connect(self.on_select)
+        lay.addWidget(self.table)
+        self.dev_button = QtGui.QPushButton("Deviation map: scan vs model")
+        self.dev_button.setEnabled(False)
+        self.dev_button.clicked.connect(self.on_deviation)
+        lay.addWidget(self.dev_button)
+        self.form = w
+
+    # -- widgets <-> model -------------------------------------------------------------------
+    def sync(self):
+        """Widgets → :attr:`model` settings."""
+        s = self.model.settings
+        s["mesh"] = float(self.mesh.value())
+        s["mesh_unit"] = "spacings" if self.mesh_unit.currentIndex() == 0 else "mm"
+        text = self.tolerance.text().strip()
+        try:
+            s["surface_tolerance"] = float(text)
+        except ValueError:
+            raise asbuilt.InvalidInputError(f"surface tolerance {text!r}: expected a number (mm)") from None
+        s["points_per_control"] = float(self.ppc.value())
+        s["max_distance"] = float(self.max_distance.value())
+        self.model.kwargs()  # checks them
+
+    def show_error(self, err):
+        """The error in the panel's verdict line (the document is unchanged)."""
+        import html
+
+        self.verdict.setText(f"<b style='color: rgb(200, 0, 0)'>Error: {html.escape(str(err))}</b><br>"
+                             "Nothing was changed in the document.")
+
+    def show_result(self):
+        from PySide import QtGui
+
+        m = self.model
+        ok = m.result["report"]["faithful"]
+        r, g, b = VERDICT_COLORS[bool(ok)]
+        self.verdict.setText(f"<b style='color: rgb({r}, {g}, {b})'>{m.headline()}</b>")
+        self.summary.setText("<table>" + "".join(f"<tr><td>{k}</td><td>&nbsp;{v}</td></tr>"
+                                                 for k, v in m.summary_rows()) + "</table>")
+        rows = m.face_rows()
+        self.table.setRowCount(len(rows))
+        for k, (name, pts, cov, rms, mx, vsd, flag) in enumerate(rows):
+            cells = [name, str(pts), f"{100 * cov:.1f}", f"{rms:.4f}" if pts else "–", f"{mx:.4f}" if pts else "–",
+                     "–" if vsd is None else f"{vsd:.4f}", flag]
+            col = m.face_color(int(name[4:]) - 1)
+            for j, text in enumerate(cells):
+                item = QtGui.QTableWidgetItem(text)
+                if j == 0:
+                    item.setBackground(QtGui.QColor(int(255 * col[0]), int(255 * col[1]), int(255 * col[2])))
+                if flag:
+                    item.setToolTip(flag)
+                self.table.setItem(k, j, item)
+        self.table.resizeColumnsToContents()
+
+    # -- actions -----------------------------------------------------------------------------
+    def on_run(self):
+        """Runs the rebuild (worker thread) and shows the result; returns it (None when
+        cancelled or failed: the error is shown)."""
+        from asbuilt_fc.commands import worker
+
+        progress = asbuilt.Progress()
+        try:
+            self.sync()
+            r = worker.run_with_progress(f"Rebuilding {self.model.design.Label} as built",
+                                         lambda: self.model.run(progress), progress)
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: rebuild as-built cancelled\n")
+            self.verdict.setText("Cancelled: nothing was changed.")
+            return None
+        except Exception as e:
+            self.show_error(e)
+            worker.show_error(__title__, e)
+            return None
+        self.show_result()
+        self.dev_button.setEnabled(False)
+        return r
+
+    def on_apply(self):
+        """Adds the model (running first when the settings changed); returns it or None."""
+        from asbuilt_fc.commands import worker
+
+        try:
+            self.sync()
+            if not self.model.fresh() and self.on_run() is None:
+                return None
+            if self.model.applied() is not None:
+                FreeCAD.Console.PrintMessage("AsBuilt: this result is in the document already\n")
+                return self.model.applied()
+            obj = self.model.apply()
+            worker.record(self.model.script())
+        except Exception as e:
+            self.show_error(e)
+            worker.show_error(__title__, e)
+            return None
+        self.dev_button.setEnabled(True)
+        return obj
+
+    def on_deviation(self):
+        """Adds the Deviation map of the scan against the applied model; returns it or None."""
+        from asbuilt_fc.commands import worker
+
+        progress = asbuilt.Progress()
+        try:
+            inputs = self.model.deviation_inputs()
+            result = worker.run_with_progress("Measuring the scan against the model",
+                                              lambda: self.model.deviation_compute(inputs, progress), progress)
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            obj = self.model.deviation_map(result)
+            obj.Document.recompute()
+            if FreeCAD.GuiUp:
+                from asbuilt_fc.viewproviders.deviation import show_legend
+
+                show_legend(obj)
+            return obj
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: deviation map cancelled\n")
+        except Exception as e:
+            worker.show_error("Deviation map", e)
+        return None
+
+    def on_select(self):
+        import FreeCADGui
+
+        rows = sorted(set(i.row() for i in self.table.selectedItems()))
+        FreeCADGui.Selection.clearSelection()
+        target = self.model.applied() or self.model.design
+        if rows and target is not None:
+            FreeCADGui.Selection.addSelection(target, self.table.item(rows[0], 0).text())
+
+    def getStandardButtons(self):
+        from PySide import QtGui
+
+        return int(QtGui.QDialogButtonBox.Apply | QtGui.QDialogButtonBox.Close)
+
+    def clicked(self, button):
+        from PySide import QtGui
+
+        if button == QtGui.QDialogButtonBox.Apply:
+            self.on_apply()
+
+    def reject(self):
+        """Closes; before Apply the document is as it was."""
+        import FreeCADGui
+
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Control.closeDialog()
+        return True

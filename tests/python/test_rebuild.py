@@ -1,0 +1,154 @@
+"""asbuilt.rebuild: the as-built model of the generator's machined block (20 faces, 46 edges,
+deformed by up to 0.5 mm, scanned from 4 stations at 2 mm spacing with noise sigma 0.05 mm, 13k
+points with targets and outliers, in the scan frame with the truth pose): faithful to the
+design's topology, valid, closed, faces in the design's order, close to the true deformed
+surface where the faces are fitted from their own data; the modeling error both ways; per-point
+faces agreeing with the truth; bad input raises InvalidInputError naming the parameter."""
+import math
+
+import numpy as np
+import pytest
+
+import FreeCAD  # noqa: F401  (FreeCAD's OCCT loaded first, as in the GUI)
+import Part
+
+import asbuilt
+
+SIGMA = 0.05
+PARAMS = {
+    "name": "machined",
+    "design": {"kind": "machined"},
+    "deformed_cad": {"enabled": False},
+    "scan": {"spacing": 2.0, "noise_sigma": SIGMA},
+}
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory):
+    d = tmp_path_factory.mktemp("machined")
+    truth = asbuilt.synth("machined", 7, d, PARAMS)
+    pose = np.asarray(truth["scan_pose"], dtype=np.float64).reshape(4, 4)
+    cloud = asbuilt.read_cloud(str(d / "scan.ply"), units="mm")
+    design = Part.Shape()
+    design.read(str(d / "design.brep"))
+    rows = np.genfromtxt(d / "truth.csv", delimiter=",", names=True)
+    return {"dir": d, "pose": pose, "cloud": cloud, "design": design, "truth": rows}
+
+
+@pytest.fixture(scope="module")
+def built(case):
+    # The design as a STEP path, the scan as its file: the way a user calls it.
+    return asbuilt.rebuild(str(case["dir"] / "design.step"), str(case["dir"] / "scan.ply"), pose=case["pose"],
+                           units="mm", mesh="2x")
+
+
+def test_model_is_faithful_valid_and_closed(case, built):
+    rep, design = built["report"], case["design"]
+    assert rep["faithful"] and rep["check"]["valid"], rep["check"]["messages"] + rep["failures"]
+    assert rep["design"]["faces"] == rep["output"]["faces"] == len(design.Faces) == 20
+    assert rep["design"]["edges"] == rep["output"]["edges"] == len(design.Edges) == 46
+    assert rep["output"]["solids"] == rep["check"]["closed_solids"] == 1 and rep["check"]["free_edges"] == 0
+    # The BREP reads back in FreeCAD as a valid closed solid with the design's faces, in the
+    # design's face order (FaceN of the model lies over FaceN of the design).
+    model = Part.Shape()
+    model.importBrepFromString(built["brep"])
+    assert model.isValid() and len(model.Solids) == 1 and model.Solids[0].isClosed()
+    assert len(model.Faces) == len(design.Faces) and len(model.Edges) == len(design.Edges)
+    centres = np.array([tuple(f.CenterOfMass) for f in design.Faces])
+    for i, f in enumerate(model.Faces):
+        dist = np.linalg.norm(centres - np.array(tuple(f.CenterOfMass)), axis=1)
+        assert dist.argmin() == i and dist[i] < 1.0, (i, dist.argmin(), dist[i])
+        # Its area moves by the deformation (< 0.5 mm) along its boundary, no more: the narrow
+        # chamfers change by up to a fifth, the large faces by a few tenths of a percent.
+        assert abs(f.Area - design.Faces[i].Area) < 0.6 * design.Faces[i].Length, i
+    # Adjacent faces meet: the largest gap is well under the noise, and tangent edges stay
+    # tangent. (Measured: 0.015 mm = 0.3 sigma, 0.06 deg.)
+    assert 0 <= rep["max_gap"] < 0.5 * SIGMA, rep["max_gap"]
+    assert rep["max_gap"] == max(e["gap"] for e in rep["edges"]) and len(rep["edges"]) == 46
+    assert 0 <= rep["max_tangent_jump_deg"] < 1.0
+    assert any(e["normal_jump_deg"] is not None for e in rep["edges"])
+
+
+def test_faces_fit_the_true_surface_and_points_get_their_true_face(case, built):
+    rep, face, truth = built["report"], built["face"], case["truth"]
+    n = len(case["cloud"]["points"])
+    assert face.shape == (n,) and face.dtype == np.int64 and rep["points"] == n
+    assert face.min() >= -1 and face.max() < 20
+    assert rep["assigned"] == int((face >= 0).sum()) > 0.7 * n
+    surface = truth["kind"] == 0
+    ok = (face >= 0) & surface
+    assert (face[ok] == truth["face"][ok]).mean() > 0.99
+    assert ((face >= 0) & ~surface).sum() < 0.001 * n  # targets and outliers stay out
+    faces = sorted(rep["faces"], key=lambda f: f["face"])
+    assert [f["face"] for f in faces] == list(range(20))
+    for f in faces:
+        # A face's fit uses its assigned points whose foot is inside it, less the fit's own
+        # outliers: a few fewer than ``face`` gives it.
+        n_face = int((face == f["face"]).sum())
+        assert 0 <= f["covered"] <= 1 and 0.99 * n_face <= f["points"] <= n_face
+        if f["points"] == 0:
+            assert f["flag"] and "too little data" in f["flag"]
+        else:
+            assert 0.5 * SIGMA < f["residual_rms"] < 2 * SIGMA <= f["residual_max"] + SIGMA
+        assert f["surface_error"] <= 1e-4 + 1e-9
+    # Against the truth: the noise-free deformed surface points, measured to the model. On the
+    # faces fitted from their own data (not flagged) the model is well inside the noise
+    # (measured: 0.011 mm over them, 0.010-0.020 mm per face).
+    clean = np.c_[truth["clean_x"], truth["clean_y"], truth["clean_z"]][surface]
+    d = asbuilt.inspect(built["brep"], clean, max_distance=2.0)["distance"]
+    tf = truth["face"][surface]
+    fitted = [f["face"] for f in faces if not f["flag"]]
+    assert len(fitted) >= 3
+    sel = np.isin(tf, fitted) & np.isfinite(d)
+    assert math.sqrt(np.mean(d[sel] ** 2)) < 0.3 * SIGMA
+    for k in fitted:
+        s = (tf == k) & np.isfinite(d)
+        assert math.sqrt(np.mean(d[s] ** 2)) < 0.5 * SIGMA, k
+
+
+def test_modeling_error_both_ways(built):
+    me = built["report"]["modeling_error"]
+    assert me is not None
+    m2s, s2m = me["model_to_scan"], me["scan_to_model"]
+    # Model samples to the nearest scan point: bounded by max_distance (1 mm), and at 2 mm
+    # spacing about a third of the spacing on average.
+    assert m2s["count"] > 1000 and 0 < m2s["mean"] <= m2s["max"] <= 1.0
+    # Scan points to the model: about the noise.
+    assert s2m["count"] > 0.8 * built["report"]["points"]
+    assert 0.6 * SIGMA < s2m["rms"] < 1.5 * SIGMA and s2m["p95"] < 3 * SIGMA
+    assert len(me["faces"]) == 20
+    assert set(built["report"]["seconds"]) >= {"segment", "surfaces", "build", "modeling error"}
+
+
+def test_mesh_in_mm_or_spacings(case, built):
+    spacing = built["report"]["spacing"]
+    assert built["report"]["mesh"] == pytest.approx(2 * spacing)
+    r = asbuilt.rebuild(case["design"], case["cloud"], pose=case["pose"], mesh=1.5, modeling_error=False)
+    assert r["report"]["mesh"] == pytest.approx(1.5) and r["report"]["faithful"]
+    assert r["report"]["modeling_error"] is None
+    r = asbuilt.rebuild(case["design"].exportBrepToString(), case["cloud"], pose=case["pose"], mesh="1.5x",
+                        modeling_error=False)
+    assert r["report"]["mesh"] == pytest.approx(1.5 * r["report"]["spacing"]) and r["report"]["faithful"]
+
+
+def test_bad_input_names_the_parameter(case):
+    design, cloud, pose = case["design"], case["cloud"], case["pose"]
+    for kwargs, name in [({"mesh": "-2x"}, "mesh"), ({"mesh": "fine"}, "mesh"), ({"mesh": 0}, "mesh"),
+                         ({"mesh": True}, "mesh"), ({"max_distance": -1}, "max_distance"),
+                         ({"points_per_control": 0}, "points_per_control"), ({"fairing": -1.0}, "fairing"),
+                         ({"surface_tolerance": float("nan")}, "surface_tolerance"), ({"pose": np.eye(3)}, "pose")]:
+        with pytest.raises(asbuilt.InvalidInputError, match=name):
+            asbuilt.rebuild(design, cloud, **dict({"pose": pose}, **kwargs))
+    with pytest.raises(asbuilt.InvalidInputError, match="scan"):
+        asbuilt.rebuild(design, np.zeros((10, 2)))
+    with pytest.raises(asbuilt.InvalidInputError, match="design"):
+        asbuilt.rebuild(42, cloud["points"])
+    # A scan that is not on the design (not registered) has no model: an error, not the design.
+    far = pose.copy()
+    far[0, 3] += 500.0
+    with pytest.raises(asbuilt.InvalidInputError, match="registered"):
+        asbuilt.rebuild(design, cloud, pose=far, modeling_error=False)
+    progress = asbuilt.Progress()
+    progress.cancel()
+    with pytest.raises(asbuilt.CancelledError):
+        asbuilt.rebuild(design, cloud, pose=pose, progress=progress)
