@@ -283,6 +283,7 @@ fn run_one(job: &str, args: &[String]) -> Res<Value> {
         }
         "rebuild" => rebuild::speed_job(arg(0)?, arg(1)?.parse()?, Path::new(arg(2)?))?,
         "rebuild_table1" => rebuild::table1_job(arg(0)?.parse()?)?,
+        "rebuild_face" => rebuild::face_job(Path::new(arg(0)?))?,
         "register" => {
             // Design-frame points (every station, outliers included) and the generating poses
             // (scan frame → design frame); each pose's scan is truth⁻¹ · points, made untimed
@@ -988,7 +989,21 @@ fn run_all(cli: &Cli) -> Res<Value> {
         } else {
             Value::Null
         };
-        rebuild_part = json!({"speed": speed, "table1": table1, "target_seconds": 20.0});
+        // One planar face of the bent part: ours against FreeCAD's approxSurface.
+        eprintln!("asbuilt-bench: rebuild one face against FreeCAD approxSurface");
+        let mut face = runner.ours("rebuild_face", &[&work.to_string_lossy()]);
+        if let (Some(pf), Some(cf)) = (face["points_file"].as_str(), face["clean_file"].as_str()) {
+            let mut c = Command::new(&cli.freecad_python);
+            c.arg(runner.scripts.join("freecad_approx.py")).args(["approx", pf, cf]);
+            let fc = run_cmd(c);
+            let ours = face["seconds"].as_f64();
+            let ratio = |k: &str| fc[k]["seconds"].as_f64().zip(ours).map(|(f, o)| o / f);
+            let (rd, rb) = (ratio("default"), ratio("best"));
+            face["time_ratio_vs_freecad_default"] = json!(rd);
+            face["time_ratio_vs_freecad_best"] = json!(rb);
+            face["freecad"] = fc;
+        }
+        rebuild_part = json!({"speed": speed, "table1": table1, "face_vs_freecad": face, "target_seconds": 20.0});
     }
 
     Ok(json!({

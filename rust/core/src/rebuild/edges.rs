@@ -195,9 +195,15 @@ fn smooth_along(t: &[f64], values: &[f64], range: [f64; 2], spans: usize) -> Vec
     }
 }
 
-/// Number of sample intervals along an edge: about one per `step` of its length, 8 to 128.
+/// Number of sample intervals along an edge: about one per `step` of its length, 8 to 256.
 pub(crate) fn samples_for(curve: &crate::nurbs::BSplineCurve3, range: [f64; 2], step: f64) -> usize {
-    ((edge_length(curve, range) / step).ceil() as usize).clamp(8, 128)
+    // And at most 0.1 rad of turning per interval: the cubics through the samples then stay
+    // within ~1e-5 of the radius of a circle, whatever the mesh.
+    let tangents: Vec<Vector3<f64>> =
+        edge_params(range, 64).iter().filter_map(|&t| curve.derivatives(t).d1.try_normalize(1e-12)).collect();
+    let turning: f64 = tangents.windows(2).map(|w| w[0].dot(&w[1]).clamp(-1.0, 1.0).acos()).sum();
+    let by_length = (edge_length(curve, range) / step).ceil() as usize;
+    by_length.max((turning / 0.1).ceil() as usize).clamp(8, 256)
 }
 
 /// A start parameter on `face` for design vertex `v`: the end of a pcurve of an edge there.

@@ -33,7 +33,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::design::{Design, EdgeContinuity, SurfaceKind};
-use crate::deviation::{DeviationModel, Location};
+use crate::deviation::DeviationModel;
 use crate::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
 use crate::segment::{segment, SegmentParams, Segmentation};
 use crate::{Error, Progress, Result};
@@ -335,14 +335,17 @@ impl FaceWork<'_> {
     }
 
     /// Pass 2: refits to the shared boundary of its tangent edges, doubling the spans (down to
-    /// one span per grid mesh) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
+    /// one span per grid mesh, up to `max_spans`) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
     /// boundary carries the finer of the two faces' fits.
     fn fit_constrained(&mut self, constraints: &[Constraint], params: &RebuildParams, mesh: f64) {
         if constraints.is_empty() {
             return;
         }
         let mut spans = self.spans;
-        let finest = [(self.lengths[0] / mesh).ceil() as usize, (self.lengths[1] / mesh).ceil() as usize];
+        // At most one span per grid mesh, and params.max_spans: the banded solve grows as the
+        // cube of the spans.
+        let cap = |k: usize| ((self.lengths[k] / mesh).ceil() as usize).min(params.max_spans).max(self.spans[k]);
+        let finest = [cap(0), cap(1)];
         for _ in 0..6 {
             let Some(f) = self.fit(spans, constraints, params.fairing, mesh) else { return };
             let misfit = constraints.iter().fold(0.0f64, |m, c| {
@@ -352,7 +355,7 @@ impl FaceWork<'_> {
             });
             self.field = f;
             self.spans = spans;
-            let next = [(spans[0] * 2).min(finest[0].max(spans[0])), (spans[1] * 2).min(finest[1].max(spans[1]))];
+            let next = [(spans[0] * 2).min(finest[0]), (spans[1] * 2).min(finest[1])];
             if misfit <= 1e-4 || next == spans {
                 return;
             }
@@ -424,24 +427,10 @@ pub fn rebuild(
     // How far each face's field reaches past its edges, for the neighbours' intersections.
     let margin = (3.0 * mesh).max(5.0 * spacing);
 
-    // 1. Feet of the assigned points on their faces.
-    let feet: Vec<Option<(usize, FacePoint, [f64; 2])>> = points
-        .par_iter()
-        .zip(&seg.face)
-        .map(|(p, &f)| {
-            if f < 0 {
-                return None;
-            }
-            let c = model.closest_point(p, params.segment.max_distance)?;
-            (c.location == Location::Face && c.face as i32 == f).then_some((
-                f as usize,
-                FacePoint { foot: c.foot, distance: c.distance },
-                c.uv,
-            ))
-        })
-        .collect();
+    // 1. Feet of the assigned points on their faces (the segmentation's closest points).
+    let feet = seg.feet.iter().map(|c| c.map(|c| (c.face as usize, FacePoint { foot: c.foot, distance: c.distance }, c.uv)));
     let mut per_face: Vec<Vec<(FacePoint, [f64; 2])>> = vec![Vec::new(); design.faces.len()];
-    for (f, p, uv) in feet.into_iter().flatten() {
+    for (f, p, uv) in feet.flatten() {
         per_face[f].push((p, uv));
     }
     lap("feet", &mut seconds);

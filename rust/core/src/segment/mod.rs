@@ -18,7 +18,7 @@ use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::deviation::{DeviationModel, Location};
+use crate::deviation::{ClosestPoint, DeviationModel, Location};
 use crate::local::{median_spacing, NeighbourParams, Neighbourhoods, SpatialIndex};
 use crate::{Error, Progress, Result};
 
@@ -110,6 +110,10 @@ pub struct Segmentation {
     pub spacing: f64,
     /// Edge band used (mm).
     pub edge_band: f64,
+    /// Per point: its exact closest point on its face, for the assigned points (kept for the
+    /// stages that fit the faces; not serialised).
+    #[serde(skip)]
+    pub feet: Vec<Option<ClosestPoint>>,
 }
 
 /// Samples of the design's edges (seams left out), at most `step` apart.
@@ -168,30 +172,31 @@ pub fn segment(
     let cos_max = params.max_angle_deg.to_radians().cos();
     progress.check()?;
     // 1–2: seeds from the closest faces, the edge band and the normal check.
-    let mut label: Vec<(i32, Unassigned)> = points
+    let seed = |i: usize, p: &Point3<f64>| -> ((i32, Unassigned), Option<ClosestPoint>) {
+        let Some(c) = model.closest_point(p, params.max_distance) else { return ((-1, Unassigned::OffDesign), None) };
+        if c.location != Location::Face {
+            return ((-1, Unassigned::OffDesign), None);
+        }
+        let near_edge = |q: &Point3<f64>| {
+            edge_index.as_ref().is_some_and(|x| x.nearest_n(q, 1).first().is_some_and(|&(_, d2)| d2 < band * band))
+        };
+        if near_edge(&c.foot) {
+            return ((-1, Unassigned::EdgeBand), None);
+        }
+        if let Some(n) = normals {
+            let f = &design.faces[c.face as usize];
+            let ok = f.surface.normal(c.uv[0], c.uv[1]).is_some_and(|m| m.dot(&n[i]).abs() >= cos_max);
+            if !ok {
+                return ((-1, Unassigned::Normal), None);
+            }
+        }
+        ((c.face as i32, Unassigned::No), Some(c))
+        };
+    let (mut label, feet): (Vec<(i32, Unassigned)>, Vec<Option<ClosestPoint>>) = points
         .par_iter()
         .enumerate()
-        .map(|(i, p)| {
-            let Some(c) = model.closest_point(p, params.max_distance) else { return (-1, Unassigned::OffDesign) };
-            if c.location != Location::Face {
-                return (-1, Unassigned::OffDesign);
-            }
-            let near_edge = |q: &Point3<f64>| {
-                edge_index.as_ref().is_some_and(|x| x.nearest_n(q, 1).first().is_some_and(|&(_, d2)| d2 < band * band))
-            };
-            if near_edge(&c.foot) {
-                return (-1, Unassigned::EdgeBand);
-            }
-            if let Some(n) = normals {
-                let f = &design.faces[c.face as usize];
-                let ok = f.surface.normal(c.uv[0], c.uv[1]).is_some_and(|m| m.dot(&n[i]).abs() >= cos_max);
-                if !ok {
-                    return (-1, Unassigned::Normal);
-                }
-            }
-            (c.face as i32, Unassigned::No)
-        })
-        .collect();
+        .map(|(i, p)| seed(i, p))
+        .unzip();
     progress.check()?;
     // 3: regions of each face over the kNN graph; small ones are dropped.
     let mut region = vec![u32::MAX; points.len()];
@@ -264,5 +269,6 @@ pub fn segment(
         faces,
         spacing,
         edge_band: band,
+        feet: feet.into_iter().zip(&label).map(|(c, l)| c.filter(|_| l.0 >= 0)).collect(),
     })
 }
