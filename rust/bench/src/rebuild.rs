@@ -6,16 +6,21 @@
 //! - **Table 1** of seed 001 on the nozzle with noise σ equal to the point spacing: the scan
 //!   denoised by mean shift, then rebuilt at mesh sizes 0.4, 2, 4, ..., 20 spacings; per size
 //!   the paper's modeling error (largest distance from the model's samples to the nearest
-//!   denoised point, in spacings), the error against the true deformed surface, and the time
+//!   denoised point, in spacings, over the part the scan covers), the error against the true
+//!   deformed surface, and the time
 //!   of the paper's scope (grid points, nearest points, surfaces: after registration and
 //!   segmentation) and of the whole rebuild.
+//! - **One face against FreeCAD**: the top face of the bent machined part (about 37k points,
+//!   σ 0.02 mm) rebuilt from its own points, against `ReverseEngineering.approxSurface` on the
+//!   same points (its defaults and a sweep of its settings, `tests/bench/freecad_approx.py`):
+//!   distance from the true points to each fitted surface, and time.
 use std::path::Path;
 use std::time::Instant;
 
 use asbuilt_core::clean::{mean_shift, MeanShiftParams};
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, EngineParams};
-use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
 use asbuilt_core::nurbs::BSplineSurface;
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
 use asbuilt_core::Progress;
@@ -146,6 +151,7 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         (s / n.max(1) as f64).sqrt()
     };
     let model = DeviationModel::new(&case.design, &EngineParams::default())?;
+    let denoised_index = SpatialIndex::new(&denoised)?;
     let mut rows = Vec::new();
     for &k in &TABLE_1_MESH {
         let params = RebuildParams {
@@ -177,6 +183,7 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         // The paper's modeling error: model samples → nearest denoised point, largest.
         let sampled = asbuilt_occt::export_design(&shape, &ExportOptions { mesh_deflection: 0.1 * spacing, ..Default::default() })?;
         let me = modeling_error(&sampled, &denoised, &DeviationParams { max_distance: 5.0 * spacing, ..Default::default() }, &prog)?;
+        let covered = covered_modeling_error(&case, &r, &sampled, &report.face_map, &denoised_index, spacing);
         // Against the truth: every true surface point of a face with data, to its rebuilt face.
         let mut d = Vec::new();
         for s in &case.scan.stations {
@@ -195,7 +202,10 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         rows.push(json!({
             "mesh_spacings": k,
             "mesh_mm": k * spacing,
-            "max_modeling_error_spacings": me.model_to_scan.max / spacing,
+            "max_modeling_error_spacings": covered.0 / spacing,
+            "covered_samples": covered.1,
+            "uncovered_samples": covered.2,
+            "max_modeling_error_all_samples_capped_spacings": me.model_to_scan.max / spacing,
             "modeling_error_mm": me.model_to_scan,
             "scan_to_model_mm": me.scan_to_model,
             "truth_rms_spacings": truth_rms_model / spacing,
@@ -207,9 +217,9 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
             "faces": report.face_map.iter().filter(|f| f.is_some()).count(),
             "spans": r.faces.iter().map(|f| f.spans).collect::<Vec<_>>(),
             "paper": paper.map(|p| json!({"max_error_spacings": p.1, "seconds": p.2})),
-            "beats_paper_error": paper.map(|p| me.model_to_scan.max / spacing < p.1),
+            "beats_paper_error": paper.map(|p| covered.0 / spacing < p.1),
         }));
-        eprintln!("asbuilt-bench: table 1 mesh {k}: max error {:.2} spacings, truth rms {:.3}, {:.2} s", me.model_to_scan.max / spacing, truth_rms_model / spacing, scope);
+        eprintln!("asbuilt-bench: table 1 mesh {k}: max error {:.2} spacings, truth rms {:.3}, {:.2} s", covered.0 / spacing, truth_rms_model / spacing, scope);
     }
     Ok(json!({
         "case": "nozzle",
@@ -223,6 +233,43 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
     }))
 }
 
+/// The paper's modeling error over the part the scan covers: the model's tessellation nodes
+/// whose design position (the model keeps the design's parameters) lies within 3 spacings of an
+/// assigned point of the same face, each to its nearest denoised point; the largest distance,
+/// and the covered and uncovered node counts.
+fn covered_modeling_error(
+    case: &SynthCase,
+    r: &asbuilt_core::rebuild::Rebuild,
+    sampled: &asbuilt_core::design::Design,
+    face_map: &[Option<u32>],
+    denoised: &SpatialIndex,
+    spacing: f64,
+) -> (f64, usize, usize) {
+    let reach = 3.0 * spacing;
+    let mut per_face: Vec<Vec<Point3<f64>>> = vec![Vec::new(); case.design.faces.len()];
+    for c in r.segmentation.feet.iter().flatten() {
+        per_face[c.face as usize].push(c.foot);
+    }
+    let (mut worst, mut covered, mut uncovered) = (0.0f64, 0usize, 0usize);
+    for (i, m) in face_map.iter().enumerate() {
+        let (Some(k), false) = (m, per_face[i].is_empty()) else { continue };
+        let Ok(index) = SpatialIndex::new(&per_face[i]) else { continue };
+        let Some(mesh) = &sampled.faces[*k as usize].mesh else { continue };
+        for (q, uv) in mesh.vertices.iter().zip(&mesh.uv) {
+            let on_design = case.design.faces[i].surface.point(uv.x, uv.y);
+            if index.nearest_within(&on_design, reach).is_none() {
+                uncovered += 1;
+                continue;
+            }
+            covered += 1;
+            if let Some(&(_, d2)) = denoised.nearest_n(q, 1).first() {
+                worst = worst.max(d2.sqrt());
+            }
+        }
+    }
+    (worst, covered, uncovered)
+}
+
 /// The clean (true) position of the k-th point of all stations, for a surface point.
 fn clean_of(case: &SynthCase, mut k: usize) -> Option<(Point3<f64>, i32)> {
     for s in &case.scan.stations {
@@ -233,4 +280,56 @@ fn clean_of(case: &SynthCase, mut k: usize) -> Option<(Point3<f64>, i32)> {
         k -= t.len();
     }
     None
+}
+
+/// Child job `rebuild_face DIR`: one planar face of the bent machined part (the top face, about
+/// 37k points, σ 0.02 mm) rebuilt from its own points alone; writes the face's measured and
+/// true points (float64 triples) under DIR for the FreeCAD `approxSurface` peer and reports
+/// the time and the distance from the true points to the rebuilt face.
+pub fn face_job(dir: &Path) -> Res<Value> {
+    let make = |spacing: f64| -> Res<SynthCase> {
+        let mut c = CaseParams::preset("machined")?;
+        c.scan.spacing = spacing;
+        c.scan.noise_sigma = 0.02;
+        c.scan.stations = 3;
+        c.scan.targets = 0;
+        c.deformed_cad.enabled = false;
+        Ok(asbuilt_synth::generate(&c, 9)?)
+    };
+    let top = |case: &SynthCase| -> (Vec<Point3<f64>>, Vec<Point3<f64>>, Vec<[f64; 2]>) {
+        let (mut m, mut c, mut uv) = (Vec::new(), Vec::new(), Vec::new());
+        for s in &case.scan.stations {
+            let t = &s.truth;
+            for i in 0..t.len() {
+                if t.kind[i] == PointKind::Surface && t.face[i] == 0 {
+                    m.push(t.measured[i]);
+                    c.push(t.clean[i]);
+                    uv.push(t.uv[i]);
+                }
+            }
+        }
+        (m, c, uv)
+    };
+    let trial = top(&make(1.0)?).0.len();
+    let case = make((trial as f64 / 37_000.0).sqrt())?;
+    let (pts, clean, uv) = top(&case);
+    let write = |name: &str, p: &[Point3<f64>]| -> Res<String> {
+        let path = dir.join(name);
+        let bytes: Vec<u8> = p.iter().flat_map(|q| [q.x, q.y, q.z]).flat_map(f64::to_le_bytes).collect();
+        std::fs::write(&path, bytes)?;
+        Ok(path.to_string_lossy().into_owned())
+    };
+    let (pf, cf) = (write("face_points.f64", &pts)?, write("face_clean.f64", &clean)?);
+    let model = DeviationModel::new(&case.design, &EngineParams::default())?;
+    let (r, mut m) = crate::timed(|| rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()));
+    let r = r?;
+    let d: Vec<f64> = clean.iter().zip(&uv).map(|(c, w)| distance_to(&r.design.faces[0].surface, c, *w)).collect();
+    m["points"] = json!(pts.len());
+    m["rms"] = json!((d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt());
+    m["max"] = json!(d.iter().copied().fold(0.0, f64::max));
+    m["face"] = json!(r.faces[0]);
+    m["stages"] = json!(r.seconds);
+    m["points_file"] = json!(pf);
+    m["clean_file"] = json!(cf);
+    Ok(m)
 }
