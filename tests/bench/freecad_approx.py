@@ -42,7 +42,7 @@ def main(argv):
 
     pts = np.fromfile(args[0], dtype="<f8").reshape(-1, 3)
     clean = np.fromfile(args[1], dtype="<f8").reshape(-1, 3)
-    vecs = [FreeCAD.Vector(*p) for p in pts]
+    vecs = [tuple(map(float, p)) for p in pts]
     settings = [("default", {})]
     settings += [(f"{n}x{n} poles, weight {w}", {"NbUPoles": n, "NbVPoles": n, "Weight": w})
                  for n in (6, 8, 10, 12) for w in (0.1, 0.01)

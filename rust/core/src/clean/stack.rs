@@ -9,7 +9,7 @@ use super::residual::{remove_surface_outliers, ResidualParams};
 use super::selection::Selection;
 use super::statistical::{remove_radius_outliers, remove_statistical_outliers, RadiusParams, StatisticalParams};
 use super::voxel::{downsample_voxel, VoxelMode, VoxelParams};
-use crate::local::{median_spacing, NeighbourParams, Neighbourhoods};
+use crate::local::{NeighbourParams, Neighbourhoods};
 use crate::{Error, Progress, Result};
 
 /// One step of a [`CleanParams`] stack.
@@ -50,9 +50,10 @@ impl Filter {
 #[serde(default)]
 pub struct CleanParams {
     /// Radius (mm) of the radius and cluster filters; `None` (default): `radius_factor` × the
-    /// median point spacing measured on the (finite) input.
+    /// point spacing measured on the (finite) input (the 90th percentile of the
+    /// nearest-neighbour distances).
     pub radius: Option<f64>,
-    /// Multiple of the median spacing used when `radius` is `None`. Default 3.
+    /// Multiple of the spacing used when `radius` is `None`. Default 3.
     pub radius_factor: f64,
     /// Filters, run in order on the survivors of the previous ones. Default: small clusters
     /// (far, isolated and drifting clusters), then the surface residual (near-surface outliers).
@@ -126,8 +127,19 @@ pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
     if any_radius && radius.is_none() {
         // Spacing measured once, on the finite input, before any filter.
         let sub: Vec<Point3<f64>> = sel.kept().iter().map(|&i| points[i]).collect();
+        // The 90th percentile of the nearest-neighbour distances, not the median: where
+        // stations overlap the points are several times denser than where one station sees
+        // the part, and a radius from the median cut the sparse parts into small clusters
+        // (a quarter of the generator's four-station machined scan went).
         let nb1 = Neighbourhoods::build(&sub, &NeighbourParams { k: 1, radius: None }, progress)?;
-        let s = median_spacing(&sub, &nb1);
+        let mut d: Vec<f64> =
+            (0..sub.len()).filter_map(|i| nb1.knn(i).first().map(|&j| (sub[j as usize] - sub[i]).norm())).collect();
+        let s = if d.is_empty() {
+            0.0
+        } else {
+            let q = (d.len() - 1) * 9 / 10;
+            *d.select_nth_unstable_by(q, f64::total_cmp).1
+        };
         radius = Some(if s > 0.0 { params.radius_factor * s } else { f64::MIN_POSITIVE });
     }
     let np = NeighbourParams { k, radius: radius.filter(|_| any_radius) };

@@ -279,7 +279,7 @@ impl<'a> FaceWork<'a> {
             }
             let Some(f) = self.fit(spans, &[], params.fairing, mesh) else { break };
             let rms = weighted_rms(&self.grid, &f);
-            if best.as_ref().is_some_and(|b| rms > 0.99 * b.2) {
+            if best.as_ref().is_some_and(|b| rms > 0.97 * b.2) {
                 break;
             }
             best = Some((f, spans, rms));
@@ -386,8 +386,9 @@ fn lengths(base: &BaseSurface, b: [f64; 4]) -> [f64; 2] {
 ///
 /// # Errors
 /// [`Error::InvalidParam`] for bad parameters; the segmentation's errors (too few points,
-/// non-finite points, normals of another length); [`Error::InvalidInput`] naming the face or
-/// edge whose geometry cannot be evaluated; [`Error::Cancelled`].
+/// non-finite points, normals of another length); [`Error::InvalidInput`] when no point lies
+/// near the design (an unregistered scan), or naming the face or edge whose geometry cannot be
+/// evaluated; [`Error::Cancelled`].
 pub fn rebuild(
     model: &DeviationModel,
     points: &[Point3<f64>],
@@ -421,6 +422,12 @@ pub fn rebuild(
     progress.advance(1);
     progress.check()?;
 
+    if seg.face.iter().all(|&f| f < 0) {
+        return Err(Error::input(
+            "scan",
+            format!("no point lies within {} mm of a design face: is the scan registered to the design?", params.segment.max_distance),
+        ));
+    }
     let spacing = seg.spacing;
     let mesh = if params.mesh > 0.0 { params.mesh } else { params.mesh_spacings * spacing };
     let radius = (params.radius_spacings * spacing).max(0.75 * mesh);
