@@ -204,6 +204,8 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
             "mesh_mm": k * spacing,
             "max_modeling_error_spacings": covered.0 / spacing,
             "covered_samples": covered.1,
+            "p99_modeling_error_spacings": covered.3 / spacing,
+            "p999_modeling_error_spacings": covered.4 / spacing,
             "uncovered_samples": covered.2,
             "max_modeling_error_all_samples_capped_spacings": me.model_to_scan.max / spacing,
             "modeling_error_mm": me.model_to_scan,
@@ -236,7 +238,7 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
 /// The paper's modeling error over the part the scan covers: the model's tessellation nodes
 /// whose design position (the model keeps the design's parameters) lies within 3 spacings of an
 /// assigned point of the same face, each to its nearest denoised point; the largest distance,
-/// and the covered and uncovered node counts.
+/// the covered and uncovered node counts, and the 99th and 99.9th percentiles.
 fn covered_modeling_error(
     case: &SynthCase,
     r: &asbuilt_core::rebuild::Rebuild,
@@ -244,8 +246,9 @@ fn covered_modeling_error(
     face_map: &[Option<u32>],
     denoised: &SpatialIndex,
     spacing: f64,
-) -> (f64, usize, usize) {
+) -> (f64, usize, usize, f64, f64) {
     let reach = 3.0 * spacing;
+    let mut all = Vec::new();
     let mut per_face: Vec<Vec<Point3<f64>>> = vec![Vec::new(); case.design.faces.len()];
     for c in r.segmentation.feet.iter().flatten() {
         per_face[c.face as usize].push(c.foot);
@@ -264,10 +267,13 @@ fn covered_modeling_error(
             covered += 1;
             if let Some(&(_, d2)) = denoised.nearest_n(q, 1).first() {
                 worst = worst.max(d2.sqrt());
+                all.push(d2.sqrt());
             }
         }
     }
-    (worst, covered, uncovered)
+    all.sort_by(f64::total_cmp);
+    let q = |f: f64| all.get(((all.len().max(1) - 1) as f64 * f) as usize).copied().unwrap_or(f64::NAN);
+    (worst, covered, uncovered, q(0.99), q(0.999))
 }
 
 /// The clean (true) position of the k-th point of all stations, for a surface point.
