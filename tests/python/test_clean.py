@@ -96,9 +96,12 @@ def test_table_scene_sor_3_sigma_flags_1_7_percent(table_pcd):
 def test_table_scene_default_stack(table_pcd):
     r = asbuilt.clean_cloud(table_pcd, units="m")
     s = r["summary"]
-    assert s["removed"]["small_cluster"] == 1398
-    assert s["removed"]["surface_residual"] == 137
-    assert s["kept"] == 41049 - 1535
+    # Pinned counts (no ground truth on this real scene). The cluster radius is 3 x the 90th
+    # percentile of the nearest-neighbour distances since 2026-12-17 (3 x the median before:
+    # 1398 small-cluster and 137 surface-residual removals).
+    assert s["removed"]["small_cluster"] == 1023
+    assert s["removed"]["surface_residual"] == 134
+    assert s["kept"] == 41049 - 1157
     assert abs(s["radius_mm"] - 3 * s["spacing_mm"]) < 1e-9
 
 

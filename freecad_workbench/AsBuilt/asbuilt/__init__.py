@@ -216,7 +216,7 @@ def clean_cloud(points, params=None, *, k=None, std_ratio=None, radius=None, min
         ``reason_names[i]``), ``reason_names`` (``["kept", "non_finite", "cropped",
         "statistical", "radius", "duplicate", "small_cluster", "surface_residual", "voxel"]``),
         ``summary`` (``points``, ``kept``, ``removed_total``, ``removed`` {reason: count},
-        ``spacing_mm`` median nearest-neighbour distance of the input, ``radius_mm`` used by
+        ``spacing_mm`` 90th percentile of the nearest-neighbour distances of the input, ``radius_mm`` used by
         the radius-based steps or None, ``params`` the stack run, ``seconds``), and for file or
         dict input ``cloud`` (the read cloud dict).
     :raises InvalidInputError: bad array shape or parameter (the message names it).

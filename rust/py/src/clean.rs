@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use asbuilt_core::clean::{self, CleanParams, Filter, MeanShiftParams, Reason, ShiftMode};
 use asbuilt_core::local::{
-    self, median_spacing, ConsistentParams, NeighbourParams, Neighbourhoods, NormalParams,
+    self, ConsistentParams, NeighbourParams, Neighbourhoods, NormalParams,
     Orientation,
 };
 use nalgebra::{Point3, Vector3};
@@ -48,7 +48,7 @@ fn nx3<'py>(py: Python<'py>, v: &[Vector3<f64>]) -> PyResult<Bound<'py, PyAny>> 
 ///
 /// Returns `(reasons, reason_names, summary_json)`: `reasons` (N,) uint8, 0 for a kept point
 /// and i for `reason_names[i]`; the summary holds `points`, `kept`, `removed` {reason: count},
-/// `spacing_mm` (median nearest-neighbour distance of the finite input), `radius_mm` (of the
+/// `spacing_mm` (90th percentile of the nearest-neighbour distances of the finite input), `radius_mm` (of the
 /// radius-based steps, None without one), `params` (the stack run) and `seconds`.
 #[pyfunction]
 #[pyo3(signature = (points, params_json=None, progress=None))]
@@ -73,16 +73,7 @@ pub fn clean_cloud<'py>(
             .copied()
             .filter(|p| p.iter().all(|c| c.is_finite()))
             .collect();
-        let spacing = if finite.len() >= 2 {
-            let nb1 = Neighbourhoods::build(
-                &finite,
-                &NeighbourParams { k: 1, radius: None },
-                &progress,
-            )?;
-            median_spacing(&finite, &nb1)
-        } else {
-            0.0
-        };
+        let spacing = clean::radius_spacing(&finite, &progress)?;
         drop(finite);
         let t_spacing = t.elapsed().as_secs_f64();
         let uses_radius = params

@@ -16,7 +16,7 @@ use asbuilt_core::clean::{
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
 use asbuilt_core::local::{
-    estimate_normals, median_spacing, NeighbourParams, Neighbourhoods, NormalParams, Orientation,
+    estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation,
 };
 use asbuilt_core::Progress;
 
@@ -121,7 +121,7 @@ pub fn removed_counts(sel: &Selection) -> serde_json::Map<String, serde_json::Va
 
 
 /// Runs the stack and prints the summary: input/kept counts, `removed` per reason, measured
-/// `spacing_mm` (median nearest-neighbour distance of the input), the `radius_mm` the
+/// `spacing_mm` (90th percentile of the nearest-neighbour distances of the input), the `radius_mm` the
 /// radius-based steps used (null without one), the stack run, and `seconds` per phase.
 /// OUT is written in the input's unit (mm when the input states none).
 pub fn run(args: &CleanArgs) -> super::CmdResult {
@@ -150,12 +150,7 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
     // The spacing the stack derives its radius from (same function, same finite input).
     let t = Instant::now();
     let finite: Vec<_> = cloud.points.iter().copied().filter(|p| p.iter().all(|c| c.is_finite())).collect();
-    let spacing = if finite.len() >= 2 {
-        let nb1 = Neighbourhoods::build(&finite, &NeighbourParams { k: 1, radius: None }, &progress)?;
-        median_spacing(&finite, &nb1)
-    } else {
-        0.0
-    };
+    let spacing = asbuilt_core::clean::radius_spacing(&finite, &progress)?;
     drop(finite);
     let t_spacing = t.elapsed().as_secs_f64();
     let uses_radius = params.steps.iter().any(|s| matches!(s, Filter::Radius(_) | Filter::Clusters(_)));

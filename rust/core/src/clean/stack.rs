@@ -99,6 +99,26 @@ impl CleanParams {
     }
 }
 
+/// The point spacing the default radius of the radius and cluster filters is a multiple of: the
+/// 90th percentile of the nearest-neighbour distances (0 for fewer than two points).
+///
+/// Not the median: where stations overlap the points are several times denser than where one
+/// station sees the part, and a radius from the median cut the sparse parts into small clusters
+/// (a quarter of the generator's four-station machined scan went).
+///
+/// # Errors
+/// [`crate::Error::InvalidInput`] for non-finite points; [`crate::Error::Cancelled`].
+pub fn radius_spacing(points: &[Point3<f64>], progress: &Progress) -> Result<f64> {
+    let nb1 = Neighbourhoods::build(points, &NeighbourParams { k: 1, radius: None }, progress)?;
+    let mut d: Vec<f64> =
+        (0..points.len()).filter_map(|i| nb1.knn(i).first().map(|&j| (points[j as usize] - points[i]).norm())).collect();
+    if d.is_empty() {
+        return Ok(0.0);
+    }
+    let q = (d.len() - 1) * 9 / 10;
+    Ok(*d.select_nth_unstable_by(q, f64::total_cmp).1)
+}
+
 /// Runs the filter stack: non-finite points go first, then each step on the survivors of the
 /// previous ones. The result covers the input points, with the reason of the step that removed each.
 ///
@@ -127,19 +147,7 @@ pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
     if any_radius && radius.is_none() {
         // Spacing measured once, on the finite input, before any filter.
         let sub: Vec<Point3<f64>> = sel.kept().iter().map(|&i| points[i]).collect();
-        // The 90th percentile of the nearest-neighbour distances, not the median: where
-        // stations overlap the points are several times denser than where one station sees
-        // the part, and a radius from the median cut the sparse parts into small clusters
-        // (a quarter of the generator's four-station machined scan went).
-        let nb1 = Neighbourhoods::build(&sub, &NeighbourParams { k: 1, radius: None }, progress)?;
-        let mut d: Vec<f64> =
-            (0..sub.len()).filter_map(|i| nb1.knn(i).first().map(|&j| (sub[j as usize] - sub[i]).norm())).collect();
-        let s = if d.is_empty() {
-            0.0
-        } else {
-            let q = (d.len() - 1) * 9 / 10;
-            *d.select_nth_unstable_by(q, f64::total_cmp).1
-        };
+        let s = radius_spacing(&sub, progress)?;
         radius = Some(if s > 0.0 { params.radius_factor * s } else { f64::MIN_POSITIVE });
     }
     let np = NeighbourParams { k, radius: radius.filter(|_| any_radius) };

@@ -56,7 +56,8 @@ pub struct RebuildParams {
     pub radius_spacings: f64,
     /// Fewest scan points a grid point's fit needs. Default 12.
     pub min_grid_points: usize,
-    /// Fewest scan points per control value of a face's offset field. Default 25.
+    /// Fewest scan points per control value of a face's offset field in its first fit (the
+    /// shared boundary of its tangent edges may refine it further). Default 25.
     pub points_per_control: f64,
     /// Most spans of an offset field per direction. Default 48.
     pub max_spans: usize,
@@ -121,7 +122,8 @@ impl RebuildParams {
 pub struct FaceFit {
     /// Face id.
     pub face: usize,
-    /// Scan points assigned to it.
+    /// Scan points fitted: assigned to it with their closest design point inside it, less the
+    /// stray ones the fit dropped.
     pub points: usize,
     /// Share of its area with data (0–1); the rest follows the smooth offset field.
     pub covered: f64,
@@ -129,9 +131,9 @@ pub struct FaceFit {
     pub grid_points: usize,
     /// Spans of the offset field (u, v).
     pub spans: [usize; 2],
-    /// Control values of the offset field.
+    /// Control values of the offset field (after the refit to tangent edges, if any).
     pub controls: usize,
-    /// Scan points per control value.
+    /// Scan points per control value (of the final field).
     pub points_per_control: f64,
     /// RMS / largest residual of the face's points to the as-built offset surface (mm, first
     /// order: signed distance to the design minus the field).
