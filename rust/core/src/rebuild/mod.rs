@@ -337,16 +337,16 @@ impl FaceWork<'_> {
     }
 
     /// Pass 2: refits to the shared boundary of its tangent edges, doubling the spans (down to
-    /// one span per grid mesh, up to `max_spans`) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
+    /// a quarter of the grid mesh per span, up to `max_spans`) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
     /// boundary carries the finer of the two faces' fits.
     fn fit_constrained(&mut self, constraints: &[Constraint], params: &RebuildParams, mesh: f64) {
         if constraints.is_empty() {
             return;
         }
         let mut spans = self.spans;
-        // At most one span per grid mesh, and params.max_spans: the banded solve grows as the
-        // cube of the spans.
-        let cap = |k: usize| ((self.lengths[k] / mesh).ceil() as usize).min(params.max_spans).max(self.spans[k]);
+        // At most four spans per grid mesh (the shared boundary comes from the neighbour's data
+        // too), and params.max_spans: the banded solve grows as the cube of the spans.
+        let cap = |k: usize| ((4.0 * self.lengths[k] / mesh).ceil() as usize).min(params.max_spans).max(self.spans[k]);
         let finest = [cap(0), cap(1)];
         for _ in 0..6 {
             let Some(f) = self.fit(spans, constraints, params.fairing, mesh) else { return };
