@@ -48,7 +48,9 @@ use offset::{BaseSurface, OffsetFace};
 pub struct RebuildParams {
     /// The segmentation by design faces.
     pub segment: SegmentParams,
-    /// Grid mesh size (mm); 0 = `mesh_spacings` × the scan's point spacing. Default 0.
+    /// Grid mesh size (mm), kept as given; 0 = `mesh_spacings` × the scan's point spacing, but
+    /// no finer on a face than an eighth of the finest span its field may take (its length /
+    /// `max_spans`). Default 0.
     pub mesh: f64,
     /// Grid mesh size in point spacings when `mesh` is 0. Default 2.
     pub mesh_spacings: f64,
@@ -494,14 +496,24 @@ pub fn rebuild(
             // past the design's edge) and fit again.
             // The first two fits, which only have to tell the stray points, on a grid of twice
             // the mesh.
-            let coarse = (steps(0, 2.0 * mesh), steps(1, 2.0 * mesh));
+            // A mesh derived from the spacing is no finer than an eighth of the finest span the
+            // field may take (`max_spans` over the face): finer grid points only repeat what
+            // their neighbours say. The local fits then reach as far as the grid step, so every
+            // point still counts. An explicit `mesh` is kept as given.
+            let step = if params.mesh > 0.0 {
+                mesh
+            } else {
+                mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64))
+            };
+            let radius = radius.max(0.75 * step);
+            let coarse = (steps(0, 2.0 * step), steps(1, 2.0 * step));
             for _ in 0..2 {
-                w.grid_and_fit(&coarse.0, &coarse.1, radius, params, 2.0 * mesh)?;
+                w.grid_and_fit(&coarse.0, &coarse.1, radius, params, 2.0 * step)?;
                 if !w.drop_outliers() {
                     break;
                 }
             }
-            w.grid_and_fit(&steps(0, mesh), &steps(1, mesh), radius, params, mesh)?;
+            w.grid_and_fit(&steps(0, step), &steps(1, step), radius, params, step)?;
             Ok(w)
         })
         .collect::<Result<_>>()?;

@@ -178,7 +178,7 @@ pub fn segment(
             return ((-1, Unassigned::OffDesign), None);
         }
         let near_edge = |q: &Point3<f64>| {
-            edge_index.as_ref().is_some_and(|x| x.nearest_n(q, 1).first().is_some_and(|&(_, d2)| d2 < band * band))
+            edge_index.as_ref().is_some_and(|x| x.nearest_within(q, band).is_some_and(|(_, d2)| d2 < band * band))
         };
         if near_edge(&c.foot) {
             return ((-1, Unassigned::EdgeBand), None);
