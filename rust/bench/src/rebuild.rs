@@ -302,7 +302,9 @@ pub fn face_job(dir: &Path) -> Res<Value> {
         c.deformed_cad.enabled = false;
         Ok(asbuilt_synth::generate(&c, 9)?)
     };
-    let top = |case: &SynthCase| -> (Vec<Point3<f64>>, Vec<Point3<f64>>, Vec<[f64; 2]>) {
+    // The top face's measured points, true points and true parameters.
+    type FacePoints = (Vec<Point3<f64>>, Vec<Point3<f64>>, Vec<[f64; 2]>);
+    let top = |case: &SynthCase| -> FacePoints {
         let (mut m, mut c, mut uv) = (Vec::new(), Vec::new(), Vec::new());
         for s in &case.scan.stations {
             let t = &s.truth;

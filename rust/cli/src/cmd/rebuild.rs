@@ -139,8 +139,7 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let json_path = dir.join("rebuild.json");
         check_free(&json_path, args.overwrite)?;
-        let mut ip = InspectParams::default();
-        ip.pose = params.pose;
+        let ip = InspectParams { pose: params.pose, ..Default::default() };
         let dev = inspect(&built.shape, &loaded.cloud, &ip, &Progress::new())?;
         let inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
         let title = format!("As-built model of {}", args.design.file_name().map(|s| s.to_string_lossy()).unwrap_or_default());

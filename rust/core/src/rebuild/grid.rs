@@ -48,7 +48,7 @@ pub(crate) fn grid_offsets(
     us.par_iter().flat_map_iter(|&u| vs.iter().filter_map(move |&v| {
             let l = base.local([u, v])?;
             let nearest = index.nearest_n_within(&l.point, min_points, reach);
-            let Some(&(_, far2)) = nearest.last().filter(|_| nearest.len() == min_points) else { return None };
+            let &(_, far2) = nearest.last().filter(|_| nearest.len() == min_points)?;
             let scale = radius.max(far2.sqrt());
             let near = if far2 <= radius * radius { index.within(&l.point, radius) } else { nearest };
             // Inside the data, not past its rim: the neighbours must surround the grid point.
