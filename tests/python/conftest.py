@@ -15,6 +15,16 @@ WB = REPO / "freecad_workbench" / "AsBuilt"
 DATA = REPO.parent / "shared" / "data" / "real"
 FREECAD_LIB = "/usr/lib/freecad-python3/lib"
 
+# The rebuild tests' case (test_rebuild.py, test_rebuild_fc.py): the generator's machined block
+# at 2 mm spacing, noise sigma 0.05 mm, no deformed CAD.
+REBUILD_SIGMA = 0.05
+REBUILD_CASE = {
+    "name": "machined",
+    "design": {"kind": "machined"},
+    "deformed_cad": {"enabled": False},
+    "scan": {"spacing": 2.0, "noise_sigma": REBUILD_SIGMA},
+}
+
 sys.path.insert(0, str(WB))
 if FREECAD_LIB not in sys.path:
     sys.path.append(FREECAD_LIB)

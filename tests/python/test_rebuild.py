@@ -13,14 +13,7 @@ import FreeCAD  # noqa: F401  (FreeCAD's OCCT loaded first, as in the GUI)
 import Part
 
 import asbuilt
-
-SIGMA = 0.05
-PARAMS = {
-    "name": "machined",
-    "design": {"kind": "machined"},
-    "deformed_cad": {"enabled": False},
-    "scan": {"spacing": 2.0, "noise_sigma": SIGMA},
-}
+from conftest import REBUILD_CASE as PARAMS, REBUILD_SIGMA as SIGMA
 
 
 @pytest.fixture(scope="module")

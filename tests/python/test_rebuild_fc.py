@@ -18,15 +18,7 @@ import Part
 
 import asbuilt
 from asbuilt_fc.objects import rebuild_asbuilt, register, scan
-from conftest import REPO, WB
-
-SIGMA = 0.05
-PARAMS = {
-    "name": "machined",
-    "design": {"kind": "machined"},
-    "deformed_cad": {"enabled": False},
-    "scan": {"spacing": 2.0, "noise_sigma": SIGMA},
-}
+from conftest import REBUILD_CASE as PARAMS, REBUILD_SIGMA as SIGMA, REPO, WB
 
 
 @pytest.fixture(scope="module")

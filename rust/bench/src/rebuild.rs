@@ -19,14 +19,14 @@ use std::time::Instant;
 
 use asbuilt_core::clean::{mean_shift, MeanShiftParams};
 use asbuilt_core::cloud::PointCloud;
+use asbuilt_core::deviation::project::project_surface;
 use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, EngineParams};
 use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
-use asbuilt_core::nurbs::BSplineSurface;
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
 use asbuilt_core::Progress;
 use asbuilt_occt::{rebuild_scan, BuildParams, ExportOptions, RebuildRequest};
 use asbuilt_synth::{CaseParams, PointKind, SynthCase};
-use nalgebra::{Matrix2, Point3, Vector2};
+use nalgebra::Point3;
 use serde_json::{json, Value};
 
 use crate::Res;
@@ -104,24 +104,6 @@ pub fn speed_job(name: &str, points: usize, out: &Path) -> Res<Value> {
     Ok(m)
 }
 
-/// Distance from `x` to `s` near parameter `start` (Gauss–Newton on the foot).
-fn distance_to(s: &BSplineSurface, x: &Point3<f64>, start: [f64; 2]) -> f64 {
-    let mut w = start;
-    for _ in 0..30 {
-        let d = s.derivatives(w[0], w[1]);
-        let r = x - d.point;
-        let g = Matrix2::new(d.du.dot(&d.du), d.du.dot(&d.dv), d.du.dot(&d.dv), d.dv.dot(&d.dv));
-        let Some(gi) = g.try_inverse() else { break };
-        let step = gi * Vector2::new(d.du.dot(&r), d.dv.dot(&r));
-        let (u, v) = s.normalize_params(w[0] + step.x, w[1] + step.y);
-        w = [u, v];
-        if step.norm() < 1e-13 {
-            break;
-        }
-    }
-    (x - s.point(w[0], w[1])).norm()
-}
-
 /// Child job `rebuild_table1 SPACING`: seed 001's Table 1 on the nozzle (σ = spacing).
 pub fn table1_job(spacing: f64) -> Res<Value> {
     let mut c = CaseParams::preset("nozzle")?;
@@ -191,7 +173,7 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
             for i in 0..t.len() {
                 let f = t.face[i];
                 if t.kind[i] == PointKind::Surface && f >= 0 && r.faces[f as usize].points > 0 {
-                    d.push(distance_to(&r.design.faces[f as usize].surface, &t.clean[i], t.uv[i]));
+                    d.push(project_surface(&r.design.faces[f as usize].surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt());
                 }
             }
         }
@@ -331,7 +313,7 @@ pub fn face_job(dir: &Path) -> Res<Value> {
     let model = DeviationModel::new(&case.design, &EngineParams::default())?;
     let (r, mut m) = crate::timed(|| rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()));
     let r = r?;
-    let d: Vec<f64> = clean.iter().zip(&uv).map(|(c, w)| distance_to(&r.design.faces[0].surface, c, *w)).collect();
+    let d: Vec<f64> = clean.iter().zip(&uv).map(|(c, w)| project_surface(&r.design.faces[0].surface, c, *w, 1e-12).dist2.sqrt()).collect();
     m["points"] = json!(pts.len());
     m["rms"] = json!((d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt());
     m["max"] = json!(d.iter().copied().fold(0.0, f64::max));

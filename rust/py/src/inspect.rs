@@ -13,7 +13,7 @@ use pyo3::types::PyDict;
 use serde::Deserialize;
 
 use crate::cloud::rows3;
-use crate::errors::{run, Failure};
+use crate::errors::{run, Failure, Fallible};
 use crate::progress::{shared, PyProgress};
 use crate::shape::parse_brep;
 
@@ -35,7 +35,27 @@ fn shifted_cloud(pts: Vec<Vector3<f64>>, shift: [f64; 3]) -> PointCloud {
 }
 
 /// The common body of the design-and-scan calls: parses `params_json` (naming `what` when it
-/// is bad), runs `f` on the BREP and the shifted cloud off the GIL, returns its result as JSON.
+/// is bad), runs `f` on the BREP and the shifted cloud off the GIL and returns what it returns.
+fn with_design_and_cloud<P, T, F>(
+    py: Python<'_>,
+    brep: String,
+    points: &PyReadonlyArray2<'_, f64>,
+    shift: [f64; 3],
+    params_json: &str,
+    what: &str,
+    f: F,
+) -> PyResult<T>
+where
+    P: serde::de::DeserializeOwned + Send,
+    T: Send,
+    F: FnOnce(&asbuilt_occt::Shape, &PointCloud, &P) -> Fallible<T> + Send,
+{
+    let pts = rows3("points", points, None)?;
+    let params: P = serde_json::from_str(params_json).map_err(|e| Failure::Input(format!("{what}: {e}")))?;
+    run(py, move || f(&parse_brep(&brep)?, &shifted_cloud(pts, shift), &params))
+}
+
+/// [`with_design_and_cloud`] for the calls whose result goes back as JSON.
 fn design_and_cloud_json<P, R, F>(
     py: Python<'_>,
     brep: String,
@@ -50,11 +70,8 @@ where
     R: serde::Serialize,
     F: FnOnce(&asbuilt_occt::Shape, &PointCloud, &P) -> Result<R, asbuilt_occt::InspectError> + Send,
 {
-    let pts = rows3("points", points, None)?;
-    let params: P = serde_json::from_str(params_json).map_err(|e| Failure::Input(format!("{what}: {e}")))?;
-    run(py, move || {
-        let shape = parse_brep(&brep)?;
-        let r = f(&shape, &shifted_cloud(pts, shift), &params)?;
+    with_design_and_cloud(py, brep, points, shift, params_json, what, move |shape, cloud, params: &P| {
+        let r = f(shape, cloud, params)?;
         serde_json::to_string(&r).map_err(|e| Failure::Internal(e.to_string()))
     })
 }
@@ -279,15 +296,19 @@ pub fn rebuild_scan<'py>(
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<(String, String, Bound<'py, numpy::PyArray1<i64>>)> {
     let progress = shared(progress);
-    let pts = rows3("points", &points, None)?;
-    let params: asbuilt_occt::RebuildRequest =
-        serde_json::from_str(&params_json).map_err(|e| Failure::Input(format!("rebuild parameters: {e}")))?;
-    let (model, report, face) = run(py, move || {
-        let shape = parse_brep(&brep)?;
-        let built = asbuilt_occt::rebuild_scan(&shape, &shifted_cloud(pts, shift), &params, &progress)?;
-        let report = serde_json::to_string(&built.report).map_err(|e| Failure::Internal(e.to_string()))?;
-        Ok((built.shape.to_brep_string()?, report, built.face))
-    })?;
+    let (model, report, face) = with_design_and_cloud(
+        py,
+        brep,
+        &points,
+        shift,
+        &params_json,
+        "rebuild parameters",
+        move |shape, cloud, params: &asbuilt_occt::RebuildRequest| {
+            let built = asbuilt_occt::rebuild_scan(shape, cloud, params, &progress)?;
+            let report = serde_json::to_string(&built.report).map_err(|e| Failure::Internal(e.to_string()))?;
+            Ok((built.shape.to_brep_string()?, report, built.face))
+        },
+    )?;
     let face: Vec<i64> = face.into_iter().map(i64::from).collect();
     Ok((model, report, Array1::from(face).into_pyarray(py)))
 }

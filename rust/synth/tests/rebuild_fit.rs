@@ -7,30 +7,12 @@
 //! - Topology: the as-built shape from `build_shape` (shared edges, sewn) is valid, one closed
 //!   solid with the design's face and edge counts; edge gaps <= 0.1 σ; normals across tangent
 //!   edges within 0.2°.
+use asbuilt_core::deviation::project::project_surface;
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
-use asbuilt_core::nurbs::BSplineSurface;
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
 use asbuilt_core::Progress;
 use asbuilt_synth::{generate, CaseParams, PointKind};
-use nalgebra::{Matrix2, Point3, Vector2};
-
-/// Distance from `x` to `s` near parameter `start` (Gauss–Newton on the foot).
-fn distance_to(s: &BSplineSurface, x: &Point3<f64>, start: [f64; 2]) -> f64 {
-    let mut w = start;
-    for _ in 0..30 {
-        let d = s.derivatives(w[0], w[1]);
-        let r = x - d.point;
-        let g = Matrix2::new(d.du.dot(&d.du), d.du.dot(&d.dv), d.du.dot(&d.dv), d.dv.dot(&d.dv));
-        let Some(gi) = g.try_inverse() else { break };
-        let step = gi * Vector2::new(d.du.dot(&r), d.dv.dot(&r));
-        let (u, v) = s.normalize_params(w[0] + step.x, w[1] + step.y);
-        w = [u, v];
-        if step.norm() < 1e-13 {
-            break;
-        }
-    }
-    (x - s.point(w[0], w[1])).norm()
-}
+use nalgebra::Point3;
 
 #[test]
 fn machined_part_rebuilt_within_a_fifth_of_sigma() {
@@ -56,16 +38,6 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
         t0.elapsed().as_secs_f64(),
         r.seconds
     );
-    let mut edge_pts = Vec::new();
-    let mut edge_of = Vec::new();
-    for e in &c.design.edges {
-        if let Some(cv) = &e.curve {
-            let [a, b] = e.range;
-            edge_pts.extend((0..=2000).map(|i| cv.point(a + (b - a) * i as f64 / 2000.0)));
-            edge_of.extend(std::iter::repeat_n(e.id, 2001));
-        }
-    }
-    let edge_index = asbuilt_core::local::SpatialIndex::new(&edge_pts).unwrap();
     // Fit against the truth, per face.
     let mut worst_rms = 0.0f64;
     let mut worst_small = 0.0f64;
@@ -74,36 +46,18 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     for f in &r.faces {
         let mut d = Vec::new();
         let mut worst = (0.0, [0.0; 2]);
-        let mut bands: Vec<Vec<f64>> = vec![Vec::new(); 6];
-        let mut by_edge = std::collections::BTreeMap::new();
         for s in st {
             let t = &s.truth;
             for i in 0..t.len() {
                 if t.kind[i] == PointKind::Surface && t.face[i] == f.face as i32 {
-                    let x = distance_to(&r.design.faces[f.face].surface, &t.clean[i], t.uv[i]);
+                    let x = project_surface(&r.design.faces[f.face].surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt();
                     if x > worst.0 {
                         worst = (x, t.uv[i]);
                     }
-                    let (ei, near2) = edge_index.nearest_n(&t.clean[i], 1)[0];
-                    let near = near2.sqrt();
-                    if near < 0.5 {
-                        let b = by_edge.entry(edge_of[ei as usize] + 1).or_insert((0.0f64, 0usize, 0.0f64));
-                        b.0 += x * x;
-                        b.1 += 1;
-                        b.2 = b.2.max(x);
-                    }
-                    bands[(near / 0.5).min(5.0) as usize].push(x);
                     d.push(x);
                 }
             }
         }
-        let band_rms: Vec<String> = bands
-            .iter()
-            .map(|b| if b.is_empty() { "-".into() } else { format!("{:.4}", (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt()) })
-            .collect();
-        eprintln!("  rms by distance to edges (0.5 mm bands): {band_rms:?}");
-        let be: Vec<String> = by_edge.iter().map(|(k, v)| format!("E{k}: {:.4}/{:.4}", (v.0 / v.1 as f64).sqrt(), v.2)).collect();
-        eprintln!("  within 0.5 mm, by edge: {be:?}");
         if worst.0 > 2.0 * sigma {
             eprintln!("  worst at uv {:?}: {:.4}", worst.1, worst.0);
         }

@@ -266,8 +266,8 @@ pub(crate) fn vertices(design: &Design, faces: &[OffsetFace]) -> Vec<Point3<f64>
         .collect()
 }
 
-/// Per sample of one pcurve: (design pcurve uv, the as-built point's foot on the face).
-pub(crate) type Feet = Vec<([f64; 2], [f64; 2])>;
+/// Per sample of one pcurve: the parameters of the as-built point's foot on the face.
+pub(crate) type Feet = Vec<[f64; 2]>;
 
 /// The samples of one edge: parameters, as-built points, and per face using it the parameters
 /// of each sample's foot on that face (one list per pcurve).
@@ -364,8 +364,7 @@ pub(crate) fn edge_samples(
                 };
                 points.push(x);
                 for ((tg, u), &uv) in targets.iter_mut().zip(&uses).zip(&pcs) {
-                    let w = faces[u.0].foot(&x, uv).unwrap_or(uv);
-                    tg.2.push((uv, w));
+                    tg.2.push(faces[u.0].foot(&x, uv).unwrap_or(uv));
                 }
             }
             Some(EdgeSamples { t: ts, points, targets })

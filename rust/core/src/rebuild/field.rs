@@ -241,11 +241,9 @@ impl FieldFit {
                 }
             }
         }
-        let w = self.weight;
         for (idx, a) in &terms {
             self.add_row(idx, a, 0.0, scale);
         }
-        self.weight = w;
         let ridge = 1e-9 * scale.max(1e-12);
         for i in 0..self.n {
             self.ata[i * (self.band + 1)] += ridge;

@@ -457,17 +457,8 @@ pub fn rebuild(
             let base = BaseSurface::new(face);
             let b = face.uv_bounds;
             let len = lengths(&base, b);
-            let mut rect = b;
-            for k in 0..2 {
-                if base.closed[k] {
-                    rect[2 * k] = base.domain[2 * k];
-                    rect[2 * k + 1] = base.domain[2 * k + 1];
-                } else {
-                    let per_mm = (b[2 * k + 1] - b[2 * k]) / len[k].max(1e-9);
-                    rect[2 * k] -= margin * per_mm;
-                    rect[2 * k + 1] += margin * per_mm;
-                }
-            }
+            let per_mm = |k: usize| (b[2 * k + 1] - b[2 * k]) / len[k].max(1e-9);
+            let rect = base.grown(b, [margin * per_mm(0), margin * per_mm(1)]);
             let rect_len = [
                 len[0] * (rect[1] - rect[0]) / (b[1] - b[0]).max(1e-300),
                 len[1] * (rect[3] - rect[2]) / (b[3] - b[2]).max(1e-300),
@@ -547,7 +538,7 @@ pub fn rebuild(
     let mut reach: Vec<[f64; 4]> = design.faces.iter().map(|f| f.uv_bounds).collect();
     for s in samples.iter().flatten() {
         for (f, _, t) in &s.targets {
-            for (_, w) in t {
+            for w in t {
                 let r = &mut reach[*f];
                 r[0] = r[0].min(w[0]);
                 r[1] = r[1].max(w[0]);
@@ -562,17 +553,7 @@ pub fn rebuild(
         .zip(&reach)
         .map(|((face, w), r)| {
             let b = face.base.face.uv_bounds;
-            let mut rect = *r;
-            for k in 0..2 {
-                if face.base.closed[k] {
-                    rect[2 * k] = face.base.domain[2 * k];
-                    rect[2 * k + 1] = face.base.domain[2 * k + 1];
-                } else {
-                    let pad = 0.02 * (b[2 * k + 1] - b[2 * k]);
-                    rect[2 * k] -= pad;
-                    rect[2 * k + 1] += pad;
-                }
-            }
+            let rect = face.base.grown(*r, [0.02 * (b[1] - b[0]), 0.02 * (b[3] - b[2])]);
             let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
             surface::fit_surface(face, rect, start, params.surface_tolerance, params.max_surface_spans)
         })
@@ -597,7 +578,7 @@ pub fn rebuild(
                 let dense = edges::edge_params(e.range, 2 * (s.t.len() - 1));
                 for (f, k, t) in &s.targets {
                     let uv: Vec<nalgebra::Point2<f64>> =
-                        t.iter().map(|(_, w)| nalgebra::Point2::new(w[0], w[1])).collect();
+                        t.iter().map(|w| nalgebra::Point2::new(w[0], w[1])).collect();
                     let pc = surface::interpolate_curve(&s.t, &uv, 2).map_err(named)?;
                     for &x in &dense {
                         let q = pc.point(x);

@@ -48,6 +48,22 @@ impl<'a> BaseSurface<'a> {
         BaseSurface { face, domain, closed: [closed_u, closed_v], sign: if face.reversed { -1.0 } else { 1.0 } }
     }
 
+    /// `rect` ([u0, u1, v0, v1]) grown by `pad` (parameter units) in each open direction; a
+    /// closed direction takes the whole domain.
+    pub fn grown(&self, rect: [f64; 4], pad: [f64; 2]) -> [f64; 4] {
+        let mut r = rect;
+        for k in 0..2 {
+            if self.closed[k] {
+                r[2 * k] = self.domain[2 * k];
+                r[2 * k + 1] = self.domain[2 * k + 1];
+            } else {
+                r[2 * k] -= pad[k];
+                r[2 * k + 1] += pad[k];
+            }
+        }
+        r
+    }
+
     /// `w` with closed directions brought into the domain.
     pub fn wrap(&self, w: [f64; 2]) -> [f64; 2] {
         let [u0, u1, v0, v1] = self.domain;
