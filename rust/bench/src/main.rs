@@ -122,7 +122,7 @@ struct Cli {
     /// Points of the registration benchmark's scan (about: the generator's spacing is set for it).
     #[arg(long, default_value_t = 1_000_000)]
     register_points: usize,
-    /// Points of each case of the rebuild speed job (machined 50 faces, nozzle).
+    /// Points of each case of the rebuild speed job (machined 50 faces, nozzle); 0 skips it.
     #[arg(long, default_value_t = 1_000_000)]
     rebuild_points: usize,
     /// Point spacing = noise σ of the Table 1 nozzle (mm); 0 skips Table 1.
@@ -975,7 +975,7 @@ fn run_all(cli: &Cli) -> Res<Value> {
     let mut rebuild_part = Value::Null;
     if part("rebuild") {
         let mut speed = Vec::new();
-        for case in ["machined", "nozzle"] {
+        for case in ["machined", "nozzle"].into_iter().filter(|_| cli.rebuild_points > 0) {
             eprintln!("asbuilt-bench: rebuild {case}, {} points", cli.rebuild_points);
             let out = work.join(format!("asbuilt_{case}.step"));
             let mut v = runner.ours("rebuild", &[case, &cli.rebuild_points.to_string(), &out.to_string_lossy()]);

@@ -13,7 +13,8 @@
 //! - **One face against FreeCAD**: the top face of the bent machined part (about 37k points,
 //!   σ 0.02 mm) rebuilt from its own points, against `ReverseEngineering.approxSurface` on the
 //!   same points (its defaults and a sweep of its settings, `tests/bench/freecad_approx.py`):
-//!   distance from the true points to each fitted surface, and time.
+//!   distance from the true points to each fitted surface, and time (ours: that face alone, as
+//!   `RebuildParams::faces` selects it; the whole part from the same points is timed too).
 use std::path::Path;
 use std::time::Instant;
 
@@ -271,7 +272,8 @@ fn clean_of(case: &SynthCase, mut k: usize) -> Option<(Point3<f64>, i32)> {
 }
 
 /// Child job `rebuild_face DIR`: one planar face of the bent machined part (the top face, about
-/// 37k points, σ 0.02 mm) rebuilt from its own points alone; writes the face's measured and
+/// 37k points, σ 0.02 mm) rebuilt from its own points alone (`RebuildParams::faces`; the whole
+/// part's rebuild from the same points is timed too); writes the face's measured and
 /// true points (float64 triples) under DIR for the FreeCAD `approxSurface` peer and reports
 /// the time and the distance from the true points to the rebuilt face.
 pub fn face_job(dir: &Path) -> Res<Value> {
@@ -311,8 +313,14 @@ pub fn face_job(dir: &Path) -> Res<Value> {
     };
     let (pf, cf) = (write("face_points.f64", &pts)?, write("face_clean.f64", &clean)?);
     let model = DeviationModel::new(&case.design, &EngineParams::default())?;
-    let (r, mut m) = crate::timed(|| rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()));
+    // The face alone (the scan still segmented by the whole design), as approxSurface fits it;
+    // and, for reference, the whole part from the same points.
+    let one = RebuildParams { faces: vec![0], ..Default::default() };
+    let (r, mut m) = crate::timed(|| rebuild(&model, &pts, None, &one, &Progress::new()));
     let r = r?;
+    let t = Instant::now();
+    rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new())?;
+    m["seconds_whole_part"] = json!(t.elapsed().as_secs_f64());
     let d: Vec<f64> = clean.iter().zip(&uv).map(|(c, w)| project_surface(&r.design.faces[0].surface, c, *w, 1e-12).dist2.sqrt()).collect();
     m["points"] = json!(pts.len());
     m["rms"] = json!((d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt());

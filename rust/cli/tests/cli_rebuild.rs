@@ -34,7 +34,7 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
     let pose = case(&dir);
     let out = dir.join("asbuilt.step");
     let report = dir.join("report");
-    let run = |extra: &[&str]| {
+    let run_to = |out: &Path, extra: &[&str]| {
         asbuilt()
             .args(["rebuild", "--design"])
             .arg(dir.join("design.step"))
@@ -43,11 +43,12 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
             .arg("--pose")
             .arg(&pose)
             .arg("--out")
-            .arg(&out)
+            .arg(out)
             .args(extra)
             .output()
             .unwrap()
     };
+    let run = |extra: &[&str]| run_to(&out, extra);
     let o = run(&["--report", &report.to_string_lossy()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -73,6 +74,12 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--overwrite"));
     assert_eq!(std::fs::metadata(&out).unwrap().len(), before);
+    // Two faces alone: an open shell of those faces, faithful to them.
+    let o = run_to(&dir.join("two.brep"), &["--faces", "Face1,2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((v["faithful"].as_bool(), v["output"]["faces"].as_u64(), v["output"]["solids"].as_u64()), (Some(true), Some(2), Some(0)), "{v}");
+    assert_eq!(v["faces"][1]["face"], 1);
 }
 
 #[test]
@@ -92,6 +99,13 @@ fn bad_input_is_named() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--mesh `fine`"));
+    let o = asbuilt()
+        .args(["rebuild", "--design", "a.step", "--scan", "b.ply", "--faces", "Face0", "--out"])
+        .arg(dir.join("x.step"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--faces `Face0`"));
     let o = asbuilt()
         .args(["rebuild", "--design", "a.step", "--scan", "b.ply", "--out"])
         .arg(dir.join("x.obj"))

@@ -11,6 +11,7 @@ use nalgebra::{Point2, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::nurbs::{BSplineCurve2, BSplineCurve3, BSplineSurface};
+use crate::{Error, Result};
 
 /// A right- or left-handed frame (OCCT `gp_Ax3`): origin and three unit axes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -230,4 +231,111 @@ pub struct Design {
     pub vertices: Vec<DesignVertex>,
     /// Number of solids in the shape (faces refer to them by index).
     pub solid_count: usize,
+}
+
+/// Some faces of a design as a design of their own ([`Design::subset`]), and where each of its
+/// faces, edges and vertices came from.
+#[derive(Clone, Debug)]
+pub struct DesignSubset {
+    /// The faces kept, with the edges and vertices they use; ids are positions again.
+    pub design: Design,
+    /// Per face of `design`: its id in the whole design.
+    pub faces: Vec<usize>,
+    /// Per edge of `design`: its id in the whole design.
+    pub edges: Vec<usize>,
+    /// Per vertex of `design`: its index in the whole design.
+    pub vertices: Vec<usize>,
+}
+
+impl Design {
+    /// The faces `faces` (ids; order and repeats do not matter) with the edges and vertices they
+    /// use, renumbered so that ids are positions again. An edge that loses its other face
+    /// becomes a boundary edge; a solid stays one only when all its faces are kept.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for an empty list or naming the first face id out of range.
+    pub fn subset(&self, faces: &[usize]) -> Result<DesignSubset> {
+        if faces.is_empty() {
+            return Err(Error::input("faces", "no face selected"));
+        }
+        if let Some(&f) = faces.iter().find(|&&f| f >= self.faces.len()) {
+            return Err(Error::input("faces", format!("Face{} is not in the design ({} faces)", f + 1, self.faces.len())));
+        }
+        let mut keep = vec![false; self.faces.len()];
+        faces.iter().for_each(|&f| keep[f] = true);
+        let face_ids: Vec<usize> = (0..self.faces.len()).filter(|&f| keep[f]).collect();
+        let mut face_new = vec![usize::MAX; self.faces.len()];
+        face_ids.iter().enumerate().for_each(|(k, &f)| face_new[f] = k);
+
+        let mut edge_new = vec![usize::MAX; self.edges.len()];
+        let mut edge_ids = Vec::new();
+        for &f in &face_ids {
+            for u in self.faces[f].wires.iter().flat_map(|w| &w.edges) {
+                if edge_new[u.edge] == usize::MAX {
+                    edge_new[u.edge] = edge_ids.len();
+                    edge_ids.push(u.edge);
+                }
+            }
+        }
+        let mut vertex_new = vec![usize::MAX; self.vertices.len()];
+        let mut vertex_ids = Vec::new();
+        for &e in &edge_ids {
+            for &v in &self.edges[e].vertices {
+                if vertex_new[v] == usize::MAX {
+                    vertex_new[v] = vertex_ids.len();
+                    vertex_ids.push(v);
+                }
+            }
+        }
+        // Solids all of whose faces are kept, renumbered in order.
+        let mut whole = vec![true; self.solid_count];
+        for (f, face) in self.faces.iter().enumerate() {
+            if let Some(s) = face.solid.filter(|&s| s < whole.len()) {
+                whole[s] &= keep[f];
+            }
+        }
+        let mut solid_new = vec![None; self.solid_count];
+        let mut solid_count = 0;
+        for (s, w) in whole.iter().enumerate() {
+            if *w {
+                solid_new[s] = Some(solid_count);
+                solid_count += 1;
+            }
+        }
+
+        let faces = face_ids
+            .iter()
+            .enumerate()
+            .map(|(k, &f)| {
+                let mut face = self.faces[f].clone();
+                face.id = k;
+                face.solid = face.solid.and_then(|s| solid_new.get(s).copied().flatten());
+                for u in face.wires.iter_mut().flat_map(|w| w.edges.iter_mut()) {
+                    u.edge = edge_new[u.edge];
+                }
+                face
+            })
+            .collect();
+        let edges = edge_ids
+            .iter()
+            .enumerate()
+            .map(|(k, &e)| {
+                let mut edge = self.edges[e].clone();
+                edge.id = k;
+                edge.vertices = edge.vertices.map(|v| vertex_new[v]);
+                edge.faces = edge.faces.iter().filter(|&&f| keep[f]).map(|&f| face_new[f]).collect();
+                if edge.faces.len() < 2 {
+                    edge.continuity = EdgeContinuity::Boundary;
+                }
+                edge
+            })
+            .collect();
+        let vertices = vertex_ids.iter().map(|&v| self.vertices[v].clone()).collect();
+        Ok(DesignSubset {
+            design: Design { faces, edges, vertices, solid_count },
+            faces: face_ids,
+            edges: edge_ids,
+            vertices: vertex_ids,
+        })
+    }
 }

@@ -49,8 +49,9 @@ pub struct RebuildReport {
     pub output: ShapeInfo,
     /// `BRepCheck_Analyzer` on the as-built model.
     pub check: CheckReport,
-    /// True when the model is valid, has the design's face and edge counts, and is closed where
-    /// the design is.
+    /// True when the model is valid, has the design's face and edge counts (those of the faces
+    /// selected, with the edges they use, when `RebuildParams::faces` selects some), and is
+    /// closed where the design is.
     pub faithful: bool,
     /// Faces the bridge could not build ("Face12: reason").
     pub failures: Vec<String>,
@@ -123,11 +124,13 @@ pub fn rebuild_scan(
     let check = built.check()?;
     seconds.insert("build".to_string(), t1.elapsed().as_secs_f64());
     let (design_info, output) = (shape.info()?, built.info()?);
-    let faithful = check.valid
-        && build.failures.is_empty()
-        && output.faces == design_info.faces
-        && output.edges == design_info.edges
-        && output.solids == design_info.solids;
+    // Against the design, or the faces selected with the edges they use.
+    let want = if params.rebuild.faces.is_empty() {
+        (design_info.faces, design_info.edges, design_info.solids)
+    } else {
+        (r.design.faces.len() as u32, r.design.edges.len() as u32, r.design.solid_count as u32)
+    };
+    let faithful = check.valid && build.failures.is_empty() && (output.faces, output.edges, output.solids) == want;
     let modeling = if params.modeling_error {
         let t2 = std::time::Instant::now();
         let model_data =

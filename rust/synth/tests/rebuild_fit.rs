@@ -11,22 +11,29 @@ use asbuilt_core::deviation::project::project_surface;
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
 use asbuilt_core::Progress;
-use asbuilt_synth::{generate, CaseParams, PointKind};
+use asbuilt_synth::{generate, CaseParams, PointKind, SynthCase};
 use nalgebra::Point3;
 
-#[test]
-fn machined_part_rebuilt_within_a_fifth_of_sigma() {
-    let sigma = 0.02;
+/// The machined part deformed 0.5 mm, scanned from three stations at `spacing` with noise
+/// `sigma`; and the measured points of all stations.
+fn case(sigma: f64, spacing: f64) -> (SynthCase, Vec<Point3<f64>>) {
     let mut p = CaseParams::preset("machined").unwrap();
     p.deformation.amplitude = 0.5;
     p.scan.noise_sigma = sigma;
     p.scan.stations = 3;
-    p.scan.spacing = 0.5;
+    p.scan.spacing = spacing;
     p.scan.targets = 0;
     let c = generate(&p, 4).unwrap();
+    let pts = c.scan.stations.iter().flat_map(|s| s.truth.measured.iter().copied()).collect();
+    (c, pts)
+}
+
+#[test]
+fn machined_part_rebuilt_within_a_fifth_of_sigma() {
+    let sigma = 0.02;
+    let (c, pts) = case(sigma, 0.5);
     let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
     let st = &c.scan.stations;
-    let pts: Vec<Point3<f64>> = st.iter().flat_map(|s| s.truth.measured.iter().copied()).collect();
     let t0 = std::time::Instant::now();
     let r = rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()).unwrap();
     eprintln!(
@@ -118,4 +125,57 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     assert!(check.valid, "{check:?}");
     let design_info = c.shape.info().unwrap();
     assert_eq!((info.faces, info.edges, info.solids), (design_info.faces, design_info.edges, design_info.solids));
+}
+
+/// `RebuildParams::faces`: the top face and one neighbour alone. The scan is still segmented by
+/// every face; the model has the two faces, named by their design ids, on the edges they use
+/// (the shared one keeps its continuity, the others become boundaries), and the top face fits
+/// as well as in the whole part. An id out of range is an error naming the face.
+#[test]
+fn selected_faces_rebuilt_alone() {
+    let sigma = 0.02;
+    let (c, pts) = case(sigma, 1.0);
+    let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
+    let st = &c.scan.stations;
+    // The top face (the design's Face1) and the face across its first shared edge.
+    let shared = c.design.edges.iter().find(|e| e.faces.len() == 2 && e.faces.contains(&0) && !e.faces.contains(&1)).unwrap();
+    let other = shared.faces.iter().copied().find(|&f| f != 0).unwrap();
+    let params = RebuildParams { faces: vec![other, 0, other], ..Default::default() };
+    let r = rebuild(&model, &pts, None, &params, &Progress::new()).unwrap();
+    assert_eq!(r.design.faces.len(), 2);
+    assert_eq!(r.faces.iter().map(|f| f.face).collect::<Vec<_>>(), vec![0, other]);
+    let used: std::collections::BTreeSet<usize> =
+        [0, other].iter().flat_map(|&f| c.design.faces[f].wires.iter().flat_map(|w| w.edges.iter().map(|u| u.edge))).collect();
+    assert_eq!(r.edges.iter().map(|e| e.edge).collect::<std::collections::BTreeSet<_>>(), used);
+    for (e, fit) in r.design.edges.iter().zip(&r.edges) {
+        let whole = &c.design.edges[fit.edge];
+        if fit.edge == shared.id {
+            assert_eq!((e.faces.len(), e.continuity), (2, whole.continuity));
+        } else if e.faces.len() == 1 && whole.faces.len() == 2 {
+            assert_eq!(e.continuity, asbuilt_core::design::EdgeContinuity::Boundary);
+        }
+    }
+    assert_eq!(r.design.solid_count, 0);
+    // The top face against the truth, as in the whole part.
+    let (mut s, mut n) = (0.0, 0usize);
+    for t in st.iter().map(|s| &s.truth) {
+        for i in 0..t.len() {
+            if t.kind[i] == PointKind::Surface && t.face[i] == 0 {
+                s += project_surface(&r.design.faces[0].surface, &t.clean[i], t.uv[i], 1e-12).dist2;
+                n += 1;
+            }
+        }
+    }
+    let rms = (s / n as f64).sqrt();
+    eprintln!("top face alone: {n} true points, rms {rms:.4} mm; {:?}", r.faces[0]);
+    assert!(rms <= 0.2 * sigma, "rms {rms}");
+    let (shape, build) =
+        asbuilt_occt::build_shape(&r.design, &asbuilt_occt::BuildParams { sew_tolerance: 1e-3, share_edges: true }).unwrap();
+    let (info, check) = (shape.info().unwrap(), shape.check().unwrap());
+    assert!(build.failures.is_empty() && check.valid, "{:?} {check:?}", build.failures);
+    assert_eq!((info.faces, info.solids), (2, 0));
+
+    let bad = RebuildParams { faces: vec![0, 999], ..Default::default() };
+    let e = rebuild(&model, &pts, None, &bad, &Progress::new()).unwrap_err().to_string();
+    assert!(e.contains("Face1000"), "{e}");
 }

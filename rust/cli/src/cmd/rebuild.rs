@@ -1,4 +1,4 @@
-//! `asbuilt rebuild --design D --scan S --mesh 2x --out asbuilt.step [--report DIR]`: the exact
+//! `asbuilt rebuild --design D --scan S --mesh 2x --out asbuilt.step [--faces F,..] [--report DIR]`: the exact
 //! as-built model of a registered scan (seed 001): the scan segmented by the design's faces, one
 //! B-spline surface per face fitted on the design's parameters, joined on the design's edges and
 //! sewn into a shell or solid, written as STEP, IGES or BREP (by `--out`'s extension). Prints a
@@ -52,6 +52,20 @@ pub struct RebuildArgs {
     /// Largest distance between a face's B-spline and its offset surface (mm).
     #[arg(long, default_value_t = 1e-4)]
     pub surface_tolerance: f64,
+    /// Rebuild only these design faces, as FreeCAD names them (`Face1,Face7` or `1,7`); the
+    /// model is then those faces on the edges they use. Default: every face.
+    #[arg(long, value_delimiter = ',')]
+    pub faces: Vec<String>,
+}
+
+/// `Face7` or `7` → 6 (FreeCAD's names count from 1).
+fn parse_face(s: &str) -> Result<usize, String> {
+    let t = s.trim();
+    let n = t.strip_prefix("Face").unwrap_or(t);
+    match n.parse::<usize>() {
+        Ok(k) if k >= 1 => Ok(k - 1),
+        _ => Err(format!("--faces `{s}`: expected a face as FreeCAD names it (`Face7` or `7`)")),
+    }
 }
 
 /// `2x` → (0, 2) spacings; `0.8` → (0.8 mm, _).
@@ -92,6 +106,7 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     params.rebuild.segment.max_distance = args.max_distance;
     params.rebuild.points_per_control = args.points_per_control;
     params.rebuild.surface_tolerance = args.surface_tolerance;
+    params.rebuild.faces = args.faces.iter().map(|f| parse_face(f)).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
     }

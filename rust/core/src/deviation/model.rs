@@ -483,6 +483,11 @@ impl<'a> DeviationModel<'a> {
         self.design
     }
 
+    /// The parameters it was built with.
+    pub fn params(&self) -> &EngineParams {
+        &self.params
+    }
+
     /// Faces without a tessellation (never reported as the nearest face).
     pub fn unmeshed_faces(&self) -> &[usize] {
         &self.unmeshed

@@ -144,15 +144,19 @@ impl FieldFit {
     }
 
     fn add_row(&mut self, idx: &[usize; 16], a: &[f64; 16], target: f64, w: f64) {
+        let width = self.band + 1;
         for r in 0..16 {
-            if a[r] == 0.0 {
+            let wa = w * a[r];
+            if wa == 0.0 {
                 continue;
             }
-            self.atb[idx[r]] += w * a[r] * target;
+            self.atb[idx[r]] += wa * target;
+            // The lower triangle of row idx[r]: columns idx[c] <= idx[r] (a wrapped-around
+            // difference is out of the band).
+            let row = &mut self.ata[idx[r] * width..(idx[r] + 1) * width];
             for c in 0..16 {
-                if a[c] != 0.0 && idx[c] <= idx[r] {
-                    let k = idx[r] - idx[c];
-                    self.ata[idx[r] * (self.band + 1) + k] += w * a[r] * a[c];
+                if let Some(x) = row.get_mut(idx[r].wrapping_sub(idx[c])) {
+                    *x += wa * a[c];
                 }
             }
         }

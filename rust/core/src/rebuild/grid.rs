@@ -45,9 +45,18 @@ pub(crate) fn grid_offsets(
     min_points: usize,
 ) -> Vec<GridValue> {
     let full = (min_points * 2) as f64;
-    us.par_iter().flat_map_iter(|&u| vs.iter().filter_map(move |&v| {
-            let l = base.local([u, v])?;
-            let nearest = index.nearest_n_within(&l.point, min_points, reach);
+    us.par_iter().flat_map_iter(|&u| {
+        // Along a grid line, the previous grid point's `min_points` nearest lie within its
+        // farthest distance plus the step of this one: a tighter bound for the search.
+        let mut prev: Option<(Point3<f64>, f64)> = None;
+        vs.iter().filter_map(move |&v| {
+            let Some(l) = base.local([u, v]) else {
+                prev = None;
+                return None;
+            };
+            let bound = prev.map_or(reach, |(p, far)| reach.min(far + (l.point - p).norm()) * (1.0 + 1e-9));
+            let nearest = index.nearest_n_within(&l.point, min_points, bound);
+            prev = nearest.last().filter(|_| nearest.len() == min_points).map(|&(_, d2)| (l.point, d2.sqrt()));
             let &(_, far2) = nearest.last().filter(|_| nearest.len() == min_points)?;
             let scale = radius.max(far2.sqrt());
             let near = if far2 <= radius * radius { index.within(&l.point, radius) } else { nearest };
@@ -71,8 +80,9 @@ pub(crate) fn grid_offsets(
             let (offset, se) = robust_plane_value(&samples)?;
             let weight = (samples.iter().map(|s| s.3).sum::<f64>() / full).min(1.0);
             Some(GridValue { uv: [u, v], offset, weight, se })
-        }))
-        .collect()
+        })
+    })
+    .collect()
 }
 
 /// The value at (0, 0) of the weighted least-squares plane h = a + b x + c y through samples
@@ -114,8 +124,8 @@ fn robust_plane_value(s: &[(f64, f64, f64, f64)]) -> Option<(f64, f64)> {
         }
         // Tukey biweight on the residuals, scale from their median absolute value.
         let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
-        abs.sort_by(f64::total_cmp);
-        let scale = (abs[abs.len() / 2] * 1.4826).max(1e-9);
+        let half = abs.len() / 2;
+        let scale = (*abs.select_nth_unstable_by(half, f64::total_cmp).1 * 1.4826).max(1e-9);
         let c = 4.685 * scale;
         for (k, r) in res.iter().enumerate() {
             let z = r / c;

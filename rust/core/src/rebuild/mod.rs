@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use crate::design::{Design, EdgeContinuity, SurfaceKind};
 use crate::deviation::DeviationModel;
 use crate::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
-use crate::segment::{segment, SegmentParams, Segmentation};
+use crate::segment::{segment_with, SegmentParams, Segmentation};
 use crate::{Error, Progress, Result};
 use edges::Constraint;
 use field::{Axis, FieldFit, SplineField};
@@ -70,6 +70,11 @@ pub struct RebuildParams {
     pub surface_tolerance: f64,
     /// Most spans of a face's B-spline per direction. Default 128.
     pub max_surface_spans: usize,
+    /// Ids of the design faces to rebuild; empty (the default) = all. The scan is still
+    /// segmented by every face, so that the points of the faces left out stay out of the
+    /// others' fits; the model then has only these faces (an open shell unless they close a
+    /// solid), on the edges they use.
+    pub faces: Vec<usize>,
 }
 
 impl Default for RebuildParams {
@@ -85,6 +90,7 @@ impl Default for RebuildParams {
             fairing: 1e-3,
             surface_tolerance: 1e-4,
             max_surface_spans: 128,
+            faces: Vec::new(),
         }
     }
 }
@@ -167,13 +173,14 @@ pub struct EdgeFit {
 /// Result of [`rebuild`].
 #[derive(Clone, Debug, Serialize)]
 pub struct Rebuild {
-    /// The as-built model as design data.
+    /// The as-built model as design data: the design's faces, or those of
+    /// [`RebuildParams::faces`] renumbered from 0 (as [`Design::subset`]).
     pub design: Design,
-    /// Per design face.
+    /// Per face of `design`, named by its id in the whole design.
     pub faces: Vec<FaceFit>,
-    /// Per design edge.
+    /// Per edge of `design`, named by its id in the whole design.
     pub edges: Vec<EdgeFit>,
-    /// The segmentation used.
+    /// The segmentation used (by every face of the design).
     pub segmentation: Segmentation,
     /// Point spacing measured (mm).
     pub spacing: f64,
@@ -320,10 +327,10 @@ impl FaceWork<'_> {
     }
 
     /// Drops points more than 4 robust σ (of the face's residuals to its field) off the field;
-    /// true when any went.
-    fn drop_outliers(&mut self) -> bool {
+    /// returns how many went.
+    fn drop_outliers(&mut self) -> usize {
         if self.grid.len() < 6 {
-            return false;
+            return 0;
         }
         let res: Vec<f64> = self.points.iter().map(|(p, uv)| p.distance - self.field.value(uv[0], uv[1])).collect();
         let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
@@ -335,7 +342,7 @@ impl FaceWork<'_> {
             k += 1;
             res[k - 1].abs() <= limit
         });
-        self.points.len() < before
+        before - self.points.len()
     }
 
     /// Pass 2: refits to the shared boundary of its tangent edges, doubling the spans (down to
@@ -401,7 +408,9 @@ pub fn rebuild(
     progress: &Progress,
 ) -> Result<Rebuild> {
     params.validate()?;
-    let design = model.design();
+    let whole = model.design();
+    // The faces asked for, as a design of their own (and its closest-point model, for the trims).
+    let subset = if params.faces.is_empty() { None } else { Some(whole.subset(&params.faces)?) };
     let mut seconds = BTreeMap::new();
     let mut clock = Instant::now();
     let mut lap = |name: &str, seconds: &mut BTreeMap<String, f64>| {
@@ -411,17 +420,29 @@ pub fn rebuild(
     progress.start(6);
     // The segmentation's normal check keeps points of a neighbouring face (a chamfer's near
     // the top plane, say) out of a face's fit: unsigned PCA normals when none are given.
-    let estimated = match normals {
-        Some(_) => None,
+    // The same kNN lists serve both.
+    let (estimated, nb) = match normals {
         None if points.len() > 20 => {
-            let nb = Neighbourhoods::build(points, &NeighbourParams { k: 20, radius: None }, &Progress::new())?;
+            let k = params.segment.k.max(20);
+            let nb = Neighbourhoods::build(points, &NeighbourParams { k, radius: None }, &Progress::new())?;
             let np = NormalParams { k: 20, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
-            Some(estimate_normals(points, &nb, &np, &Progress::new())?.normals)
+            (Some(estimate_normals(points, &nb, &np, &Progress::new())?.normals), Some(nb))
         }
-        None => None,
+        _ => (None, None),
     };
     let normals = normals.or(estimated.as_deref());
-    let seg = segment(model, points, normals, &params.segment, &Progress::new())?;
+    let seg = segment_with(model, points, normals, nb.as_ref(), &params.segment, &Progress::new())?;
+    drop(nb);
+    let sub_model = match &subset {
+        Some(s) => Some(DeviationModel::new(&s.design, model.params())?),
+        None => None,
+    };
+    let (design, model) = match (&subset, &sub_model) {
+        (Some(s), Some(m)) => (&s.design, m),
+        _ => (whole, model),
+    };
+    let face_id = |f: usize| subset.as_ref().map_or(f, |s| s.faces[f]);
+    let edge_id = |e: usize| subset.as_ref().map_or(e, |s| s.edges[e]);
     lap("segment", &mut seconds);
     progress.advance(1);
     progress.check()?;
@@ -439,10 +460,13 @@ pub fn rebuild(
     let margin = (3.0 * mesh).max(5.0 * spacing);
 
     // 1. Feet of the assigned points on their faces (the segmentation's closest points).
-    let feet = seg.feet.iter().map(|c| c.map(|c| (c.face as usize, FacePoint { foot: c.foot, distance: c.distance }, c.uv)));
+    let mut local = vec![None; whole.faces.len()];
+    (0..design.faces.len()).for_each(|f| local[face_id(f)] = Some(f));
     let mut per_face: Vec<Vec<(FacePoint, [f64; 2])>> = vec![Vec::new(); design.faces.len()];
-    for (f, p, uv) in feet.flatten() {
-        per_face[f].push((p, uv));
+    for c in seg.feet.iter().flatten() {
+        if let Some(f) = local[c.face as usize] {
+            per_face[f].push((FacePoint { foot: c.foot, distance: c.distance }, c.uv));
+        }
     }
     lap("feet", &mut seconds);
     progress.advance(1);
@@ -497,10 +521,12 @@ pub fn rebuild(
                 mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64))
             };
             let radius = radius.max(0.75 * step);
+            // A second coarse round only when the first dropped enough to change the fit
+            // (the final fit below is without those points anyway).
             let coarse = (steps(0, 2.0 * step), steps(1, 2.0 * step));
             for _ in 0..2 {
                 w.grid_and_fit(&coarse.0, &coarse.1, radius, params, 2.0 * step)?;
-                if !w.drop_outliers() {
+                if w.drop_outliers() * 500 <= w.points.len() {
                     break;
                 }
             }
@@ -555,7 +581,13 @@ pub fn rebuild(
             let b = face.base.face.uv_bounds;
             let rect = face.base.grown(*r, [0.02 * (b[1] - b[0]), 0.02 * (b[3] - b[2])]);
             let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
-            surface::fit_surface(face, rect, start, params.surface_tolerance, params.max_surface_spans)
+            surface::fit_surface(face, rect, start, params.surface_tolerance, params.max_surface_spans).map_err(|e| {
+                match e {
+                    // Named by the face's id in the whole design.
+                    Error::InvalidInput { msg, .. } => Error::input(format!("Face{}", face_id(face.base.face.id) + 1), msg),
+                    e => e,
+                }
+            })
         })
         .collect::<Result<_>>()?;
     let mut out = design.clone();
@@ -569,8 +601,8 @@ pub fn rebuild(
     // Edge curves through the samples; pcurves through the samples' feet on each face.
     let mut edge_fits = Vec::with_capacity(design.edges.len());
     for (e, s) in design.edges.iter().zip(&samples) {
-        let mut fit = EdgeFit { edge: e.id, continuity: e.continuity, gap: 0.0, normal_jump_deg: None };
-        let named = |x: Error| Error::input(format!("Edge{}", e.id + 1), x.to_string());
+        let mut fit = EdgeFit { edge: edge_id(e.id), continuity: e.continuity, gap: 0.0, normal_jump_deg: None };
+        let named = |x: Error| Error::input(format!("Edge{}", edge_id(e.id) + 1), x.to_string());
         let mut new_pcurves: Vec<(usize, usize, crate::nurbs::BSplineCurve2)> = Vec::new();
         match s {
             Some(s) => {
@@ -663,8 +695,8 @@ pub fn rebuild(
     let face_fits = work
         .iter()
         .zip(&fitted)
-        .zip(&seg.faces)
-        .map(|((w, (s, err)), cov)| {
+        .map(|(w, (s, err))| {
+            let cov = &seg.faces[face_id(w.base.face.id)];
             let res: Vec<f64> = w.points.iter().map(|(p, uv)| p.distance - w.field.value(uv[0], uv[1])).collect();
             let rms =
                 if res.is_empty() { 0.0 } else { (res.iter().map(|r| r * r).sum::<f64>() / res.len() as f64).sqrt() };
@@ -685,7 +717,7 @@ pub fn rebuild(
                 None
             };
             FaceFit {
-                face: w.base.face.id,
+                face: face_id(w.base.face.id),
                 points: w.points.len(),
                 covered: cov.covered,
                 grid_points: w.grid.len(),

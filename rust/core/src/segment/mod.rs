@@ -154,6 +154,23 @@ pub fn segment(
     params: &SegmentParams,
     progress: &Progress,
 ) -> Result<Segmentation> {
+    segment_with(model, points, normals, None, params, progress)
+}
+
+/// As [`segment`], on kNN lists built already (`nb`, over `points`, with at least `params.k`
+/// neighbours each; their first `params.k` are used), when the caller has them.
+///
+/// # Errors
+/// As [`segment`]; [`Error::InvalidInput`] / [`Error::InvalidParam`] when `nb` was built over
+/// other points or holds fewer than `params.k` neighbours.
+pub fn segment_with(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    normals: Option<&[Vector3<f64>]>,
+    nb: Option<&Neighbourhoods>,
+    params: &SegmentParams,
+    progress: &Progress,
+) -> Result<Segmentation> {
     params.validate()?;
     if let Some(n) = normals {
         if n.len() != points.len() {
@@ -164,7 +181,17 @@ pub fn segment(
         return Err(Error::TooFewPoints { stage: "segmentation", need: params.k + 1, got: points.len() });
     }
     let design = model.design();
-    let nb = Neighbourhoods::build(points, &NeighbourParams { k: params.k, radius: None }, progress)?;
+    let built;
+    let nb = match nb {
+        Some(nb) => {
+            nb.require(points.len(), params.k)?;
+            nb
+        }
+        None => {
+            built = Neighbourhoods::build(points, &NeighbourParams { k: params.k, radius: None }, progress)?;
+            &built
+        }
+    };
     let spacing = median_spacing(points, &nb);
     let band = if params.edge_band > 0.0 { params.edge_band } else { 2.0 * spacing };
     let edges = edge_samples(model, 0.25 * band);
@@ -210,7 +237,7 @@ pub fn segment(
         region[s] = id;
         while let Some(i) = stack.pop() {
             size += 1;
-            for &j in nb.knn(i) {
+            for &j in nb.knn_first(i, params.k) {
                 let j = j as usize;
                 if region[j] == u32::MAX && label[j].0 == label[i].0 {
                     region[j] = id;
