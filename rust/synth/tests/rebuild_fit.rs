@@ -127,7 +127,8 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     assert_eq!((info.faces, info.edges, info.solids), (design_info.faces, design_info.edges, design_info.solids));
 }
 
-/// `RebuildParams::faces`: the top face and one neighbour alone. The scan is still segmented by
+/// `RebuildParams::faces`: the top face and one neighbour alone, as surfaces of degrees (5, 4).
+/// The scan is still segmented by
 /// every face; the model has the two faces, named by their design ids, on the edges they use
 /// (the shared one keeps its continuity, the others become boundaries), and the top face fits
 /// as well as in the whole part. An id out of range is an error naming the face.
@@ -140,7 +141,7 @@ fn selected_faces_rebuilt_alone() {
     // The top face (the design's Face1) and the face across its first shared edge.
     let shared = c.design.edges.iter().find(|e| e.faces.len() == 2 && e.faces.contains(&0) && !e.faces.contains(&1)).unwrap();
     let other = shared.faces.iter().copied().find(|&f| f != 0).unwrap();
-    let params = RebuildParams { faces: vec![other, 0, other], ..Default::default() };
+    let params = RebuildParams { faces: vec![other, 0, other], degree: [5, 4], ..Default::default() };
     let r = rebuild(&model, &pts, None, &params, &Progress::new()).unwrap();
     assert_eq!(r.design.faces.len(), 2);
     assert_eq!(r.faces.iter().map(|f| f.face).collect::<Vec<_>>(), vec![0, other]);
@@ -156,6 +157,7 @@ fn selected_faces_rebuilt_alone() {
         }
     }
     assert_eq!(r.design.solid_count, 0);
+    assert!(r.design.faces.iter().all(|f| (f.surface.degree_u, f.surface.degree_v) == (5, 4)));
     // The top face against the truth, as in the whole part.
     let (mut s, mut n) = (0.0, 0usize);
     for t in st.iter().map(|s| &s.truth) {

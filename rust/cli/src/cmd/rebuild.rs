@@ -52,6 +52,9 @@ pub struct RebuildArgs {
     /// Largest distance between a face's B-spline and its offset surface (mm).
     #[arg(long, default_value_t = 1e-4)]
     pub surface_tolerance: f64,
+    /// Degrees of the faces' B-spline surfaces, 2 to 9: `3` for both directions or `3,5` (u, v).
+    #[arg(long, value_delimiter = ',', num_args = 1..=2, default_value = "3")]
+    pub degree: Vec<usize>,
     /// Rebuild only these design faces, as FreeCAD names them (`Face1,Face7` or `1,7`); the
     /// model is then those faces on the edges they use. Default: every face.
     #[arg(long, value_delimiter = ',')]
@@ -106,6 +109,11 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     params.rebuild.segment.max_distance = args.max_distance;
     params.rebuild.points_per_control = args.points_per_control;
     params.rebuild.surface_tolerance = args.surface_tolerance;
+    params.rebuild.degree = match args.degree[..] {
+        [d] => [d, d],
+        [u, v] => [u, v],
+        _ => return Err("--degree: expected one degree or two (`3` or `3,5`)".into()),
+    };
     params.rebuild.faces = args.faces.iter().map(|f| parse_face(f)).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);

@@ -70,6 +70,8 @@ pub struct RebuildParams {
     pub surface_tolerance: f64,
     /// Most spans of a face's B-spline per direction. Default 128.
     pub max_surface_spans: usize,
+    /// Degrees (u, v) of the faces' B-spline surfaces, 2 to 9 each. Default (3, 3).
+    pub degree: [usize; 2],
     /// Ids of the design faces to rebuild; empty (the default) = all. The scan is still
     /// segmented by every face, so that the points of the faces left out stay out of the
     /// others' fits; the model then has only these faces (an open shell unless they close a
@@ -90,6 +92,7 @@ impl Default for RebuildParams {
             fairing: 1e-3,
             surface_tolerance: 1e-4,
             max_surface_spans: 128,
+            degree: [3, 3],
             faces: Vec::new(),
         }
     }
@@ -121,6 +124,9 @@ impl RebuildParams {
         if !(4..=1000).contains(&self.max_surface_spans) {
             return Err(Error::param("max_surface_spans", self.max_surface_spans, "4..=1000"));
         }
+        if let Some(d) = self.degree.iter().find(|d| !(2..=9).contains(*d)) {
+            return Err(Error::param("degree", d, "2..=9 in each direction"));
+        }
         Ok(())
     }
 }
@@ -150,6 +156,8 @@ pub struct FaceFit {
     pub residual_max: f64,
     /// Poles of the B-spline surface (u, v).
     pub poles: [usize; 2],
+    /// Degrees of the B-spline surface (u, v).
+    pub degree: [usize; 2],
     /// Largest distance between the B-spline and the offset surface it approximates (mm).
     pub surface_error: f64,
     /// Why the face is not a plain fit of its own data, when it is not: too little data, or a
@@ -581,7 +589,7 @@ pub fn rebuild(
             let b = face.base.face.uv_bounds;
             let rect = face.base.grown(*r, [0.02 * (b[1] - b[0]), 0.02 * (b[3] - b[2])]);
             let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
-            surface::fit_surface(face, rect, start, params.surface_tolerance, params.max_surface_spans).map_err(|e| {
+            surface::fit_surface(face, rect, start, params.degree, params.surface_tolerance, params.max_surface_spans).map_err(|e| {
                 match e {
                     // Named by the face's id in the whole design.
                     Error::InvalidInput { msg, .. } => Error::input(format!("Face{}", face_id(face.base.face.id) + 1), msg),
@@ -727,6 +735,7 @@ pub fn rebuild(
                 residual_rms: rms,
                 residual_max: max,
                 poles: [s.nu(), s.nv()],
+                degree: [s.degree_u, s.degree_v],
                 surface_error: *err,
                 flag,
             }

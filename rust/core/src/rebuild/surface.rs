@@ -1,17 +1,19 @@
-//! The final B-spline forms (seed 001 §3.4): each as-built face as a bicubic surface fitted by
-//! least squares to its offset surface on the design's own parameters; each as-built edge, and
-//! each of its pcurves, as a cubic interpolating its samples on the design edge's parameters.
+//! The final B-spline forms (seed 001 §3.4): each as-built face as a B-spline surface of degrees
+//! (p, q) (bicubic by default) fitted by least squares to its offset surface on the design's own
+//! parameters; each as-built edge, and each of its pcurves, as a cubic interpolating its samples
+//! on the design edge's parameters.
 use nalgebra::{DMatrix, Point3};
 
 use super::offset::OffsetFace;
 use crate::nurbs::{eval_basis, BSplineCurve, BSplineSurface, ControlPoint};
 use crate::{Error, Result};
 
-const DEGREE: usize = 3;
+/// Degree of the edge curves and pcurves.
+const CURVE_DEGREE: usize = 3;
 
-/// Distinct knots and multiplicities of a clamped cubic on [a, b]: `spans` uniform spans plus
-/// the interior knots `extra` (with the multiplicity each needs), merged.
-fn knots(a: f64, b: f64, spans: usize, extra: &[(f64, u32)]) -> (Vec<f64>, Vec<u32>) {
+/// Distinct knots and multiplicities of a clamped B-spline of degree `p` on [a, b]: `spans`
+/// uniform spans plus the interior knots `extra` (with the multiplicity each needs), merged.
+fn knots(a: f64, b: f64, spans: usize, extra: &[(f64, u32)], p: usize) -> (Vec<f64>, Vec<u32>) {
     let mut k: Vec<(f64, u32)> = (0..=spans).map(|i| (a + (b - a) * i as f64 / spans as f64, 1)).collect();
     let near = 1e-3 * (b - a) / spans as f64;
     for &(t, m) in extra {
@@ -28,8 +30,8 @@ fn knots(a: f64, b: f64, spans: usize, extra: &[(f64, u32)]) -> (Vec<f64>, Vec<u
     }
     k.sort_by(|x, y| x.0.total_cmp(&y.0));
     let last = k.len() - 1;
-    k[0].1 = DEGREE as u32 + 1;
-    k[last].1 = DEGREE as u32 + 1;
+    k[0].1 = p as u32 + 1;
+    k[last].1 = p as u32 + 1;
     k.into_iter().unzip()
 }
 
@@ -41,13 +43,13 @@ fn samples(knots: &[f64], per: usize) -> Vec<f64> {
     t
 }
 
-/// Collocation matrix of the clamped cubic basis at `t`.
-fn collocation(knots: &[f64], mults: &[u32], t: &[f64]) -> DMatrix<f64> {
-    let n = mults.iter().map(|&m| m as usize).sum::<usize>() - DEGREE - 1;
+/// Collocation matrix of the clamped degree-`p` basis at `t`.
+fn collocation(knots: &[f64], mults: &[u32], t: &[f64], p: usize) -> DMatrix<f64> {
+    let n = mults.iter().map(|&m| m as usize).sum::<usize>() - p - 1;
     let mut b = DMatrix::zeros(t.len(), n);
     for (i, &x) in t.iter().enumerate() {
-        let bs = eval_basis(x, DEGREE, knots, mults, 0);
-        for r in 0..=DEGREE {
+        let bs = eval_basis(x, p, knots, mults, 0);
+        for r in 0..=p {
             b[(i, bs.first + r)] = bs.ders[0][r];
         }
     }
@@ -61,34 +63,39 @@ fn lsq_operator(b: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     Ok(chol.solve(&bt))
 }
 
-/// Interior knots of the design surface in one direction, with the multiplicity a cubic needs
-/// to keep the design's continuity there.
-pub(crate) fn design_knots(knots: &[f64], mults: &[u32], degree: usize) -> Vec<(f64, u32)> {
+/// Interior knots of the design surface (of degree `degree`) in one direction, with the
+/// multiplicity a degree-`p` B-spline needs to keep the design's continuity there.
+pub(crate) fn design_knots(knots: &[f64], mults: &[u32], degree: usize, p: usize) -> Vec<(f64, u32)> {
     let n = knots.len();
     (1..n.saturating_sub(1))
-        .map(|i| (knots[i], (mults[i] as usize + DEGREE).saturating_sub(degree).clamp(1, DEGREE) as u32))
+        .map(|i| (knots[i], (mults[i] as usize + p).saturating_sub(degree).clamp(1, p) as u32))
         .collect()
 }
 
-/// The offset surface of `face` over `rect` = [u0, u1, v0, v1] as a bicubic B-spline: start at
-/// `spans` and double the spans until the fit is within `tolerance` at the points between the
-/// samples, or `max_spans` is reached. Returns the surface and its largest measured error.
+/// The offset surface of `face` over `rect` = [u0, u1, v0, v1] as a B-spline of degrees
+/// `degree` (u, v): start at `spans` and double the spans until the fit is within `tolerance` at
+/// the points between the samples, or `max_spans` is reached. Returns the surface and its
+/// largest measured error.
 pub(crate) fn fit_surface(
     face: &OffsetFace,
     rect: [f64; 4],
     spans: [usize; 2],
+    degree: [usize; 2],
     tolerance: f64,
     max_spans: usize,
 ) -> Result<(BSplineSurface, f64)> {
     let s = &face.base.face.surface;
-    let extra_u = design_knots(&s.knots_u, &s.mults_u, s.degree_u);
-    let extra_v = design_knots(&s.knots_v, &s.mults_v, s.degree_v);
+    let [pu, pv] = degree;
+    let extra_u = design_knots(&s.knots_u, &s.mults_u, s.degree_u, pu);
+    let extra_v = design_knots(&s.knots_v, &s.mults_v, s.degree_v, pv);
     let mut spans = [spans[0].max(1), spans[1].max(1)];
     loop {
-        let (ku, mu) = knots(rect[0], rect[1], spans[0], &extra_u);
-        let (kv, mv) = knots(rect[2], rect[3], spans[1], &extra_v);
-        let (tu, tv) = (samples(&ku, 3), samples(&kv, 3));
-        let (ou, ov) = (lsq_operator(&collocation(&ku, &mu, &tu))?, lsq_operator(&collocation(&kv, &mv, &tv))?);
+        let (ku, mu) = knots(rect[0], rect[1], spans[0], &extra_u, pu);
+        let (kv, mv) = knots(rect[2], rect[3], spans[1], &extra_v, pv);
+        // At least as many samples per knot interval as the degree: more samples than poles.
+        let (tu, tv) = (samples(&ku, pu.max(3)), samples(&kv, pv.max(3)));
+        let (ou, ov) =
+            (lsq_operator(&collocation(&ku, &mu, &tu, pu))?, lsq_operator(&collocation(&kv, &mv, &tv, pv))?);
         let mut x = [
             DMatrix::zeros(tu.len(), tv.len()),
             DMatrix::zeros(tu.len(), tv.len()),
@@ -110,7 +117,7 @@ pub(crate) fn fit_surface(
             .flat_map(|i| (0..nv).map(move |j| (i, j)))
             .map(|(i, j)| Point3::new(p[0][(i, j)], p[1][(i, j)], p[2][(i, j)]))
             .collect();
-        let surface = BSplineSurface::new(DEGREE, DEGREE, ku, mu, kv, mv, poles, Vec::new())?;
+        let surface = BSplineSurface::new(pu, pv, ku, mu, kv, mv, poles, Vec::new())?;
         // Check between the samples.
         let mut err = [0.0f64; 2];
         for w in tu.windows(2) {
@@ -146,7 +153,7 @@ pub(crate) fn interpolate_curve<P: ControlPoint + Copy>(
     if m < 2 || points.len() != m {
         return Err(Error::input("as-built edge", format!("{m} samples: need at least 2")));
     }
-    let p = DEGREE.min(m - 1);
+    let p = CURVE_DEGREE.min(m - 1);
     let mut full = vec![t[0]; p + 1];
     for j in 1..m - p {
         full.push(t[j..j + p].iter().sum::<f64>() / p as f64);
