@@ -269,6 +269,36 @@ def rebuild_as_built():
     view.saveImage(png, 800, 600, "White")
     result["rba_png"] = png
     panel.reject()
+    # A face of the design picked with the scan: the command's panel starts with that face, the
+    # degree spin box at 3; Apply adds a model of that face alone.
+    FreeCADGui.Selection.clearSelection()
+    FreeCADGui.Selection.addSelection(design, "Face3")
+    FreeCADGui.Selection.addSelection(s)
+    import asbuilt_fc.taskpanels.rebuild_asbuilt as rba_panel
+
+    opened, cls = [], rba_panel.TaskRebuildAsBuilt
+
+    class Recording(cls):
+        def __init__(self, model):
+            super().__init__(model)
+            opened.append(self)
+
+    rba_panel.TaskRebuildAsBuilt = Recording
+    try:
+        FreeCADGui.runCommand("AsBuilt_RebuildAsBuilt")
+    finally:
+        rba_panel.TaskRebuildAsBuilt = cls
+    sub = opened[0] if opened else None
+    result["rba_sub_faces"] = sub.faces.text() if sub else None
+    result["rba_sub_degree"] = sub.degree.value() if sub else None
+    if sub is not None:
+        names = [o.Name for o in doc.Objects]
+        sub.degree.setValue(4)
+        sub.clicked(QtGui.QDialogButtonBox.Apply)
+        made = [o for o in doc.Objects if o.Name not in names]
+        result["rba_sub_rows"] = [sub.table.item(k, 0).text() for k in range(sub.table.rowCount())]
+        result["rba_sub_model"] = [len(made[0].Shape.Faces), list(made[0].Faces), list(made[0].Degree)] if made else None
+        sub.reject()
 
 
 try:

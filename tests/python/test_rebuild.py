@@ -3,7 +3,8 @@ deformed by up to 0.5 mm, scanned from 4 stations at 2 mm spacing with noise sig
 points with targets and outliers, in the scan frame with the truth pose): faithful to the
 design's topology, valid, closed, faces in the design's order, close to the true deformed
 surface where the faces are fitted from their own data; the modeling error both ways; per-point
-faces agreeing with the truth; bad input raises InvalidInputError naming the parameter."""
+faces agreeing with the truth; the B-spline degree (u, v) as asked; a subset of the faces gives
+a model of those faces alone; bad input raises InvalidInputError naming the parameter."""
 import math
 
 import numpy as np
@@ -124,12 +125,63 @@ def test_mesh_in_mm_or_spacings(case, built):
     assert r["report"]["mesh"] == pytest.approx(1.5 * r["report"]["spacing"]) and r["report"]["faithful"]
 
 
+def _centre_ids(model, design):
+    """For each model face, the design face whose centre of mass is nearest, and how near."""
+    centres = np.array([tuple(f.CenterOfMass) for f in design.Faces])
+    out = []
+    for f in model.Faces:
+        dist = np.linalg.norm(centres - np.array(tuple(f.CenterOfMass)), axis=1)
+        out.append((int(dist.argmin()), float(dist.min())))
+    return out
+
+
+def test_degree_of_the_faces(case):
+    r = asbuilt.rebuild(case["design"], case["cloud"], pose=case["pose"], degree=(4, 5), modeling_error=False)
+    rep = r["report"]
+    assert rep["faithful"] and rep["output"]["faces"] == 20
+    assert [f["degree"] for f in rep["faces"]] == [[4, 5]] * 20
+    model = Part.Shape()
+    model.importBrepFromString(r["brep"])
+    assert {(f.Surface.UDegree, f.Surface.VDegree) for f in model.Faces} == {(4, 5)}
+
+
+def test_a_subset_of_the_faces(case):
+    design = case["design"]
+    # Ids and FreeCAD names mix; one int is the degree both ways.
+    r = asbuilt.rebuild(design, case["cloud"], pose=case["pose"], faces=[0, "Face2"], degree=5)
+    rep = r["report"]
+    assert rep["output"]["faces"] == 2 and rep["faithful"] and rep["check"]["valid"], rep["failures"]
+    assert [f["face"] for f in rep["faces"]] == [0, 1]
+    assert [f["degree"] for f in rep["faces"]] == [[5, 5]] * 2
+    # The design's counts stay the whole design's; an open shell of the two faces, on the edges
+    # they use, named by their ids in the whole design.
+    assert rep["design"]["faces"] == 20 and rep["output"]["solids"] == 0
+    used = {i for i, e in enumerate(design.Edges) if any(e.isSame(g) for g in design.Faces[0].Edges + design.Faces[1].Edges)}
+    assert sorted(e["edge"] for e in rep["edges"]) == sorted(used) and rep["output"]["edges"] == len(used)
+    model = Part.Shape()
+    model.importBrepFromString(r["brep"])
+    assert model.isValid() and len(model.Faces) == 2
+    assert [i for i, _ in _centre_ids(model, design)] == [0, 1] and all(d < 1.0 for _, d in _centre_ids(model, design))
+    assert {(f.Surface.UDegree, f.Surface.VDegree) for f in model.Faces} == {(5, 5)}
+    # The scan is still segmented by every face: most points go to faces left out (not fitted).
+    assert (r["face"] > 1).sum() > 0.5 * len(r["face"]) and r["face"].max() < 20
+    assert len(rep["modeling_error"]["faces"]) == 2
+    # One string of names, in any order, each once.
+    r2 = asbuilt.rebuild(design, case["cloud"], pose=case["pose"], faces="Face5, Face2,Face5", modeling_error=False)
+    assert [f["face"] for f in r2["report"]["faces"]] == [1, 4] and r2["report"]["faithful"]
+    assert [f["degree"] for f in r2["report"]["faces"]] == [[3, 3]] * 2
+
+
 def test_bad_input_names_the_parameter(case):
     design, cloud, pose = case["design"], case["cloud"], case["pose"]
     for kwargs, name in [({"mesh": "-2x"}, "mesh"), ({"mesh": "fine"}, "mesh"), ({"mesh": 0}, "mesh"),
                          ({"mesh": True}, "mesh"), ({"max_distance": -1}, "max_distance"),
                          ({"points_per_control": 0}, "points_per_control"), ({"fairing": -1.0}, "fairing"),
-                         ({"surface_tolerance": float("nan")}, "surface_tolerance"), ({"pose": np.eye(3)}, "pose")]:
+                         ({"surface_tolerance": float("nan")}, "surface_tolerance"), ({"pose": np.eye(3)}, "pose"),
+                         ({"degree": 1}, "degree"), ({"degree": 10}, "degree"), ({"degree": "x"}, "degree"),
+                         ({"degree": (3, 1)}, "degree"), ({"degree": (3, 3, 3)}, "degree"), ({"degree": 3.5}, "degree"),
+                         ({"faces": ["Side3"]}, "faces"), ({"faces": [-1]}, "faces"), ({"faces": "Face0"}, "faces"),
+                         ({"faces": [1.5]}, "faces"), ({"faces": [True]}, "faces"), ({"faces": [20]}, "faces")]:
         with pytest.raises(asbuilt.InvalidInputError, match=name):
             asbuilt.rebuild(design, cloud, **dict({"pose": pose}, **kwargs))
     with pytest.raises(asbuilt.InvalidInputError, match="scan"):

@@ -2,8 +2,10 @@
 object) and its scan (an AsBuilt scan placed on it by the truth pose, as Register to design
 places it) give one AsBuilt::AsBuiltModel in one undo step: a valid solid with the design's
 faces, coloured by fit RMS, the report kept as JSON; it survives save and reopen; the panel
-logic runs, applies and adds the Deviation map of the scan against the model; failing input
-leaves the document as it was; the same works in freecadcmd."""
+logic runs, applies and adds the Deviation map of the scan against the model; its degree and
+faces settings (the faces pre-filled from a selection of design faces) reach the rebuild and the
+model, which then has only those faces; failing input leaves the document as it was; the same
+works in freecadcmd."""
 import colorsys
 import json
 import shutil
@@ -54,6 +56,7 @@ def test_one_coloured_model_in_one_undo_step(doc, machined, tmp_path):
     assert doc.UndoCount == undos + 1 and doc.UndoNames[0] == "AsBuilt: rebuild as-built"
     assert rebuild_asbuilt.is_asbuilt_model(obj) and obj.TypeId == "Part::FeaturePython"
     assert obj.Design == design and obj.Scan == s and obj.Mesh == "2x"
+    assert list(obj.Degree) == [3, 3] and list(obj.Faces) == [] and json.loads(obj.Params)["faces"] == []
     shape = obj.Shape
     n = len(design.Shape.Faces)
     assert shape.isValid() and len(shape.Faces) == n == 20 and len(shape.Edges) == len(design.Shape.Edges)
@@ -184,6 +187,67 @@ def test_panel_runs_applies_and_maps_the_scan_against_the_model(doc, machined):
     doc.undo()
     doc.undo()
     assert _state(doc) == (names, undos) and panel.applied() is None
+
+
+class _Picked:
+    """An item of ``FreeCADGui.Selection.getSelectionEx()``: an object and its sub-elements."""
+
+    def __init__(self, obj, subs):
+        self.Object, self.SubElementNames = obj, tuple(subs)
+
+
+def test_panel_degree_and_faces_from_the_selection(doc, machined):
+    from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt, faces_from_selection
+
+    design, s = _design_and_scan(doc, machined)
+    # Faces picked on the design pre-fill the setting (its edges and other objects' faces not).
+    picked = [_Picked(design, ["Face5", "Edge3"]), _Picked(s, ["Face1"]), _Picked(design, ["Face2", "Face5"])]
+    assert faces_from_selection(picked, design) == "Face2, Face5"
+    assert faces_from_selection([_Picked(design, [])], design) == ""
+    names, undos = _state(doc)
+    panel = RebuildAsBuilt(design, s, faces=faces_from_selection(picked, design))
+    assert panel.settings["faces"] == "Face2, Face5" and panel.settings["degree"] == 3
+    panel.settings["degree"] = 4
+    assert panel.kwargs()["degree"] == 4 and panel.kwargs()["faces"] == [1, 4]
+    for bad in ("Side3", "Face21", "Face0"):
+        with pytest.raises(asbuilt.InvalidInputError, match="faces"):
+            panel.settings["faces"] = bad
+            panel.kwargs()
+    with pytest.raises(asbuilt.InvalidInputError, match="degree"):
+        panel.settings.update(faces="Face2, Face5", degree=10)
+        panel.kwargs()
+    panel.settings["degree"] = 4
+    r = panel.run()
+    assert _state(doc) == (names, undos)
+    rep = r["report"]
+    assert [f["face"] for f in rep["faces"]] == [1, 4] and [f["degree"] for f in rep["faces"]] == [[4, 4]] * 2
+    assert r["params"]["faces"] == [1, 4] and r["params"]["degree"] == [4, 4]
+    assert panel.headline().startswith("FAITHFUL") and "2 selected" in panel.headline()
+    summary = dict(panel.summary_rows())
+    assert summary["Faces rebuilt"] == "Face2, Face5 (2 of 20)" and summary["B-spline degree (u, v)"] == "(4, 4)"
+    rows = panel.face_rows()
+    # The design's names of the faces, and model vs design measured on each of them.
+    assert [row[0] for row in rows] == ["Face2", "Face5"] and all(row[5] is not None for row in rows)
+    model = panel.apply()
+    assert doc.UndoCount == undos + 1 and doc.UndoNames[0] == "AsBuilt: rebuild as-built"
+    assert len(doc.Objects) == len(names) + 1
+    shape = model.Shape
+    assert shape.isValid() and len(shape.Faces) == 2 and not shape.Solids
+    assert {(f.Surface.UDegree, f.Surface.VDegree) for f in shape.Faces} == {(4, 4)}
+    assert list(model.Degree) == [4, 4] and list(model.Faces) == ["Face2", "Face5"]
+    assert json.loads(model.Params)["faces"] == [1, 4] and model.Mesh == "2x"
+    assert model.Faithful and model.FacesOut == 2 and model.FacesDesign == 20
+    # Per model face: its FaceK lies over the design face it rebuilt.
+    for k, i in enumerate([1, 4]):
+        assert shape.Faces[k].CenterOfMass.distanceToPoint(design.Shape.Faces[i].CenterOfMass) < 1.0
+    by_face = {f["face"]: f for f in rep["faces"]}
+    assert list(model.FaceRms) == [by_face[1]["residual_rms"], by_face[4]["residual_rms"]]
+    assert len(model.FaceColors) == 2
+    assert model.FaceColors[1][:3] == pytest.approx(panel.face_color(4))
+    assert panel.sub_element(4) == (model, "Face2") and panel.sub_element(0) == (design, "Face1")
+    assert "faces=[1, 4]" in panel.script() and "degree=4" in panel.script()
+    doc.undo()
+    assert _state(doc) == (names, undos)
 
 
 SCRIPT = textwrap.dedent(

@@ -24,6 +24,7 @@ Example::
 """
 import json as _json
 import os
+import re as _re
 
 try:
     from . import _native
@@ -741,6 +742,10 @@ def segment(design, scan, *, pose=None, units=None, max_distance=1.0, max_angle=
     return r
 
 
+#: A FreeCAD face name, ``Face7`` (1-based).
+_FACE_NAME = _re.compile(r"Face(\d+)")
+
+
 def _mesh_params(mesh):
     """``mesh=`` of :func:`rebuild` as the core's ``(mesh, mesh_spacings)``: ``"2x"`` is 2 point
     spacings, a number (or ``"0.8"``) a size in mm."""
@@ -768,8 +773,70 @@ def _mesh_params(mesh):
     return (0.0, value) if spacings else (value, None)
 
 
+def _degree_param(degree):
+    """``degree=`` of :func:`rebuild` as the core's ``[u, v]``: an int for both directions or a
+    (u, v) pair, each 2 to 9."""
+    import operator
+
+    bad = InvalidInputError(f"degree = {degree!r}: expected a B-spline degree 2..9, or a (u, v) pair of them")
+    if isinstance(degree, (str, bytes)):
+        raise bad
+    try:
+        pair = list(degree)
+    except TypeError:
+        pair = [degree, degree]
+    if len(pair) != 2:
+        raise bad
+    out = []
+    for d in pair:
+        if isinstance(d, bool):
+            raise bad
+        try:
+            d = operator.index(d)
+        except TypeError:
+            raise bad from None
+        if not 2 <= d <= 9:
+            raise bad
+        out.append(d)
+    return out
+
+
+def _face_ids(faces, name="faces"):
+    """0-based face ids (sorted, each once) of ``faces``: an iterable of ids (``6``) or FreeCAD
+    names (``"Face7"``), or one string of names (``"Face1, Face7"``); None or empty = []. Raises
+    :class:`InvalidInputError` naming ``name`` for anything else."""
+    import operator
+
+    if faces is None:
+        return []
+    if isinstance(faces, str):
+        faces = [t for t in faces.replace(",", " ").split()]
+    elif not hasattr(faces, "__iter__"):
+        faces = [faces]
+    ids = set()
+    for f in faces:
+        if isinstance(f, str):
+            m = _FACE_NAME.fullmatch(f.strip())
+            if m is None or int(m.group(1)) < 1:
+                raise InvalidInputError(f"{name}: {f!r} is not a face: expected a FreeCAD name Face1, Face2, ... "
+                                        "or a 0-based face id")
+            ids.add(int(m.group(1)) - 1)
+            continue
+        try:
+            if isinstance(f, bool):
+                raise TypeError
+            i = operator.index(f)
+        except TypeError:
+            raise InvalidInputError(f"{name}: {f!r} is not a face: expected a 0-based face id or a FreeCAD "
+                                    "name (Face1 is id 0)") from None
+        if i < 0:
+            raise InvalidInputError(f"{name}: {i} is not a face id: ids are 0-based, 0 or more (Face1 is id 0)")
+        ids.add(i)
+    return sorted(ids)
+
+
 def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0, points_per_control=25.0,
-            fairing=None, surface_tolerance=1e-4, modeling_error=True, progress=None):
+            fairing=None, surface_tolerance=1e-4, degree=3, faces=None, modeling_error=True, progress=None):
     """The exact as-built model of a registered scan (seed 001, reverse modeling with the design
     as prior): the scan segmented by the design's faces, a grid on each face moved onto the
     scan, one B-spline surface per face fitted on the design's parameters, joined on the
@@ -787,11 +854,21 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
     :param fairing: fairing weight of the offset fields (relative; None: the core's 1e-3).
     :param surface_tolerance: largest distance between a face's B-spline and its as-built
         offset surface (mm).
+    :param degree: degree of the faces' B-spline surfaces, 2 to 9: an int for both directions
+        (default 3, bicubic) or a ``(u, v)`` pair; each ``report["faces"][i]["degree"]`` says it.
+    :param faces: the design faces to rebuild, 0-based ids (``[0, 6]``) or FreeCAD names
+        (``["Face1", "Face7"]`` or ``"Face1, Face7"``); None (default) = every face. The scan is
+        still segmented by every face (points of the others stay out of these fits), but the
+        model then has **only these faces**, on the edges they use: an open shell unless they
+        close a solid, its faces in ascending design order. ``report["faces"]`` and
+        ``report["edges"]`` then list only them, still named by their ids in the whole design;
+        ``report["design"]`` stays the whole design's counts, and ``report["faithful"]``
+        compares the model with the selected faces and their edges.
     :param modeling_error: also measure model → scan and scan → model distances.
     :param progress: optional :class:`Progress` (the GIL is released during the work).
     :returns: dict with ``brep`` (the model as a BREP string: faces in the design's face
         order), ``report`` (``faithful``, ``check``, ``design``/``output`` sub-shape counts,
-        ``faces`` per face: ``face``, ``points``, ``covered``, ``spans``, ``controls``,
+        ``faces`` per face: ``face``, ``points``, ``covered``, ``spans``, ``controls``, ``degree``,
         ``residual_rms``, ``residual_max``, ``surface_error``, ``flag``; ``edges`` (gap,
         tangent normal jump), ``max_gap``, ``max_tangent_jump_deg``, ``modeling_error``
         (``model_to_scan``, ``scan_to_model``, ``faces``), ``spacing``, ``mesh``, ``points``,
@@ -807,6 +884,8 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
         r["report"]["faithful"], r["report"]["max_gap"]
         shape = Part.Shape(); shape.importBrepFromString(r["brep"])
         shape.exportStep("asbuilt.step")
+        # Only Face1 and Face3, of degree 5 in v: an open shell of those two faces.
+        r = asbuilt.rebuild("design.step", "scan.ply", pose=pose, faces=["Face1", "Face3"], degree=(3, 5))
     """
     import math
 
@@ -822,7 +901,8 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
         if not ok:
             raise InvalidInputError(f"{name} = {v!r}: expected a number > 0")
     params = {"segment": {"max_distance": float(max_distance)}, "mesh": mm,
-              "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance)}
+              "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
+              "degree": _degree_param(degree), "faces": _face_ids(faces)}
     if spacings is not None:
         params["mesh_spacings"] = spacings
     if fairing is not None:

@@ -6,6 +6,9 @@ topology, faces coloured by fit error) in one transaction ``"AsBuilt: rebuild as
 (see :mod:`asbuilt_fc.taskpanels.rebuild_asbuilt`). A failure or Cancel leaves the document as
 it was.
 
+Faces of the design selected with it (``Face3`` sub-elements, e.g. picked in the 3D view) pre-fill
+the panel's Faces setting: only those faces are rebuilt, on the edges they use.
+
 Not to be confused with "Rebuild design from NURBS" (:mod:`.rebuild`), which rebuilds a design
 from its own NURBS data.
 """
@@ -21,7 +24,8 @@ from .deviation import _selection
 __title__ = "Rebuild as-built"
 __doc__ = ("Fit the exact as-built CAD model of the selected registered scan, with the selected "
            "design as prior: one B-spline face per design face, sewn with the design's topology, "
-           "coloured by fit error")
+           "coloured by fit error. Select faces of the design (e.g. Face3) to rebuild only those: "
+           "the panel's Faces setting starts with them")
 
 
 class CommandRebuildAsBuilt:
@@ -35,7 +39,7 @@ class CommandRebuildAsBuilt:
         return bool(designs) and bool(scans)
 
     def Activated(self):
-        from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt, TaskRebuildAsBuilt
+        from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt, TaskRebuildAsBuilt, faces_from_selection
 
         designs, scans = _selection()
         if not designs or not scans:
@@ -45,13 +49,15 @@ class CommandRebuildAsBuilt:
             worker.show_error(__title__, "close the open task panel first")
             return
         try:
-            panel = TaskRebuildAsBuilt(RebuildAsBuilt(designs[0], scans[0]))
+            faces = faces_from_selection(FreeCADGui.Selection.getSelectionEx(), designs[0])
+            panel = TaskRebuildAsBuilt(RebuildAsBuilt(designs[0], scans[0], faces=faces))
         except Exception as e:
             worker.show_error(__title__, e)
             return
         FreeCADGui.Control.showDialog(panel)
 
-    def run(self, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4):
+    def run(self, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
+            degree=3, faces=None):
         """Rebuilds and adds the model without the panel (scripts, tests); returns it, or None
         when cancelled or failed (the error is shown, the document unchanged)."""
         progress = asbuilt.Progress()
@@ -60,7 +66,7 @@ class CommandRebuildAsBuilt:
             result = worker.run_with_progress(
                 f"Rebuilding {design.Label} as built from {scan.Label}",
                 lambda: model_obj.compute(inputs, mesh, max_distance, points_per_control, surface_tolerance,
-                                          progress=progress),
+                                          degree=degree, faces=faces, progress=progress),
                 progress,
             )
             if progress.is_cancelled():
@@ -71,7 +77,8 @@ class CommandRebuildAsBuilt:
                 "from asbuilt_fc.objects import rebuild_asbuilt\n"
                 f"rebuild_asbuilt.rebuild_as_built(App.ActiveDocument, App.ActiveDocument.getObject({design.Name!r}), "
                 f"App.ActiveDocument.getObject({scan.Name!r}), mesh={mesh!r}, max_distance={max_distance!r}, "
-                f"points_per_control={points_per_control!r}, surface_tolerance={surface_tolerance!r})"
+                f"points_per_control={points_per_control!r}, surface_tolerance={surface_tolerance!r}, "
+                f"degree={degree!r}, faces={faces!r})"
             )
             return obj
         except asbuilt.CancelledError:

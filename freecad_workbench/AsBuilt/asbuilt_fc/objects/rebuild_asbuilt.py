@@ -8,6 +8,12 @@ the design), coloured by fit error: each face's RMS residual (``FaceRms``) on a 
 scale from ``ColorMin`` to ``ColorMax`` (default: the best and the worst face), grey for a face
 without scan points (``FaceColors``; the view's ``DiffuseColor`` follows it).
 
+With ``faces`` (design faces such as ``["Face1", "Face7"]``, kept in ``Faces``) the model holds
+only those faces on the edges they use (an open shell unless they close a solid), in ascending
+design order: its ``Face{k+1}`` is then ``Faces[k]`` of the design, and the per-face lists
+(``FaceRms``, ``FaceColors``) follow the model's faces. ``Degree`` is the (u, v) degree of the
+faces' B-spline surfaces.
+
 The scan is taken where the document shows it: its display's Placement (as Register to design
 sets it) maps it into the design frame. What was run and measured stays on the object:
 ``Report`` (the core's report, JSON), ``ModelVsDesign`` (JSON: distance of the model's
@@ -43,8 +49,13 @@ class AsBuiltModelProxy(BaseProxy):
             ("App::PropertyFloat", "MaxDistance", "Rebuild", "Points farther from the design were left out (mm)", 0.0),
             ("App::PropertyFloat", "PointsPerControl", "Rebuild", "Fewest scan points per control value", 0.0),
             ("App::PropertyFloat", "SurfaceTolerance", "Rebuild", "B-spline to offset-surface tolerance (mm)", 0.0),
+            # Models made before these existed were bicubic, of every face: the defaults say so.
+            ("App::PropertyIntegerList", "Degree", "Rebuild", "Degrees (u, v) of the faces' B-spline surfaces", [3, 3]),
+            ("App::PropertyStringList", "Faces", "Rebuild",
+             "Design faces rebuilt (Face1 ...), in the model's face order; empty = every face", None),
             ("App::PropertyString", "Params", "Rebuild", "Everything run (JSON): settings and the scan pose", ""),
-            ("App::PropertyBool", "Faithful", "Report", "Valid, and the design's face, edge and solid counts", False),
+            ("App::PropertyBool", "Faithful", "Report",
+             "Valid, and the design's face, edge and solid counts (of the faces rebuilt, when Faces says some)", False),
             ("App::PropertyBool", "Valid", "Report", "The model passes BRepCheck_Analyzer", False),
             ("App::PropertyInteger", "FacesOut", "Report", "Faces of the model", 0),
             ("App::PropertyInteger", "FacesDesign", "Report", "Faces of the design", 0),
@@ -59,7 +70,7 @@ class AsBuiltModelProxy(BaseProxy):
             ("App::PropertyString", "Report", "Report", "Full rebuild report (JSON)", ""),
             ("App::PropertyString", "ModelVsDesign", "Report",
              "Distance of the model's tessellation nodes to the design, per face (JSON)", ""),
-            ("App::PropertyFloatList", "FaceRms", "Colour map", "Per face (design order): RMS fit residual (mm)", None),
+            ("App::PropertyFloatList", "FaceRms", "Colour map", "Per model face (design order): RMS fit residual (mm)", None),
             ("App::PropertyFloat", "ColorMin", "Colour map", "Fit RMS shown blue (mm)", 0.0),
             ("App::PropertyFloat", "ColorMax", "Colour map", "Fit RMS shown red (mm)", 0.0),
             ("App::PropertyColorList", "FaceColors", "Colour map", "Per face colour by fit RMS (the view's DiffuseColor)", None),
@@ -67,7 +78,8 @@ class AsBuiltModelProxy(BaseProxy):
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for prop in ("Mesh", "MaxDistance", "PointsPerControl", "SurfaceTolerance", "Params", "Faithful", "Valid",
+        for prop in ("Mesh", "MaxDistance", "PointsPerControl", "SurfaceTolerance", "Degree", "Faces", "Params",
+                     "Faithful", "Valid",
                      "FacesOut", "FacesDesign", "EdgesOut", "EdgesDesign", "MaxGap", "MaxTangentJump",
                      "ModelingError", "ScanToModelRms", "Flagged", "Report", "ModelVsDesign", "FaceRms",
                      "FaceColors"):
@@ -111,10 +123,18 @@ def face_colors(rms, points, lo, hi):
     return [NO_DATA_COLOR if n == 0 else rms_color(r, lo, hi) for r, n in zip(rms, points)]
 
 
+def model_face_ids(faces, n):
+    """The design face id of each of the model's ``n`` faces: ``faces`` (the 0-based ids
+    rebuilt, in ascending order, as the core builds them) or, when empty, every face."""
+    ids = sorted(set(int(f) for f in faces or ()))
+    return ids if ids else list(range(n))
+
+
 def _face_points(obj):
     report = json.loads(obj.Report or "{}")
     by_face = {f["face"]: f["points"] for f in report.get("faces", [])}
-    return [by_face.get(i, 0) for i in range(len(obj.FaceRms))]
+    ids = model_face_ids(asbuilt._face_ids(list(getattr(obj, "Faces", []) or [])), len(obj.FaceRms))
+    return [by_face.get(i, 0) for i in ids[:len(obj.FaceRms)]]
 
 
 def apply_colors(obj):
@@ -139,11 +159,12 @@ def inputs_of(design, scan):
     return dev_obj.inputs_of(design, scan)
 
 
-def model_vs_design(design_brep, model_brep, deflection=0.2, max_distance=10.0):
+def model_vs_design(design_brep, model_brep, deflection=0.2, max_distance=10.0, faces=None):
     """How far the model is from the design: the nodes of each model face's tessellation
     (``deflection`` mm) measured against the exact design faces. Returns a dict ``overall``
-    and ``faces`` (per model face = design face: ``face``, ``samples``, ``max`` |d|, ``rms``,
-    ``mean`` signed, mm; samples beyond ``max_distance`` left out), ``deflection``."""
+    and ``faces`` (per model face: ``face`` its design face id, ``samples``, ``max`` |d|,
+    ``rms``, ``mean`` signed, mm; samples beyond ``max_distance`` left out), ``deflection``.
+    ``faces``: the design face ids the model was rebuilt from (None: every face)."""
     import numpy as np
     import Part
 
@@ -168,27 +189,31 @@ def model_vs_design(design_brep, model_brep, deflection=0.2, max_distance=10.0):
         return {"samples": int(sel.sum()), "max": float(np.abs(v).max()), "rms": float(np.sqrt(np.mean(v * v))),
                 "mean": float(v.mean())}
 
-    faces = [dict(face=i, **stats(ids == i)) for i in range(len(shape.Faces))]
-    return {"overall": stats(np.ones(len(d), dtype=bool)), "faces": faces, "deflection": deflection}
+    design_ids = model_face_ids(faces, len(shape.Faces))
+    out = [dict(face=design_ids[i] if i < len(design_ids) else i, **stats(ids == i)) for i in range(len(shape.Faces))]
+    return {"overall": stats(np.ones(len(d), dtype=bool)), "faces": out, "deflection": deflection}
 
 
 def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
-            fairing=None, design_deviation=True, progress=None):
+            fairing=None, degree=3, faces=None, design_deviation=True, progress=None):
     """Runs the rebuild; no document access (safe on a worker thread). Returns the dict of
     :func:`asbuilt.rebuild` plus ``model_vs_design`` (see :func:`model_vs_design`; None when
-    ``design_deviation`` is False) and ``params`` (what was run)."""
+    ``design_deviation`` is False) and ``params`` (what was run: ``degree`` as ``[u, v]``,
+    ``faces`` as sorted 0-based ids, empty = every face)."""
     from .clean import read_source
 
     brep, source, pose = inputs
-    asbuilt._mesh_params(mesh)  # a bad mesh fails before the cloud is read
+    # Bad settings fail before the cloud is read.
+    asbuilt._mesh_params(mesh)
+    degree, faces = asbuilt._degree_param(degree), asbuilt._face_ids(faces)
     cloud = read_source(source)
     r = asbuilt.rebuild(brep, cloud, pose=pose, mesh=mesh, max_distance=max_distance,
                         points_per_control=points_per_control, surface_tolerance=surface_tolerance,
-                        fairing=fairing, progress=progress)
-    r["model_vs_design"] = model_vs_design(brep, r["brep"]) if design_deviation else None
+                        fairing=fairing, degree=degree, faces=faces, progress=progress)
+    r["model_vs_design"] = model_vs_design(brep, r["brep"], faces=faces) if design_deviation else None
     r["params"] = {"mesh": str(mesh), "max_distance": float(max_distance),
                    "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
-                   "fairing": None if fairing is None else float(fairing),
+                   "fairing": None if fairing is None else float(fairing), "degree": degree, "faces": faces,
                    "pose": [float(v) for v in pose.reshape(-1)]}
     return r
 
@@ -199,7 +224,8 @@ def flagged(report):
 
 
 def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0,
-                     surface_tolerance=1e-4, fairing=None, result=None, label=None, progress=None):
+                     surface_tolerance=1e-4, fairing=None, result=None, label=None, progress=None,
+                     degree=3, faces=None):
     """Adds the as-built model of ``scan`` (an AsBuilt scan, registered: its display's Placement
     is its pose) with ``design`` (a Part object) as prior, as an ``AsBuilt::AsBuiltModel``.
 
@@ -209,6 +235,9 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
     thread); ``doc`` None means the design's document.
 
     :param mesh: grid mesh size: ``"2x"`` = 2 point spacings, or mm (``0.8``).
+    :param degree: degree of the faces' B-splines, 2 to 9: an int for both directions or (u, v).
+    :param faces: the design faces to rebuild (0-based ids or ``"Face7"`` names; None = every
+        face): the model then has only those faces, on the edges they use.
     :returns: the new object (not faithful models are kept too, with a warning: see
         ``Faithful`` and ``Report``).
     """
@@ -217,15 +246,17 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
     doc = doc or design.Document
     if result is None:
         result = compute(inputs_of(design, scan), mesh, max_distance, points_per_control, surface_tolerance,
-                         fairing, progress=progress)
+                         fairing, degree, faces, progress=progress)
     report = result["report"]
+    p = result.get("params", {})
+    used = asbuilt._face_ids(p.get("faces", faces))
     shape = Part.Shape()
     shape.importBrepFromString(result["brep"])
     if shape.isNull() or not shape.Faces:
         raise asbuilt.OcctError("the as-built shape is null")
     n = len(shape.Faces)
     by_face = {f["face"]: f for f in report["faces"]}
-    rms = [float(by_face[i]["residual_rms"]) if i in by_face else 0.0 for i in range(n)]
+    rms = [float(by_face[i]["residual_rms"]) if i in by_face else 0.0 for i in model_face_ids(used, n)[:n]]
     lo, hi = color_range(report)
     me = report.get("modeling_error") or {}
     created = []
@@ -237,11 +268,12 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
             obj.Label = label or f"{design.Label} as built"
             obj.Design = design
             obj.Scan = scan
-            p = result.get("params", {})
             obj.Mesh = str(p.get("mesh", mesh))
             obj.MaxDistance = float(p.get("max_distance", max_distance))
             obj.PointsPerControl = float(p.get("points_per_control", points_per_control))
             obj.SurfaceTolerance = float(p.get("surface_tolerance", surface_tolerance))
+            obj.Degree = [int(d) for d in p.get("degree", asbuilt._degree_param(degree))]
+            obj.Faces = [f"Face{i + 1}" for i in used]
             obj.Params = json.dumps(p)
             obj.Shape = shape
             obj.Faithful = bool(report["faithful"])
@@ -277,7 +309,8 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
         FreeCAD.Console.PrintWarning(f"AsBuilt: {obj.Label}: the model is not faithful to the design: {why}\n")
     FreeCAD.Console.PrintMessage(
         f"AsBuilt: {obj.Label}: {'faithful' if obj.Faithful else 'NOT faithful'}, {obj.FacesOut}/{obj.FacesDesign} "
-        f"faces, {obj.EdgesOut}/{obj.EdgesDesign} edges, max gap {obj.MaxGap:.4f} mm, tangent jump "
+        f"faces{' (' + ', '.join(obj.Faces) + ')' if obj.Faces else ''}, {obj.EdgesOut}/{obj.EdgesDesign} edges, "
+        f"degree {tuple(obj.Degree)}, max gap {obj.MaxGap:.4f} mm, tangent jump "
         f"{obj.MaxTangentJump:.3f} deg, {len(obj.Flagged)} face(s) flagged\n")
     return obj
 

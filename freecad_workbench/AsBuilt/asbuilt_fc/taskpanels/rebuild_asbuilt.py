@@ -1,5 +1,7 @@
 """Rebuild as-built task panel: the settings (grid mesh size in point spacings or mm, B-spline
-tolerance, points per control value, max distance), **Run** (worker thread, progress and
+tolerance and degree, points per control value, max distance, the design faces to rebuild:
+``Face1, Face7``, empty = all, pre-filled with the design faces selected when the command
+opened it), **Run** (worker thread, progress and
 Cancel; the document is not touched), then the verdict (faithful, valid, faces/edges against
 the design, max gap, tangent jump, modeling error both ways, model vs design) and the per-face
 table (points, coverage, fit RMS/max, model vs design, flag). **Apply** adds the model as one
@@ -28,6 +30,24 @@ def _mm(v, digits=4):
     return "–" if v is None else f"{v:.{digits}f} mm"
 
 
+def faces_from_selection(selection, design):
+    """``"Face3, Face7"``: the faces of ``design`` among the sub-elements of ``selection``
+    (``FreeCADGui.Selection.getSelectionEx()``: items with ``Object`` and ``SubElementNames``),
+    in design order, each once; ``""`` when none (every face). Edges, vertices and other
+    objects' faces are left out."""
+    ids = set()
+    for sel in selection or ():
+        o = getattr(sel, "Object", None)
+        if o is not design and (getattr(o, "Name", None) != design.Name
+                                or getattr(getattr(o, "Document", None), "Name", None) != design.Document.Name):
+            continue
+        for sub in getattr(sel, "SubElementNames", ()) or ():
+            name = str(sub).rsplit(".", 1)[-1]
+            if name.startswith("Face") and name[4:].isdigit() and int(name[4:]) >= 1:
+                ids.add(int(name[4:]) - 1)
+    return ", ".join(f"Face{i + 1}" for i in sorted(ids))
+
+
 class RebuildAsBuilt:
     """The Rebuild as-built panel without Qt: settings, run, result rows, apply.
 
@@ -35,12 +55,17 @@ class RebuildAsBuilt:
     on a worker thread).
     """
 
-    def __init__(self, design, scan):
+    def __init__(self, design, scan, faces=""):
+        """``faces``: the design faces to rebuild, as the ``faces`` setting takes them
+        (``"Face1, Face7"``, or ids / names in a list; empty = every face), e.g. from
+        :func:`faces_from_selection`."""
         self.design, self.scan = design, scan
         self.doc = design.Document
         self.inputs = model_obj.inputs_of(design, scan)  # raises for a bad selection
+        if not isinstance(faces, str):
+            faces = ", ".join(f"Face{i + 1}" for i in asbuilt._face_ids(faces))
         self.settings = {"mesh": 2.0, "mesh_unit": "spacings", "surface_tolerance": 1e-4,
-                         "points_per_control": 25.0, "max_distance": 1.0}
+                         "points_per_control": 25.0, "max_distance": 1.0, "degree": 3, "faces": faces}
         self.result = None
         self._result_key = None
         self.made = None  # the object of the last apply
@@ -61,9 +86,22 @@ class RebuildAsBuilt:
             v = float(s[name])
             if not v > 0:
                 raise asbuilt.InvalidInputError(f"{name} = {v!r}: expected a number > 0")
+        u, v = asbuilt._degree_param(s["degree"])
         return {"mesh": mesh, "max_distance": float(s["max_distance"]),
                 "points_per_control": float(s["points_per_control"]),
-                "surface_tolerance": float(s["surface_tolerance"])}
+                "surface_tolerance": float(s["surface_tolerance"]),
+                "degree": u if u == v else (u, v), "faces": self.face_ids() or None}
+
+    def face_ids(self):
+        """The ``faces`` setting as sorted 0-based design face ids; [] = every face. Raises
+        :class:`asbuilt.InvalidInputError` naming ``faces`` for a name that is not a face of
+        the design."""
+        ids = asbuilt._face_ids(self.settings.get("faces"))
+        n = len(self.design.Shape.Faces)
+        bad = [i for i in ids if i >= n]
+        if bad:
+            raise asbuilt.InvalidInputError(f"faces: Face{bad[0] + 1} is not in the design ({n} faces)")
+        return ids
 
     def _key(self):
         return json.dumps(self.kwargs(), sort_keys=True)
@@ -86,16 +124,28 @@ class RebuildAsBuilt:
             raise asbuilt.AsBuiltError("rebuild as-built: run first")
         return self.result["report"]
 
+    def rebuilt_faces(self):
+        """The design face ids the kept result rebuilt (sorted); [] when it rebuilt every face."""
+        return list((self.result or {}).get("params", {}).get("faces") or [])
+
     def headline(self):
         r = self._report()
+        subset = self.rebuilt_faces()
         if r["faithful"]:
+            if subset:
+                return (f"FAITHFUL: valid, with the {len(subset)} selected face(s) of the design and the "
+                        f"{len(r['edges'])} edges they use")
             return "FAITHFUL: valid, with the design's faces, edges and solids"
         why = []
         if not r["check"]["valid"]:
             why.append("BRepCheck finds it invalid")
-        for k in ("faces", "edges", "solids"):
-            if r["output"][k] != r["design"][k]:
-                why.append(f"{r['output'][k]} {k} for the design's {r['design'][k]}")
+        if subset:  # against the selected faces and their edges
+            want = {"faces": (len(subset), "selected"), "edges": (len(r["edges"]), "selected faces'")}
+        else:
+            want = {k: (r["design"][k], "design's") for k in ("faces", "edges", "solids")}
+        for k, (n, whose) in want.items():
+            if r["output"][k] != n:
+                why.append(f"{r['output'][k]} {k} for the {whose} {n}")
         why += r["failures"]
         return "NOT FAITHFUL: " + ("; ".join(why) or "see the report")
 
@@ -107,9 +157,14 @@ class RebuildAsBuilt:
         d, o = r["design"], r["output"]
         mvd = (self.result.get("model_vs_design") or {}).get("overall") or {}
         closed = f"{r['check']['closed_solids']} of {r['check']['solids']}"
+        subset = self.rebuilt_faces()
+        degrees = ", ".join(sorted({"({}, {})".format(*f["degree"]) for f in r["faces"] if "degree" in f})) or "–"
         rows = [
             ("Valid (BRepCheck)", "yes" if r["check"]["valid"] else "NO"),
             ("Faces / edges", f"{o['faces']} / {o['edges']} (design {d['faces']} / {d['edges']})"),
+            ("Faces rebuilt", ", ".join(f"Face{i + 1}" for i in subset) + f" ({len(subset)} of {d['faces']})"
+             if subset else f"all {d['faces']}"),
+            ("B-spline degree (u, v)", degrees),
             ("Solids closed", f"{closed} (design {d['solids']})"),
             ("Max gap between faces", _mm(r["max_gap"])),
             ("Max tangent-edge normal jump", f"{r['max_tangent_jump_deg']:.3f}°"),
@@ -125,13 +180,24 @@ class RebuildAsBuilt:
         return rows
 
     def face_rows(self):
-        """Per face in design order: ``(FaceN, points, coverage 0-1, fit RMS, fit max, model vs
-        design max or None, flag or "")``."""
+        """Per face rebuilt, in design order: ``(FaceN, points, coverage 0-1, fit RMS, fit max,
+        model vs design max or None, flag or "")``; ``FaceN`` is the design's name of the face
+        (``Face{face+1}`` of the report), also when only some faces were rebuilt."""
         r = self._report()
         mvd = {f["face"]: f for f in (self.result.get("model_vs_design") or {}).get("faces", [])}
         return [(f"Face{f['face'] + 1}", f["points"], f["covered"], f["residual_rms"], f["residual_max"],
                  mvd.get(f["face"], {}).get("max"), f.get("flag") or "")
                 for f in sorted(r["faces"], key=lambda f: f["face"])]
+
+    def sub_element(self, face):
+        """``(object, "FaceK")`` that shows design face ``face`` (0-based): the applied model's
+        face over it (its faces are the rebuilt ones in design order), else the design's own."""
+        m = self.applied()
+        if m is not None:
+            ids = model_obj.model_face_ids(self.rebuilt_faces(), len(m.Shape.Faces))
+            if face in ids:
+                return m, f"Face{ids.index(face) + 1}"
+        return self.design, f"Face{face + 1}"
 
     def face_color(self, face):
         """The colour (r, g, b in 0-1) Apply gives face ``face`` (0-based)."""
@@ -226,6 +292,18 @@ class TaskRebuildAsBuilt:
         self.max_distance.setValue(model.settings["max_distance"])
         self.max_distance.setToolTip("Points farther than this from the design are left out (mm)")
         form.addRow("Max distance (mm)", self.max_distance)
+        self.degree = QtGui.QSpinBox()
+        self.degree.setRange(2, 9)
+        d = model.settings["degree"]
+        self.degree.setValue(int(d if isinstance(d, int) else max(d)))
+        self.degree.setToolTip("Degree of the faces' B-spline surfaces in both directions (3: bicubic)")
+        form.addRow("B-spline degree", self.degree)
+        self.faces = QtGui.QLineEdit(model.settings["faces"])
+        self.faces.setPlaceholderText("e.g. Face1, Face7 — empty = all")
+        self.faces.setToolTip("Design faces to rebuild, e.g. Face1, Face7 (empty = all); the model then has only "
+                              "those faces, on the edges they use. Pre-filled with the design faces selected when "
+                              "the command started.")
+        form.addRow("Faces", self.faces)
         lay.addLayout(form)
         self.run_button = QtGui.QPushButton("Run")
         self.run_button.clicked.connect(self.on_run)
@@ -261,6 +339,8 @@ class TaskRebuildAsBuilt:
             raise asbuilt.InvalidInputError(f"surface tolerance {text!r}: expected a number (mm)") from None
         s["points_per_control"] = float(self.ppc.value())
         s["max_distance"] = float(self.max_distance.value())
+        s["degree"] = int(self.degree.value())
+        s["faces"] = self.faces.text().strip()
         self.model.kwargs()  # checks them
 
     def show_error(self, err):
@@ -368,9 +448,9 @@ class TaskRebuildAsBuilt:
 
         rows = sorted(set(i.row() for i in self.table.selectedItems()))
         FreeCADGui.Selection.clearSelection()
-        target = self.model.applied() or self.model.design
-        if rows and target is not None:
-            FreeCADGui.Selection.addSelection(target, self.table.item(rows[0], 0).text())
+        if rows:
+            target, sub = self.model.sub_element(int(self.table.item(rows[0], 0).text()[4:]) - 1)
+            FreeCADGui.Selection.addSelection(target, sub)
 
     def getStandardButtons(self):
         from PySide import QtGui
