@@ -6,8 +6,8 @@
 //! - **Table 1** of seed 001 on the nozzle with noise σ equal to the point spacing: the scan
 //!   denoised by mean shift, then rebuilt at mesh sizes 0.4, 2, 4, ..., 20 spacings; per size
 //!   the paper's modeling error (largest distance from the model's samples to the nearest
-//!   denoised point, in spacings, over the part the scan covers), the error against the true
-//!   deformed surface, and the time
+//!   denoised point, in spacings, over the part the scan covers: samples within a spacing of
+//!   the face's data; also within 3), the error against the true deformed surface, and the time
 //!   of the paper's scope (grid points, nearest points, surfaces: after registration and
 //!   segmentation) and of the whole rebuild.
 //! - **One face against FreeCAD**: the top face of the bent machined part (about 37k points,
@@ -47,6 +47,9 @@ pub const PAPER_TABLE_1: [(f64, f64, f64); 10] = [
 ];
 /// Mesh sizes of Table 1 (spacings); the paper failed at 20.
 pub const TABLE_1_MESH: [f64; 11] = [0.4, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0];
+/// Neighbours of Table 1's PCA normals and of its mean shift.
+const TABLE_1_NORMAL_K: usize = 100;
+const TABLE_1_SHIFT_K: usize = 40;
 
 /// A case of the speed job: the preset (the 50-face machined part or the nozzle) at the
 /// spacing that gives about `points` points.
@@ -116,11 +119,15 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
     let case = asbuilt_synth::generate(&c, 7)?;
     let pts = measured(&case);
     let prog = Progress::new();
-    // Denoising (seed 000): PCA normals, then mean shift along them.
+    // Denoising (seed 000): PCA normals, then mean shift along them. With the noise as large as
+    // the spacing, the normals need a wide neighbourhood (100 points: at 20 the slab of noise is
+    // as thick as the patch is wide), and the shift 40 neighbours.
     let t = Instant::now();
-    let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: 20, radius: None }, &prog)?;
-    let normals = estimate_normals(&pts, &nb, &NormalParams { k: 20, orientation: Orientation::None, ..Default::default() }, &prog)?;
-    let ms = mean_shift(&pts, &normals.normals, &nb, &MeanShiftParams::default(), &prog)?;
+    let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: TABLE_1_NORMAL_K, radius: None }, &prog)?;
+    let np = NormalParams { k: TABLE_1_NORMAL_K, orientation: Orientation::None, ..Default::default() };
+    let normals = estimate_normals(&pts, &nb, &np, &prog)?;
+    let msp = MeanShiftParams { k: TABLE_1_SHIFT_K, ..Default::default() };
+    let ms = mean_shift(&pts, &normals.normals, &nb, &msp, &prog)?;
     let denoised = ms.points;
     let denoise_seconds = t.elapsed().as_secs_f64();
     let truth_rms = |p: &[Point3<f64>]| {
@@ -129,6 +136,24 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
             if let Some((clean, _)) = clean_of(&case, k) {
                 s += (q - clean).norm_squared();
                 n += 1;
+            }
+        }
+        (s / n.max(1) as f64).sqrt()
+    };
+    // The same along the true surface's normal (the design normal at the true parameters;
+    // the deformation tilts it by well under a degree): what denoising along normals removes.
+    let normal_rms = |p: &[Point3<f64>]| {
+        let (mut s, mut n, mut k) = (0.0, 0usize, 0usize);
+        for st in &case.scan.stations {
+            let t = &st.truth;
+            for i in 0..t.len() {
+                if t.kind[i] == PointKind::Surface && t.face[i] >= 0 {
+                    if let Some(m) = case.design.faces[t.face[i] as usize].surface.normal(t.uv[i][0], t.uv[i][1]) {
+                        s += (p[k] - t.clean[i]).dot(&m).powi(2);
+                        n += 1;
+                    }
+                }
+                k += 1;
             }
         }
         (s / n.max(1) as f64).sqrt()
@@ -166,7 +191,10 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         // The paper's modeling error: model samples → nearest denoised point, largest.
         let sampled = asbuilt_occt::export_design(&shape, &ExportOptions { mesh_deflection: 0.1 * spacing, ..Default::default() })?;
         let me = modeling_error(&sampled, &denoised, &DeviationParams { max_distance: 5.0 * spacing, ..Default::default() }, &prog)?;
-        let covered = covered_modeling_error(&case, &r, &sampled, &report.face_map, &denoised_index, spacing);
+        // Covered: within a spacing of the face's data; and, looser, within 3 spacings (which
+        // takes in the rims of the scan's holes, where the nearest point is as far as the rim).
+        let covered = covered_modeling_error(&case, &r, &sampled, &report.face_map, &denoised_index, spacing, 1.0);
+        let loose = covered_modeling_error(&case, &r, &sampled, &report.face_map, &denoised_index, spacing, 3.0);
         // Against the truth: every true surface point of a face with data, to its rebuilt face.
         let mut d = Vec::new();
         for s in &case.scan.stations {
@@ -190,6 +218,8 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
             "p99_modeling_error_spacings": covered.3 / spacing,
             "p999_modeling_error_spacings": covered.4 / spacing,
             "uncovered_samples": covered.2,
+            "max_modeling_error_within_3_spacings": loose.0 / spacing,
+            "covered_samples_within_3_spacings": loose.1,
             "max_modeling_error_all_samples_capped_spacings": me.model_to_scan.max / spacing,
             "modeling_error_mm": me.model_to_scan,
             "scan_to_model_mm": me.scan_to_model,
@@ -214,13 +244,15 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         "denoise_seconds": denoise_seconds,
         "noise_rms_before_mm": truth_rms(&pts),
         "noise_rms_after_mean_shift_mm": truth_rms(&denoised),
+        "normal_noise_rms_before_mm": normal_rms(&pts),
+        "normal_noise_rms_after_mean_shift_mm": normal_rms(&denoised),
         "rows": rows,
     }))
 }
 
 /// The paper's modeling error over the part the scan covers: the model's tessellation nodes
-/// whose design position (the model keeps the design's parameters) lies within 3 spacings of an
-/// assigned point of the same face, each to its nearest denoised point; the largest distance,
+/// whose design position (the model keeps the design's parameters) lies within `reach_spacings`
+/// of an assigned point of the same face, each to its nearest denoised point; the largest distance,
 /// the covered and uncovered node counts, and the 99th and 99.9th percentiles.
 fn covered_modeling_error(
     case: &SynthCase,
@@ -229,8 +261,9 @@ fn covered_modeling_error(
     face_map: &[Option<u32>],
     denoised: &SpatialIndex,
     spacing: f64,
+    reach_spacings: f64,
 ) -> (f64, usize, usize, f64, f64) {
-    let reach = 3.0 * spacing;
+    let reach = reach_spacings * spacing;
     let mut all = Vec::new();
     let mut per_face: Vec<Vec<Point3<f64>>> = vec![Vec::new(); case.design.faces.len()];
     for c in r.segmentation.feet.iter().flatten() {
