@@ -75,11 +75,14 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--overwrite"));
     assert_eq!(std::fs::metadata(&out).unwrap().len(), before);
     // Two faces alone: an open shell of those faces, faithful to them.
-    let o = run_to(&dir.join("two.brep"), &["--faces", "Face1,2", "--degree", "4"]);
+    let o = run_to(&dir.join("two.brep"), &["--faces", "Face1,3", "--degree", "4"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!((v["faithful"].as_bool(), v["output"]["faces"].as_u64(), v["output"]["solids"].as_u64()), (Some(true), Some(2), Some(0)), "{v}");
-    assert_eq!(v["faces"][1]["face"], 1);
+    assert_eq!(v["faces"][1]["face"], 2);
+    // Every part of the report names design faces.
+    let named: Vec<u64> = v["modeling_error"]["faces"].as_array().unwrap().iter().map(|f| f["face"].as_u64().unwrap()).collect();
+    assert!(!named.is_empty() && named.iter().all(|f| [0, 2].contains(f)), "{named:?}");
     assert_eq!(v["faces"][0]["degree"], serde_json::json!([4, 4]));
 }
 

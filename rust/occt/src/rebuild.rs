@@ -136,7 +136,14 @@ pub fn rebuild_scan(
         let model_data =
             export_design(&built, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
         let dp = DeviationParams { max_distance: params.rebuild.segment.max_distance, ..Default::default() };
-        let m = modeling_error(&model_data, &points, &dp, &Progress::new())?;
+        let mut m = modeling_error(&model_data, &points, &dp, &Progress::new())?;
+        // The model's faces are the design's (or the selected ones) in order: name them by
+        // their design ids, as the rest of the report does.
+        for f in &mut m.faces {
+            if let Some(fit) = r.faces.get(f.face) {
+                f.face = fit.face;
+            }
+        }
         seconds.insert("modeling error".to_string(), t2.elapsed().as_secs_f64());
         Some(m)
     } else {
