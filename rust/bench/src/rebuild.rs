@@ -354,6 +354,13 @@ pub fn face_job(dir: &Path) -> Res<Value> {
     let t = Instant::now();
     rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new())?;
     m["seconds_whole_part"] = json!(t.elapsed().as_secs_f64());
+    // The face as a design of its own (a one-face STEP, say): no other face to segment by.
+    let face_design = case.design.subset(&[0])?.design;
+    let face_model = DeviationModel::new(&face_design, &EngineParams::default())?;
+    let t = Instant::now();
+    let alone = rebuild(&face_model, &pts, None, &RebuildParams::default(), &Progress::new())?;
+    m["seconds_face_design"] = json!(t.elapsed().as_secs_f64());
+    m["stages_face_design"] = json!(alone.seconds);
     let d: Vec<f64> = clean.iter().zip(&uv).map(|(c, w)| project_surface(&r.design.faces[0].surface, c, *w, 1e-12).dist2.sqrt()).collect();
     m["points"] = json!(pts.len());
     m["rms"] = json!((d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt());

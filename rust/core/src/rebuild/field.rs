@@ -6,6 +6,7 @@
 //! The normal equations of a tensor-product spline are banded when the control values are
 //! numbered with the periodic direction (if any) innermost, so a banded Cholesky solves them in
 //! O(n b²).
+use rayon::prelude::*;
 
 /// One parameter direction of a [`SplineField`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -185,6 +186,29 @@ impl FieldFit {
     pub fn add_value(&mut self, u: f64, v: f64, target: f64, w: f64) {
         let (idx, a) = self.row(u, v, 0.0, 0.0);
         self.add_row(&idx, &a, target, w);
+    }
+
+    /// Adds `count` value rows, row `i` being `value(i)` = (u, v, target, weight), in parallel:
+    /// fixed chunks, summed in order, so the sums are the same on any thread count.
+    pub fn add_values(&mut self, count: usize, value: impl Fn(usize) -> (f64, f64, f64, f64) + Sync) {
+        const CHUNK: usize = 4096;
+        let (u, v) = (self.u, self.v);
+        let parts: Vec<FieldFit> = (0..count.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut part = FieldFit::new(u, v);
+                for i in c * CHUNK..((c + 1) * CHUNK).min(count) {
+                    let (x, y, target, w) = value(i);
+                    part.add_value(x, y, target, w);
+                }
+                part
+            })
+            .collect();
+        for part in parts {
+            self.ata.iter_mut().zip(&part.ata).for_each(|(a, b)| *a += b);
+            self.atb.iter_mut().zip(&part.atb).for_each(|(a, b)| *a += b);
+            self.weight += part.weight;
+        }
     }
 
     /// Asks the derivative of f along the parameter direction `dir` to be `target`.

@@ -214,12 +214,17 @@ struct FaceWork<'a> {
 }
 
 fn weighted_rms(grid: &[GridValue], f: &SplineField) -> f64 {
-    let (mut s, mut w) = (0.0, 0.0);
-    for g in grid {
-        let r = g.offset - f.value(g.uv[0], g.uv[1]);
-        s += g.weight * r * r;
-        w += g.weight;
-    }
+    // Fixed chunks summed in order: the same on any thread count.
+    let parts: Vec<(f64, f64)> = grid
+        .par_chunks(4096)
+        .map(|c| {
+            c.iter().fold((0.0, 0.0), |(s, w), g| {
+                let r = g.offset - f.value(g.uv[0], g.uv[1]);
+                (s + g.weight * r * r, w + g.weight)
+            })
+        })
+        .collect();
+    let (s, w) = parts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
     if w > 0.0 {
         (s / w).sqrt()
     } else {
@@ -238,9 +243,8 @@ impl<'a> FaceWork<'a> {
     fn fit(&self, spans: [usize; 2], constraints: &[Constraint], fairing: f64, mesh: f64) -> Option<SplineField> {
         let [u, v] = self.axes(spans);
         let mut fit = FieldFit::new(u, v);
-        for g in &self.grid {
-            fit.add_value(g.uv[0], g.uv[1], g.offset, g.weight);
-        }
+        let grid = &self.grid;
+        fit.add_values(grid.len(), |i| (grid[i].uv[0], grid[i].uv[1], grid[i].offset, grid[i].weight));
         // Far above the data so that both faces of a tangent edge take the shared boundary.
         let w = 1e4;
         for c in constraints {
