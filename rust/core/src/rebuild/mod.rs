@@ -270,22 +270,28 @@ impl<'a> FaceWork<'a> {
         [s(self.lengths[0], self.base.closed[0]), s(self.lengths[1], self.base.closed[1])]
     }
 
+    /// Most spans a grid of step `mesh` supports per direction (two grid steps per span).
+    fn grid_cap(&self, params: &RebuildParams, mesh: f64) -> [usize; 2] {
+        let min_spans = |closed: bool| if closed { 4 } else { 1 };
+        [
+            ((self.lengths[0] / mesh) as usize / 2).clamp(min_spans(self.base.closed[0]), params.max_spans),
+            ((self.lengths[1] / mesh) as usize / 2).clamp(min_spans(self.base.closed[1]), params.max_spans),
+        ]
+    }
+
     /// Pass 1: spans doubled (within the control budget) until the residual at the grid points
     /// is down to their own noise (the model error is then below a quarter of it) or stops
-    /// falling.
-    fn fit_adaptive(&mut self, params: &RebuildParams, mesh: f64) {
+    /// falling. True when the data settled the spans so (not the budget or the grid).
+    fn fit_adaptive(&mut self, params: &RebuildParams, mesh: f64) -> bool {
         // Each control value needs its share of scan points and of grid values.
         let budget = (self.points.len() as f64 / params.points_per_control).min(self.grid.len() as f64 / 4.0).max(4.0);
         let floor2 = {
             let w: f64 = self.grid.iter().map(|g| g.weight).sum();
             self.grid.iter().map(|g| g.weight * g.se * g.se).sum::<f64>() / w.max(1e-300)
         };
-        let min_spans = |closed: bool| if closed { 4 } else { 1 };
-        let grid_cap = [
-            ((self.lengths[0] / mesh) as usize / 2).clamp(min_spans(self.base.closed[0]), params.max_spans),
-            ((self.lengths[1] / mesh) as usize / 2).clamp(min_spans(self.base.closed[1]), params.max_spans),
-        ];
+        let grid_cap = self.grid_cap(params, mesh);
         let mut best: Option<(SplineField, [usize; 2], f64)> = None;
+        let mut settled = false;
         for k in 0..12 {
             let level = self.level(k);
             let spans = [level[0].min(grid_cap[0]), level[1].min(grid_cap[1])];
@@ -303,10 +309,12 @@ impl<'a> FaceWork<'a> {
             let Some(f) = self.fit(spans, &[], params.fairing, mesh) else { break };
             let rms = weighted_rms(&self.grid, &f);
             if best.as_ref().is_some_and(|b| rms > 0.97 * b.2) {
+                settled = true;
                 break;
             }
             best = Some((f, spans, rms));
             if rms * rms <= 1.06 * floor2 {
+                settled = true;
                 break;
             }
         }
@@ -314,12 +322,13 @@ impl<'a> FaceWork<'a> {
             self.field = f;
             self.spans = spans;
         }
+        settled
     }
 }
 
 impl FaceWork<'_> {
     /// Grid offsets from the face's points, then the pass-1 fit.
-    fn grid_and_fit(&mut self, us: &[f64], vs: &[f64], radius: f64, params: &RebuildParams, mesh: f64) -> Result<()> {
+    fn grid_and_fit(&mut self, us: &[f64], vs: &[f64], radius: f64, params: &RebuildParams, mesh: f64) -> Result<bool> {
         self.index = if self.points.is_empty() {
             None
         } else {
@@ -332,10 +341,7 @@ impl FaceWork<'_> {
             }
             None => Vec::new(),
         };
-        if self.grid.len() >= 6 {
-            self.fit_adaptive(params, mesh);
-        }
-        Ok(())
+        Ok(self.grid.len() >= 6 && self.fit_adaptive(params, mesh))
     }
 
     /// Drops points more than 4 robust σ (of the face's residuals to its field) off the field;
@@ -532,17 +538,28 @@ pub fn rebuild(
             } else {
                 mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64))
             };
-            let radius = radius.max(0.75 * step);
             // A second coarse round only when the first dropped enough to change the fit
-            // (the final fit below is without those points anyway).
+            // (the final fit below is without those points anyway). The coarse grid's fits
+            // reach as far as its step, so that every point counts there too.
             let coarse = (steps(0, 2.0 * step), steps(1, 2.0 * step));
+            let coarse_radius = radius.max(1.5 * step);
+            let (mut settled, mut dropped) = (false, 0);
             for _ in 0..2 {
-                w.grid_and_fit(&coarse.0, &coarse.1, radius, params, 2.0 * step)?;
-                if w.drop_outliers() * 500 <= w.points.len() {
+                settled = w.grid_and_fit(&coarse.0, &coarse.1, coarse_radius, params, 2.0 * step)?;
+                dropped = w.drop_outliers();
+                if dropped * 500 <= w.points.len() {
                     break;
                 }
             }
-            w.grid_and_fit(&steps(0, step), &steps(1, step), radius, params, step)?;
+            // Then the grid at the mesh size, unless the data settled the field's spans at a
+            // quarter of what the coarse grid supports or fewer: the finer grid would only
+            // repeat it (the coarse one is refitted without the points just dropped).
+            let cap = w.grid_cap(params, 2.0 * step);
+            if !(settled && 4 * w.spans[0] <= cap[0] && 4 * w.spans[1] <= cap[1]) {
+                w.grid_and_fit(&steps(0, step), &steps(1, step), radius.max(0.75 * step), params, step)?;
+            } else if dropped > 0 {
+                w.grid_and_fit(&coarse.0, &coarse.1, coarse_radius, params, 2.0 * step)?;
+            }
             Ok(w)
         })
         .collect::<Result<_>>()?;
