@@ -271,7 +271,8 @@ pub fn segment_with(
         .par_iter()
         .enumerate()
         .map(|(fi, f)| {
-            let samples = f.sample_by_area(density, 5);
+            // A face with no point has no coverage: no need to sample it.
+            let samples = if counts[fi] > 0 { f.sample_by_area(density, 5) } else { Vec::new() };
             let covered = match &index {
                 Some(index) if !samples.is_empty() => {
                     let hit = samples
