@@ -189,6 +189,19 @@ impl DesignFace {
     /// triangle's (u, v) onto the NURBS), with their outward unit normals; seeded per face, so
     /// the same on any thread count. Empty without a tessellation.
     pub fn sample_by_area(&self, density: f64, seed: u64) -> Vec<(Point3<f64>, Vector3<f64>)> {
+        self.sample_uv_by_area(density, seed)
+            .into_iter()
+            .filter_map(|uv| {
+                let n = self.surface.normal(uv.x, uv.y)?;
+                let n = if self.reversed { -n.into_inner() } else { n.into_inner() };
+                Some((self.surface.point(uv.x, uv.y), n))
+            })
+            .collect()
+    }
+
+    /// The parameters of [`Self::sample_by_area`]'s points (those where the normal is not
+    /// defined, such as a cone's apex, included).
+    pub fn sample_uv_by_area(&self, density: f64, seed: u64) -> Vec<Point2<f64>> {
         use rand::{Rng, SeedableRng};
         let mut out = Vec::new();
         let Some(m) = &self.mesh else { return out };
@@ -201,10 +214,7 @@ impl DesignFace {
             for _ in 0..count {
                 let (r1, r2): (f64, f64) = (rng.random::<f64>().sqrt(), rng.random());
                 let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
-                let uv = m.uv[a].coords * wa + m.uv[b].coords * wb + m.uv[c].coords * wc;
-                let Some(n) = self.surface.normal(uv.x, uv.y) else { continue };
-                let n = if self.reversed { -n.into_inner() } else { n.into_inner() };
-                out.push((self.surface.point(uv.x, uv.y), n));
+                out.push(Point2::from(m.uv[a].coords * wa + m.uv[b].coords * wb + m.uv[c].coords * wc));
             }
         }
         out

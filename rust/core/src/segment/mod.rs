@@ -252,16 +252,14 @@ pub fn segment_with(
             *l = (-1, Unassigned::SmallRegion);
         }
     }
-    // 4: coverage by triangle centroids near an assigned point of the same face.
-    let assigned: Vec<usize> = (0..points.len()).filter(|&i| label[i].0 >= 0).collect();
-    let assigned_pts: Vec<Point3<f64>> = assigned.iter().map(|&i| points[i]).collect();
-    let index = if assigned_pts.is_empty() { None } else { Some(SpatialIndex::new(&assigned_pts)?) };
-    let mut counts = vec![0usize; design.faces.len()];
-    for l in &label {
+    // 4: coverage by samples of each face near an assigned point of the face.
+    let mut by_face: Vec<Vec<Point3<f64>>> = vec![Vec::new(); design.faces.len()];
+    for (l, p) in label.iter().zip(points) {
         if l.0 >= 0 {
-            counts[l.0 as usize] += 1;
+            by_face[l.0 as usize].push(*p);
         }
     }
+    let counts: Vec<usize> = by_face.iter().map(Vec::len).collect();
     // A sample of the face is covered when an assigned point of the face lies within 3
     // spacings (areas seen by one station only are sparser than the median).
     let reach = 3.0 * spacing;
@@ -272,16 +270,14 @@ pub fn segment_with(
         .enumerate()
         .map(|(fi, f)| {
             // A face with no point has no coverage: no need to sample it.
-            let samples = if counts[fi] > 0 { f.sample_by_area(density, 5) } else { Vec::new() };
-            let covered = match &index {
-                Some(index) if !samples.is_empty() => {
+            let samples = if counts[fi] > 0 { f.sample_uv_by_area(density, 5) } else { Vec::new() };
+            let covered = match SpatialIndex::new(&by_face[fi]) {
+                Ok(index) if !samples.is_empty() => {
                     let hit = samples
                         .iter()
-                        .filter(|(q, _)| {
-                            index
-                                .nearest_n_within(q, 8, reach)
-                                .iter()
-                                .any(|&(j, d2)| d2 <= reach * reach && label[assigned[j as usize]].0 == fi as i32)
+                        .filter(|uv| {
+                            let q = f.surface.point(uv.x, uv.y);
+                            index.nearest_within(&q, reach).is_some_and(|(_, d2)| d2 <= reach * reach)
                         })
                         .count();
                     hit as f64 / samples.len() as f64
