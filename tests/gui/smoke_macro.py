@@ -251,6 +251,7 @@ def rebuild_as_built():
     result["rba_undo"] = [doc.UndoCount - undos] + list(doc.UndoNames[:1])
     obj = made[0] if made else None
     result["rba_faces"] = len(obj.Shape.Faces) if obj else 0
+    result["rba_design_hidden"] = not design.ViewObject.Visibility
     result["rba_diffuse"] = len(obj.ViewObject.DiffuseColor) if obj else 0
     result["rba_diffuse_matches"] = bool(obj) and all(
         abs(a - b) < 1.5 / 255 for c, d in zip(obj.ViewObject.DiffuseColor, obj.FaceColors) for a, b in zip(c[:3], d[:3]))
@@ -294,7 +295,9 @@ def rebuild_as_built():
     if sub is not None:
         names = [o.Name for o in doc.Objects]
         sub.degree.setValue(4)
+        design.ViewObject.Visibility = True
         sub.clicked(QtGui.QDialogButtonBox.Apply)
+        result["rba_sub_design_shown"] = bool(design.ViewObject.Visibility)
         made = [o for o in doc.Objects if o.Name not in names]
         result["rba_sub_rows"] = [sub.table.item(k, 0).text() for k in range(sub.table.rowCount())]
         result["rba_sub_model"] = [len(made[0].Shape.Faces), list(made[0].Faces), list(made[0].Degree)] if made else None

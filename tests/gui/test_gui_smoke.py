@@ -122,6 +122,8 @@ def test_gui_smoke(tmp_path):
     assert "FAITHFUL" in res["rba_verdict"]
     assert res["rba_new"] == 1 and res["rba_undo"] == [1, "AsBuilt: rebuild as-built"]
     assert res["rba_faces"] == res["rba_diffuse"] == 20 and res["rba_diffuse_matches"]
+    # The whole model stands in for the design, which is hidden; a model of some faces is not.
+    assert res["rba_design_hidden"]
     assert res["rba_dev_enabled"] and res["rba_dev_points"] > 10000
     img = QtGui.QImage(res["rba_png"])
     vivid = 0
@@ -133,3 +135,4 @@ def test_gui_smoke(tmp_path):
     # Opened with Face3 of the design selected: the panel rebuilds that face alone.
     assert res["rba_sub_faces"] == "Face3" and res["rba_sub_degree"] == 3
     assert res["rba_sub_rows"] == ["Face3"] and res["rba_sub_model"] == [1, ["Face3"], [4, 4]]
+    assert res["rba_sub_design_shown"]

@@ -295,7 +295,9 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
                 from asbuilt_fc.viewproviders.rebuild_asbuilt import ViewProviderAsBuiltModel
 
                 ViewProviderAsBuiltModel(obj.ViewObject)
-                if design.ViewObject is not None:
+                # The model stands in for the design only when it has all its faces; a model
+                # of some of them is shown over it.
+                if design.ViewObject is not None and obj.FacesOut == obj.FacesDesign:
                     design.ViewObject.Visibility = False
             obj.recompute()
             apply_colors(obj)
