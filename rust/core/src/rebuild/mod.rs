@@ -290,6 +290,8 @@ impl<'a> FaceWork<'a> {
             self.grid.iter().map(|g| g.weight * g.se * g.se).sum::<f64>() / w.max(1e-300)
         };
         let grid_cap = self.grid_cap(params, mesh);
+        // Independent data: the grid values, or the points where they are fewer.
+        let independent = (self.grid.len().min(self.points.len()) as f64).max(1.0);
         let mut best: Option<(SplineField, [usize; 2], f64)> = None;
         let mut settled = false;
         for k in 0..12 {
@@ -308,9 +310,18 @@ impl<'a> FaceWork<'a> {
             }
             let Some(f) = self.fit(spans, &[], params.fairing, mesh) else { break };
             let rms = weighted_rms(&self.grid, &f);
-            if best.as_ref().is_some_and(|b| rms > 0.97 * b.2) {
-                settled = true;
-                break;
+            // A refinement must lower the residual by 3 %, and its sum by more than ln N of the
+            // residual variance per added control (Schwarz's criterion, N the independent
+            // data): with few data per control, a fall of a few per cent is the fit following
+            // the noise.
+            let controls = (u.count() * v.count()) as f64;
+            if let Some(b) = &best {
+                let [bu, bv] = self.axes(b.1);
+                let added = controls - (bu.count() * bv.count()) as f64;
+                if rms > 0.97 * b.2 || rms * rms * (1.0 + independent.ln() * added / independent) > b.2 * b.2 {
+                    settled = true;
+                    break;
+                }
             }
             best = Some((f, spans, rms));
             if rms * rms <= 1.06 * floor2 {
