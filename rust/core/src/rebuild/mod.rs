@@ -5,20 +5,22 @@
 //! 1. **Segmentation** ([`crate::segment`]) and, per assigned point, its exact foot and signed
 //!    distance on its face.
 //! 2. **Grid-point offset** ([`grid`]): a grid of mesh size `mesh` on each face's parameters,
-//!    each grid point moved along the design normal onto the scan by a robust local plane fit.
+//!    each grid point moved along the design normal onto the scan by a robust local plane fit
+//!    (first on a grid of twice the mesh, which stands when it settles the field below).
 //! 3. **Offset field** ([`field`]): per face, a bicubic B-spline d(u, v) fitted to the grid
 //!    offsets with a fairing term; its spans are doubled while that still lowers the residual
-//!    and the control points keep at least `points_per_control` scan points each.
+//!    by 3 % and by Schwarz's criterion, and the control points keep at least
+//!    `points_per_control` scan points each.
 //! 4. **Edges** ([`edges`]): tangent edges get a shared boundary (faces refitted to it, G1);
 //!    vertices and sharp edges come from intersecting the neighbouring offset surfaces.
-//! 5. **Surfaces** ([`surface`]): each face's offset surface O = S + d n as a bicubic B-spline on
-//!    the design's parameters, grown past the design's edges as far as the as-built edges
+//! 5. **Surfaces** ([`surface`]): each face's offset surface O = S + d n as a B-spline of degrees
+//!    `degree` (bicubic by default) on the design's parameters, grown past the design's edges as far as the as-built edges
 //!    reach; each edge's curve interpolates its samples and each pcurve the samples' feet on
 //!    its face (the design's pcurves recomputed on the as-built surfaces).
 //!
-//! The result is the as-built model as [`Design`] data (same faces, edges, vertices and wires;
-//! new surfaces, edge curves, pcurves, vertex positions and tolerances), which the OCCT bridge turns
-//! into a sewn shell or solid.
+//! The result is the as-built model as [`Design`] data (same faces, edges, vertices and wires, or
+//! those of the faces selected by `faces`; new surfaces, edge curves, pcurves, vertex positions
+//! and tolerances), which the OCCT bridge turns into a sewn shell or solid.
 mod edges;
 mod field;
 mod grid;
