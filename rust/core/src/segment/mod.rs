@@ -192,7 +192,7 @@ pub fn segment_with(
             &built
         }
     };
-    let spacing = median_spacing(points, &nb);
+    let spacing = median_spacing(points, nb);
     let band = if params.edge_band > 0.0 { params.edge_band } else { 2.0 * spacing };
     let edges = edge_samples(model, 0.25 * band);
     let edge_index = if edges.is_empty() { None } else { Some(SpatialIndex::new(&edges)?) };
