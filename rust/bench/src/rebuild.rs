@@ -193,8 +193,9 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         let me = modeling_error(&sampled, &denoised, &DeviationParams { max_distance: 5.0 * spacing, ..Default::default() }, &prog)?;
         // Covered: within a spacing of the face's data; and, looser, within 3 spacings (which
         // takes in the rims of the scan's holes, where the nearest point is as far as the rim).
-        let covered = covered_modeling_error(&case, &r, &sampled, &report.face_map, &denoised_index, spacing, 1.0);
-        let loose = covered_modeling_error(&case, &r, &sampled, &report.face_map, &denoised_index, spacing, 3.0);
+        let nodes = node_errors(&case, &r, &sampled, &report.face_map, &denoised_index);
+        let covered = covered_modeling_error(&nodes, spacing);
+        let loose = covered_modeling_error(&nodes, 3.0 * spacing);
         // Against the truth: every true surface point of a face with data, to its rebuilt face.
         let mut d = Vec::new();
         for s in &case.scan.stations {
@@ -250,46 +251,45 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
     }))
 }
 
-/// The paper's modeling error over the part the scan covers: the model's tessellation nodes
-/// whose design position (the model keeps the design's parameters) lies within `reach_spacings`
-/// of an assigned point of the same face, each to its nearest denoised point; the largest distance,
-/// the covered and uncovered node counts, and the 99th and 99.9th percentiles.
-fn covered_modeling_error(
+/// Per tessellation node of the model: the distance from its design position (the model keeps
+/// the design's parameters) to the nearest assigned point of the same face, and from the node
+/// to the nearest denoised point (the paper's modeling error). Faces without data are left out.
+fn node_errors(
     case: &SynthCase,
     r: &asbuilt_core::rebuild::Rebuild,
     sampled: &asbuilt_core::design::Design,
     face_map: &[Option<u32>],
     denoised: &SpatialIndex,
-    spacing: f64,
-    reach_spacings: f64,
-) -> (f64, usize, usize, f64, f64) {
-    let reach = reach_spacings * spacing;
-    let mut all = Vec::new();
+) -> Vec<(f64, f64)> {
     let mut per_face: Vec<Vec<Point3<f64>>> = vec![Vec::new(); case.design.faces.len()];
     for c in r.segmentation.feet.iter().flatten() {
         per_face[c.face as usize].push(c.foot);
     }
-    let (mut worst, mut covered, mut uncovered) = (0.0f64, 0usize, 0usize);
+    let mut out = Vec::new();
     for (i, m) in face_map.iter().enumerate() {
         let (Some(k), false) = (m, per_face[i].is_empty()) else { continue };
         let Ok(index) = SpatialIndex::new(&per_face[i]) else { continue };
         let Some(mesh) = &sampled.faces[*k as usize].mesh else { continue };
         for (q, uv) in mesh.vertices.iter().zip(&mesh.uv) {
             let on_design = case.design.faces[i].surface.point(uv.x, uv.y);
-            if index.nearest_within(&on_design, reach).is_none() {
-                uncovered += 1;
+            let (Some(&(_, gap2)), Some(&(_, d2))) = (index.nearest_n(&on_design, 1).first(), denoised.nearest_n(q, 1).first())
+            else {
                 continue;
-            }
-            covered += 1;
-            if let Some(&(_, d2)) = denoised.nearest_n(q, 1).first() {
-                worst = worst.max(d2.sqrt());
-                all.push(d2.sqrt());
-            }
+            };
+            out.push((gap2.sqrt(), d2.sqrt()));
         }
     }
+    out
+}
+
+/// The paper's modeling error over the part the scan covers, the nodes of [`node_errors`]
+/// within `reach` (mm) of their face's data: the largest, the covered and uncovered node counts,
+/// and the 99th and 99.9th percentiles.
+fn covered_modeling_error(nodes: &[(f64, f64)], reach: f64) -> (f64, usize, usize, f64, f64) {
+    let mut all: Vec<f64> = nodes.iter().filter(|n| n.0 <= reach).map(|n| n.1).collect();
     all.sort_by(f64::total_cmp);
     let q = |f: f64| all.get(((all.len().max(1) - 1) as f64 * f) as usize).copied().unwrap_or(f64::NAN);
-    (worst, covered, uncovered, q(0.99), q(0.999))
+    (all.last().copied().unwrap_or(0.0), all.len(), nodes.len() - all.len(), q(0.99), q(0.999))
 }
 
 /// The clean (true) position of the k-th point of all stations, for a surface point.

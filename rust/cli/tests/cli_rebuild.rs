@@ -89,32 +89,15 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
 #[test]
 fn bad_input_is_named() {
     let dir = tmp_dir("bad");
-    let o = asbuilt()
-        .args(["rebuild", "--design", "nowhere.step", "--scan", "nowhere.ply", "--out"])
-        .arg(dir.join("x.step"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("nowhere.step"));
-    let o = asbuilt()
-        .args(["rebuild", "--design", "a.step", "--scan", "b.ply", "--mesh", "fine", "--out"])
-        .arg(dir.join("x.step"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--mesh `fine`"));
-    let o = asbuilt()
-        .args(["rebuild", "--design", "a.step", "--scan", "b.ply", "--faces", "Face0", "--out"])
-        .arg(dir.join("x.step"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--faces `Face0`"));
-    let o = asbuilt()
-        .args(["rebuild", "--design", "a.step", "--scan", "b.ply", "--out"])
-        .arg(dir.join("x.obj"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains(".step, .iges or .brep"));
+    let cases: [(&[&str], &str, &str); 4] = [
+        (&["--design", "nowhere.step", "--scan", "nowhere.ply"], "x.step", "nowhere.step"),
+        (&["--design", "a.step", "--scan", "b.ply", "--mesh", "fine"], "x.step", "--mesh `fine`"),
+        (&["--design", "a.step", "--scan", "b.ply", "--faces", "Face0"], "x.step", "--faces `Face0`"),
+        (&["--design", "a.step", "--scan", "b.ply"], "x.obj", ".step, .iges or .brep"),
+    ];
+    for (args, out, named) in cases {
+        let o = asbuilt().arg("rebuild").args(args).arg("--out").arg(dir.join(out)).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(named), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    }
 }

@@ -271,32 +271,15 @@ impl Design {
         if let Some(&f) = faces.iter().find(|&&f| f >= self.faces.len()) {
             return Err(Error::input("faces", format!("Face{} is not in the design ({} faces)", f + 1, self.faces.len())));
         }
-        let mut keep = vec![false; self.faces.len()];
-        faces.iter().for_each(|&f| keep[f] = true);
-        let face_ids: Vec<usize> = (0..self.faces.len()).filter(|&f| keep[f]).collect();
-        let mut face_new = vec![usize::MAX; self.faces.len()];
-        face_ids.iter().enumerate().for_each(|(k, &f)| face_new[f] = k);
+        let mut sorted = faces.to_vec();
+        sorted.sort_unstable();
+        let (face_ids, face_new) = first_seen(sorted.into_iter(), self.faces.len());
+        let keep: Vec<bool> = face_new.iter().map(|&k| k != usize::MAX).collect();
 
-        let mut edge_new = vec![usize::MAX; self.edges.len()];
-        let mut edge_ids = Vec::new();
-        for &f in &face_ids {
-            for u in self.faces[f].wires.iter().flat_map(|w| &w.edges) {
-                if edge_new[u.edge] == usize::MAX {
-                    edge_new[u.edge] = edge_ids.len();
-                    edge_ids.push(u.edge);
-                }
-            }
-        }
-        let mut vertex_new = vec![usize::MAX; self.vertices.len()];
-        let mut vertex_ids = Vec::new();
-        for &e in &edge_ids {
-            for &v in &self.edges[e].vertices {
-                if vertex_new[v] == usize::MAX {
-                    vertex_new[v] = vertex_ids.len();
-                    vertex_ids.push(v);
-                }
-            }
-        }
+        let uses = face_ids.iter().flat_map(|&f| self.faces[f].wires.iter().flat_map(|w| w.edges.iter().map(|u| u.edge)));
+        let (edge_ids, edge_new) = first_seen(uses, self.edges.len());
+        let ends = edge_ids.iter().flat_map(|&e| self.edges[e].vertices);
+        let (vertex_ids, vertex_new) = first_seen(ends, self.vertices.len());
         // Solids all of whose faces are kept, renumbered in order.
         let mut whole = vec![true; self.solid_count];
         for (f, face) in self.faces.iter().enumerate() {
@@ -348,4 +331,17 @@ impl Design {
             vertices: vertex_ids,
         })
     }
+}
+
+/// The distinct ids of `ids` (all below `n`) in the order first seen, and each id's position
+/// among them (`usize::MAX` for one not seen).
+fn first_seen(ids: impl Iterator<Item = usize>, n: usize) -> (Vec<usize>, Vec<usize>) {
+    let (mut seen, mut position) = (Vec::new(), vec![usize::MAX; n]);
+    for i in ids {
+        if position[i] == usize::MAX {
+            position[i] = seen.len();
+            seen.push(i);
+        }
+    }
+    (seen, position)
 }

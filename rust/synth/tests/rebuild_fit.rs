@@ -10,6 +10,7 @@
 use asbuilt_core::deviation::project::project_surface;
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
+use asbuilt_core::nurbs::BSplineSurface;
 use asbuilt_core::Progress;
 use asbuilt_synth::{generate, CaseParams, PointKind, SynthCase};
 use nalgebra::Point3;
@@ -28,12 +29,25 @@ fn case(sigma: f64, spacing: f64) -> (SynthCase, Vec<Point3<f64>>) {
     (c, pts)
 }
 
+/// Per true surface point of design face `face`: its distance to `surface` (the rebuilt face)
+/// and its true parameters.
+fn truth_distances(c: &SynthCase, face: usize, surface: &BSplineSurface) -> Vec<(f64, [f64; 2])> {
+    let mut out = Vec::new();
+    for t in c.scan.stations.iter().map(|s| &s.truth) {
+        for i in 0..t.len() {
+            if t.kind[i] == PointKind::Surface && t.face[i] == face as i32 {
+                out.push((project_surface(surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt(), t.uv[i]));
+            }
+        }
+    }
+    out
+}
+
 #[test]
 fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     let sigma = 0.02;
     let (c, pts) = case(sigma, 0.5);
     let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
-    let st = &c.scan.stations;
     let t0 = std::time::Instant::now();
     let r = rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()).unwrap();
     eprintln!(
@@ -51,20 +65,9 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     let mut covered_faces = 0;
     let mut worst_max = 0.0f64;
     for f in &r.faces {
-        let mut d = Vec::new();
-        let mut worst = (0.0, [0.0; 2]);
-        for s in st {
-            let t = &s.truth;
-            for i in 0..t.len() {
-                if t.kind[i] == PointKind::Surface && t.face[i] == f.face as i32 {
-                    let x = project_surface(&r.design.faces[f.face].surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt();
-                    if x > worst.0 {
-                        worst = (x, t.uv[i]);
-                    }
-                    d.push(x);
-                }
-            }
-        }
+        let truth = truth_distances(&c, f.face, &r.design.faces[f.face].surface);
+        let worst = truth.iter().copied().fold((0.0, [0.0; 2]), |w, x| if x.0 > w.0 { x } else { w });
+        let d: Vec<f64> = truth.iter().map(|x| x.0).collect();
         if worst.0 > 2.0 * sigma {
             eprintln!("  worst at uv {:?}: {:.4}", worst.1, worst.0);
         }
@@ -128,8 +131,7 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
 }
 
 /// `RebuildParams::faces`: the top face and one neighbour alone, as surfaces of degrees (5, 4).
-/// The scan is still segmented by
-/// every face; the model has the two faces, named by their design ids, on the edges they use
+/// The scan is still segmented by every face; the model has the two faces, named by their design ids, on the edges they use
 /// (the shared one keeps its continuity, the others become boundaries), and the top face fits
 /// as well as in the whole part. An id out of range is an error naming the face.
 #[test]
@@ -137,7 +139,6 @@ fn selected_faces_rebuilt_alone() {
     let sigma = 0.02;
     let (c, pts) = case(sigma, 1.0);
     let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
-    let st = &c.scan.stations;
     // The top face (the design's Face1) and the face across its first shared edge.
     let shared = c.design.edges.iter().find(|e| e.faces.len() == 2 && e.faces.contains(&0) && !e.faces.contains(&1)).unwrap();
     let other = shared.faces.iter().copied().find(|&f| f != 0).unwrap();
@@ -159,16 +160,9 @@ fn selected_faces_rebuilt_alone() {
     assert_eq!(r.design.solid_count, 0);
     assert!(r.design.faces.iter().all(|f| (f.surface.degree_u, f.surface.degree_v) == (5, 4)));
     // The top face against the truth, as in the whole part.
-    let (mut s, mut n) = (0.0, 0usize);
-    for t in st.iter().map(|s| &s.truth) {
-        for i in 0..t.len() {
-            if t.kind[i] == PointKind::Surface && t.face[i] == 0 {
-                s += project_surface(&r.design.faces[0].surface, &t.clean[i], t.uv[i], 1e-12).dist2;
-                n += 1;
-            }
-        }
-    }
-    let rms = (s / n as f64).sqrt();
+    let truth = truth_distances(&c, 0, &r.design.faces[0].surface);
+    let n = truth.len();
+    let rms = (truth.iter().map(|x| x.0 * x.0).sum::<f64>() / n as f64).sqrt();
     eprintln!("top face alone: {n} true points, rms {rms:.4} mm; {:?}", r.faces[0]);
     assert!(rms <= 0.2 * sigma, "rms {rms}");
     let (shape, build) =

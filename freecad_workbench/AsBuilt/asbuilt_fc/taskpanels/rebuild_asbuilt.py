@@ -42,9 +42,9 @@ def faces_from_selection(selection, design):
                                 or getattr(getattr(o, "Document", None), "Name", None) != design.Document.Name):
             continue
         for sub in getattr(sel, "SubElementNames", ()) or ():
-            name = str(sub).rsplit(".", 1)[-1]
-            if name.startswith("Face") and name[4:].isdigit() and int(name[4:]) >= 1:
-                ids.add(int(name[4:]) - 1)
+            m = asbuilt._FACE_NAME.fullmatch(str(sub).rsplit(".", 1)[-1])
+            if m is not None and int(m.group(1)) >= 1:
+                ids.add(int(m.group(1)) - 1)
     return ", ".join(f"Face{i + 1}" for i in sorted(ids))
 
 

@@ -189,15 +189,16 @@ impl FieldFit {
     }
 
     /// Adds `count` value rows, row `i` being `value(i)` = (u, v, target, weight), in parallel:
-    /// fixed chunks, summed in order, so the sums are the same on any thread count.
+    /// chunks set by `count` alone, summed in order, so the sums are the same on any thread
+    /// count. At most 8 chunks: each holds a normal matrix of its own.
     pub fn add_values(&mut self, count: usize, value: impl Fn(usize) -> (f64, f64, f64, f64) + Sync) {
-        const CHUNK: usize = 4096;
+        let chunk = count.div_ceil(8).max(4096);
         let (u, v) = (self.u, self.v);
-        let parts: Vec<FieldFit> = (0..count.div_ceil(CHUNK))
+        let parts: Vec<FieldFit> = (0..count.div_ceil(chunk))
             .into_par_iter()
             .map(|c| {
                 let mut part = FieldFit::new(u, v);
-                for i in c * CHUNK..((c + 1) * CHUNK).min(count) {
+                for i in c * chunk..((c + 1) * chunk).min(count) {
                     let (x, y, target, w) = value(i);
                     part.add_value(x, y, target, w);
                 }

@@ -56,8 +56,9 @@ pub(crate) fn grid_offsets(
             };
             let bound = prev.map_or(reach, |(p, far)| reach.min(far + (l.point - p).norm()) * (1.0 + 1e-9));
             let nearest = index.nearest_n_within(&l.point, min_points, bound);
-            prev = nearest.last().filter(|_| nearest.len() == min_points).map(|&(_, d2)| (l.point, d2.sqrt()));
-            let &(_, far2) = nearest.last().filter(|_| nearest.len() == min_points)?;
+            let far2 = nearest.last().filter(|_| nearest.len() == min_points).map(|&(_, d2)| d2);
+            prev = far2.map(|d2| (l.point, d2.sqrt()));
+            let far2 = far2?;
             let scale = radius.max(far2.sqrt());
             let near = if far2 <= radius * radius { index.within(&l.point, radius) } else { nearest };
             // Inside the data, not past its rim: the neighbours must surround the grid point.

@@ -537,11 +537,9 @@ pub fn rebuild(
             w.spans = w.level(0);
             let [au, av] = w.axes(w.spans);
             w.field = SplineField::zero(au, av);
-            // Fit, then drop the points far off the fit (another face's points that its
-            // segmentation could not tell apart, such as the part of a deformed wall that rises
-            // past the design's edge) and fit again.
-            // The first two fits, which only have to tell the stray points, on a grid of twice
-            // the mesh.
+            // Fit on a grid of twice the mesh, then drop the points far off the fit (another
+            // face's points that its segmentation could not tell apart, such as the part of a
+            // deformed wall that rises past the design's edge) and fit again.
             // A mesh derived from the spacing is no finer than an eighth of the finest span the
             // field may take (`max_spans` over the face): finer grid points only repeat what
             // their neighbours say. The local fits then reach as far as the grid step, so every
@@ -623,13 +621,8 @@ pub fn rebuild(
             let b = face.base.face.uv_bounds;
             let rect = face.base.grown(*r, [0.02 * (b[1] - b[0]), 0.02 * (b[3] - b[2])]);
             let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
-            surface::fit_surface(face, rect, start, params.degree, params.surface_tolerance, params.max_surface_spans).map_err(|e| {
-                match e {
-                    // Named by the face's id in the whole design.
-                    Error::InvalidInput { msg, .. } => Error::input(format!("Face{}", face_id(face.base.face.id) + 1), msg),
-                    e => e,
-                }
-            })
+            let id = face_id(face.base.face.id);
+            surface::fit_surface(face, id, rect, start, params.degree, params.surface_tolerance, params.max_surface_spans)
         })
         .collect::<Result<_>>()?;
     let mut out = design.clone();

@@ -75,9 +75,11 @@ pub(crate) fn design_knots(knots: &[f64], mults: &[u32], degree: usize, p: usize
 /// The offset surface of `face` over `rect` = [u0, u1, v0, v1] as a B-spline of degrees
 /// `degree` (u, v): start at `spans` and double the spans until the fit is within `tolerance` at
 /// the points between the samples, or `max_spans` is reached. Returns the surface and its
-/// largest measured error.
+/// largest measured error. Errors name the face as `Face{id + 1}` (`id` its id in the whole
+/// design).
 pub(crate) fn fit_surface(
     face: &OffsetFace,
+    id: usize,
     rect: [f64; 4],
     spans: [usize; 2],
     degree: [usize; 2],
@@ -104,7 +106,7 @@ pub(crate) fn fit_surface(
         for (i, &u) in tu.iter().enumerate() {
             for (j, &v) in tv.iter().enumerate() {
                 let q = face.offset_point([u, v]).ok_or_else(|| {
-                    Error::input(format!("Face{}", face.base.face.id + 1), format!("no normal at (u, v) = ({u}, {v})"))
+                    Error::input(format!("Face{}", id + 1), format!("no normal at (u, v) = ({u}, {v})"))
                 })?;
                 for c in 0..3 {
                     x[c][(i, j)] = q[c];

@@ -218,7 +218,7 @@ pub fn segment_with(
             }
         }
         ((c.face as i32, Unassigned::No), Some(c))
-        };
+    };
     let (mut label, feet): (Vec<(i32, Unassigned)>, Vec<Option<ClosestPoint>>) = points
         .par_iter()
         .enumerate()
@@ -273,14 +273,11 @@ pub fn segment_with(
             let samples = if counts[fi] > 0 { f.sample_uv_by_area(density, 5) } else { Vec::new() };
             let covered = match SpatialIndex::new(&by_face[fi]) {
                 Ok(index) if !samples.is_empty() => {
-                    let hit = samples
-                        .iter()
-                        .filter(|uv| {
-                            let q = f.surface.point(uv.x, uv.y);
-                            index.nearest_within(&q, reach).is_some_and(|(_, d2)| d2 <= reach * reach)
-                        })
-                        .count();
-                    hit as f64 / samples.len() as f64
+                    let near = |uv: &&nalgebra::Point2<f64>| {
+                        let q = f.surface.point(uv.x, uv.y);
+                        index.nearest_within(&q, reach).is_some_and(|(_, d2)| d2 <= reach * reach)
+                    };
+                    samples.iter().filter(near).count() as f64 / samples.len() as f64
                 }
                 _ => 0.0,
             };
