@@ -234,6 +234,39 @@ def test_mean_shift_reduces_noise_along_the_normal():
         asbuilt.mean_shift(pts, n, normal_bandwidth=0.0)
 
 
+def _thin_wall(tmp_path):
+    """A 3 mm wall (z = 0 and z = -3), each side from its own station, noise 0.75 mm, written
+    as a two-station PLY with the scanner poses: (cloud dict, true z of each point's side)."""
+    rng = np.random.default_rng(9)
+    g = np.stack(np.meshgrid(np.arange(40.0), np.arange(40.0)), -1).reshape(-1, 2)
+    sides = [np.column_stack([g, np.full(len(g), z)]) for z in (0.0, -3.0)]
+    pts = np.vstack(sides) + rng.normal(0.0, 0.75, (2 * len(g), 3))
+    def station(name, start, z):
+        pose = np.eye(4)
+        pose[:3, 3] = (20.0, 20.0, z)
+        return {"name": name, "start": start, "stop": start + len(g), "pose": pose}
+
+    path = tmp_path / "wall.ply"
+    asbuilt.write_cloud(path, pts, stations=[station("top", 0, 60.0), station("bottom", len(g), -63.0)])
+    return asbuilt.read_cloud(path), np.repeat([0.0, -3.0], len(g))
+
+
+def test_stations_keep_the_two_sides_of_a_thin_wall_apart(tmp_path):
+    cloud, true_z = _thin_wall(tmp_path)
+    assert asbuilt.stations_posed(cloud)
+    pts = cloud["points"]
+    inner = np.all((pts[:, :2] > 5) & (pts[:, :2] < 35), axis=1)
+    n = asbuilt.estimate_normals(pts, k=60, orientation=cloud["stations"])
+    # Each side faces its scanner: up on top, down below.
+    assert (np.sign(n[inner, 2]) == np.where(true_z[inner] == 0.0, 1.0, -1.0)).mean() > 0.99
+    rms = lambda p: np.sqrt(np.mean((p[inner, 2] - true_z[inner]) ** 2))
+    mixed = asbuilt.mean_shift(pts, n, k=40)
+    apart = asbuilt.mean_shift(pts, n, k=40, oriented=True)
+    assert rms(apart) < 0.5 * rms(pts) and rms(apart) < 0.7 * rms(mixed), (rms(pts), rms(mixed), rms(apart))
+    with pytest.raises(asbuilt.InvalidInputError, match=r"station 0 .*no pose"):
+        asbuilt.estimate_normals(pts, orientation=[{"name": "a", "start": 0, "stop": len(pts), "pose": None}])
+
+
 # ---- FreeCAD objects (headless) ----------------------------------------------------------
 
 def _names(doc):

@@ -49,6 +49,7 @@ __all__ = [
     "clean_params",
     "estimate_normals",
     "mean_shift",
+    "stations_posed",
     "read_shape_info",
     "read_shape_brep",
     "check_brep",
@@ -253,15 +254,19 @@ def estimate_normals(points, k=20, orientation="consistent", smoothing_passes=1,
     :param points: ``(N, 3)`` float64 array, mm (all finite, N >= 3).
     :param orientation: ``"consistent"`` (default: propagated over the neighbour graph, one
         sign over each connected surface), ``"mean_neighbour"`` (seed 001 eq. 2), ``"none"``
-        (canonical sign), or a viewpoint ``(x, y, z)`` mm that every normal faces (scanner
-        origin).
+        (canonical sign), a viewpoint ``(x, y, z)`` mm that every normal faces (scanner
+        origin), or the ``stations`` of a :func:`read_cloud` dict (each with a ``pose``): each
+        station's normals face its scanner, and are then refitted from the neighbours facing
+        the same way, so the two sides of a thin wall seen from two stations stay apart.
     :param full: also return the surface variation and the degenerate flags.
     :returns: ``(N, 3)`` float64 unit normals; with ``full=True`` a dict ``normals``,
         ``curvature`` (N,) (surface variation in [0, 1/3]), ``degenerate`` (N,) bool.
     :raises InvalidInputError: bad shape, non-finite point (named), ``k`` < 2, too few points.
     :raises CancelledError: cancelled through ``progress``.
     """
-    if isinstance(orientation, (tuple, list)):
+    if isinstance(orientation, (tuple, list)) and orientation and isinstance(orientation[0], dict):
+        orientation = _station_viewpoints(orientation)
+    elif isinstance(orientation, (tuple, list)):
         orientation = [float(c) for c in orientation]
     elif orientation is not None and not isinstance(orientation, str):
         orientation = [float(c) for c in orientation]
@@ -273,8 +278,32 @@ def estimate_normals(points, k=20, orientation="consistent", smoothing_passes=1,
     return normals
 
 
+def _station_viewpoints(stations):
+    """``(start, stop, scanner origin)`` per station of a :func:`read_cloud` dict."""
+    import numpy as np
+
+    out = []
+    for i, s in enumerate(stations):
+        pose = s.get("pose")
+        if pose is None:
+            raise InvalidInputError(f"orientation: station {i} ({s.get('name', '?')}) has no pose, so no scanner origin")
+        t = np.asarray(pose, dtype=np.float64).reshape(4, 4)[:3, 3]
+        out.append((int(s["start"]), int(s["stop"]), [float(c) for c in t]))
+    return out
+
+
+def stations_posed(cloud):
+    """True when a :func:`read_cloud` dict has stations whose scanner poses are known (at least
+    one is not the identity): their origins can orient normals (``orientation=stations``)."""
+    import numpy as np
+
+    stations = cloud.get("stations") or []
+    return bool(stations) and all(s.get("pose") is not None for s in stations) and any(
+        not np.array_equal(np.asarray(s["pose"], float).reshape(4, 4), np.eye(4)) for s in stations)
+
+
 def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal",
-               epsilon=1e-4, max_iterations=20, full=False, progress=None):
+               epsilon=1e-4, max_iterations=20, oriented=False, full=False, progress=None):
     """Mean-shift denoising with a normal-weighted Gaussian kernel (seed 000 eq. 1-2).
 
     :param points, normals: ``(N, 3)`` float64 arrays (mm; normals e.g. from
@@ -282,7 +311,10 @@ def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=No
     :param mode: ``"normal"`` (default: each point moves only along its normal, so the spacing
         along the surface is kept) or ``"literal"`` (the paper's full shift, which clumps).
     :param normal_bandwidth: Gaussian bandwidth on the normal difference (unitless, default
-        0.3); ``spatial_bandwidth`` mm, None = per point the RMS distance to its neighbours.
+        0.3); ``spatial_bandwidth`` mm, None = per point the median distance to its neighbours.
+    :param oriented: the normals are oriented towards the scanner (``estimate_normals`` with
+        ``orientation=stations``): a neighbour facing away is the other side of a thin wall
+        and gets no weight.
     :param epsilon: stop when the shift is below this (mm); ``max_iterations`` per point.
     :returns: the moved points ``(N, 3)`` float64 (input order); with ``full=True``
         ``(points, {"iterations", "unconverged", "max_shift_mm"})``.
@@ -292,7 +324,7 @@ def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=No
     moved, info = _native.mean_shift(
         _points_array(points, "points"), _points_array(normals, "normals"), int(k),
         float(normal_bandwidth), None if spatial_bandwidth is None else float(spatial_bandwidth),
-        str(mode), float(epsilon), int(max_iterations), progress)
+        str(mode), float(epsilon), int(max_iterations), bool(oriented), progress)
     return (moved, info) if full else moved
 
 

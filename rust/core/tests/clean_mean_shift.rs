@@ -1,14 +1,14 @@
 //! Issue 5 accuracy of mean-shift denoising (seed 000 eq. 1–2): RMS distance to the true
 //! surface reduced by >= 40 %, spacing kept in the default (normal-only) mode, points near a
-//! sharp fold not moved by more than the noise σ.
+//! sharp fold not moved by more than the noise σ, the two sides of a thin wall kept apart.
 #[path = "local_synth.rs"]
 mod synth;
 
 use asbuilt_core::clean::{mean_shift, MeanShiftParams, ShiftMode};
-use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation};
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, Viewpoint};
 use asbuilt_core::{Error, Progress};
 use nalgebra::{Point3, Vector3};
-use synth::{median, Scan, Shape};
+use synth::{angle_deg, median, Scan, Shape};
 
 fn rms(scan: &Scan, pts: &[Point3<f64>]) -> f64 {
     (pts.iter().enumerate().map(|(i, p)| scan.distance(scan.shape[i], p).powi(2)).sum::<f64>() / pts.len() as f64).sqrt()
@@ -148,4 +148,52 @@ fn contracts() {
     let c = Progress::new();
     c.cancel();
     assert!(matches!(mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &c), Err(Error::Cancelled)));
+}
+
+/// A 3 mm wall seen from both sides by two stations, noise σ 0.75 mm (the wall is 4σ, as the
+/// nozzle's 4 mm wall at σ 1 mm in the Table 1 bench): every neighbourhood takes in points of
+/// the other side. Normals facing each scanner and refitted from the neighbours facing the same
+/// way, and a shift that gives the other side no weight, denoise each side on its own.
+#[test]
+fn thin_wall_sides_stay_apart_with_oriented_normals() {
+    let (wall, sigma) = (3.0, 0.75);
+    let side = |z: f64, u: Vector3<f64>, v: Vector3<f64>| Shape::Plane { origin: Point3::new(0.0, 0.0, z), u, v, lu: 40.0, lv: 40.0 };
+    let scan = Scan::new(vec![side(0.0, Vector3::x(), Vector3::y()), side(-wall, Vector3::y(), Vector3::x())], 1.0, sigma, 5);
+    let split = scan.shape.iter().position(|&s| s == 1).unwrap();
+    let viewpoints = Orientation::Viewpoints(vec![
+        Viewpoint { start: 0, end: split, origin: [20.0, 20.0, 60.0] },
+        Viewpoint { start: split, end: scan.points.len(), origin: [20.0, 20.0, -60.0 - wall] },
+    ]);
+    let p = Progress::new();
+    let nb = Neighbourhoods::build(&scan.points, &NeighbourParams { k: 60, radius: None }, &p).unwrap();
+    let normals = |same_side_passes| {
+        let np = NormalParams { k: 60, orientation: viewpoints.clone(), same_side_passes, ..Default::default() };
+        estimate_normals(&scan.points, &nb, &np, &p).unwrap().normals
+    };
+    // Away from the plate's rim, where the neighbourhoods are one-sided anyway.
+    let inner: Vec<usize> =
+        (0..scan.points.len()).filter(|&i| (5.0..35.0).contains(&scan.points[i].x) && (5.0..35.0).contains(&scan.points[i].y)).collect();
+    let p90_angle = |n: &[Vector3<f64>]| {
+        let mut a: Vec<f64> = inner.iter().map(|&i| angle_deg(&n[i], &scan.normals[i])).collect();
+        a.sort_by(f64::total_cmp);
+        a[a.len() * 9 / 10]
+    };
+    let rms = |pts: &[Point3<f64>]| {
+        (inner.iter().map(|&i| scan.distance(scan.shape[i], &pts[i]).powi(2)).sum::<f64>() / inner.len() as f64).sqrt()
+    };
+    let (plain, sided) = (normals(0), normals(2));
+    let shift = |n: &[Vector3<f64>], oriented| {
+        mean_shift(&scan.points, n, &nb, &MeanShiftParams { k: 40, oriented, ..Default::default() }, &p).unwrap().points
+    };
+    let before = rms(&scan.points);
+    let (unoriented, oriented) = (rms(&shift(&sided, false)), rms(&shift(&sided, true)));
+    eprintln!(
+        "thin wall {wall} mm, σ {sigma}: normals p90 error {:.1}° plain, {:.1}° same-side; RMS to own side {before:.3} → \
+         {unoriented:.3} (sides mixed) / {oriented:.3} mm (oriented)",
+        p90_angle(&plain),
+        p90_angle(&sided)
+    );
+    assert!(p90_angle(&sided) < 0.5 * p90_angle(&plain), "{} vs {}", p90_angle(&sided), p90_angle(&plain));
+    assert!(oriented < 0.7 * unoriented, "{oriented} vs {unoriented}");
+    assert!(oriented < 0.5 * before, "{oriented} vs {before}");
 }

@@ -125,17 +125,21 @@ fn parse_orientation(o: &Bound<'_, PyAny>) -> PyResult<Orientation> {
             .into()),
         };
     }
-    match o.extract::<[f64; 3]>() {
-        Ok(v) if v.iter().all(|c| c.is_finite()) => Ok(Orientation::Viewpoints(vec![local::Viewpoint {
-            start: 0,
-            end: usize::MAX,
-            origin: v,
-        }])),
-        _ => Err(Failure::Input(
-            "orientation: expected \"consistent\", \"mean_neighbour\", \"none\" or a finite viewpoint (x, y, z) mm".into(),
-        )
-        .into()),
+    if let Ok(v) = o.extract::<[f64; 3]>() {
+        if v.iter().all(|c| c.is_finite()) {
+            return Ok(Orientation::Viewpoints(vec![local::Viewpoint { start: 0, end: usize::MAX, origin: v }]));
+        }
     }
+    // Per station: (start, stop, (x, y, z)), the scanner origin of the points start..stop.
+    if let Ok(list) = o.extract::<Vec<(usize, usize, [f64; 3])>>() {
+        return Ok(Orientation::Viewpoints(
+            list.into_iter().map(|(start, end, origin)| local::Viewpoint { start, end, origin }).collect(),
+        ));
+    }
+    Err(Failure::Input(
+        "orientation: expected \"consistent\", \"mean_neighbour\", \"none\", a finite viewpoint (x, y, z) mm or stations [(start, stop, (x, y, z)), ...]".into(),
+    )
+    .into())
 }
 
 /// PCA normals of `points` (N,3) float64 mm over `k` neighbours, oriented by `orientation`
@@ -180,7 +184,7 @@ pub fn estimate_normals<'py>(
 /// Returns `(points (N,3) float64, summary dict {iterations, unconverged, max_shift_mm,
 /// capped, shift_cap_mm})`.
 #[pyfunction]
-#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, progress=None))]
+#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, oriented=false, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn mean_shift<'py>(
     py: Python<'py>,
@@ -192,6 +196,7 @@ pub fn mean_shift<'py>(
     mode: &str,
     epsilon: f64,
     max_iterations: usize,
+    oriented: bool,
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
     let pts = points_of("points", &points)?;
@@ -206,7 +211,8 @@ pub fn mean_shift<'py>(
             .into())
         }
     };
-    let params = MeanShiftParams { k, normal_bandwidth, spatial_bandwidth, mode, epsilon, max_iterations, ..Default::default() };
+    let params =
+        MeanShiftParams { k, normal_bandwidth, spatial_bandwidth, mode, epsilon, max_iterations, oriented, ..Default::default() };
     let progress = shared(progress);
     let out = run(py, move || -> Fallible<clean::MeanShift> {
         params.validate()?;

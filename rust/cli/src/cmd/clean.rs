@@ -53,7 +53,8 @@ pub struct CleanArgs {
     #[arg(long)]
     pub normals: bool,
     /// Normal orientation: consistent (default), mean-neighbour, stations (towards each
-    /// station's scanner origin) or none.
+    /// station's scanner origin; the two sides of a thin wall seen from two stations are then
+    /// kept apart, in the normals and in --mean-shift) or none.
     #[arg(long, default_value = "consistent")]
     pub orientation: String,
     /// Unit of the input for formats that state none: mm, m, in, ft, us_ft.
@@ -175,7 +176,7 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
             },
             ..Default::default()
         };
-        let msp = MeanShiftParams::default();
+        let msp = MeanShiftParams { oriented: orientation_name == "stations", ..Default::default() };
         let k = if args.mean_shift { np.k.max(msp.k) } else { np.k };
         let nb = Neighbourhoods::build(&kept.points, &NeighbourParams { k, radius: None }, &progress)?;
         let normals = estimate_normals(&kept.points, &nb, &np, &progress)?;

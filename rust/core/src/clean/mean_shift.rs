@@ -45,6 +45,15 @@ pub struct MeanShiftParams {
     /// it stops there. Normal mode only (the literal form moves points along the surface by
     /// design). `None`: no cap. Default 3.
     pub max_shift_factor: Option<f64>,
+    /// The normals are oriented (each towards its scanner, as [`Orientation::Viewpoints`]
+    /// gives them): a neighbour facing more than 90° away is the other side of a thin wall,
+    /// seen from another station, and gets no weight. `false` (default): normals are
+    /// directions, each neighbour's taken with the sign closest to n_i, and the two sides of a
+    /// wall thinner than about 4σ pull each other together (nozzle with a 4 mm wall, σ 1 mm,
+    /// k 40: 0.58 σ left along the normal; oriented 0.33 σ).
+    ///
+    /// [`Orientation::Viewpoints`]: crate::local::Orientation::Viewpoints
+    pub oriented: bool,
 }
 
 impl Default for MeanShiftParams {
@@ -57,6 +66,7 @@ impl Default for MeanShiftParams {
             epsilon: 1e-4,
             max_iterations: 20,
             max_shift_factor: Some(3.0),
+            oriented: false,
         }
     }
 }
@@ -162,7 +172,11 @@ pub fn mean_shift(
         let inv_hs = if hs > 0.0 { 1.0 / (2.0 * hs * hs) } else { 0.0 };
         let wn = |j: usize| {
             let nj = normals[j];
-            let d = if ni.dot(&nj) < 0.0 { ni + nj } else { ni - nj };
+            let facing = ni.dot(&nj);
+            if params.oriented && !(facing > 0.0) {
+                return 0.0;
+            }
+            let d = if facing < 0.0 { ni + nj } else { ni - nj };
             let e = d.norm_squared();
             if e.is_finite() {
                 (-e * inv_hn).exp()
