@@ -282,7 +282,7 @@ fn run_one(job: &str, args: &[String]) -> Res<Value> {
             m
         }
         "rebuild" => rebuild::speed_job(arg(0)?, arg(1)?.parse()?, Path::new(arg(2)?))?,
-        "rebuild_table1" => rebuild::table1_job(arg(0)?.parse()?)?,
+        "rebuild_table1" => rebuild::table1_job(arg(0)?.parse()?, arg(1)?.parse()?)?,
         "rebuild_face" => rebuild::face_job(Path::new(arg(0)?))?,
         "register" => {
             // Design-frame points (every station, outliers included) and the generating poses
@@ -984,8 +984,14 @@ fn run_all(cli: &Cli) -> Res<Value> {
             speed.push(v);
         }
         let table1 = if cli.table1_spacing > 0.0 {
-            eprintln!("asbuilt-bench: rebuild table 1 (nozzle, spacing = sigma = {} mm)", cli.table1_spacing);
-            runner.ours("rebuild_table1", &[&cli.table1_spacing.to_string()])
+            let scans: Vec<Value> = rebuild::TABLE_1_SEEDS
+                .iter()
+                .map(|seed| {
+                    eprintln!("asbuilt-bench: rebuild table 1 (nozzle, spacing = sigma = {} mm, scan {seed})", cli.table1_spacing);
+                    runner.ours("rebuild_table1", &[&cli.table1_spacing.to_string(), &seed.to_string()])
+                })
+                .collect();
+            json!({"worst": rebuild::table1_worst(&scans), "scans": scans})
         } else {
             Value::Null
         };

@@ -3,8 +3,9 @@
 //! - **Speed**: the 50-face machined part and the nozzle, about `--rebuild-points` points each
 //!   (registered, design frame), from the scan to the sewn STEP: time per stage, total, peak
 //!   memory (child process per case).
-//! - **Table 1** of seed 001 on the nozzle with noise σ equal to the point spacing: the scan
-//!   denoised by mean shift, then rebuilt at mesh sizes 0.4, 2, 4, ..., 20 spacings; per size
+//! - **Table 1** of seed 001 on the nozzle with noise σ equal to the point spacing, on three
+//!   scans (the worst row by row is the table): each scan denoised by mean shift on normals
+//!   facing its stations' scanners, then rebuilt at mesh sizes 0.4, 2, 4, ..., 20 spacings; per size
 //!   the paper's modeling error (largest distance from the model's samples to the nearest
 //!   denoised point, in spacings, over the part the scan covers: samples within a spacing of
 //!   the face's data; also within 3), the error against the true deformed surface, and the time
@@ -22,7 +23,7 @@ use asbuilt_core::clean::{mean_shift, MeanShiftParams};
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::project::project_surface;
 use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, EngineParams};
-use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex, Viewpoint};
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
 use asbuilt_core::Progress;
 use asbuilt_occt::{rebuild_scan, BuildParams, ExportOptions, RebuildRequest};
@@ -47,6 +48,8 @@ pub const PAPER_TABLE_1: [(f64, f64, f64); 10] = [
 ];
 /// Mesh sizes of Table 1 (spacings); the paper failed at 20.
 pub const TABLE_1_MESH: [f64; 11] = [0.4, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0];
+/// Generator seeds of Table 1's scans: the table is the worst of them, row by row.
+pub const TABLE_1_SEEDS: [u64; 3] = [7, 8, 9];
 /// Neighbours of Table 1's PCA normals and of its mean shift.
 const TABLE_1_NORMAL_K: usize = 100;
 const TABLE_1_SHIFT_K: usize = 40;
@@ -75,6 +78,17 @@ pub fn speed_case(name: &str, points: usize) -> Res<SynthCase> {
 
 fn measured(case: &SynthCase) -> Vec<Point3<f64>> {
     case.scan.stations.iter().flat_map(|s| s.truth.measured.iter().copied()).collect()
+}
+
+/// Normals facing each station's scanner, over the points of [`measured`].
+fn viewpoints(case: &SynthCase) -> Orientation {
+    let mut start = 0;
+    let v = case.scan.stations.iter().map(|s| {
+        let range = start..start + s.truth.measured.len();
+        start = range.end;
+        Viewpoint { start: range.start, end: range.end, origin: s.origin.coords.into() }
+    });
+    Orientation::Viewpoints(v.collect())
 }
 
 /// Child job `rebuild CASE POINTS OUT.step`: registered scan → sewn STEP, timed.
@@ -108,25 +122,27 @@ pub fn speed_job(name: &str, points: usize, out: &Path) -> Res<Value> {
     Ok(m)
 }
 
-/// Child job `rebuild_table1 SPACING`: seed 001's Table 1 on the nozzle (σ = spacing).
-pub fn table1_job(spacing: f64) -> Res<Value> {
+/// Child job `rebuild_table1 SPACING SEED`: seed 001's Table 1 on the nozzle (σ = spacing),
+/// on the scan the generator makes from `seed`.
+pub fn table1_job(spacing: f64, seed: u64) -> Res<Value> {
     let mut c = CaseParams::preset("nozzle")?;
     c.scan.spacing = spacing;
     c.scan.noise_sigma = spacing;
     c.scan.stations = 3;
     c.scan.targets = 0;
     c.deformed_cad.enabled = false;
-    let case = asbuilt_synth::generate(&c, 7)?;
+    let case = asbuilt_synth::generate(&c, seed)?;
     let pts = measured(&case);
     let prog = Progress::new();
     // Denoising (seed 000): PCA normals, then mean shift along them. With the noise as large as
     // the spacing, the normals need a wide neighbourhood (100 points: at 20 the slab of noise is
-    // as thick as the patch is wide), and the shift 40 neighbours.
+    // as thick as the patch is wide), and the shift 40 neighbours. The nozzle's 4 mm wall is
+    // seen from both sides: normals facing each station's scanner keep the sides apart.
     let t = Instant::now();
     let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: TABLE_1_NORMAL_K, radius: None }, &prog)?;
-    let np = NormalParams { k: TABLE_1_NORMAL_K, orientation: Orientation::None, ..Default::default() };
+    let np = NormalParams { k: TABLE_1_NORMAL_K, orientation: viewpoints(&case), ..Default::default() };
     let normals = estimate_normals(&pts, &nb, &np, &prog)?;
-    let msp = MeanShiftParams { k: TABLE_1_SHIFT_K, ..Default::default() };
+    let msp = MeanShiftParams { k: TABLE_1_SHIFT_K, oriented: true, ..Default::default() };
     let ms = mean_shift(&pts, &normals.normals, &nb, &msp, &prog)?;
     let denoised = ms.points;
     let denoise_seconds = t.elapsed().as_secs_f64();
@@ -198,15 +214,20 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         let loose = covered_modeling_error(&nodes, 3.0 * spacing);
         // Against the truth: every true surface point of a face with data, to its rebuilt face.
         let mut d = Vec::new();
+        let mut per_face = vec![(0.0, 0usize); r.faces.len()];
         for s in &case.scan.stations {
             let t = &s.truth;
             for i in 0..t.len() {
                 let f = t.face[i];
                 if t.kind[i] == PointKind::Surface && f >= 0 && r.faces[f as usize].points > 0 {
-                    d.push(project_surface(&r.design.faces[f as usize].surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt());
+                    let e = project_surface(&r.design.faces[f as usize].surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt();
+                    d.push(e);
+                    per_face[f as usize].0 += e * e;
+                    per_face[f as usize].1 += 1;
                 }
             }
         }
+        let per_face: Vec<f64> = per_face.iter().map(|&(s, n)| (s / n.max(1) as f64).sqrt() / spacing).collect();
         let truth_rms_model = (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
         let truth_max = d.iter().copied().fold(0.0, f64::max);
         let paper = PAPER_TABLE_1.iter().find(|p| (p.0 - k).abs() < 1e-9);
@@ -226,6 +247,7 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
             "scan_to_model_mm": me.scan_to_model,
             "truth_rms_spacings": truth_rms_model / spacing,
             "truth_max_spacings": truth_max / spacing,
+            "truth_rms_per_face_spacings": per_face,
             "seconds_paper_scope": scope,
             "seconds_rebuild": core_seconds,
             "seconds_build": build_seconds,
@@ -239,6 +261,7 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
     }
     Ok(json!({
         "case": "nozzle",
+        "seed": seed,
         "spacing_mm": spacing,
         "noise_sigma_mm": spacing,
         "points": pts.len(),
@@ -249,6 +272,34 @@ pub fn table1_job(spacing: f64) -> Res<Value> {
         "normal_noise_rms_after_mean_shift_mm": normal_rms(&denoised),
         "rows": rows,
     }))
+}
+
+/// Table 1 over several scans: per mesh size, the largest modeling error and truth RMS of any
+/// scan, the slowest time, and whether that still beats the paper.
+pub fn table1_worst(scans: &[Value]) -> Value {
+    let rows = TABLE_1_MESH.iter().map(|&k| {
+        let rows: Vec<&Value> = scans
+            .iter()
+            .filter_map(|s| s["rows"].as_array()?.iter().find(|r| r["mesh_spacings"].as_f64() == Some(k)))
+            .collect();
+        let worst = |key: &str| rows.iter().filter_map(|r| r[key].as_f64()).fold(f64::NAN, f64::max);
+        let failed = rows.len() < scans.len() || rows.iter().any(|r| r.get("error").is_some() || r["valid"] != json!(true));
+        let max_error = worst("max_modeling_error_spacings");
+        let paper = PAPER_TABLE_1.iter().find(|p| (p.0 - k).abs() < 1e-9);
+        json!({
+            "mesh_spacings": k,
+            "max_modeling_error_spacings": max_error,
+            "p99_modeling_error_spacings": worst("p99_modeling_error_spacings"),
+            "p999_modeling_error_spacings": worst("p999_modeling_error_spacings"),
+            "truth_rms_spacings": worst("truth_rms_spacings"),
+            "seconds_paper_scope": worst("seconds_paper_scope"),
+            "seconds_rebuild": worst("seconds_rebuild"),
+            "failed_or_invalid": failed,
+            "paper": paper.map(|p| json!({"max_error_spacings": p.1, "seconds": p.2})),
+            "beats_paper_error": paper.map(|p| !failed && max_error < p.1),
+        })
+    });
+    Value::Array(rows.collect())
 }
 
 /// Per tessellation node of the model: the distance from its design position (the model keeps
