@@ -208,11 +208,12 @@ def clean_and_normals():
 def rebuild_as_built():
     """Rebuild as-built on a generated machined block: the command is active for design + scan,
     the panel runs (worker thread), Apply adds one model coloured by fit error (DiffuseColor per
-    face) in one undo step, Deviation map adds the scan against the model."""
+    face) in one undo step, Deviation map adds the scan against the model; editing a face's Degree
+    cell sets its own degree."""
     import tempfile
 
     import numpy as np
-    from PySide import QtGui
+    from PySide import QtCore, QtGui
     import Part
 
     import asbuilt
@@ -269,6 +270,12 @@ def rebuild_as_built():
     png = os.path.join(OUT, "asbuilt_model.png")
     view.saveImage(png, 800, 600, "White")
     result["rba_png"] = png
+    # Editing Face3's Degree cell sets its own degree in Face settings; other cells are read-only.
+    row = [panel.table.item(k, 0).text() for k in range(panel.table.rowCount())].index("Face3")
+    panel.table.item(row, panel.DEGREE_COLUMN).setText("5")
+    result["rba_override_text"] = panel.overrides.text()
+    result["rba_points_editable"] = bool(panel.table.item(row, 1).flags() & QtCore.Qt.ItemIsEditable)
+    result["rba_degree_editable"] = bool(panel.table.item(row, panel.DEGREE_COLUMN).flags() & QtCore.Qt.ItemIsEditable)
     panel.reject()
     # A face of the design picked with the scan: the command's panel starts with that face, the
     # degree spin box at 3; Apply adds a model of that face alone.

@@ -133,6 +133,8 @@ def test_gui_smoke(tmp_path):
             vivid += max(c.red(), c.green(), c.blue()) - min(c.red(), c.green(), c.blue()) > 120
     assert vivid > 500, f"only {vivid} saturated pixels in {res['rba_png']}"
     # Opened with Face3 of the design selected: the panel rebuilds that face alone.
+    assert res["rba_override_text"] == "Face3 degree=5"
+    assert res["rba_degree_editable"] and not res["rba_points_editable"]
     assert res["rba_sub_faces"] == "Face3" and res["rba_sub_degree"] == 3
     assert res["rba_sub_rows"] == ["Face3"] and res["rba_sub_model"] == [1, ["Face3"], [4, 4]]
     assert res["rba_sub_design_shown"]

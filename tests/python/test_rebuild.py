@@ -135,14 +135,24 @@ def _centre_ids(model, design):
     return out
 
 
-def test_degree_of_the_faces(case):
-    r = asbuilt.rebuild(case["design"], case["cloud"], pose=case["pose"], degree=(4, 5), modeling_error=False)
+def test_degree_of_the_faces_and_per_face_overrides(case):
+    # Face3 of degree 6 on a 1 mm grid, Face1 on a grid of one point spacing: the others as the run.
+    overrides = {"Face3": {"mesh": 1.0, "degree": 6}, 0: {"mesh": "1x"}}
+    r = asbuilt.rebuild(case["design"], case["cloud"], pose=case["pose"], degree=(4, 5), overrides=overrides,
+                        modeling_error=False)
     rep = r["report"]
     assert rep["faithful"] and rep["output"]["faces"] == 20
-    assert [f["degree"] for f in rep["faces"]] == [[4, 5]] * 20
+    want = [[4, 5]] * 20
+    want[2] = [6, 6]
+    assert [f["degree"] for f in rep["faces"]] == want
+    meshes = [f["mesh"] for f in rep["faces"]]
+    assert meshes[2] == pytest.approx(1.0) and meshes[0] == pytest.approx(rep["spacing"])
+    assert all(m == pytest.approx(rep["mesh"]) for i, m in enumerate(meshes) if i not in (0, 2))
+    assert rep["mesh"] == pytest.approx(2 * rep["spacing"])
     model = Part.Shape()
     model.importBrepFromString(r["brep"])
-    assert {(f.Surface.UDegree, f.Surface.VDegree) for f in model.Faces} == {(4, 5)}
+    degrees = [(f.Surface.UDegree, f.Surface.VDegree) for f in model.Faces]
+    assert degrees[2] == (6, 6) and set(degrees[:2] + degrees[3:]) == {(4, 5)}
 
 
 def test_a_subset_of_the_faces(case):
@@ -181,7 +191,13 @@ def test_bad_input_names_the_parameter(case):
                          ({"degree": 1}, "degree"), ({"degree": 10}, "degree"), ({"degree": "x"}, "degree"),
                          ({"degree": (3, 1)}, "degree"), ({"degree": (3, 3, 3)}, "degree"), ({"degree": 3.5}, "degree"),
                          ({"faces": ["Side3"]}, "faces"), ({"faces": [-1]}, "faces"), ({"faces": "Face0"}, "faces"),
-                         ({"faces": [1.5]}, "faces"), ({"faces": [True]}, "faces"), ({"faces": [20]}, "faces")]:
+                         ({"faces": [1.5]}, "faces"), ({"faces": [True]}, "faces"), ({"faces": [20]}, "faces"),
+                         ({"overrides": [1]}, "overrides"), ({"overrides": {"Side3": {}}}, "overrides"),
+                         ({"overrides": {0: {"mesh": "fine"}}}, r"overrides\[0\]: mesh"),
+                         ({"overrides": {0: {"degree": 12}}}, r"overrides\[0\]: degree"),
+                         ({"overrides": {0: {"mseh": 1.0}}}, "unknown setting"), ({"overrides": {0: 2}}, "overrides"),
+                         ({"overrides": {25: {"mesh": 1.0}}}, "overrides.*face 25 is not in the design"),
+                         ({"overrides": {"Face3": {"mesh": 1.0}}, "faces": [0]}, "overrides.*not among the faces")]:
         with pytest.raises(asbuilt.InvalidInputError, match=name):
             asbuilt.rebuild(design, cloud, **dict({"pose": pose}, **kwargs))
     with pytest.raises(asbuilt.InvalidInputError, match="scan"):

@@ -4,7 +4,7 @@ places it) give one AsBuilt::AsBuiltModel in one undo step: a valid solid with t
 faces, coloured by fit RMS, the report kept as JSON; it survives save and reopen; the panel
 logic runs, applies and adds the Deviation map of the scan against the model; its degree and
 faces settings (the faces pre-filled from a selection of design faces) reach the rebuild and the
-model, which then has only those faces; failing input leaves the document as it was; the same
+model, which then has only those faces, and so do per-face mesh and degree settings; failing input leaves the document as it was; the same
 works in freecadcmd."""
 import colorsys
 import json
@@ -246,6 +246,47 @@ def test_panel_degree_and_faces_from_the_selection(doc, machined):
     assert model.FaceColors[1][:3] == pytest.approx(panel.face_color(4))
     assert panel.sub_element(4) == (model, "Face2") and panel.sub_element(0) == (design, "Face1")
     assert "faces=[1, 4]" in panel.script() and "degree=4" in panel.script()
+    doc.undo()
+    assert _state(doc) == (names, undos)
+
+
+def test_panel_face_settings_reach_the_faces(doc, machined):
+    from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt
+
+    design, s = _design_and_scan(doc, machined)
+    names, undos = _state(doc)
+    panel = RebuildAsBuilt(design, s, faces="Face2, Face5")
+    # As editing a face's Degree or Mesh cell does it: one face at a time, in face order.
+    panel.set_override(4, degree=5)
+    assert panel.settings["overrides"] == "Face5 degree=5"
+    panel.set_override(1, mesh="1x")
+    panel.set_override(1, degree="3,4")
+    assert panel.settings["overrides"] == "Face2 mesh=1x degree=3,4; Face5 degree=5"
+    panel.set_override(1, degree="")
+    assert panel.settings["overrides"] == "Face2 mesh=1x; Face5 degree=5"
+    # A face not rebuilt, one not in the design, a bad value: an error, the setting as it was.
+    for face, kwargs, says in [(0, {"degree": 5}, "Face1 is not among the faces rebuilt"),
+                               (40, {"mesh": 1.0}, "Face41 is not in the design"),
+                               (1, {"degree": 12}, "degree"), (1, {"mesh": "fine"}, "mesh")]:
+        with pytest.raises(asbuilt.InvalidInputError, match=says):
+            panel.set_override(face, **kwargs)
+        assert panel.settings["overrides"] == "Face2 mesh=1x; Face5 degree=5"
+    for bad, says in [("Face2 tol=1", "tol=1"), ("Face2", "mesh=M and/or degree=D"), ("Face2 mesh=1; Face2 degree=4", "twice")]:
+        panel.settings["overrides"] = bad
+        with pytest.raises(asbuilt.InvalidInputError, match=says):
+            panel.kwargs()
+    panel.settings["overrides"] = "Face2 mesh=1x; Face5 degree=5"
+    r = panel.run()
+    assert _state(doc) == (names, undos)
+    rep = r["report"]
+    assert [f["degree"] for f in rep["faces"]] == [[3, 3], [5, 5]]
+    assert rep["faces"][0]["mesh"] == pytest.approx(rep["spacing"]) and rep["faces"][1]["mesh"] == pytest.approx(rep["mesh"])
+    rows = panel.face_rows()
+    assert [(row[0], row[8], row[9]) for row in rows] == [("Face2", (3, 3), "mesh=1x"), ("Face5", (5, 5), "degree=5")]
+    model = panel.apply()
+    assert list(model.Overrides) == ["Face2 mesh=1x", "Face5 degree=5"]
+    assert [(f.Surface.UDegree, f.Surface.VDegree) for f in model.Shape.Faces] == [(3, 3), (5, 5)]
+    assert "overrides={'Face2': {'mesh': '1x'}, 'Face5': {'degree': 5}}" in panel.script()
     doc.undo()
     assert _state(doc) == (names, undos)
 

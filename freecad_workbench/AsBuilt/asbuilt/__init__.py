@@ -833,6 +833,34 @@ def _degree_param(degree):
     return out
 
 
+def _overrides_param(overrides):
+    """``overrides=`` of :func:`rebuild` as the core's list of ``FaceOverride``."""
+    if overrides is None:
+        return []
+    if not isinstance(overrides, dict):
+        raise InvalidInputError(f"overrides: expected a dict {{face: {{'mesh': ..., 'degree': ...}}}}, "
+                                f"got {type(overrides).__name__}")
+    out = []
+    for face, settings in overrides.items():
+        (fid,) = _face_ids([face], "overrides")
+        if not isinstance(settings, dict):
+            raise InvalidInputError(f"overrides[{face!r}]: expected a dict with 'mesh' and/or 'degree'")
+        unknown = sorted(set(settings) - {"mesh", "degree"})
+        if unknown:
+            raise InvalidInputError(f"overrides[{face!r}]: unknown setting(s) {unknown}: expected 'mesh', 'degree'")
+        o = {"face": fid}
+        try:
+            if settings.get("mesh") is not None:
+                mm, spacings = _mesh_params(settings["mesh"])
+                o["mesh_spacings" if spacings is not None else "mesh"] = spacings if spacings is not None else mm
+            if settings.get("degree") is not None:
+                o["degree"] = _degree_param(settings["degree"])
+        except InvalidInputError as e:
+            raise InvalidInputError(f"overrides[{face!r}]: {e}") from None
+        out.append(o)
+    return out
+
+
 def _face_ids(faces, name="faces"):
     """0-based face ids (sorted, each once) of ``faces``: an iterable of ids (``6``) or FreeCAD
     names (``"Face7"``), or one string of names (``"Face1, Face7"``); None or empty = []. Raises
@@ -868,7 +896,8 @@ def _face_ids(faces, name="faces"):
 
 
 def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0, points_per_control=25.0,
-            fairing=None, surface_tolerance=1e-4, degree=3, faces=None, modeling_error=True, progress=None):
+            fairing=None, surface_tolerance=1e-4, degree=3, faces=None, overrides=None, modeling_error=True,
+            progress=None):
     """The exact as-built model of a registered scan (seed 001, reverse modeling with the design
     as prior): the scan segmented by the design's faces, a grid on each face moved onto the
     scan, one B-spline surface per face fitted on the design's parameters, joined on the
@@ -896,11 +925,15 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
         ``report["edges"]`` then list only them, still named by their ids in the whole design;
         ``report["design"]`` stays the whole design's counts, and ``report["faithful"]``
         compares the model with the selected faces and their edges.
+    :param overrides: settings of single faces that differ from the run's: a dict from a face
+        (0-based id or ``"Face7"``) to a dict with ``mesh`` (as ``mesh=``) and/or ``degree`` (as
+        ``degree=``), e.g. ``{"Face3": {"mesh": "1x", "degree": 5}}`` for a finer grid and a
+        higher degree on Face3; each ``report["faces"][i]`` says its ``mesh`` (mm) and ``degree``.
     :param modeling_error: also measure model → scan and scan → model distances.
     :param progress: optional :class:`Progress` (the GIL is released during the work).
     :returns: dict with ``brep`` (the model as a BREP string: faces in the design's face
         order), ``report`` (``faithful``, ``check``, ``design``/``output`` sub-shape counts,
-        ``faces`` per face: ``face``, ``points``, ``covered``, ``spans``, ``controls``, ``degree``,
+        ``faces`` per face: ``face``, ``points``, ``covered``, ``mesh``, ``spans``, ``controls``, ``degree``,
         ``residual_rms``, ``residual_max``, ``surface_error``, ``flag``; ``edges`` (gap,
         tangent normal jump), ``max_gap``, ``max_tangent_jump_deg``, ``modeling_error``
         (``model_to_scan``, ``scan_to_model``, ``faces``), ``spacing``, ``mesh``, ``points``,
@@ -934,7 +967,7 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
             raise InvalidInputError(f"{name} = {v!r}: expected a number > 0")
     params = {"segment": {"max_distance": float(max_distance)}, "mesh": mm,
               "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
-              "degree": _degree_param(degree), "faces": _face_ids(faces)}
+              "degree": _degree_param(degree), "faces": _face_ids(faces), "overrides": _overrides_param(overrides)}
     if spacings is not None:
         params["mesh_spacings"] = spacings
     if fairing is not None:

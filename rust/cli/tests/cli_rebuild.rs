@@ -74,8 +74,9 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--overwrite"));
     assert_eq!(std::fs::metadata(&out).unwrap().len(), before);
-    // Two faces alone: an open shell of those faces, faithful to them.
-    let o = run_to(&dir.join("two.brep"), &["--faces", "Face1,3", "--degree", "4"]);
+    // Two faces alone: an open shell of those faces, faithful to them; Face3 of degree 5 on a
+    // 1 mm grid.
+    let o = run_to(&dir.join("two.brep"), &["--faces", "Face1,3", "--degree", "4", "--override", "Face3 degree=5 mesh=1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!((v["faithful"].as_bool(), v["output"]["faces"].as_u64(), v["output"]["solids"].as_u64()), (Some(true), Some(2), Some(0)), "{v}");
@@ -84,15 +85,18 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
     let named: Vec<u64> = v["modeling_error"]["faces"].as_array().unwrap().iter().map(|f| f["face"].as_u64().unwrap()).collect();
     assert!(!named.is_empty() && named.iter().all(|f| [0, 2].contains(f)), "{named:?}");
     assert_eq!(v["faces"][0]["degree"], serde_json::json!([4, 4]));
+    assert_eq!((&v["faces"][1]["degree"], &v["faces"][1]["mesh"]), (&serde_json::json!([5, 5]), &serde_json::json!(1.0)));
+    assert_eq!(v["faces"][0]["mesh"], v["mesh"]);
 }
 
 #[test]
 fn bad_input_is_named() {
     let dir = tmp_dir("bad");
-    let cases: [(&[&str], &str, &str); 4] = [
+    let cases: [(&[&str], &str, &str); 5] = [
         (&["--design", "nowhere.step", "--scan", "nowhere.ply"], "x.step", "nowhere.step"),
         (&["--design", "a.step", "--scan", "b.ply", "--mesh", "fine"], "x.step", "--mesh `fine`"),
         (&["--design", "a.step", "--scan", "b.ply", "--faces", "Face0"], "x.step", "--faces `Face0`"),
+        (&["--design", "a.step", "--scan", "b.ply", "--override", "Face3 tol=1"], "x.step", "--override `Face3 tol=1`"),
         (&["--design", "a.step", "--scan", "b.ply"], "x.obj", ".step, .iges or .brep"),
     ];
     for (args, out, named) in cases {

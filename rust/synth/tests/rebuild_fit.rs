@@ -9,7 +9,7 @@
 //!   edges within 0.2°.
 use asbuilt_core::deviation::project::project_surface;
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
-use asbuilt_core::rebuild::{rebuild, RebuildParams};
+use asbuilt_core::rebuild::{rebuild, FaceOverride, RebuildParams};
 use asbuilt_core::nurbs::BSplineSurface;
 use asbuilt_core::Progress;
 use asbuilt_synth::{generate, CaseParams, PointKind, SynthCase};
@@ -130,10 +130,12 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     assert_eq!((info.faces, info.edges, info.solids), (design_info.faces, design_info.edges, design_info.solids));
 }
 
-/// `RebuildParams::faces`: the top face and one neighbour alone, as surfaces of degrees (5, 4).
+/// `RebuildParams::faces`: the top face and one neighbour alone, the top face a surface of
+/// degrees (5, 4), the neighbour (`overrides`) bicubic on a grid of 1.2 mm.
 /// The scan is still segmented by every face; the model has the two faces, named by their design ids, on the edges they use
 /// (the shared one keeps its continuity, the others become boundaries), and the top face fits
-/// as well as in the whole part. An id out of range is an error naming the face.
+/// as well as in the whole part. An id out of range is an error naming the face; so is an
+/// override of a face not in the design or not rebuilt, or of one face twice.
 #[test]
 fn selected_faces_rebuilt_alone() {
     let sigma = 0.02;
@@ -142,7 +144,8 @@ fn selected_faces_rebuilt_alone() {
     // The top face (the design's Face1) and the face across its first shared edge.
     let shared = c.design.edges.iter().find(|e| e.faces.len() == 2 && e.faces.contains(&0) && !e.faces.contains(&1)).unwrap();
     let other = shared.faces.iter().copied().find(|&f| f != 0).unwrap();
-    let params = RebuildParams { faces: vec![other, 0, other], degree: [5, 4], ..Default::default() };
+    let over = FaceOverride { face: other, mesh: Some(1.2), mesh_spacings: None, degree: Some([3, 3]) };
+    let params = RebuildParams { faces: vec![other, 0, other], degree: [5, 4], overrides: vec![over.clone()], ..Default::default() };
     let r = rebuild(&model, &pts, None, &params, &Progress::new()).unwrap();
     assert_eq!(r.design.faces.len(), 2);
     assert_eq!(r.faces.iter().map(|f| f.face).collect::<Vec<_>>(), vec![0, other]);
@@ -158,7 +161,11 @@ fn selected_faces_rebuilt_alone() {
         }
     }
     assert_eq!(r.design.solid_count, 0);
-    assert!(r.design.faces.iter().all(|f| (f.surface.degree_u, f.surface.degree_v) == (5, 4)));
+    let degrees: Vec<_> = r.design.faces.iter().map(|f| (f.surface.degree_u, f.surface.degree_v)).collect();
+    assert_eq!(degrees, vec![(5, 4), (3, 3)]);
+    assert_eq!((r.faces[0].degree, r.faces[1].degree), ([5, 4], [3, 3]));
+    assert_eq!((r.faces[0].mesh, r.faces[1].mesh), (r.mesh, 1.2));
+    assert!((r.mesh - 1.2).abs() > 0.3, "the run's mesh {}", r.mesh);
     // The top face against the truth, as in the whole part.
     let truth = truth_distances(&c, 0, &r.design.faces[0].surface);
     let n = truth.len();
@@ -174,4 +181,16 @@ fn selected_faces_rebuilt_alone() {
     let bad = RebuildParams { faces: vec![0, 999], ..Default::default() };
     let e = rebuild(&model, &pts, None, &bad, &Progress::new()).unwrap_err().to_string();
     assert!(e.contains("Face1000"), "{e}");
+    let unknown = FaceOverride { face: 999, ..over.clone() };
+    for (overrides, faces, says) in [
+        (vec![unknown], vec![], "face 999 is not in the design"),
+        (vec![over.clone()], vec![0], "is not among the faces rebuilt"),
+        (vec![over.clone(), over.clone()], vec![], "given twice"),
+        (vec![FaceOverride { mesh: Some(-1.0), ..over.clone() }], vec![], "mesh = -1"),
+        (vec![FaceOverride { degree: Some([3, 12]), ..over.clone() }], vec![], "degree = 12"),
+    ] {
+        let bad = RebuildParams { faces, overrides, ..Default::default() };
+        let e = rebuild(&model, &pts, None, &bad, &Progress::new()).unwrap_err().to_string();
+        assert!(e.contains("overrides") && e.contains(says), "{e}");
+    }
 }

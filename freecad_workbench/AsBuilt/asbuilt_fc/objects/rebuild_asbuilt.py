@@ -12,7 +12,8 @@ With ``faces`` (design faces such as ``["Face1", "Face7"]``, kept in ``Faces``) 
 only those faces on the edges they use (an open shell unless they close a solid), in ascending
 design order: its ``Face{k+1}`` is then ``Faces[k]`` of the design, and the per-face lists
 (``FaceRms``, ``FaceColors``) follow the model's faces. ``Degree`` is the (u, v) degree of the
-faces' B-spline surfaces.
+faces' B-spline surfaces; ``Overrides`` the faces run with a mesh size or degree of their own
+(``Face3 mesh=1x degree=5``).
 
 The scan is taken where the document shows it: its display's Placement (as Register to design
 sets it) maps it into the design frame. What was run and measured stays on the object:
@@ -53,6 +54,8 @@ class AsBuiltModelProxy(BaseProxy):
             ("App::PropertyIntegerList", "Degree", "Rebuild", "Degrees (u, v) of the faces' B-spline surfaces", [3, 3]),
             ("App::PropertyStringList", "Faces", "Rebuild",
              "Design faces rebuilt (Face1 ...), in the model's face order; empty = every face", None),
+            ("App::PropertyStringList", "Overrides", "Rebuild",
+             "Faces with settings of their own, as 'Face3 mesh=1x degree=5'; empty = none", None),
             ("App::PropertyString", "Params", "Rebuild", "Everything run (JSON): settings and the scan pose", ""),
             ("App::PropertyBool", "Faithful", "Report",
              "Valid, and the design's face, edge and solid counts (of the faces rebuilt, when Faces says some)", False),
@@ -78,7 +81,8 @@ class AsBuiltModelProxy(BaseProxy):
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for prop in ("Mesh", "MaxDistance", "PointsPerControl", "SurfaceTolerance", "Degree", "Faces", "Params",
+        for prop in ("Mesh", "MaxDistance", "PointsPerControl", "SurfaceTolerance", "Degree", "Faces", "Overrides",
+                     "Params",
                      "Faithful", "Valid",
                      "FacesOut", "FacesDesign", "EdgesOut", "EdgesDesign", "MaxGap", "MaxTangentJump",
                      "ModelingError", "ScanToModelRms", "Flagged", "Report", "ModelVsDesign", "FaceRms",
@@ -194,27 +198,82 @@ def model_vs_design(design_brep, model_brep, deflection=0.2, max_distance=10.0, 
     return {"overall": stats(np.ones(len(d), dtype=bool)), "faces": out, "deflection": deflection}
 
 
+def overrides_from_text(text):
+    """``{"Face3": {"mesh": "1x", "degree": (3, 5)}, ...}`` (as :func:`asbuilt.rebuild` takes
+    ``overrides``) from ``"Face3 mesh=1x degree=3,5; Face7 mesh=0.5"``: per face (``;`` or a new
+    line between faces) its ``mesh`` (``1x`` point spacings or mm) and/or ``degree`` (``5`` or
+    ``3,5``), as ``asbuilt rebuild --override`` takes them. Empty text: None."""
+    out = {}
+    for item in (text or "").replace("\n", ";").split(";"):
+        words = item.split()
+        if not words:
+            continue
+        face, settings = words[0], {}
+        for w in words[1:]:
+            key, eq, value = w.partition("=")
+            if not eq or key not in ("mesh", "degree") or not value:
+                raise asbuilt.InvalidInputError(f"overrides: {item.strip()!r}: {w!r}: expected mesh=M or degree=D "
+                                                "(e.g. 'Face3 mesh=1x degree=5')")
+            settings[key] = degree_from_text(value) if key == "degree" else value
+        if not settings:
+            raise asbuilt.InvalidInputError(f"overrides: {item.strip()!r}: expected a face and mesh=M and/or degree=D "
+                                            "(e.g. 'Face3 mesh=1x degree=5')")
+        if face in out:
+            raise asbuilt.InvalidInputError(f"overrides: {face} given twice")
+        out[face] = settings
+    return out or None
+
+
+def degree_from_text(text):
+    """``5`` from ``"5"``, ``(3, 5)`` from ``"3,5"`` (what is not a number is kept, for
+    :func:`asbuilt.rebuild` to name)."""
+    parts = [int(d) if d.strip().isdigit() else d for d in str(text).split(",")]
+    return parts[0] if len(parts) == 1 else tuple(parts)
+
+
+def overrides_text(overrides):
+    """The core's override list (``params["overrides"]`` of :func:`compute`) as lines
+    ``"Face3 mesh=1x degree=5"``, in face order."""
+    lines = []
+    for o in sorted(overrides or (), key=lambda o: o["face"]):
+        words = [f"Face{o['face'] + 1}"]
+        if o.get("mesh") is not None:
+            words.append(f"mesh={o['mesh']:g}")
+        elif o.get("mesh_spacings") is not None:
+            words.append(f"mesh={o['mesh_spacings']:g}x")
+        if o.get("degree") is not None:
+            u, v = o["degree"]
+            words.append(f"degree={u}" if u == v else f"degree={u},{v}")
+        lines.append(" ".join(words))
+    return lines
+
+
 def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
-            fairing=None, degree=3, faces=None, design_deviation=True, progress=None):
+            fairing=None, degree=3, faces=None, design_deviation=True, progress=None, overrides=None):
     """Runs the rebuild; no document access (safe on a worker thread). Returns the dict of
     :func:`asbuilt.rebuild` plus ``model_vs_design`` (see :func:`model_vs_design`; None when
     ``design_deviation`` is False) and ``params`` (what was run: ``degree`` as ``[u, v]``,
-    ``faces`` as sorted 0-based ids, empty = every face)."""
+    ``faces`` as sorted 0-based ids, empty = every face, ``overrides`` as the core's list).
+    ``overrides``: per-face settings, as :func:`asbuilt.rebuild` takes them (or the text of
+    :func:`overrides_from_text`)."""
     from .clean import read_source
 
     brep, source, pose = inputs
     # Bad settings fail before the cloud is read.
     asbuilt._mesh_params(mesh)
     degree, faces = asbuilt._degree_param(degree), asbuilt._face_ids(faces)
+    if isinstance(overrides, str):
+        overrides = overrides_from_text(overrides)
+    core_overrides = asbuilt._overrides_param(overrides)
     cloud = read_source(source)
     r = asbuilt.rebuild(brep, cloud, pose=pose, mesh=mesh, max_distance=max_distance,
                         points_per_control=points_per_control, surface_tolerance=surface_tolerance,
-                        fairing=fairing, degree=degree, faces=faces, progress=progress)
+                        fairing=fairing, degree=degree, faces=faces, overrides=overrides, progress=progress)
     r["model_vs_design"] = model_vs_design(brep, r["brep"], faces=faces) if design_deviation else None
     r["params"] = {"mesh": str(mesh), "max_distance": float(max_distance),
                    "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
                    "fairing": None if fairing is None else float(fairing), "degree": degree, "faces": faces,
-                   "pose": [float(v) for v in pose.reshape(-1)]}
+                   "overrides": core_overrides, "pose": [float(v) for v in pose.reshape(-1)]}
     return r
 
 
@@ -225,7 +284,7 @@ def flagged(report):
 
 def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0,
                      surface_tolerance=1e-4, fairing=None, result=None, label=None, progress=None,
-                     degree=3, faces=None):
+                     degree=3, faces=None, overrides=None):
     """Adds the as-built model of ``scan`` (an AsBuilt scan, registered: its display's Placement
     is its pose) with ``design`` (a Part object) as prior, as an ``AsBuilt::AsBuiltModel``.
 
@@ -238,6 +297,8 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
     :param degree: degree of the faces' B-splines, 2 to 9: an int for both directions or (u, v).
     :param faces: the design faces to rebuild (0-based ids or ``"Face7"`` names; None = every
         face): the model then has only those faces, on the edges they use.
+    :param overrides: per-face mesh size and degree, as :func:`asbuilt.rebuild` takes them (or
+        the text of :func:`overrides_from_text`); kept in ``Overrides``.
     :returns: the new object (not faithful models are kept too, with a warning: see
         ``Faithful`` and ``Report``).
     """
@@ -246,7 +307,7 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
     doc = doc or design.Document
     if result is None:
         result = compute(inputs_of(design, scan), mesh, max_distance, points_per_control, surface_tolerance,
-                         fairing, degree, faces, progress=progress)
+                         fairing, degree, faces, progress=progress, overrides=overrides)
     report = result["report"]
     p = result.get("params", {})
     used = asbuilt._face_ids(p.get("faces", faces))
@@ -274,6 +335,7 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
             obj.SurfaceTolerance = float(p.get("surface_tolerance", surface_tolerance))
             obj.Degree = [int(d) for d in p.get("degree", asbuilt._degree_param(degree))]
             obj.Faces = [f"Face{i + 1}" for i in used]
+            obj.Overrides = overrides_text(p.get("overrides"))
             obj.Params = json.dumps(p)
             obj.Shape = shape
             obj.Faithful = bool(report["faithful"])

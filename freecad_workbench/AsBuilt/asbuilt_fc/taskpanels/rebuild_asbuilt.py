@@ -1,10 +1,11 @@
 """Rebuild as-built task panel: the settings (grid mesh size in point spacings or mm, B-spline
 tolerance and degree, points per control value, max distance, the design faces to rebuild:
 ``Face1, Face7``, empty = all, pre-filled with the design faces selected when the command
-opened it), **Run** (worker thread, progress and
+opened it; per-face settings ``Face3 mesh=1x degree=5; Face7 mesh=0.5``, also set by editing a
+face's mesh or degree in the table), **Run** (worker thread, progress and
 Cancel; the document is not touched), then the verdict (faithful, valid, faces/edges against
 the design, max gap, tangent jump, modeling error both ways, model vs design) and the per-face
-table (points, coverage, fit RMS/max, model vs design, flag). **Apply** adds the model as one
+table (points, coverage, fit RMS/max, model vs design, mesh, degree, flag). **Apply** adds the model as one
 ``AsBuilt::AsBuiltModel`` in one undo step ``"AsBuilt: rebuild as-built"`` (faces coloured by
 fit RMS); **Deviation map** then adds the Deviation map of the scan against the model. Close
 before Apply leaves the document as it was.
@@ -65,7 +66,8 @@ class RebuildAsBuilt:
         if not isinstance(faces, str):
             faces = ", ".join(f"Face{i + 1}" for i in asbuilt._face_ids(faces))
         self.settings = {"mesh": 2.0, "mesh_unit": "spacings", "surface_tolerance": 1e-4,
-                         "points_per_control": 25.0, "max_distance": 1.0, "degree": 3, "faces": faces}
+                         "points_per_control": 25.0, "max_distance": 1.0, "degree": 3, "faces": faces,
+                         "overrides": ""}
         self.result = None
         self._result_key = None
         self.made = None  # the object of the last apply
@@ -90,7 +92,51 @@ class RebuildAsBuilt:
         return {"mesh": mesh, "max_distance": float(s["max_distance"]),
                 "points_per_control": float(s["points_per_control"]),
                 "surface_tolerance": float(s["surface_tolerance"]),
-                "degree": u if u == v else (u, v), "faces": self.face_ids() or None}
+                "degree": u if u == v else (u, v), "faces": self.face_ids() or None,
+                "overrides": self.overrides()}
+
+    def overrides(self):
+        """The per-face settings (the ``overrides`` text) as :func:`asbuilt.rebuild` takes
+        them, checked against the design and the faces rebuilt; None when there are none."""
+        ov = model_obj.overrides_from_text(self.settings.get("overrides"))
+        n, rebuilt = len(self.design.Shape.Faces), self.face_ids()
+        for o in asbuilt._overrides_param(ov):
+            name = f"Face{o['face'] + 1}"
+            if o["face"] >= n:
+                raise asbuilt.InvalidInputError(f"overrides: {name} is not in the design ({n} faces)")
+            if rebuilt and o["face"] not in rebuilt:
+                raise asbuilt.InvalidInputError(f"overrides: {name} is not among the faces rebuilt")
+        return ov
+
+    def set_override(self, face, mesh=None, degree=None):
+        """Sets design face ``face``'s (0-based) own ``mesh`` (``"1x"`` or mm) and/or ``degree``
+        in the ``overrides`` text, keeping what is not given; ``""`` drops that setting (the face
+        then follows the run's)."""
+        name = f"Face{face + 1}"
+        current = {}
+        for k, v in (model_obj.overrides_from_text(self.settings.get("overrides")) or {}).items():
+            (fid,) = asbuilt._face_ids([k], "overrides")
+            current[fid] = dict(v)
+        mine = current.setdefault(face, {})
+        if isinstance(degree, str) and degree.strip():
+            degree = model_obj.degree_from_text(degree)
+        for key, value in (("mesh", mesh), ("degree", degree)):
+            if value == "":
+                mine.pop(key, None)
+            elif value is not None:
+                mine[key] = value
+        if not mine:
+            del current[face]
+        lines = model_obj.overrides_text(asbuilt._overrides_param({f"Face{f + 1}": v for f, v in current.items()}))
+        text = "; ".join(lines)
+        old = self.settings.get("overrides", "")
+        self.settings["overrides"] = text
+        try:
+            self.overrides()
+        except asbuilt.InvalidInputError:
+            self.settings["overrides"] = old
+            raise
+        return name
 
     def face_ids(self):
         """The ``faces`` setting as sorted 0-based design face ids; [] = every face. Raises
@@ -181,12 +227,17 @@ class RebuildAsBuilt:
 
     def face_rows(self):
         """Per face rebuilt, in design order: ``(FaceN, points, coverage 0-1, fit RMS, fit max,
-        model vs design max or None, flag or "")``; ``FaceN`` is the design's name of the face
-        (``Face{face+1}`` of the report), also when only some faces were rebuilt."""
+        model vs design max or None, flag or "", grid mesh mm, degree (u, v), own settings)``;
+        ``FaceN`` is the design's name of the face (``Face{face+1}`` of the report), also when
+        only some faces were rebuilt; own settings is the face's override (``"mesh=1x
+        degree=5"``) or ``""``."""
         r = self._report()
         mvd = {f["face"]: f for f in (self.result.get("model_vs_design") or {}).get("faces", [])}
+        own = {int(line.split()[0][4:]) - 1: " ".join(line.split()[1:])
+               for line in model_obj.overrides_text(self.result.get("params", {}).get("overrides"))}
         return [(f"Face{f['face'] + 1}", f["points"], f["covered"], f["residual_rms"], f["residual_max"],
-                 mvd.get(f["face"], {}).get("max"), f.get("flag") or "")
+                 mvd.get(f["face"], {}).get("max"), f.get("flag") or "", f.get("mesh"), tuple(f.get("degree", (3, 3))),
+                 own.get(f["face"], ""))
                 for f in sorted(r["faces"], key=lambda f: f["face"])]
 
     def sub_element(self, face):
@@ -257,7 +308,10 @@ class RebuildAsBuilt:
 class TaskRebuildAsBuilt:
     """The Qt form of :class:`RebuildAsBuilt` (``Gui.Control.showDialog(TaskRebuildAsBuilt(m))``)."""
 
-    COLUMNS = ["Face", "Points", "Coverage %", "Fit RMS (mm)", "Fit max (mm)", "vs design max (mm)", "Flag"]
+    COLUMNS = ["Face", "Points", "Coverage %", "Fit RMS (mm)", "Fit max (mm)", "vs design max (mm)", "Mesh (mm)",
+               "Degree", "Flag"]
+    #: Table columns a user edits: a face's own mesh size and degree.
+    MESH_COLUMN, DEGREE_COLUMN = 6, 7
 
     def __init__(self, model):
         from PySide import QtGui
@@ -304,6 +358,12 @@ class TaskRebuildAsBuilt:
                               "those faces, on the edges they use. Pre-filled with the design faces selected when "
                               "the command started.")
         form.addRow("Faces", self.faces)
+        self.overrides = QtGui.QLineEdit(model.settings["overrides"])
+        self.overrides.setPlaceholderText("e.g. Face3 mesh=1x degree=5; Face7 mesh=0.5")
+        self.overrides.setToolTip("Faces with settings of their own: mesh (1x = one point spacing, or mm) and/or "
+                                  "degree (5 or 3,5), faces separated by ';'. Editing a face's Mesh or Degree "
+                                  "cell in the table after a run sets it too; an empty cell goes back to the run's.")
+        form.addRow("Face settings", self.overrides)
         lay.addLayout(form)
         self.run_button = QtGui.QPushButton("Run")
         self.run_button.clicked.connect(self.on_run)
@@ -316,9 +376,11 @@ class TaskRebuildAsBuilt:
         lay.addWidget(self.summary)
         self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
         self.table.setHorizontalHeaderLabels(self.COLUMNS)
-        self.table.setEditTriggers(QtGui.QAbstractItemView.NoEditTriggers)
+        self.table.setEditTriggers(QtGui.QAbstractItemView.DoubleClicked | QtGui.QAbstractItemView.EditKeyPressed)
         self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
         self.table.itemSelectionChanged.connect(self.on_select)
+        self.table.itemChanged.connect(self.on_edit)
+        self._filling = False
         lay.addWidget(self.table)
         self.dev_button = QtGui.QPushButton("Deviation map: scan vs model")
         self.dev_button.setEnabled(False)
@@ -341,6 +403,7 @@ class TaskRebuildAsBuilt:
         s["max_distance"] = float(self.max_distance.value())
         s["degree"] = int(self.degree.value())
         s["faces"] = self.faces.text().strip()
+        s["overrides"] = self.overrides.text().strip()
         self.model.kwargs()  # checks them
 
     def show_error(self, err):
@@ -351,7 +414,7 @@ class TaskRebuildAsBuilt:
                              "Nothing was changed in the document.")
 
     def show_result(self):
-        from PySide import QtGui
+        from PySide import QtCore, QtGui
 
         m = self.model
         ok = m.result["report"]["faithful"]
@@ -360,19 +423,33 @@ class TaskRebuildAsBuilt:
         self.summary.setText("<table>" + "".join(f"<tr><td>{k}</td><td>&nbsp;{v}</td></tr>"
                                                  for k, v in m.summary_rows()) + "</table>")
         rows = m.face_rows()
+        self._filling = True
         self.table.setRowCount(len(rows))
-        for k, (name, pts, cov, rms, mx, vsd, flag) in enumerate(rows):
+        for k, (name, pts, cov, rms, mx, vsd, flag, mesh, degree, own) in enumerate(rows):
+            u, v = degree
             cells = [name, str(pts), f"{100 * cov:.1f}", f"{rms:.4f}" if pts else "–", f"{mx:.4f}" if pts else "–",
-                     "–" if vsd is None else f"{vsd:.4f}", flag]
+                     "–" if vsd is None else f"{vsd:.4f}", "–" if mesh is None else f"{mesh:.3f}",
+                     f"{u}" if u == v else f"{u},{v}", flag]
             col = m.face_color(int(name[4:]) - 1)
             for j, text in enumerate(cells):
                 item = QtGui.QTableWidgetItem(text)
+                editable = j in (self.MESH_COLUMN, self.DEGREE_COLUMN)
+                if not editable:
+                    item.setFlags(item.flags() & ~QtCore.Qt.ItemIsEditable)
                 if j == 0:
                     item.setBackground(QtGui.QColor(int(255 * col[0]), int(255 * col[1]), int(255 * col[2])))
-                if flag:
+                if editable:
+                    item.setToolTip("The face's own setting (edit: 1x or mm for the mesh, 5 or 3,5 for the degree; "
+                                    "empty = the run's)" + (f"; now: {own}" if own else ""))
+                    if own:
+                        font = item.font()
+                        font.setBold(True)
+                        item.setFont(font)
+                elif flag:
                     item.setToolTip(flag)
                 self.table.setItem(k, j, item)
         self.table.resizeColumnsToContents()
+        self._filling = False
 
     # -- actions -----------------------------------------------------------------------------
     def on_run(self):
@@ -442,6 +519,25 @@ class TaskRebuildAsBuilt:
         except Exception as e:
             worker.show_error("Deviation map", e)
         return None
+
+    def on_edit(self, item):
+        """A face's Mesh or Degree cell edited: that face's own setting, in Face settings (the
+        next Run uses it)."""
+        if self._filling or item.column() not in (self.MESH_COLUMN, self.DEGREE_COLUMN):
+            return
+        face = int(self.table.item(item.row(), 0).text()[4:]) - 1
+        text = item.text().strip()
+        try:
+            self.sync()
+            if item.column() == self.MESH_COLUMN:
+                self.model.set_override(face, mesh=text)
+            else:
+                self.model.set_override(face, degree=text)
+        except Exception as e:
+            self.show_error(e)
+            return
+        self.overrides.setText(self.model.settings["overrides"])
+        self.verdict.setText("Face settings changed: Run to fit with them.")
 
     def on_select(self):
         import FreeCADGui

@@ -1,4 +1,4 @@
-//! `asbuilt rebuild --design D --scan S --mesh 2x --out asbuilt.step [--faces F,..] [--report DIR]`: the exact
+//! `asbuilt rebuild --design D --scan S --mesh 2x --out asbuilt.step [--faces F,..] [--override "F mesh=M degree=D"] [--report DIR]`: the exact
 //! as-built model of a registered scan (seed 001): the scan segmented by the design's faces, one
 //! B-spline surface per face fitted on the design's parameters, joined on the design's edges and
 //! sewn into a shell or solid, written as STEP, IGES or BREP (by `--out`'s extension). Prints a
@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, ReadParams};
+use asbuilt_core::rebuild::FaceOverride;
 use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
 use asbuilt_core::Progress;
 use asbuilt_occt::{inspect, rebuild_scan, InspectParams, RebuildRequest, Shape};
@@ -59,6 +60,41 @@ pub struct RebuildArgs {
     /// model is then those faces on the edges they use. Default: every face.
     #[arg(long, value_delimiter = ',')]
     pub faces: Vec<String>,
+    /// One face's own settings, `FACE mesh=M degree=D` (either or both; M as --mesh, D as
+    /// --degree), e.g. `--override "Face3 mesh=1x degree=5"`; repeat for more faces.
+    #[arg(long = "override", value_name = "FACE SETTINGS")]
+    pub overrides: Vec<String>,
+}
+
+/// `Face3 mesh=1x degree=5,5` → the face's override.
+fn parse_override(s: &str) -> Result<FaceOverride, String> {
+    let mut words = s.split_whitespace();
+    let face = parse_face(words.next().unwrap_or("")).map_err(|e| format!("--override `{s}`: {e}"))?;
+    let mut o = FaceOverride { face, mesh: None, mesh_spacings: None, degree: None };
+    for w in words {
+        match w.split_once('=') {
+            Some(("mesh", m)) => match parse_mesh(m).map_err(|e| format!("--override `{s}`: {e}"))? {
+                (_, Some(k)) => o.mesh_spacings = Some(k),
+                (mm, None) => o.mesh = Some(mm),
+            },
+            Some(("degree", d)) => o.degree = Some(parse_degree(d).map_err(|e| format!("--override `{s}`: {e}"))?),
+            _ => return Err(format!("--override `{s}`: `{w}`: expected mesh=M or degree=D")),
+        }
+    }
+    if o.mesh.is_none() && o.mesh_spacings.is_none() && o.degree.is_none() {
+        return Err(format!("--override `{s}`: expected a face and mesh=M and/or degree=D (`Face3 mesh=1x degree=5`)"));
+    }
+    Ok(o)
+}
+
+/// `5` → (5, 5); `3,5` → (3, 5).
+fn parse_degree(s: &str) -> Result<[usize; 2], String> {
+    let d: Vec<usize> = s.split(',').map(|t| t.trim().parse()).collect::<Result<_, _>>().map_err(|_| format!("degree `{s}`: expected `5` or `3,5`"))?;
+    match d[..] {
+        [d] => Ok([d, d]),
+        [u, v] => Ok([u, v]),
+        _ => Err(format!("degree `{s}`: expected one degree or two (`5` or `3,5`)")),
+    }
 }
 
 /// `Face7` or `7` → 6 (FreeCAD's names count from 1).
@@ -67,7 +103,7 @@ fn parse_face(s: &str) -> Result<usize, String> {
     let n = t.strip_prefix("Face").unwrap_or(t);
     match n.parse::<usize>() {
         Ok(k) if k >= 1 => Ok(k - 1),
-        _ => Err(format!("--faces `{s}`: expected a face as FreeCAD names it (`Face7` or `7`)")),
+        _ => Err(format!("`{s}`: expected a face as FreeCAD names it (`Face7` or `7`)")),
     }
 }
 
@@ -114,7 +150,8 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         [u, v] => [u, v],
         _ => return Err("--degree: expected one degree or two (`3` or `3,5`)".into()),
     };
-    params.rebuild.faces = args.faces.iter().map(|f| parse_face(f)).collect::<Result<_, _>>()?;
+    params.rebuild.faces = args.faces.iter().map(|f| parse_face(f).map_err(|e| format!("--faces {e}"))).collect::<Result<_, _>>()?;
+    params.rebuild.overrides = args.overrides.iter().map(|o| parse_override(o)).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
     }
@@ -187,12 +224,30 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_mesh;
+    use super::{parse_mesh, parse_override};
 
     #[test]
     fn mesh_in_spacings_or_mm() {
         assert_eq!(parse_mesh("2x").unwrap(), (0.0, Some(2.0)));
         assert_eq!(parse_mesh("0.8").unwrap(), (0.8, None));
         assert!(parse_mesh("x").is_err() && parse_mesh("-1").is_err() && parse_mesh("0x").is_err());
+    }
+
+    #[test]
+    fn face_overrides() {
+        let o = parse_override("Face3 mesh=1x degree=5").unwrap();
+        assert_eq!((o.face, o.mesh, o.mesh_spacings, o.degree), (2, None, Some(1.0), Some([5, 5])));
+        let o = parse_override(" 7  degree=3,5 mesh=0.5 ").unwrap();
+        assert_eq!((o.face, o.mesh, o.mesh_spacings, o.degree), (6, Some(0.5), None, Some([3, 5])));
+        for (bad, says) in [
+            ("Face3", "mesh=M and/or degree=D"),
+            ("Side3 mesh=1", "expected a face"),
+            ("Face3 mesh=fine", "--mesh `fine`"),
+            ("Face3 degree=3,4,5", "one degree or two"),
+            ("Face3 tol=1", "`tol=1`"),
+        ] {
+            let e = parse_override(bad).unwrap_err();
+            assert!(e.contains(says) && e.contains(bad.split_whitespace().next().unwrap()), "{bad}: {e}");
+        }
     }
 }

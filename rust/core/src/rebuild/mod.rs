@@ -18,6 +18,9 @@
 //!    reach; each edge's curve interpolates its samples and each pcurve the samples' feet on
 //!    its face (the design's pcurves recomputed on the as-built surfaces).
 //!
+//! A face may have its own mesh size and degrees (`overrides`, [`FaceOverride`]); the edges
+//! follow the run's mesh.
+//!
 //! The result is the as-built model as [`Design`] data (same faces, edges, vertices and wires, or
 //! those of the faces selected by `faces`; new surfaces, edge curves, pcurves, vertex positions
 //! and tolerances), which the OCCT bridge turns into a sewn shell or solid.
@@ -79,6 +82,26 @@ pub struct RebuildParams {
     /// others' fits; the model then has only these faces (an open shell unless they close a
     /// solid), on the edges they use.
     pub faces: Vec<usize>,
+    /// Faces whose mesh size or degrees differ from the run's, each face once.
+    pub overrides: Vec<FaceOverride>,
+}
+
+/// The settings of one face that differ from the run's ([`RebuildParams::overrides`]): a finer
+/// grid on a narrow face, a higher degree on one with more shape. `None` keeps the run's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FaceOverride {
+    /// Design face id.
+    pub face: usize,
+    /// Grid mesh size of this face (mm), kept as given.
+    #[serde(default)]
+    pub mesh: Option<f64>,
+    /// Grid mesh size of this face in point spacings (as [`RebuildParams::mesh_spacings`]),
+    /// when `mesh` is not given.
+    #[serde(default)]
+    pub mesh_spacings: Option<f64>,
+    /// Degrees (u, v) of this face's B-spline surface, 2 to 9 each.
+    #[serde(default)]
+    pub degree: Option<[usize; 2]>,
 }
 
 impl Default for RebuildParams {
@@ -96,6 +119,7 @@ impl Default for RebuildParams {
             max_surface_spans: 128,
             degree: [3, 3],
             faces: Vec::new(),
+            overrides: Vec::new(),
         }
     }
 }
@@ -129,7 +153,27 @@ impl RebuildParams {
         if let Some(d) = self.degree.iter().find(|d| !(2..=9).contains(*d)) {
             return Err(Error::param("degree", d, "2..=9 in each direction"));
         }
+        for (k, o) in self.overrides.iter().enumerate() {
+            let bad = |what: String, expected: &str| Err(Error::param("overrides", format!("face {}: {what}", o.face), expected));
+            if self.overrides[..k].iter().any(|p| p.face == o.face) {
+                return bad("given twice".into(), "each face once");
+            }
+            if let Some(m) = o.mesh.filter(|m| !(m.is_finite() && *m > 0.0)) {
+                return bad(format!("mesh = {m}"), "a size > 0 mm");
+            }
+            if let Some(m) = o.mesh_spacings.filter(|m| !(m.is_finite() && *m > 0.0)) {
+                return bad(format!("mesh_spacings = {m}"), "a number > 0");
+            }
+            if let Some(d) = o.degree.iter().flatten().find(|d| !(2..=9).contains(*d)) {
+                return bad(format!("degree = {d}"), "2..=9 in each direction");
+            }
+        }
         Ok(())
+    }
+
+    /// The override of design face `face`, if any.
+    fn override_of(&self, face: usize) -> Option<&FaceOverride> {
+        self.overrides.iter().find(|o| o.face == face)
     }
 }
 
@@ -145,6 +189,8 @@ pub struct FaceFit {
     pub covered: f64,
     /// Grid points with an offset.
     pub grid_points: usize,
+    /// Grid mesh size of this face (mm): the run's, or its override's.
+    pub mesh: f64,
     /// Spans of the offset field (u, v).
     pub spans: [usize; 2],
     /// Control values of the offset field (after the refit to tangent edges, if any).
@@ -213,6 +259,8 @@ struct FaceWork<'a> {
     grid: Vec<GridValue>,
     spans: [usize; 2],
     field: SplineField,
+    /// Grid mesh size of this face (mm): the run's, or its override's.
+    mesh: f64,
 }
 
 fn weighted_rms(grid: &[GridValue], f: &SplineField) -> f64 {
@@ -442,6 +490,14 @@ pub fn rebuild(
     let whole = model.design();
     // The faces asked for, as a design of their own (and its closest-point model, for the trims).
     let subset = if params.faces.is_empty() { None } else { Some(whole.subset(&params.faces)?) };
+    for o in &params.overrides {
+        if o.face >= whole.faces.len() {
+            return Err(Error::input("overrides", format!("face {} is not in the design ({} faces)", o.face, whole.faces.len())));
+        }
+        if !params.faces.is_empty() && !params.faces.contains(&o.face) {
+            return Err(Error::input("overrides", format!("face {} is not among the faces rebuilt ({:?})", o.face, params.faces)));
+        }
+    }
     let mut seconds = BTreeMap::new();
     let mut clock = Instant::now();
     let mut lap = |name: &str, seconds: &mut BTreeMap<String, f64>| {
@@ -509,6 +565,14 @@ pub fn rebuild(
         .par_iter()
         .zip(per_face)
         .map(|(face, pts)| -> Result<FaceWork> {
+            // The face's own mesh size, when it has one.
+            let over = params.override_of(face_id(face.id));
+            let (mesh, explicit) = match over.map(|o| (o.mesh, o.mesh_spacings)) {
+                Some((Some(mm), _)) => (mm, true),
+                Some((None, Some(k))) => (k * spacing, false),
+                _ => (mesh, params.mesh > 0.0),
+            };
+            let radius = (params.radius_spacings * spacing).max(0.75 * mesh);
             let base = BaseSurface::new(face);
             let b = face.uv_bounds;
             let len = lengths(&base, b);
@@ -533,6 +597,7 @@ pub fn rebuild(
                 grid: Vec::new(),
                 spans: [1, 1],
                 field: SplineField::zero(Axis::new(rect[0], rect[1], 1, false), Axis::new(rect[2], rect[3], 1, false)),
+                mesh,
             };
             w.spans = w.level(0);
             let [au, av] = w.axes(w.spans);
@@ -544,7 +609,7 @@ pub fn rebuild(
             // field may take (`max_spans` over the face): finer grid points only repeat what
             // their neighbours say. The local fits then reach as far as the grid step, so every
             // point still counts. An explicit `mesh` is kept as given.
-            let step = if params.mesh > 0.0 {
+            let step = if explicit {
                 mesh
             } else {
                 mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64))
@@ -587,7 +652,10 @@ pub fn rebuild(
     let constraints =
         edges::tangent_constraints(design, model, &offset_faces, &support, &span_mm, radius, mesh, margin);
     drop(offset_faces);
-    work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params, mesh));
+    work.par_iter_mut().zip(&constraints).for_each(|(w, c)| {
+        let mesh = w.mesh;
+        w.fit_constrained(c, params, mesh)
+    });
     lap("tangent edges", &mut seconds);
     progress.advance(1);
     progress.check()?;
@@ -622,7 +690,8 @@ pub fn rebuild(
             let rect = face.base.grown(*r, [0.02 * (b[1] - b[0]), 0.02 * (b[3] - b[2])]);
             let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
             let id = face_id(face.base.face.id);
-            surface::fit_surface(face, id, rect, start, params.degree, params.surface_tolerance, params.max_surface_spans)
+            let degree = params.override_of(id).and_then(|o| o.degree).unwrap_or(params.degree);
+            surface::fit_surface(face, id, rect, start, degree, params.surface_tolerance, params.max_surface_spans)
         })
         .collect::<Result<_>>()?;
     let mut out = design.clone();
@@ -756,6 +825,7 @@ pub fn rebuild(
                 points: w.points.len(),
                 covered: cov.covered,
                 grid_points: w.grid.len(),
+                mesh: w.mesh,
                 spans: w.spans,
                 controls,
                 points_per_control: w.points.len() as f64 / controls as f64,
