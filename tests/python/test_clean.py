@@ -253,7 +253,7 @@ def _thin_wall(tmp_path):
 
 def test_stations_keep_the_two_sides_of_a_thin_wall_apart(tmp_path):
     cloud, true_z = _thin_wall(tmp_path)
-    assert asbuilt.stations_posed(cloud)
+    assert [s["name"] for s in cloud["stations"]] == ["top", "bottom"]
     pts = cloud["points"]
     inner = np.all((pts[:, :2] > 5) & (pts[:, :2] < 35), axis=1)
     n = asbuilt.estimate_normals(pts, k=60, orientation=cloud["stations"])
@@ -352,6 +352,23 @@ def test_clean_with_mean_shift_stores_normals(doc, planted_scan):
     moved = full["points"] + np.array(full["shift"]) - pts[keep]
     assert 0 < np.abs(moved).max() < 0.2  # along z, about the 0.02 mm noise
     assert json.loads(obj.CleanSummary)["mean_shift"]["unconverged"] == 0
+
+
+def test_clean_with_mean_shift_keeps_the_sides_of_a_thin_wall_apart(doc, tmp_path):
+    # A scan with scanner poses: the normals face each station, the shift is oriented.
+    cloud, true_z = _thin_wall(tmp_path)
+    src = scan.make_scan(cloud["path"], doc, units="mm")
+    obj = clean.make_clean(src, {"steps": []}, mean_shift={"k": 40})
+    full = scan.load_cloud(obj)
+    pts = full["points"] + np.array(full["shift"])
+    inner = np.all((pts[:, :2] > 5) & (pts[:, :2] < 35), axis=1)
+    rms = lambda p: np.sqrt(np.mean((p[inner, 2] - true_z[inner]) ** 2))
+    before = cloud["points"] + np.array(cloud["shift"])
+    # The same shift letting the two sides pull each other (k = 20 normals: 0.74 -> 0.61 mm, oriented 0.43).
+    mixed = scan.load_cloud(clean.make_clean(src, {"steps": []}, mean_shift={"k": 40, "oriented": False}))
+    mixed = mixed["points"] + np.array(mixed["shift"])
+    assert rms(pts) < 0.6 * rms(before) and rms(pts) < 0.75 * rms(mixed), (rms(before), rms(mixed), rms(pts))
+    assert (np.sign(full["normals"][inner, 2]) == np.where(true_z[inner] == 0.0, 1.0, -1.0)).mean() > 0.99
 
 
 def test_clean_save_reopen(doc, tmp_path, planted_scan):

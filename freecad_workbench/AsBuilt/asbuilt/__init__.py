@@ -49,7 +49,6 @@ __all__ = [
     "clean_params",
     "estimate_normals",
     "mean_shift",
-    "stations_posed",
     "read_shape_info",
     "read_shape_brep",
     "check_brep",
@@ -290,16 +289,6 @@ def _station_viewpoints(stations):
         t = np.asarray(pose, dtype=np.float64).reshape(4, 4)[:3, 3]
         out.append((int(s["start"]), int(s["stop"]), [float(c) for c in t]))
     return out
-
-
-def stations_posed(cloud):
-    """True when a :func:`read_cloud` dict has stations whose scanner poses are known (at least
-    one is not the identity): their origins can orient normals (``orientation=stations``)."""
-    import numpy as np
-
-    stations = cloud.get("stations") or []
-    return bool(stations) and all(s.get("pose") is not None for s in stations) and any(
-        not np.array_equal(np.asarray(s["pose"], float).reshape(4, 4), np.eye(4)) for s in stations)
 
 
 def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal",

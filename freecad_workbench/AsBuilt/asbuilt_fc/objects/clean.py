@@ -96,12 +96,13 @@ def smooth_clean(result, normals=False, mean_shift=False, progress=None):
     summary = dict(result["summary"])
     # Scanner origins known: each normal faces its scanner, and the two sides of a thin wall
     # seen from two stations stay apart in the normals and in the shift.
-    posed = asbuilt.stations_posed(kept)
-    n = asbuilt.estimate_normals(kept["points"], orientation=kept["stations"] if posed else "consistent",
-                                 progress=progress)
+    from .normals import stations_with_poses
+
+    stations = stations_with_poses(kept)
+    n = asbuilt.estimate_normals(kept["points"], orientation=stations or "consistent", progress=progress)
     if mean_shift:
         opts = dict(mean_shift) if isinstance(mean_shift, dict) else {}
-        opts.setdefault("oriented", posed)
+        opts.setdefault("oriented", bool(stations))
         kept["points"], info = asbuilt.mean_shift(kept["points"], n, full=True, progress=progress, **opts)
         summary["mean_shift"] = dict(info)
     kept["normals"] = n

@@ -44,23 +44,6 @@ def stations_with_poses(cloud, source_file=""):
     return list(stations) if posed else []
 
 
-def orient_towards_stations(points, normals, stations):
-    """Turns each normal to face the scanner origin (pose translation, cloud frame) of the
-    station holding its point, in place, as the core's ``Orientation::Viewpoints``; returns how
-    many were turned."""
-    import numpy as np
-
-    flipped = 0
-    for st in stations:
-        a, b = int(st["start"]), int(st["stop"])
-        origin = np.asarray(st["pose"], dtype=np.float64).reshape(4, 4)[:3, 3]
-        d = np.einsum("ij,ij->i", origin - points[a:b], normals[a:b])
-        back = d < 0.0
-        normals[a:b][back] *= -1.0
-        flipped += int(back.sum())
-    return flipped
-
-
 def compute_normals(cloud, k=20, orientation="auto", source_file="", progress=None):
     """Normals of a cloud dict; no document access (safe on a worker thread).
 
@@ -72,6 +55,8 @@ def compute_normals(cloud, k=20, orientation="auto", source_file="", progress=No
     :raises asbuilt.InvalidInputError: bad ``k``/orientation, too few points, or
         ``"stations"`` on a cloud without scanner poses.
     """
+    import numpy as np
+
     pts = cloud["points"]
     stations = []
     if isinstance(orientation, str) and orientation in ("auto", "stations"):
@@ -79,10 +64,13 @@ def compute_normals(cloud, k=20, orientation="auto", source_file="", progress=No
         if orientation == "stations" and not stations:
             raise asbuilt.InvalidInputError("orientation 'stations': the scan has no scanner poses")
         orientation = "stations" if stations else "consistent"
-    native = "none" if orientation == "stations" else orientation
+    # Towards the stations, the core also keeps the two sides of a thin wall apart (each normal
+    # refitted from the neighbours facing the same way).
+    native = stations if orientation == "stations" else orientation
     full = asbuilt.estimate_normals(pts, k=int(k), orientation=native, full=True, progress=progress)
     normals = full["normals"]
-    flipped = orient_towards_stations(pts, normals, stations) if stations else 0
+    # Turned by the station rule: the largest component negative (the canonical sign has it positive).
+    flipped = int((normals[np.arange(len(normals)), np.abs(normals).argmax(axis=1)] < 0).sum()) if stations else 0
     return {"normals": normals, "orientation": orientation if isinstance(orientation, str) else "viewpoint",
             "flipped": flipped, "degenerate": int(full["degenerate"].sum())}
 
