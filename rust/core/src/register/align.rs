@@ -13,11 +13,14 @@
 use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
 
-use super::coarse::{coarse, design_diagonal, distinct, CoarseParams, DesignSamples, Hypothesis};
+use super::coarse::{coarse_samples_with, design_diagonal, distinct, CoarseParams, DesignSamples, Hypothesis};
 use super::icp::{evaluate_at, icp, IcpParams, IcpResult, WeakMotion};
 use super::primitive::{cylinder_poses, fit_cylinder, refine_cylinder, CylinderFit};
 use crate::deviation::DeviationModel;
 use crate::{Error, Progress, Result};
+
+/// Length of the second RANSAC, in first ones.
+const LONGER_RANSAC: usize = 8;
 
 /// Parameters of [`align`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -181,11 +184,32 @@ pub fn align(
     let voxel = design.voxel;
     let thr = params.score_distance * voxel;
     let few = subsample(points, params.refine_points);
-    let mut hypotheses = match coarse(design, points, progress) {
-        Ok(h) => h,
-        Err(Error::InvalidInput { .. }) => Vec::new(),
+    // The scan's samples serve both RANSAC runs (the second only after a local optimum).
+    let scan = match design.scan_samples(points, progress) {
+        Ok(s) => Some(s),
+        Err(Error::InvalidInput { .. }) => None,
         Err(e) => return Err(e),
     };
+    let ransac = |p: &CoarseParams| -> Result<Vec<Hypothesis>> {
+        match scan.as_ref().map(|s| coarse_samples_with(design, p, s, progress)) {
+            Some(Ok(h)) => Ok(h),
+            None | Some(Err(Error::InvalidInput { .. })) => Ok(Vec::new()),
+            Some(Err(e)) => Err(e),
+        }
+    };
+    // The second RANSAC, longer and with other draws: after a first that found nothing, or a
+    // local optimum (below).
+    let longer = CoarseParams {
+        iterations: LONGER_RANSAC * design.params().iterations,
+        seed: design.params().seed.wrapping_add(1),
+        ..design.params().clone()
+    };
+    let mut hypotheses = ransac(design.params())?;
+    let mut second_done = false;
+    if hypotheses.is_empty() {
+        hypotheses = ransac(&longer)?;
+        second_done = true;
+    }
     let (from_cylinder, cylinder) = primitive_hypotheses(model.design(), &few, voxel, progress)?;
     hypotheses.extend(from_cylinder);
     if hypotheses.is_empty() {
@@ -198,28 +222,33 @@ pub fn align(
         translation_tolerance: 1e-4 * voxel,
         ..params.icp.clone()
     };
-    let mut refined: Vec<Alternative> = Vec::new();
-    for h in &hypotheses {
-        progress.check()?;
-        let Ok(r) = icp(model, &few, &h.pose, &refine, &Progress::new()) else { continue };
-        refined.push(Alternative { score: score_of(model, &few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms });
-    }
-    refined.sort_by(|a, b| b.score.total_cmp(&a.score));
     let centre = super::coarse::centroid(&few);
-    let mut distinct_poses: Vec<Alternative> = Vec::new();
-    for a in refined {
-        if distinct_poses.iter().all(|d| distinct(&d.pose, &a.pose, &centre, voxel)) {
-            distinct_poses.push(a);
-        }
-    }
+    let distinct_poses = refined_poses(model, &few, &hypotheses, &refine, thr, &centre, voxel, progress)?;
     let Some(best) = distinct_poses.first().cloned() else {
         return Ok(failed("ICP found the design from none of the coarse poses".into()));
     };
-    let alternatives: Vec<Alternative> = distinct_poses.into_iter().skip(1).collect();
+    let mut alternatives: Vec<Alternative> = distinct_poses.into_iter().skip(1).collect();
     let mut a = match finish(model, points, &best.pose, voxel, params, progress)? {
         Ok(a) => a,
         Err(reason) => return Ok(failed(reason)),
     };
+    // Most of the scan near the design but too little of it at the noise, with every motion
+    // observed: a local optimum (a face slid along a row of holes, a part turned a few degrees),
+    // which on a large scan with many alike features can be all the first RANSAC found. The
+    // second one's best pose stands if it fits more points at the finer of the two noises.
+    if !second_done && a.verdict == Verdict::Ambiguous && a.icp.weak.is_empty() && a.fit < params.min_fit {
+        let more = refined_poses(model, &few, &ransac(&longer)?, &refine, thr, &centre, voxel, progress)?;
+        if let Some(first) = more.first() {
+            if let Ok(b) = finish(model, points, &first.pose, voxel, params, progress)? {
+                let d = a.fit_distance.min(b.fit_distance);
+                if score_of(model, &few, &b.pose, d) > score_of(model, &few, &a.pose, d) {
+                    let before = Alternative { pose: a.pose, score: a.score, fit: a.fit, rms: a.icp.rms };
+                    alternatives = more.into_iter().skip(1).chain(alternatives).chain([before]).collect();
+                    a = b;
+                }
+            }
+        }
+    }
     // Rivals are judged at the noise of the result (3 robust σ of its residuals), where a
     // local optimum a few degrees off, which still puts most points within a voxel, falls away
     // and a symmetric twin does not. A close contender gets the same full ICP as the result
@@ -289,6 +318,34 @@ pub fn align_from(
 
 /// The final ICP on up to `max_points` points and the verdict from its score and weak motions;
 /// `Err(reason)` when ICP finds too little of the design.
+/// Each hypothesis refined by ICP on `few` and scored; the distinct ones, best first.
+#[allow(clippy::too_many_arguments)]
+fn refined_poses(
+    model: &DeviationModel,
+    few: &[Point3<f64>],
+    hypotheses: &[Hypothesis],
+    refine: &IcpParams,
+    thr: f64,
+    centre: &Point3<f64>,
+    voxel: f64,
+    progress: &Progress,
+) -> Result<Vec<Alternative>> {
+    let mut refined: Vec<Alternative> = Vec::new();
+    for h in hypotheses {
+        progress.check()?;
+        let Ok(r) = icp(model, few, &h.pose, refine, &Progress::new()) else { continue };
+        refined.push(Alternative { score: score_of(model, few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms });
+    }
+    refined.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut out: Vec<Alternative> = Vec::new();
+    for a in refined {
+        if out.iter().all(|d| distinct(&d.pose, &a.pose, centre, voxel)) {
+            out.push(a);
+        }
+    }
+    Ok(out)
+}
+
 fn finish(
     model: &DeviationModel,
     points: &[Point3<f64>],

@@ -322,7 +322,17 @@ pub fn coarse(design: &DesignSamples, points: &[Point3<f64>], progress: &Progres
 /// # Errors
 /// As [`coarse`].
 pub fn coarse_samples(design: &DesignSamples, scan: &Samples, progress: &Progress) -> Result<Vec<Hypothesis>> {
-    let p = &design.params;
+    coarse_samples_with(design, &design.params, scan, progress)
+}
+
+/// [`coarse_samples`] with RANSAC settings `p` other than the design samples' own (the
+/// descriptors stay those of `design.params`).
+pub(crate) fn coarse_samples_with(
+    design: &DesignSamples,
+    p: &CoarseParams,
+    scan: &Samples,
+    progress: &Progress,
+) -> Result<Vec<Hypothesis>> {
     let d = &design.samples;
     let thr = p.inlier_distance * design.voxel;
     let min_edge = 2.0 * design.voxel;
