@@ -254,7 +254,6 @@ pub fn align(
     // and a symmetric twin does not. A close contender gets the same full ICP as the result
     // before the comparison.
     let best_fit = a.fit;
-    let mut alternatives = alternatives;
     for alt in &mut alternatives {
         progress.check()?;
         alt.fit = score_of(model, &few, &alt.pose, a.fit_distance);
