@@ -1,5 +1,6 @@
 //! `asbuilt clean` end to end: exit codes, the JSON summary and the written cloud, on a
-//! synthetic plane with known outliers and on a real laser scan.
+//! synthetic plane with known outliers, on a real laser scan, and on a thin wall seen from two
+//! stations (mean shift with `--orientation stations`).
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -188,4 +189,53 @@ fn errors_exit_2_with_a_message_and_leave_files_alone() {
     let r = asbuilt(&["clean", inp, inp, "--overwrite"]);
     assert_eq!(r.status.code(), Some(2));
     assert_eq!(std::fs::read(&input).unwrap(), before);
+}
+
+/// A 3 mm wall (z = 0 and z = −3), each side from its own station (scanner poses in the PLY),
+/// noise σ 0.75 mm: `--orientation stations` keeps the two sides apart in the mean shift.
+#[test]
+fn mean_shift_with_stations_keeps_a_thin_wall_apart() {
+    use asbuilt_core::cloud::{PointCloud, Station};
+    use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
+    use nalgebra::{Isometry3, Point3, Vector3};
+    let d = tmp_dir("wall");
+    let mut state: u64 = 99;
+    let mut gauss = || {
+        // Sum of 12 uniforms − 6: about a standard normal, deterministic.
+        (0..12)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .sum::<f64>()
+            - 6.0
+    };
+    let mut pts = Vec::new();
+    for z in [0.0, -3.0] {
+        for i in 0..1600 {
+            let p = Point3::new((i % 40) as f64, (i / 40) as f64, z);
+            pts.push(p + 0.75 * Vector3::new(gauss(), gauss(), gauss()));
+        }
+    }
+    let mut cloud = PointCloud::new(pts);
+    let at = |z: f64| Isometry3::translation(20.0, 20.0, z);
+    cloud.stations = vec![Station { pose: at(60.0), ..Station::new("top", 0..1600) }, Station { pose: at(-63.0), ..Station::new("bottom", 1600..3200) }];
+    let input = d.join("wall.ply");
+    write_cloud(&input, &cloud, &WriteParams::default()).unwrap();
+    let rms = |path: &Path| {
+        let c = read_cloud(path, &ReadParams::default()).unwrap().cloud;
+        let inner: Vec<(usize, &Point3<f64>)> =
+            c.points.iter().enumerate().filter(|(_, p)| (5.0..35.0).contains(&p.x) && (5.0..35.0).contains(&p.y)).collect();
+        let e: f64 = inner.iter().map(|&(i, p)| (p.z - if i < 1600 { 0.0 } else { -3.0 }).powi(2)).sum();
+        (e / inner.len() as f64).sqrt()
+    };
+    let run = |name: &str, orientation: &str| {
+        let out = d.join(name);
+        let args = ["clean", input.to_str().unwrap(), out.to_str().unwrap(), "--params", r#"{"steps":[]}"#, "--mean-shift", "--orientation", orientation];
+        summary(&asbuilt(&args));
+        rms(&out)
+    };
+    let (before, mixed, apart) = (rms(&input), run("mixed.ply", "consistent"), run("apart.ply", "stations"));
+    eprintln!("thin wall through the CLI: RMS {before:.3} → {mixed:.3} (consistent) / {apart:.3} mm (stations)");
+    assert!(apart < 0.8 * mixed && apart < 0.7 * before, "{before} {mixed} {apart}");
 }
