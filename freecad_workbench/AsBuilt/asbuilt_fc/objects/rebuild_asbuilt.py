@@ -231,21 +231,23 @@ def degree_from_text(text):
     return parts[0] if len(parts) == 1 else tuple(parts)
 
 
+def override_settings_text(o):
+    """One face's override of the core's list as ``"mesh=1x degree=5"``."""
+    words = []
+    if o.get("mesh") is not None:
+        words.append(f"mesh={o['mesh']:g}")
+    elif o.get("mesh_spacings") is not None:
+        words.append(f"mesh={o['mesh_spacings']:g}x")
+    if o.get("degree") is not None:
+        u, v = o["degree"]
+        words.append(f"degree={u}" if u == v else f"degree={u},{v}")
+    return " ".join(words)
+
+
 def overrides_text(overrides):
     """The core's override list (``params["overrides"]`` of :func:`compute`) as lines
     ``"Face3 mesh=1x degree=5"``, in face order."""
-    lines = []
-    for o in sorted(overrides or (), key=lambda o: o["face"]):
-        words = [f"Face{o['face'] + 1}"]
-        if o.get("mesh") is not None:
-            words.append(f"mesh={o['mesh']:g}")
-        elif o.get("mesh_spacings") is not None:
-            words.append(f"mesh={o['mesh_spacings']:g}x")
-        if o.get("degree") is not None:
-            u, v = o["degree"]
-            words.append(f"degree={u}" if u == v else f"degree={u},{v}")
-        lines.append(" ".join(words))
-    return lines
+    return [f"Face{o['face'] + 1} {override_settings_text(o)}" for o in sorted(overrides or (), key=lambda o: o["face"])]
 
 
 def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,

@@ -112,31 +112,26 @@ class RebuildAsBuilt:
         """Sets design face ``face``'s (0-based) own ``mesh`` (``"1x"`` or mm) and/or ``degree``
         in the ``overrides`` text, keeping what is not given; ``""`` drops that setting (the face
         then follows the run's)."""
-        name = f"Face{face + 1}"
-        current = {}
-        for k, v in (model_obj.overrides_from_text(self.settings.get("overrides")) or {}).items():
-            (fid,) = asbuilt._face_ids([k], "overrides")
-            current[fid] = dict(v)
-        mine = current.setdefault(face, {})
-        if isinstance(degree, str) and degree.strip():
-            degree = model_obj.degree_from_text(degree)
-        for key, value in (("mesh", mesh), ("degree", degree)):
-            if value == "":
-                mine.pop(key, None)
-            elif value is not None:
-                mine[key] = value
-        if not mine:
-            del current[face]
-        lines = model_obj.overrides_text(asbuilt._overrides_param({f"Face{f + 1}": v for f, v in current.items()}))
-        text = "; ".join(lines)
-        old = self.settings.get("overrides", "")
-        self.settings["overrides"] = text
+        # On the core's list (face ids, mesh in mm or spacings, degree pairs), checked as it goes.
+        current = {o["face"]: o for o in asbuilt._overrides_param(model_obj.overrides_from_text(self.settings["overrides"]))}
+        mine = current.get(face, {"face": face})
+        if isinstance(degree, str):
+            degree = model_obj.degree_from_text(degree) if degree.strip() else ""
+        for key, value, fields in (("mesh", mesh, ("mesh", "mesh_spacings")), ("degree", degree, ("degree",))):
+            if value is None:
+                continue
+            for f in fields:
+                mine.pop(f, None)
+            if value != "":
+                mine.update(asbuilt._overrides_param({face: {key: value}})[0])
+        current[face] = mine
+        old = self.settings["overrides"]
+        self.settings["overrides"] = "; ".join(model_obj.overrides_text(o for o in current.values() if len(o) > 1))
         try:
             self.overrides()
         except asbuilt.InvalidInputError:
             self.settings["overrides"] = old
             raise
-        return name
 
     def face_ids(self):
         """The ``faces`` setting as sorted 0-based design face ids; [] = every face. Raises
@@ -233,8 +228,7 @@ class RebuildAsBuilt:
         degree=5"``) or ``""``."""
         r = self._report()
         mvd = {f["face"]: f for f in (self.result.get("model_vs_design") or {}).get("faces", [])}
-        own = {int(line.split()[0][4:]) - 1: " ".join(line.split()[1:])
-               for line in model_obj.overrides_text(self.result.get("params", {}).get("overrides"))}
+        own = {o["face"]: model_obj.override_settings_text(o) for o in self.result.get("params", {}).get("overrides") or ()}
         return [(f"Face{f['face'] + 1}", f["points"], f["covered"], f["residual_rms"], f["residual_max"],
                  mvd.get(f["face"], {}).get("max"), f.get("flag") or "", f.get("mesh"), tuple(f.get("degree", (3, 3))),
                  own.get(f["face"], ""))

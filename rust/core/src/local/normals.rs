@@ -128,6 +128,17 @@ pub struct Normals {
     pub degenerate: Vec<bool>,
 }
 
+impl Normals {
+    /// The per-point results of [`pca`], split into their fields.
+    fn from_pca(res: Vec<(Vector3<f64>, f64, bool)>) -> Self {
+        Normals {
+            normals: res.iter().map(|r| r.0).collect(),
+            curvature: res.iter().map(|r| r.1).collect(),
+            degenerate: res.iter().map(|r| r.2).collect(),
+        }
+    }
+}
+
 /// Principal directions of `i` and its neighbours: (normal, surface variation, degenerate).
 pub(crate) fn pca(points: &[Point3<f64>], i: usize, nbrs: &[u32]) -> (Vector3<f64>, f64, bool) {
     let m = (nbrs.len() + 1) as f64;
@@ -262,12 +273,7 @@ pub fn estimate_normals(
     nb.require(n, params.k)?;
     progress.start(n as u64);
     let k = params.k.min(nb.k());
-    let res = map_points(n, progress, |i| pca(points, i, nb.knn_first(i, k)))?;
-    let mut out = Normals {
-        normals: res.iter().map(|r| r.0).collect(),
-        curvature: res.iter().map(|r| r.1).collect(),
-        degenerate: res.iter().map(|r| r.2).collect(),
-    };
+    let mut out = Normals::from_pca(map_points(n, progress, |i| pca(points, i, nb.knn_first(i, k)))?);
     for _ in 0..params.smoothing_passes {
         let inv_t = 1.0 / params.smoothing_tolerance;
         let cur = &out.normals;
@@ -297,15 +303,10 @@ pub fn estimate_normals(
             orient_viewpoints(points, &mut out.normals, v);
             for _ in 0..params.same_side_passes {
                 let cur = &out.normals;
-                let res = map_points(n, progress, |i| {
+                out = Normals::from_pca(map_points(n, progress, |i| {
                     let same: Vec<u32> = nb.knn_first(i, k).iter().copied().filter(|&j| cur[j as usize].dot(&cur[i]) > 0.0).collect();
                     pca(points, i, &same)
-                })?;
-                out = Normals {
-                    normals: res.iter().map(|r| r.0).collect(),
-                    curvature: res.iter().map(|r| r.1).collect(),
-                    degenerate: res.iter().map(|r| r.2).collect(),
-                };
+                })?);
                 orient_viewpoints(points, &mut out.normals, v);
             }
         }

@@ -427,10 +427,11 @@ impl FaceWork<'_> {
     /// Pass 2: refits to the shared boundary of its tangent edges, doubling the spans (down to
     /// a quarter of the grid mesh per span, up to `max_spans`) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
     /// boundary carries the finer of the two faces' fits.
-    fn fit_constrained(&mut self, constraints: &[Constraint], params: &RebuildParams, mesh: f64) {
+    fn fit_constrained(&mut self, constraints: &[Constraint], params: &RebuildParams) {
         if constraints.is_empty() {
             return;
         }
+        let mesh = self.mesh;
         let mut spans = self.spans;
         // At most four spans per grid mesh (the shared boundary comes from the neighbour's data
         // too), and params.max_spans: the banded solve grows as the cube of the spans.
@@ -652,10 +653,7 @@ pub fn rebuild(
     let constraints =
         edges::tangent_constraints(design, model, &offset_faces, &support, &span_mm, radius, mesh, margin);
     drop(offset_faces);
-    work.par_iter_mut().zip(&constraints).for_each(|(w, c)| {
-        let mesh = w.mesh;
-        w.fit_constrained(c, params, mesh)
-    });
+    work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params));
     lap("tangent edges", &mut seconds);
     progress.advance(1);
     progress.check()?;

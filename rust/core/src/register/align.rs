@@ -199,16 +199,14 @@ pub fn align(
     };
     // The second RANSAC, longer and with other draws: after a first that found nothing, or a
     // local optimum (below).
-    let longer = CoarseParams {
+    let mut longer = Some(CoarseParams {
         iterations: LONGER_RANSAC * design.params().iterations,
         seed: design.params().seed.wrapping_add(1),
         ..design.params().clone()
-    };
+    });
     let mut hypotheses = ransac(design.params())?;
-    let mut second_done = false;
-    if hypotheses.is_empty() {
-        hypotheses = ransac(&longer)?;
-        second_done = true;
+    if let Some(p) = longer.take_if(|_| hypotheses.is_empty()) {
+        hypotheses = ransac(&p)?;
     }
     let (from_cylinder, cylinder) = primitive_hypotheses(model.design(), &few, voxel, progress)?;
     hypotheses.extend(from_cylinder);
@@ -236,7 +234,8 @@ pub fn align(
     // observed: a local optimum (a face slid along a row of holes, a part turned a few degrees),
     // which on a large scan with many alike features can be all the first RANSAC found. The
     // second one's best pose stands if it fits more points at the finer of the two noises.
-    if !second_done && a.verdict == Verdict::Ambiguous && a.icp.weak.is_empty() && a.fit < params.min_fit {
+    let local_optimum = a.verdict == Verdict::Ambiguous && a.icp.weak.is_empty() && a.fit < params.min_fit;
+    if let Some(longer) = longer.filter(|_| local_optimum) {
         let more = refined_poses(model, &few, &ransac(&longer)?, &refine, thr, &centre, voxel, progress)?;
         if let Some(first) = more.first() {
             if let Ok(b) = finish(model, points, &first.pose, voxel, params, progress)? {
@@ -315,8 +314,6 @@ pub fn align_from(
     Ok(finish(model, points, initial, voxel, params, progress)?.unwrap_or_else(failed))
 }
 
-/// The final ICP on up to `max_points` points and the verdict from its score and weak motions;
-/// `Err(reason)` when ICP finds too little of the design.
 /// Each hypothesis refined by ICP on `few` and scored; the distinct ones, best first.
 #[allow(clippy::too_many_arguments)]
 fn refined_poses(
@@ -345,6 +342,8 @@ fn refined_poses(
     Ok(out)
 }
 
+/// The final ICP on up to `max_points` points and the verdict from its score and weak motions;
+/// `Err(reason)` when ICP finds too little of the design.
 fn finish(
     model: &DeviationModel,
     points: &[Point3<f64>],
