@@ -22,6 +22,10 @@ const LANES: usize = 16;
 const GROW: f64 = 1.15;
 /// Relative widening of the gather radius: covers the rounding of `h + t − |q − c|`.
 const WIDEN: f64 = 1.0 + 1e-9;
+/// A batch whose radius `h` exceeds this many search radii `t` is split into its leaves: it
+/// mostly joins a leaf of the surface to one of scattered outliers, and one gather about both
+/// would load a wide ball for every query of the surface leaf.
+const SPREAD: f64 = 2.0;
 
 /// Reusable buffers of one thread's batches.
 #[derive(Debug, Default)]
@@ -32,7 +36,7 @@ pub(crate) struct Scratch {
     ys: Vec<f32>,
     zs: Vec<f32>,
     /// Exact candidates of the current query as [`key`]s.
-    cand: Vec<u128>,
+    cand: Vec<u64>,
     dk2: Vec<f64>,
     best: Best,
 }
@@ -49,6 +53,25 @@ impl Ball {
     fn slack(&self) -> f64 {
         1e-5 * self.g + 1e-30
     }
+}
+
+/// A candidate as one integer: its distance rounded to `f32` (rounding keeps the order, and the
+/// bits of a float >= +0 sort as it does) above its index in the gather. Sorting these is
+/// cheaper than sorting `(f64, id)`; [`Scratch::sort_exact`] then orders the rare candidates
+/// whose rounded distances tie.
+#[inline]
+fn key(d: f64, j: usize) -> u64 {
+    (u64::from((d as f32).to_bits()) << 32) | j as u64
+}
+
+#[inline]
+fn key_rounded(k: u64) -> u32 {
+    (k >> 32) as u32
+}
+
+#[inline]
+fn key_slot(k: u64) -> usize {
+    k as u32 as usize
 }
 
 impl Scratch {
@@ -89,28 +112,62 @@ impl Scratch {
                 let s = self.slots[j] as usize;
                 let d = dist2(&tree.pts[s], q);
                 if d <= r2 && s != skip {
-                    self.cand.push(key(d, tree.ids[s]));
+                    self.cand.push(key(d, j));
                 }
             }
             base = end;
         }
     }
-}
 
-/// `(dist2, id)` as one integer with the same order (`dist2 >= +0`, so its bits sort as it does).
-#[inline]
-fn key(d: f64, id: u32) -> u128 {
-    (u128::from(d.to_bits()) << 32) | u128::from(id)
-}
+    /// Slot of gathered candidate `c`.
+    #[inline]
+    fn slot(&self, c: u64) -> usize {
+        self.slots[key_slot(c)] as usize
+    }
 
-#[inline]
-fn key_id(k: u128) -> u32 {
-    k as u32
-}
+    /// Sorts `cand[..m]` by exact `(dist2, id)` to `q`.
+    fn sort_exact(&mut self, tree: &KdTree, q: &[f64; 3], m: usize) {
+        self.cand[..m].sort_unstable();
+        // Sorted by rounded distance: only runs of equal rounded distances can be out of the
+        // exact order, and an insertion sort touches nothing else.
+        let exact = |sc: &Scratch, c: u64| {
+            let s = sc.slot(c);
+            (dist2(&tree.pts[s], q), tree.ids[s])
+        };
+        for i in 1..m {
+            let mut p = i;
+            while p > 0 && key_rounded(self.cand[p]) == key_rounded(self.cand[p - 1]) {
+                let (a, b) = (exact(self, self.cand[p]), exact(self, self.cand[p - 1]));
+                if !(a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)) {
+                    break;
+                }
+                self.cand.swap(p, p - 1);
+                p -= 1;
+            }
+        }
+    }
 
-#[inline]
-fn key_dist2(k: u128) -> f64 {
-    f64::from_bits((k >> 32) as u64)
+    /// Leaves the `k` nearest candidates to `q` at the front of `cand`, in exact order.
+    fn take_nearest(&mut self, tree: &KdTree, q: &[f64; 3], k: usize) {
+        let n = self.cand.len();
+        // Mostly a few more than k: sorting them all beats a selection first.
+        let m = if n > 2 * k {
+            self.cand.select_nth_unstable(k - 1);
+            // Candidates whose rounded distance ties the k-th's may still come first.
+            let h = key_rounded(self.cand[k - 1]);
+            let mut m = k;
+            for i in k..n {
+                if key_rounded(self.cand[i]) == h {
+                    self.cand.swap(m, i);
+                    m += 1;
+                }
+            }
+            m
+        } else {
+            n
+        };
+        self.sort_exact(tree, q, m);
+    }
 }
 
 impl KdTree {
@@ -127,6 +184,26 @@ impl KdTree {
         let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
         let h2 = self.pts[leaf].iter().fold(0.0f64, |m, p| m.max(dist2(p, &c)));
         (c, h2.sqrt())
+    }
+
+    /// True when the run of leaves `run` holds more than one leaf.
+    fn several_leaves(&self, run: &Range<usize>) -> bool {
+        let next = self.leaves.partition_point(|&st| st as usize <= run.start);
+        next < self.leaves.len() && (self.leaves[next] as usize) < run.end
+    }
+
+    /// The leaves of the run `run`, each with its part of `qs`.
+    fn leaves_of(&self, run: Range<usize>, qs: Range<usize>) -> Vec<(Range<usize>, Range<usize>)> {
+        let first = self.leaves.partition_point(|&st| st as usize <= run.start) - 1;
+        let mut out = Vec::new();
+        for w in self.leaves[first..].windows(2) {
+            let (a, b) = (w[0] as usize, w[1] as usize);
+            if a >= run.end {
+                break;
+            }
+            out.push((a..b, a.max(qs.start)..b.min(qs.end)));
+        }
+        out
     }
 
     /// Runs of whole leaves of at most [`BATCH`] slots (a single leaf if larger) overlapping
@@ -167,9 +244,9 @@ impl KdTree {
         sc.best.d2.last().copied().unwrap_or(0.0)
     }
 
-    /// Gathers the points within `g` of `c` (at most `cap`) and loads them; false if more.
-    fn load_ball(&self, leaf: Range<usize>, t: f64, cap: usize, sc: &mut Scratch) -> Option<Ball> {
-        let (c, h) = self.leaf_ball(leaf);
+    /// Gathers the points within `g = h + t` of `c` (at most `cap`) and loads them; None if
+    /// more.
+    fn load_ball(&self, (c, h): ([f64; 3], f64), t: f64, cap: usize, sc: &mut Scratch) -> Option<Ball> {
         let g = h + t;
         // Beyond 1e15 mm the f32 prefilter would overflow: such batches go singly.
         if !(g < 1e15) {
@@ -207,15 +284,23 @@ impl KdTree {
             sc.dk2.push(d);
             d.sqrt()
         };
-        let mut ball = None;
-        if let Some(r) = r_est {
-            ball = self.load_ball(leaf.clone(), r * GROW, cap, sc).map(|b| (b, r * GROW));
+        let several = self.several_leaves(&leaf);
+        let lb = self.leaf_ball(leaf.clone());
+        let try_ball = |t: f64, sc: &mut Scratch| {
+            if several && lb.1 > SPREAD * t {
+                return None;
+            }
+            self.load_ball(lb, t, cap, sc).map(|b| (b, t))
+        };
+        let mut ball = r_est.and_then(|r| try_ball(r * GROW, sc));
+        if ball.is_none() && several {
+            return self.knn_leaves(leaf, qs, k, r_est, sc, out);
         }
         if ball.is_none() {
             // No estimate, or it was off: take this batch's own from its first point.
             let r = single(start, sc, out);
             start += 1;
-            ball = self.load_ball(leaf, r * GROW, cap, sc).map(|b| (b, r * GROW));
+            ball = try_ball(r * GROW, sc);
         }
         let Some((b, t)) = ball else {
             for s in start..qs.end {
@@ -238,16 +323,10 @@ impl KdTree {
                     continue;
                 }
             }
-            // Mostly a few more than k: sorting them all beats a selection first.
-            if sc.cand.len() > 2 * k {
-                sc.cand.select_nth_unstable(k - 1);
-                sc.cand[..k].sort_unstable();
-            } else {
-                sc.cand.sort_unstable();
-            }
-            let best = &sc.cand[..k];
-            sc.dk2.push(key_dist2(best[k - 1]));
-            out.extend(best.iter().map(|&x| key_id(x)));
+            sc.take_nearest(self, &q, k);
+            let kth = sc.slot(sc.cand[k - 1]);
+            sc.dk2.push(dist2(&self.pts[kth], &q));
+            out.extend(sc.cand[..k].iter().map(|&c| self.ids[sc.slot(c)]));
         }
         if 2 * singles > qs.len() {
             return None;
@@ -256,6 +335,22 @@ impl KdTree {
         let m = sc.dk2.len() / 2;
         let (_, d, _) = sc.dk2.select_nth_unstable_by(m, f64::total_cmp);
         Some(d.sqrt())
+    }
+
+    /// As [`Self::knn_leaf`], one leaf of the run `run` at a time.
+    fn knn_leaves(
+        &self,
+        run: Range<usize>,
+        qs: Range<usize>,
+        k: usize,
+        mut r_est: Option<f64>,
+        sc: &mut Scratch,
+        out: &mut Vec<u32>,
+    ) -> Option<f64> {
+        for (leaf, part) in self.leaves_of(run, qs) {
+            r_est = self.knn_leaf(leaf, part, k, r_est, sc, out);
+        }
+        r_est
     }
 
     /// Appends the other points within `radius` of every slot in `range` to `ids` (nearest
@@ -268,27 +363,50 @@ impl KdTree {
         ids: &mut Vec<u32>,
         lens: &mut Vec<u32>,
     ) {
-        for (leaf, qs) in self.batches_in(range) {
-            let Some(b) = self.load_ball(leaf, radius, usize::MAX, sc) else {
-                // Only for coordinates beyond 1e15 mm: single queries.
-                let mut hits = Vec::new();
-                for s in qs {
-                    hits.clear();
-                    self.within(&self.pts[s], radius * radius, s, &mut hits);
-                    hits.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                    ids.extend(hits.iter().map(|x| x.1));
-                    lens.push(hits.len() as u32);
-                }
-                continue;
-            };
-            let slack = b.slack();
-            for s in qs {
-                let q = self.pts[s];
-                sc.filter(self, &q, &b.c, radius, slack, s);
-                sc.cand.sort_unstable();
-                ids.extend(sc.cand.iter().map(|&x| key_id(x)));
-                lens.push(sc.cand.len() as u32);
+        for (run, qs) in self.batches_in(range) {
+            self.within_run(run, qs, radius, sc, ids, lens);
+        }
+    }
+
+    /// As [`Self::within_slots`] for the slots `qs` of the run of leaves `run`.
+    fn within_run(
+        &self,
+        run: Range<usize>,
+        qs: Range<usize>,
+        radius: f64,
+        sc: &mut Scratch,
+        ids: &mut Vec<u32>,
+        lens: &mut Vec<u32>,
+    ) {
+        let lb = self.leaf_ball(run.clone());
+        let spread = lb.1 > SPREAD * radius;
+        if spread && self.several_leaves(&run) {
+            for (leaf, part) in self.leaves_of(run, qs) {
+                self.within_run(leaf, part, radius, sc, ids, lens);
             }
+            return;
+        }
+        let ball = if spread { None } else { self.load_ball(lb, radius, usize::MAX, sc) };
+        let Some(b) = ball else {
+            // A leaf wider than the radius (scattered points), or coordinates beyond 1e15 mm:
+            // single queries.
+            let mut hits = Vec::new();
+            for s in qs {
+                hits.clear();
+                self.within(&self.pts[s], radius * radius, s, &mut hits);
+                hits.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                ids.extend(hits.iter().map(|x| x.1));
+                lens.push(hits.len() as u32);
+            }
+            return;
+        };
+        let slack = b.slack();
+        for s in qs {
+            let q = self.pts[s];
+            sc.filter(self, &q, &b.c, radius, slack, s);
+            sc.sort_exact(self, &q, sc.cand.len());
+            ids.extend(sc.cand.iter().map(|&c| self.ids[sc.slot(c)]));
+            lens.push(sc.cand.len() as u32);
         }
     }
 }
@@ -366,6 +484,21 @@ mod tests {
         }
         pts.extend(std::iter::repeat([3.0, 3.0, 3.0]).take(45));
         check(&pts, &[1, 6, 20, 26], &[0.0, 1.0, 1.5]);
+    }
+
+    #[test]
+    fn distances_tied_in_f32_sort_by_their_exact_values() {
+        // Distances a few ulps of f64 apart round to one f32; ids run against their order.
+        let mut pts = vec![[0.0, 0.0, 0.0]];
+        for i in 0..60 {
+            let e = (60 - i) as f64 * 1e-13;
+            pts.push([1.0 + e, 0.0, 0.0]);
+            pts.push([0.0, -(1.0 + e), 0.0]);
+        }
+        for i in 0..200 {
+            pts.push([5.0 + (i % 20) as f64, (i / 20) as f64, 0.0]);
+        }
+        check(&pts, &[1, 7, 20, 70], &[1.0 + 3e-12, 2.0]);
     }
 
     #[test]

@@ -62,17 +62,18 @@ fn partition(items: &mut [([f64; 3], u32)], pred: impl Fn(f64) -> bool, dim: usi
     }
 }
 
-/// Builds the subtree over `items` (slots from `start`) in pre-order; `right` offsets are
-/// relative to their node, so subtrees built apart concatenate as they are.
+/// Appends the subtree over `items` (slots from `start`) to `nodes` in pre-order; `right`
+/// offsets are relative to their node, so subtrees built apart concatenate as they are.
 ///
 /// Sliding-midpoint splits (as nanoflann): the cut is the middle of the widest side of the
 /// bounding box, moved towards the median as far as the points equal to it allow. Unlike a
 /// median cut this puts sparse outliers in small subtrees of their own instead of stretching
 /// every box of the surface around them.
-fn build_rec(items: &mut [([f64; 3], u32)], start: usize, depth: usize) -> Vec<Node> {
+fn build_rec(items: &mut [([f64; 3], u32)], start: usize, depth: usize, nodes: &mut Vec<Node>) {
     let len = items.len();
     if len <= LEAF {
-        return vec![Node { start: start as u32, end: (start + len) as u32, ..Node::default() }];
+        nodes.push(Node { start: start as u32, end: (start + len) as u32, ..Node::default() });
+        return;
     }
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
@@ -95,24 +96,19 @@ fn build_rec(items: &mut [([f64; 3], u32)], start: usize, depth: usize) -> Vec<N
     };
     let left_max = items[..mid].iter().fold(f64::NEG_INFINITY, |m, it| m.max(it.0[dim]));
     let right_min = items[mid..].iter().fold(f64::INFINITY, |m, it| m.min(it.0[dim]));
+    let me = nodes.len();
+    nodes.push(Node { left_max, right_min, start: start as u32, end: (start + len) as u32, dim: dim as u32, right: 0 });
     let (l, r) = items.split_at_mut(mid);
-    let (ln, rn) = if len > PAR_BUILD && mid > PAR_BUILD / 8 && len - mid > PAR_BUILD / 8 {
-        join(|| build_rec(l, start, depth + 1), || build_rec(r, start + mid, depth + 1))
+    if len > PAR_BUILD && mid > PAR_BUILD / 8 && len - mid > PAR_BUILD / 8 {
+        let mut right = Vec::new();
+        join(|| build_rec(l, start, depth + 1, nodes), || build_rec(r, start + mid, depth + 1, &mut right));
+        nodes[me].right = (nodes.len() - me) as u32;
+        nodes.extend(right);
     } else {
-        (build_rec(l, start, depth + 1), build_rec(r, start + mid, depth + 1))
-    };
-    let mut nodes = Vec::with_capacity(1 + ln.len() + rn.len());
-    nodes.push(Node {
-        left_max,
-        right_min,
-        start: start as u32,
-        end: (start + len) as u32,
-        dim: dim as u32,
-        right: (1 + ln.len()) as u32,
-    });
-    nodes.extend(ln);
-    nodes.extend(rn);
-    nodes
+        build_rec(l, start, depth + 1, nodes);
+        nodes[me].right = (nodes.len() - me) as u32;
+        build_rec(r, start + mid, depth + 1, nodes);
+    }
 }
 
 /// The `k` best `(dist2, id)` so far, ascending; `worst` is the bound for new candidates.
@@ -184,7 +180,9 @@ impl KdTree {
         if n == 0 {
             return KdTree { pts: Vec::new(), ids: Vec::new(), nodes: Vec::new(), leaves: vec![0] };
         }
-        let nodes = build_rec(&mut items, 0, 0);
+        // Leaves hold 6 points or more on the whole: about one node per 3 points.
+        let mut nodes = Vec::with_capacity(n / 3 + 1);
+        build_rec(&mut items, 0, 0, &mut nodes);
         let pts = items.iter().map(|it| it.0).collect();
         let ids = items.iter().map(|it| it.1).collect();
         let mut leaves: Vec<u32> = nodes.iter().filter(|nd| nd.right == 0).map(|nd| nd.start).collect();
