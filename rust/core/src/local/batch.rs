@@ -413,6 +413,8 @@ impl KdTree {
 
 #[cfg(test)]
 mod tests {
+    use rayon::prelude::*;
+
     use super::*;
 
     fn lcg(s: &mut u64) -> f64 {
@@ -429,7 +431,7 @@ mod tests {
 
     /// Batches over odd ranges against brute force, kNN and radius.
     fn check(pts: &[[f64; 3]], ks: &[usize], radii: &[f64]) {
-        let tree = KdTree::new(pts.iter().copied());
+        let tree = KdTree::new(pts.par_iter().copied());
         let n = pts.len();
         let mut sc = Scratch::default();
         let mut cuts: Vec<usize> = [0, 1, 37, n / 3, n / 2 + 5, n].iter().map(|&c| c.min(n)).collect();

@@ -6,6 +6,7 @@
 //! the tree stays in cache. Distances are exact `f64` squared distances; results are the `k`
 //! smallest by `(dist2, index)`, so ties are broken by index and never by the tree layout.
 use rayon::join;
+use rayon::prelude::*;
 
 /// Most points in a leaf.
 const LEAF: usize = 12;
@@ -62,26 +63,37 @@ fn partition(items: &mut [([f64; 3], u32)], pred: impl Fn(f64) -> bool, dim: usi
     }
 }
 
-/// Appends the subtree over `items` (slots from `start`) to `nodes` in pre-order; `right`
-/// offsets are relative to their node, so subtrees built apart concatenate as they are.
+/// Low and high corners of a bounding box.
+type Bounds = ([f64; 3], [f64; 3]);
+
+/// Bounding box of `items`.
+fn bounds(items: &[([f64; 3], u32)]) -> Bounds {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for (p, _) in items {
+        for d in 0..3 {
+            lo[d] = lo[d].min(p[d]);
+            hi[d] = hi[d].max(p[d]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Appends the subtree over `items` (slots from `start`, bounding box `lo`, `hi`) to `nodes`
+/// in pre-order; `right` offsets are relative to their node, so subtrees built apart
+/// concatenate as they are. Each level makes two passes over its items (the partition, then
+/// the children's boxes, which also give the split's `left_max` and `right_min`): at the top
+/// levels the items are far larger than the caches.
 ///
 /// Sliding-midpoint splits (as nanoflann): the cut is the middle of the widest side of the
 /// bounding box, moved towards the median as far as the points equal to it allow. Unlike a
 /// median cut this puts sparse outliers in small subtrees of their own instead of stretching
 /// every box of the surface around them.
-fn build_rec(items: &mut [([f64; 3], u32)], start: usize, depth: usize, nodes: &mut Vec<Node>) {
+fn build_rec(items: &mut [([f64; 3], u32)], (lo, hi): Bounds, start: usize, depth: usize, nodes: &mut Vec<Node>) {
     let len = items.len();
     if len <= LEAF {
         nodes.push(Node { start: start as u32, end: (start + len) as u32, ..Node::default() });
         return;
-    }
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for (p, _) in items.iter() {
-        for d in 0..3 {
-            lo[d] = lo[d].min(p[d]);
-            hi[d] = hi[d].max(p[d]);
-        }
     }
     let dim = (0..3).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap_or(0);
     let half = len / 2;
@@ -91,23 +103,28 @@ fn build_rec(items: &mut [([f64; 3], u32)], start: usize, depth: usize, nodes: &
     } else {
         let cut = 0.5 * (lo[dim] + hi[dim]);
         let below = partition(items, |x| x < cut, dim);
-        let upto = below + partition(&mut items[below..], |x| x <= cut, dim);
+        // Points on the cut may go either way: only a median beyond `below` needs them found.
+        let upto = if half > below { below + partition(&mut items[below..], |x| x <= cut, dim) } else { below };
         half.clamp(below, upto).clamp(1, len - 1)
     };
-    let left_max = items[..mid].iter().fold(f64::NEG_INFINITY, |m, it| m.max(it.0[dim]));
-    let right_min = items[mid..].iter().fold(f64::INFINITY, |m, it| m.min(it.0[dim]));
+    let (lb, rb) = if len > PAR_BUILD {
+        join(|| bounds(&items[..mid]), || bounds(&items[mid..]))
+    } else {
+        (bounds(&items[..mid]), bounds(&items[mid..]))
+    };
+    let (left_max, right_min) = (lb.1[dim], rb.0[dim]);
     let me = nodes.len();
     nodes.push(Node { left_max, right_min, start: start as u32, end: (start + len) as u32, dim: dim as u32, right: 0 });
     let (l, r) = items.split_at_mut(mid);
     if len > PAR_BUILD && mid > PAR_BUILD / 8 && len - mid > PAR_BUILD / 8 {
         let mut right = Vec::new();
-        join(|| build_rec(l, start, depth + 1, nodes), || build_rec(r, start + mid, depth + 1, &mut right));
+        join(|| build_rec(l, lb, start, depth + 1, nodes), || build_rec(r, rb, start + mid, depth + 1, &mut right));
         nodes[me].right = (nodes.len() - me) as u32;
         nodes.extend(right);
     } else {
-        build_rec(l, start, depth + 1, nodes);
+        build_rec(l, lb, start, depth + 1, nodes);
         nodes[me].right = (nodes.len() - me) as u32;
-        build_rec(r, start + mid, depth + 1, nodes);
+        build_rec(r, rb, start + mid, depth + 1, nodes);
     }
 }
 
@@ -174,7 +191,7 @@ pub(super) fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 impl KdTree {
     /// Builds the tree over finite points (checked by the caller). Parallel at the top levels.
-    pub(crate) fn new(points: impl ExactSizeIterator<Item = [f64; 3]>) -> Self {
+    pub(crate) fn new(points: impl IndexedParallelIterator<Item = [f64; 3]>) -> Self {
         let mut items: Vec<([f64; 3], u32)> = points.enumerate().map(|(i, p)| (p, i as u32)).collect();
         let n = items.len();
         if n == 0 {
@@ -182,9 +199,10 @@ impl KdTree {
         }
         // Leaves hold 6 points or more on the whole: about one node per 3 points.
         let mut nodes = Vec::with_capacity(n / 3 + 1);
-        build_rec(&mut items, 0, 0, &mut nodes);
-        let pts = items.iter().map(|it| it.0).collect();
-        let ids = items.iter().map(|it| it.1).collect();
+        let b = bounds(&items);
+        build_rec(&mut items, b, 0, 0, &mut nodes);
+        let pts = items.par_iter().map(|it| it.0).collect();
+        let ids = items.par_iter().map(|it| it.1).collect();
         let mut leaves: Vec<u32> = nodes.iter().filter(|nd| nd.right == 0).map(|nd| nd.start).collect();
         leaves.push(n as u32);
         KdTree { pts, ids, nodes, leaves }
@@ -202,6 +220,15 @@ impl KdTree {
     /// The caller's index of slot `s`.
     pub(crate) fn id(&self, s: usize) -> u32 {
         self.ids[s]
+    }
+
+    /// The slot of each of the caller's indices (the inverse of [`Self::id`]).
+    pub(crate) fn slots_of_ids(&self) -> Vec<u32> {
+        let mut slot = vec![0u32; self.len()];
+        for (s, &i) in self.ids.iter().enumerate() {
+            slot[i as usize] = s as u32;
+        }
+        slot
     }
 
     /// The `k` nearest points to `q` into `best`, ascending by `(dist2, id)`; slot `skip` (a
@@ -393,7 +420,7 @@ mod tests {
             .num_threads(1)
             .build()
             .unwrap()
-            .install(|| KdTree::new(pts.iter().copied()));
+            .install(|| KdTree::new(pts.par_iter().copied()));
         eprintln!("build {:.3} s cpu nodes {}", cpu() - t, tree.nodes.len());
         let mut best = Best::new(20);
         if std::env::var("SINGLE").is_ok() {
@@ -440,7 +467,7 @@ mod tests {
     }
 
     fn check(pts: &[[f64; 3]]) {
-        let tree = KdTree::new(pts.iter().copied());
+        let tree = KdTree::new(pts.par_iter().copied());
         let mut best = Best::new(0);
         for s in (0..tree.len()).step_by(7) {
             let q = *tree.point(s);

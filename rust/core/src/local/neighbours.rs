@@ -4,7 +4,9 @@ use serde::{Deserialize, Serialize};
 
 use super::batch::Scratch;
 use super::kdtree::{Best, KdTree};
-use super::par::{map_chunks, scatter_rows};
+use rayon::prelude::*;
+
+use super::par::{fill_rows, map_chunks};
 use crate::{Error, Progress, Result};
 
 /// kd-tree over a point set, answering kNN and radius queries with point indices.
@@ -44,7 +46,7 @@ impl SpatialIndex {
     /// [`Error::InvalidInput`] if a point is not finite (see [`check_points`]).
     pub fn new(points: &[Point3<f64>]) -> Result<Self> {
         check_points(points)?;
-        Ok(SpatialIndex { tree: KdTree::new(points.iter().map(|p| [p.x, p.y, p.z])) })
+        Ok(SpatialIndex { tree: KdTree::new(points.par_iter().map(|p| [p.x, p.y, p.z])) })
     }
 
     /// Number of indexed points.
@@ -135,7 +137,10 @@ impl NeighbourParams {
 pub struct Neighbourhoods {
     n: usize,
     k: usize,
+    /// The kNN lists in the tree's order of the points (as they were searched), and the row
+    /// of each point: written in place by the searches instead of copied to the points' order.
     knn: Vec<u32>,
+    row: Vec<u32>,
     radius: Option<f64>,
     offsets: Vec<usize>,
     within: Vec<u32>,
@@ -173,16 +178,15 @@ impl Neighbourhoods {
         let k = params.k.min(n.saturating_sub(1));
         progress.start(n as u64);
         let tree = &index.tree;
-        // Queries run in tree order (neighbouring queries share their tree paths and leaves);
-        // each chunk's rows are then scattered to the points' own indices.
+        // Queries run in tree order (neighbouring queries share their tree paths and leaves).
+        let row = tree.slots_of_ids();
         let Some(rad) = params.radius else {
-            let rows = map_chunks(n, progress, |r| {
-                let mut out = Vec::with_capacity(r.len() * k);
-                tree.knn_slots(r, k, &mut Scratch::default(), &mut out);
-                out
+            let knn = fill_rows(n, k, progress, <(Scratch, Vec<u32>)>::default, |(sc, buf), r, dst| {
+                buf.clear();
+                tree.knn_slots(r, k, sc, buf);
+                dst.copy_from_slice(buf);
             })?;
-            let knn = scatter_rows(n, k, |s| tree.id(s) as usize, &rows);
-            return Ok(Neighbourhoods { n, k, knn, radius: None, offsets: Vec::new(), within: Vec::new() });
+            return Ok(Neighbourhoods { n, k, knn, row, radius: None, offsets: Vec::new(), within: Vec::new() });
         };
         let rows = map_chunks(n, progress, |r| {
             let (mut ids, mut lens) = (Vec::new(), Vec::with_capacity(r.len()));
@@ -205,10 +209,10 @@ impl Neighbourhoods {
             (knn, (ids, lens))
         })?;
         let (knn_rows, radius_rows): (Vec<_>, Vec<_>) = rows.into_iter().unzip();
-        let knn = scatter_rows(n, k, |s| tree.id(s) as usize, &knn_rows);
+        let knn = knn_rows.concat();
         drop(knn_rows);
         let (offsets, within) = radius_csr(tree, &radius_rows);
-        Ok(Neighbourhoods { n, k, knn, radius: params.radius, offsets, within })
+        Ok(Neighbourhoods { n, k, knn, row, radius: params.radius, offsets, within })
     }
 
     /// Number of points.
@@ -228,12 +232,14 @@ impl Neighbourhoods {
 
     /// The kNN list of point `i`, nearest first.
     pub fn knn(&self, i: usize) -> &[u32] {
-        &self.knn[i * self.k..(i + 1) * self.k]
+        let a = self.row[i] as usize * self.k;
+        &self.knn[a..a + self.k]
     }
 
     /// The first `k` of the kNN list of point `i` (`k <= self.k()`).
     pub fn knn_first(&self, i: usize, k: usize) -> &[u32] {
-        &self.knn[i * self.k..i * self.k + k.min(self.k)]
+        let a = self.row[i] as usize * self.k;
+        &self.knn[a..a + k.min(self.k)]
     }
 
     /// Radius the radius lists were built with, if any.

@@ -141,23 +141,24 @@ impl Normals {
 
 /// Principal directions of `i` and its neighbours: (normal, surface variation, degenerate).
 pub(crate) fn pca(points: &[Point3<f64>], i: usize, nbrs: &[u32]) -> (Vector3<f64>, f64, bool) {
-    let m = (nbrs.len() + 1) as f64;
-    let mut c = points[i].coords;
+    // One pass over offsets from the point itself: they are of the neighbourhood's size, so
+    // unlike sums of raw coordinates far from the origin they keep the noise scale.
+    let o = points[i].coords;
+    let (mut s, mut xx, mut xy, mut xz, mut yy, mut yz, mut zz) = (Vector3::zeros(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     for &j in nbrs {
-        c += points[j as usize].coords;
+        let d = points[j as usize].coords - o;
+        s += d;
+        xx += d.x * d.x;
+        xy += d.x * d.y;
+        xz += d.x * d.z;
+        yy += d.y * d.y;
+        yz += d.y * d.z;
+        zz += d.z * d.z;
     }
-    c /= m;
-    // Two-pass (centred) covariance: far from the origin a one-pass sum loses the noise scale.
-    let mut cov = Matrix3::zeros();
-    let mut add = |p: &Point3<f64>| {
-        let d = p.coords - c;
-        cov += d * d.transpose();
-    };
-    add(&points[i]);
-    for &j in nbrs {
-        add(&points[j as usize]);
-    }
-    plane_of(cov / m)
+    let inv = 1.0 / (nbrs.len() + 1) as f64;
+    let c = s * inv;
+    let cov = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz) * inv - c * c.transpose();
+    plane_of(cov)
 }
 
 /// Smallest eigenvalue gap, relative to the largest eigenvalue, solved in closed form; below

@@ -49,25 +49,25 @@ pub(crate) fn ordered_sum(v: impl IntoIterator<Item = f64>) -> f64 {
     v.into_iter().fold(0.0, |a, b| a + b)
 }
 
-/// Reorders fixed-length rows: `chunks` holds, chunk after chunk as [`map_chunks`] returns them,
-/// `k` values for each of the positions `0..n`; the row of position `s` goes to row `to(s)`.
-pub(crate) fn scatter_rows<T: Copy + Default>(
-    n: usize,
-    k: usize,
-    to: impl Fn(usize) -> usize,
-    chunks: &[Vec<T>],
-) -> Vec<T> {
+/// Fills `n` rows of `k` values in parallel, chunk by chunk (as [`map_chunks`]): `f` gets a
+/// per-thread state made by `init`, the chunk's range of `0..n` and its rows to write.
+pub(crate) fn fill_rows<T, S, I, F>(n: usize, k: usize, progress: &Progress, init: I, f: F) -> Result<Vec<T>>
+where
+    T: Copy + Default + Send,
+    I: Fn() -> S + Sync + Send,
+    F: Fn(&mut S, Range<usize>, &mut [T]) + Sync + Send,
+{
     let mut out = vec![T::default(); n * k];
     if k == 0 {
-        return out;
+        return Ok(out);
     }
-    let mut s = 0;
-    for c in chunks {
-        for row in c.chunks_exact(k) {
-            let t = to(s) * k;
-            out[t..t + k].copy_from_slice(row);
-            s += 1;
-        }
-    }
-    out
+    out.par_chunks_mut(CHUNK * k).enumerate().try_for_each_init(init, |state, (c, rows)| {
+        progress.check()?;
+        let r = c * CHUNK..((c + 1) * CHUNK).min(n);
+        let len = r.len() as u64;
+        f(state, r, rows);
+        progress.advance(len);
+        Ok(())
+    })?;
+    Ok(out)
 }
