@@ -218,6 +218,7 @@ impl KdTree {
     }
 
     /// The caller's index of slot `s`.
+    #[cfg(test)]
     pub(crate) fn id(&self, s: usize) -> u32 {
         self.ids[s]
     }

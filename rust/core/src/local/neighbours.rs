@@ -6,7 +6,7 @@ use super::batch::Scratch;
 use super::kdtree::{Best, KdTree};
 use rayon::prelude::*;
 
-use super::par::{fill_rows, map_chunks};
+use super::par::{concat, fill_rows, map_chunks};
 use crate::{Error, Progress, Result};
 
 /// kd-tree over a point set, answering kNN and radius queries with point indices.
@@ -141,6 +141,7 @@ pub struct Neighbourhoods {
     /// of each point: written in place by the searches instead of copied to the points' order.
     knn: Vec<u32>,
     row: Vec<u32>,
+    /// The radius lists, in CSR form over the same rows.
     radius: Option<f64>,
     offsets: Vec<usize>,
     within: Vec<u32>,
@@ -208,10 +209,16 @@ impl Neighbourhoods {
             }
             (knn, (ids, lens))
         })?;
-        let (knn_rows, radius_rows): (Vec<_>, Vec<_>) = rows.into_iter().unzip();
-        let knn = knn_rows.concat();
-        drop(knn_rows);
-        let (offsets, within) = radius_csr(tree, &radius_rows);
+        // Radius lists in CSR form, in tree order as the kNN lists.
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        for (_, (_, lens)) in &rows {
+            for &l in lens {
+                offsets.push(offsets[offsets.len() - 1] + l as usize);
+            }
+        }
+        let knn = concat(&rows.iter().map(|(knn, _)| &knn[..]).collect::<Vec<_>>());
+        let within = concat(&rows.iter().map(|(_, (ids, _))| &ids[..]).collect::<Vec<_>>());
         Ok(Neighbourhoods { n, k, knn, row, radius: params.radius, offsets, within })
     }
 
@@ -249,7 +256,8 @@ impl Neighbourhoods {
 
     /// The radius list of point `i` (nearest first), if radius lists were built.
     pub fn within(&self, i: usize) -> Option<&[u32]> {
-        self.radius.map(|_| &self.within[self.offsets[i]..self.offsets[i + 1]])
+        let s = self.row[i] as usize;
+        self.radius.map(|_| &self.within[self.offsets[s]..self.offsets[s + 1]])
     }
 
     /// Checks that these neighbourhoods cover `n` points with at least `k` neighbours each.
@@ -266,35 +274,6 @@ impl Neighbourhoods {
         }
         Ok(())
     }
-}
-
-/// Radius lists in CSR form over the points' own indices, from per-chunk rows in tree order
-/// (the rows back to back, and each row's length).
-fn radius_csr(tree: &KdTree, rows: &[(Vec<u32>, Vec<u32>)]) -> (Vec<usize>, Vec<u32>) {
-    let n = tree.len();
-    let mut offsets = vec![0usize; n + 1];
-    let mut s = 0;
-    for (_, lens) in rows {
-        for &l in lens {
-            offsets[tree.id(s) as usize + 1] = l as usize;
-            s += 1;
-        }
-    }
-    for i in 0..n {
-        offsets[i + 1] += offsets[i];
-    }
-    let mut within = vec![0u32; offsets[n]];
-    let mut s = 0;
-    for (ids, lens) in rows {
-        let mut a = 0;
-        for &l in lens {
-            let o = offsets[tree.id(s) as usize];
-            within[o..o + l as usize].copy_from_slice(&ids[a..a + l as usize]);
-            a += l as usize;
-            s += 1;
-        }
-    }
-    (offsets, within)
 }
 
 /// Median distance (mm) from each point to its nearest other point: the scan's point spacing.

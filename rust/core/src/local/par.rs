@@ -71,3 +71,17 @@ where
     })?;
     Ok(out)
 }
+
+/// The slices one after the other, copied in parallel.
+pub(crate) fn concat<T: Copy + Default + Send + Sync>(parts: &[&[T]]) -> Vec<T> {
+    let mut out = vec![T::default(); parts.iter().map(|p| p.len()).sum()];
+    let mut dst = Vec::with_capacity(parts.len());
+    let mut rest = &mut out[..];
+    for p in parts {
+        let (a, b) = rest.split_at_mut(p.len());
+        dst.push(a);
+        rest = b;
+    }
+    dst.into_par_iter().zip(parts).for_each(|(d, p)| d.copy_from_slice(p));
+    out
+}
