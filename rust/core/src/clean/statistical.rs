@@ -3,7 +3,7 @@ use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
 use super::selection::{Reason, Selection};
-use crate::local::par::{map_points, ordered_sum};
+use crate::local::par::ordered_sum;
 use crate::local::Neighbourhoods;
 use crate::{Error, Progress, Result};
 
@@ -76,8 +76,8 @@ pub fn remove_statistical_outliers(
         return Ok(Selection::keep_all(n));
     }
     progress.start(n as u64);
-    let d = map_points(n, progress, |i| {
-        ordered_sum(nb.knn_first(i, k).iter().map(|&j| (points[j as usize] - points[i]).norm())) / k as f64
+    let d = nb.map_knn(k, progress, |i, nbrs| {
+        ordered_sum(nbrs.iter().map(|&j| (points[j as usize] - points[i]).norm())) / k as f64
     })?;
     let mean = ordered_sum(d.iter().copied()) / n as f64;
     let var = ordered_sum(d.iter().map(|x| (x - mean) * (x - mean))) / n as f64;

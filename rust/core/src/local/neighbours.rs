@@ -6,7 +6,7 @@ use super::batch::Scratch;
 use super::kdtree::{Best, KdTree};
 use rayon::prelude::*;
 
-use super::par::{concat, fill_rows, map_chunks};
+use super::par::{concat, fill_rows, map_chunks, map_points};
 use crate::{Error, Progress, Result};
 
 /// kd-tree over a point set, answering kNN and radius queries with point indices.
@@ -141,6 +141,8 @@ pub struct Neighbourhoods {
     /// of each point: written in place by the searches instead of copied to the points' order.
     knn: Vec<u32>,
     row: Vec<u32>,
+    /// The point of each row (the inverse of `row`).
+    point_of_row: Vec<u32>,
     /// The radius lists, in CSR form over the same rows.
     radius: Option<f64>,
     offsets: Vec<usize>,
@@ -187,7 +189,7 @@ impl Neighbourhoods {
                 tree.knn_slots(r, k, sc, buf);
                 dst.copy_from_slice(buf);
             })?;
-            return Ok(Neighbourhoods { n, k, knn, row, radius: None, offsets: Vec::new(), within: Vec::new() });
+            return Ok(Neighbourhoods { n, k, knn, row, point_of_row: tree.ids.clone(), radius: None, offsets: Vec::new(), within: Vec::new() });
         };
         let rows = map_chunks(n, progress, |r| {
             let (mut ids, mut lens) = (Vec::new(), Vec::with_capacity(r.len()));
@@ -219,7 +221,7 @@ impl Neighbourhoods {
         }
         let knn = concat(&rows.iter().map(|(knn, _)| &knn[..]).collect::<Vec<_>>());
         let within = concat(&rows.iter().map(|(_, (ids, _))| &ids[..]).collect::<Vec<_>>());
-        Ok(Neighbourhoods { n, k, knn, row, radius: params.radius, offsets, within })
+        Ok(Neighbourhoods { n, k, knn, row, point_of_row: tree.ids.clone(), radius: params.radius, offsets, within })
     }
 
     /// Number of points.
@@ -241,6 +243,25 @@ impl Neighbourhoods {
     pub fn knn(&self, i: usize) -> &[u32] {
         let a = self.row[i] as usize * self.k;
         &self.knn[a..a + self.k]
+    }
+
+    /// `f(i, first k of the kNN list of i)` for every point `i`, in parallel (fixed chunks), in
+    /// the points' order. The calls run in the lists' order: a pass in the points' order would
+    /// jump between lists, one cache miss each.
+    ///
+    /// # Errors
+    /// [`Error::Cancelled`].
+    pub(crate) fn map_knn<T, F>(&self, k: usize, progress: &Progress, f: F) -> Result<Vec<T>>
+    where
+        T: Clone + Send + Sync,
+        F: Fn(usize, &[u32]) -> T + Sync,
+    {
+        let kk = k.min(self.k);
+        let by_row = map_points(self.n, progress, |r| {
+            let a = r * self.k;
+            f(self.point_of_row[r] as usize, &self.knn[a..a + kk])
+        })?;
+        Ok(self.row.par_iter().map(|&r| by_row[r as usize].clone()).collect())
     }
 
     /// The first `k` of the kNN list of point `i` (`k <= self.k()`).

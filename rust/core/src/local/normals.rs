@@ -274,7 +274,7 @@ pub fn estimate_normals(
     nb.require(n, params.k)?;
     progress.start(n as u64);
     let k = params.k.min(nb.k());
-    let mut out = Normals::from_pca(map_points(n, progress, |i| pca(points, i, nb.knn_first(i, k)))?);
+    let mut out = Normals::from_pca(nb.map_knn(k, progress, |i, nbrs| pca(points, i, nbrs))?);
     for _ in 0..params.smoothing_passes {
         let inv_t = 1.0 / params.smoothing_tolerance;
         let cur = &out.normals;
