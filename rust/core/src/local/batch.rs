@@ -15,7 +15,7 @@ use std::ops::Range;
 use super::kdtree::{dist2, Best, KdTree};
 
 /// Most slots queried from one gather.
-const BATCH: usize = 24;
+const BATCH: usize = 32;
 /// Points per prefilter mask.
 const LANES: usize = 16;
 /// Margin on the k-th distance carried from one leaf to the next.

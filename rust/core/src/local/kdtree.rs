@@ -9,7 +9,7 @@ use rayon::join;
 use rayon::prelude::*;
 
 /// Most points in a leaf.
-const LEAF: usize = 12;
+const LEAF: usize = 16;
 /// Subtrees larger than this are built on two threads.
 const PAR_BUILD: usize = 1 << 15;
 /// Relative slack of the pruning bound: the incremental box distance may round a hair above
@@ -197,8 +197,8 @@ impl KdTree {
         if n == 0 {
             return KdTree { pts: Vec::new(), ids: Vec::new(), nodes: Vec::new(), leaves: vec![0] };
         }
-        // Leaves hold 6 points or more on the whole: about one node per 3 points.
-        let mut nodes = Vec::with_capacity(n / 3 + 1);
+        // Leaves hold 8 points or more on the whole: about one node per 4 points.
+        let mut nodes = Vec::with_capacity(n / 4 + 1);
         let b = bounds(&items);
         build_rec(&mut items, b, 0, 0, &mut nodes);
         let pts = items.par_iter().map(|it| it.0).collect();
