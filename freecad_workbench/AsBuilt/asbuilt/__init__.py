@@ -292,7 +292,8 @@ def _station_viewpoints(stations):
 
 
 def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal",
-               epsilon=1e-4, max_iterations=20, oriented=False, full=False, progress=None):
+               epsilon=1e-4, max_iterations=20, oriented=False, feature_shift_factor=1.0, full=False,
+               progress=None):
     """Mean-shift denoising with a normal-weighted Gaussian kernel (seed 000 eq. 1-2).
 
     :param points, normals: ``(N, 3)`` float64 arrays (mm; normals e.g. from
@@ -304,16 +305,21 @@ def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=No
     :param oriented: the normals are oriented towards the scanner (``estimate_normals`` with
         ``orientation=stations``): a neighbour facing away is the other side of a thin wall
         and gets no weight.
+    :param feature_shift_factor: at a sharp feature (the neighbours' normals mostly disagree
+        with the point's) a point moves at most this many noise σ (default 1; None: no such
+        cap), so that edges are not rounded off.
     :param epsilon: stop when the shift is below this (mm); ``max_iterations`` per point.
     :returns: the moved points ``(N, 3)`` float64 (input order); with ``full=True``
-        ``(points, {"iterations", "unconverged", "max_shift_mm"})``.
+        ``(points, {"iterations", "unconverged", "max_shift_mm", "capped", "shift_cap_mm",
+        "feature_points", "feature_cap_mm"})``.
     :raises InvalidInputError: bad shapes or parameters (named).
     :raises CancelledError: cancelled through ``progress``.
     """
     moved, info = _native.mean_shift(
         _points_array(points, "points"), _points_array(normals, "normals"), int(k),
         float(normal_bandwidth), None if spatial_bandwidth is None else float(spatial_bandwidth),
-        str(mode), float(epsilon), int(max_iterations), bool(oriented), progress)
+        str(mode), float(epsilon), int(max_iterations), bool(oriented),
+        None if feature_shift_factor is None else float(feature_shift_factor), progress)
     return (moved, info) if full else moved
 
 

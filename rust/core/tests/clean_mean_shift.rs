@@ -94,12 +94,14 @@ fn points_near_sharp_fold_move_less_than_sigma() {
     let r = |pts: &[Point3<f64>]| {
         (near.iter().map(|&i| scan.distance(scan.shape[i], &pts[i]).powi(2)).sum::<f64>() / near.len() as f64).sqrt()
     };
+    let max = moves.iter().fold(0.0f64, |a, &b| a.max(b));
     let (before, after) = (r(&scan.points), r(&out.points));
     eprintln!(
-        "mean shift within 2 spacings of a 90° fold: median move {m:.4} mm, p95 {p95:.4} mm (σ {sigma}); \
-         RMS to the true faces {before:.4} → {after:.4} mm"
+        "mean shift within 2 spacings of a 90° fold: median move {m:.4} mm, p95 {p95:.4} mm, max {max:.4} mm \
+         (σ {sigma}); RMS to the true faces {before:.4} → {after:.4} mm; {} feature points, cap {:.4} mm",
+        out.feature_points, out.feature_cap
     );
-    assert!(m < sigma, "median move {m}");
+    assert!(p95 < sigma, "p95 move {p95}");
     assert!(after < before, "RMS near the fold {before} → {after}");
 }
 

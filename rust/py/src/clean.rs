@@ -180,11 +180,13 @@ pub fn estimate_normals<'py>(
 /// Mean-shift denoising (seed 000 eq. 1–2) of `points` (N,3) with their `normals` (N,3).
 ///
 /// `mode` "normal" (default: each point moves only along its normal) or "literal";
-/// `spatial_bandwidth` None = per point, the RMS distance to its k neighbours.
+/// `spatial_bandwidth` None = per point, the median distance to its k neighbours;
+/// `feature_shift_factor` (default 1, None for none): at a sharp feature (neighbours' normals
+/// mostly disagreeing with the point's) a point moves at most this many noise σ.
 /// Returns `(points (N,3) float64, summary dict {iterations, unconverged, max_shift_mm,
-/// capped, shift_cap_mm})`.
+/// capped, shift_cap_mm, feature_points, feature_cap_mm})`.
 #[pyfunction]
-#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, oriented=false, progress=None))]
+#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, oriented=false, feature_shift_factor=Some(1.0), progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn mean_shift<'py>(
     py: Python<'py>,
@@ -197,6 +199,7 @@ pub fn mean_shift<'py>(
     epsilon: f64,
     max_iterations: usize,
     oriented: bool,
+    feature_shift_factor: Option<f64>,
     progress: Option<&Bound<'py, PyProgress>>,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
     let pts = points_of("points", &points)?;
@@ -211,8 +214,17 @@ pub fn mean_shift<'py>(
             .into())
         }
     };
-    let params =
-        MeanShiftParams { k, normal_bandwidth, spatial_bandwidth, mode, epsilon, max_iterations, oriented, ..Default::default() };
+    let params = MeanShiftParams {
+        k,
+        normal_bandwidth,
+        spatial_bandwidth,
+        mode,
+        epsilon,
+        max_iterations,
+        oriented,
+        feature_shift_factor,
+        ..Default::default()
+    };
     let progress = shared(progress);
     let out = run(py, move || -> Fallible<clean::MeanShift> {
         params.validate()?;
@@ -227,5 +239,7 @@ pub fn mean_shift<'py>(
     d.set_item("max_shift_mm", out.max_shift)?;
     d.set_item("capped", out.capped)?;
     d.set_item("shift_cap_mm", if out.shift_cap.is_finite() { Some(out.shift_cap) } else { None })?;
+    d.set_item("feature_points", out.feature_points)?;
+    d.set_item("feature_cap_mm", if out.feature_cap.is_finite() { Some(out.feature_cap) } else { None })?;
     Ok((nx3(py, &moved)?, d))
 }

@@ -187,6 +187,8 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
             shift_summary = serde_json::json!({
                 "iterations": ms.iterations, "unconverged": ms.unconverged, "max_shift_mm": ms.max_shift,
                 "capped": ms.capped, "shift_cap_mm": if ms.shift_cap.is_finite() { Some(ms.shift_cap) } else { None },
+                "feature_points": ms.feature_points,
+                "feature_cap_mm": if ms.feature_cap.is_finite() { Some(ms.feature_cap) } else { None },
             });
             kept.points = ms.points;
             t_shift = Some(t.elapsed().as_secs_f64());

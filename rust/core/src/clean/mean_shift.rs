@@ -2,7 +2,6 @@
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::local::par::map_points;
 use crate::local::Neighbourhoods;
 use crate::{Error, Progress, Result};
 
@@ -17,6 +16,11 @@ pub enum ShiftMode {
     /// The whole vector, as seed 000 eq. 2 writes it: seeks density modes, so points clump.
     Literal,
 }
+
+/// Mean normal weight of a point's neighbours below which the point is at a sharp feature
+/// ([`MeanShiftParams::feature_shift_factor`]). At 1/2, points one or two spacings from a
+/// fold, whose normals are only partly blended, still moved 1.6 σ at the 95th percentile.
+pub const FEATURE_WEIGHT: f64 = 0.7;
 
 /// Parameters of [`mean_shift`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +49,14 @@ pub struct MeanShiftParams {
     /// it stops there. Normal mode only (the literal form moves points along the surface by
     /// design). `None`: no cap. Default 3.
     pub max_shift_factor: Option<f64>,
+    /// Largest displacement of a point at a sharp feature, as a multiple of the cloud's noise
+    /// σ (estimated as the noise scale / √2). A point is at a feature when its neighbours'
+    /// normals disagree with its own (their mean normal weight is below [`FEATURE_WEIGHT`]):
+    /// its PCA normal there blends the faces' normals, and the shift along it would round the
+    /// edge off (within 2 spacings of a 90° fold at σ 0.1 spacing: 2.7 σ at the 95th
+    /// percentile without this cap, 0.87 σ with it). Normal mode only. `None`: no such cap.
+    /// Default 1.
+    pub feature_shift_factor: Option<f64>,
     /// The normals are oriented (each towards its scanner, as [`Orientation::Viewpoints`]
     /// gives them): a neighbour facing more than 90° away is the other side of a thin wall,
     /// seen from another station, and gets no weight. `false` (default): normals are
@@ -66,6 +78,7 @@ impl Default for MeanShiftParams {
             epsilon: 1e-4,
             max_iterations: 20,
             max_shift_factor: Some(3.0),
+            feature_shift_factor: Some(1.0),
             oriented: false,
         }
     }
@@ -100,6 +113,11 @@ impl MeanShiftParams {
                 return Err(Error::param("max_shift_factor", f, "a finite number > 0"));
             }
         }
+        if let Some(f) = self.feature_shift_factor {
+            if !(f.is_finite() && f > 0.0) {
+                return Err(Error::param("feature_shift_factor", f, "a finite number > 0"));
+            }
+        }
         Ok(())
     }
 }
@@ -113,10 +131,15 @@ pub struct MeanShift {
     pub iterations: usize,
     /// Points that hit `max_iterations` before |M_S| < epsilon.
     pub unconverged: usize,
-    /// Points stopped by the displacement cap ([`MeanShiftParams::max_shift_factor`]).
+    /// Points stopped by a displacement cap ([`MeanShiftParams::max_shift_factor`], or
+    /// [`MeanShiftParams::feature_shift_factor`] at a feature).
     pub capped: usize,
     /// The cap applied (mm); infinite when none.
     pub shift_cap: f64,
+    /// Points at sharp features, and the cap applied to them (mm; infinite when none,
+    /// [`MeanShiftParams::feature_shift_factor`]).
+    pub feature_points: usize,
+    pub feature_cap: f64,
     /// Largest displacement of any point, mm.
     pub max_shift: f64,
 }
@@ -153,16 +176,23 @@ pub fn mean_shift(
     nb.require(n, params.k)?;
     let k = params.k.min(nb.k());
     let inv_hn = 1.0 / (2.0 * params.normal_bandwidth * params.normal_bandwidth);
-    let shift_cap = match (params.max_shift_factor, params.mode) {
-        (Some(f), ShiftMode::Normal) => f * noise_scale(points, normals, nb, k, progress)?,
+    let normal_mode = params.mode == ShiftMode::Normal;
+    let scale = if normal_mode && (params.max_shift_factor.is_some() || params.feature_shift_factor.is_some()) {
+        noise_scale(points, normals, nb, k, progress)?
+    } else {
+        f64::INFINITY
+    };
+    let cap_of = |f: Option<f64>| match f {
+        Some(f) if normal_mode => f * scale,
         _ => f64::INFINITY,
     };
+    let shift_cap = cap_of(params.max_shift_factor);
+    let feature_cap = cap_of(params.feature_shift_factor) / std::f64::consts::SQRT_2;
     progress.start(n as u64);
-    let res = map_points(n, progress, |i| {
+    let res = nb.map_knn(k, progress, |i, nbrs| {
         let ni = normals[i];
-        let nbrs = nb.knn_first(i, k);
         if nbrs.is_empty() || !ni.iter().all(|c| c.is_finite()) {
-            return (points[i], 0usize, false);
+            return (points[i], 0usize, false, false);
         }
         let hs = params.spatial_bandwidth.unwrap_or_else(|| {
             let mut d: Vec<f64> = nbrs.iter().map(|&j| (points[j as usize] - points[i]).norm()).collect();
@@ -185,6 +215,8 @@ pub fn mean_shift(
             }
         };
         let ws: Vec<f64> = std::iter::once(1.0).chain(nbrs.iter().map(|&j| wn(j as usize))).collect();
+        let feature = ws[1..].iter().sum::<f64>() < FEATURE_WEIGHT * nbrs.len() as f64;
+        let cap = if feature { shift_cap.min(feature_cap) } else { shift_cap };
         let q = |t: usize| if t == 0 { points[i] } else { points[nbrs[t - 1] as usize] };
         let mut m = points[i];
         for it in 1..=params.max_iterations {
@@ -196,7 +228,7 @@ pub fn mean_shift(
                 den += g;
             }
             if !(den > 0.0) {
-                return (m, it, true);
+                return (m, it, true, feature);
             }
             let mut ms = num / den;
             if params.mode == ShiftMode::Normal {
@@ -204,14 +236,14 @@ pub fn mean_shift(
             }
             m += ms;
             let moved = m - points[i];
-            if moved.norm() > shift_cap {
-                return (points[i] + moved * (shift_cap / moved.norm()), it, true);
+            if moved.norm() > cap {
+                return (points[i] + moved * (cap / moved.norm()), it, true, feature);
             }
             if ms.norm() < params.epsilon {
-                return (m, it, true);
+                return (m, it, true, feature);
             }
         }
-        (m, params.max_iterations, false)
+        (m, params.max_iterations, false, feature)
     })?;
     let mut out = MeanShift {
         points: Vec::with_capacity(n),
@@ -219,14 +251,18 @@ pub fn mean_shift(
         unconverged: 0,
         capped: 0,
         shift_cap,
+        feature_points: 0,
+        feature_cap,
         max_shift: 0.0,
     };
-    for (i, (p, it, ok)) in res.into_iter().enumerate() {
+    for (i, (p, it, ok, feature)) in res.into_iter().enumerate() {
         let shift = (p - points[i]).norm();
         out.iterations = out.iterations.max(it);
         out.unconverged += usize::from(!ok);
+        out.feature_points += usize::from(feature);
+        let cap = if feature { shift_cap.min(feature_cap) } else { shift_cap };
         // Relative slack: a capped point sits exactly at the cap up to rounding.
-        out.capped += usize::from(shift >= shift_cap * (1.0 - 1e-12));
+        out.capped += usize::from(shift >= cap * (1.0 - 1e-12));
         out.max_shift = out.max_shift.max(shift);
         out.points.push(p);
     }
@@ -238,9 +274,8 @@ pub fn mean_shift(
 /// σ it is about √2·σ plus a curvature term of order h²/R.
 fn noise_scale(points: &[Point3<f64>], normals: &[Vector3<f64>], nb: &Neighbourhoods, k: usize, progress: &Progress) -> Result<f64> {
     progress.start(points.len() as u64);
-    let mut rms: Vec<f64> = map_points(points.len(), progress, |i| {
+    let mut rms: Vec<f64> = nb.map_knn(k, progress, |i, nbrs| {
         let ni = normals[i];
-        let nbrs = nb.knn_first(i, k);
         if nbrs.is_empty() || !ni.iter().all(|c| c.is_finite()) {
             return f64::NAN;
         }
