@@ -17,9 +17,10 @@ pub enum ShiftMode {
     Literal,
 }
 
-/// Mean normal weight of a point's neighbours below which the point is at a sharp feature
-/// ([`MeanShiftParams::feature_shift_factor`]). At 1/2, points one or two spacings from a
-/// fold, whose normals are only partly blended, still moved 1.6 σ at the 95th percentile.
+/// A point is at a sharp feature ([`MeanShiftParams::feature_shift_factor`]) when the mean
+/// normal weight of its neighbours is below this fraction of the scan's median. At 1/2 (of
+/// an absolute weight), points one or two spacings from a fold, whose normals are only partly
+/// blended, still moved 1.6 σ at the 95th percentile.
 pub const FEATURE_WEIGHT: f64 = 0.7;
 
 /// Parameters of [`mean_shift`].
@@ -51,8 +52,8 @@ pub struct MeanShiftParams {
     pub max_shift_factor: Option<f64>,
     /// Largest displacement of a point at a sharp feature, as a multiple of the cloud's noise
     /// σ (estimated as the noise scale / √2). A point is at a feature when its neighbours'
-    /// normals disagree with its own (their mean normal weight is below [`FEATURE_WEIGHT`]):
-    /// its PCA normal there blends the faces' normals, and the shift along it would round the
+    /// normals disagree with its own (their mean normal weight is below [`FEATURE_WEIGHT`] of
+    /// the scan's median): its PCA normal there blends the faces' normals, and the shift along it would round the
     /// edge off (within 2 spacings of a 90° fold at σ 0.1 spacing: 2.7 σ at the 95th
     /// percentile without this cap, 0.87 σ with it). Normal mode only. `None`: no such cap.
     /// Default 1.
@@ -136,9 +137,9 @@ pub struct MeanShift {
     pub capped: usize,
     /// The cap applied (mm); infinite when none.
     pub shift_cap: f64,
-    /// Points at sharp features, and the cap applied to them (mm; infinite when none,
-    /// [`MeanShiftParams::feature_shift_factor`]).
+    /// Points at sharp features ([`MeanShiftParams::feature_shift_factor`]).
     pub feature_points: usize,
+    /// The cap applied to them (mm); infinite when none.
     pub feature_cap: f64,
     /// Largest displacement of any point, mm.
     pub max_shift: f64,
@@ -188,6 +189,37 @@ pub fn mean_shift(
     };
     let shift_cap = cap_of(params.max_shift_factor);
     let feature_cap = cap_of(params.feature_shift_factor) / std::f64::consts::SQRT_2;
+    // The normal-difference factor of the kernel.
+    let weight = |ni: &Vector3<f64>, j: usize| {
+        let nj = normals[j];
+        let facing = ni.dot(&nj);
+        if params.oriented && !(facing > 0.0) {
+            return 0.0;
+        }
+        let d = if facing < 0.0 { ni + nj } else { ni - nj };
+        let e = d.norm_squared();
+        if e.is_finite() {
+            (-e * inv_hn).exp()
+        } else {
+            0.0
+        }
+    };
+    // A feature is a point whose neighbours' normals agree with its own much less than is
+    // typical of this scan: with noisy normals the weights are low everywhere, not only at edges.
+    let feature_below = if feature_cap.is_finite() {
+        progress.start(n as u64);
+        let mut agreement = nb.map_knn(k, progress, |i, nbrs| {
+            let ni = normals[i];
+            if nbrs.is_empty() || !ni.iter().all(|c| c.is_finite()) {
+                return f64::NAN;
+            }
+            nbrs.iter().map(|&j| weight(&ni, j as usize)).sum::<f64>() / nbrs.len() as f64
+        })?;
+        agreement.retain(|a| a.is_finite());
+        FEATURE_WEIGHT * crate::local::median_in_place(&mut agreement)
+    } else {
+        f64::NEG_INFINITY
+    };
     progress.start(n as u64);
     let res = nb.map_knn(k, progress, |i, nbrs| {
         let ni = normals[i];
@@ -200,22 +232,8 @@ pub fn mean_shift(
             *d.select_nth_unstable_by(mid, f64::total_cmp).1
         });
         let inv_hs = if hs > 0.0 { 1.0 / (2.0 * hs * hs) } else { 0.0 };
-        let wn = |j: usize| {
-            let nj = normals[j];
-            let facing = ni.dot(&nj);
-            if params.oriented && !(facing > 0.0) {
-                return 0.0;
-            }
-            let d = if facing < 0.0 { ni + nj } else { ni - nj };
-            let e = d.norm_squared();
-            if e.is_finite() {
-                (-e * inv_hn).exp()
-            } else {
-                0.0
-            }
-        };
-        let ws: Vec<f64> = std::iter::once(1.0).chain(nbrs.iter().map(|&j| wn(j as usize))).collect();
-        let feature = ws[1..].iter().sum::<f64>() < FEATURE_WEIGHT * nbrs.len() as f64;
+        let ws: Vec<f64> = std::iter::once(1.0).chain(nbrs.iter().map(|&j| weight(&ni, j as usize))).collect();
+        let feature = ws[1..].iter().sum::<f64>() < feature_below * nbrs.len() as f64;
         let cap = if feature { shift_cap.min(feature_cap) } else { shift_cap };
         let q = |t: usize| if t == 0 { points[i] } else { points[nbrs[t - 1] as usize] };
         let mut m = points[i];
