@@ -139,6 +139,12 @@ fn options_normals_mean_shift_voxel_and_params_json() {
     assert_eq!(j["kept"], 2500);
     let m = j["mean_shift"]["max_shift_mm"].as_f64().unwrap();
     assert!(m > 0.0 && m < 0.05, "max shift {m}");
+    assert_eq!(j["mean_shift"]["feature_cap_mm"], serde_json::Value::Null);
+    // With the feature cap: reported; a plane has no sharp feature worth the name.
+    let j = summary(&asbuilt(&["clean", inp, d.join("msf.xyz").to_str().unwrap(), "--mean-shift", "--feature-cap", "1"]));
+    let cap = j["mean_shift"]["feature_cap_mm"].as_f64().unwrap();
+    assert!(cap > 0.0 && cap < 0.05, "feature cap {cap}");
+    assert!(j["mean_shift"]["feature_points"].as_u64().unwrap() < 250, "{j}");
 
     // --params, inline and as a file.
     let cfg = r#"{"steps":[{"filter":"statistical","k":10,"std_ratio":2.0}]}"#;
@@ -167,6 +173,7 @@ fn errors_exit_2_with_a_message_and_leave_files_alone() {
         (vec!["clean", inp, o, "--k", "0"], "k"),
         (vec!["clean", inp, o, "--voxel", "0"], "size"),
         (vec!["clean", inp, o, "--normals", "--orientation", "sideways"], "--orientation"),
+        (vec!["clean", inp, o, "--mean-shift", "--feature-cap", "0"], "--feature-cap"),
         (vec!["clean", inp, step.to_str().unwrap()], "format"),
     ];
     for (args, needle) in cases {

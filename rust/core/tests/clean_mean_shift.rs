@@ -80,17 +80,21 @@ fn points_near_sharp_fold_move_less_than_sigma() {
         8,
     );
     let (nb, n) = setup(&scan);
-    let out = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &Progress::new()).unwrap();
+    let capped = MeanShiftParams { feature_shift_factor: Some(1.0), ..Default::default() };
+    let out = mean_shift(&scan.points, &n, &nb, &capped, &Progress::new()).unwrap();
+    let plain = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &Progress::new()).unwrap();
     let near: Vec<usize> = (0..scan.points.len())
         .filter(|&i| scan.points[i].x.max(scan.points[i].z) < 2.0 && scan.points[i].y > 3.0 && scan.points[i].y < 37.0)
         .collect();
-    let moves: Vec<f64> = near.iter().map(|&i| (out.points[i] - scan.points[i]).norm()).collect();
-    let m = median(moves.clone());
-    let p95 = {
-        let mut v = moves.clone();
+    let moves_of = |pts: &[Point3<f64>]| -> Vec<f64> { near.iter().map(|&i| (pts[i] - scan.points[i]).norm()).collect() };
+    let p95_of = |mut v: Vec<f64>| {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() * 95 / 100]
     };
+    let moves = moves_of(&out.points);
+    let m = median(moves.clone());
+    let p95 = p95_of(moves.clone());
+    let p95_plain = p95_of(moves_of(&plain.points));
     let r = |pts: &[Point3<f64>]| {
         (near.iter().map(|&i| scan.distance(scan.shape[i], &pts[i]).powi(2)).sum::<f64>() / near.len() as f64).sqrt()
     };
@@ -98,9 +102,11 @@ fn points_near_sharp_fold_move_less_than_sigma() {
     let (before, after) = (r(&scan.points), r(&out.points));
     eprintln!(
         "mean shift within 2 spacings of a 90° fold: median move {m:.4} mm, p95 {p95:.4} mm, max {max:.4} mm \
-         (σ {sigma}); RMS to the true faces {before:.4} → {after:.4} mm; {} feature points, cap {:.4} mm",
+         (σ {sigma}); RMS to the true faces {before:.4} → {after:.4} mm; {} feature points, cap {:.4} mm; \
+         p95 without the cap {p95_plain:.4} mm",
         out.feature_points, out.feature_cap
     );
+    assert!(p95_plain > sigma, "the fold is sharp enough to need the cap: p95 {p95_plain}");
     assert!(p95 < sigma, "p95 move {p95}");
     assert!(after < before, "RMS near the fold {before} → {after}");
 }

@@ -49,6 +49,11 @@ pub struct CleanArgs {
     /// Mean-shift smoothing of the kept points along their normals (moves points; computes normals).
     #[arg(long)]
     pub mean_shift: bool,
+    /// With --mean-shift: at a sharp feature (the neighbours' normals disagreeing with the
+    /// point's) a point moves at most this many noise σ, so edges are not rounded off (e.g.
+    /// 1). Off by default: on very noisy scans it also holds back small curved faces.
+    #[arg(long, value_name = "SIGMAS")]
+    pub feature_cap: Option<f64>,
     /// Estimate normals (k = 20 PCA) on the kept points and write them.
     #[arg(long)]
     pub normals: bool,
@@ -176,7 +181,12 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
             },
             ..Default::default()
         };
-        let msp = MeanShiftParams { oriented: orientation_name == "stations", ..Default::default() };
+        let msp = MeanShiftParams {
+            oriented: orientation_name == "stations",
+            feature_shift_factor: args.feature_cap,
+            ..Default::default()
+        };
+        msp.validate().map_err(|e| format!("--feature-cap: {e}"))?;
         let k = if args.mean_shift { np.k.max(msp.k) } else { np.k };
         let nb = Neighbourhoods::build(&kept.points, &NeighbourParams { k, radius: None }, &progress)?;
         let normals = estimate_normals(&kept.points, &nb, &np, &progress)?;

@@ -55,8 +55,10 @@ pub struct MeanShiftParams {
     /// normals disagree with its own (their mean normal weight is below [`FEATURE_WEIGHT`] of
     /// the scan's median): its PCA normal there blends the faces' normals, and the shift along it would round the
     /// edge off (within 2 spacings of a 90° fold at σ 0.1 spacing: 2.7 σ at the 95th
-    /// percentile without this cap, 0.87 σ with it). Normal mode only. `None`: no such cap.
-    /// Default 1.
+    /// percentile without this cap, 0.87 σ with 1). Normal mode only. Default `None` (no
+    /// such cap): at σ = spacing it also takes small curved faces for features (the 4 mm exit
+    /// ring of seed 001's Table 1 nozzle stays noisy, and its rebuilt face goes 4-10 spacings
+    /// off the true one, against 0.13-0.86 without the cap).
     pub feature_shift_factor: Option<f64>,
     /// The normals are oriented (each towards its scanner, as [`Orientation::Viewpoints`]
     /// gives them): a neighbour facing more than 90° away is the other side of a thin wall,
@@ -79,7 +81,7 @@ impl Default for MeanShiftParams {
             epsilon: 1e-4,
             max_iterations: 20,
             max_shift_factor: Some(3.0),
-            feature_shift_factor: Some(1.0),
+            feature_shift_factor: None,
             oriented: false,
         }
     }
