@@ -208,20 +208,24 @@ pub fn mean_shift(
     };
     // A feature is a point whose neighbours' normals agree with its own much less than is
     // typical of this scan: with noisy normals the weights are low everywhere, not only at edges.
-    let feature_below = if feature_cap.is_finite() {
+    // Each point's mean neighbour weight, and the level below which it is a feature.
+    let agreement = if feature_cap.is_finite() {
         progress.start(n as u64);
-        let mut agreement = nb.map_knn(k, progress, |i, nbrs| {
+        let a = nb.map_knn(k, progress, |i, nbrs| {
             let ni = normals[i];
             if nbrs.is_empty() || !ni.iter().all(|c| c.is_finite()) {
                 return f64::NAN;
             }
             nbrs.iter().map(|&j| weight(&ni, j as usize)).sum::<f64>() / nbrs.len() as f64
         })?;
-        agreement.retain(|a| a.is_finite());
-        FEATURE_WEIGHT * crate::local::median_in_place(&mut agreement)
+        let mut finite: Vec<f64> = a.iter().copied().filter(|x| x.is_finite()).collect();
+        let below = FEATURE_WEIGHT * crate::local::median_in_place(&mut finite);
+        Some((a, below))
     } else {
-        f64::NEG_INFINITY
+        None
     };
+    let is_feature = |i: usize| agreement.as_ref().is_some_and(|(a, below)| a[i] < *below);
+    let cap_for = |feature: bool| if feature { shift_cap.min(feature_cap) } else { shift_cap };
     progress.start(n as u64);
     let res = nb.map_knn(k, progress, |i, nbrs| {
         let ni = normals[i];
@@ -235,8 +239,8 @@ pub fn mean_shift(
         });
         let inv_hs = if hs > 0.0 { 1.0 / (2.0 * hs * hs) } else { 0.0 };
         let ws: Vec<f64> = std::iter::once(1.0).chain(nbrs.iter().map(|&j| weight(&ni, j as usize))).collect();
-        let feature = ws[1..].iter().sum::<f64>() < feature_below * nbrs.len() as f64;
-        let cap = if feature { shift_cap.min(feature_cap) } else { shift_cap };
+        let feature = is_feature(i);
+        let cap = cap_for(feature);
         let q = |t: usize| if t == 0 { points[i] } else { points[nbrs[t - 1] as usize] };
         let mut m = points[i];
         for it in 1..=params.max_iterations {
@@ -280,7 +284,7 @@ pub fn mean_shift(
         out.iterations = out.iterations.max(it);
         out.unconverged += usize::from(!ok);
         out.feature_points += usize::from(feature);
-        let cap = if feature { shift_cap.min(feature_cap) } else { shift_cap };
+        let cap = cap_for(feature);
         // Relative slack: a capped point sits exactly at the cap up to rounding.
         out.capped += usize::from(shift >= cap * (1.0 - 1e-12));
         out.max_shift = out.max_shift.max(shift);

@@ -5,7 +5,6 @@ use serde::{Deserialize, Serialize};
 
 use super::neighbours::Neighbourhoods;
 use super::orient::{orient_consistent, orient_mean_neighbour, orient_towards, ConsistentParams};
-use super::par::map_points;
 use crate::{Error, Progress, Result};
 
 /// How estimated normals are oriented (PCA gives a direction, not a sign).
@@ -279,13 +278,13 @@ pub fn estimate_normals(
         let inv_t = 1.0 / params.smoothing_tolerance;
         let cur = &out.normals;
         let deg = &out.degenerate;
-        let next = map_points(n, progress, |i| {
+        let next = nb.map_knn(k, progress, |i, nbrs| {
             if deg[i] {
                 return cur[i];
             }
             let ni = cur[i];
             let mut acc = ni;
-            for &j in nb.knn_first(i, k) {
+            for &j in nbrs {
                 let nj = cur[j as usize];
                 let d = ni.dot(&nj);
                 if deg[j as usize] {
@@ -304,8 +303,8 @@ pub fn estimate_normals(
             orient_viewpoints(points, &mut out.normals, v);
             for _ in 0..params.same_side_passes {
                 let cur = &out.normals;
-                out = Normals::from_pca(map_points(n, progress, |i| {
-                    let same: Vec<u32> = nb.knn_first(i, k).iter().copied().filter(|&j| cur[j as usize].dot(&cur[i]) > 0.0).collect();
+                out = Normals::from_pca(nb.map_knn(k, progress, |i, nbrs| {
+                    let same: Vec<u32> = nbrs.iter().copied().filter(|&j| cur[j as usize].dot(&cur[i]) > 0.0).collect();
                     pca(points, i, &same)
                 })?);
                 orient_viewpoints(points, &mut out.normals, v);
