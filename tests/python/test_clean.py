@@ -239,8 +239,8 @@ def test_mean_shift_reduces_noise_along_the_normal():
 def test_mean_shift_feature_cap_keeps_a_fold_sharp():
     # Two perpendicular planes meeting along x = 0 (σ 0.1 of a 1 mm spacing), points within
     # 2 mm of the fold: without the cap they round it off (95th-percentile move 0.31 mm); with
-    # it 0.13 mm, some of them not taken for features (the Rust fold test, on a jittered grid:
-    # 0.087 mm).
+    # it (the default) 0.13 mm, some of them not taken for features (the Rust fold test, on a
+    # jittered grid: 0.087 mm).
     rng = np.random.default_rng(8)
     a, b = np.meshgrid(np.arange(0.5, 30.0), np.arange(0.5, 30.0))
     floor = np.column_stack([a.ravel(), b.ravel(), rng.normal(0.0, 0.1, a.size)])
@@ -249,8 +249,8 @@ def test_mean_shift_feature_cap_keeps_a_fold_sharp():
     n = asbuilt.estimate_normals(pts)
     near = (np.minimum(np.abs(pts[:, 0]), np.abs(pts[:, 2])) < 0.5) & (np.maximum(pts[:, 0], pts[:, 2]) < 2.0)
     near &= (pts[:, 1] > 3) & (pts[:, 1] < 27)
-    plain, info0 = asbuilt.mean_shift(pts, n, full=True)
-    capped, info1 = asbuilt.mean_shift(pts, n, feature_shift_factor=1.0, full=True)
+    plain, info0 = asbuilt.mean_shift(pts, n, feature_shift_factor=None, full=True)
+    capped, info1 = asbuilt.mean_shift(pts, n, full=True)
     p95 = lambda p: np.percentile(np.linalg.norm(p[near] - pts[near], axis=1), 95)
     assert info0["feature_cap_mm"] is None and info0["feature_points"] == 0
     assert 0.05 < info1["feature_cap_mm"] < 0.15 and info1["feature_points"] > 0

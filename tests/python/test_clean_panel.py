@@ -152,6 +152,11 @@ def test_ok_is_one_undo_step_and_mean_shift_moves_points(doc, planted_scan):
     moved = full["points"] + np.array(full["shift"]) - pts[keep]
     assert 0 < np.abs(moved).max() < 0.2
     assert src.PointCount == 3652
+    # The edge cap (default 1 σ) went to the shift; 0 in the panel is no cap.
+    ms = json.loads(obj.CleanSummary)["mean_shift"]
+    assert ms["feature_cap_mm"] > 0
+    st.mean_shift["params"]["feature_shift_factor"] = 0.0
+    assert st.mean_shift_option()["feature_shift_factor"] is None
     doc.undo()
     assert _names(doc) == before
     doc.redo()

@@ -292,7 +292,7 @@ def _station_viewpoints(stations):
 
 
 def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal",
-               epsilon=1e-4, max_iterations=20, oriented=False, feature_shift_factor=None, full=False,
+               epsilon=1e-4, max_iterations=20, oriented=False, feature_shift_factor=1.0, full=False,
                progress=None):
     """Mean-shift denoising with a normal-weighted Gaussian kernel (seed 000 eq. 1-2).
 
@@ -306,9 +306,8 @@ def mean_shift(points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=No
         ``orientation=stations``): a neighbour facing away is the other side of a thin wall
         and gets no weight.
     :param feature_shift_factor: at a sharp feature (the neighbours' normals mostly disagree
-        with the point's) a point moves at most this many noise σ, so that edges are not
-        rounded off (e.g. 1; default None: no such cap, as it also holds back small curved
-        faces of very noisy scans).
+        with the point's and the neighbours lie far off its plane) a point moves at most this
+        many noise σ, so that edges are not rounded off (default 1; None: no such cap).
     :param epsilon: stop when the shift is below this (mm); ``max_iterations`` per point.
     :returns: the moved points ``(N, 3)`` float64 (input order); with ``full=True``
         ``(points, {"iterations", "unconverged", "max_shift_mm", "capped", "shift_cap_mm",

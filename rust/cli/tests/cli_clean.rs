@@ -139,12 +139,16 @@ fn options_normals_mean_shift_voxel_and_params_json() {
     assert_eq!(j["kept"], 2500);
     let m = j["mean_shift"]["max_shift_mm"].as_f64().unwrap();
     assert!(m > 0.0 && m < 0.05, "max shift {m}");
-    assert_eq!(j["mean_shift"]["feature_cap_mm"], serde_json::Value::Null);
-    // With the feature cap: reported; a plane has no sharp feature worth the name.
-    let j = summary(&asbuilt(&["clean", inp, d.join("msf.xyz").to_str().unwrap(), "--mean-shift", "--feature-cap", "1"]));
+    // The feature cap (default 1 σ) is reported; a plane has no sharp feature worth the name.
     let cap = j["mean_shift"]["feature_cap_mm"].as_f64().unwrap();
     assert!(cap > 0.0 && cap < 0.05, "feature cap {cap}");
-    assert!(j["mean_shift"]["feature_points"].as_u64().unwrap() < 250, "{j}");
+    assert!(j["mean_shift"]["feature_points"].as_u64().unwrap() < 25, "{j}");
+    let j = summary(&asbuilt(&["clean", inp, d.join("msf.xyz").to_str().unwrap(), "--mean-shift", "--feature-cap", "2"]));
+    let cap2 = j["mean_shift"]["feature_cap_mm"].as_f64().unwrap();
+    assert!((cap2 / cap - 2.0).abs() < 1e-9, "feature cap {cap} then {cap2}");
+    let j = summary(&asbuilt(&["clean", inp, d.join("msn.xyz").to_str().unwrap(), "--mean-shift", "--no-feature-cap"]));
+    assert_eq!(j["mean_shift"]["feature_cap_mm"], serde_json::Value::Null);
+    assert_eq!(j["mean_shift"]["feature_points"], 0);
 
     // --params, inline and as a file.
     let cfg = r#"{"steps":[{"filter":"statistical","k":10,"std_ratio":2.0}]}"#;

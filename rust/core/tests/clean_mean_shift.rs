@@ -80,9 +80,10 @@ fn points_near_sharp_fold_move_less_than_sigma() {
         8,
     );
     let (nb, n) = setup(&scan);
-    let capped = MeanShiftParams { feature_shift_factor: Some(1.0), ..Default::default() };
-    let out = mean_shift(&scan.points, &n, &nb, &capped, &Progress::new()).unwrap();
-    let plain = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &Progress::new()).unwrap();
+    // The feature cap is on by default (1 σ).
+    let out = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &Progress::new()).unwrap();
+    let uncapped = MeanShiftParams { feature_shift_factor: None, ..Default::default() };
+    let plain = mean_shift(&scan.points, &n, &nb, &uncapped, &Progress::new()).unwrap();
     let near: Vec<usize> = (0..scan.points.len())
         .filter(|&i| scan.points[i].x.max(scan.points[i].z) < 2.0 && scan.points[i].y > 3.0 && scan.points[i].y < 37.0)
         .collect();
@@ -109,6 +110,32 @@ fn points_near_sharp_fold_move_less_than_sigma() {
     assert!(p95_plain > sigma, "the fold is sharp enough to need the cap: p95 {p95_plain}");
     assert!(p95 < sigma, "p95 move {p95}");
     assert!(after < before, "RMS near the fold {before} → {after}");
+}
+
+#[test]
+fn small_curved_face_at_high_noise_is_not_a_feature() {
+    // A cylinder of radius 4 spacings at σ = 0.5 spacing: its normals disagree from point to
+    // point as much as at a fold, but its points do not leave their plane by more than the
+    // noise, so the feature cap must not hold them back (it did, before the offset test, on
+    // the 4 mm exit ring of seed 001's Table 1 nozzle).
+    let sigma = 0.5;
+    let scan = Scan::new(vec![Shape::Cylinder { base: Point3::origin(), r: 4.0, h: 60.0 }], 1.0, sigma, 12);
+    let p = Progress::new();
+    let nb = Neighbourhoods::build(&scan.points, &NeighbourParams { k: 60, radius: None }, &p).unwrap();
+    let np = NormalParams { k: 60, orientation: Orientation::None, ..Default::default() };
+    let n = estimate_normals(&scan.points, &nb, &np, &p).unwrap().normals;
+    let out = mean_shift(&scan.points, &n, &nb, &MeanShiftParams::default(), &p).unwrap();
+    let uncapped = MeanShiftParams { feature_shift_factor: None, ..Default::default() };
+    let plain = mean_shift(&scan.points, &n, &nb, &uncapped, &p).unwrap();
+    let (before, after, after_plain) = (rms(&scan, &scan.points), rms(&scan, &out.points), rms(&scan, &plain.points));
+    eprintln!(
+        "cylinder R 4 spacings, σ {sigma} spacing: RMS {before:.4} → {after:.4} mm ({after_plain:.4} without the \
+         feature cap); {} of {} points taken for features",
+        out.feature_points,
+        scan.points.len()
+    );
+    assert!(out.feature_points * 100 < scan.points.len(), "{} feature points", out.feature_points);
+    assert!(after < 1.02 * after_plain, "RMS {after} with the cap, {after_plain} without");
 }
 
 #[test]

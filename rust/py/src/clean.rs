@@ -181,12 +181,13 @@ pub fn estimate_normals<'py>(
 ///
 /// `mode` "normal" (default: each point moves only along its normal) or "literal";
 /// `spatial_bandwidth` None = per point, the median distance to its k neighbours;
-/// `feature_shift_factor` (default None: no such cap): at a sharp feature (neighbours' normals
-/// mostly disagreeing with the point's) a point moves at most this many noise σ.
+/// `feature_shift_factor` (default 1; None: no such cap): at a sharp feature (neighbours'
+/// normals mostly disagreeing with the point's, neighbours far off its plane) a point moves at
+/// most this many noise σ.
 /// Returns `(points (N,3) float64, summary dict {iterations, unconverged, max_shift_mm,
 /// capped, shift_cap_mm, feature_points, feature_cap_mm})`.
 #[pyfunction]
-#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, oriented=false, feature_shift_factor=None, progress=None))]
+#[pyo3(signature = (points, normals, k=20, normal_bandwidth=0.3, spatial_bandwidth=None, mode="normal", epsilon=1e-4, max_iterations=20, oriented=false, feature_shift_factor=Some(1.0), progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn mean_shift<'py>(
     py: Python<'py>,

@@ -52,8 +52,10 @@ PARAMS = {
     "voxel": [("size", "size", "float")],
 }
 
-#: Mean-shift parameters shown (``asbuilt.mean_shift`` keywords).
-MEAN_SHIFT_PARAMS = [("k", "k", "int"), ("normal_bandwidth", "normal bandwidth", "float")]
+#: Mean-shift parameters shown (``asbuilt.mean_shift`` keywords). The edge cap is
+#: ``feature_shift_factor``: how many noise σ a point at a sharp edge may move (0: no cap).
+MEAN_SHIFT_PARAMS = [("k", "k", "int"), ("normal_bandwidth", "normal bandwidth", "float"),
+                     ("feature_shift_factor", "edge cap σ", "float")]
 
 #: Preview colour (RGB) of the points each reason removes: reds and oranges.
 REASON_COLORS = {
@@ -155,7 +157,8 @@ class CleanStack:
         self.rows = None
         #: Radius (mm) of the radius and cluster filters; None: RADIUS_FACTOR x each scan's spacing.
         self.radius = None
-        self.mean_shift = {"enabled": False, "params": {"k": 20, "normal_bandwidth": 0.3}}
+        self.mean_shift = {"enabled": False,
+                           "params": {"k": 20, "normal_bandwidth": 0.3, "feature_shift_factor": 1.0}}
         self.results = None
         self._results_key = None
 
@@ -228,8 +231,14 @@ class CleanStack:
                 "radius_factor": RADIUS_FACTOR, "steps": steps}
 
     def mean_shift_option(self):
-        """``mean_shift=`` for :func:`asbuilt_fc.objects.clean.make_clean`: False or its options."""
-        return dict(self.mean_shift["params"]) if self.mean_shift["enabled"] else False
+        """``mean_shift=`` for :func:`asbuilt_fc.objects.clean.make_clean`: False or its options
+        (an edge cap of 0 is none)."""
+        if not self.mean_shift["enabled"]:
+            return False
+        opts = dict(self.mean_shift["params"])
+        if not opts.get("feature_shift_factor"):
+            opts["feature_shift_factor"] = None
+        return opts
 
     def _key(self):
         return json.dumps([self.params(i) for i in range(len(self.scans))], sort_keys=True)
@@ -371,6 +380,9 @@ class TaskClean:
         pl = QtGui.QHBoxLayout(params)
         pl.setContentsMargins(0, 0, 0, 0)
         self.ms_fields = self._param_widgets(pl, MEAN_SHIFT_PARAMS, st.mean_shift["params"])
+        self.ms_fields["feature_shift_factor"][1].setToolTip(
+            "At a sharp edge a point moves at most this many noise sigma, so the edge is not "
+            "rounded off (0: no cap, edges smoothed like the rest)")
         grid.addWidget(self.ms_check, row, 0)
         grid.addWidget(params, row, 2)
         grid.addWidget(QtGui.QLabel("moves points"), row, 3)

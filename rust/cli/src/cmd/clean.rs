@@ -50,10 +50,14 @@ pub struct CleanArgs {
     #[arg(long)]
     pub mean_shift: bool,
     /// With --mean-shift: at a sharp feature (the neighbours' normals disagreeing with the
-    /// point's) a point moves at most this many noise σ, so edges are not rounded off (e.g.
-    /// 1). Off by default: on very noisy scans it also holds back small curved faces.
-    #[arg(long, value_name = "SIGMAS")]
+    /// point's and the neighbours far off its plane) a point moves at most this many noise σ,
+    /// so edges are not rounded off. Default 1.
+    #[arg(long, value_name = "SIGMAS", conflicts_with = "no_feature_cap")]
     pub feature_cap: Option<f64>,
+    /// With --mean-shift: no cap at sharp features (they are smoothed, and rounded, like the
+    /// rest).
+    #[arg(long)]
+    pub no_feature_cap: bool,
     /// Estimate normals (k = 20 PCA) on the kept points and write them.
     #[arg(long)]
     pub normals: bool,
@@ -183,8 +187,11 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
         };
         let msp = MeanShiftParams {
             oriented: orientation_name == "stations",
-            feature_shift_factor: args.feature_cap,
             ..Default::default()
+        };
+        let msp = MeanShiftParams {
+            feature_shift_factor: if args.no_feature_cap { None } else { args.feature_cap.or(msp.feature_shift_factor) },
+            ..msp
         };
         msp.validate().map_err(|e| format!("--feature-cap: {e}"))?;
         let k = if args.mean_shift { np.k.max(msp.k) } else { np.k };

@@ -23,6 +23,14 @@ pub enum ShiftMode {
 /// blended, still moved 1.6 σ at the 95th percentile.
 pub const FEATURE_WEIGHT: f64 = 0.7;
 
+/// ... and when its neighbours' RMS offset along its normal is above this multiple of the
+/// scan's median (the noise scale): across a fold the neighbours leave the plane by far more
+/// than the noise, while on a small curved face at high noise (σ = spacing, the 4 mm exit ring
+/// of seed 001's Table 1 nozzle) the normals disagree as much as at a fold but the offsets are
+/// the noise's. At 2 the ring still had points taken for a fold and its rebuilt face went
+/// 1.1-1.7 spacings off (0.34-0.86 without the cap); at 2.5 and 3 it is as without.
+pub const FEATURE_RESIDUAL: f64 = 2.5;
+
 /// Parameters of [`mean_shift`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -52,13 +60,11 @@ pub struct MeanShiftParams {
     pub max_shift_factor: Option<f64>,
     /// Largest displacement of a point at a sharp feature, as a multiple of the cloud's noise
     /// σ (estimated as the noise scale / √2). A point is at a feature when its neighbours'
-    /// normals disagree with its own (their mean normal weight is below [`FEATURE_WEIGHT`] of
-    /// the scan's median): its PCA normal there blends the faces' normals, and the shift along it would round the
-    /// edge off (within 2 spacings of a 90° fold at σ 0.1 spacing: 2.7 σ at the 95th
-    /// percentile without this cap, 0.87 σ with 1). Normal mode only. Default `None` (no
-    /// such cap): at σ = spacing it also takes small curved faces for features (the 4 mm exit
-    /// ring of seed 001's Table 1 nozzle stays noisy, and its rebuilt face goes 4-10 spacings
-    /// off the true one, against 0.13-0.86 without the cap).
+    /// normals disagree with its own ([`FEATURE_WEIGHT`]) and they leave its tangent plane by
+    /// much more than the noise ([`FEATURE_RESIDUAL`]): its PCA normal there blends the faces'
+    /// normals, and the shift along it would round the edge off (within 2 spacings of a 90°
+    /// fold at σ 0.1 spacing: 2.7 σ at the 95th percentile without this cap, 0.87 σ with 1).
+    /// Normal mode only. `None`: no such cap. Default 1.
     pub feature_shift_factor: Option<f64>,
     /// The normals are oriented (each towards its scanner, as [`Orientation::Viewpoints`]
     /// gives them): a neighbour facing more than 90° away is the other side of a thin wall,
@@ -81,7 +87,7 @@ impl Default for MeanShiftParams {
             epsilon: 1e-4,
             max_iterations: 20,
             max_shift_factor: Some(3.0),
-            feature_shift_factor: None,
+            feature_shift_factor: Some(1.0),
             oriented: false,
         }
     }
@@ -180,11 +186,12 @@ pub fn mean_shift(
     let k = params.k.min(nb.k());
     let inv_hn = 1.0 / (2.0 * params.normal_bandwidth * params.normal_bandwidth);
     let normal_mode = params.mode == ShiftMode::Normal;
-    let scale = if normal_mode && (params.max_shift_factor.is_some() || params.feature_shift_factor.is_some()) {
-        noise_scale(points, normals, nb, k, progress)?
+    let offsets = if normal_mode && (params.max_shift_factor.is_some() || params.feature_shift_factor.is_some()) {
+        normal_offsets(points, normals, nb, k, progress)?
     } else {
-        f64::INFINITY
+        Vec::new()
     };
+    let scale = noise_scale(&offsets);
     let cap_of = |f: Option<f64>| match f {
         Some(f) if normal_mode => f * scale,
         _ => f64::INFINITY,
@@ -207,7 +214,8 @@ pub fn mean_shift(
         }
     };
     // A feature is a point whose neighbours' normals agree with its own much less than is
-    // typical of this scan: with noisy normals the weights are low everywhere, not only at edges.
+    // typical of this scan (with noisy normals the weights are low everywhere, not only at
+    // edges) and whose neighbours leave its plane by much more than the noise.
     // Each point's mean neighbour weight, and the level below which it is a feature.
     let agreement = if feature_cap.is_finite() {
         progress.start(n as u64);
@@ -224,7 +232,9 @@ pub fn mean_shift(
     } else {
         None
     };
-    let is_feature = |i: usize| agreement.as_ref().is_some_and(|(a, below)| a[i] < *below);
+    let is_feature = |i: usize| {
+        agreement.as_ref().is_some_and(|(a, below)| a[i] < *below && offsets[i] > FEATURE_RESIDUAL * scale)
+    };
     let cap_for = |feature: bool| if feature { shift_cap.min(feature_cap) } else { shift_cap };
     progress.start(n as u64);
     let res = nb.map_knn(k, progress, |i, nbrs| {
@@ -293,25 +303,27 @@ pub fn mean_shift(
     Ok(out)
 }
 
-/// The cloud's noise scale (mm): the median over the points of the RMS offset of their k
-/// neighbours along the point's normal. On a smooth surface sampled with spacing h and noise
-/// σ it is about √2·σ plus a curvature term of order h²/R.
-fn noise_scale(points: &[Point3<f64>], normals: &[Vector3<f64>], nb: &Neighbourhoods, k: usize, progress: &Progress) -> Result<f64> {
+/// Each point's RMS offset (mm) of its k neighbours along the point's normal; NaN where the
+/// normal is not finite.
+fn normal_offsets(points: &[Point3<f64>], normals: &[Vector3<f64>], nb: &Neighbourhoods, k: usize, progress: &Progress) -> Result<Vec<f64>> {
     progress.start(points.len() as u64);
-    let mut rms: Vec<f64> = nb.map_knn(k, progress, |i, nbrs| {
+    nb.map_knn(k, progress, |i, nbrs| {
         let ni = normals[i];
         if nbrs.is_empty() || !ni.iter().all(|c| c.is_finite()) {
             return f64::NAN;
         }
         let s: f64 = nbrs.iter().map(|&j| (points[j as usize] - points[i]).dot(&ni).powi(2)).sum();
         (s / nbrs.len() as f64).sqrt()
-    })?
-    .into_iter()
-    .filter(|r| r.is_finite())
-    .collect();
-    if rms.is_empty() {
-        return Ok(f64::INFINITY);
+    })
+}
+
+/// The cloud's noise scale (mm): the median of the points' [`normal_offsets`]. On a smooth
+/// surface sampled with spacing h and noise σ it is about √2·σ plus a curvature term of order
+/// h²/R. Infinite when no point has a finite offset.
+fn noise_scale(offsets: &[f64]) -> f64 {
+    let mut finite: Vec<f64> = offsets.iter().copied().filter(|r| r.is_finite()).collect();
+    if finite.is_empty() {
+        return f64::INFINITY;
     }
-    let mid = rms.len() / 2;
-    Ok(*rms.select_nth_unstable_by(mid, f64::total_cmp).1)
+    crate::local::median_in_place(&mut finite)
 }
