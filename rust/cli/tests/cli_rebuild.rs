@@ -64,6 +64,23 @@ fn rebuild_writes_a_faithful_step_and_its_report() {
     let s2m = &v["modeling_error"]["scan_to_model"];
     assert!(s2m["rms"].as_f64().unwrap() < 0.08 && s2m["mean"].as_f64().unwrap() < 0.06, "{s2m}");
     assert!(report.join("rebuild.json").exists() && report.join("report.html").exists());
+    // The report measures the scan against the model as exported for its modeling error (not
+    // exported again): the same as `asbuilt inspect` of the STEP written (both within 10 mm,
+    // outliers included).
+    let saved: serde_json::Value = serde_json::from_slice(&std::fs::read(report.join("rebuild.json")).unwrap()).unwrap();
+    let o = asbuilt()
+        .args(["inspect", "--design"])
+        .arg(&out)
+        .arg("--scan")
+        .arg(dir.join("scan.ply"))
+        .arg("--pose")
+        .arg(&pose)
+        .output()
+        .unwrap();
+    let inspected: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (report_rms, step_rms) = (saved["scan_to_model_rms"].as_f64().unwrap(), inspected["rms"].as_f64().unwrap());
+    eprintln!("scan to model RMS: report {report_rms:.6} mm, inspect of the STEP {step_rms:.6} mm");
+    assert!((report_rms - step_rms).abs() < 1e-4, "{report_rms} vs {step_rms}");
     // The STEP reads back as the same topology.
     let shape = asbuilt_occt::Shape::read(&out).unwrap();
     let (info, check) = (shape.info().unwrap(), shape.check().unwrap());

@@ -158,14 +158,37 @@ pub fn inspect(
     params: &InspectParams,
     progress: &Progress,
 ) -> Result<Inspection, InspectError> {
-    params.deviation.validate()?;
-    params.stats.validate()?;
-    // A bad explicit scale fails before the (long) measurement.
-    params.scale.resolve(&[], params.stats.tolerance)?;
-    let pose = pose_of(params.pose.as_ref())?;
+    // Bad parameters fail before the (long) export and measurement.
+    check_inputs(params)?;
     let options = ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() };
     check_deflection(params.mesh_deflection)?;
     let design = export_design(shape, &options)?;
+    inspect_exported(shape, design, cloud, params, progress)
+}
+
+fn check_inputs(params: &InspectParams) -> Result<(), InspectError> {
+    params.deviation.validate()?;
+    params.stats.validate()?;
+    params.scale.resolve(&[], params.stats.tolerance)?;
+    pose_of(params.pose.as_ref())?;
+    Ok(())
+}
+
+/// [`inspect`] with `shape` already exported as `design` (e.g. by [`crate::rebuild_scan`],
+/// which keeps its export of the as-built model): the export is the slow part of a small
+/// inspection. `params.mesh_deflection` is not used.
+///
+/// # Errors
+/// As [`inspect`].
+pub fn inspect_exported(
+    shape: &Shape,
+    design: Design,
+    cloud: &PointCloud,
+    params: &InspectParams,
+    progress: &Progress,
+) -> Result<Inspection, InspectError> {
+    check_inputs(params)?;
+    let pose = pose_of(params.pose.as_ref())?;
     let points = design_frame_points(cloud, pose.as_ref());
     let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
     let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;

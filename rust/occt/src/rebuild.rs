@@ -2,6 +2,7 @@
 //! rebuilt faces joined on the design's own edges and sewn, checked with `BRepCheck_Analyzer`,
 //! and its modeling error both ways (seed 001 §4).
 use asbuilt_core::cloud::PointCloud;
+use asbuilt_core::design::Design;
 use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, EngineParams, ModelingError};
 use asbuilt_core::rebuild::{rebuild, EdgeFit, FaceFit, RebuildParams};
 use asbuilt_core::Progress;
@@ -87,6 +88,10 @@ pub struct AsBuilt {
     pub report: RebuildReport,
     /// Per scan point: its design face, or -1.
     pub face: Vec<i32>,
+    /// The model exported (NURBS faces and a tessellation at `mesh_deflection`) for its
+    /// modeling error, kept for an inspection of the scan against it
+    /// ([`crate::inspect_exported`]); None when the modeling error was not asked.
+    pub model: Option<Design>,
 }
 
 /// Rebuilds the as-built model of `shape` from the registered `cloud` (see
@@ -131,7 +136,7 @@ pub fn rebuild_scan(
         (r.design.faces.len() as u32, r.design.edges.len() as u32, r.design.solid_count as u32)
     };
     let faithful = check.valid && build.failures.is_empty() && (output.faces, output.edges, output.solids) == want;
-    let modeling = if params.modeling_error {
+    let (modeling, model) = if params.modeling_error {
         let t2 = std::time::Instant::now();
         let model_data =
             export_design(&built, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
@@ -145,9 +150,9 @@ pub fn rebuild_scan(
             }
         }
         seconds.insert("modeling error".to_string(), t2.elapsed().as_secs_f64());
-        Some(m)
+        (Some(m), Some(model_data))
     } else {
-        None
+        (None, None)
     };
     let report = RebuildReport {
         design: design_info,
@@ -167,5 +172,5 @@ pub fn rebuild_scan(
         modeling_error: modeling,
         seconds,
     };
-    Ok(AsBuilt { shape: built, report, face: r.segmentation.face })
+    Ok(AsBuilt { shape: built, report, face: r.segmentation.face, model })
 }

@@ -14,7 +14,7 @@ use asbuilt_core::io::{read_cloud, ReadParams};
 use asbuilt_core::rebuild::FaceOverride;
 use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
 use asbuilt_core::Progress;
-use asbuilt_occt::{inspect, rebuild_scan, InspectParams, RebuildRequest, Shape};
+use asbuilt_occt::{inspect, inspect_exported, rebuild_scan, InspectParams, RebuildRequest, Shape};
 use serde_json::json;
 
 /// Arguments of `asbuilt rebuild`.
@@ -200,7 +200,11 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         let json_path = dir.join("rebuild.json");
         check_free(&json_path, args.overwrite)?;
         let ip = InspectParams { pose: params.pose, ..Default::default() };
-        let dev = inspect(&built.shape, &loaded.cloud, &ip, &Progress::new())?;
+        // The model's export for its modeling error serves the report too.
+        let dev = match built.model {
+            Some(model) => inspect_exported(&built.shape, model, &loaded.cloud, &ip, &Progress::new())?,
+            None => inspect(&built.shape, &loaded.cloud, &ip, &Progress::new())?,
+        };
         let inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
         let title = format!("As-built model of {}", args.design.file_name().map(|s| s.to_string_lossy()).unwrap_or_default());
         let input = ReportInput {
