@@ -6,6 +6,7 @@ commands, saves a screenshot of the 3D view and writes result.json; then quits F
 import json
 import os
 import sys
+import time
 import traceback
 
 import FreeCAD
@@ -274,6 +275,18 @@ def rebuild_as_built():
     row = [panel.table.item(k, 0).text() for k in range(panel.table.rowCount())].index("Face3")
     panel.table.item(row, panel.DEGREE_COLUMN).setText("5")
     result["rba_override_text"] = panel.overrides.text()
+    # Refit on face edits (on by default): once the event loop runs, the table shows Face3's new
+    # fit, of degree 5, and the verdict the new run's headline.
+    before_run = panel.model.result
+    for _ in range(50):
+        QtGui.QApplication.processEvents()
+        if panel.model.result is not before_run:
+            break
+        time.sleep(0.1)
+    row = [panel.table.item(k, 0).text() for k in range(panel.table.rowCount())].index("Face3")
+    result["rba_live_refit"] = panel.model.result is not before_run
+    result["rba_live_degree"] = [f["degree"] for f in panel.model.result["report"]["faces"] if f["face"] == 2]
+    result["rba_live_verdict"] = panel.verdict.text()
     result["rba_points_editable"] = bool(panel.table.item(row, 1).flags() & QtCore.Qt.ItemIsEditable)
     result["rba_degree_editable"] = bool(panel.table.item(row, panel.DEGREE_COLUMN).flags() & QtCore.Qt.ItemIsEditable)
     panel.reject()

@@ -134,6 +134,8 @@ def test_gui_smoke(tmp_path):
     assert vivid > 500, f"only {vivid} saturated pixels in {res['rba_png']}"
     # Opened with Face3 of the design selected: the panel rebuilds that face alone.
     assert res["rba_override_text"] == "Face3 degree=5"
+    assert res["rba_live_refit"] and res["rba_live_degree"] == [[5, 5]], (res["rba_live_refit"], res["rba_live_degree"])
+    assert "changed" not in res["rba_live_verdict"], res["rba_live_verdict"]
     assert res["rba_degree_editable"] and not res["rba_points_editable"]
     assert res["rba_sub_faces"] == "Face3" and res["rba_sub_degree"] == 3
     assert res["rba_sub_rows"] == ["Face3"] and res["rba_sub_model"] == [1, ["Face3"], [4, 4]]

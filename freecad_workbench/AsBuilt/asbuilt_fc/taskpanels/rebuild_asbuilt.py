@@ -361,7 +361,14 @@ class TaskRebuildAsBuilt:
         lay.addLayout(form)
         self.run_button = QtGui.QPushButton("Run")
         self.run_button.clicked.connect(self.on_run)
-        lay.addWidget(self.run_button)
+        run_row = QtGui.QHBoxLayout()
+        run_row.addWidget(self.run_button)
+        self.live = QtGui.QCheckBox("Refit on face edits")
+        self.live.setChecked(True)
+        self.live.setToolTip("After a run, editing a face's Mesh or Degree cell fits again at once, so the "
+                             "table shows that face's new fit error (a run takes seconds on most parts)")
+        run_row.addWidget(self.live)
+        lay.addLayout(run_row)
         self.verdict = QtGui.QLabel("Run fits the model; Apply adds it to the document.")
         self.verdict.setWordWrap(True)
         lay.addWidget(self.verdict)
@@ -531,7 +538,14 @@ class TaskRebuildAsBuilt:
             self.show_error(e)
             return
         self.overrides.setText(self.model.settings["overrides"])
-        self.verdict.setText("Face settings changed: Run to fit with them.")
+        if self.live.isChecked():
+            # After this signal returns: the run refills the table the edit came from.
+            from PySide import QtCore
+
+            self.verdict.setText("Face settings changed: fitting again…")
+            QtCore.QTimer.singleShot(0, self.on_run)
+        else:
+            self.verdict.setText("Face settings changed: Run to fit with them.")
 
     def on_select(self):
         import FreeCADGui
