@@ -50,7 +50,10 @@ fn the_pawn_band_is_ambiguous_about_spin_and_slide_with_its_axis_found() {
     // The design's axis (z through the origin), seen from the scan by either pose.
     let axis_found = rot.transpose() * Vector3::z();
     let axis_true = r0.inverse() * Vector3::z();
+    // An axis is a line: the band fits end over end as well (both ends of it are the same
+    // cylinder), so which way the found axis points is not observed either.
     let tilt = axis_found.angle(&axis_true).to_degrees();
+    let tilt = tilt.min(180.0 - tilt);
     let on_axis = |r: &Matrix3<f64>, t: &Vector3<f64>| Point3::from(r.transpose() * (Vector3::new(0.0, 0.0, 5.0) - t));
     let d = on_axis(&rot, &tr) - on_axis(r0.matrix(), &t0);
     let off = (d - axis_true * axis_true.dot(&d)).norm();

@@ -19,8 +19,8 @@ use super::primitive::{cylinder_poses, fit_cylinder, refine_cylinder, CylinderFi
 use crate::deviation::DeviationModel;
 use crate::{Error, Progress, Result};
 
-/// Length of the second RANSAC, in first ones.
-const LONGER_RANSAC: usize = 8;
+/// Length of the second RANSAC, in first ones (320 000 draws by default).
+const LONGER_RANSAC: usize = 2;
 
 /// Parameters of [`align`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

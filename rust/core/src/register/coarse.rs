@@ -45,7 +45,9 @@ pub struct CoarseParams {
     pub max_nn: usize,
     /// Match feature points only (seed 001 eq. 5); false matches every sample. Default true.
     pub feature_points_only: bool,
-    /// RANSAC iterations per normal sign. Default 40 000.
+    /// RANSAC iterations per normal sign. Default 160 000 (at 40 000, 1 in 20 random poses of a
+    /// 1M-point scan of the machined part ended in a local optimum that the second RANSAC had
+    /// to mend, slowly, or could not).
     pub iterations: usize,
     /// Least ratio of matching pairwise distances in a sample (0.9: within 10 %). Default 0.9.
     pub edge_similarity: f64,
@@ -67,7 +69,7 @@ impl Default for CoarseParams {
             feature_radius: 5.0,
             max_nn: 100,
             feature_points_only: true,
-            iterations: 40_000,
+            iterations: 160_000,
             edge_similarity: 0.9,
             normal_angle_deg: 35.0,
             inlier_distance: 1.5,
