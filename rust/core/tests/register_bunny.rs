@@ -10,7 +10,11 @@
 //! against bun.conf's 0.3505 mm, and the same (0.262° / 0.64 mm, 0.3474 mm) with plain tangent
 //! planes instead of the quadric patches: the least-squares optimum of these overlaps lies
 //! about 0.25° from bun.conf, which fits them slightly worse. Closer to bun.conf would mean
-//! fitting the data worse.
+//! fitting the data worse. Most of that is one rotation shared by the nine free views (about
+//! the same axis for all): how bun000 sits among them. After the one rigid motion that best
+//! maps all ten of our views onto bun.conf's (0.14°, 0.2 mm), every view is within 0.14° /
+//! 0.37 mm of bun.conf, bun000 included; more pairwise ICP iterations, a higher overlap
+//! threshold or more joint iterations do not move the optimum.
 use std::path::Path;
 
 use asbuilt_core::cloud::SourceUnits;
@@ -34,6 +38,38 @@ fn conf(dir: &Path) -> Vec<(String, Isometry3<f64>)> {
             (v[1].to_string(), Isometry3::from_parts(Translation3::new(1e3 * f[0], 1e3 * f[1], 1e3 * f[2]), q.inverse()))
         })
         .collect()
+}
+
+/// The rigid motion that best maps the points of every view moved by `ours` onto the same
+/// points moved by `theirs` (least squares over every 20th point, Kabsch).
+fn common_motion(views: &[Vec<Point3<f64>>], ours: &[Isometry3<f64>], theirs: &[Isometry3<f64>]) -> Isometry3<f64> {
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (k, v) in views.iter().enumerate() {
+        for p in v.iter().step_by(20) {
+            a.push((ours[k] * p).coords);
+            b.push((theirs[k] * p).coords);
+        }
+    }
+    let mean = |x: &[nalgebra::Vector3<f64>]| x.iter().sum::<nalgebra::Vector3<f64>>() / x.len() as f64;
+    let (ca, cb) = (mean(&a), mean(&b));
+    let h: nalgebra::Matrix3<f64> = a.iter().zip(&b).map(|(p, q)| (p - ca) * (q - cb).transpose()).sum();
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    let mut d = nalgebra::Matrix3::identity();
+    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(vt.transpose() * d * u.transpose());
+    Isometry3::from_parts(Translation3::from(cb - rot * ca), UnitQuaternion::from_rotation_matrix(&rot))
+}
+
+/// Largest rotation (degrees) and point displacement (mm) between each view's two poses.
+fn worst_difference(views: &[Vec<Point3<f64>>], ours: &[Isometry3<f64>], theirs: &[Isometry3<f64>]) -> (f64, f64) {
+    views.iter().zip(ours.iter().zip(theirs)).fold((0.0f64, 0.0f64), |w, (v, (a, b))| {
+        let deg = (a.rotation.inverse() * b.rotation).angle().to_degrees();
+        let mm = v.iter().map(|p| (a * p - b * p).norm()).fold(0.0, f64::max);
+        (w.0.max(deg), w.1.max(mm))
+    })
 }
 
 /// Median distance from the points of each view to the nearest point of each other view it
@@ -89,5 +125,19 @@ fn ten_bunny_scans_from_their_raw_frames() {
     let theirs = median_residual(&views, &conf.iter().map(|c| c.1).collect::<Vec<_>>(), &pairs);
     eprintln!("worst {:.3} deg {:.3} mm; median NN residual over {} pairs: {ours:.4} mm (bun.conf {theirs:.4} mm)", worst.0, worst.1, pairs.len());
     assert!(worst.0 < 0.3 && worst.1 < 0.7, "worst {worst:?}");
+    // Without the pinning: our views and bun.conf's differ by one common motion, then by less
+    // than issue 6's 0.2° / 0.5 mm each.
+    let truths: Vec<Isometry3<f64>> = conf.iter().map(|c| c.1).collect();
+    let g = common_motion(&views, &r.poses, &truths);
+    let moved: Vec<Isometry3<f64>> = r.poses.iter().map(|p| g * p).collect();
+    let free = worst_difference(&views, &moved, &truths);
+    eprintln!(
+        "after one common motion of {:.3} deg, {:.3} mm: worst {:.3} deg {:.3} mm",
+        g.rotation.angle().to_degrees(),
+        g.translation.vector.norm(),
+        free.0,
+        free.1
+    );
+    assert!(free.0 < 0.2 && free.1 < 0.5, "without the pinning: worst {free:?}");
     assert!(ours <= theirs, "{ours} vs {theirs}");
 }
