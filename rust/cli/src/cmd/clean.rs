@@ -185,13 +185,11 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
             },
             ..Default::default()
         };
+        let default = MeanShiftParams::default();
         let msp = MeanShiftParams {
             oriented: orientation_name == "stations",
-            ..Default::default()
-        };
-        let msp = MeanShiftParams {
-            feature_shift_factor: if args.no_feature_cap { None } else { args.feature_cap.or(msp.feature_shift_factor) },
-            ..msp
+            feature_shift_factor: if args.no_feature_cap { None } else { args.feature_cap.or(default.feature_shift_factor) },
+            ..default
         };
         msp.validate().map_err(|e| format!("--feature-cap: {e}"))?;
         let k = if args.mean_shift { np.k.max(msp.k) } else { np.k };
