@@ -20,7 +20,7 @@ use std::path::Path;
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, GlobalShift, ReadParams};
 use asbuilt_core::local::SpatialIndex;
-use asbuilt_core::register::{join_stations, JoinParams, JoinVerdict, MultiStartParams};
+use asbuilt_core::register::{join_stations, pose_from_pairs, JoinParams, JoinVerdict, MultiStartParams};
 use asbuilt_core::Progress;
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 
@@ -41,35 +41,22 @@ fn conf(dir: &Path) -> Vec<(String, Isometry3<f64>)> {
 }
 
 /// The rigid motion that best maps the points of every view moved by `ours` onto the same
-/// points moved by `theirs` (least squares over every 20th point, Kabsch).
+/// points moved by `theirs` (least squares over every 20th point).
 fn common_motion(views: &[Vec<Point3<f64>>], ours: &[Isometry3<f64>], theirs: &[Isometry3<f64>]) -> Isometry3<f64> {
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for (k, v) in views.iter().enumerate() {
         for p in v.iter().step_by(20) {
-            a.push((ours[k] * p).coords);
-            b.push((theirs[k] * p).coords);
+            a.push(ours[k] * p);
+            b.push(theirs[k] * p);
         }
     }
-    let mean = |x: &[nalgebra::Vector3<f64>]| x.iter().sum::<nalgebra::Vector3<f64>>() / x.len() as f64;
-    let (ca, cb) = (mean(&a), mean(&b));
-    let h: nalgebra::Matrix3<f64> = a.iter().zip(&b).map(|(p, q)| (p - ca) * (q - cb).transpose()).sum();
-    let svd = h.svd(true, true);
-    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
-    let mut d = nalgebra::Matrix3::identity();
-    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
-        d[(2, 2)] = -1.0;
-    }
-    let rot = nalgebra::Rotation3::from_matrix_unchecked(vt.transpose() * d * u.transpose());
-    Isometry3::from_parts(Translation3::from(cb - rot * ca), UnitQuaternion::from_rotation_matrix(&rot))
+    pose_from_pairs(&a, &b).unwrap().0
 }
 
-/// Largest rotation (degrees) and point displacement (mm) between each view's two poses.
-fn worst_difference(views: &[Vec<Point3<f64>>], ours: &[Isometry3<f64>], theirs: &[Isometry3<f64>]) -> (f64, f64) {
-    views.iter().zip(ours.iter().zip(theirs)).fold((0.0f64, 0.0f64), |w, (v, (a, b))| {
-        let deg = (a.rotation.inverse() * b.rotation).angle().to_degrees();
-        let mm = v.iter().map(|p| (a * p - b * p).norm()).fold(0.0, f64::max);
-        (w.0.max(deg), w.1.max(mm))
-    })
+/// Rotation (degrees) and largest point displacement (mm) between two poses of `view`.
+fn difference(view: &[Point3<f64>], a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    let deg = (a.rotation.inverse() * b.rotation).angle().to_degrees();
+    (deg, view.iter().map(|p| (a * p - b * p).norm()).fold(0.0, f64::max))
 }
 
 /// Median distance from the points of each view to the nearest point of each other view it
@@ -111,10 +98,10 @@ fn ten_bunny_scans_from_their_raw_frames() {
         eprintln!("{}-{}: {:?} used {} residual {:.3} mm {:.3} deg {:?}", conf[e.from].0, conf[e.to].0, e.icp, e.used, e.residual_mm, e.residual_deg, e.note);
     }
     assert_eq!(r.verdict, JoinVerdict::Success);
+    let truths: Vec<Isometry3<f64>> = conf.iter().map(|c| c.1).collect();
     let mut worst = (0.0f64, 0.0f64);
     for (k, ((name, truth), est)) in conf.iter().zip(&r.poses).enumerate() {
-        let deg = (est.rotation.inverse() * truth.rotation).angle().to_degrees();
-        let mm = views[k].iter().map(|p| (est * p - truth * p).norm()).fold(0.0, f64::max);
+        let (deg, mm) = difference(&views[k], est, truth);
         eprintln!("{name}: start {:?}, {deg:.3} deg, {mm:.3} mm from bun.conf", r.stations[k].start);
         worst = (worst.0.max(deg), worst.1.max(mm));
     }
@@ -122,15 +109,16 @@ fn ten_bunny_scans_from_their_raw_frames() {
     let pairs: Vec<(usize, usize)> = r.edges.iter().filter(|e| e.used && e.icp.is_some()).map(|e| (e.from, e.to)).collect();
     assert!(pairs.len() >= 9, "{pairs:?}");
     let ours = median_residual(&views, &r.poses, &pairs);
-    let theirs = median_residual(&views, &conf.iter().map(|c| c.1).collect::<Vec<_>>(), &pairs);
+    let theirs = median_residual(&views, &truths, &pairs);
     eprintln!("worst {:.3} deg {:.3} mm; median NN residual over {} pairs: {ours:.4} mm (bun.conf {theirs:.4} mm)", worst.0, worst.1, pairs.len());
     assert!(worst.0 < 0.3 && worst.1 < 0.7, "worst {worst:?}");
     // Without the pinning: our views and bun.conf's differ by one common motion, then by less
     // than issue 6's 0.2° / 0.5 mm each.
-    let truths: Vec<Isometry3<f64>> = conf.iter().map(|c| c.1).collect();
     let g = common_motion(&views, &r.poses, &truths);
-    let moved: Vec<Isometry3<f64>> = r.poses.iter().map(|p| g * p).collect();
-    let free = worst_difference(&views, &moved, &truths);
+    let free = views.iter().zip(r.poses.iter().zip(&truths)).fold((0.0f64, 0.0f64), |w, (v, (est, truth))| {
+        let (deg, mm) = difference(v, &(g * est), truth);
+        (w.0.max(deg), w.1.max(mm))
+    });
     eprintln!(
         "after one common motion of {:.3} deg, {:.3} mm: worst {:.3} deg {:.3} mm",
         g.rotation.angle().to_degrees(),

@@ -159,19 +159,11 @@ pub fn inspect(
     progress: &Progress,
 ) -> Result<Inspection, InspectError> {
     // Bad parameters fail before the (long) export and measurement.
-    check_inputs(params)?;
+    let pose = checked_pose(params)?;
     let options = ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() };
     check_deflection(params.mesh_deflection)?;
     let design = export_design(shape, &options)?;
-    inspect_exported(shape, design, cloud, params, progress)
-}
-
-fn check_inputs(params: &InspectParams) -> Result<(), InspectError> {
-    params.deviation.validate()?;
-    params.stats.validate()?;
-    params.scale.resolve(&[], params.stats.tolerance)?;
-    pose_of(params.pose.as_ref())?;
-    Ok(())
+    measure(shape, design, pose, cloud, params, progress)
 }
 
 /// [`inspect`] with `shape` already exported as `design` (e.g. by [`crate::rebuild_scan`],
@@ -187,8 +179,27 @@ pub fn inspect_exported(
     params: &InspectParams,
     progress: &Progress,
 ) -> Result<Inspection, InspectError> {
-    check_inputs(params)?;
-    let pose = pose_of(params.pose.as_ref())?;
+    let pose = checked_pose(params)?;
+    measure(shape, design, pose, cloud, params, progress)
+}
+
+/// Checks `params` and returns its pose.
+fn checked_pose(params: &InspectParams) -> Result<Option<Isometry3<f64>>, InspectError> {
+    params.deviation.validate()?;
+    params.stats.validate()?;
+    params.scale.resolve(&[], params.stats.tolerance)?;
+    Ok(pose_of(params.pose.as_ref())?)
+}
+
+/// The inspection proper, on checked parameters.
+fn measure(
+    shape: &Shape,
+    design: Design,
+    pose: Option<Isometry3<f64>>,
+    cloud: &PointCloud,
+    params: &InspectParams,
+    progress: &Progress,
+) -> Result<Inspection, InspectError> {
     let points = design_frame_points(cloud, pose.as_ref());
     let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
     let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;

@@ -191,7 +191,9 @@ pub fn mean_shift(
     } else {
         Vec::new()
     };
-    let scale = noise_scale(&offsets);
+    // The cloud's noise scale (mm): on a smooth surface sampled with spacing h and noise σ, about
+    // √2·σ plus a curvature term of order h²/R.
+    let scale = finite_median(&offsets);
     let cap_of = |f: Option<f64>| match f {
         Some(f) if normal_mode => f * scale,
         _ => f64::INFINITY,
@@ -226,8 +228,7 @@ pub fn mean_shift(
             }
             nbrs.iter().map(|&j| weight(&ni, j as usize)).sum::<f64>() / nbrs.len() as f64
         })?;
-        let mut finite: Vec<f64> = a.iter().copied().filter(|x| x.is_finite()).collect();
-        let below = FEATURE_WEIGHT * crate::local::median_in_place(&mut finite);
+        let below = FEATURE_WEIGHT * finite_median(&a);
         Some((a, below))
     } else {
         None
@@ -317,11 +318,9 @@ fn normal_offsets(points: &[Point3<f64>], normals: &[Vector3<f64>], nb: &Neighbo
     })
 }
 
-/// The cloud's noise scale (mm): the median of the points' [`normal_offsets`]. On a smooth
-/// surface sampled with spacing h and noise σ it is about √2·σ plus a curvature term of order
-/// h²/R. Infinite when no point has a finite offset.
-fn noise_scale(offsets: &[f64]) -> f64 {
-    let mut finite: Vec<f64> = offsets.iter().copied().filter(|r| r.is_finite()).collect();
+/// The median of the finite values of `v`; infinite when none is.
+fn finite_median(v: &[f64]) -> f64 {
+    let mut finite: Vec<f64> = v.iter().copied().filter(|r| r.is_finite()).collect();
     if finite.is_empty() {
         return f64::INFINITY;
     }

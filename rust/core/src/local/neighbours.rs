@@ -1,11 +1,10 @@
 //! kNN and radius neighbourhoods, built once per point set and shared by the stages of a run.
 use nalgebra::Point3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::batch::Scratch;
 use super::kdtree::{Best, KdTree};
-use rayon::prelude::*;
-
 use super::par::{concat, fill_rows, map_chunks, map_points};
 use crate::{Error, Progress, Result};
 
@@ -143,8 +142,8 @@ pub struct Neighbourhoods {
     row: Vec<u32>,
     /// The point of each row (the inverse of `row`).
     point_of_row: Vec<u32>,
-    /// The radius lists, in CSR form over the same rows.
     radius: Option<f64>,
+    /// The radius lists, in CSR form over the same rows.
     offsets: Vec<usize>,
     within: Vec<u32>,
 }
