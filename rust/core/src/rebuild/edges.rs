@@ -1,8 +1,9 @@
 //! The as-built edges and vertices (seed 001 §3.4.2), which make neighbouring fits meet.
 //!
-//! - **Tangent edges**: the two faces' offsets and cross slopes along the edge are averaged
-//!   (weighted by the data each side has there) and both faces are refitted constrained to that
-//!   shared boundary, so they meet with the same tangent plane (G1).
+//! - **Tangent edges**: the two faces' offsets and cross slopes along the edge are averaged,
+//!   each weighted by its precision there (the inverse of its variance, from the face's normal
+//!   equations), and both faces are refitted constrained to that shared boundary, so they meet
+//!   with the same tangent plane (G1).
 //! - **Vertices**: the point closest, in least squares, to the offset surfaces of every face
 //!   around the design vertex, moving no farther than they require.
 //! - **Edge samples**: along each edge, the as-built point in the plane normal to the design edge
@@ -12,11 +13,10 @@
 //!   reparameterisation δ is fitted to.
 use nalgebra::{Matrix3, Matrix4, Point3, Vector3, Vector4};
 
-use super::field::{Axis, FieldFit};
+use super::field::{Axis, FieldFit, FieldPrecision};
 use super::offset::{BaseSurface, OffsetFace};
 use crate::design::{Design, EdgeContinuity};
 use crate::deviation::DeviationModel;
-use crate::local::SpatialIndex;
 use crate::nurbs::BSplineCurve2;
 
 /// Sample parameters along an edge: `count` + 1 uniform values over its range.
@@ -85,17 +85,41 @@ fn side(face: &OffsetFace, uv: [f64; 2], dir: [f64; 2], nu: &Vector3<f64>) -> Op
     Some((d, slope, kappa))
 }
 
+/// How well a face's data pin its field down: the factored normal equations of a fit to its
+/// points and their residual variance (mm²).
+pub(crate) struct FacePrecision {
+    pub precision: FieldPrecision,
+    pub variance: f64,
+}
+
+impl FacePrecision {
+    /// Variance of the field's value (`dir` None) or of its slope along the parameter direction
+    /// `dir` at `uv`; infinite without a precision (a face without data has no say).
+    fn of(p: Option<&FacePrecision>, uv: [f64; 2], dir: Option<[f64; 2]>) -> f64 {
+        p.map_or(f64::INFINITY, |p| (p.variance * p.precision.variance(uv[0], uv[1], dir)).max(1e-30))
+    }
+}
+
+/// The precision-weighted mean of two estimates `(value, variance)`; the plain mean when
+/// neither has a finite variance.
+fn weighted_mean(a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (wa, wb) = (1.0 / a.1, 1.0 / b.1);
+    if wa + wb > 0.0 {
+        (wa * a.0 + wb * b.0) / (wa + wb)
+    } else {
+        0.5 * (a.0 + b.0)
+    }
+}
+
 /// Shared boundary values and slopes of every tangent edge, as constraints per face, sampled
 /// about every `step` and continued `extend` (mm) past the edge's ends; `spans` is each face's
-/// field span length (mm).
-#[allow(clippy::too_many_arguments)]
+/// field span length (mm) and `precision` what each face's say is worth.
 pub(crate) fn tangent_constraints(
     design: &Design,
     model: &DeviationModel,
     faces: &[OffsetFace],
-    support: &[Option<SpatialIndex>],
+    precision: &[Option<FacePrecision>],
     spans: &[f64],
-    radius: f64,
     step: f64,
     extend: f64,
 ) -> Vec<Vec<Constraint>> {
@@ -112,16 +136,7 @@ pub(crate) fn tangent_constraints(
             continue;
         };
         let count = samples_for(curve, e.range, step);
-        // Each side's say is its data along the whole edge: weights that vary from sample to
-        // sample would put their steps into the shared boundary.
-        let support = |f: usize| -> f64 {
-            edge_params(e.range, count)
-                .iter()
-                .map(|&t| support[f].as_ref().map_or(0.0, |x| x.within(&curve.point(t), radius).len() as f64))
-                .sum::<f64>()
-                + 1e-3
-        };
-        let (ga, gb) = (support(fa), support(fb));
+        let (prec_a, prec_b) = (precision[fa].as_ref(), precision[fb].as_ref());
         // (t, uv on A, uv on B, inward direction on A, on B, offset, tilt, κ on A, κ on B)
         type Row = (f64, [f64; 2], [f64; 2], [f64; 2], [f64; 2], f64, f64, f64, f64);
         let mut rows: Vec<Row> = Vec::new();
@@ -152,9 +167,15 @@ pub(crate) fn tangent_constraints(
             else {
                 continue;
             };
-            let d = (ga * da + gb * db) / (ga + gb);
+            // Each side's estimate weighted by its precision there, which varies smoothly along
+            // the edge (a weight that jumped would put its steps into the shared boundary).
+            let var = FacePrecision::of;
+            let d = weighted_mean((da, var(prec_a, ua, None)), (db, var(prec_b, ub, None)));
             // G1: the offset surfaces' cross tangents (1 + d κ) ν + s n are opposite.
-            let tilt = (ga * sa / (1.0 + da * ka) - gb * sb / (1.0 + db * kb)) / (ga + gb);
+            let tilt = weighted_mean(
+                (sa / (1.0 + da * ka), var(prec_a, ua, Some(wa))),
+                (-sb / (1.0 + db * kb), var(prec_b, ub, Some(wb))),
+            );
             rows.push((t, ua, ub, wa, wb, d, tilt, ka, kb));
         }
         if rows.len() < 4 {

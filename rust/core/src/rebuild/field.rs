@@ -109,6 +109,7 @@ impl SplineField {
 
 /// Weighted least squares for a [`SplineField`]: value and directional-derivative rows, a
 /// fairing term, then one banded solve.
+#[derive(Clone)]
 pub struct FieldFit {
     u: Axis,
     v: Axis,
@@ -226,6 +227,31 @@ impl FieldFit {
     /// Returns `None` when the system is not positive definite (which the ridge prevents for
     /// finite input).
     pub fn solve(mut self, fairing: f64) -> Option<SplineField> {
+        self.factor_and_solve(fairing)
+    }
+
+    /// [`Self::solve`], keeping the factored normal matrix for [`FieldPrecision::variance`].
+    pub fn solve_with_precision(mut self, fairing: f64) -> Option<(SplineField, FieldPrecision)> {
+        let f = self.factor_and_solve(fairing)?;
+        Some((f, FieldPrecision { fit: self }))
+    }
+
+    /// Factors the normal matrix with the fairing in place and solves.
+    fn factor_and_solve(&mut self, fairing: f64) -> Option<SplineField> {
+        self.add_fairing(fairing);
+        let x = banded_cholesky_solve(self.n, self.band, &mut self.ata, &self.atb)?;
+        let (nu, nv) = (self.u.count(), self.v.count());
+        let mut coef = vec![0.0; nu * nv];
+        for i in 0..nu {
+            for j in 0..nv {
+                coef[i * nv + j] = x[self.index(i, j)];
+            }
+        }
+        Some(SplineField { u: self.u, v: self.v, coef })
+    }
+
+    /// Adds the fairing rows and the ridge to the normal matrix.
+    fn add_fairing(&mut self, fairing: f64) {
         let (nu, nv) = (self.u.count(), self.v.count());
         let scale = fairing * (self.weight / self.n as f64).max(1e-12);
         let wrap = |k: i64, n: usize, periodic: bool| -> Option<usize> {
@@ -277,14 +303,41 @@ impl FieldFit {
         for i in 0..self.n {
             self.ata[i * (self.band + 1)] += ridge;
         }
-        let x = banded_cholesky_solve(self.n, self.band, &mut self.ata, &self.atb)?;
-        let mut coef = vec![0.0; nu * nv];
-        for i in 0..nu {
-            for j in 0..nv {
-                coef[i * nv + j] = x[self.index(i, j)];
-            }
+    }
+}
+
+/// The factored normal matrix M (data, fairing and ridge) of a solved [`FieldFit`]: how well its
+/// data pin the field down anywhere.
+pub struct FieldPrecision {
+    fit: FieldFit,
+}
+
+impl FieldPrecision {
+    /// φᵀ M⁻¹ φ for the row φ of f(u, v) (`dir` None) or of its derivative along the parameter
+    /// direction `dir`: the variance of that value of the fitted field per unit variance of a
+    /// datum of weight 1.
+    pub fn variance(&self, u: f64, v: f64, dir: Option<[f64; 2]>) -> f64 {
+        let f = &self.fit;
+        let [du, dv] = dir.unwrap_or([0.0, 0.0]);
+        let (idx, a) = f.row(u, v, du, dv);
+        let Some(&first) = idx.iter().min() else { return 0.0 };
+        // Forward substitution L y = φ from the row's first index; ‖y‖² = φᵀ M⁻¹ φ.
+        let w = f.band + 1;
+        let mut y = vec![0.0; f.n - first];
+        for (k, &i) in idx.iter().enumerate() {
+            y[i - first] += a[k];
         }
-        Some(SplineField { u: self.u, v: self.v, coef })
+        let mut sum = 0.0;
+        for i in first..f.n {
+            let mut s = y[i - first];
+            for k in i.saturating_sub(f.band).max(first)..i {
+                s -= f.ata[i * w + (i - k)] * y[k - first];
+            }
+            let yi = s / f.ata[i * w];
+            y[i - first] = yi;
+            sum += yi * yi;
+        }
+        sum
     }
 }
 
@@ -381,6 +434,47 @@ mod tests {
         assert!(e < 1e-3, "{e}");
         let s = fit_with(true);
         assert!((s.value_grad(1.0, 5.0).1[1] - 0.5).abs() < 1e-3);
+    }
+
+    #[test]
+    fn precision_is_the_inverse_normal_matrix() {
+        // Variances of a value and of slopes against φᵀ M⁻¹ φ from a dense inverse of the same
+        // normal matrix, on a periodic field (the full band) and on an open one.
+        for periodic in [true, false] {
+            let (u, v) = (Axis::new(0.0, 6.0, 6, periodic), Axis::new(0.0, 2.0, 2, false));
+            let mut fit = FieldFit::new(u, v);
+            for i in 0..40 {
+                for j in 0..9 {
+                    let (x, y) = (6.0 * i as f64 / 40.0, 2.0 * j as f64 / 8.0);
+                    fit.add_value(x, y, (x + y).sin(), 0.5 + (i % 3) as f64 * 0.25);
+                }
+            }
+            let fairing = 1e-2;
+            let mut normal = fit.clone();
+            normal.add_fairing(fairing);
+            let n = normal.n;
+            let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+            for i in 0..n {
+                for k in 0..=normal.band.min(i) {
+                    let x = normal.ata[i * (normal.band + 1) + k];
+                    dense[(i, i - k)] = x;
+                    dense[(i - k, i)] = x;
+                }
+            }
+            let inverse = dense.try_inverse().expect("invertible");
+            let (_, precision) = fit.solve_with_precision(fairing).expect("solves");
+            for (x, y, dir) in [(1.3, 0.7, None), (5.9, 1.9, Some([0.3, -0.8])), (0.1, 0.2, Some([1.0, 0.0]))] {
+                let [du, dv] = dir.unwrap_or([0.0, 0.0]);
+                let (idx, a) = normal.row(x, y, du, dv);
+                let mut phi = nalgebra::DVector::<f64>::zeros(n);
+                for k in 0..16 {
+                    phi[idx[k]] += a[k];
+                }
+                let want = (phi.transpose() * &inverse * &phi)[(0, 0)];
+                let got = precision.variance(x, y, dir);
+                assert!(want > 0.0 && (got - want).abs() <= 1e-9 * want, "{periodic} {got} {want}");
+            }
+        }
     }
 
     #[test]

@@ -1,10 +1,13 @@
 //! Grid-point offset (seed 001 §3.3.3): a regular grid in the design face's parameter space, each
 //! grid point moved onto the scan along the design normal.
 //!
-//! A grid point's offset is the value at the grid point of a robust weighted plane fit of the
-//! exact signed distances of the face's points nearby (Gaussian weights in distance, Tukey
-//! reweighting against stray points), in the tangent plane of the design at the grid point.
-use nalgebra::{Matrix3, Point3, Vector3};
+//! A grid point's offset comes from a robust weighted plane fit of the exact signed distances of
+//! the face's points nearby (Gaussian weights in distance, Tukey reweighting against stray
+//! points), in the tangent plane of the design at the grid point. It is the plane's value at the
+//! weighted centroid of those points, where the fit is surest: near the rim of the data, where
+//! the points lie to one side, the value stays on the data instead of extrapolating to the grid
+//! point, so that the data up to the rim count without the fit running past it.
+use nalgebra::{Matrix2, Matrix3, Point3, Vector2, Vector3};
 use rayon::prelude::*;
 
 use super::offset::BaseSurface;
@@ -20,6 +23,8 @@ pub(crate) struct FacePoint {
 /// One grid point with data.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct GridValue {
+    /// Where the offset holds: the parameters of the weighted centroid of the grid point's
+    /// neighbourhood (the grid point itself inside the data).
     pub uv: [f64; 2],
     /// Offset along the outward design normal (mm).
     pub offset: f64,
@@ -31,8 +36,9 @@ pub(crate) struct GridValue {
 
 /// Offsets on the grid `us` × `vs` from `points` (indexed by `index` over their feet). A grid
 /// point's neighbourhood is every point within `radius`, or its `min_points` nearest when fewer
-/// lie that close and they are within `reach`; a grid point farther from the data, or on its rim
-/// (the neighbours' centroid far off to one side), gets none.
+/// lie that close and they are within `reach`; a grid point farther from the data, or past its
+/// rim (the neighbours' centroid farther off to one side than the neighbourhood's radius), gets
+/// none.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn grid_offsets(
     base: &BaseSurface,
@@ -61,11 +67,12 @@ pub(crate) fn grid_offsets(
             let far2 = far2?;
             let scale = radius.max(far2.sqrt());
             let near = if far2 <= radius * radius { index.within(&l.point, radius) } else { nearest };
-            // Inside the data, not past its rim: the neighbours must surround the grid point.
+            // Not past the rim of the data: the neighbours' centroid within the neighbourhood's
+            // radius.
             let centroid =
                 near.iter().fold(nalgebra::Vector3::zeros(), |a, &(i, _)| a + points[i as usize].foot.coords)
                     / near.len() as f64;
-            if (centroid - l.point.coords).norm() > 0.5 * scale.min(radius.max(0.5 * reach)) {
+            if (centroid - l.point.coords).norm() > scale.min(radius.max(0.5 * reach)) {
                 return None;
             }
             let e1 = l.du.normalize();
@@ -78,18 +85,26 @@ pub(crate) fn grid_offsets(
                     (r.dot(&e1), r.dot(&e2), p.distance, (-2.0 * d2 / (scale * scale)).exp())
                 })
                 .collect();
-            let (offset, se) = robust_plane_value(&samples)?;
-            let weight = (samples.iter().map(|s| s.3).sum::<f64>() / full).min(1.0);
-            Some(GridValue { uv: [u, v], offset, weight, se })
+            let (plane, se) = robust_plane(&samples)?;
+            let total: f64 = samples.iter().map(|s| s.3).sum();
+            let weight = (total / full).min(1.0);
+            // The plane at the weighted centroid, and its parameters from the tangent-plane
+            // coordinates through the surface's first derivatives.
+            let (cx, cy) = samples.iter().fold((0.0, 0.0), |a, s| (a.0 + s.0 * s.3, a.1 + s.1 * s.3));
+            let (cx, cy) = (cx / total, cy / total);
+            let jacobian = Matrix2::new(l.du.dot(&e1), l.dv.dot(&e1), l.du.dot(&e2), l.dv.dot(&e2));
+            let duv = jacobian.try_inverse()? * Vector2::new(cx, cy);
+            let offset = plane.x + plane.y * cx + plane.z * cy;
+            Some(GridValue { uv: [u + duv.x, v + duv.y], offset, weight, se })
         })
     })
     .collect()
 }
 
-/// The value at (0, 0) of the weighted least-squares plane h = a + b x + c y through samples
-/// `(x, y, h, w)`, with three Tukey reweightings, and its standard error; the weighted median
-/// when the samples are too close to collinear for a plane.
-fn robust_plane_value(s: &[(f64, f64, f64, f64)]) -> Option<(f64, f64)> {
+/// The weighted least-squares plane h = a + b x + c y through samples `(x, y, h, w)`, with three
+/// Tukey reweightings, as (a, b, c), and the standard error of a; the weighted median (a flat
+/// plane) when the samples are too close to collinear for a plane.
+fn robust_plane(s: &[(f64, f64, f64, f64)]) -> Option<(Vector3<f64>, f64)> {
     let mut robust = vec![1.0; s.len()];
     let median = weighted_median(s)?;
     let mut se = 0.0;
@@ -104,7 +119,7 @@ fn robust_plane_value(s: &[(f64, f64, f64, f64)]) -> Option<(f64, f64)> {
             r += phi * (h * ww);
         }
         let Some(mi) = m.try_inverse().filter(|_| m.determinant().abs() > 1e-12 * m[(0, 0)].powi(3)) else {
-            return median.is_finite().then_some((median, 0.0));
+            return median.is_finite().then_some((Vector3::new(median, 0.0, 0.0), 0.0));
         };
         coef = mi * r;
         let res: Vec<f64> = s.iter().map(|&(x, y, h, _)| h - (coef.x + coef.y * x + coef.z * y)).collect();
@@ -133,7 +148,7 @@ fn robust_plane_value(s: &[(f64, f64, f64, f64)]) -> Option<(f64, f64)> {
             robust[k] = if z.abs() < 1.0 { (1.0 - z * z).powi(2) } else { 0.0 };
         }
     }
-    coef.x.is_finite().then_some((coef.x, se))
+    coef.x.is_finite().then_some((coef, se))
 }
 
 fn weighted_median(s: &[(f64, f64, f64, f64)]) -> Option<f64> {
@@ -164,6 +179,6 @@ mod tests {
             }
         }
         s.push((0.5, 0.5, 3.0, 1.0));
-        assert!((robust_plane_value(&s).unwrap().0 - 0.2).abs() < 1e-9);
+        assert!((robust_plane(&s).unwrap().0.x - 0.2).abs() < 1e-9);
     }
 }

@@ -5,13 +5,16 @@
 //! 1. **Segmentation** ([`crate::segment`]) and, per assigned point, its exact foot and signed
 //!    distance on its face.
 //! 2. **Grid-point offset** ([`grid`]): a grid of mesh size `mesh` on each face's parameters,
-//!    each grid point moved along the design normal onto the scan by a robust local plane fit
-//!    (first on a grid of twice the mesh, which stands when it settles the field below).
+//!    each grid point moved along the design normal onto the scan by a robust local plane fit,
+//!    taken where its points are centred (first on a grid of twice the mesh, which stands when
+//!    it settles the field below).
 //! 3. **Offset field** ([`field`]): per face, a bicubic B-spline d(u, v) fitted to the grid
 //!    offsets with a fairing term; its spans are doubled while that still lowers the residual
 //!    by 3 % and by Schwarz's criterion, and the control points keep at least
-//!    `points_per_control` scan points each.
-//! 4. **Edges** ([`edges`]): tangent edges get a shared boundary (faces refitted to it, G1);
+//!    `points_per_control` scan points each (around a closed direction, at least 6 spans where
+//!    the points allow).
+//! 4. **Edges** ([`edges`]): tangent edges get a shared boundary, each face's say weighted by
+//!    its precision there (faces refitted to it, G1);
 //!    vertices and sharp edges come from intersecting the neighbouring offset surfaces.
 //! 5. **Surfaces** ([`surface`]): each face's offset surface O = S + d n as a B-spline of degrees
 //!    `degree` (bicubic by default) on the design's parameters, grown past the design's edges as far as the as-built edges
@@ -44,6 +47,7 @@ use crate::segment::{segment_with, SegmentParams, Segmentation};
 use crate::{Error, Progress, Result};
 use edges::Constraint;
 use field::{Axis, FieldFit, SplineField};
+use edges::FacePrecision;
 use grid::{FacePoint, GridValue};
 use offset::{BaseSurface, OffsetFace};
 
@@ -263,6 +267,12 @@ struct FaceWork<'a> {
     mesh: f64,
 }
 
+/// Fewest spans of a field around a closed direction, where the face's points allow them (4
+/// where they are fewer). Uniform periodic cubics on 4 spans hold only one of cos 2θ and sin 2θ
+/// (the other vanishes at their knots and midpoints), and a smooth deformation of a small bore or
+/// cone has both; 5 would do, 6 keeps them alike.
+const MIN_CLOSED_SPANS: usize = 6;
+
 fn weighted_rms(grid: &[GridValue], f: &SplineField) -> f64 {
     // Fixed chunks summed in order: the same on any thread count.
     let parts: Vec<(f64, f64)> = grid
@@ -306,13 +316,14 @@ impl<'a> FaceWork<'a> {
         fit.solve(fairing)
     }
 
-    /// Spans per direction at refinement level `k`, proportional to the face's lengths.
-    fn level(&self, k: u32) -> [usize; 2] {
+    /// Spans per direction at refinement level `k`, proportional to the face's lengths, and at
+    /// least `closed_min` around a closed direction.
+    fn level(&self, k: u32, closed_min: usize) -> [usize; 2] {
         let big = self.lengths[0].max(self.lengths[1]).max(1e-9);
         let s = |len: f64, closed: bool| {
             let n = ((2f64.powi(k as i32) * len / big).round() as usize).max(1);
             if closed {
-                n.max(4)
+                n.max(closed_min)
             } else {
                 n
             }
@@ -322,7 +333,7 @@ impl<'a> FaceWork<'a> {
 
     /// Most spans a grid of step `mesh` supports per direction (two grid steps per span).
     fn grid_cap(&self, params: &RebuildParams, mesh: f64) -> [usize; 2] {
-        let min_spans = |closed: bool| if closed { 4 } else { 1 };
+        let min_spans = |closed: bool| if closed { MIN_CLOSED_SPANS } else { 1 };
         [
             ((self.lengths[0] / mesh) as usize / 2).clamp(min_spans(self.base.closed[0]), params.max_spans),
             ((self.lengths[1] / mesh) as usize / 2).clamp(min_spans(self.base.closed[1]), params.max_spans),
@@ -344,8 +355,19 @@ impl<'a> FaceWork<'a> {
         let independent = (self.grid.len().min(self.points.len()) as f64).max(1.0);
         let mut best: Option<(SplineField, [usize; 2], f64)> = None;
         let mut settled = false;
+        // Around a closed direction, MIN_CLOSED_SPANS from the first level, even past the
+        // budget (the second harmonics need them), while the points give at least 10 per control
+        // value; else 4.
+        let closed_min = {
+            let [u, v] = self.axes(self.level(0, MIN_CLOSED_SPANS));
+            if ((u.count() * v.count()) as f64) * 10.0 <= self.points.len() as f64 {
+                MIN_CLOSED_SPANS
+            } else {
+                4
+            }
+        };
         for k in 0..12 {
-            let level = self.level(k);
+            let level = self.level(k, closed_min);
             let spans = [level[0].min(grid_cap[0]), level[1].min(grid_cap[1])];
             let [u, v] = self.axes(spans);
             if best.is_some() && (u.count() * v.count()) as f64 > budget {
@@ -403,6 +425,23 @@ impl FaceWork<'_> {
             None => Vec::new(),
         };
         Ok(self.grid.len() >= 6 && self.fit_adaptive(params, mesh))
+    }
+
+    /// What the face's say at a tangent edge is worth: the precision of a fit of its field (at
+    /// the spans chosen) to the points themselves, which are independent, unlike the grid values
+    /// whose neighbourhoods overlap; with the points' residual variance about the field.
+    fn precision(&self, params: &RebuildParams) -> Option<FacePrecision> {
+        if self.grid.len() < 6 || self.points.len() < 16 {
+            return None;
+        }
+        let [u, v] = self.axes(self.spans);
+        let mut fit = FieldFit::new(u, v);
+        let pts = &self.points;
+        fit.add_values(pts.len(), |i| (pts[i].1[0], pts[i].1[1], pts[i].0.distance, 1.0));
+        let (_, precision) = fit.solve_with_precision(params.fairing)?;
+        let variance = pts.iter().map(|(p, uv)| (p.distance - self.field.value(uv[0], uv[1])).powi(2)).sum::<f64>()
+            / pts.len() as f64;
+        Some(FacePrecision { precision, variance })
     }
 
     /// Drops points more than 4 robust σ (of the face's residuals to its field) off the field;
@@ -600,7 +639,7 @@ pub fn rebuild(
                 field: SplineField::zero(Axis::new(rect[0], rect[1], 1, false), Axis::new(rect[2], rect[3], 1, false)),
                 mesh,
             };
-            w.spans = w.level(0);
+            w.spans = w.level(0, MIN_CLOSED_SPANS);
             let [au, av] = w.axes(w.spans);
             w.field = SplineField::zero(au, av);
             // Fit on a grid of twice the mesh, then drop the points far off the fit (another
@@ -637,6 +676,7 @@ pub fn rebuild(
             } else if dropped > 0 {
                 w.grid_and_fit(&coarse.0, &coarse.1, coarse_radius, params, 2.0 * step)?;
             }
+            w.index = None;
             Ok(w)
         })
         .collect::<Result<_>>()?;
@@ -647,11 +687,11 @@ pub fn rebuild(
     // 4. Tangent edges: shared boundary, then refit.
     let offset_faces: Vec<OffsetFace> =
         work.iter().map(|w| OffsetFace { base: w.base, offset: w.field.clone() }).collect();
-    let support: Vec<Option<SpatialIndex>> = work.iter_mut().map(|w| w.index.take()).collect();
+    let precision: Vec<Option<FacePrecision>> = work.par_iter().map(|w| w.precision(params)).collect();
     let span_mm: Vec<f64> =
         work.iter().map(|w| (w.lengths[0] / w.spans[0] as f64).max(w.lengths[1] / w.spans[1] as f64)).collect();
-    let constraints =
-        edges::tangent_constraints(design, model, &offset_faces, &support, &span_mm, radius, mesh, margin);
+    let constraints = edges::tangent_constraints(design, model, &offset_faces, &precision, &span_mm, mesh, margin);
+    drop(precision);
     drop(offset_faces);
     work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params));
     lap("tangent edges", &mut seconds);
