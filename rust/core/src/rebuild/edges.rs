@@ -13,7 +13,7 @@
 //!   reparameterisation δ is fitted to.
 use nalgebra::{Matrix3, Matrix4, Point3, Vector3, Vector4};
 
-use super::field::{Axis, FieldFit, FieldPrecision};
+use super::field::{Axis, FieldFit, FieldPrecision, SplineField};
 use super::offset::{BaseSurface, OffsetFace};
 use crate::design::{Design, EdgeContinuity};
 use crate::deviation::DeviationModel;
@@ -111,19 +111,30 @@ fn weighted_mean(a: (f64, f64), b: (f64, f64)) -> f64 {
     }
 }
 
-/// Shared boundary values and slopes of every tangent edge, as constraints per face, sampled
-/// about every `step` and continued `extend` (mm) past the edge's ends; `spans` is each face's
-/// field span length (mm) and `precision` what each face's say is worth.
-pub(crate) fn tangent_constraints(
+/// One sample across a tangent edge between faces A and B: the edge parameter, each side's
+/// parameters there and unit inward parameter direction, and its field's offset, slope along
+/// that direction and normal curvature κ across the edge (design).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TangentSample {
+    pub t: f64,
+    pub uv: [[f64; 2]; 2],
+    pub inward: [[f64; 2]; 2],
+    pub offset: [f64; 2],
+    pub slope: [f64; 2],
+    pub kappa: [f64; 2],
+}
+
+/// The tangent edges between two distinct faces, each with its faces and samples about every
+/// `step`, continued `extend` (mm) past the edge's ends (the pcurves continued along their end
+/// tangents), as far as the fields reach: the as-built edge ends where its vertices moved to.
+pub(crate) fn tangent_samples(
     design: &Design,
     model: &DeviationModel,
     faces: &[OffsetFace],
-    precision: &[Option<FacePrecision>],
-    spans: &[f64],
     step: f64,
     extend: f64,
-) -> Vec<Vec<Constraint>> {
-    let mut out = vec![Vec::new(); faces.len()];
+) -> Vec<(usize, [usize; 2], Vec<TangentSample>)> {
+    let mut out = Vec::new();
     for e in &design.edges {
         let (Some(curve), EdgeContinuity::Tangent) = (&e.curve, e.continuity) else { continue };
         if e.faces.len() != 2 || e.faces[0] == e.faces[1] {
@@ -136,12 +147,6 @@ pub(crate) fn tangent_constraints(
             continue;
         };
         let count = samples_for(curve, e.range, step);
-        let (prec_a, prec_b) = (precision[fa].as_ref(), precision[fb].as_ref());
-        // (t, uv on A, uv on B, inward direction on A, on B, offset, tilt, κ on A, κ on B)
-        type Row = (f64, [f64; 2], [f64; 2], [f64; 2], [f64; 2], f64, f64, f64, f64);
-        let mut rows: Vec<Row> = Vec::new();
-        // Past the ends too (the pcurves continued along their end tangents), as far as the
-        // fields reach: the as-built edge ends where its vertices moved to.
         let ts = edge_params(e.range, count);
         let dt = ts[1] - ts[0];
         let spacing = edge_length(curve, e.range) / count as f64;
@@ -151,6 +156,7 @@ pub(crate) fn tangent_constraints(
             .map(|k| ts[0] - k as f64 * dt)
             .chain(ts.iter().copied())
             .chain((1..=beyond).map(|k| ts[count] + k as f64 * dt));
+        let mut rows = Vec::new();
         for t in extended {
             let tc = t.clamp(e.range[0], e.range[1]);
             let cd = curve.derivatives(tc);
@@ -167,32 +173,79 @@ pub(crate) fn tangent_constraints(
             else {
                 continue;
             };
-            // Each side's estimate weighted by its precision there, which varies smoothly along
-            // the edge (a weight that jumped would put its steps into the shared boundary).
-            let var = FacePrecision::of;
-            let d = weighted_mean((da, var(prec_a, ua, None)), (db, var(prec_b, ub, None)));
-            // G1: the offset surfaces' cross tangents (1 + d κ) ν + s n are opposite.
-            let tilt = weighted_mean(
-                (sa / (1.0 + da * ka), var(prec_a, ua, Some(wa))),
-                (-sb / (1.0 + db * kb), var(prec_b, ub, Some(wb))),
-            );
-            rows.push((t, ua, ub, wa, wb, d, tilt, ka, kb));
+            rows.push(TangentSample {
+                t,
+                uv: [ua, ub],
+                inward: [wa, wb],
+                offset: [da, db],
+                slope: [sa, sb],
+                kappa: [ka, kb],
+            });
         }
-        if rows.len() < 4 {
-            continue;
+        if rows.len() >= 4 {
+            out.push((e.id, [fa, fb], rows));
         }
+    }
+    out
+}
+
+/// The samples' offsets and slopes again, from new `fields` of the faces.
+pub(crate) fn resample_offsets(samples: &mut [(usize, [usize; 2], Vec<TangentSample>)], fields: &[&SplineField]) {
+    for (_, faces, rows) in samples {
+        for r in rows {
+            for side in 0..2 {
+                let ([u, v], w) = (r.uv[side], r.inward[side]);
+                let (d, g) = fields[faces[side]].value_grad(u, v);
+                r.offset[side] = d;
+                r.slope[side] = g[0] * w[0] + g[1] * w[1];
+            }
+        }
+    }
+}
+
+/// Shared boundary values and slopes of every tangent edge, as constraints per face, from the
+/// edges' samples ([`tangent_samples`]); `spans` is each face's field span length (mm) and
+/// `precision` what each face's say is worth.
+pub(crate) fn tangent_constraints(
+    design: &Design,
+    samples: &[(usize, [usize; 2], Vec<TangentSample>)],
+    faces: usize,
+    precision: &[Option<FacePrecision>],
+    spans: &[f64],
+) -> Vec<Vec<Constraint>> {
+    let mut out = vec![Vec::new(); faces];
+    for (edge, [fa, fb], rows) in samples {
+        let (fa, fb) = (*fa, *fb);
+        let e = &design.edges[*edge];
+        let Some(curve) = &e.curve else { continue };
+        let (prec_a, prec_b) = (precision[fa].as_ref(), precision[fb].as_ref());
+        let var = FacePrecision::of;
+        // Each side's estimate weighted by its precision there, which varies smoothly along
+        // the edge (a weight that jumped would put its steps into the shared boundary).
+        let (d, tilt): (Vec<f64>, Vec<f64>) = rows
+            .iter()
+            .map(|r| {
+                let ([ua, ub], [wa, wb]) = (r.uv, r.inward);
+                let d = weighted_mean((r.offset[0], var(prec_a, ua, None)), (r.offset[1], var(prec_b, ub, None)));
+                // G1: the offset surfaces' cross tangents (1 + d κ) ν + s n are opposite.
+                let tilt = weighted_mean(
+                    (r.slope[0] / (1.0 + r.offset[0] * r.kappa[0]), var(prec_a, ua, Some(wa))),
+                    (-r.slope[1] / (1.0 + r.offset[1] * r.kappa[1]), var(prec_b, ub, Some(wb))),
+                );
+                (d, tilt)
+            })
+            .unzip();
         // The shared boundary at the coarser side's resolution, so that both can follow it.
-        let span_mm = |f: usize| spans[f];
         let len = edge_length(curve, e.range);
-        let n = ((len / span_mm(fa).max(span_mm(fb)).max(1e-9)).round() as usize).clamp(1, rows.len() / 4);
-        let ts: Vec<f64> = rows.iter().map(|r| r.0).collect();
+        let n = ((len / spans[fa].max(spans[fb]).max(1e-9)).round() as usize).clamp(1, rows.len() / 4);
+        let ts: Vec<f64> = rows.iter().map(|r| r.t).collect();
         let span_range = [ts[0], ts[ts.len() - 1]];
-        let d = smooth_along(&ts, &rows.iter().map(|r| r.5).collect::<Vec<_>>(), span_range, n);
-        let tilt = smooth_along(&ts, &rows.iter().map(|r| r.6).collect::<Vec<_>>(), span_range, n);
+        let d = smooth_along(&ts, &d, span_range, n);
+        let tilt = smooth_along(&ts, &tilt, span_range, n);
         for (k, r) in rows.iter().enumerate() {
             let (d, tilt) = (d[k], tilt[k]);
-            out[fa].push(Constraint { uv: r.1, value: d, slope: Some((r.3, tilt * (1.0 + d * r.7))) });
-            out[fb].push(Constraint { uv: r.2, value: d, slope: Some((r.4, -tilt * (1.0 + d * r.8))) });
+            out[fa].push(Constraint { uv: r.uv[0], value: d, slope: Some((r.inward[0], tilt * (1.0 + d * r.kappa[0]))) });
+            out[fb].push(Constraint { uv: r.uv[1], value: d, slope: Some((r.inward[1], -tilt * (1.0 + d * r.kappa[1]))) });
         }
     }
     out

@@ -219,6 +219,51 @@ impl FieldFit {
         self.add_row(&idx, &a, target, w);
     }
 
+    /// Number of control values.
+    pub fn count(&self) -> usize {
+        self.n
+    }
+
+    /// The normal equations with the fairing (as [`Self::solve`] makes them), dense and
+    /// row-major in the fit's own numbering of the control values, and the right-hand side.
+    pub fn normal_equations(mut self, fairing: f64) -> (Vec<f64>, Vec<f64>) {
+        self.add_fairing(fairing);
+        let (n, w) = (self.n, self.band + 1);
+        let mut dense = vec![0.0; n * n];
+        for i in 0..n {
+            for k in 0..w.min(i + 1) {
+                let x = self.ata[i * w + k];
+                dense[i * n + i - k] = x;
+                dense[(i - k) * n + i] = x;
+            }
+        }
+        (dense, self.atb)
+    }
+
+    /// The row of f(u, v) (`dir` None) or of its derivative along the parameter direction
+    /// `dir`, in the fit's own numbering.
+    pub fn row_at(&self, u: f64, v: f64, dir: Option<[f64; 2]>) -> ([usize; 16], [f64; 16]) {
+        let [du, dv] = dir.unwrap_or([0.0, 0.0]);
+        self.row(u, v, du, dv)
+    }
+
+    /// The field of control values `x` in the fit's own numbering.
+    pub fn field(&self, x: &[f64]) -> SplineField {
+        let (nu, nv) = (self.u.count(), self.v.count());
+        let mut coef = vec![0.0; nu * nv];
+        for i in 0..nu {
+            for j in 0..nv {
+                coef[i * nv + j] = x[self.index(i, j)];
+            }
+        }
+        SplineField { u: self.u, v: self.v, coef }
+    }
+
+    /// Sum of the data rows' weights.
+    pub fn data_weight(&self) -> f64 {
+        self.weight
+    }
+
     /// Solves with fairing weight `fairing` (relative to the mean data weight per control
     /// value): the squared second differences of the control values in u, v and across, which
     /// is the thin-plate energy of the field on its uniform net. A tiny ridge keeps a field with

@@ -13,9 +13,10 @@
 //!    by 3 % and by Schwarz's criterion, and the control points keep at least
 //!    `points_per_control` scan points each (around a closed direction, at least 6 spans where
 //!    the points allow).
-//! 4. **Edges** ([`edges`]): tangent edges get a shared boundary, each face's say weighted by
-//!    its precision there (faces refitted to it, G1);
-//!    vertices and sharp edges come from intersecting the neighbouring offset surfaces.
+//! 4. **Edges** ([`joint`], [`edges`]): the faces joined by tangent edges are fitted together,
+//!    asked to agree along those edges; the edges then get a shared boundary, each face's say
+//!    weighted by its precision there (faces refitted to it, G1); vertices and sharp edges come
+//!    from intersecting the neighbouring offset surfaces.
 //! 5. **Surfaces** ([`surface`]): each face's offset surface O = S + d n as a B-spline of degrees
 //!    `degree` (bicubic by default) on the design's parameters, grown past the design's edges as far as the as-built edges
 //!    reach; each edge's curve interpolates its samples and each pcurve the samples' feet on
@@ -30,6 +31,7 @@
 mod edges;
 mod field;
 mod grid;
+mod joint;
 mod offset;
 mod surface;
 
@@ -300,11 +302,22 @@ impl<'a> FaceWork<'a> {
         ]
     }
 
-    fn fit(&self, spans: [usize; 2], constraints: &[Constraint], fairing: f64, mesh: f64) -> Option<SplineField> {
+    /// The field's least squares at `spans` with the grid values' rows.
+    fn grid_rows(&self, spans: [usize; 2]) -> FieldFit {
         let [u, v] = self.axes(spans);
         let mut fit = FieldFit::new(u, v);
         let grid = &self.grid;
         fit.add_values(grid.len(), |i| (grid[i].uv[0], grid[i].uv[1], grid[i].offset, grid[i].weight));
+        fit
+    }
+
+    /// The grid rows at the current spans, for the joint fit (None without enough data).
+    fn data_rows(&self) -> Option<FieldFit> {
+        (self.grid.len() >= 6).then(|| self.grid_rows(self.spans))
+    }
+
+    fn fit(&self, spans: [usize; 2], constraints: &[Constraint], fairing: f64, mesh: f64) -> Option<SplineField> {
+        let mut fit = self.grid_rows(spans);
         // Far above the data so that both faces of a tangent edge take the shared boundary.
         let w = 1e4;
         for c in constraints {
@@ -684,15 +697,25 @@ pub fn rebuild(
     progress.advance(1);
     progress.check()?;
 
-    // 4. Tangent edges: shared boundary, then refit.
+    // 4. Tangent edges: the faces they join fitted together, then refitted to the shared
+    // boundary exactly.
     let offset_faces: Vec<OffsetFace> =
         work.iter().map(|w| OffsetFace { base: w.base, offset: w.field.clone() }).collect();
+    let mut samples = edges::tangent_samples(design, model, &offset_faces, mesh, margin);
+    drop(offset_faces);
+    let fits: Vec<Option<FieldFit>> = work.iter().map(|w| w.data_rows()).collect();
+    for (w, f) in work.iter_mut().zip(joint::fit_jointly(&fits, &samples, params.fairing, mesh)) {
+        if let Some(f) = f {
+            w.field = f;
+        }
+    }
+    drop(fits);
+    edges::resample_offsets(&mut samples, &work.iter().map(|w| &w.field).collect::<Vec<_>>());
     let precision: Vec<Option<FacePrecision>> = work.par_iter().map(|w| w.precision(params)).collect();
     let span_mm: Vec<f64> =
         work.iter().map(|w| (w.lengths[0] / w.spans[0] as f64).max(w.lengths[1] / w.spans[1] as f64)).collect();
-    let constraints = edges::tangent_constraints(design, model, &offset_faces, &precision, &span_mm, mesh, margin);
+    let constraints = edges::tangent_constraints(design, &samples, work.len(), &precision, &span_mm);
     drop(precision);
-    drop(offset_faces);
     work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params));
     lap("tangent edges", &mut seconds);
     progress.advance(1);
