@@ -1,9 +1,12 @@
 //! Reverse modeling (issue 7) against the generator's truth: the machined part deformed by up to
 //! 0.5 mm, noise σ = 0.02 mm, spacing 0.5 mm, 2 % outliers, three stations, registered.
 //!
-//! - Fit: per face, over the true surface points of the face (edge bands included), the distance
-//!   from the true deformed surface to the rebuilt face: RMS <= 0.2 σ and max <= 2 σ on the faces
-//!   covered >= 90 %; RMS <= 0.3 σ on every face with >= 300 points.
+//! - Fit, on six generated parts (seeds 1-6: six deformations and scans): per face, over the true
+//!   surface points of the face (edge bands included), the distance from the true deformed
+//!   surface to the rebuilt face: RMS <= 0.2 σ and max <= 2 σ on the faces covered >= 90 %;
+//!   RMS <= 0.25 σ on every face with >= 300 points (the small cones and bores, 300-700
+//!   points on 24 control values, are at the least-squares floor σ √(24 / n) there); of those
+//!   96 faces, at most 3 above 0.2 σ.
 //! - Topology: the as-built shape from `build_shape` (shared edges, sewn) is valid, one closed
 //!   solid with the design's face and edge counts; edge gaps <= 0.1 σ; normals across tangent
 //!   edges within 0.2°.
@@ -17,14 +20,14 @@ use nalgebra::Point3;
 
 /// The machined part deformed 0.5 mm, scanned from three stations at `spacing` with noise
 /// `sigma`; and the measured points of all stations.
-fn case(sigma: f64, spacing: f64) -> (SynthCase, Vec<Point3<f64>>) {
+fn case(sigma: f64, spacing: f64, seed: u64) -> (SynthCase, Vec<Point3<f64>>) {
     let mut p = CaseParams::preset("machined").unwrap();
     p.deformation.amplitude = 0.5;
     p.scan.noise_sigma = sigma;
     p.scan.stations = 3;
     p.scan.spacing = spacing;
     p.scan.targets = 0;
-    let c = generate(&p, 4).unwrap();
+    let c = generate(&p, seed).unwrap();
     let pts = c.scan.stations.iter().flat_map(|s| s.truth.measured.iter().copied()).collect();
     (c, pts)
 }
@@ -46,7 +49,18 @@ fn truth_distances(c: &SynthCase, face: usize, surface: &BSplineSurface) -> Vec<
 #[test]
 fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     let sigma = 0.02;
-    let (c, pts) = case(sigma, 0.5);
+    let mut over = 0;
+    for seed in 1..=6 {
+        over += rebuilt_within_a_fifth_of_sigma(sigma, seed);
+    }
+    eprintln!("faces with >= 300 points above 0.2 sigma, seeds 1-6: {over}");
+    assert!(over <= 3, "{over}");
+}
+
+/// One seed's checks; returns how many faces with >= 300 points are above 0.2 σ.
+fn rebuilt_within_a_fifth_of_sigma(sigma: f64, seed: u64) -> usize {
+    eprintln!("seed {seed}");
+    let (c, pts) = case(sigma, 0.5, seed);
     let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
     let t0 = std::time::Instant::now();
     let r = rebuild(&model, &pts, None, &RebuildParams::default(), &Progress::new()).unwrap();
@@ -62,6 +76,7 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     // Fit against the truth, per face.
     let mut worst_rms = 0.0f64;
     let mut worst_small = 0.0f64;
+    let mut over = 0;
     let mut covered_faces = 0;
     let mut worst_max = 0.0f64;
     for f in &r.faces {
@@ -96,6 +111,7 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
         }
         if f.points >= 300 {
             worst_small = worst_small.max(rms);
+            over += usize::from(rms > 0.2 * sigma);
         }
     }
     let mut gap = 0.0f64;
@@ -120,14 +136,15 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
     eprintln!("build failures {:?}; {:?}; check {:?}", build.failures, info, check);
     assert!(covered_faces >= 5, "{covered_faces}");
     assert!(worst_rms <= 0.2 * sigma, "rms {worst_rms}");
-    // Small fillets and chamfers (400-1400 points, 10-90 % covered) are noise-limited.
-    assert!(worst_small <= 0.3 * sigma, "rms {worst_small}");
+    // Small cones and bores (300-700 points, 10-90 % covered) are noise-limited.
+    assert!(worst_small <= 0.25 * sigma, "rms {worst_small}");
     assert!(worst_max <= 2.0 * sigma, "max {worst_max}");
     assert!(gap <= 0.1 * sigma, "gap {gap}");
     assert!(jump <= 0.2, "jump {jump}");
     assert!(check.valid, "{check:?}");
     let design_info = c.shape.info().unwrap();
     assert_eq!((info.faces, info.edges, info.solids), (design_info.faces, design_info.edges, design_info.solids));
+    over
 }
 
 /// `RebuildParams::faces`: the top face and one neighbour alone, the top face a surface of
@@ -139,7 +156,7 @@ fn machined_part_rebuilt_within_a_fifth_of_sigma() {
 #[test]
 fn selected_faces_rebuilt_alone() {
     let sigma = 0.02;
-    let (c, pts) = case(sigma, 1.0);
+    let (c, pts) = case(sigma, 1.0, 4);
     let model = DeviationModel::new(&c.design, &EngineParams::default()).unwrap();
     // The top face (the design's Face1) and the face across its first shared edge.
     let shared = c.design.edges.iter().find(|e| e.faces.len() == 2 && e.faces.contains(&0) && !e.faces.contains(&1)).unwrap();

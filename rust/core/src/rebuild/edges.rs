@@ -294,9 +294,10 @@ fn vertex_uv(design: &Design, face: usize, v: usize) -> Option<[f64; 2]> {
     None
 }
 
-/// As-built vertex positions: Gauss–Newton on the distances to the offset surfaces of the
-/// faces around each vertex, with a small ridge so that directions none of them constrains
-/// (along a tangent edge, say) keep the design position.
+/// As-built vertex positions: Gauss–Newton on the distances, along each face's normal at the
+/// design vertex, to the offset surfaces of the faces around each vertex, with a small ridge so
+/// that directions none of them constrains (along and across a tangent edge, say) keep the
+/// design position.
 pub(crate) fn vertices(design: &Design, faces: &[OffsetFace]) -> Vec<Point3<f64>> {
     let mut around: Vec<Vec<usize>> = vec![Vec::new(); design.vertices.len()];
     for e in &design.edges {
@@ -316,15 +317,20 @@ pub(crate) fn vertices(design: &Design, faces: &[OffsetFace]) -> Vec<Point3<f64>
             let mut x = dv.point;
             let mut w: Vec<(usize, [f64; 2])> =
                 around[vi].iter().filter_map(|&f| Some((f, vertex_uv(design, f, vi)?))).collect();
+            // Each face's normal at the design vertex, held: faces that meet tangentially there
+            // then share it exactly, so the direction across their edge stays where the design
+            // puts it (on the G1 line) instead of drifting with the feet.
+            let held: Vec<Option<Vector3<f64>>> =
+                w.iter().map(|(f, uv)| faces[*f].base.local(*uv).map(|l| l.normal)).collect();
             for _ in 0..10 {
                 let mut m = Matrix3::zeros();
                 let mut r = Vector3::zeros();
-                for (f, uv) in w.iter_mut() {
+                for ((f, uv), n0) in w.iter_mut().zip(&held) {
                     let face = &faces[*f];
                     let Some(foot) = face.foot(&x, *uv) else { continue };
                     *uv = foot;
                     let (Some(o), Some(l)) = (face.offset_point(foot), face.base.local(foot)) else { continue };
-                    let n = l.normal;
+                    let n = n0.unwrap_or(l.normal);
                     m += n * n.transpose();
                     r += n * n.dot(&(o - x));
                 }
