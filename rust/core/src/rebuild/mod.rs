@@ -711,7 +711,9 @@ pub fn rebuild(
     }
     drop(fits);
     edges::resample_offsets(&mut samples, &work.iter().map(|w| &w.field).collect::<Vec<_>>());
-    let precision: Vec<Option<FacePrecision>> = work.par_iter().map(|w| w.precision(params)).collect();
+    let on_tangent_edge = |f: usize| samples.iter().any(|(_, faces, _)| faces.contains(&f));
+    let precision: Vec<Option<FacePrecision>> =
+        work.par_iter().enumerate().map(|(f, w)| if on_tangent_edge(f) { w.precision(params) } else { None }).collect();
     let span_mm: Vec<f64> =
         work.iter().map(|w| (w.lengths[0] / w.spans[0] as f64).max(w.lengths[1] / w.spans[1] as f64)).collect();
     let constraints = edges::tangent_constraints(design, &samples, work.len(), &precision, &span_mm);
