@@ -285,14 +285,7 @@ impl FieldFit {
     fn factor_and_solve(&mut self, fairing: f64) -> Option<SplineField> {
         self.add_fairing(fairing);
         let x = banded_cholesky_solve(self.n, self.band, &mut self.ata, &self.atb)?;
-        let (nu, nv) = (self.u.count(), self.v.count());
-        let mut coef = vec![0.0; nu * nv];
-        for i in 0..nu {
-            for j in 0..nv {
-                coef[i * nv + j] = x[self.index(i, j)];
-            }
-        }
-        Some(SplineField { u: self.u, v: self.v, coef })
+        Some(self.field(&x))
     }
 
     /// Adds the fairing rows and the ridge to the normal matrix.

@@ -1,5 +1,5 @@
-//! The faces joined by tangent edges fitted together, so that the shared boundary comes from the
-//! data of both sides (the "fit the shared boundary first").
+//! The faces joined by tangent edges fitted together, so that their shared boundary comes from
+//! the data of both sides before both are constrained to it.
 //!
 //! Fitted alone, each face's offset field reaches its tangent edges only by extrapolating past
 //! the rim of its data (the segmentation leaves a band at every edge unassigned), and on a narrow
