@@ -73,11 +73,16 @@ fn inward(
     }
 }
 
+/// The field's value at `uv` and its derivative along the parameter direction `dir`.
+fn offset_and_slope(field: &SplineField, uv: [f64; 2], dir: [f64; 2]) -> (f64, f64) {
+    let (d, g) = field.value_grad(uv[0], uv[1]);
+    (d, g[0] * dir[0] + g[1] * dir[1])
+}
+
 /// Offset d, slope along the unit inward direction and the stretch `1 + d κ` of the offset
 /// surface across the edge (κ the design's normal curvature along it).
 fn side(face: &OffsetFace, uv: [f64; 2], dir: [f64; 2], nu: &Vector3<f64>) -> Option<(f64, f64, f64)> {
-    let (d, g) = face.offset.value_grad(uv[0], uv[1]);
-    let slope = g[0] * dir[0] + g[1] * dir[1];
+    let (d, slope) = offset_and_slope(&face.offset, uv, dir);
     let h = 1e-5;
     let a = face.base.local([uv[0] + h * dir[0], uv[1] + h * dir[1]])?;
     let b = face.base.local([uv[0] - h * dir[0], uv[1] - h * dir[1]])?;
@@ -124,6 +129,15 @@ pub(crate) struct TangentSample {
     pub kappa: [f64; 2],
 }
 
+/// A tangent edge between two distinct faces, with its samples.
+#[derive(Clone, Debug)]
+pub(crate) struct TangentEdge {
+    pub edge: usize,
+    /// Faces A and B (the samples' sides 0 and 1).
+    pub faces: [usize; 2],
+    pub samples: Vec<TangentSample>,
+}
+
 /// The tangent edges between two distinct faces, each with its faces and samples about every
 /// `step`, continued `extend` (mm) past the edge's ends (the pcurves continued along their end
 /// tangents), as far as the fields reach: the as-built edge ends where its vertices moved to.
@@ -133,7 +147,7 @@ pub(crate) fn tangent_samples(
     faces: &[OffsetFace],
     step: f64,
     extend: f64,
-) -> Vec<(usize, [usize; 2], Vec<TangentSample>)> {
+) -> Vec<TangentEdge> {
     let mut out = Vec::new();
     for e in &design.edges {
         let (Some(curve), EdgeContinuity::Tangent) = (&e.curve, e.continuity) else { continue };
@@ -183,38 +197,35 @@ pub(crate) fn tangent_samples(
             });
         }
         if rows.len() >= 4 {
-            out.push((e.id, [fa, fb], rows));
+            out.push(TangentEdge { edge: e.id, faces: [fa, fb], samples: rows });
         }
     }
     out
 }
 
 /// The samples' offsets and slopes again, from new `fields` of the faces.
-pub(crate) fn resample_offsets(samples: &mut [(usize, [usize; 2], Vec<TangentSample>)], fields: &[&SplineField]) {
-    for (_, faces, rows) in samples {
-        for r in rows {
+pub(crate) fn resample_offsets(edges: &mut [TangentEdge], fields: &[&SplineField]) {
+    for e in edges {
+        for r in &mut e.samples {
             for side in 0..2 {
-                let ([u, v], w) = (r.uv[side], r.inward[side]);
-                let (d, g) = fields[faces[side]].value_grad(u, v);
-                r.offset[side] = d;
-                r.slope[side] = g[0] * w[0] + g[1] * w[1];
+                (r.offset[side], r.slope[side]) = offset_and_slope(fields[e.faces[side]], r.uv[side], r.inward[side]);
             }
         }
     }
 }
 
 /// Shared boundary values and slopes of every tangent edge, as constraints per face, from the
-/// edges' samples ([`tangent_samples`]); `spans` is each face's field span length (mm) and
+/// edges' samples ([`tangent_samples`]) for `faces` faces; `spans` is each face's field span length (mm) and
 /// `precision` what each face's say is worth.
 pub(crate) fn tangent_constraints(
     design: &Design,
-    samples: &[(usize, [usize; 2], Vec<TangentSample>)],
+    edges: &[TangentEdge],
     faces: usize,
     precision: &[Option<FacePrecision>],
     spans: &[f64],
 ) -> Vec<Vec<Constraint>> {
     let mut out = vec![Vec::new(); faces];
-    for (edge, [fa, fb], rows) in samples {
+    for TangentEdge { edge, faces: [fa, fb], samples: rows } in edges {
         let (fa, fb) = (*fa, *fb);
         let e = &design.edges[*edge];
         let Some(curve) = &e.curve else { continue };

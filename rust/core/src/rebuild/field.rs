@@ -356,8 +356,7 @@ impl FieldPrecision {
     /// datum of weight 1.
     pub fn variance(&self, u: f64, v: f64, dir: Option<[f64; 2]>) -> f64 {
         let f = &self.fit;
-        let [du, dv] = dir.unwrap_or([0.0, 0.0]);
-        let (idx, a) = f.row(u, v, du, dv);
+        let (idx, a) = f.row_at(u, v, dir);
         let Some(&first) = idx.iter().min() else { return 0.0 };
         // Forward substitution L y = φ from the row's first index; ‖y‖² = φᵀ M⁻¹ φ.
         let w = f.band + 1;
@@ -502,8 +501,7 @@ mod tests {
             let inverse = dense.try_inverse().expect("invertible");
             let (_, precision) = fit.solve_with_precision(fairing).expect("solves");
             for (x, y, dir) in [(1.3, 0.7, None), (5.9, 1.9, Some([0.3, -0.8])), (0.1, 0.2, Some([1.0, 0.0]))] {
-                let [du, dv] = dir.unwrap_or([0.0, 0.0]);
-                let (idx, a) = normal.row(x, y, du, dv);
+                let (idx, a) = normal.row_at(x, y, dir);
                 let mut phi = nalgebra::DVector::<f64>::zeros(n);
                 for k in 0..16 {
                     phi[idx[k]] += a[k];

@@ -11,7 +11,7 @@
 //! boundary exactly; after this pass the two sides it averages already agree.
 use std::collections::BTreeMap;
 
-use super::edges::TangentSample;
+use super::edges::TangentEdge;
 use super::field::{FieldFit, SplineField};
 
 /// Agreement rows weigh this many times the groups' data in all.
@@ -23,21 +23,24 @@ const MOST_UNKNOWNS: usize = 2500;
 
 /// New fields for the faces of every tangent-connected group (None for a face left as it was).
 /// `fits` holds each face's data rows at its current spans (None for a face without data),
-/// `samples` the tangent edges' samples, `mesh` the grid mesh (mm) that scales the slope rows.
+/// `edges` the tangent edges with their samples, `mesh` the grid mesh (mm) that scales the
+/// slope rows.
 pub(crate) fn fit_jointly(
     fits: &[Option<FieldFit>],
-    samples: &[(usize, [usize; 2], Vec<TangentSample>)],
+    edges: &[TangentEdge],
     fairing: f64,
     mesh: f64,
 ) -> Vec<Option<SplineField>> {
     let mut out = vec![None; fits.len()];
-    for group in groups(fits, samples) {
-        let local = |f: usize| group.iter().position(|&g| g == f);
-        let mut start = vec![0usize; group.len() + 1];
-        for (k, &f) in group.iter().enumerate() {
-            start[k + 1] = start[k] + fits[f].as_ref().map_or(0, FieldFit::count);
+    for group in groups(fits, edges) {
+        // A group holds only faces with data rows.
+        let members: Vec<(usize, &FieldFit)> = group.iter().filter_map(|&f| Some((f, fits[f].as_ref()?))).collect();
+        let local = |f: usize| members.iter().position(|&(g, _)| g == f);
+        let mut start = vec![0usize; members.len() + 1];
+        for (k, (_, fit)) in members.iter().enumerate() {
+            start[k + 1] = start[k] + fit.count();
         }
-        let n = start[group.len()];
+        let n = start[members.len()];
         if n > MOST_UNKNOWNS {
             continue;
         }
@@ -45,11 +48,10 @@ pub(crate) fn fit_jointly(
         let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
         let mut rhs = nalgebra::DVector::<f64>::zeros(n);
         let mut data = 0.0;
-        for (k, &f) in group.iter().enumerate() {
-            let Some(fit) = &fits[f] else { continue };
+        for (k, (_, fit)) in members.iter().enumerate() {
             data += fit.data_weight();
             let c = fit.count();
-            let (a, b) = fit.clone().normal_equations(fairing);
+            let (a, b) = (*fit).clone().normal_equations(fairing);
             for i in 0..c {
                 rhs[start[k] + i] = b[i];
                 for j in 0..c {
@@ -59,20 +61,18 @@ pub(crate) fn fit_jointly(
         }
         // Agreement along the group's edges: f_A = f_B, and the slopes across the edge, each
         // over the stretch 1 + d κ of its offset surface, opposite (G1).
-        let edges: Vec<_> =
-            samples.iter().filter_map(|(_, [a, b], rows)| Some((local(*a)?, local(*b)?, rows))).collect();
-        let rows: usize = edges.iter().map(|e| e.2.len()).sum();
+        let inside: Vec<_> =
+            edges.iter().filter_map(|e| Some((local(e.faces[0])?, local(e.faces[1])?, &e.samples))).collect();
+        let rows: usize = inside.iter().map(|e| e.2.len()).sum();
         let w_value = AGREEMENT * data / rows.max(1) as f64;
         let w_slope = w_value * mesh * mesh;
-        for (ka, kb, rs) in edges {
-            let ends = [(0, ka), (1, kb)];
+        for (ka, kb, rs) in inside {
             for r in rs {
                 let d = 0.5 * (r.offset[0] + r.offset[1]);
                 for slope in [false, true] {
                     let mut row: Vec<(usize, f64)> = Vec::with_capacity(32);
-                    for (side, k) in ends {
-                        let Some(fit) = &fits[group[k]] else { continue };
-                        let (idx, a) = fit.row_at(r.uv[side][0], r.uv[side][1], slope.then_some(r.inward[side]));
+                    for (side, k) in [(0, ka), (1, kb)] {
+                        let (idx, a) = members[k].1.row_at(r.uv[side][0], r.uv[side][1], slope.then_some(r.inward[side]));
                         let factor = match (slope, side) {
                             (false, 0) => 1.0,
                             (false, _) => -1.0,
@@ -91,17 +91,15 @@ pub(crate) fn fit_jointly(
         }
         let Some(cholesky) = m.cholesky() else { continue };
         let x = cholesky.solve(&rhs);
-        for (k, &f) in group.iter().enumerate() {
-            if let Some(fit) = &fits[f] {
-                out[f] = Some(fit.field(&x.as_slice()[start[k]..start[k + 1]]));
-            }
+        for (k, (f, fit)) in members.iter().enumerate() {
+            out[*f] = Some(fit.field(&x.as_slice()[start[k]..start[k + 1]]));
         }
     }
     out
 }
 
 /// The groups of two or more faces with data joined by tangent edges, faces in order.
-fn groups(fits: &[Option<FieldFit>], samples: &[(usize, [usize; 2], Vec<TangentSample>)]) -> Vec<Vec<usize>> {
+fn groups(fits: &[Option<FieldFit>], edges: &[TangentEdge]) -> Vec<Vec<usize>> {
     fn root(parent: &mut [usize], mut i: usize) -> usize {
         while parent[i] != i {
             parent[i] = parent[parent[i]];
@@ -111,11 +109,11 @@ fn groups(fits: &[Option<FieldFit>], samples: &[(usize, [usize; 2], Vec<TangentS
     }
     let mut parent: Vec<usize> = (0..fits.len()).collect();
     let mut joined = vec![false; fits.len()];
-    for (_, [a, b], _) in samples {
-        if fits[*a].is_some() && fits[*b].is_some() {
-            let (ra, rb) = (root(&mut parent, *a), root(&mut parent, *b));
+    for &TangentEdge { faces: [a, b], .. } in edges {
+        if fits[a].is_some() && fits[b].is_some() {
+            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
             parent[ra] = rb;
-            (joined[*a], joined[*b]) = (true, true);
+            (joined[a], joined[b]) = (true, true);
         }
     }
     let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();

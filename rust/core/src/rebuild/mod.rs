@@ -258,7 +258,6 @@ pub struct Rebuild {
 struct FaceWork<'a> {
     base: BaseSurface<'a>,
     points: Vec<(FacePoint, [f64; 2])>,
-    index: Option<SpatialIndex>,
     /// The offset field's rectangle [u0, u1, v0, v1] and metric lengths (mm) along u and v.
     rect: [f64; 4],
     lengths: [f64; 2],
@@ -425,17 +424,12 @@ impl<'a> FaceWork<'a> {
 impl FaceWork<'_> {
     /// Grid offsets from the face's points, then the pass-1 fit.
     fn grid_and_fit(&mut self, us: &[f64], vs: &[f64], radius: f64, params: &RebuildParams, mesh: f64) -> Result<bool> {
-        self.index = if self.points.is_empty() {
-            None
+        self.grid = if self.points.is_empty() {
+            Vec::new()
         } else {
-            Some(SpatialIndex::new(&self.points.iter().map(|p| p.0.foot).collect::<Vec<_>>())?)
-        };
-        let plain: Vec<FacePoint> = self.points.iter().map(|p| p.0).collect();
-        self.grid = match &self.index {
-            Some(ix) => {
-                grid::grid_offsets(&self.base, us, vs, &plain, ix, radius, 3.0 * radius, params.min_grid_points)
-            }
-            None => Vec::new(),
+            let index = SpatialIndex::new(&self.points.iter().map(|p| p.0.foot).collect::<Vec<_>>())?;
+            let plain: Vec<FacePoint> = self.points.iter().map(|p| p.0).collect();
+            grid::grid_offsets(&self.base, us, vs, &plain, &index, radius, 3.0 * radius, params.min_grid_points)
         };
         Ok(self.grid.len() >= 6 && self.fit_adaptive(params, mesh))
     }
@@ -644,7 +638,6 @@ pub fn rebuild(
             let mut w = FaceWork {
                 base,
                 points: pts,
-                index: None,
                 rect,
                 lengths: rect_len,
                 grid: Vec::new(),
@@ -689,7 +682,6 @@ pub fn rebuild(
             } else if dropped > 0 {
                 w.grid_and_fit(&coarse.0, &coarse.1, coarse_radius, params, 2.0 * step)?;
             }
-            w.index = None;
             Ok(w)
         })
         .collect::<Result<_>>()?;
@@ -701,22 +693,22 @@ pub fn rebuild(
     // boundary exactly.
     let offset_faces: Vec<OffsetFace> =
         work.iter().map(|w| OffsetFace { base: w.base, offset: w.field.clone() }).collect();
-    let mut samples = edges::tangent_samples(design, model, &offset_faces, mesh, margin);
+    let mut tangent = edges::tangent_samples(design, model, &offset_faces, mesh, margin);
     drop(offset_faces);
     let fits: Vec<Option<FieldFit>> = work.iter().map(|w| w.data_rows()).collect();
-    for (w, f) in work.iter_mut().zip(joint::fit_jointly(&fits, &samples, params.fairing, mesh)) {
+    for (w, f) in work.iter_mut().zip(joint::fit_jointly(&fits, &tangent, params.fairing, mesh)) {
         if let Some(f) = f {
             w.field = f;
         }
     }
     drop(fits);
-    edges::resample_offsets(&mut samples, &work.iter().map(|w| &w.field).collect::<Vec<_>>());
-    let on_tangent_edge = |f: usize| samples.iter().any(|(_, faces, _)| faces.contains(&f));
+    edges::resample_offsets(&mut tangent, &work.iter().map(|w| &w.field).collect::<Vec<_>>());
+    let on_tangent_edge = |f: usize| tangent.iter().any(|e| e.faces.contains(&f));
     let precision: Vec<Option<FacePrecision>> =
         work.par_iter().enumerate().map(|(f, w)| if on_tangent_edge(f) { w.precision(params) } else { None }).collect();
     let span_mm: Vec<f64> =
         work.iter().map(|w| (w.lengths[0] / w.spans[0] as f64).max(w.lengths[1] / w.spans[1] as f64)).collect();
-    let constraints = edges::tangent_constraints(design, &samples, work.len(), &precision, &span_mm);
+    let constraints = edges::tangent_constraints(design, &tangent, work.len(), &precision, &span_mm);
     drop(precision);
     work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params));
     lap("tangent edges", &mut seconds);
