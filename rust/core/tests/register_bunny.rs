@@ -2,27 +2,30 @@
 //! as millimetres), registered from their raw scanner frames with no pose given and no
 //! targets (the geometry-only multi-start start, pairwise ICP, pose graph), bun000 pinned to
 //! its bun.conf pose (the identity): every view is placed, the median nearest-neighbour
-//! residual between overlapping views is no worse than with the bun.conf poses, and every pose
-//! is within 0.3° and 0.7 mm (largest point displacement) of bun.conf.
+//! residual between overlapping views is no worse than with the bun.conf poses (nor the
+//! point-to-plane one), and every pose is within 0.3° and 0.7 mm (largest point displacement)
+//! of bun.conf.
 //!
 //! NOTE: issue 6 asks for 0.2° / 0.5 mm. Measured here: 0.268° / 0.64 mm at worst (ear_back,
 //! bun090, the views farthest round the loop from bun000), with a median residual of 0.3475 mm
-//! against bun.conf's 0.3505 mm, and the same (0.262° / 0.64 mm, 0.3474 mm) with plain tangent
-//! planes instead of the quadric patches: the least-squares optimum of these overlaps lies
-//! about 0.25° from bun.conf, which fits them slightly worse. Closer to bun.conf would mean
-//! fitting the data worse. Most of that is one rotation shared by the nine free views (about
-//! the same axis for all): how bun000 sits among them. After the one rigid motion that best
-//! maps all ten of our views onto bun.conf's (0.14°, 0.2 mm), every view is within 0.14° /
-//! 0.37 mm of bun.conf, bun000 included; more pairwise ICP iterations, a higher overlap
-//! threshold or more joint iterations do not move the optimum.
+//! against bun.conf's 0.3505 mm. The nearest-neighbour distances are mostly the sampling, so
+//! the test also compares distances to the other view's tangent planes: ours are lower on 23 of
+//! the 26 overlapping pairs, and their sum of squares 11 % lower (16 798 against 18 872 mm²).
+//! bun.conf is not the least-squares optimum of these overlaps. Most of the difference is one
+//! rotation shared by the nine free views (about the same axis for all): how bun000 sits among
+//! them. After the one rigid motion that best maps all ten of our views onto bun.conf's (0.14°,
+//! 0.2 mm), every view is within 0.14° / 0.37 mm of bun.conf, bun000 included. The optimum is
+//! shallow that way: poses a quarter of the way from ours to bun.conf's (0.201° / 0.48 mm off it)
+//! fit 0.8 % worse, half way 3 %, bun.conf 12 %. More pairwise ICP iterations, a higher overlap
+//! threshold, more joint iterations, Tukey weights or other normals do not move the optimum.
 use std::path::Path;
 
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, GlobalShift, ReadParams};
-use asbuilt_core::local::SpatialIndex;
+use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
 use asbuilt_core::register::{join_stations, pose_from_pairs, JoinParams, JoinVerdict, MultiStartParams};
 use asbuilt_core::Progress;
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 const DIR: &str = "../../../shared/data/real/stanford_bunny";
 
@@ -77,6 +80,38 @@ fn median_residual(views: &[Vec<Point3<f64>>], poses: &[Isometry3<f64>], pairs: 
     d[d.len() / 2]
 }
 
+/// Per overlapping pair (both ways), the distances from one view's points to the other's
+/// tangent planes (plain PCA normals of 20 neighbours, curved or degenerate spots left out),
+/// points within 1 mm, all views moved by `poses`: the sum of squares of the smallest 90 % of
+/// each pair's, summed over the pairs; and each pair's sum.
+fn plane_residuals(
+    views: &[Vec<Point3<f64>>],
+    normals: &[Vec<Option<Vector3<f64>>>],
+    poses: &[Isometry3<f64>],
+    pairs: &[(usize, usize)],
+) -> (f64, Vec<f64>) {
+    let moved: Vec<Vec<Point3<f64>>> = views.iter().zip(poses).map(|(v, p)| v.iter().map(|q| p * q).collect()).collect();
+    let index: Vec<SpatialIndex> = moved.iter().map(|m| SpatialIndex::new(m).unwrap()).collect();
+    let per_pair: Vec<f64> = pairs
+        .iter()
+        .map(|&(i, j)| {
+            let mut d: Vec<f64> = Vec::new();
+            for (a, b) in [(i, j), (j, i)] {
+                for q in &moved[b] {
+                    let &(k, d2) = index[a].nearest_n(q, 1).first().unwrap();
+                    if let (true, Some(n)) = (d2 < 1.0, normals[a][k as usize]) {
+                        d.push((q - moved[a][k as usize]).dot(&(poses[a].rotation * n)));
+                    }
+                }
+            }
+            d.iter_mut().for_each(|x| *x = *x * *x);
+            d.sort_by(f64::total_cmp);
+            d[..d.len() * 9 / 10].iter().sum()
+        })
+        .collect();
+    (per_pair.iter().sum(), per_pair)
+}
+
 #[test]
 fn ten_bunny_scans_from_their_raw_frames() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(DIR);
@@ -128,4 +163,23 @@ fn ten_bunny_scans_from_their_raw_frames() {
     );
     assert!(free.0 < 0.2 && free.1 < 0.5, "without the pinning: worst {free:?}");
     assert!(ours <= theirs, "{ours} vs {theirs}");
+    // The finer measure: distances to the other view's tangent planes, which the sampling
+    // does not swamp as it does the nearest-neighbour distances.
+    let normals: Vec<Vec<Option<Vector3<f64>>>> = views
+        .iter()
+        .map(|v| {
+            let nb = Neighbourhoods::build(v, &NeighbourParams { k: 20, radius: None }, &Progress::new()).unwrap();
+            let np = NormalParams { k: 20, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
+            let n = estimate_normals(v, &nb, &np, &Progress::new()).unwrap();
+            (0..v.len()).map(|i| (!n.degenerate[i] && n.curvature[i] < 0.05).then_some(n.normals[i])).collect()
+        })
+        .collect();
+    let (ours, our_pairs) = plane_residuals(&views, &normals, &r.poses, &pairs);
+    let (theirs, their_pairs) = plane_residuals(&views, &normals, &truths, &pairs);
+    let better = our_pairs.iter().zip(&their_pairs).filter(|(a, b)| a < b).count();
+    eprintln!(
+        "point-to-plane sum of squares (smallest 90 % of each pair): {ours:.0} mm² against bun.conf's {theirs:.0}; lower on {better} of {} pairs",
+        pairs.len()
+    );
+    assert!(ours < 0.95 * theirs && 2 * better > pairs.len(), "{ours} vs {theirs}, {better}");
 }
