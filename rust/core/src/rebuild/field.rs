@@ -247,6 +247,55 @@ impl FieldFit {
         self.row(u, v, du, dv)
     }
 
+    /// The control values of `field` in the fit's own numbering (the inverse of
+    /// [`Self::field`]); None when the field is on other axes.
+    pub fn values(&self, field: &SplineField) -> Option<Vec<f64>> {
+        if (field.u, field.v) != (self.u, self.v) {
+            return None;
+        }
+        let nv = self.v.count();
+        let mut x = vec![0.0; self.n];
+        for i in 0..self.u.count() {
+            for j in 0..nv {
+                x[self.index(i, j)] = field.coef[i * nv + j];
+            }
+        }
+        Some(x)
+    }
+
+    /// The control values within `layers` steps (in u and in v, around a closed direction) of a
+    /// marked one, in the fit's own numbering.
+    pub fn near(&self, marked: &[bool], layers: usize) -> Vec<bool> {
+        let (nu, nv) = (self.u.count(), self.v.count());
+        let mut out = vec![false; self.n];
+        let reach = |c: usize, n: usize, periodic: bool| -> Vec<usize> {
+            let l = layers as i64;
+            (-l..=l)
+                .filter_map(|d| {
+                    let k = c as i64 + d;
+                    if periodic {
+                        Some(k.rem_euclid(n as i64) as usize)
+                    } else {
+                        (0..n as i64).contains(&k).then_some(k as usize)
+                    }
+                })
+                .collect()
+        };
+        for i in 0..nu {
+            for j in 0..nv {
+                if !marked[self.index(i, j)] {
+                    continue;
+                }
+                for a in reach(i, nu, self.u.periodic) {
+                    for b in reach(j, nv, self.v.periodic) {
+                        out[self.index(a, b)] = true;
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// The field of control values `x` in the fit's own numbering.
     pub fn field(&self, x: &[f64]) -> SplineField {
         let (nu, nv) = (self.u.count(), self.v.count());

@@ -214,8 +214,9 @@ pub struct FaceFit {
     pub degree: [usize; 2],
     /// Largest distance between the B-spline and the offset surface it approximates (mm).
     pub surface_error: f64,
-    /// Why the face is not a plain fit of its own data, when it is not: too little data, or a
-    /// large uncovered share that follows the extrapolated offset.
+    /// Why the face is not a plain fit of its own data, when it is not: too little data, a
+    /// large uncovered share that follows the extrapolated offset, or a group of tangent faces
+    /// too large to fit jointly.
     pub flag: Option<String>,
 }
 
@@ -696,7 +697,9 @@ pub fn rebuild(
     let mut tangent = edges::tangent_samples(design, model, &offset_faces, mesh, margin);
     drop(offset_faces);
     let fits: Vec<Option<FieldFit>> = work.iter().map(|w| w.data_rows()).collect();
-    for (w, f) in work.iter_mut().zip(joint::fit_jointly(&fits, &tangent, params.fairing, mesh)) {
+    let (jointly, apart) =
+        joint::fit_jointly(&fits, &work.iter().map(|w| &w.field).collect::<Vec<_>>(), &tangent, params.fairing, mesh);
+    for (w, f) in work.iter_mut().zip(jointly) {
         if let Some(f) = f {
             w.field = f;
         }
@@ -854,7 +857,8 @@ pub fn rebuild(
     let face_fits = work
         .iter()
         .zip(&fitted)
-        .map(|(w, (s, err))| {
+        .zip(&apart)
+        .map(|((w, (s, err)), &apart)| {
             let cov = &seg.faces[face_id(w.base.face.id)];
             let res: Vec<f64> = w.points.iter().map(|(p, uv)| p.distance - w.field.value(uv[0], uv[1])).collect();
             let rms =
@@ -874,6 +878,15 @@ pub fn rebuild(
                 ))
             } else {
                 None
+            };
+            // A group of tangent faces too large for one system: each face's field reaches its
+            // tangent edges by its own data alone before the shared boundary joins them.
+            let apart = apart.then_some(
+                "its tangent edges' group was too large to fit jointly: fitted alone, then joined on the shared boundary",
+            );
+            let flag = match (flag, apart) {
+                (Some(f), Some(a)) => Some(format!("{f}; {a}")),
+                (f, a) => f.or(a.map(String::from)),
             };
             FaceFit {
                 face: face_id(w.base.face.id),
