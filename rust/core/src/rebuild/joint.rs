@@ -120,8 +120,11 @@ fn fit_jointly_within(
             .map(|f| {
                 f.iter()
                     .map(|&is_free| {
-                        next += usize::from(is_free);
-                        is_free.then_some(next - 1)
+                        if !is_free {
+                            return None;
+                        }
+                        next += 1;
+                        Some(next - 1)
                     })
                     .collect()
             })
