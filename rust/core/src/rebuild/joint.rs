@@ -15,7 +15,7 @@
 //! an edge the neighbours' data change nothing a B-spline can carry there.
 use std::collections::BTreeMap;
 
-use super::edges::TangentEdge;
+use super::edges::{TangentEdge, TangentSample};
 use super::field::{FieldFit, SplineField};
 
 /// Agreement rows weigh this many times the groups' data in all.
@@ -68,47 +68,12 @@ fn fit_jointly_within(
         let members: Vec<(usize, &FieldFit)> = group.iter().filter_map(|&f| Some((f, fits[f].as_ref()?))).collect();
         let local = |f: usize| members.iter().position(|&(g, _)| g == f);
         let inside: Vec<_> =
-            edges.iter().filter_map(|e| Some((local(e.faces[0])?, local(e.faces[1])?, &e.samples))).collect();
-        // The agreement rows: f_A = f_B, and the slopes across the edge, each over the stretch
-        // 1 + d κ of its offset surface, opposite (G1).
-        let mut rows: Vec<Agreement> = Vec::new();
-        for &(ka, kb, rs) in &inside {
-            for r in rs.iter() {
-                let d = 0.5 * (r.offset[0] + r.offset[1]);
-                for slope in [false, true] {
-                    let mut row = Vec::with_capacity(32);
-                    for (side, k) in [(0, ka), (1, kb)] {
-                        let (idx, a) = members[k].1.row_at(r.uv[side][0], r.uv[side][1], slope.then_some(r.inward[side]));
-                        let factor = match (slope, side) {
-                            (false, 0) => 1.0,
-                            (false, _) => -1.0,
-                            (true, _) => 1.0 / (1.0 + d * r.kappa[side]),
-                        };
-                        row.extend(idx.iter().zip(&a).map(|(&i, &x)| (k, i, factor * x)));
-                    }
-                    rows.push(Agreement { slope, entries: row });
-                }
-            }
-        }
-        // Free control values: every face's, or, in a group too large for that, the largest
-        // faces' near their edges only (the rest held at their separate fits).
+            edges.iter().filter_map(|e| Some((local(e.faces[0])?, local(e.faces[1])?, e.samples.as_slice()))).collect();
+        let rows = agreement_rows(&members, &inside);
         // A face's values can be held only where its current field is on its fit's spans.
         let held: Vec<Option<Vec<f64>>> = members.iter().map(|&(f, fit)| fit.values(fields[f])).collect();
-        let mut free: Vec<Vec<bool>> = members.iter().map(|(_, fit)| vec![true; fit.count()]).collect();
-        let mut n: usize = members.iter().map(|(_, fit)| fit.count()).sum();
-        let mut largest: Vec<usize> = (0..members.len()).filter(|&k| held[k].is_some()).collect();
-        largest.sort_by_key(|&k| std::cmp::Reverse(members[k].1.count()));
-        for k in largest {
-            if n <= most {
-                break;
-            }
-            let mut reached = vec![false; members[k].1.count()];
-            for row in &rows {
-                row.entries.iter().filter(|e| e.0 == k).for_each(|e| reached[e.1] = true);
-            }
-            free[k] = members[k].1.near(&reached, STRIP);
-            n -= free[k].iter().filter(|&&x| !x).count();
-        }
+        let free = free_values(&members, &rows, &held, most);
+        let n = free.iter().flatten().filter(|&&x| x).count();
         if n > most {
             members.iter().for_each(|&(f, _)| apart[f] = true);
             continue;
@@ -177,6 +142,54 @@ fn fit_jointly_within(
     (out, apart)
 }
 
+/// The agreement rows of a group along its `inside` edges (the members of each side and the
+/// samples): f_A = f_B, and the slopes across the edge, each over the stretch 1 + d κ of its
+/// offset surface, opposite (G1).
+fn agreement_rows(members: &[(usize, &FieldFit)], inside: &[(usize, usize, &[TangentSample])]) -> Vec<Agreement> {
+    let mut rows = Vec::new();
+    for &(ka, kb, samples) in inside {
+        for r in samples {
+            let d = 0.5 * (r.offset[0] + r.offset[1]);
+            for slope in [false, true] {
+                let mut entries = Vec::with_capacity(32);
+                for (side, k) in [(0, ka), (1, kb)] {
+                    let (idx, a) = members[k].1.row_at(r.uv[side][0], r.uv[side][1], slope.then_some(r.inward[side]));
+                    let factor = match (slope, side) {
+                        (false, 0) => 1.0,
+                        (false, _) => -1.0,
+                        (true, _) => 1.0 / (1.0 + d * r.kappa[side]),
+                    };
+                    entries.extend(idx.iter().zip(&a).map(|(&i, &x)| (k, i, factor * x)));
+                }
+                rows.push(Agreement { slope, entries });
+            }
+        }
+    }
+    rows
+}
+
+/// Which control values of each member are free: all, or, in a group of more than `most`, the
+/// largest faces' (of those that can be `held`) near their edges only, largest first until the
+/// group fits or no face is left to restrict.
+fn free_values(members: &[(usize, &FieldFit)], rows: &[Agreement], held: &[Option<Vec<f64>>], most: usize) -> Vec<Vec<bool>> {
+    let mut free: Vec<Vec<bool>> = members.iter().map(|(_, fit)| vec![true; fit.count()]).collect();
+    let mut n: usize = members.iter().map(|(_, fit)| fit.count()).sum();
+    let mut largest: Vec<usize> = (0..members.len()).filter(|&k| held[k].is_some()).collect();
+    largest.sort_by_key(|&k| std::cmp::Reverse(members[k].1.count()));
+    for k in largest {
+        if n <= most {
+            break;
+        }
+        let mut reached = vec![false; members[k].1.count()];
+        for row in rows {
+            row.entries.iter().filter(|e| e.0 == k).for_each(|e| reached[e.1] = true);
+        }
+        free[k] = members[k].1.near(&reached, STRIP);
+        n -= free[k].iter().filter(|&&x| !x).count();
+    }
+    free
+}
+
 /// The groups of two or more faces with data joined by tangent edges, faces in order.
 fn groups(fits: &[Option<FieldFit>], edges: &[TangentEdge]) -> Vec<Vec<usize>> {
     fn root(parent: &mut [usize], mut i: usize) -> usize {
@@ -205,7 +218,6 @@ fn groups(fits: &[Option<FieldFit>], edges: &[TangentEdge]) -> Vec<Vec<usize>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rebuild::edges::TangentSample;
     use crate::rebuild::field::Axis;
     use rand::{Rng, SeedableRng};
 
