@@ -62,15 +62,34 @@ fn difference(view: &[Point3<f64>], a: &Isometry3<f64>, b: &Isometry3<f64>) -> (
     (deg, view.iter().map(|p| (a * p - b * p).norm()).fold(0.0, f64::max))
 }
 
+/// The views moved by a set of poses, each with its spatial index.
+struct Placed {
+    moved: Vec<Vec<Point3<f64>>>,
+    index: Vec<SpatialIndex>,
+}
+
+impl Placed {
+    fn new(views: &[Vec<Point3<f64>>], poses: &[Isometry3<f64>]) -> Placed {
+        let moved: Vec<Vec<Point3<f64>>> =
+            views.iter().zip(poses).map(|(v, p)| v.iter().map(|q| p * q).collect()).collect();
+        let index = moved.iter().map(|m| SpatialIndex::new(m).unwrap()).collect();
+        Placed { moved, index }
+    }
+
+    /// The nearest point of view `a` to `q`: its index and squared distance.
+    fn nearest(&self, a: usize, q: &Point3<f64>) -> (usize, f64) {
+        let &(k, d2) = self.index[a].nearest_n(q, 1).first().unwrap();
+        (k as usize, d2)
+    }
+}
+
 /// Median distance from the points of each view to the nearest point of each other view it
-/// overlaps (pairs within 1 mm), all views moved by `poses`.
-fn median_residual(views: &[Vec<Point3<f64>>], poses: &[Isometry3<f64>], pairs: &[(usize, usize)]) -> f64 {
-    let moved: Vec<Vec<Point3<f64>>> = views.iter().zip(poses).map(|(v, p)| v.iter().map(|q| p * q).collect()).collect();
-    let index: Vec<SpatialIndex> = moved.iter().map(|m| SpatialIndex::new(m).unwrap()).collect();
+/// overlaps (pairs within 1 mm).
+fn median_residual(placed: &Placed, pairs: &[(usize, usize)]) -> f64 {
     let mut d: Vec<f64> = Vec::new();
     for &(i, j) in pairs {
-        for q in moved[j].iter().step_by(4) {
-            let &(_, d2) = index[i].nearest_n(q, 1).first().unwrap();
+        for q in placed.moved[j].iter().step_by(4) {
+            let (_, d2) = placed.nearest(i, q);
             if d2 < 1.0 {
                 d.push(d2.sqrt());
             }
@@ -82,25 +101,23 @@ fn median_residual(views: &[Vec<Point3<f64>>], poses: &[Isometry3<f64>], pairs: 
 
 /// Per overlapping pair (both ways), the distances from one view's points to the other's
 /// tangent planes (plain PCA normals of 20 neighbours, curved or degenerate spots left out),
-/// points within 1 mm, all views moved by `poses`: the sum of squares of the smallest 90 % of
+/// points within 1 mm, all views placed by `poses`: the sum of squares of the smallest 90 % of
 /// each pair's, summed over the pairs; and each pair's sum.
 fn plane_residuals(
-    views: &[Vec<Point3<f64>>],
+    placed: &Placed,
     normals: &[Vec<Option<Vector3<f64>>>],
     poses: &[Isometry3<f64>],
     pairs: &[(usize, usize)],
 ) -> (f64, Vec<f64>) {
-    let moved: Vec<Vec<Point3<f64>>> = views.iter().zip(poses).map(|(v, p)| v.iter().map(|q| p * q).collect()).collect();
-    let index: Vec<SpatialIndex> = moved.iter().map(|m| SpatialIndex::new(m).unwrap()).collect();
     let per_pair: Vec<f64> = pairs
         .iter()
         .map(|&(i, j)| {
             let mut d: Vec<f64> = Vec::new();
             for (a, b) in [(i, j), (j, i)] {
-                for q in &moved[b] {
-                    let &(k, d2) = index[a].nearest_n(q, 1).first().unwrap();
-                    if let (true, Some(n)) = (d2 < 1.0, normals[a][k as usize]) {
-                        d.push((q - moved[a][k as usize]).dot(&(poses[a].rotation * n)));
+                for q in &placed.moved[b] {
+                    let (k, d2) = placed.nearest(a, q);
+                    if let (true, Some(n)) = (d2 < 1.0, normals[a][k]) {
+                        d.push((q - placed.moved[a][k]).dot(&(poses[a].rotation * n)));
                     }
                 }
             }
@@ -143,8 +160,9 @@ fn ten_bunny_scans_from_their_raw_frames() {
     // Overlapping views: the pairs ICP used.
     let pairs: Vec<(usize, usize)> = r.edges.iter().filter(|e| e.used && e.icp.is_some()).map(|e| (e.from, e.to)).collect();
     assert!(pairs.len() >= 9, "{pairs:?}");
-    let ours = median_residual(&views, &r.poses, &pairs);
-    let theirs = median_residual(&views, &truths, &pairs);
+    let (placed_ours, placed_theirs) = (Placed::new(&views, &r.poses), Placed::new(&views, &truths));
+    let ours = median_residual(&placed_ours, &pairs);
+    let theirs = median_residual(&placed_theirs, &pairs);
     eprintln!("worst {:.3} deg {:.3} mm; median NN residual over {} pairs: {ours:.4} mm (bun.conf {theirs:.4} mm)", worst.0, worst.1, pairs.len());
     assert!(worst.0 < 0.3 && worst.1 < 0.7, "worst {worst:?}");
     // Without the pinning: our views and bun.conf's differ by one common motion, then by less
@@ -174,8 +192,8 @@ fn ten_bunny_scans_from_their_raw_frames() {
             (0..v.len()).map(|i| (!n.degenerate[i] && n.curvature[i] < 0.05).then_some(n.normals[i])).collect()
         })
         .collect();
-    let (ours, our_pairs) = plane_residuals(&views, &normals, &r.poses, &pairs);
-    let (theirs, their_pairs) = plane_residuals(&views, &normals, &truths, &pairs);
+    let (ours, our_pairs) = plane_residuals(&placed_ours, &normals, &r.poses, &pairs);
+    let (theirs, their_pairs) = plane_residuals(&placed_theirs, &normals, &truths, &pairs);
     let better = our_pairs.iter().zip(&their_pairs).filter(|(a, b)| a < b).count();
     eprintln!(
         "point-to-plane sum of squares (smallest 90 % of each pair): {ours:.0} mm² against bun.conf's {theirs:.0}; lower on {better} of {} pairs",

@@ -5,10 +5,11 @@
 //!   spacing 0.118 mm): per face, over the true surface points of the face (edge bands
 //!   included), the distance from the true deformed surface to the rebuilt face: RMS <= 0.2 σ on
 //!   every face with >= 300 points (the figure at the density it asks, >= ~25 points
-//!   per control value; the smallest cones here have 15-20 on 24 control values), max <= 2 σ
-//!   on the faces covered >= 90 %.
-//!   At half that density (151k points, the smallest cones with 360-600 points) three faces of
-//!   96 are at 0.21-0.235 σ, the least-squares floor σ √(24 / n) of their 24 control values.
+//!   per control value: the 5 mm countersinks have 36-39 on 24 control values, the one seen
+//!   least 15-21), max <= 2 σ on the faces covered >= 90 %.
+//!   At half that density (151k points, the smallest cones with 360-600 points) 5 of 192 faces
+//!   (seeds 1-12) are at 0.205-0.235 σ, the least-squares floor σ √(24 / n) of their 24 control
+//!   values.
 //! - Topology: the as-built shape from `build_shape` (shared edges, sewn) is valid, one closed
 //!   solid with the design's face and edge counts; edge gaps <= 0.1 σ; normals across tangent
 //!   edges within 0.2°.

@@ -224,20 +224,11 @@ impl FieldFit {
         self.n
     }
 
-    /// The normal equations with the fairing (as [`Self::solve`] makes them), dense and
-    /// row-major in the fit's own numbering of the control values, and the right-hand side.
-    pub fn normal_equations(mut self, fairing: f64) -> (Vec<f64>, Vec<f64>) {
+    /// The normal equations with the fairing (as [`Self::solve`] makes them), in the fit's own
+    /// numbering of the control values.
+    pub fn normal_equations(mut self, fairing: f64) -> NormalEquations {
         self.add_fairing(fairing);
-        let (n, w) = (self.n, self.band + 1);
-        let mut dense = vec![0.0; n * n];
-        for i in 0..n {
-            for k in 0..w.min(i + 1) {
-                let x = self.ata[i * w + k];
-                dense[i * n + i - k] = x;
-                dense[(i - k) * n + i] = x;
-            }
-        }
-        (dense, self.atb)
+        NormalEquations { band: self.band, lower: self.ata, rhs: self.atb }
     }
 
     /// The row of f(u, v) (`dir` None) or of its derivative along the parameter direction
@@ -393,6 +384,29 @@ impl FieldFit {
     }
 }
 
+/// The normal equations M x = b of a [`FieldFit`], M kept as its lower band.
+pub struct NormalEquations {
+    band: usize,
+    /// `lower[i * (band + 1) + k]` = M[i][i - k].
+    lower: Vec<f64>,
+    /// b.
+    pub rhs: Vec<f64>,
+}
+
+impl NormalEquations {
+    /// The nonzero band of M as (row, column, value), both triangles.
+    pub fn entries(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let w = self.band + 1;
+        (0..self.rhs.len()).flat_map(move |i| {
+            (0..w.min(i + 1)).flat_map(move |k| {
+                let x = self.lower[i * w + k];
+                let mirror = (k > 0).then_some((i - k, i, x));
+                std::iter::once((i, i - k, x)).chain(mirror)
+            })
+        })
+    }
+}
+
 /// The factored normal matrix M (data, fairing and ridge) of a solved [`FieldFit`]: how well its
 /// data pin the field down anywhere.
 pub struct FieldPrecision {
@@ -536,21 +550,16 @@ mod tests {
                 }
             }
             let fairing = 1e-2;
-            let mut normal = fit.clone();
-            normal.add_fairing(fairing);
-            let n = normal.n;
+            let n = fit.count();
             let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
-            for i in 0..n {
-                for k in 0..=normal.band.min(i) {
-                    let x = normal.ata[i * (normal.band + 1) + k];
-                    dense[(i, i - k)] = x;
-                    dense[(i - k, i)] = x;
-                }
+            for (i, j, x) in fit.clone().normal_equations(fairing).entries() {
+                dense[(i, j)] = x;
             }
             let inverse = dense.try_inverse().expect("invertible");
+            let row_of = fit.clone();
             let (_, precision) = fit.solve_with_precision(fairing).expect("solves");
             for (x, y, dir) in [(1.3, 0.7, None), (5.9, 1.9, Some([0.3, -0.8])), (0.1, 0.2, Some([1.0, 0.0]))] {
-                let (idx, a) = normal.row_at(x, y, dir);
+                let (idx, a) = row_of.row_at(x, y, dir);
                 let mut phi = nalgebra::DVector::<f64>::zeros(n);
                 for k in 0..16 {
                     phi[idx[k]] += a[k];

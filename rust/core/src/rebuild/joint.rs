@@ -103,16 +103,17 @@ fn fit_jointly_within(
         let mut data = 0.0;
         for (k, (_, fit)) in members.iter().enumerate() {
             data += fit.data_weight();
-            let c = fit.count();
-            let (a, b) = (*fit).clone().normal_equations(fairing);
-            for i in 0..c {
+            let normal = (*fit).clone().normal_equations(fairing);
+            for (i, &b) in normal.rhs.iter().enumerate() {
+                if let Some(gi) = number[k][i] {
+                    rhs[gi] += b;
+                }
+            }
+            for (i, j, a) in normal.entries() {
                 let Some(gi) = number[k][i] else { continue };
-                rhs[gi] += b[i];
-                for j in 0..c {
-                    match number[k][j] {
-                        Some(gj) => m[(gi, gj)] = a[i * c + j],
-                        None => rhs[gi] -= a[i * c + j] * held[k][j],
-                    }
+                match number[k][j] {
+                    Some(gj) => m[(gi, gj)] += a,
+                    None => rhs[gi] -= a * held[k][j],
                 }
             }
         }

@@ -47,9 +47,8 @@ use crate::deviation::DeviationModel;
 use crate::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex};
 use crate::segment::{segment_with, SegmentParams, Segmentation};
 use crate::{Error, Progress, Result};
-use edges::Constraint;
+use edges::{Constraint, FacePrecision};
 use field::{Axis, FieldFit, SplineField};
-use edges::FacePrecision;
 use grid::{FacePoint, GridValue};
 use offset::{BaseSurface, OffsetFace};
 
@@ -881,13 +880,12 @@ pub fn rebuild(
             };
             // A group of tangent faces too large for one system: each face's field reaches its
             // tangent edges by its own data alone before the shared boundary joins them.
-            let apart = apart.then_some(
-                "its tangent edges' group was too large to fit jointly: fitted alone, then joined on the shared boundary",
-            );
-            let flag = match (flag, apart) {
-                (Some(f), Some(a)) => Some(format!("{f}; {a}")),
-                (f, a) => f.or(a.map(String::from)),
-            };
+            let apart = apart.then(|| {
+                "its tangent edges' group was too large to fit jointly: fitted alone, then joined on the shared boundary"
+                    .to_string()
+            });
+            let notes: Vec<String> = flag.into_iter().chain(apart).collect();
+            let flag = (!notes.is_empty()).then(|| notes.join("; "));
             FaceFit {
                 face: face_id(w.base.face.id),
                 points: w.points.len(),
