@@ -122,7 +122,8 @@ class TaskDeviation:
         self.table.itemSelectionChanged.connect(self.on_select)
         lay.addWidget(self.table)
         button = QtGui.QPushButton("Export report…")
-        button.clicked.connect(self.on_export)
+        # clicked(bool) passes `checked`: never let it reach on_export's folder.
+        button.clicked.connect(lambda *_: self.on_export())
         lay.addWidget(button)
         # Sections: planes normal to an axis.
         box = QtGui.QGroupBox("Sections")
@@ -168,17 +169,37 @@ class TaskDeviation:
             FreeCADGui.Selection.addSelection(self.obj.Design, f"Face{face + 1}")
 
     def on_export(self, folder=None):
-        """Asks for a folder (unless given) and writes the report there; returns the files."""
-        if folder is None:
-            from PySide import QtGui
+        """Asks for a folder (unless given) and writes the report there (off the GUI thread,
+        with progress and Cancel); returns the files, or None when cancelled or failed."""
+        from PySide import QtGui
 
+        if folder is None:
             folder = QtGui.QFileDialog.getExistingDirectory(FreeCADGui.getMainWindow(), "Report folder")
             if not folder:
                 return None
+        if not isinstance(folder, (str, os.PathLike)):
+            raise TypeError(f"report folder: expected a path, got {folder!r}")
+        folder = os.fspath(folder)
+        overwrite = False
+        if os.path.exists(os.path.join(folder, "report.html")):
+            answer = QtGui.QMessageBox.question(
+                FreeCADGui.getMainWindow(), "Export report",
+                f"{folder} already holds a report. Replace it?",
+                QtGui.QMessageBox.Yes | QtGui.QMessageBox.No, QtGui.QMessageBox.No)
+            if answer != QtGui.QMessageBox.Yes:
+                return None
+            overwrite = True
+        progress = asbuilt.Progress()
         try:
-            files = dev_obj.export_report(self.obj, folder, overwrite=False)
+            inputs = dev_obj.report_inputs(self.obj)
+            files = worker.run_with_progress(
+                f"Writing the report of {self.obj.Label}",
+                lambda: dev_obj.write_report(inputs, folder, overwrite=overwrite, progress=progress),
+                progress)
             FreeCAD.Console.PrintMessage(f"AsBuilt: report written to {os.path.join(folder, 'report.html')}\n")
             return files
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: export report cancelled\n")
         except Exception as e:
             worker.show_error("Export report", e)
         return None

@@ -66,6 +66,12 @@ class DeviationProxy(BaseProxy):
             raise
 
 
+def min_within_of(obj):
+    """The pass criterion of a deviation object as a share (0..1): ``MinWithin`` is in %."""
+    v = getattr(obj, "MinWithin", 100.0)
+    return max(0.0, min(1.0, float(v) / 100.0))
+
+
 def is_deviation(obj):
     """True for an ``AsBuilt::Deviation`` object."""
     return getattr(getattr(obj, "Proxy", None), "Type", None) == DeviationProxy.Type
@@ -229,20 +235,43 @@ def load_results(obj):
             "face": np.asarray(c["scalars"]["face"]).astype(np.int64), "colors": c["colors"]}
 
 
-def export_report(obj, folder, overwrite=False):
-    """Writes the report folder (HTML, JSON, CSV, PLY, pictures) for a deviation object by
-    measuring again with its settings (the numbers are deterministic). Returns the files."""
+def report_inputs(obj):
+    """What :func:`write_report` needs of a deviation object, read on the GUI thread."""
+    src = obj.Scan.SourceFile
+    return {
+        "inputs": inputs_of(obj.Design, obj.Scan),
+        "tol": (obj.TolUpper, obj.TolLower),
+        "face_tolerances": parse_face_tolerances(obj.FaceTolerances),
+        "min_within": min_within_of(obj),
+        "max_distance": obj.MaxDistance,
+        "mode": obj.Mode,
+        "scale": obj.ScaleKind,
+        "title": obj.Label,
+        "files": [("scan", src)] if src and os.path.isfile(src) else [],
+    }
+
+
+def write_report(inputs, folder, overwrite=False, progress=None):
+    """Writes the report folder from :func:`report_inputs`; no document access (safe on a
+    worker thread). Returns the files."""
     from .clean import read_source
 
-    brep, source, pose = inputs_of(obj.Design, obj.Scan)
+    brep, source, pose = inputs["inputs"]
     cloud = read_source(source)
-    ft = parse_face_tolerances(obj.FaceTolerances)
-    src = obj.Scan.SourceFile
-    inputs = [("scan", src)] if src and os.path.isfile(src) else []
-    r = asbuilt.inspect(brep, cloud, tol=(obj.TolUpper, obj.TolLower), face_tolerances=ft, pose=pose,
-                        max_distance=obj.MaxDistance, mode=obj.Mode, scale=obj.ScaleKind,
-                        report=folder, overwrite=overwrite, title=obj.Label, inputs=inputs)
+    r = asbuilt.inspect(brep, cloud, tol=inputs["tol"], face_tolerances=inputs["face_tolerances"],
+                        min_within=inputs["min_within"], pose=pose, max_distance=inputs["max_distance"],
+                        mode=inputs["mode"], scale=inputs["scale"], report=os.fspath(folder),
+                        overwrite=overwrite, title=inputs["title"], inputs=inputs["files"],
+                        progress=progress)
     return r["report"]
+
+
+def export_report(obj, folder, overwrite=False, progress=None):
+    """Writes the report folder (HTML, JSON, CSV, PLY, pictures) for a deviation object by
+    measuring again with its settings (the numbers are deterministic). Returns the files."""
+    if not isinstance(folder, (str, os.PathLike)):
+        raise asbuilt.InvalidInputError(f"report folder: expected a path, got {folder!r}")
+    return write_report(report_inputs(obj), folder, overwrite, progress)
 
 
 def make_sections(obj, axis=(0.0, 0.0, 1.0), origin=(0.0, 0.0, 0.0), step=10.0, count=5, slab=1.0,
