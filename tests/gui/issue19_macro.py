@@ -120,6 +120,19 @@ def click(text):
     pump()
 
 
+def field(label):
+    """The widget next to the label ``label`` in a form of the task panel."""
+    _, QtGui = qt()
+    for form in main_window().findChildren(QtGui.QFormLayout):
+        for row in range(form.rowCount()):
+            lab = form.itemAt(row, QtGui.QFormLayout.LabelRole)
+            fld = form.itemAt(row, QtGui.QFormLayout.FieldRole)
+            if lab and fld and lab.widget() and hasattr(lab.widget(), "text") \
+                    and lab.widget().text().replace("&", "") == label:
+                return fld.widget()
+    raise RuntimeError(f"no field {label!r} in the task panel")
+
+
 def task_button(text):
     """The task dialog's standard button with this text (OK, Cancel, Close, Apply)."""
     _, QtGui = qt()
@@ -221,7 +234,104 @@ def case_export():
     close_task()
 
 
-CASES = {"export": case_export}
+def undo_state(doc, scan):
+    return {"names": names(doc), "undo": list(doc.UndoNames), "redo": list(doc.RedoNames),
+            "pose": placement(scan.Display), "legends": len(legends(doc)),
+            "pending": bool(doc.HasPendingTransaction), "active": FreeCAD.getActiveTransaction()}
+
+
+def case_undo():
+    """Item 3: Register to design, then Deviation map, each its own undo step; one Undo takes
+    back only the map (and its legend), a second the registration; Redo gives both back."""
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case)
+    steps = result["steps"] = {"start": undo_state(doc, scan)}
+    select(design, scan)
+    FreeCADGui.runCommand("AsBuilt_RegisterDesign")
+    pump()
+    steps["registered"] = undo_state(doc, scan)
+    result["register_panel"] = bool(FreeCADGui.Control.activeDialog())
+    close_task()
+    steps["register_closed"] = undo_state(doc, scan)
+    select(design, scan)
+    FreeCADGui.runCommand("AsBuilt_Deviation")
+    pump()
+    steps["mapped"] = undo_state(doc, scan)
+    close_task()
+    steps["map_closed"] = undo_state(doc, scan)
+    FreeCADGui.runCommand("Std_Undo")
+    pump()
+    steps["undo1"] = undo_state(doc, scan)
+    FreeCADGui.runCommand("Std_Undo")
+    pump()
+    steps["undo2"] = undo_state(doc, scan)
+    FreeCADGui.runCommand("Std_Redo")
+    pump()
+    steps["redo1"] = undo_state(doc, scan)
+    FreeCADGui.runCommand("Std_Redo")
+    pump()
+    steps["redo2"] = undo_state(doc, scan)
+
+
+def case_undo_others():
+    """Item 3, the other commands: each of Clean (panel OK), Compute normals, Join stations,
+    Rebuild design from NURBS, Make sections (panel button) is one undo step of its own, and a
+    later change never joins it; a cancelled or failed command leaves no transaction open."""
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    steps = result["steps"] = {}
+
+    def state(tag):
+        steps[tag] = {"names": names(doc), "undo": list(doc.UndoNames),
+                      "pending": bool(doc.HasPendingTransaction), "active": FreeCAD.getActiveTransaction()}
+
+    state("start")
+    select(scan)
+    FreeCADGui.runCommand("AsBuilt_Normals")
+    pump()
+    state("normals")
+    select(design)
+    FreeCADGui.runCommand("AsBuilt_Rebuild")
+    pump()
+    state("rebuild")
+    # A failing command (a scan and no design: Join stations with one scan refuses; a Rebuild of
+    # a shape-less selection fails) leaves no transaction open.
+    import asbuilt
+
+    real = asbuilt.Progress
+
+    def cancelled():
+        p = real()
+        p.cancel()
+        return p
+
+    asbuilt.Progress = cancelled
+    try:
+        select(scan)
+        FreeCADGui.runCommand("AsBuilt_Normals")
+        pump()
+    finally:
+        asbuilt.Progress = real
+    state("normals_cancelled")
+    select(design, scan)
+    FreeCADGui.runCommand("AsBuilt_Deviation")
+    pump()
+    state("deviation")
+    for label, v in (("Step (mm)", "5"), ("Count", "3"), ("First plane through", "0, 0, 5")):
+        field(label).setText(v)
+    click("Make sections")
+    state("sections")
+    close_task()
+    doc.addObject("Part::Box", "LaterBox")
+    state("later_change")
+    # Undo one by one: each removes only its own command's objects.
+    for k in range(4):
+        FreeCADGui.runCommand("Std_Undo")
+        pump()
+        state(f"undo{k + 1}")
+
+
+CASES = {"export": case_export, "undo": case_undo, "undo_others": case_undo_others}
 
 
 def main():

@@ -46,8 +46,7 @@ class CommandClean:
         if not scans:
             worker.show_error(__title__, "select an AsBuilt scan")
             return
-        if FreeCADGui.Control.activeDialog():
-            worker.show_error(__title__, "close the open task panel first")
+        if not worker.free_task_view(__title__):
             return
         try:
             panel = TaskClean(scans)
@@ -57,7 +56,7 @@ class CommandClean:
         except Exception as e:
             worker.show_error(__title__, e)
             return
-        FreeCADGui.Control.showDialog(panel)
+        worker.show_panel(panel, __title__)
 
     def run(self, scans, params=None, normals=False, mean_shift=False):
         """Cleans each scan of ``scans``; returns the new scan objects ([] when cancelled or

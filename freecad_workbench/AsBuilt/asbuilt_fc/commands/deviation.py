@@ -40,9 +40,14 @@ class CommandDeviation:
 
     def Activated(self):
         designs, scans = _selection()
+        if not designs or not scans:
+            worker.show_error(__title__, "select a design (Part object) and an AsBuilt scan")
+            return
+        if not worker.free_task_view(__title__):
+            return
         obj = self.run(designs[0], scans[0])
         if obj is not None:
-            FreeCADGui.Control.showDialog(TaskDeviation(obj))
+            worker.show_panel(TaskDeviation(obj), __title__)
 
     def run(self, design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
             scale="banded"):
@@ -163,10 +168,23 @@ class TaskDeviation:
         return self.faces[rows[0]] if rows else None
 
     def on_select(self):
+        """Selects the row's face of the design and outlines it in magenta (a colour no map
+        uses: the design is not selectable, so no selection green, while its map is shown)."""
         face = self.selected_face()
         FreeCADGui.Selection.clearSelection()
+        self.clear_outline()
         if face is not None and self.obj.Design is not None:
             FreeCADGui.Selection.addSelection(self.obj.Design, f"Face{face + 1}")
+            self.outline = face_outline(self.obj.Design, face)
+
+    def clear_outline(self):
+        view, node = getattr(self, "outline", None) or (None, None)
+        self.outline = None
+        if view is not None:
+            try:
+                view.getSceneGraph().removeChild(node)
+            except Exception:
+                pass
 
     def on_export(self, folder=None):
         """Asks for a folder (unless given) and writes the report there (off the GUI thread,
@@ -210,9 +228,51 @@ class TaskDeviation:
         return int(QtGui.QDialogButtonBox.Close)
 
     def reject(self):
+        self.clear_outline()
         FreeCADGui.Selection.clearSelection()
         FreeCADGui.Control.closeDialog()
         return True
+
+
+def face_outline(design, face, rgb=(1.0, 0.0, 1.0), width=4.0):
+    """Draws the edges of ``design``'s face ``face`` (0-based) over the 3D view; returns
+    ``(view, node)`` (None when there is no view)."""
+    from pivy import coin
+
+    gdoc = FreeCADGui.getDocument(design.Document.Name)
+    view = getattr(gdoc, "ActiveView", None)
+    if view is None or not hasattr(view, "getSceneGraph"):
+        return None
+    shape = design.Shape.Faces[face]
+    pl = design.getGlobalPlacement() if hasattr(design, "getGlobalPlacement") else design.Placement
+    shape = shape.copy()
+    shape.Placement = pl
+    root = coin.SoAnnotation()
+    style = coin.SoDrawStyle()
+    style.lineWidth = width
+    root.addChild(style)
+    light = coin.SoLightModel()
+    light.model = coin.SoLightModel.BASE_COLOR
+    root.addChild(light)
+    col = coin.SoBaseColor()
+    col.rgb = rgb
+    root.addChild(col)
+    diag = max(shape.BoundBox.DiagonalLength, 1e-6)
+    for e in shape.Edges:
+        try:
+            pts = e.discretize(Deflection=diag / 500.0)
+        except Exception:
+            continue
+        if len(pts) < 2:
+            continue
+        coords = coin.SoCoordinate3()
+        coords.point.setValues(0, len(pts), [(p.x, p.y, p.z) for p in pts])
+        root.addChild(coords)
+        line = coin.SoLineSet()
+        line.numVertices.setValue(len(pts))
+        root.addChild(line)
+    view.getSceneGraph().addChild(root)
+    return view, root
 
 
 FreeCADGui.addCommand("AsBuilt_Deviation", CommandDeviation())

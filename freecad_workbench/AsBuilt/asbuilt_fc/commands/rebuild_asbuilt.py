@@ -45,16 +45,19 @@ class CommandRebuildAsBuilt:
         if not designs or not scans:
             worker.show_error(__title__, "select a design (Part object) and a registered AsBuilt scan")
             return
-        if FreeCADGui.Control.activeDialog():
-            worker.show_error(__title__, "close the open task panel first")
-            return
         try:
             faces = faces_from_selection(FreeCADGui.Selection.getSelectionEx(), designs[0])
+        except Exception as e:
+            worker.show_error(__title__, e)
+            return
+        if not worker.free_task_view(__title__):
+            return
+        try:
             panel = TaskRebuildAsBuilt(RebuildAsBuilt(designs[0], scans[0], faces=faces))
         except Exception as e:
             worker.show_error(__title__, e)
             return
-        FreeCADGui.Control.showDialog(panel)
+        worker.show_panel(panel, __title__)
 
     def run(self, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
             degree=3, faces=None):

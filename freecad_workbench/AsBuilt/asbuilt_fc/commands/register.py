@@ -80,11 +80,16 @@ class CommandRegisterDesign:
 
     def Activated(self):
         designs, scans = _selection()
+        if not designs or not scans:
+            worker.show_error("Register to design", "select a design (Part object) and an AsBuilt scan")
+            return
+        if not worker.free_task_view("Register to design"):
+            return
         r = self.run(designs[0], scans[0])
         if r is not None:
             from asbuilt_fc.taskpanels import register as panel
 
-            FreeCADGui.Control.showDialog(panel.TaskRegister(panel.RegisterResult(designs[0], scans[0], r)))
+            worker.show_panel(panel.TaskRegister(panel.RegisterResult(designs[0], scans[0], r)), "Register to design")
 
     def run(self, design, scan, voxel=None, max_distance=5.0):
         """Registers and applies the pose unless failed; returns the result dict, or None when
@@ -128,8 +133,13 @@ class CommandPickPairs:
         from asbuilt_fc.taskpanels import pairs
 
         designs, scans = _selection()
+        if not designs or not scans:
+            worker.show_error("Pick point pairs", "select a design (Part object) and an AsBuilt scan")
+            return
+        if not worker.free_task_view("Pick point pairs"):
+            return
         FreeCADGui.Selection.clearSelection()
-        FreeCADGui.Control.showDialog(pairs.TaskPickPairs(pairs.PairPicker(designs[0], scans[0])))
+        worker.show_panel(pairs.TaskPickPairs(pairs.PairPicker(designs[0], scans[0])), "Pick point pairs")
 
 
 FreeCADGui.addCommand("AsBuilt_Register", CommandRegister())

@@ -43,6 +43,61 @@ def run_with_progress(title, fn, progress):
     return result["value"]
 
 
+#: The AsBuilt task panel shown last (FreeCAD does not give the Python object of its dialog).
+_panel = None
+
+
+def free_task_view(title):
+    """Makes room for a command's task panel: an AsBuilt panel still open is closed as its
+    Close/Cancel button would (its reject), another workbench's dialog is refused with a
+    message. Returns True when the task view is free. Call it before the command changes
+    anything, so a refused command changes nothing."""
+    global _panel
+    if not FreeCADGui.Control.activeDialog():
+        _panel = None
+        return True
+    if _panel is not None:
+        panel, _panel = _panel, None
+        try:
+            panel.reject()
+        except Exception as e:  # a panel that fails to close still goes
+            import FreeCAD
+
+            FreeCAD.Console.PrintWarning(f"AsBuilt: closing the previous task panel: {e}\n")
+        if FreeCADGui.Control.activeDialog():
+            FreeCADGui.Control.closeDialog()
+        if not FreeCADGui.Control.activeDialog():
+            return True
+    show_error(title, "another task dialog is open: finish it (OK or Cancel in the Tasks tab of the "
+                      "combo view), then run this command again")
+    return False
+
+
+def show_panel(panel, title="AsBuilt"):
+    """Shows an AsBuilt task panel (closing the previous AsBuilt one).
+
+    While the calling command's undo step is still open (it made changes), the panel is shown
+    just after the command returns: ``Control.showDialog`` keeps the running command's
+    transaction open until the dialog closes, so everything done later (the next command's
+    map, sections) would join this command's undo step."""
+    import FreeCAD
+    from PySide import QtCore
+
+    def show():
+        global _panel
+        if not free_task_view(title):
+            return
+        FreeCADGui.Control.showDialog(panel)
+        _panel = panel
+
+    get = getattr(FreeCAD, "getActiveTransaction", None)
+    if get is not None and get() is not None:
+        QtCore.QTimer.singleShot(0, show)
+    else:
+        show()
+    return panel
+
+
 def show_error(title, err):
     """Report view plus a message box (the report view alone is easy to miss)."""
     import FreeCAD

@@ -74,8 +74,26 @@ class transaction:
     def __exit__(self, typ, value, tb):
         if self.own:
             transaction._open.discard(self.doc.Name)
+            pending = self.doc.HasPendingTransaction
             if typ is None:
                 self.doc.commitTransaction()
             else:
                 self.doc.abortTransaction()
+            if not pending:
+                # Nothing changed: the document never opened it, so commit/abort above left
+                # the application's active transaction set, and the next change anywhere
+                # would be recorded under this name. Close it (inside a GUI command FreeCAD
+                # ignores a non-abort close; the command closes it when it returns).
+                close_active(self.name, abort=typ is not None)
         return False
+
+
+def close_active(name, abort=False):
+    """Closes the application's active transaction if it is ``name`` (FreeCAD >= 0.19)."""
+    get = getattr(FreeCAD, "getActiveTransaction", None)
+    close = getattr(FreeCAD, "closeActiveTransaction", None)
+    if get is None or close is None:
+        return
+    active = get()
+    if active and active[0] == name:
+        close(abort)

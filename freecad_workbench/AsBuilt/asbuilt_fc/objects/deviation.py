@@ -212,6 +212,10 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                         disp.ViewObject.DisplayMode = "Color"
                     if scan.Display is not None:
                         scan.Display.ViewObject.Visibility = False
+                    # One map shown at a time: the new one hides the others (and their legends).
+                    for o in doc.Objects:
+                        if o is not obj and is_deviation(o) and o.ViewObject is not None and o.ViewObject.Visibility:
+                            o.ViewObject.Visibility = False
                 obj.recompute()
                 if not obj.isValid():
                     raise asbuilt.AsBuiltError(obj.getStatusString())

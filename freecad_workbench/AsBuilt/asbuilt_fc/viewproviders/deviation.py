@@ -1,26 +1,41 @@
 """View provider of ``AsBuilt::Deviation``: its coloured display is its child, a colour-bar
 legend is drawn over the 3D view while the map is shown, and double-click opens the task panel
-(per-face table, Export report)."""
+(per-face table, Export report).
+
+The legends follow the document (:func:`refresh_legends`): one per visible map, at the left of
+the view (clear of the navigation cube, top right by default), on a light panel so they read on
+any background; a map that is hidden, deleted or undone takes its legend with it, a redone one
+brings it back. While a map is shown its design is not selectable, so FreeCAD's selection green
+(the same green as "in tolerance") never covers it; the task panel outlines a face it lists in
+magenta instead.
+"""
 import json
 
+import FreeCAD
 import FreeCADGui
 
 from .base import BaseViewProvider
 
-# The legend node currently in a view, by document name (one legend per document's view).
+#: Legends shown: {(document name, object name): (view, node, legend JSON, slot)}.
 _legends = {}
+#: Designs made unselectable while a map of theirs is shown: {(doc, design name): Selectable}.
+_unselectable = {}
+#: Width of one legend panel in view units (the view is 2 units wide).
+PANEL_WIDTH = 0.46
 
 
 def _fmt(v):
     return f"{v:+.3f}"
 
 
-def make_legend_node(legend, title="deviation (mm)"):
+def make_legend_node(legend, title="deviation (mm)", subtitle="", slot=0):
     """A Coin HUD (own orthographic camera, drawn last) with one coloured box per legend entry,
-    highest at the top, labelled with its range; grey for no data at the bottom."""
+    highest at the top, labelled with its range; grey for no data at the bottom; on a light
+    panel at the left of the view (``slot`` k shifts it right by k panel widths)."""
     from pivy import coin
 
     root = coin.SoAnnotation()
+    root.setName("AsBuiltLegend")
     cam = coin.SoOrthographicCamera()
     cam.viewportMapping = coin.SoCamera.LEAVE_ALONE
     cam.position = (0, 0, 5)
@@ -31,82 +46,217 @@ def make_legend_node(legend, title="deviation (mm)"):
     light = coin.SoLightModel()
     light.model = coin.SoLightModel.BASE_COLOR
     root.addChild(light)
+    font = coin.SoFont()
+    font.size = 13
+    root.addChild(font)
     # Boxes top (highest) to bottom, each edge labelled with its value; grey "no data" below.
     entries = list(reversed(legend))
     n = len(entries) + 1
-    x0, x1, top, h = 0.66, 0.74, 0.85, min(0.11, 1.6 / n)
+    left = -0.97 + slot * (PANEL_WIDTH + 0.02)
+    x0, x1 = left + 0.03, left + 0.09
+    top = 0.55
+    h = min(0.09, 1.2 / n)
+    bottom = top - len(entries) * h - 1.1 * h
 
-    def label(text, y):
+    def label(text, x, y, rgb=(0.08, 0.08, 0.08)):
         sep = coin.SoSeparator()
         col = coin.SoBaseColor()
-        col.rgb = (0.1, 0.1, 0.1)
+        col.rgb = rgb
         sep.addChild(col)
         tr = coin.SoTranslation()
-        tr.translation = (x1 + 0.02, y - 0.015, 0)
+        tr.translation = (x, y, 0.02)
         sep.addChild(tr)
         t = coin.SoText2()
         t.string = text
         sep.addChild(t)
         root.addChild(sep)
 
-    def box(color, y0, y1):
+    def quad(rgb, xa, ya, xb, yb, z=0.01):
         sep = coin.SoSeparator()
         mat = coin.SoBaseColor()
-        mat.rgb = tuple(c / 255.0 for c in color)
+        mat.rgb = rgb
         sep.addChild(mat)
         coords = coin.SoCoordinate3()
-        coords.point.setValues(0, 4, [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)])
+        coords.point.setValues(0, 4, [(xa, ya, z), (xb, ya, z), (xb, yb, z), (xa, yb, z)])
         sep.addChild(coords)
         face = coin.SoFaceSet()
         face.numVertices.setValue(4)
         sep.addChild(face)
         root.addChild(sep)
 
+    # The panel: a thin dark frame around a near-white field, behind everything else.
+    head = 0.2 if subtitle else 0.12
+    quad((0.25, 0.25, 0.25), left - 0.004, bottom - 0.05 - 0.006, left + PANEL_WIDTH + 0.004, top + head + 0.006, 0.0)
+    quad((0.97, 0.97, 0.97), left, bottom - 0.05, left + PANEL_WIDTH, top + head, 0.005)
     for k, e in enumerate(entries):
         y1 = top - k * h
-        box(e["color"], y1 - h, y1)
+        quad(tuple(c / 255.0 for c in e["color"]), x0, y1 - h, x1, y1)
         if k == 0:
-            label(_fmt(e["hi"]), y1)
-        label(_fmt(e["lo"]), y1 - h)
-    y1 = top - len(entries) * h - 0.3 * h
-    box([160, 160, 160], y1 - 0.7 * h, y1)
-    label("no data", y1 - 0.35 * h)
-    head = coin.SoSeparator()
-    hc = coin.SoBaseColor()
-    hc.rgb = (0.1, 0.1, 0.1)
-    head.addChild(hc)
-    ht = coin.SoTranslation()
-    ht.translation = (x0, top + 0.04, 0)
-    head.addChild(ht)
-    t = coin.SoText2()
-    t.string = title
-    head.addChild(t)
-    root.addChild(head)
+            label(_fmt(e["hi"]), x1 + 0.02, y1 - 0.012)
+        label(_fmt(e["lo"]), x1 + 0.02, y1 - h - 0.012)
+    y1 = top - len(entries) * h - 0.4 * h
+    quad((160 / 255.0,) * 3, x0, y1 - 0.7 * h, x1, y1)
+    label("no data", x1 + 0.02, y1 - 0.35 * h - 0.012)
+    label(title, left + 0.02, top + head - 0.06)
+    if subtitle:
+        label(subtitle, left + 0.02, top + head - 0.135, (0.25, 0.25, 0.25))
     return root
 
 
+def _view(doc):
+    gdoc = FreeCADGui.getDocument(doc.Name) if doc is not None else None
+    view = getattr(gdoc, "ActiveView", None) if gdoc is not None else None
+    return view if view is not None and hasattr(view, "getSceneGraph") else None
+
+
+def _is_deviation(o):
+    return getattr(getattr(o, "Proxy", None), "Type", None) == "AsBuilt::Deviation"
+
+
+def _shown_maps(doc):
+    out = []
+    for o in doc.Objects:
+        try:
+            if _is_deviation(o) and o.ViewObject is not None and o.ViewObject.Visibility and o.Legend:
+                out.append(o)
+        except Exception:  # an object half-way through deletion
+            pass
+    return out
+
+
+def _subtitle(o):
+    up, lo = getattr(o, "TolUpper", 0.0), getattr(o, "TolLower", 0.0)
+    tol = f"±{up:g}" if up == lo else f"+{up:g}/−{lo:g}"
+    verdict = "PASS" if o.Passed else "FAIL"
+    return f"{verdict}  tol {tol} mm"
+
+
+def refresh_legends(doc):
+    """Makes the legends in ``doc``'s view match its maps: one per visible map, none for a
+    hidden, deleted or undone one; each map's design unselectable while the map is shown."""
+    if doc is None or doc.Name not in FreeCAD.listDocuments():
+        for key in [k for k in _legends if doc is None or k[0] == getattr(doc, "Name", None)]:
+            _legends.pop(key, None)
+        return
+    view = _view(doc)
+    shown = _shown_maps(doc)
+    wanted = {}
+    for slot, o in enumerate(shown):
+        wanted[(doc.Name, o.Name)] = (o, slot, o.Legend + "|" + o.Label + "|" + _subtitle(o))
+    for key in [k for k in _legends if k[0] == doc.Name]:
+        v, node, sig, slot = _legends[key]
+        w = wanted.get(key)
+        if w is None or w[2] != sig or w[1] != slot or v is not view:
+            _legends.pop(key)
+            try:
+                v.getSceneGraph().removeChild(node)
+            except Exception:  # the view was closed
+                pass
+    if view is not None:
+        for key, (o, slot, sig) in wanted.items():
+            if key in _legends:
+                continue
+            node = make_legend_node(json.loads(o.Legend or "[]"), title=f"{o.Label}: deviation (mm)"[:40],
+                                    subtitle=_subtitle(o), slot=slot)
+            view.getSceneGraph().addChild(node)
+            _legends[key] = (view, node, sig, slot)
+    _update_selectable(doc, shown)
+
+
+def _update_selectable(doc, shown):
+    designs = set()
+    for o in shown:
+        d = getattr(o, "Design", None)
+        if d is not None:
+            designs.add(d.Name)
+    for name in designs:
+        key = (doc.Name, name)
+        d = doc.getObject(name)
+        vo = getattr(d, "ViewObject", None)
+        if vo is None or "Selectable" not in vo.PropertiesList:
+            continue
+        if key not in _unselectable:
+            _unselectable[key] = bool(vo.Selectable)
+            FreeCADGui.Selection.removeSelection(d)
+        if vo.Selectable:
+            vo.Selectable = False
+    for key in [k for k in _unselectable if k[0] == doc.Name and k[1] not in designs]:
+        was = _unselectable.pop(key)
+        d = doc.getObject(key[1])
+        vo = getattr(d, "ViewObject", None)
+        if vo is not None and "Selectable" in vo.PropertiesList:
+            vo.Selectable = was
+
+
+def legend_nodes(doc=None):
+    """The legend nodes shown (in ``doc``'s view, or in all)."""
+    return [v[1] for k, v in _legends.items() if doc is None or k[0] == doc.Name]
+
+
+def schedule_refresh(doc):
+    """:func:`refresh_legends` once the current change (an undo, a deletion) is over."""
+    from PySide import QtCore
+
+    name = doc.Name
+
+    def run():
+        d = FreeCAD.listDocuments().get(name)
+        refresh_legends(d) if d is not None else refresh_legends(None)
+
+    QtCore.QTimer.singleShot(0, run)
+
+
 def show_legend(obj):
-    """Shows the colour bar of deviation object ``obj`` in its document's active 3D view
-    (replacing any other AsBuilt legend there)."""
-    hide_legend(obj.Document)
-    gdoc = FreeCADGui.getDocument(obj.Document.Name)
-    view = getattr(gdoc, "ActiveView", None)
-    if view is None or not hasattr(view, "getSceneGraph"):
-        return None
-    node = make_legend_node(json.loads(obj.Legend or "[]"))
-    view.getSceneGraph().addChild(node)
-    _legends[obj.Document.Name] = (view, node)
-    return node
+    """Shows the colour bar of deviation object ``obj`` (and of any other map shown)."""
+    refresh_legends(obj.Document)
+    entry = _legends.get((obj.Document.Name, obj.Name))
+    return entry[1] if entry else None
 
 
 def hide_legend(doc):
-    """Removes the AsBuilt legend from ``doc``'s view, if one is shown."""
-    view, node = _legends.pop(doc.Name, (None, None))
-    if view is not None:
-        try:
-            view.getSceneGraph().removeChild(node)
-        except Exception:  # the view was closed
-            pass
+    """Brings the legends of ``doc`` up to date (a hidden map's legend goes)."""
+    refresh_legends(doc)
+
+
+class _Observer:
+    """Keeps the legends with their maps through undo, redo, deletion and property changes."""
+
+    def slotDeletedObject(self, obj):
+        if _is_deviation(obj):
+            schedule_refresh(obj.Document)
+
+    def slotCreatedObject(self, obj):
+        if _is_deviation(obj):
+            schedule_refresh(obj.Document)
+
+    def slotChangedObject(self, obj, prop):
+        if prop in ("Legend", "Label", "Passed", "TolUpper", "TolLower") and _is_deviation(obj):
+            schedule_refresh(obj.Document)
+
+    def slotUndoDocument(self, doc):
+        schedule_refresh(doc)
+
+    def slotRedoDocument(self, doc):
+        schedule_refresh(doc)
+
+    def slotDeletedDocument(self, doc):
+        for key in [k for k in _legends if k[0] == doc.Name]:
+            _legends.pop(key, None)
+        for key in [k for k in _unselectable if k[0] == doc.Name]:
+            _unselectable.pop(key, None)
+
+
+_observer = None
+
+
+def install_observer():
+    global _observer
+    if _observer is None:
+        _observer = _Observer()
+        FreeCAD.addDocumentObserver(_observer)
+
+
+install_observer()
 
 
 class ViewProviderDeviation(BaseViewProvider):
@@ -117,23 +267,30 @@ class ViewProviderDeviation(BaseViewProvider):
         return [disp] if disp else []
 
     def doubleClicked(self, vobj):
+        from asbuilt_fc.commands import worker
         from asbuilt_fc.commands.deviation import TaskDeviation
 
-        FreeCADGui.Control.showDialog(TaskDeviation(vobj.Object))
+        if worker.free_task_view("Deviation map"):
+            worker.show_panel(TaskDeviation(vobj.Object), "Deviation map")
         return True
 
     def onChanged(self, vobj, prop):
         if prop == "Visibility":
-            disp = getattr(vobj.Object, "Display", None)
-            if disp is not None:
+            obj = vobj.Object
+            if obj is None or obj.Document is None:
+                return
+            disp = getattr(obj, "Display", None)
+            if disp is not None and disp.ViewObject is not None:
                 disp.ViewObject.Visibility = vobj.Visibility
-            if vobj.Visibility:
-                show_legend(vobj.Object)
-            else:
-                hide_legend(vobj.Object.Document)
+            if vobj.Visibility and obj.Document is not None:
+                # A map shown hides the other maps of its document (one colour scale at a time).
+                for o in _shown_maps(obj.Document):
+                    if o is not obj:
+                        o.ViewObject.Visibility = False
+            schedule_refresh(obj.Document)
 
     def onDelete(self, vobj, subelements):
-        hide_legend(vobj.Object.Document)
+        schedule_refresh(vobj.Object.Document)
         disp = getattr(vobj.Object, "Display", None)
         if disp is not None:
             try:
