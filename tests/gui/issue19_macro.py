@@ -120,10 +120,10 @@ def click(text):
     pump()
 
 
-def field(label):
-    """The widget next to the label ``label`` in a form of the task panel."""
+def field(label, parent=None):
+    """The widget next to the label ``label`` in a form of the task panel (or of ``parent``)."""
     _, QtGui = qt()
-    for form in main_window().findChildren(QtGui.QFormLayout):
+    for form in (parent or main_window()).findChildren(QtGui.QFormLayout):
         for row in range(form.rowCount()):
             lab = form.itemAt(row, QtGui.QFormLayout.LabelRole)
             fld = form.itemAt(row, QtGui.QFormLayout.FieldRole)
@@ -174,6 +174,40 @@ def answer_folder_dialog(folder, log):
     QtCore.QTimer.singleShot(100, poll)
 
 
+def answer_settings(values=None, log=None):
+    """When the Deviation map settings dialog comes up: sets ``values`` ({label: value}) and
+    clicks OK (``values`` False: Cancel)."""
+    QtCore, QtGui = qt()
+    t0 = time.time()
+
+    def poll():
+        w = QtGui.QApplication.activeModalWidget()
+        if w is None or w.objectName() != "AsBuiltDeviationSettings":
+            if time.time() - t0 < 30:
+                QtCore.QTimer.singleShot(100, poll)
+            return
+        if log is not None:
+            log.append(w.windowTitle())
+        box = w.findChildren(QtGui.QDialogButtonBox)[0]
+        if values is False:
+            box.button(QtGui.QDialogButtonBox.Cancel).click()
+            return
+        for label, v in (values or {}).items():
+            boxes = [c for c in w.findChildren(QtGui.QCheckBox) if c.text() == label]
+            f = boxes[0] if boxes else field(label, w)
+            f.setChecked(v) if isinstance(f, QtGui.QCheckBox) else f.setValue(v)
+        box.button(QtGui.QDialogButtonBox.Ok).click()
+
+    QtCore.QTimer.singleShot(100, poll)
+
+
+def run_deviation(values=None):
+    """The Deviation map command, its settings dialog answered."""
+    answer_settings(values, result.setdefault("settings_dialogs", []))
+    FreeCADGui.runCommand("AsBuilt_Deviation")
+    pump()
+
+
 def shot(name, fit=True):
     _, QtGui = qt()
     view = FreeCADGui.activeDocument().activeView()
@@ -216,8 +250,7 @@ def case_export():
     case, truth = machined_case()
     doc, design, scan = open_design_and_scan(case, truth)
     select(design, scan)
-    FreeCADGui.runCommand("AsBuilt_Deviation")
-    pump()
+    run_deviation()
     result["deviations"] = len(deviations(doc))
     result["export_buttons"] = len(buttons("Export report…"))
     folder = os.path.join(OUT, "chosen")
@@ -254,8 +287,7 @@ def case_undo():
     close_task()
     steps["register_closed"] = undo_state(doc, scan)
     select(design, scan)
-    FreeCADGui.runCommand("AsBuilt_Deviation")
-    pump()
+    run_deviation()
     steps["mapped"] = undo_state(doc, scan)
     close_task()
     steps["map_closed"] = undo_state(doc, scan)
@@ -314,8 +346,7 @@ def case_undo_others():
         asbuilt.Progress = real
     state("normals_cancelled")
     select(design, scan)
-    FreeCADGui.runCommand("AsBuilt_Deviation")
-    pump()
+    run_deviation()
     state("deviation")
     for label, v in (("Step (mm)", "5"), ("Count", "3"), ("First plane through", "0, 0, 5")):
         field(label).setText(v)
@@ -331,7 +362,119 @@ def case_undo_others():
         state(f"undo{k + 1}")
 
 
-CASES = {"export": case_export, "undo": case_undo, "undo_others": case_undo_others}
+def vis(o):
+    return bool(o.ViewObject.Visibility)
+
+
+def case_legend():
+    """Item 5: the legend at the left (clear of the navigation cube), one per visible map; a new
+    map hides the previous one and its legend; hiding, deleting or undoing a map takes its legend
+    away; the design is neither selected nor selectable (no selection green) while its map shows."""
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+
+    def state(tag, png=None):
+        maps = deviations(doc)
+        st[tag] = {"maps": [m.Name for m in maps], "visible": [m.Name for m in maps if vis(m)],
+                   "displays_visible": [m.Name for m in maps if m.Display and vis(m.Display)],
+                   "legends": len(legends(doc)),
+                   "design_selected": any(s.Object == design for s in FreeCADGui.Selection.getSelectionEx()),
+                   "design_selectable": bool(getattr(design.ViewObject, "Selectable", True))}
+        if png:
+            st[tag]["png"] = shot(png)
+
+    FreeCADGui.ActiveDocument.ActiveView.setAxisCross(False)
+    select(design, scan)
+    run_deviation()
+    state("first", "legend_first")
+    close_task()
+    # A second map with another tolerance: the first one and its legend go.
+    select(design, scan)
+    run_deviation()
+    state("second", "legend_second")
+    close_task()
+    first, second = deviations(doc)
+    # The panel's face row: outlined, the design still not selection-green.
+    second.ViewObject.Visibility = False
+    pump()
+    state("second_hidden")
+    first.ViewObject.Visibility = True
+    pump()
+    state("first_shown")
+    # Both shown: two legends side by side.
+    second.ViewObject.Visibility = True
+    pump()
+    first.ViewObject.Visibility = True
+    pump()
+    state("one_at_a_time")
+    # Deleted with the Delete command: its legend goes, the design selectable again.
+    select(first)
+    FreeCADGui.runCommand("Std_Delete")
+    pump()
+    state("first_deleted")
+    FreeCADGui.runCommand("Std_Undo")
+    pump()
+    state("delete_undone")
+    FreeCADGui.runCommand("Std_Undo")
+    pump()
+    FreeCADGui.runCommand("Std_Undo")
+    pump()
+    state("all_undone", "legend_all_undone")
+
+
+def case_tolerance():
+    """Item 6: tolerance, pass criterion and max distance asked before the map is made; changed
+    in the panel (Update map) or in the property editor (TolUpper, recompute), the map measures
+    again: verdict text, legend range, colours and Passed follow."""
+    from asbuilt_fc.viewproviders import deviation as vp
+    from PySide import QtGui
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+
+    def verdict_text():
+        labels = [l for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltVerdict"]
+        return labels[-1].text() if labels else None
+
+    def state(tag, png=None):
+        m = deviations(doc)[-1]
+        green = sum(1 for c in m.Display.Color if abs(c[0] - 40 / 255) < 0.01 and abs(c[1] - 200 / 255) < 0.01)
+        st[tag] = {"tol": [m.TolUpper, m.TolLower], "min_within": m.MinWithin, "max_distance": m.MaxDistance,
+                   "passed": bool(m.Passed), "legend": json.loads(m.Legend), "verdict": verdict_text(),
+                   "legend_texts": vp.legend_texts(doc), "green_share": green / max(len(m.Display.Color), 1),
+                   "touched": "Touched" in m.State, "undo": list(doc.UndoNames), "maps": len(deviations(doc))}
+        if png:
+            st[tag]["png"] = shot(png)
+
+    select(design, scan)
+    run_deviation({"Symmetric (±)": False, "Upper tolerance +": 0.2, "Lower tolerance -": 0.05,
+                   "Pass when within ≥": 95.0, "Max distance": 5.0})
+    state("made", "tolerance_made")
+    # In the panel: symmetric ±2 mm, pass at 90 %, then Update map.
+    field("Pass when within ≥").setValue(90.0)
+    [c for c in main_window().findChildren(QtGui.QCheckBox) if c.text() == "Symmetric (±)"][-1].setChecked(True)
+    field("Upper tolerance +").setValue(2.0)
+    click("Update map")
+    pump(5)
+    state("panel_updated", "tolerance_panel")
+    # In the property editor's place: TolUpper/TolLower set, the object is touched, a recompute
+    # measures again.
+    m = deviations(doc)[-1]
+    m.TolUpper = 0.3
+    m.TolLower = 0.3
+    state("property_set")
+    FreeCADGui.runCommand("Std_Refresh")
+    doc.recompute()
+    pump(5)
+    state("recomputed", "tolerance_recomputed")
+    FreeCADGui.runCommand("Std_Undo")
+    pump(5)
+    state("update_undone")
+
+
+CASES = {"tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -118,3 +118,88 @@ def test_undo_other_commands(tmp_path):
     assert s["undo1"]["names"] == sorted(s["deviation"]["names"] + ["LaterBox"])
     assert s["undo2"]["names"] == sorted(s["rebuild"]["names"] + ["LaterBox"])
     assert s["undo3"]["names"] == sorted(s["normals"]["names"] + ["LaterBox"])
+
+
+def _colour_share(png, box, rgb, tol=40, step=2):
+    """Share of the pixels in ``box`` (x0, y0, x1, y1 as fractions) within ``tol`` of ``rgb``."""
+    import sys
+
+    sys.path.insert(0, "/usr/lib/freecad-python3/lib")
+    from PySide2 import QtGui
+
+    img = QtGui.QImage(png)
+    assert not img.isNull(), png
+    w, h = img.width(), img.height()
+    n = hit = 0
+    for y in range(int(box[1] * h), int(box[3] * h), step):
+        for x in range(int(box[0] * w), int(box[2] * w), step):
+            c = img.pixelColor(x, y)
+            n += 1
+            if abs(c.red() - rgb[0]) <= tol and abs(c.green() - rgb[1]) <= tol and abs(c.blue() - rgb[2]) <= tol:
+                hit += 1
+    return hit / max(n, 1)
+
+
+def test_legend_follows_maps(tmp_path):
+    """Issue 19 item 5: the legend sits at the left, on a light panel, clear of the navigation
+    cube (top right); one legend per visible map; a new map hides the previous map and its
+    legend; hiding, deleting or undoing a map removes its legend; the design shows no selection
+    green while its map is shown."""
+    res = run_case("legend", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    first = s["first"]
+    assert first["legends"] == 1 and len(first["visible"]) == 1
+    assert not first["design_selected"] and not first["design_selectable"]
+    # The legend's red top box and its light panel are in the left quarter of the picture; the
+    # top-right corner (navigation cube) holds no legend colours.
+    png = first["png"]
+    assert _colour_share(png, (0.0, 0.1, 0.25, 0.9), (225, 25, 25), 30) > 0.002
+    assert _colour_share(png, (0.0, 0.1, 0.25, 0.9), (247, 247, 247), 6) > 0.05
+    assert _colour_share(png, (0.75, 0.0, 1.0, 0.3), (225, 25, 25), 30) < 0.0005
+    second = s["second"]
+    assert len(second["maps"]) == 2 and second["visible"] == [second["maps"][1]]
+    assert second["displays_visible"] == [second["maps"][1]] and second["legends"] == 1
+    assert not second["design_selected"] and not second["design_selectable"]
+    assert s["second_hidden"]["legends"] == 0 and s["second_hidden"]["visible"] == []
+    assert s["second_hidden"]["design_selectable"], "no map shown: the design is selectable again"
+    assert s["first_shown"]["legends"] == 1 and s["first_shown"]["visible"] == [second["maps"][0]]
+    assert s["one_at_a_time"]["legends"] == 1 and len(s["one_at_a_time"]["visible"]) == 1
+    assert s["first_deleted"]["legends"] == 0 and len(s["first_deleted"]["maps"]) == 1
+    assert s["first_deleted"]["design_selectable"]
+    assert s["delete_undone"]["legends"] == 1 and len(s["delete_undone"]["maps"]) == 2
+    assert s["all_undone"]["legends"] == 0 and s["all_undone"]["maps"] == []
+
+
+def test_tolerance_inputs_recompute(tmp_path):
+    """Issue 19 item 6: the command asks for tolerance (+upper/-lower or symmetric), pass
+    criterion and max distance before the map; the panel's fields (Update map) and the
+    object's TolUpper/TolLower (touched, recompute) measure again, and the verdict text, the
+    legend's range and the map colours follow."""
+    res = run_case("tolerance", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    assert res["settings_dialogs"] == ["Deviation map settings"]
+    made = s["made"]
+    assert made["tol"] == [0.2, 0.05] and made["min_within"] == 95.0 and made["max_distance"] == 5.0
+    band = [e for e in made["legend"] if e["color"] == [40, 200, 60]]
+    assert band and abs(band[0]["lo"] + 0.05) < 1e-9 and abs(band[0]["hi"] - 0.2) < 1e-9
+    assert "FAIL" in made["verdict"] and "+0.2/-0.05" in made["verdict"] and "95 %" in made["verdict"]
+    assert any("+0.2/-0.05" in t for t in made["legend_texts"][0]), made["legend_texts"]
+    up = s["panel_updated"]
+    assert up["tol"] == [2.0, 2.0] and up["min_within"] == 90.0
+    band = [e for e in up["legend"] if e["color"] == [40, 200, 60]]
+    assert band and abs(band[0]["lo"] + 2.0) < 1e-9 and abs(band[0]["hi"] - 2.0) < 1e-9
+    assert up["passed"] and "PASS" in up["verdict"] and "±2" in up["verdict"]
+    assert up["green_share"] > made["green_share"] + 0.2, (made["green_share"], up["green_share"])
+    assert len(up["legend_texts"]) == 1 and any("±2" in t for t in up["legend_texts"][0])
+    assert "+2.000" in up["legend_texts"][0] and "-2.000" in up["legend_texts"][0]
+    assert up["undo"][:2] == ["AsBuilt: deviation settings", "AsBuilt: deviation map"]
+    assert s["property_set"]["touched"]
+    rc = s["recomputed"]
+    assert not rc["touched"] and rc["tol"] == [0.3, 0.3]
+    band = [e for e in rc["legend"] if e["color"] == [40, 200, 60]]
+    assert band and abs(band[0]["hi"] - 0.3) < 1e-9
+    assert any("±0.3" in t for t in rc["legend_texts"][0]) and "±0.3" in rc["verdict"]
+    assert made["green_share"] < rc["green_share"] < up["green_share"]
+    assert rc["maps"] == 1

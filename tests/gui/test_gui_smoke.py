@@ -71,7 +71,8 @@ def test_gui_smoke(tmp_path):
 
     # Deviation map: the command ran in one undo step, the panel lists faces and selects them,
     # and the picture shows the colour map (saturated yellow/red points: the band is 0.22 mm
-    # proud of a ±0.1 tolerance) and the legend's red and blue boxes at the right.
+    # proud of a ±0.1 tolerance) and the legend's red and blue boxes at the left (clear of the
+    # navigation cube, top right).
     assert res["deviation_points"] == 204162 and res["deviation_passed"] is False
     assert "AsBuilt: deviation map" in res["undo_names_dev"]
     assert res["section_objects"] == 9
@@ -82,9 +83,9 @@ def test_gui_smoke(tmp_path):
         for x in range(0, img.width(), 2):
             c = img.pixelColor(x, y)
             r, g, b = c.red(), c.green(), c.blue()
-            if r > 200 and b < 80 and (g > 150 or g < 60) and x < 0.8 * img.width():
+            if r > 200 and b < 80 and (g > 150 or g < 60) and x > 0.3 * img.width():
                 warm += 1
-            if x > 0.8 * img.width():
+            if x < 0.3 * img.width():
                 legend_red += r > 200 and g < 60 and b < 60  # noqa: E501
                 legend_blue += b > 200 and r < 60 and g < 80
     assert warm > 200, f"colour map: only {warm} warm pixels in {res['deviation_png']}"

@@ -45,12 +45,18 @@ class CommandDeviation:
             return
         if not worker.free_task_view(__title__):
             return
-        obj = self.run(designs[0], scans[0])
+        settings = ask_settings()
+        if settings is None:
+            return
+        obj = self.run(designs[0], scans[0], tol=settings["tol"], max_distance=settings["max_distance"],
+                       min_within=settings["min_within"])
         if obj is not None:
+            # The design stays unselected under its map: selection green reads as "in tolerance".
+            FreeCADGui.Selection.clearSelection()
             worker.show_panel(TaskDeviation(obj), __title__)
 
     def run(self, design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
-            scale="banded"):
+            scale="banded", min_within=1.0):
         """Measures and adds the deviation object; returns it, or None when cancelled or failed
         (the error is shown, the document unchanged)."""
         progress = asbuilt.Progress()
@@ -60,18 +66,19 @@ class CommandDeviation:
             inputs = dev_obj.inputs_of(design, scan)
             result = worker.run_with_progress(
                 f"Measuring {scan.Label} against {design.Label}",
-                lambda: dev_obj.compute(inputs, (up, lo), ft, max_distance, mode, scale, progress),
+                lambda: dev_obj.compute(inputs, (up, lo), ft, max_distance, mode, scale, progress,
+                                        min_within=min_within),
                 progress,
             )
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             obj = dev_obj.make_deviation(design, scan, (up, lo), face_tolerances, max_distance, mode, scale,
-                                         result=result)
+                                         result=result, min_within=min_within)
             worker.record(
                 "from asbuilt_fc.objects import deviation\n"
                 f"deviation.make_deviation(App.ActiveDocument.getObject({design.Name!r}), "
                 f"App.ActiveDocument.getObject({scan.Name!r}), ({up!r}, {lo!r}), {face_tolerances!r}, "
-                f"{max_distance!r}, {mode!r}, {scale!r})"
+                f"{max_distance!r}, {mode!r}, {scale!r}, min_within={min_within!r})"
             )
             if FreeCAD.GuiUp:
                 from asbuilt_fc.viewproviders.deviation import show_legend
@@ -85,45 +92,136 @@ class CommandDeviation:
         return None
 
 
+#: The settings the last map was made with (the next one starts from them).
+_last = {"tol": (0.1, 0.1), "min_within": 1.0, "max_distance": 10.0}
+
+
+class SettingsForm:
+    """Tolerance (symmetric, or +upper/-lower), pass criterion (minimum % within) and max
+    distance, as a form (``self.widget``); :meth:`values` reads it."""
+
+    def __init__(self, tol=(0.1, 0.1), min_within=1.0, max_distance=10.0):
+        from PySide import QtGui
+
+        self.widget = QtGui.QWidget()
+        form = QtGui.QFormLayout(self.widget)
+        form.setFieldGrowthPolicy(QtGui.QFormLayout.AllNonFixedFieldsGrow)
+
+        def spin(value, lo, hi, decimals, step, suffix):
+            b = QtGui.QDoubleSpinBox()
+            b.setDecimals(decimals)
+            b.setRange(lo, hi)
+            b.setSingleStep(step)
+            b.setValue(value)
+            b.setSuffix(suffix)
+            return b
+
+        self.symmetric = QtGui.QCheckBox("Symmetric (±)")
+        self.symmetric.setChecked(abs(tol[0] - tol[1]) < 1e-12)
+        self.upper = spin(tol[0], 0.0, 1000.0, 4, 0.01, " mm")
+        self.lower = spin(tol[1], 0.0, 1000.0, 4, 0.01, " mm")
+        self.within = spin(100.0 * min_within, 0.0, 100.0, 1, 1.0, " %")
+        self.max_distance = spin(max_distance, 0.001, 1e6, 3, 1.0, " mm")
+        self.upper.setToolTip("Largest allowed deviation outside the material")
+        self.lower.setToolTip("Largest allowed deviation into the material (entered positive)")
+        self.within.setToolTip("A face, and the part, passes when at least this share of its points is within tolerance")
+        self.max_distance.setToolTip("Points farther than this from the design are 'no data'")
+        form.addRow("", self.symmetric)
+        form.addRow("Upper tolerance +", self.upper)
+        form.addRow("Lower tolerance -", self.lower)
+        form.addRow("Pass when within ≥", self.within)
+        form.addRow("Max distance", self.max_distance)
+        self.symmetric.toggled.connect(self._sync)
+        self.upper.valueChanged.connect(self._sync)
+        self._sync()
+
+    def _sync(self, *_):
+        sym = self.symmetric.isChecked()
+        self.lower.setEnabled(not sym)
+        if sym and self.lower.value() != self.upper.value():
+            self.lower.setValue(self.upper.value())
+
+    def set_values(self, tol, min_within, max_distance):
+        self.symmetric.setChecked(abs(tol[0] - tol[1]) < 1e-12)
+        self.upper.setValue(tol[0])
+        self.lower.setValue(tol[1])
+        self.within.setValue(100.0 * min_within)
+        self.max_distance.setValue(max_distance)
+
+    def values(self):
+        return {"tol": (self.upper.value(), self.lower.value()), "min_within": self.within.value() / 100.0,
+                "max_distance": self.max_distance.value()}
+
+
+def ask_settings():
+    """The map settings from a small dialog before the map is made (None when cancelled)."""
+    from PySide import QtGui
+
+    dlg = QtGui.QDialog(FreeCADGui.getMainWindow())
+    dlg.setObjectName("AsBuiltDeviationSettings")
+    dlg.setWindowTitle("Deviation map settings")
+    lay = QtGui.QVBoxLayout(dlg)
+    form = SettingsForm(**_last)
+    lay.addWidget(form.widget)
+    box = QtGui.QDialogButtonBox(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+    box.accepted.connect(dlg.accept)
+    box.rejected.connect(dlg.reject)
+    lay.addWidget(box)
+    try:
+        if dlg.exec_() != QtGui.QDialog.Accepted:
+            return None
+        values = form.values()
+    finally:
+        dlg.setParent(None)  # out of the main window's children now, deleted later
+        dlg.deleteLater()
+    _last.update(values)
+    return values
+
+
 class TaskDeviation:
-    """Task panel: verdict, overall numbers, the per-face table and Export report."""
+    """Task panel: verdict, overall numbers, tolerance settings (Update map measures again),
+    the per-face table, Export report and Sections."""
 
     COLUMNS = ["Face", "Points", "Min", "Max", "Mean", "RMS", "P50", "Within %", "Tolerance", "Verdict"]
 
     def __init__(self, obj):
-        from PySide import QtGui
+        from PySide import QtCore, QtGui
 
         self.obj = obj
-        s = json.loads(obj.Summary or "{}")
+        self.outline = None
+        # The content scrolls inside the combo view instead of widening it.
         w = QtGui.QWidget()
         w.setWindowTitle(__title__)
-        lay = QtGui.QVBoxLayout(w)
-        o = s.get("overall", {})
-        verdict = QtGui.QLabel(
-            f"<b style='font-size:16px;color:{'#2a9d3a' if obj.Passed else '#c62828'}'>"
-            f"{'PASS' if obj.Passed else 'FAIL'}</b> &nbsp; {o.get('count', 0)} points, "
-            f"{s.get('no_data', 0)} without data<br>median {o.get('p50', float('nan')):+.4f} mm, "
-            f"RMS {o.get('rms', float('nan')):.4f} mm, {100 * o.get('within_share', 0):.2f} % within")
-        lay.addWidget(verdict)
-        faces = [f for f in s.get("faces", []) if f["summary"]["count"] > 0]
-        self.table = QtGui.QTableWidget(len(faces), len(self.COLUMNS))
+        outer = QtGui.QVBoxLayout(w)
+        outer.setContentsMargins(0, 0, 0, 0)
+        scroll = QtGui.QScrollArea()
+        scroll.setWidgetResizable(True)
+        scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
+        scroll.setFrameShape(QtGui.QFrame.NoFrame)
+        outer.addWidget(scroll)
+        inner = QtGui.QWidget()
+        scroll.setWidget(inner)
+        lay = QtGui.QVBoxLayout(inner)
+        self.verdict = QtGui.QLabel()
+        self.verdict.setWordWrap(True)
+        self.verdict.setObjectName("AsBuiltVerdict")
+        lay.addWidget(self.verdict)
+        box = QtGui.QGroupBox("Tolerance")
+        bl = QtGui.QVBoxLayout(box)
+        self.settings = SettingsForm((obj.TolUpper, obj.TolLower), dev_obj.min_within_of(obj), obj.MaxDistance)
+        bl.addWidget(self.settings.widget)
+        update = QtGui.QPushButton("Update map")
+        update.setToolTip("Measure again with these settings (one undo step)")
+        update.clicked.connect(lambda *_: self.on_update())
+        bl.addWidget(update)
+        lay.addWidget(box)
+        self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
         self.table.setHorizontalHeaderLabels(self.COLUMNS)
         self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
         self.table.setEditTriggers(QtGui.QAbstractItemView.NoEditTriggers)
+        self.table.setMinimumHeight(160)
         self.faces = []
-        for row, f in enumerate(faces):
-            m, t = f["summary"], f["tolerance"]
-            tol = f"±{t['upper']}" if t["upper"] == t["lower"] else f"+{t['upper']}/-{t['lower']}"
-            cells = [f"Face{f['face'] + 1}", str(m["count"]), f"{m['min']:+.4f}", f"{m['max']:+.4f}",
-                     f"{m['mean']:+.4f}", f"{m['rms']:.4f}", f"{m['p50']:+.4f}",
-                     f"{100 * m['within_share']:.2f}", tol, "pass" if f["pass"] else "FAIL"]
-            for col, text in enumerate(cells):
-                item = QtGui.QTableWidgetItem(text)
-                if not f["pass"]:
-                    item.setBackground(QtGui.QColor(253, 236, 234))
-                self.table.setItem(row, col, item)
-            self.faces.append(f["face"])
-        self.table.resizeColumnsToContents()
+        self.fill()
         self.table.itemSelectionChanged.connect(self.on_select)
         lay.addWidget(self.table)
         button = QtGui.QPushButton("Export report…")
@@ -143,10 +241,93 @@ class TaskDeviation:
                             ("Slab ± (mm)", self.sec_slab)):
             grid.addRow(label, edit)
         make = QtGui.QPushButton("Make sections")
-        make.clicked.connect(self.on_sections)
+        make.clicked.connect(lambda *_: self.on_sections())
         grid.addRow(make)
         lay.addWidget(box)
+        self.section_status = QtGui.QLabel("")
+        self.section_status.setWordWrap(True)
+        self.section_status.setObjectName("AsBuiltSectionStatus")
+        lay.addWidget(self.section_status)
+        lay.addStretch(1)
         self.form = w
+
+    def fill(self):
+        """Verdict and per-face table from the object's results."""
+        from PySide import QtGui
+
+        obj = self.obj
+        s = json.loads(obj.Summary or "{}")
+        o = s.get("overall", {})
+        up, lo = obj.TolUpper, obj.TolLower
+        if hasattr(self, "settings"):
+            self.settings.set_values((up, lo), dev_obj.min_within_of(obj), obj.MaxDistance)
+        tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
+        self.verdict.setText(
+            f"<b style='font-size:16px;color:{'#2a9d3a' if obj.Passed else '#c62828'}'>"
+            f"{'PASS' if obj.Passed else 'FAIL'}</b> &nbsp; tolerance {tol} mm, pass at "
+            f"≥ {100 * dev_obj.min_within_of(obj):g} % within<br>{o.get('count', 0)} points, "
+            f"{s.get('no_data', 0)} without data<br>median {o.get('p50', float('nan')):+.4f} mm, "
+            f"RMS {o.get('rms', float('nan')):.4f} mm, {100 * o.get('within_share', 0):.2f} % within")
+        faces = [f for f in s.get("faces", []) if f["summary"]["count"] > 0]
+        self.table.blockSignals(True)
+        self.table.clearContents()
+        self.table.setRowCount(len(faces))
+        self.faces = []
+        for row, f in enumerate(faces):
+            m, t = f["summary"], f["tolerance"]
+            ftol = f"±{t['upper']}" if t["upper"] == t["lower"] else f"+{t['upper']}/-{t['lower']}"
+            cells = [f"Face{f['face'] + 1}", str(m["count"]), f"{m['min']:+.4f}", f"{m['max']:+.4f}",
+                     f"{m['mean']:+.4f}", f"{m['rms']:.4f}", f"{m['p50']:+.4f}",
+                     f"{100 * m['within_share']:.2f}", ftol, "pass" if f["pass"] else "FAIL"]
+            for col, text in enumerate(cells):
+                item = QtGui.QTableWidgetItem(text)
+                if not f["pass"]:
+                    item.setBackground(QtGui.QColor(253, 236, 234))
+                self.table.setItem(row, col, item)
+            self.faces.append(f["face"])
+        self.table.resizeColumnsToContents()
+        self.table.blockSignals(False)
+
+    def on_update(self):
+        """Measures again with the panel's settings (worker thread, progress, Cancel) and
+        stores the new results, settings included, in one undo step; returns True if done."""
+        from asbuilt_fc.objects.base import transaction
+
+        v = self.settings.values()
+        obj = self.obj
+        settings = dev_obj.settings_of(obj)
+        settings.update(v)
+        if dev_obj.signature(settings) == obj.ComputedWith:
+            return False
+        progress = asbuilt.Progress()
+        try:
+            inputs = dev_obj.inputs_of(obj.Design, obj.Scan)
+            result = worker.run_with_progress(
+                f"Measuring {obj.Label} again",
+                lambda: dev_obj.compute(inputs, settings["tol"], settings["face_tolerances"], settings["max_distance"],
+                                        settings["mode"], settings["scale"], progress,
+                                        min_within=settings["min_within"]),
+                progress)
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            with transaction(obj.Document, "AsBuilt: deviation settings"):
+                obj.TolUpper, obj.TolLower = settings["tol"]
+                obj.MinWithin = 100.0 * settings["min_within"]
+                obj.MaxDistance = settings["max_distance"]
+                dev_obj.apply_result(obj, result, settings)
+            obj.purgeTouched()
+            _last.update(v)
+            self.fill()
+            if FreeCAD.GuiUp:
+                from asbuilt_fc.viewproviders.deviation import refresh_legends
+
+                refresh_legends(obj.Document)
+            return True
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: update map cancelled\n")
+        except Exception as e:
+            worker.show_error("Update map", e)
+        return False
 
     def on_sections(self):
         """Cuts design and scan by the planes in the Sections fields; returns the group."""
@@ -155,9 +336,26 @@ class TaskDeviation:
             axis, origin = vec(self.sec_axis.text()), vec(self.sec_origin.text())
             if len(axis) != 3 or len(origin) != 3:
                 raise asbuilt.InvalidInputError("axis and first plane need three numbers each (x, y, z)")
+            count = int(self.sec_count.text())
             group = dev_obj.make_sections(self.obj, axis=axis, origin=origin, step=float(self.sec_step.text()),
-                                          count=int(self.sec_count.text()), slab=float(self.sec_slab.text()))
+                                          count=count, slab=float(self.sec_slab.text()))
             self.obj.Document.recompute()
+            missed = []
+            for f in group.Group:
+                if "SectionData" in f.PropertiesList:
+                    data = json.loads(f.SectionData)
+                    if f.Shape.isNull() or not f.Shape.Edges:
+                        missed.append(", ".join(f"{v:g}" for v in data["plane"]["origin"]))
+            if missed and len(missed) == count:
+                text = (f"All {count} planes miss the part: no section. Move the first plane into the part "
+                        f"or shorten the step.")
+            elif missed:
+                text = (f"{count - len(missed)} sections made; {len(missed)} of the {count} planes miss the "
+                        f"part (through {'; '.join(missed)}).")
+            else:
+                text = f"{count} sections made."
+            self.section_status.setText(text)
+            FreeCAD.Console.PrintMessage(f"AsBuilt: sections: {text}\n")
             return group
         except Exception as e:
             worker.show_error("Sections", e)

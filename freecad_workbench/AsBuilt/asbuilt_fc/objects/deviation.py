@@ -33,6 +33,9 @@ class DeviationProxy(BaseProxy):
             ("App::PropertyFloat", "TolLower", "Tolerance", "Largest allowed deviation into the material (mm)", 0.1),
             ("App::PropertyStringList", "FaceTolerances", "Tolerance",
              "Per-face overrides: Face3=0.05 or Face3=+0.1/-0.02", None),
+            ("App::PropertyFloat", "MinWithin", "Tolerance",
+             "Pass criterion: a face (and the part) passes when at least this % of its points are within "
+             "tolerance", 100.0),
             ("App::PropertyFloat", "MaxDistance", "Deviation", "Points farther than this are 'no data' (mm)", 10.0),
             ("App::PropertyEnumeration", "Mode", "Deviation", "Deviation reported per point", None),
             ("App::PropertyEnumeration", "ScaleKind", "Colour map", "Banded (green inside tolerance) or continuous", None),
@@ -46,6 +49,8 @@ class DeviationProxy(BaseProxy):
             ("App::PropertyLink", "Display", "Display", "Points::Feature showing the coloured points", None),
             ("App::PropertyInteger", "DisplayLimit", "Display", "Maximum number of displayed points",
              scan_obj.DISPLAY_LIMIT),
+            ("App::PropertyString", "ComputedWith", "Results",
+             "Settings the results were measured with (JSON): a change of a setting recomputes", ""),
         ]
 
     def ensure_properties(self, obj):
@@ -56,14 +61,78 @@ class DeviationProxy(BaseProxy):
             obj.ScaleKind = ["banded", "continuous"]
         for prop in ("Summary", "Scale", "Legend", "Passed", "PointCount"):
             obj.setEditorMode(prop, 1)
+        obj.setEditorMode("ComputedWith", 2)
+
+    def onChanged(self, obj, prop):
+        # A changed setting makes the results stale: the object is touched (FreeCAD does that
+        # for any property) and execute measures again.
+        if prop in SETTINGS and "ComputedWith" in obj.PropertiesList and obj.ComputedWith:
+            if signature(settings_of(obj)) != obj.ComputedWith:
+                obj.touch()
 
     def execute(self, obj):
         try:
             if not obj.Results or not os.path.isfile(obj.Results):
                 raise asbuilt.AsBuiltError("the included results file is missing")
+            settings = settings_of(obj)
+            if not obj.ComputedWith:  # a file from before ComputedWith: its results stand
+                obj.ComputedWith = signature(settings)
+            elif obj.ComputedWith != signature(settings):
+                result = compute(inputs_of(obj.Design, obj.Scan), settings["tol"], settings["face_tolerances"],
+                                 settings["max_distance"], settings["mode"], settings["scale"],
+                                 min_within=settings["min_within"])
+                apply_result(obj, result, settings)
         except Exception as e:
             report_error(obj, e)
             raise
+
+
+#: Properties whose change recomputes the map.
+SETTINGS = ("TolUpper", "TolLower", "FaceTolerances", "MinWithin", "MaxDistance", "Mode", "ScaleKind")
+
+
+def settings_of(obj):
+    """The measuring settings of a deviation object, as :func:`compute` takes them."""
+    return {"tol": (float(obj.TolUpper), abs(float(obj.TolLower))),
+            "face_tolerances": parse_face_tolerances(obj.FaceTolerances),
+            "min_within": min_within_of(obj), "max_distance": float(obj.MaxDistance),
+            "mode": str(obj.Mode), "scale": str(obj.ScaleKind)}
+
+
+def signature(settings):
+    """A settings dict as a string (what ``ComputedWith`` keeps)."""
+    s = dict(settings)
+    s["tol"] = [round(v, 12) for v in s["tol"]]
+    s["face_tolerances"] = sorted((int(k), v if not isinstance(v, tuple) else list(v))
+                                  for k, v in s["face_tolerances"].items())
+    s["min_within"] = round(s["min_within"], 12)
+    return json.dumps(s, sort_keys=True)
+
+
+def apply_result(obj, result, settings):
+    """Stores a :func:`compute` result on an existing deviation object: per-point results,
+    statistics, verdict, scale, legend and the display's colours."""
+    import numpy as np
+
+    pts, colors = result["points"], result["colors"]
+    with tempfile.TemporaryDirectory(prefix="asbuilt_") as tmp:
+        full = os.path.join(tmp, "deviation.ply")
+        asbuilt.write_cloud(full, pts, colors=colors,
+                            scalars={"deviation": result["distance"], "face": result["face"].astype(np.float64)})
+        obj.Results = full
+    summary = result["summary"]
+    obj.Summary = json.dumps(summary)
+    obj.Scale = json.dumps(result["scale"])
+    obj.Legend = json.dumps(result["legend"])
+    obj.Passed = bool(summary["pass"])
+    obj.PointCount = int(len(pts))
+    obj.ComputedWith = signature(settings)
+    disp = obj.Display
+    if disp is not None and "Color" in disp.PropertiesList:
+        idx = scan_obj.display_indices(len(pts), obj.DisplayLimit)
+        c = colors if idx is None else colors[idx]
+        if len(c) == len(disp.Color):
+            disp.Color = [tuple(v) for v in (np.asarray(c, dtype=np.float64) / 255.0).tolist()]
 
 
 def min_within_of(obj):
@@ -120,7 +189,7 @@ def inputs_of(design, scan):
 
 
 def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mode="shortest",
-            scale="banded", progress=None):
+            scale="banded", progress=None, min_within=1.0):
     """Runs the inspection; no document access (safe on a worker thread). Returns the dict of
     :func:`asbuilt.inspect` plus ``points`` (design frame)."""
     import numpy as np
@@ -130,7 +199,8 @@ def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mod
     brep, source, pose = inputs
     cloud = read_source(source)
     r = asbuilt.inspect(brep, cloud, tol=tol, face_tolerances=face_tolerances, pose=pose,
-                        max_distance=max_distance, mode=mode, scale=scale, progress=progress)
+                        max_distance=max_distance, mode=mode, scale=scale, progress=progress,
+                        min_within=min_within)
     p = cloud["points"] + np.asarray(cloud["shift"])
     r["points"] = p @ pose[:3, :3].T + pose[:3, 3]
     return r
@@ -141,7 +211,7 @@ def _write_display(path, pts, colors):
 
 
 def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
-                   scale="banded", doc=None, result=None, display_limit=scan_obj.DISPLAY_LIMIT):
+                   scale="banded", doc=None, result=None, display_limit=scan_obj.DISPLAY_LIMIT, min_within=1.0):
     """Adds the deviation map of ``scan`` against ``design`` to the document.
 
     One transaction ``"AsBuilt: deviation map"``; on any error the document is left as it
@@ -149,6 +219,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
 
     :param tol: ``0.1`` or ``(upper, lower)`` (mm).
     :param face_tolerances: {face number: tol}, FreeCAD numbering, or strings ``Face3=0.05``.
+    :param min_within: pass criterion, the share (0..1) of a face's points within tolerance.
     :returns: the ``AsBuilt::Deviation`` object.
     """
     import numpy as np
@@ -161,7 +232,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
         for k, v in (face_tolerances or {}).items()]
     ft = parse_face_tolerances(ft_list)
     if result is None:
-        result = compute(inputs_of(design, scan), (up, lo), ft, max_distance, mode, scale)
+        result = compute(inputs_of(design, scan), (up, lo), ft, max_distance, mode, scale, min_within=min_within)
     pts = result["points"]
     colors = result["colors"]
     idx = scan_obj.display_indices(len(pts), display_limit)
@@ -194,6 +265,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.TolUpper, obj.TolLower = float(up), float(lo)
                 obj.FaceTolerances = ft_list
                 obj.MaxDistance = float(max_distance)
+                obj.MinWithin = 100.0 * float(min_within)
                 obj.Mode = mode
                 obj.ScaleKind = scale
                 obj.Results = full
@@ -204,6 +276,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.PointCount = int(len(pts))
                 obj.Display = disp
                 obj.DisplayLimit = int(display_limit)
+                obj.ComputedWith = signature(settings_of(obj))
                 if FreeCAD.GuiUp:
                     from asbuilt_fc.viewproviders.deviation import ViewProviderDeviation
 
@@ -219,6 +292,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.recompute()
                 if not obj.isValid():
                     raise asbuilt.AsBuiltError(obj.getStatusString())
+                obj.purgeTouched()
         except BaseException:
             scan_obj._remove_leftovers(doc, created)
             raise

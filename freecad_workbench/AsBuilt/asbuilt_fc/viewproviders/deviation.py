@@ -18,6 +18,8 @@ from .base import BaseViewProvider
 
 #: Legends shown: {(document name, object name): (view, node, legend JSON, slot)}.
 _legends = {}
+#: The strings each legend shows, by the keys of _legends.
+_texts = {}
 #: Designs made unselectable while a map of theirs is shown: {(doc, design name): Selectable}.
 _unselectable = {}
 #: Width of one legend panel in view units (the view is 2 units wide).
@@ -28,10 +30,11 @@ def _fmt(v):
     return f"{v:+.3f}"
 
 
-def make_legend_node(legend, title="deviation (mm)", subtitle="", slot=0):
+def make_legend_node(legend, title="deviation (mm)", subtitle="", slot=0, texts=None):
     """A Coin HUD (own orthographic camera, drawn last) with one coloured box per legend entry,
     highest at the top, labelled with its range; grey for no data at the bottom; on a light
-    panel at the left of the view (``slot`` k shifts it right by k panel widths)."""
+    panel at the left of the view (``slot`` k shifts it right by k panel widths). The strings
+    drawn are appended to ``texts`` when given."""
     from pivy import coin
 
     root = coin.SoAnnotation()
@@ -70,6 +73,8 @@ def make_legend_node(legend, title="deviation (mm)", subtitle="", slot=0):
         t.string = text
         sep.addChild(t)
         root.addChild(sep)
+        if texts is not None:
+            texts.append(text)
 
     def quad(rgb, xa, ya, xb, yb, z=0.01):
         sep = coin.SoSeparator()
@@ -85,7 +90,8 @@ def make_legend_node(legend, title="deviation (mm)", subtitle="", slot=0):
         root.addChild(sep)
 
     # The panel: a thin dark frame around a near-white field, behind everything else.
-    head = 0.2 if subtitle else 0.12
+    sub_lines = subtitle.split("\n") if subtitle else []
+    head = 0.12 + 0.07 * len(sub_lines)
     quad((0.25, 0.25, 0.25), left - 0.004, bottom - 0.05 - 0.006, left + PANEL_WIDTH + 0.004, top + head + 0.006, 0.0)
     quad((0.97, 0.97, 0.97), left, bottom - 0.05, left + PANEL_WIDTH, top + head, 0.005)
     for k, e in enumerate(entries):
@@ -98,8 +104,8 @@ def make_legend_node(legend, title="deviation (mm)", subtitle="", slot=0):
     quad((160 / 255.0,) * 3, x0, y1 - 0.7 * h, x1, y1)
     label("no data", x1 + 0.02, y1 - 0.35 * h - 0.012)
     label(title, left + 0.02, top + head - 0.06)
-    if subtitle:
-        label(subtitle, left + 0.02, top + head - 0.135, (0.25, 0.25, 0.25))
+    for k, line in enumerate(sub_lines):
+        label(line, left + 0.02, top + head - 0.13 - 0.065 * k, (0.25, 0.25, 0.25))
     return root
 
 
@@ -126,7 +132,7 @@ def _shown_maps(doc):
 
 def _subtitle(o):
     up, lo = getattr(o, "TolUpper", 0.0), getattr(o, "TolLower", 0.0)
-    tol = f"±{up:g}" if up == lo else f"+{up:g}/−{lo:g}"
+    tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
     verdict = "PASS" if o.Passed else "FAIL"
     return f"{verdict}  tol {tol} mm"
 
@@ -156,10 +162,13 @@ def refresh_legends(doc):
         for key, (o, slot, sig) in wanted.items():
             if key in _legends:
                 continue
-            node = make_legend_node(json.loads(o.Legend or "[]"), title=f"{o.Label}: deviation (mm)"[:40],
-                                    subtitle=_subtitle(o), slot=slot)
+            label = o.Label if len(o.Label) <= 24 else o.Label[:23] + "…"
+            texts = []
+            node = make_legend_node(json.loads(o.Legend or "[]"), title="Deviation (mm)",
+                                    subtitle=f"{label}\n{_subtitle(o)}", slot=slot, texts=texts)
             view.getSceneGraph().addChild(node)
             _legends[key] = (view, node, sig, slot)
+            _texts[key] = texts
     _update_selectable(doc, shown)
 
 
@@ -186,6 +195,11 @@ def _update_selectable(doc, shown):
         vo = getattr(d, "ViewObject", None)
         if vo is not None and "Selectable" in vo.PropertiesList:
             vo.Selectable = was
+
+
+def legend_texts(doc=None):
+    """The strings of the legends shown (in ``doc``'s view, or in all), one list per legend."""
+    return [_texts.get(k, []) for k in _legends if doc is None or k[0] == doc.Name]
 
 
 def legend_nodes(doc=None):
@@ -232,6 +246,8 @@ class _Observer:
     def slotChangedObject(self, obj, prop):
         if prop in ("Legend", "Label", "Passed", "TolUpper", "TolLower") and _is_deviation(obj):
             schedule_refresh(obj.Document)
+        if prop == "Summary" and _is_deviation(obj):
+            _schedule_panel_fill(obj)
 
     def slotUndoDocument(self, doc):
         schedule_refresh(doc)
@@ -244,6 +260,23 @@ class _Observer:
             _legends.pop(key, None)
         for key in [k for k in _unselectable if k[0] == doc.Name]:
             _unselectable.pop(key, None)
+
+
+def _schedule_panel_fill(obj):
+    """The open deviation panel of ``obj`` shows its new numbers (a recompute changed them)."""
+    from PySide import QtCore
+
+    def run():
+        from asbuilt_fc.commands import worker
+
+        panel = worker._panel
+        if panel is not None and getattr(panel, "obj", None) is obj and hasattr(panel, "fill"):
+            try:
+                panel.fill()
+            except Exception:  # the panel was closed meanwhile
+                pass
+
+    QtCore.QTimer.singleShot(0, run)
 
 
 _observer = None
