@@ -24,10 +24,17 @@ rust::Vec<double> section_polylines(const Shape &shape, rust::Slice<const double
   if (!sec.IsDone()) throw std::runtime_error("BRepAlgoAPI_Section failed");
   Handle(TopTools_HSequenceOfShape) edges = new TopTools_HSequenceOfShape;
   for (TopExp_Explorer ex(sec.Shape(), TopAbs_EDGE); ex.More(); ex.Next()) edges->Append(ex.Current());
-  Handle(TopTools_HSequenceOfShape) wires;
-  ShapeAnalysis_FreeBounds::ConnectEdgesToWires(edges, 1e-6, Standard_False, wires);
   // Layout: wire count, then per wire: closed flag, point count, xyz...
   rust::Vec<double> out;
+  // A plane that misses the shape gives no edges, and ConnectEdgesToWires then leaves `wires`
+  // a null handle (dereferencing it ended the process): an empty section instead.
+  if (edges->IsEmpty()) {
+    out.push_back(0.0);
+    return out;
+  }
+  Handle(TopTools_HSequenceOfShape) wires;
+  ShapeAnalysis_FreeBounds::ConnectEdgesToWires(edges, 1e-6, Standard_False, wires);
+  if (wires.IsNull()) throw std::runtime_error("section: the section's edges could not be joined into wires");
   out.push_back(wires->Length());
   for (int w = 1; w <= wires->Length(); ++w) {
     const TopoDS_Wire wire = TopoDS::Wire(wires->Value(w));

@@ -101,7 +101,7 @@ def read_cloud(path, units=None, global_shift="auto", format=None, xyz=None):
 
 
 def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars=None,
-                shift=None, units="mm", apply_shift=True, overwrite=False, stations=None):
+                shift=None, units="mm", apply_shift=True, overwrite=False, stations=None, inputs=()):
     """Write a point cloud atomically: binary PLY (float64 coordinates, stations kept), E57 (a
     scan per station with its pose; always metres) or text (XYZ/ASC/TXT/CSV), by extension.
 
@@ -109,9 +109,10 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
     when ``apply_shift``. ``colors`` (N, 3) uint8, ``intensity`` (N,) float32, ``scalars``
     {name: (N,) float64}, ``stations`` a list of {``name``, ``start``, ``stop``, ``pose``
     (4x4, scanner to cloud frame, mm)} tiling the points (default: one station). An existing
-    file is replaced only with ``overwrite=True``, and never the file the cloud was read from.
-    A cloud dict from :func:`read_cloud` can be passed as ``points`` (its arrays, shift and
-    stations are used).
+    file is replaced only with ``overwrite=True``, and never an input: the file a cloud dict from
+    :func:`read_cloud` was read from, nor any of ``inputs`` (paths), by any name (symlinks,
+    ``..``, hard links). A cloud dict from :func:`read_cloud` can be passed as ``points`` (its
+    arrays, shift and stations are used).
 
     :raises OSError: the target exists (without ``overwrite``) or cannot be written; the
         target is then untouched.
@@ -119,8 +120,11 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
     """
     import numpy as np
 
+    inputs = [str(p) for p in inputs]
     if isinstance(points, dict):
         c = points
+        if c.get("path"):
+            inputs.append(str(c["path"]))
         points = c["points"]
         normals = c.get("normals") if normals is None else normals
         colors = c.get("colors") if colors is None else colors
@@ -141,7 +145,7 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
         st = [(str(s["name"]), int(s["start"]), int(s["stop"]),
                [float(v) for v in np.asarray(s.get("pose", np.eye(4)), dtype=np.float64).reshape(-1)])
               for s in stations]
-    _native.write_cloud(str(path), pts, nrm, col, inten, sc, sh, units, apply_shift, overwrite, st)
+    _native.write_cloud(str(path), pts, nrm, col, inten, sc, sh, units, apply_shift, overwrite, st, inputs)
 
 
 def clean_params(params=None, k=None, std_ratio=None, radius=None, min_neighbours=None,
@@ -404,7 +408,9 @@ def _tolerance(t):
         if len(t) != 2:
             raise InvalidInputError(f"tolerance {t!r}: expected a number or (upper, lower)")
         return {"upper": float(t[0]), "lower": abs(float(t[1]))}
-    return {"upper": abs(float(t)), "lower": abs(float(t))}
+    if not float(t) >= 0:
+        raise InvalidInputError(f"tolerance {t!r}: a symmetric tolerance is >= 0 mm; limits are (upper, lower)")
+    return {"upper": float(t), "lower": float(t)}
 
 
 def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose=None, units=None,
@@ -455,6 +461,8 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
         pts, shift, warnings = c["points"], c["shift"], list(c["warnings"])
     elif isinstance(scan, dict):
         pts, shift = scan["points"], scan.get("shift", (0.0, 0.0, 0.0))
+        if scan.get("path"):
+            inputs.append(("scan", str(scan["path"])))
     else:
         pts, shift = scan, (0.0, 0.0, 0.0)
     pts = _points_array(pts, "scan")
@@ -544,8 +552,8 @@ def _section_planes(sections):
         axis = [float(v) for v in sections["axis"]]
         origin = [float(v) for v in sections.get("origin", (0.0, 0.0, 0.0))]
         step, count = float(sections.get("step", 10.0)), int(sections.get("count", 1))
-        if count < 1:
-            raise InvalidInputError("sections: count must be 1 or more")
+        if not 1 <= count <= _native.MAX_SECTIONS:
+            raise InvalidInputError(f"sections: count {count}: expected 1 to {_native.MAX_SECTIONS}")
         n = sum(a * a for a in axis) ** 0.5
         if not n > 0:
             raise InvalidInputError("sections: axis must be non-zero")

@@ -29,7 +29,7 @@ enum Command {
     /// stations, counts, fields, bounds and units of a point cloud.
     Info(cmd::info::InfoArgs),
     /// Deviation of a scan from its design: exact signed distances, statistics, verdict
-    /// (exit 0 pass, 1 fail, 2 error) and an optional report folder.
+    /// (exit 0 pass, 1 fail, 2 error, 3 no data: too little measured) and an optional report folder.
     Inspect(cmd::inspect::InspectArgs),
     /// Fine registration of a scan on its design (ICP against the exact faces): prints the
     /// pose and its log, writes it for `inspect --pose` (exit 0 converged, 1 not, 2 error).
@@ -49,7 +49,17 @@ enum Command {
     Clean(cmd::clean::CleanArgs),
 }
 
+/// Rust ignores SIGPIPE, so `asbuilt info --json X | head` made `println!` panic on the closed
+/// pipe; a command-line tool ends quietly there instead, as `cat` does.
+fn restore_sigpipe() {
+    // SAFETY: called first in main, before any thread exists; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    restore_sigpipe();
     let cli = Cli::parse();
     if let Err(e) = asbuilt_occt::catch_occt_signals().and_then(|_| asbuilt_occt::set_occt_console(cli.occt_verbose)) {
         eprintln!("asbuilt: warning: {e}");

@@ -97,7 +97,7 @@ fn inlet_stations_join_from_no_pose() {
     onto_input.push("--overwrite");
     let e = run(&onto_input);
     assert_eq!(e.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&e.stderr).contains("is an input"), "{}", String::from_utf8_lossy(&e.stderr));
+    assert!(String::from_utf8_lossy(&e.stderr).contains("an input of this run"), "{}", String::from_utf8_lossy(&e.stderr));
 
     // Without targets: failed, the reason printed, nothing written.
     let none = d.join("none.ply");

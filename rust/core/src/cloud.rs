@@ -67,8 +67,8 @@ impl std::str::FromStr for SourceUnits {
             "in" | "inch" => SourceUnits::Inch,
             "ft" | "foot" | "feet" => SourceUnits::Foot,
             "us_ft" | "us-ft" | "usft" | "us_survey_foot" => SourceUnits::UsSurveyFoot,
-            "unknown" | "" => SourceUnits::Unknown,
-            other => return Err(format!("unknown unit `{other}`: expected mm, m, in, ft, us_ft or unknown")),
+            "unknown" => SourceUnits::Unknown,
+            other => return Err(format!("unit `{other}`: expected mm, m, in, ft, us_ft or unknown")),
         })
     }
 }

@@ -199,6 +199,18 @@ impl DesignFace {
             .collect()
     }
 
+    /// Area of the face's tessellation (mm²; 0 without one).
+    pub fn mesh_area(&self) -> f64 {
+        let Some(m) = &self.mesh else { return 0.0 };
+        m.triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| i as usize);
+                0.5 * (m.vertices[b] - m.vertices[a]).cross(&(m.vertices[c] - m.vertices[a])).norm()
+            })
+            .sum()
+    }
+
     /// The parameters of [`Self::sample_by_area`]'s points (those where the normal is not
     /// defined, such as a cone's apex, included).
     pub fn sample_uv_by_area(&self, density: f64, seed: u64) -> Vec<Point2<f64>> {

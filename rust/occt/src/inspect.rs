@@ -246,6 +246,14 @@ pub fn sections(
     params: &SectionParams,
     deflection: f64,
 ) -> Result<Vec<SectionProfile>, InspectError> {
+    if planes.len() > asbuilt_core::section::MAX_SECTIONS {
+        return Err(asbuilt_core::Error::param(
+            "sections",
+            planes.len(),
+            format!("at most {} planes", asbuilt_core::section::MAX_SECTIONS),
+        )
+        .into());
+    }
     planes
         .iter()
         .map(|pl| {

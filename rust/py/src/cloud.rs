@@ -204,9 +204,10 @@ pub(crate) fn rows3(
 ///
 /// `points` (N,3) float64 mm in the shifted frame; `shift` (x, y, z) mm is added back when
 /// `apply_shift` (default true). `units` is the unit written ("mm" default). An existing file is
-/// replaced only with `overwrite=True`. Raises OSError on write failure (target untouched).
+/// replaced only with `overwrite=True`, and none of `inputs` ever. Raises OSError on write
+/// failure or when the target is one of `inputs` (target untouched).
 #[pyfunction]
-#[pyo3(signature = (path, points, normals=None, colors=None, intensity=None, scalars=None, shift=None, units="mm", apply_shift=true, overwrite=false, stations=None))]
+#[pyo3(signature = (path, points, normals=None, colors=None, intensity=None, scalars=None, shift=None, units="mm", apply_shift=true, overwrite=false, stations=None, inputs=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub fn write_cloud(
     py: Python<'_>,
@@ -221,6 +222,7 @@ pub fn write_cloud(
     apply_shift: bool,
     overwrite: bool,
     stations: Option<Vec<(String, usize, usize, Vec<f64>)>>,
+    inputs: Vec<PathBuf>,
 ) -> PyResult<()> {
     let pts = rows3("points", &points, None)?;
     let n = pts.len();
@@ -271,6 +273,7 @@ pub fn write_cloud(
         units,
         apply_shift,
         overwrite,
+        inputs,
         ..Default::default()
     };
     run(py, move || Ok(io::write_cloud(&path, &cloud, &params)?))

@@ -31,6 +31,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // the call instead of taking FreeCAD down (the bridge wraps readers in OCC_CATCH_SIGNALS).
     asbuilt_occt::catch_occt_signals().map_err(|e| errors::OcctError::new_err(e.to_string()))?;
     m.add_class::<progress::PyProgress>()?;
+    m.add("MAX_SECTIONS", asbuilt_core::section::MAX_SECTIONS)?;
     m.add_function(wrap_pyfunction!(cloud::read_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::write_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(clean::clean_cloud, m)?)?;

@@ -136,6 +136,7 @@ pub fn removed_counts(sel: &Selection) -> serde_json::Map<String, serde_json::Va
 /// OUT is written in the input's unit (mm when the input states none).
 pub fn run(args: &CleanArgs) -> super::CmdResult {
     let t_all = Instant::now();
+    super::refuse_inputs([args.output.as_path()], &[args.input.as_path()])?;
     let params = stack_from_args(args)?;
     params.validate()?;
     let orientation_name = args.orientation.to_ascii_lowercase().replace('_', "-");

@@ -26,6 +26,7 @@ pub struct ConvertArgs {
 
 /// Converts and prints a one-line JSON summary (points, records, per-station counts, warnings).
 pub fn run(args: &ConvertArgs) -> super::CmdResult {
+    super::refuse_inputs([args.output.as_path()], &[args.input.as_path()])?;
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let loaded = read_cloud(&args.input, &ReadParams { units, ..Default::default() })?;
     for w in &loaded.warnings {

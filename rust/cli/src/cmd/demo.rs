@@ -122,7 +122,7 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
         },
         "deviation": {
             "report": files,
-            "verdict": if insp.stats.pass { "pass" } else { "fail" },
+            "verdict": insp.stats.verdict.label(),
             "tolerance_mm": 0.1,
             "measured": insp.stats.overall.count,
             "no_data": insp.stats.no_data,
@@ -164,7 +164,7 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
         },
     });
     let summary_path = args.out.join("summary.json");
-    write_atomic(&summary_path, &serde_json::to_string_pretty(&summary)?)?;
+    asbuilt_core::io::write_bytes(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes(), true)?;
     println!("{}", serde_json::to_string_pretty(&summary)?);
     eprintln!(
         "asbuilt demo: {} scan points, {} kept after cleaning; registered: {:?} ({:.4} deg, {:.4} mm from the true pose); deviation median {:+.4} mm ({:.1} % within ±0.1 mm), report {}; as-built model {} ({} faces, max gap {:.4} mm) in {}",
@@ -184,9 +184,3 @@ pub fn run(args: &DemoArgs) -> super::CmdResult {
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-fn write_atomic(path: &std::path::Path, text: &str) -> Result<(), Box<dyn std::error::Error>> {
-    let tmp = path.with_extension("json.partial");
-    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(())
-}

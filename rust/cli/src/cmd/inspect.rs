@@ -1,10 +1,10 @@
 //! `asbuilt inspect --design D --scan S --tol T [--report DIR]`: deviation of a scan from its
-//! design, with a verdict in the exit code (0 pass, 1 fail, 2 error) for regression runs.
+//! design, with a verdict in the exit code (0 pass, 1 fail, 2 error, 3 no data) for regression runs.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use asbuilt_core::cloud::SourceUnits;
-use asbuilt_core::deviation::{DeviationMode, FaceTolerance, Tolerance};
+use asbuilt_core::deviation::{DeviationMode, FaceTolerance, Tolerance, Verdict};
 use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams, ScaleKind};
 use asbuilt_core::Progress;
 use asbuilt_occt::{inspect_files, InspectParams};
@@ -29,6 +29,13 @@ pub struct InspectArgs {
     /// Share of a face's points (and of all points) that must be within tolerance to pass.
     #[arg(long, default_value_t = 1.0)]
     pub min_within: f64,
+    /// Share of the scan's points that must be measured (within --max-distance of a face) for
+    /// the part to pass; below it the verdict is "no data" (exit 3).
+    #[arg(long, default_value_t = asbuilt_core::deviation::StatsParams::default().min_measured_share)]
+    pub min_measured: f64,
+    /// A face with fewer measured points is "no data" (neither pass nor fail).
+    #[arg(long, default_value_t = asbuilt_core::deviation::StatsParams::default().min_face_points)]
+    pub min_face_points: usize,
     /// Scan → design transform: JSON file with a 4x4 row-major matrix in mm (16 numbers, rows,
     /// or `{"matrix": ...}`).
     #[arg(long)]
@@ -92,7 +99,10 @@ fn parse_tol(s: &str) -> Result<Tolerance, String> {
     let num = |t: &str| t.trim().parse::<f64>().map_err(|_| bad());
     let t = match s.split_once('/') {
         Some((u, l)) => Tolerance { upper: num(u.trim().trim_start_matches('+'))?, lower: num(l)?.abs() },
-        None => Tolerance::symmetric(num(s)?.abs()),
+        None => match num(s)? {
+            t if t >= 0.0 => Tolerance::symmetric(t),
+            _ => return Err(format!("tolerance `{s}`: a symmetric tolerance is >= 0 (mm); limits are written +0.1/-0.05")),
+        },
     };
     if !(t.upper.is_finite() && t.lower.is_finite()) {
         return Err(bad());
@@ -115,12 +125,19 @@ fn parse_pair(what: &str, s: &str, n: usize) -> Result<Vec<f64>, String> {
     }
 }
 
-/// Runs the inspection, prints a JSON summary, writes the report; exit 0 pass, 1 fail.
+/// Runs the inspection, prints a JSON summary, writes the report; exit 0 pass, 1 fail, 3 no data.
 pub fn run(args: &InspectArgs) -> super::CmdResult {
+    if let Some(dir) = &args.report {
+        let inputs: Vec<&std::path::Path> =
+            [Some(&args.design), Some(&args.scan), args.pose.as_ref()].into_iter().flatten().map(|p| p.as_path()).collect();
+        super::refuse_inputs(super::report_files(dir, !args.no_csv).iter().map(|p| p.as_path()), &inputs)?;
+    }
     let mut params = InspectParams::default();
     params.stats.tolerance = parse_tol(&args.tol)?;
     params.stats.face_tolerances = args.face_tol.iter().map(|s| parse_face_tol(s)).collect::<Result<_, _>>()?;
     params.stats.min_within_share = args.min_within;
+    params.stats.min_measured_share = args.min_measured;
+    params.stats.min_face_points = args.min_face_points;
     params.deviation.max_distance = args.max_distance;
     params.deviation.mode = match (args.mode.as_str(), &args.axis) {
         ("shortest", None) => DeviationMode::Shortest,
@@ -154,8 +171,8 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
             Some(o) => parse_pair("--section-origin", o, 3)?,
             None => vec![0.0; 3],
         };
-        if args.section_count == 0 {
-            return Err("--section-count must be 1 or more".into());
+        if !(1..=asbuilt_core::section::MAX_SECTIONS).contains(&args.section_count) {
+            return Err(format!("--section-count {}: expected 1 to {}", args.section_count, asbuilt_core::section::MAX_SECTIONS).into());
         }
         params.sections = asbuilt_core::section::planes_along_axis(
             [origin[0], origin[1], origin[2]],
@@ -173,12 +190,14 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
     let scale = r.scale;
 
     let mut out = json!({
-        "verdict": if r.stats.pass { "pass" } else { "fail" },
+        "verdict": r.stats.verdict.label(),
         "points": r.points.len(), "measured": r.stats.overall.count, "no_data": r.stats.no_data,
+        "measured_share": r.stats.measured_share,
+        "faces_without_data": r.stats.faces.iter().filter(|f| f.verdict == Verdict::NoData).count(),
         "within_share": r.stats.overall.within_share,
         "min": r.stats.overall.min, "max": r.stats.overall.max, "mean": r.stats.overall.mean,
         "rms": r.stats.overall.rms, "p50": r.stats.overall.p50,
-        "faces_failed": r.stats.faces.iter().filter(|f| !f.pass).map(|f| f.face + 1).collect::<Vec<_>>(),
+        "faces_failed": r.stats.faces.iter().filter(|f| f.verdict == Verdict::Fail).map(|f| f.face + 1).collect::<Vec<_>>(),
     });
     if !r.sections.is_empty() {
         out["sections"] = r
@@ -220,5 +239,19 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         out["report"] = serde_json::to_value(&files)?;
     }
     println!("{out}");
-    Ok(if r.stats.pass { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    if r.stats.verdict == Verdict::NoData {
+        eprintln!(
+            "asbuilt: no data: {} of {} points measured ({:.1} %; at least {:.0} % needed to judge the part), {} faces measured",
+            r.stats.overall.count,
+            r.points.len(),
+            100.0 * r.stats.measured_share,
+            100.0 * params.stats.min_measured_share,
+            r.stats.faces.iter().filter(|f| f.verdict != Verdict::NoData).count()
+        );
+    }
+    Ok(ExitCode::from(match r.stats.verdict {
+        Verdict::Pass => 0,
+        Verdict::Fail => 1,
+        Verdict::NoData => 3,
+    }))
 }

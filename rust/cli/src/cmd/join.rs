@@ -62,26 +62,7 @@ fn parse_params(arg: &str) -> Result<JoinParams, String> {
     serde_json::from_str(&text).map_err(|e| format!("--params: not JoinParams JSON: {e}"))
 }
 
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}
 
-/// Writes `text` to `path` atomically (temp file + rename), refusing to replace it unless asked.
-fn write_text(path: &std::path::Path, text: &str, overwrite: bool) -> Result<(), String> {
-    if path.exists() && !overwrite {
-        return Err(format!("{}: exists (use --overwrite to replace it)", path.display()));
-    }
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    let tmp = dir.join(format!(".{}.tmp{}", path.file_name().and_then(|n| n.to_str()).unwrap_or("out"), std::process::id()));
-    std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("{}: {e}", path.display())
-    })
-}
 
 /// Joins, prints the summary, writes the joined cloud on success.
 pub fn run(args: &JoinArgs) -> super::CmdResult {
@@ -95,11 +76,8 @@ pub fn run(args: &JoinArgs) -> super::CmdResult {
         params.coarse = Some(Default::default());
     }
     params.validate()?;
-    for input in &args.inputs {
-        if same_file(input, &args.out) || args.json.as_deref().is_some_and(|j| same_file(input, j)) {
-            return Err(format!("{}: is an input; refusing to replace it", input.display()).into());
-        }
-    }
+    let inputs: Vec<&std::path::Path> = args.inputs.iter().map(PathBuf::as_path).collect();
+    super::refuse_inputs(std::iter::once(args.out.as_path()).chain(args.json.as_deref()), &inputs)?;
     if args.out.exists() && !args.overwrite {
         return Err(format!("{}: exists (use --overwrite to replace it)", args.out.display()).into());
     }
@@ -206,7 +184,7 @@ pub fn run(args: &JoinArgs) -> super::CmdResult {
     });
     let text = serde_json::to_string_pretty(&summary)?;
     if let Some(j) = &args.json {
-        write_text(j, &text, args.overwrite)?;
+        asbuilt_core::io::write_bytes(j, text.as_bytes(), args.overwrite)?;
     }
     println!("{text}");
     if let JoinVerdict::Failed { reason } = &r.verdict {

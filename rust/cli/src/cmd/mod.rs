@@ -25,3 +25,18 @@ pub fn read_pose_file(p: &std::path::Path) -> Result<[f64; 16], String> {
 pub fn face_id(s: &str) -> Option<usize> {
     s.trim().trim_start_matches("Face").parse::<usize>().ok().filter(|&n| n >= 1).map(|n| n - 1)
 }
+
+/// Refuses, before any work, every output that is one of the run's inputs by any name
+/// (symlinks, `..`, hard links), whatever `--overwrite` says: a run never replaces what it read.
+pub fn refuse_inputs<'a>(
+    outputs: impl IntoIterator<Item = &'a std::path::Path>,
+    inputs: &[&std::path::Path],
+) -> Result<(), String> {
+    outputs.into_iter().try_for_each(|o| asbuilt_core::io::refuse_input(o, inputs).map_err(|e| e.to_string()))
+}
+
+/// The files a report folder `dir` would hold (`--report DIR`), for [`refuse_inputs`].
+pub fn report_files(dir: &std::path::Path, csv: bool) -> Vec<std::path::PathBuf> {
+    let params = asbuilt_core::report::ReportParams { csv, ..Default::default() };
+    asbuilt_core::report::ReportFiles::in_dir(dir, &params).all().into_iter().map(std::path::Path::to_path_buf).collect()
+}

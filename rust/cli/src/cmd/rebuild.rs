@@ -136,6 +136,13 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         return Err(format!("--out {}: expected a .step, .iges or .brep path", args.out.display()).into());
     }
     check_free(&args.out, args.overwrite)?;
+    let inputs: Vec<&Path> = [Some(&args.design), Some(&args.scan), args.pose.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
+    let report_files: Vec<PathBuf> = args.report.iter().flat_map(|d| {
+        let mut v = super::report_files(d, true);
+        v.push(d.join("rebuild.json"));
+        v
+    }).collect();
+    super::refuse_inputs(std::iter::once(args.out.as_path()).chain(report_files.iter().map(PathBuf::as_path)), &inputs)?;
     let mut params = RebuildRequest::default();
     let (mm, spacings) = parse_mesh(&args.mesh)?;
     params.rebuild.mesh = mm;
@@ -220,7 +227,7 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         let files = write_report(dir, &input, &ReportParams { overwrite: args.overwrite, ..Default::default() })?;
         summary["report"] = serde_json::to_value(&files)?;
         summary["scan_to_model_rms"] = json!(dev.stats.overall.rms);
-        std::fs::write(&json_path, serde_json::to_string_pretty(&summary)?).map_err(|e| format!("{}: {e}", json_path.display()))?;
+        asbuilt_core::io::write_bytes(&json_path, serde_json::to_string_pretty(&summary)?.as_bytes(), args.overwrite)?;
     }
     println!("{}", serde_json::to_string_pretty(&summary)?);
     Ok(if r.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })

@@ -97,6 +97,9 @@ fn outputs(args: &RegisterArgs) -> Result<Outputs, String> {
     if o.cloud.is_some() && o.cloud == o.summary {
         return Err("--report and --out name the same file".into());
     }
+    let inputs: Vec<&std::path::Path> =
+        [Some(&args.design), Some(&args.scan), args.pose.as_ref(), args.pairs.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
+    super::refuse_inputs(o.cloud.iter().chain(&o.summary).map(PathBuf::as_path), &inputs)?;
     Ok(o)
 }
 
@@ -178,10 +181,11 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
         "iterations": r.icp.iterations,
         "pair_residuals": pair_residuals,
         "warnings": loaded.warnings,
-        "out": outs.cloud.as_ref().or(outs.summary.as_ref()),
+        "out": outs.cloud.as_ref().filter(|_| r.verdict != Verdict::Failed).or(outs.summary.as_ref()),
     });
     let text = serde_json::to_string_pretty(&summary)?;
-    if let Some(path) = &outs.cloud {
+    // A failed registration's pose is no pose: its cloud would be misplaced data.
+    if let Some(path) = outs.cloud.as_ref().filter(|_| r.verdict != Verdict::Failed) {
         let mut aligned = loaded.cloud.transformed(&r.pose);
         if registered.normals.is_some() {
             aligned.normals = registered.normals.clone();
@@ -190,9 +194,7 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
         write_cloud(path, &aligned, &WriteParams { units, overwrite: args.overwrite, ..Default::default() })?;
     }
     if let Some(path) = &outs.summary {
-        let tmp = path.with_extension("json.partial");
-        std::fs::write(&tmp, &text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
+        asbuilt_core::io::write_bytes(path, text.as_bytes(), args.overwrite)?;
     }
     println!("{text}");
     Ok(ExitCode::from(match r.verdict {
@@ -201,3 +203,4 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
         Verdict::Failed => 3,
     }))
 }
+

@@ -24,13 +24,17 @@ pub struct RoundtripArgs {
     /// Largest interior deviation still called faithful (mm).
     #[arg(long, default_value_t = RoundtripParams::default().interior_tolerance)]
     pub interior_tolerance: f64,
+    /// Replace OUT if it exists (never the input).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Runs the round trip, writes the result, prints the JSON report; exit code 1 when the
 /// copy is not faithful.
 pub fn run(args: &RoundtripArgs) -> super::CmdResult {
-    if same_file(&args.input, &args.output) {
-        return Err(format!("refusing to overwrite the input {}", args.input.display()).into());
+    super::refuse_inputs([args.output.as_path()], &[args.input.as_path()])?;
+    if args.output.exists() && !args.overwrite {
+        return Err(format!("{} exists (pass --overwrite to replace it)", args.output.display()).into());
     }
     let input = Shape::read(&args.input)?;
     let mut params = RoundtripParams::default();
@@ -45,9 +49,3 @@ pub fn run(args: &RoundtripArgs) -> super::CmdResult {
     Ok(if report.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
-}

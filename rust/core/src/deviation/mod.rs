@@ -37,4 +37,4 @@ pub use model::{ClosestPoint, DeviationModel, Location};
 pub use modeling::{modeling_error, DistanceSummary, FaceModelingError, ModelingError};
 pub use params::{DeviationMode, DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
 pub use stage::{deviation, measure, PointDeviations, NO_FACE};
-pub use stats::{statistics, DeviationStats, FaceStats, Histogram, Summary, WorstPoint};
+pub use stats::{statistics, DeviationStats, FaceStats, Histogram, Summary, Verdict, WorstPoint};

@@ -181,6 +181,14 @@ pub struct StatsParams {
     /// A face (and the whole part) passes when at least this share of its measured points is
     /// within tolerance. Default 1.0 (every point).
     pub min_within_share: f64,
+    /// The inspection can pass only when at least this share of the scan's points was
+    /// measured (found a face within the search distance); below it the verdict is "no data",
+    /// never "pass" (an unregistered scan, a wrong unit, the wrong part). Default 0.5: crop
+    /// clutter first, or lower it for scans that hold much besides the part.
+    pub min_measured_share: f64,
+    /// A face with fewer measured points than this is "no data": neither passed nor failed.
+    /// Default 10.
+    pub min_face_points: usize,
     /// Histogram bins. Default 40.
     pub histogram_bins: usize,
     /// Histogram range (mm); None: from the smallest to the largest measured deviation.
@@ -196,6 +204,8 @@ impl Default for StatsParams {
             tolerance: Tolerance::default(),
             face_tolerances: Vec::new(),
             min_within_share: 1.0,
+            min_measured_share: 0.5,
+            min_face_points: 10,
             histogram_bins: 40,
             histogram_range: None,
             worst_count: 10,
@@ -207,8 +217,9 @@ impl StatsParams {
     /// Checks the ranges.
     ///
     /// # Errors
-    /// [`Error::InvalidParam`] naming `tolerance`, `face_tolerances`, `min_within_share`
-    /// (in [0, 1]), `histogram_bins` (>= 1) or `histogram_range` (finite, lo < hi).
+    /// [`Error::InvalidParam`] naming `tolerance`, `face_tolerances`, `min_within_share` or
+    /// `min_measured_share` (in [0, 1]), `min_face_points` (>= 1), `histogram_bins` (>= 1) or
+    /// `histogram_range` (finite, lo < hi).
     pub fn validate(&self) -> Result<()> {
         self.tolerance.validate("tolerance")?;
         for f in &self.face_tolerances {
@@ -220,6 +231,12 @@ impl StatsParams {
                 self.min_within_share,
                 "in [0, 1]",
             ));
+        }
+        if !(0.0..=1.0).contains(&self.min_measured_share) {
+            return Err(Error::param("min_measured_share", self.min_measured_share, "in [0, 1]"));
+        }
+        if self.min_face_points == 0 {
+            return Err(Error::param("min_face_points", 0, ">= 1"));
         }
         if self.histogram_bins == 0 {
             return Err(Error::param("histogram_bins", 0, ">= 1"));

@@ -36,6 +36,29 @@ pub struct Summary {
     pub below: usize,
 }
 
+/// What an inspection, or one face of it, concluded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Enough was measured, and it is within tolerance.
+    Pass,
+    /// Out of tolerance.
+    Fail,
+    /// Too little was measured to judge: never a pass.
+    NoData,
+}
+
+impl Verdict {
+    /// `"pass"`, `"fail"` or `"no data"`, as reports print it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Verdict::Pass => "pass",
+            Verdict::Fail => "fail",
+            Verdict::NoData => "no data",
+        }
+    }
+}
+
 /// One point among the worst.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WorstPoint {
@@ -58,7 +81,9 @@ pub struct FaceStats {
     pub summary: Summary,
     /// Largest |d| first (ties by index).
     pub worst: Vec<WorstPoint>,
-    /// Passes (a face without points passes).
+    /// No data below [`StatsParams::min_face_points`] measured points, else pass or fail.
+    pub verdict: Verdict,
+    /// `verdict == Pass`.
     pub pass: bool,
 }
 
@@ -88,7 +113,13 @@ pub struct DeviationStats {
     pub histogram: Histogram,
     /// Worst points of the part (largest |d| first).
     pub worst: Vec<WorstPoint>,
-    /// Every face passes and the overall share within tolerance reaches the threshold.
+    /// Share of the scan's points that were measured (NaN for an empty scan).
+    pub measured_share: f64,
+    /// Fail when a face fails or the overall share within tolerance is below the threshold;
+    /// else no data when less than [`StatsParams::min_measured_share`] of the scan was
+    /// measured or no face was; else pass.
+    pub verdict: Verdict,
+    /// `verdict == Pass`.
     pub pass: bool,
 }
 
@@ -108,9 +139,11 @@ pub struct DeviationStats {
 ///     uv: vec![[0.0; 2]; 4],
 ///     location: vec![Some(Location::Face), Some(Location::Face), Some(Location::Face), None],
 /// };
-/// let s = statistics(&dev, 2, &StatsParams::default()).unwrap();
+/// let params = StatsParams { min_face_points: 1, ..Default::default() };
+/// let s = statistics(&dev, 2, &params).unwrap();
 /// assert_eq!((s.overall.count, s.overall.within, s.no_data), (3, 2, 1));
 /// assert!(s.faces[0].pass && !s.faces[1].pass && !s.pass);
+/// assert_eq!(s.verdict, Verdict::Fail);
 /// assert_eq!(s.worst[0].index, 2);
 /// ```
 pub fn statistics(
@@ -144,19 +177,26 @@ pub fn statistics(
         .enumerate()
         .map(|(f, idx)| {
             let summary = summarise(dev, idx, &|_| tol[f]);
-            let pass = summary.count == 0 || summary.within_share >= params.min_within_share;
+            let verdict = if summary.count < params.min_face_points {
+                Verdict::NoData
+            } else if summary.within_share >= params.min_within_share {
+                Verdict::Pass
+            } else {
+                Verdict::Fail
+            };
             FaceStats {
                 face: f,
                 tolerance: tol[f],
                 worst: worst(dev, idx, params.worst_count),
                 summary,
-                pass,
+                verdict,
+                pass: verdict == Verdict::Pass,
             }
         })
         .collect();
     let overall = summarise(dev, &all, &tol_of);
-    let pass = faces.iter().all(|f| f.pass)
-        && (overall.count == 0 || overall.within_share >= params.min_within_share);
+    let measured_share = all.len() as f64 / dev.len() as f64;
+    let verdict = part_verdict(&faces, &overall, measured_share, params);
     let histogram = histogram(dev, &all, &overall, params);
     Ok(DeviationStats {
         worst: worst(dev, &all, params.worst_count),
@@ -164,8 +204,24 @@ pub fn statistics(
         no_data,
         faces,
         histogram,
-        pass,
+        measured_share,
+        verdict,
+        pass: verdict == Verdict::Pass,
     })
+}
+
+/// A failure anywhere fails the part; short of one, too little measured is no data, not a pass.
+fn part_verdict(faces: &[FaceStats], overall: &Summary, measured_share: f64, params: &StatsParams) -> Verdict {
+    let fails = faces.iter().any(|f| f.verdict == Verdict::Fail)
+        || (overall.count > 0 && overall.within_share < params.min_within_share);
+    let judged = faces.iter().any(|f| f.verdict != Verdict::NoData);
+    if fails {
+        Verdict::Fail
+    } else if !judged || !(measured_share >= params.min_measured_share) {
+        Verdict::NoData
+    } else {
+        Verdict::Pass
+    }
 }
 
 fn summarise(dev: &PointDeviations, idx: &[usize], tol: &dyn Fn(usize) -> Tolerance) -> Summary {

@@ -8,15 +8,16 @@ use crate::{Error, Result};
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// Writes `path` through `body`; the target is replaced only once `body` succeeded and the data
+/// Writes `path` through `body`, refusing it when it is one of `inputs` (whatever the
+/// `overwrite` flag); the target is replaced only once `body` succeeded and the data
 /// is flushed to disk. On failure the temporary file is removed and the target is untouched.
 pub(crate) fn write_atomic(
     path: &Path,
-    source: Option<&Path>,
+    inputs: &[&Path],
     overwrite: bool,
     body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<()> {
-    write_atomic_file(path, source, overwrite, |file| {
+    write_atomic_file(path, inputs, overwrite, |file| {
         let mut w = BufWriter::with_capacity(1 << 20, file);
         body(&mut w)?;
         w.flush()
@@ -26,21 +27,11 @@ pub(crate) fn write_atomic(
 /// As [`write_atomic`], for writers that need the file itself (seek and read back: E57).
 pub(crate) fn write_atomic_file(
     path: &Path,
-    source: Option<&Path>,
+    inputs: &[&Path],
     overwrite: bool,
     body: impl FnOnce(&mut File) -> std::io::Result<()>,
 ) -> Result<()> {
-    if let Some(src) = source {
-        if same_file(path, src) {
-            return Err(Error::io(
-                path,
-                std::io::Error::new(
-                    ErrorKind::AlreadyExists,
-                    "refusing to overwrite the file this cloud was read from",
-                ),
-            ));
-        }
-    }
+    refuse_input(path, inputs)?;
     match std::fs::symlink_metadata(path) {
         Ok(m) if m.is_dir() => {
             return Err(Error::io(path, std::io::Error::new(ErrorKind::InvalidInput, "is a directory")));
@@ -83,8 +74,34 @@ fn create_temp(path: &Path) -> Result<(PathBuf, File)> {
     }
 }
 
-/// True when both paths name the same existing file.
+/// Refuses `output` when it is one of `inputs`: the same file by any name (symlinks, `..`,
+/// hard links), so no flag can make a run replace what it reads.
+///
+/// # Errors
+/// [`Error::Io`] (`AlreadyExists`) naming `output` and the input it would replace.
+pub fn refuse_input<P: AsRef<Path>>(output: &Path, inputs: &[P]) -> Result<()> {
+    match inputs.iter().map(AsRef::as_ref).find(|i| same_file(output, i)) {
+        None => Ok(()),
+        Some(input) => Err(Error::io(
+            output,
+            std::io::Error::new(
+                ErrorKind::AlreadyExists,
+                format!("refusing to write over an input of this run ({})", input.display()),
+            ),
+        )),
+    }
+}
+
+/// True when both paths name the same existing file: the same device and inode (hard links
+/// included), or the same canonical path.
 fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(x), Ok(y)) = (std::fs::metadata(a), std::fs::metadata(b)) {
+            return x.dev() == y.dev() && x.ino() == y.ino();
+        }
+    }
     match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,

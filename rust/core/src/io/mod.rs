@@ -18,7 +18,7 @@
 //! Malformed input is an [`Error::Parse`] naming the file and the line or
 //! byte, or an [`Error::Io`]; no input makes a reader panic, and no header makes
 //! it allocate more than the file can hold.
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -43,6 +43,16 @@ mod source_coords;
 pub mod xyz;
 
 pub(crate) use atomic::write_atomic;
+pub use atomic::refuse_input;
+
+/// Writes `bytes` to `path` atomically (a sibling temporary file renamed over it once flushed;
+/// removed on failure, such as a full disk), replacing an existing file only with `overwrite`.
+///
+/// # Errors
+/// [`Error::Io`] naming `path`.
+pub fn write_bytes(path: &Path, bytes: &[u8], overwrite: bool) -> Result<()> {
+    atomic::write_atomic(path, &[], overwrite, |w| w.write_all(bytes))
+}
 pub use params::{GlobalShift, Loaded, ReadParams, WriteParams, SHIFT_ROUNDING_MM, SHIFT_THRESHOLD_MM};
 
 /// A point-cloud file format.
@@ -123,7 +133,8 @@ pub fn read_cloud(path: impl AsRef<Path>, params: &ReadParams) -> Result<Loaded>
 /// [`Error::InvalidInput`] when the cloud fails [`PointCloud::validate`];
 /// [`Error::InvalidParam`] for an unknown extension without [`WriteParams::format`];
 /// [`Error::Io`] when the target exists and [`WriteParams::overwrite`] is false, when it is the
-/// cloud's own source file, or on any write failure (the target is then untouched).
+/// cloud's own source file or one of [`WriteParams::inputs`], or on any write failure (the
+/// target is then untouched).
 ///
 /// # Examples
 /// ```
@@ -152,12 +163,13 @@ pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WritePar
     }
     let unit = params.units.to_mm();
     let shift = if params.apply_shift { cloud.global_shift } else { nalgebra::Vector3::zeros() };
+    let inputs: Vec<&Path> = cloud.source_path.as_deref().into_iter().chain(params.inputs.iter().map(PathBuf::as_path)).collect();
     if format == Format::E57 {
-        return atomic::write_atomic_file(path, cloud.source_path.as_deref(), params.overwrite, |f| {
+        return atomic::write_atomic_file(path, &inputs, params.overwrite, |f| {
             e57_write::write_e57(f, cloud, shift)
         });
     }
-    atomic::write_atomic(path, cloud.source_path.as_deref(), params.overwrite, |w| match format {
+    atomic::write_atomic(path, &inputs, params.overwrite, |w| match format {
         Format::Ply => ply::write_ply(w, cloud, shift, params.units),
         Format::Xyz => xyz::write_xyz(w, cloud, shift, unit, &params.xyz, path),
         _ => Err(std::io::Error::other("no writer for this format")),

@@ -50,9 +50,11 @@ pub struct WriteParams {
     pub units: SourceUnits,
     /// Add the cloud's global shift back so the file holds source coordinates (default true).
     pub apply_shift: bool,
-    /// Replace an existing file (default false). The file the cloud was read from is never
-    /// replaced, whatever this says.
+    /// Replace an existing file (default false). The file the cloud was read from, and any of
+    /// [`WriteParams::inputs`], are never replaced, whatever this says.
     pub overwrite: bool,
+    /// The run's input files: the writer refuses any of them (by any name) as its target.
+    pub inputs: Vec<std::path::PathBuf>,
     /// Text-format options.
     pub xyz: XyzWriteParams,
 }
@@ -64,6 +66,7 @@ impl Default for WriteParams {
             units: SourceUnits::Millimetre,
             apply_shift: true,
             overwrite: false,
+            inputs: Vec::new(),
             xyz: XyzWriteParams::default(),
         }
     }

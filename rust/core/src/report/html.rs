@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use base64::Engine as _;
 
 use super::{ReportInput, WorstDetail};
-use crate::deviation::{Summary, Tolerance};
+use crate::deviation::{Summary, Tolerance, Verdict};
 use crate::design::SurfaceKind;
 
 /// A rendered view with the pixel positions of the call-outs (worst points, in rank order).
@@ -62,7 +62,7 @@ fn summary_row(label: &str, s: &Summary) -> String {
 const STYLE: &str = "body{font:14px/1.4 system-ui,sans-serif;margin:24px;color:#222;max-width:1400px}
 h1{margin:0 0 4px}h2{margin-top:28px;border-bottom:1px solid #ccc}
 .verdict{display:inline-block;padding:6px 18px;border-radius:6px;color:#fff;font-weight:bold;font-size:22px}
-.pass{background:#2a9d3a}.fail{background:#c62828}
+.pass{background:#2a9d3a}.fail{background:#c62828}.nodata{background:#757575}
 table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ddd;padding:3px 8px;text-align:right}
 th{background:#f4f4f4}tr.failrow td{background:#fdecea}tr.nodata td{color:#999}
 .views{display:flex;flex-wrap:wrap;gap:12px}.views figure{margin:0}figcaption{text-align:center;color:#555}
@@ -72,7 +72,7 @@ code{font-size:12px}";
 pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[ViewPicture]) -> String {
     let s = input.stats;
     let mut h = String::with_capacity(1 << 20);
-    let verdict = if s.pass { "PASS" } else { "FAIL" };
+    let verdict = s.verdict.label().to_uppercase();
     let _ = write!(
         h,
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{} — deviation report</title><style>{STYLE}</style></head><body>",
@@ -82,9 +82,13 @@ pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[View
         h,
         "<h1>{}</h1><p>Deviation of the scan from the exact design surfaces. <span class=\"verdict {}\">{verdict}</span></p>",
         esc(&input.title),
-        verdict.to_lowercase()
+        match s.verdict {
+            Verdict::Pass => "pass",
+            Verdict::Fail => "fail",
+            Verdict::NoData => "nodata",
+        }
     );
-    let faces_failed = s.faces.iter().filter(|f| !f.pass).count();
+    let faces_failed = s.faces.iter().filter(|f| f.verdict == Verdict::Fail).count();
     let _ = write!(
         h,
         "<p>{} of {} points measured ({} without data within the search distance); {:.2} % within tolerance; {} of {} faces fail.</p>",
@@ -152,7 +156,11 @@ pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[View
     h += "<h2>Faces</h2><p>Face numbers as FreeCAD shows them (<code>Face1</code> … ).</p><table><tr><th>face</th><th>type</th><th>tolerance</th><th>points</th><th>min</th><th>max</th><th>mean</th><th>RMS</th><th>std</th><th>P5</th><th>P50</th><th>P95</th><th>within</th><th>verdict</th></tr>";
     for f in &s.faces {
         let kind = input.design.faces.get(f.face).map(|d| kind_name(&d.kind)).unwrap_or_default();
-        let class = if f.summary.count == 0 { "nodata" } else if f.pass { "" } else { "failrow" };
+        let class = match f.verdict {
+            Verdict::NoData => "nodata",
+            Verdict::Pass => "",
+            Verdict::Fail => "failrow",
+        };
         let m = &f.summary;
         let _ = write!(
             h,
@@ -169,7 +177,12 @@ pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[View
             mm(m.p50),
             mm(m.p95),
             if m.count > 0 { format!("{:.2} %", 100.0 * m.within_share) } else { "–".into() },
-            if m.count == 0 { "no points" } else if f.pass { "pass" } else { "FAIL" }
+            match f.verdict {
+                Verdict::NoData if m.count == 0 => "no points",
+                Verdict::NoData => "no data",
+                Verdict::Pass => "pass",
+                Verdict::Fail => "FAIL",
+            }
         );
     }
     h += "</table>";

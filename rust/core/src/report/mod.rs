@@ -136,10 +136,36 @@ pub struct ReportFiles {
     pub images: Vec<PathBuf>,
 }
 
+impl ReportFiles {
+    /// The files [`write_report`] writes into `dir` with `params`.
+    pub fn in_dir(dir: &Path, params: &ReportParams) -> ReportFiles {
+        ReportFiles {
+            html: dir.join("report.html"),
+            json: dir.join("summary.json"),
+            csv: params.csv.then(|| dir.join("points.csv")),
+            ply: dir.join("deviation.ply"),
+            images: crate::report::render::STANDARD_VIEWS
+                .iter()
+                .map(|v| dir.join("views").join(format!("{}.png", v.name)))
+                .collect(),
+        }
+    }
+
+    /// Every file, in writing order: views, summary, CSV, PLY, and the page last.
+    pub fn all(&self) -> Vec<&Path> {
+        let mut all: Vec<&Path> = self.images.iter().map(PathBuf::as_path).collect();
+        all.push(&self.json);
+        all.extend(self.csv.as_deref());
+        all.push(&self.ply);
+        all.push(&self.html);
+        all
+    }
+}
+
 /// The machine-readable summary (`summary.json`).
 #[derive(Clone, Debug, Serialize)]
 pub struct SummaryJson<'a> {
-    /// `"pass"` or `"fail"`.
+    /// `"pass"`, `"fail"` or `"no data"`.
     pub verdict: &'static str,
     /// Title.
     pub title: &'a str,
@@ -201,7 +227,8 @@ fn worst_details(input: &ReportInput<'_>) -> Vec<WorstDetail> {
 ///
 /// # Errors
 /// [`Error::InvalidInput`] when the arrays disagree in length; [`Error::InvalidParam`] for a bad
-/// colour scale; [`Error::Io`] when `dir` holds report files and `overwrite` is false, or on
+/// colour scale; [`Error::Io`] when a report file would replace one of the provenance's input
+/// files (whatever `overwrite` says), when `dir` holds report files and `overwrite` is false, or on
 /// any write failure (files already complete stay; none is left half-written).
 pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) -> Result<ReportFiles> {
     let n = input.points.len();
@@ -209,20 +236,15 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
         return Err(Error::input("report", format!("{} deviations for {n} points", input.deviations.len())));
     }
     input.scale.validate()?;
-    let files = ReportFiles {
-        html: dir.join("report.html"),
-        json: dir.join("summary.json"),
-        csv: params.csv.then(|| dir.join("points.csv")),
-        ply: dir.join("deviation.ply"),
-        images: crate::report::render::STANDARD_VIEWS
-            .iter()
-            .map(|v| dir.join("views").join(format!("{}.png", v.name)))
-            .collect(),
-    };
+    let files = ReportFiles::in_dir(dir, params);
+    let all = files.all();
+    // The files the report is about are never among those it replaces, whatever `overwrite`
+    // says (a scan read from an earlier report's deviation.ply, say).
+    let inputs: Vec<&Path> = input.provenance.inputs.iter().map(|f| f.path.as_path()).collect();
+    for p in &all {
+        crate::io::refuse_input(p, &inputs)?;
+    }
     if !params.overwrite {
-        let mut all = vec![&files.html, &files.json, &files.ply];
-        all.extend(files.csv.iter());
-        all.extend(files.images.iter());
         if let Some(p) = all.into_iter().find(|p| p.exists()) {
             return Err(Error::io(
                 p,
@@ -257,7 +279,7 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
 
     // summary.json
     let summary = SummaryJson {
-        verdict: if input.stats.pass { "pass" } else { "fail" },
+        verdict: input.stats.verdict.label(),
         title: &input.title,
         points: n,
         stats: input.stats,
@@ -293,13 +315,13 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
 }
 
 fn write_file(path: &Path, overwrite: bool, bytes: &[u8]) -> Result<()> {
-    crate::io::write_atomic(path, None, overwrite, |w| w.write_all(bytes))
+    crate::io::write_atomic(path, &[], overwrite, |w| w.write_all(bytes))
 }
 
 fn write_csv(path: &Path, overwrite: bool, input: &ReportInput<'_>, tol: &[Tolerance]) -> Result<()> {
     use std::fmt::Write as _;
     let dev = input.deviations;
-    crate::io::write_atomic(path, None, overwrite, |w| {
+    crate::io::write_atomic(path, &[], overwrite, |w| {
         w.write_all(b"index,x,y,z,deviation,face,foot_x,foot_y,foot_z,u,v,location,within\n")?;
         let mut line = String::with_capacity(256);
         for (i, p) in input.points.iter().enumerate() {

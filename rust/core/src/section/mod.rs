@@ -30,6 +30,9 @@ pub struct SectionPlane {
     pub normal: [f64; 3],
 }
 
+/// Most section planes one run takes (each cuts the B-rep in OCCT: about 0.1 s a plane).
+pub const MAX_SECTIONS: usize = 1000;
+
 /// `count` planes normal to `axis`, from `origin` in steps of `step` (mm).
 pub fn planes_along_axis(origin: [f64; 3], axis: [f64; 3], step: f64, count: usize) -> Vec<SectionPlane> {
     let a = Vector3::from(axis).normalize();

@@ -1,0 +1,199 @@
+//! Hostile and broken inputs on the CLI (issue 26): no run replaces one of its inputs, whatever
+//! the flags and by whatever name; an inspection that measured (almost) nothing says "no data"
+//! (exit 3), never "pass"; sizes that would exhaust memory or time are refused up front; a
+//! failed registration writes no cloud; a closed pipe ends the process quietly.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_asbuilt");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().expect("run asbuilt")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("asbuilt_cli_hostile_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A machined part scanned without deformation (noise 0.02 mm), and its scan → design pose.
+fn synth(dir: &Path) -> PathBuf {
+    let out = run(&["synth", "machined", "--out", dir.to_str().unwrap(), "--amplitude", "0", "--noise", "0.02", "--spacing", "1.5"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let pose = dir.join("pose.json");
+    std::fs::write(&pose, t["scan_pose"].to_string()).unwrap();
+    pose
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Runs `args`, which must be refused (exit 2) as writing over an input, leaving `guarded` as it was.
+fn assert_refused(args: &[&str], guarded: &Path) {
+    let before = std::fs::read(guarded).unwrap();
+    let o = run(args);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    assert!(stderr(&o).contains("an input of this run"), "{args:?}: {}", stderr(&o));
+    assert_eq!(std::fs::read(guarded).unwrap(), before, "{args:?} changed {}", guarded.display());
+}
+
+#[test]
+fn no_writer_replaces_an_input_by_any_name() {
+    let d = tmp_dir("inputs");
+    let pose = synth(&d);
+    let (design, scan) = (d.join("design.step"), d.join("scan.ply"));
+    let hard = d.join("hard.ply");
+    std::fs::hard_link(&scan, &hard).unwrap();
+    let link = d.join("link.ply");
+    std::os::unix::fs::symlink(&scan, &link).unwrap();
+    let dotdot = d.join("sub").join("..").join("scan.ply");
+    std::fs::create_dir_all(d.join("sub")).unwrap();
+    let (ds, ss, ps) = (s(&design), s(&scan), s(&pose));
+
+    for out in [&hard, &link, &dotdot] {
+        assert_refused(&["register", "--design", ds, "--scan", ss, "--pose", ps, "--out", s(out), "--overwrite"], &scan);
+    }
+    let other = d.join("aligned.ply");
+    assert_refused(
+        &["register", "--design", ds, "--scan", ss, "--pose", ps, "--out", s(&other), "--report", ss, "--overwrite"],
+        &scan,
+    );
+    assert_refused(&["rebuild", "--design", ds, "--scan", ss, "--pose", ps, "--out", ds, "--overwrite"], &design);
+    assert_refused(&["clean", ss, s(&link), "--overwrite"], &scan);
+    assert_refused(&["convert", ss, s(&hard), "--overwrite"], &scan);
+
+    // A scan read from an earlier report's own files.
+    let r = d.join("R");
+    let o = run(&["inspect", "--design", ds, "--scan", ss, "--pose", ps, "--report", s(&r)]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    for inner in ["deviation.ply", "points.csv"] {
+        let input = r.join(inner);
+        assert_refused(&["inspect", "--design", ds, "--scan", s(&input), "--report", s(&r), "--overwrite"], &input);
+    }
+    assert!(!other.exists(), "a refused run wrote its output");
+}
+
+#[test]
+fn an_inspection_that_measured_too_little_is_no_data_not_pass() {
+    let d = tmp_dir("nodata");
+    let pose = synth(&d);
+    let design = d.join("design.step");
+    let ds = s(&design);
+    let verdict = |o: &Output| -> String {
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", stderr(o)));
+        j["verdict"].as_str().unwrap().to_string()
+    };
+
+    // All NaN: nothing measured.
+    let nan = d.join("nan.xyz");
+    std::fs::write(&nan, "nan nan nan\nnan 1 2\n").unwrap();
+    let o = run(&["inspect", "--design", ds, "--scan", s(&nan), "--units", "mm", "--tol", "1000"]);
+    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(3), "no data"), "{}", stderr(&o));
+
+    // The scan in metres read as millimetres' worth of metres: every point far beyond the design.
+    let xyz = d.join("scan.xyz");
+    let o = run(&["convert", s(&d.join("scan.ply")), s(&xyz)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(&["inspect", "--design", ds, "--scan", s(&xyz), "--pose", s(&pose), "--units", "m", "--tol", "1000"]);
+    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(3), "no data"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no data"), "{}", stderr(&o));
+
+    // The same scan in millimetres with its pose passes a loose tolerance: the verdict is not
+    // "no data" by default.
+    let o = run(&["inspect", "--design", ds, "--scan", s(&xyz), "--pose", s(&pose), "--units", "mm", "--tol", "1000"]);
+    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(0), "pass"), "{}", stderr(&o));
+    // Asking that all of it be measured (the outliers are not) is no data again.
+    let o = run(&["inspect", "--design", ds, "--scan", s(&xyz), "--pose", s(&pose), "--units", "mm", "--tol", "1000", "--min-measured", "1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+}
+
+#[test]
+fn sizes_that_would_exhaust_memory_or_time_are_refused_at_once() {
+    let d = tmp_dir("sizes");
+    let pose = synth(&d);
+    let (design, scan) = (d.join("design.step"), d.join("scan.ply"));
+    let (ds, ss) = (s(&design), s(&scan));
+
+    let t = Instant::now();
+    let o = run(&["register", "--design", ds, "--scan", ss, "--voxel", "1e-6"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("voxel") && stderr(&o).contains("at least"), "{}", stderr(&o));
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+
+    let o = run(&["inspect", "--design", ds, "--scan", ss, "--section-axis", "0,0,1", "--section-count", "100000000"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--section-count"), "{}", stderr(&o));
+
+    for (flag, value) in [("--tol", "-1"), ("--units", "")] {
+        let o = run(&["inspect", "--design", ds, "--scan", ss, "--pose", s(&pose), flag, value]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn a_section_plane_that_misses_the_part_gives_an_empty_section() {
+    let d = tmp_dir("section");
+    let pose = synth(&d);
+    let o = run(&[
+        "inspect", "--design", s(&d.join("design.step")), "--scan", s(&d.join("scan.ply")), "--pose", s(&pose),
+        "--section-axis", "0,0,1", "--section-origin", "0,0,5000", "--section-count", "2",
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{:?}: {}", o.status, stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let sections = j["sections"].as_array().unwrap();
+    assert_eq!(sections.len(), 2);
+    assert!(sections.iter().all(|s| s["points_used"] == 0), "{sections:?}");
+}
+
+#[test]
+fn a_failed_registration_writes_no_cloud() {
+    let d = tmp_dir("failed");
+    synth(&d);
+    // A plane of points: nothing on the part to register.
+    let plane = d.join("plane.xyz");
+    let text: String = (0..2500).map(|i| format!("{} {} 0\n", (i % 50) as f64 * 2.0 + 3000.0, (i / 50) as f64 * 2.0)).collect();
+    std::fs::write(&plane, text).unwrap();
+    let out = d.join("aligned.ply");
+    let o = run(&["register", "--design", s(&d.join("design.step")), "--scan", s(&plane), "--units", "mm", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(!out.exists(), "a failed registration wrote {}", out.display());
+    assert!(out.with_extension("register.json").exists(), "the failure's summary is kept");
+}
+
+#[test]
+fn a_closed_pipe_ends_the_output_quietly() {
+    let d = tmp_dir("pipe");
+    synth(&d);
+    let mut child = Command::new(BIN)
+        .args(["info", "--json", s(&d.join("scan.ply"))])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader (`head`) is gone before the first line
+    let o = child.wait_with_output().unwrap();
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}
+
+#[test]
+fn roundtrip_keeps_an_existing_output_without_overwrite() {
+    let d = tmp_dir("roundtrip");
+    synth(&d);
+    let out = d.join("copy.brep");
+    std::fs::write(&out, "keep me").unwrap();
+    let o = run(&["roundtrip", s(&d.join("design.step")), s(&out)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "keep me");
+    let o = run(&["roundtrip", s(&d.join("design.step")), s(&out), "--overwrite"]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    assert_ne!(std::fs::read_to_string(&out).unwrap_or_default(), "keep me");
+}
