@@ -12,6 +12,7 @@ mod convert;
 pub(crate) mod ffi;
 mod inspect;
 pub mod modeling;
+pub mod precheck;
 mod rebuild;
 mod register;
 mod roundtrip;

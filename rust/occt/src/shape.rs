@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::ffi::ffi;
+use crate::precheck::{check_brep_counts, check_iges_complete};
 use crate::{OcctError, Result};
 
 /// CAD exchange formats the bridge reads and writes.
@@ -73,6 +74,20 @@ pub struct Shape {
     inner: cxx::UniquePtr<ffi::Shape>,
 }
 
+/// Runs the Rust pre-check of `format` on the file, if it has one. A file that cannot be read
+/// here is left to the C++ reader, which names what is wrong (missing, a directory, empty).
+fn precheck_file(path: &Path, format: CadFormat) -> Result<()> {
+    if format == CadFormat::Step {
+        return Ok(());
+    }
+    let Ok(data) = std::fs::read(path) else { return Ok(()) };
+    let (op, checked) = match format {
+        CadFormat::Iges => ("read IGES", check_iges_complete(&data).map_err(|e| e.to_string())),
+        _ => ("read BREP", check_brep_counts(&data).map_err(|e| e.to_string())),
+    };
+    checked.map_err(|e| OcctError::new(op, format!("{}: {e}", path.display())))
+}
+
 fn path_str(path: &Path, op: &'static str) -> Result<String> {
     path.to_str()
         .map(str::to_owned)
@@ -100,8 +115,13 @@ impl Shape {
     }
 
     /// Reads a file in the given format, whatever its extension.
+    ///
+    /// BREP and IGES files are first checked in Rust ([`crate::precheck`]): a BREP table count
+    /// larger than the file (on which OCCT loops for hours) and an IGES file without its end
+    /// (which OCCT reads as a smaller valid model) are errors naming the file.
     pub fn read_as(path: impl AsRef<Path>, format: CadFormat) -> Result<Shape> {
         let p = path_str(path.as_ref(), "read")?;
+        precheck_file(path.as_ref(), format)?;
         let r = match format {
             CadFormat::Step => ffi::read_step(&p).map_err(|e| OcctError::from_cxx("read STEP", e)),
             CadFormat::Iges => ffi::read_iges(&p).map_err(|e| OcctError::from_cxx("read IGES", e)),
@@ -111,7 +131,12 @@ impl Shape {
     }
 
     /// Parses OCCT BREP text (what FreeCAD's `Shape.exportBrepToString()` gives).
+    ///
+    /// # Errors
+    /// Empty or unparsable text, a null shape, and a table count larger than the text
+    /// ([`crate::precheck::check_brep_counts`], checked before OCCT reads it).
     pub fn from_brep_string(data: &str) -> Result<Shape> {
+        check_brep_counts(data.as_bytes()).map_err(|e| OcctError::new("read BREP string", e.to_string()))?;
         ffi::read_brep_string(data).map(Shape::from_ptr).map_err(|e| OcctError::from_cxx("read BREP string", e))
     }
 

@@ -1,0 +1,138 @@
+//! Issue 26, items 5 and 6: a BREP whose table count is larger than the file made OCCT loop
+//! for hours (every command hung); the first half of `hammer.iges` read as a valid model with
+//! 23 of its 45 faces. Now both are refused before OCCT reads them, with an error naming the
+//! file and what is wrong, and real files still read.
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use asbuilt_occt::precheck::{check_brep_counts, check_iges_complete};
+use asbuilt_occt::Shape;
+
+fn real(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real").join(rel)
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("asbuilt-issue26-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Runs `f` on its own thread and gives up after `secs`: the hang this guards against would
+/// otherwise hang the suite (the thread is left to the end of the test process).
+fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(Duration::from_secs(secs)).unwrap_or_else(|_| panic!("{what}: still running after {secs} s"))
+}
+
+/// The screw as OCCT BREP text, with its `Curve2ds` count replaced by `count`.
+fn screw_brep_with_curve2ds(count: &str) -> (String, String) {
+    let brep = Shape::read(real("step/screw.step")).unwrap().to_brep_string().unwrap();
+    let line = brep.lines().find(|l| l.starts_with("Curve2ds ")).expect("a Curve2ds table").to_string();
+    let inflated = brep.replacen(&line, &format!("Curve2ds {count}"), 1);
+    assert_ne!(inflated, brep);
+    (brep, inflated)
+}
+
+#[test]
+fn inflated_brep_count_is_refused_naming_file_table_and_count() {
+    let (brep, inflated) = screw_brep_with_curve2ds("92000000000");
+    let p = tmp("screw_inflated.brep");
+    std::fs::write(&p, &inflated).unwrap();
+    let q = p.clone();
+    let e = within(20, "Shape::read of an inflated BREP", move || Shape::read(&q).map(|s| s.info().unwrap().faces));
+    let e = e.expect_err("an inflated count must be refused").to_string();
+    for part in [p.to_str().unwrap(), "Curve2ds", "92000000000"] {
+        assert!(e.contains(part), "`{part}` missing from: {e}");
+    }
+    let e = within(20, "Shape::from_brep_string of an inflated BREP", move || {
+        Shape::from_brep_string(&inflated).map(|s| s.info().unwrap().faces)
+    });
+    let e = e.expect_err("an inflated count must be refused").to_string();
+    assert!(e.starts_with("read BREP string: corrupt BREP: table `Curve2ds`"), "{e}");
+    assert!(e.contains("declares 92000000000 entries"), "{e}");
+
+    // The file OCCT wrote passes the check and reads back whole.
+    assert_eq!(check_brep_counts(brep.as_bytes()), Ok(()));
+    let whole = tmp("screw.brep");
+    std::fs::write(&whole, &brep).unwrap();
+    assert_eq!(Shape::read(&whole).unwrap().info().unwrap().faces, 10);
+}
+
+#[test]
+fn every_brep_table_count_is_checked_in_a_real_file() {
+    let brep = Shape::read(real("iges/hammer.iges")).unwrap().to_brep_string().unwrap();
+    assert_eq!(check_brep_counts(brep.as_bytes()), Ok(()));
+    let len = brep.len();
+    for table in [
+        "Locations",
+        "Curve2ds",
+        "Curves",
+        "Polygon3D",
+        "PolygonOnTriangulations",
+        "Surfaces",
+        "Triangulations",
+        "TShapes",
+    ] {
+        let line = brep.lines().find(|l| l.split_whitespace().next() == Some(table));
+        let line = line.unwrap_or_else(|| panic!("no {table} table"));
+        // A count one file-length larger than what the file can hold.
+        let bad = brep.replacen(&format!("\n{line}\n"), &format!("\n{table} {len}\n"), 1);
+        assert_ne!(bad, brep);
+        let e = check_brep_counts(bad.as_bytes()).expect_err(table).to_string();
+        assert!(e.contains(&format!("`{table}`")) && e.contains(&format!("declares {len} entries")), "{e}");
+    }
+}
+
+fn first_half(src: &Path, name: &str) -> PathBuf {
+    let data = std::fs::read(src).unwrap();
+    let p = tmp(name);
+    std::fs::write(&p, &data[..data.len() / 2]).unwrap();
+    p
+}
+
+#[test]
+fn half_an_iges_is_refused_naming_the_missing_terminate() {
+    asbuilt_occt::catch_occt_signals().unwrap();
+    let p = first_half(&real("iges/hammer.iges"), "hammer_half.iges");
+    let e = Shape::read(&p).map(|s| s.info().unwrap().faces);
+    let e = e.expect_err("half of hammer.iges must not read as a model").to_string();
+    assert!(e.contains("hammer_half.iges: truncated IGES: the Terminate section is missing"), "{e}");
+    // hammer.iges has 1302 DE records (651 entries) pointing to 11517 parameter lines.
+    assert!(e.contains("of the 11517 its 651 directory entries point to"), "{e}");
+
+    let p = first_half(&real("iges/bearing.iges"), "bearing_half.iges");
+    let e = Shape::read(&p).map(|s| s.info().unwrap().faces).expect_err("half of bearing.iges").to_string();
+    assert!(e.contains("bearing_half.iges: truncated IGES: the Terminate section is missing"), "{e}");
+
+    // A file cut in the middle whose Terminate record survives: the counts say what is missing.
+    let data = std::fs::read_to_string(real("iges/hammer.iges")).unwrap();
+    let lines: Vec<&str> = data.lines().collect();
+    let spliced = [&lines[..5000], &lines[lines.len() - 1..]].concat().join("\n");
+    let p = tmp("hammer_spliced.iges");
+    std::fs::write(&p, spliced).unwrap();
+    let e = Shape::read(&p).map(|s| s.info().unwrap().faces).expect_err("a spliced IGES").to_string();
+    assert!(e.contains("the Terminate record declares 11517 Parameter Data records, the file has 3693"), "{e}");
+}
+
+#[test]
+fn complete_iges_files_still_read() {
+    for (file, faces) in [("iges/hammer.iges", 45), ("iges/bearing.iges", 0)] {
+        let data = std::fs::read(real(file)).unwrap();
+        assert_eq!(check_iges_complete(&data), Ok(()), "{file}");
+        let n = Shape::read(real(file)).unwrap().info().unwrap().faces;
+        assert!(n > 0 && (faces == 0 || n == faces), "{file}: {n} faces");
+        // CR LF line ends and a trailing blank line pass too.
+        let crlf = String::from_utf8(data).unwrap().replace('\n', "\r\n") + "\r\n";
+        assert_eq!(check_iges_complete(crlf.as_bytes()), Ok(()), "{file} with CR LF");
+    }
+    // What OCCT itself writes.
+    let p = tmp("screw.iges");
+    Shape::read(real("step/screw.step")).unwrap().write(&p).unwrap();
+    assert_eq!(check_iges_complete(&std::fs::read(&p).unwrap()), Ok(()));
+    assert_eq!(Shape::read(&p).unwrap().info().unwrap().faces, 10);
+}
