@@ -474,7 +474,126 @@ def case_tolerance():
     state("update_undone")
 
 
-CASES = {"tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def answer_join(radius, coarse, log):
+    QtCore, QtGui = qt()
+    t0 = time.time()
+
+    def poll():
+        w = QtGui.QApplication.activeModalWidget()
+        if w is None or w.objectName() != "AsBuiltJoinSettings":
+            if time.time() - t0 < 30:
+                QtCore.QTimer.singleShot(100, poll)
+            return
+        log.append([c.text() for c in w.findChildren(QtGui.QCheckBox)])
+        w.findChildren(QtGui.QDoubleSpinBox)[0].setValue(radius)
+        w.findChildren(QtGui.QCheckBox)[0].setChecked(coarse)
+        w.findChildren(QtGui.QDialogButtonBox)[0].button(QtGui.QDialogButtonBox.Ok).click()
+
+    QtCore.QTimer.singleShot(100, poll)
+
+
+def case_dialogs():
+    """Item 7: a command run while an AsBuilt task panel is open closes it and opens its own (no
+    "Active task dialog found", no duplicate map); another workbench's dialog makes it refuse
+    before it changes anything; a selected group of station scans counts as its scans (the
+    scan commands stay active, one-scan commands say so); Join stations offers the geometry-only
+    start its message names; the deviation panel fits the combo view; each command its icon."""
+    from asbuilt_fc.commands import worker
+    from asbuilt_fc.objects import scan as scan_obj
+    from PySide import QtGui
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+    select(design, scan)
+    run_deviation()
+    select(design, scan)
+    run_deviation()
+    st["second_map"] = {"maps": len(deviations(doc)), "errors": list(result["errors"]),
+                        "dialog": bool(FreeCADGui.Control.activeDialog()),
+                        "panel_map": getattr(getattr(worker._panel, "obj", None), "Name", None),
+                        "last_map": deviations(doc)[-1].Name, "legends": len(legends(doc))}
+    # The deviation panel inside the combo view.
+    combo = [d for d in main_window().findChildren(QtGui.QDockWidget) if d.objectName() == "Combo View"][0]
+    st["widths"] = {"combo": combo.width(), "panel_min": worker._panel.form.minimumSizeHint().width()}
+    close_task()
+
+    class Foreign:
+        def __init__(self):
+            self.form = QtGui.QWidget()
+
+        def getStandardButtons(self):
+            return int(QtGui.QDialogButtonBox.Cancel)
+
+        def reject(self):
+            FreeCADGui.Control.closeDialog()
+            return True
+
+    FreeCADGui.Control.showDialog(Foreign())
+    n = len(result["errors"])
+    select(design, scan)
+    FreeCADGui.runCommand("AsBuilt_Deviation")
+    pump()
+    st["foreign"] = {"maps": len(deviations(doc)), "errors": result["errors"][n:],
+                     "dialog": bool(FreeCADGui.Control.activeDialog())}
+    FreeCADGui.Control.closeDialog()
+    # A group of two station scans.
+    s2 = scan_obj.make_scan(os.path.join(case, "scan.ply"), doc, units="mm", label="station 2")
+    s2.Display.Placement = scan.Display.Placement  # no pose information: targets or geometry only
+    group = doc.addObject("App::DocumentObjectGroup", "Stations")
+    group.addObject(scan)
+    group.addObject(s2)
+    doc.recompute()
+    select(group)
+    st["group_active"] = {c: bool(FreeCADGui.Command.get(c).isActive())
+                          for c in ("AsBuilt_Clean", "AsBuilt_Normals", "AsBuilt_JoinStations")}
+    n = len(result["errors"])
+    select(design, group)
+    st["group_active"]["AsBuilt_Deviation"] = bool(FreeCADGui.Command.get("AsBuilt_Deviation").isActive())
+    FreeCADGui.runCommand("AsBuilt_Deviation")
+    pump()
+    FreeCADGui.runCommand("AsBuilt_RegisterDesign")
+    pump()
+    st["group_one_scan"] = {"maps": len(deviations(doc)), "errors": result["errors"][n:]}
+    # Join stations with targets of a radius the scene does not have: the reason names the
+    # dialog's geometry-only start.
+    n = len(result["errors"])
+    log = []
+    answer_join(50.0, False, log)
+    select(group)
+    FreeCADGui.runCommand("AsBuilt_JoinStations")
+    pump()
+    st["join"] = {"checkboxes": log, "errors": result["errors"][n:]}
+    # Icons.
+    from asbuilt_fc import commands
+
+    icons = {}
+    for c in commands.TOOLBAR:
+        icons[c] = FreeCADGui.Command.get(c).getInfo().get("pixmap", "")
+    st["icons"] = icons
+
+
+def case_sections():
+    """Item 1 in the GUI: Make sections with the panel's defaults (5 planes, 10 mm apart from
+    z = 0) on a part 30 mm high: FreeCAD lives on, the panel says which planes missed."""
+    from PySide import QtGui
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    select(design, scan)
+    run_deviation()
+    result["defaults"] = {k: field(k).text() for k in ("Axis", "First plane through", "Step (mm)", "Count")}
+    result["part_z"] = [design.Shape.BoundBox.ZMin, design.Shape.BoundBox.ZMax]
+    click("Make sections")
+    labels = [l for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltSectionStatus"]
+    result["status"] = labels[-1].text() if labels else None
+    groups = [o for o in doc.Objects if o.Name.startswith("Sections")]
+    result["groups"] = len(groups)
+    result["undo"] = list(doc.UndoNames)
+    result["alive"] = True
+
+
+CASES = {"dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

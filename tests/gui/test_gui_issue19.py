@@ -203,3 +203,39 @@ def test_tolerance_inputs_recompute(tmp_path):
     assert any("±0.3" in t for t in rc["legend_texts"][0]) and "±0.3" in rc["verdict"]
     assert made["green_share"] < rc["green_share"] < up["green_share"]
     assert rc["maps"] == 1
+
+
+def test_task_dialogs_groups_join_icons(tmp_path):
+    """Issue 19 item 7: a command run while an AsBuilt panel is open replaces it (no "Active task
+    dialog found", no duplicate map); a foreign dialog makes it refuse before changing anything;
+    a group of station scans counts as its scans; one-scan commands refuse several scans with a
+    reason; Join stations' failure names a check box its dialog has (no `coarse` the GUI lacks);
+    the deviation panel is no wider than the combo view; every command has its own icon."""
+    res = run_case("dialogs", tmp_path)
+    s = res["steps"]
+    sm = s["second_map"]
+    assert sm["errors"] == [] and sm["maps"] == 2 and sm["dialog"] and sm["panel_map"] == sm["last_map"]
+    assert sm["legends"] == 1
+    assert s["widths"]["panel_min"] <= s["widths"]["combo"], s["widths"]
+    f = s["foreign"]
+    assert f["maps"] == 2 and f["dialog"] and len(f["errors"]) == 1 and "another task dialog" in f["errors"][0]
+    assert all(s["group_active"].values()), s["group_active"]
+    g = s["group_one_scan"]
+    assert g["maps"] == 2 and len(g["errors"]) == 2 and all("2 scans selected" in e for e in g["errors"]), g
+    j = s["join"]
+    assert j["checkboxes"] and any("coarse" in t for t in j["checkboxes"][0])
+    assert len(j["errors"]) == 1 and "`coarse`" not in j["errors"][0], j["errors"]
+    assert "targets missing" in j["errors"][0] and "Start from the geometry alone" in j["errors"][0]
+    icons = [os.path.basename(p) for p in s["icons"].values()]
+    assert len(set(icons)) == len(icons), s["icons"]
+
+
+def test_sections_plane_misses_part(tmp_path):
+    """Issue 19 item 1 in the GUI: Make sections with the panel's defaults on a part shorter
+    than 40 mm: FreeCAD stays alive and the panel says which planes missed."""
+    res = run_case("sections", tmp_path)
+    assert res["errors"] == [], res["errors"]
+    assert res["defaults"] == {"Axis": "0, 0, 1", "First plane through": "0, 0, 0", "Step (mm)": "10", "Count": "5"}
+    assert res["part_z"][1] - res["part_z"][0] < 40
+    assert res["alive"] and res["groups"] == 1 and res["undo"][:1] == ["AsBuilt: sections"]
+    assert "miss" in res["status"] and "0, 0, 40" in res["status"], res["status"]

@@ -23,7 +23,7 @@ __doc__ = ("Remove outliers from the selected scan into a new scan (task panel: 
 
 
 def _selected_scans():
-    return [o for o in FreeCADGui.Selection.getSelection() if scan_obj.is_scan(o)]
+    return scan_obj.scans_in(FreeCADGui.Selection.getSelection())
 
 
 class CommandClean:
@@ -37,7 +37,7 @@ class CommandClean:
     def IsActive(self):
         if FreeCAD.ActiveDocument is None:
             return False
-        return any(scan_obj.is_scan(o) for o in FreeCADGui.Selection.getSelection())
+        return bool(_selected_scans())
 
     def Activated(self):
         from asbuilt_fc.taskpanels.clean import TaskClean

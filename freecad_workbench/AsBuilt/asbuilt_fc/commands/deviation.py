@@ -22,10 +22,21 @@ __doc__ = ("Colour the selected scan by its exact signed distance to the selecte
 
 def _selection():
     sel = FreeCADGui.Selection.getSelection()
-    scans = [o for o in sel if scan_obj.is_scan(o)]
-    designs = [o for o in sel if not scan_obj.is_scan(o) and hasattr(o, "Shape") and not o.Shape.isNull()
-               and o.Shape.Faces]
+    scans = scan_obj.scans_in(sel)
+    designs = [o for o in sel if not scan_obj.is_scan(o) and not o.isDerivedFrom("App::DocumentObjectGroup")
+               and hasattr(o, "Shape") and not o.Shape.isNull() and o.Shape.Faces]
     return designs, scans
+
+
+def one_scan(title, scans):
+    """True for one scan; with several (e.g. the stations of a group) says that one is needed
+    instead of silently taking the first."""
+    if len(scans) == 1:
+        return True
+    names = ", ".join(s.Label for s in scans[:4]) + (", …" if len(scans) > 4 else "")
+    worker.show_error(title, f"{len(scans)} scans selected ({names}): this command works on one scan. Join the "
+                             f"stations first (Join stations) and use the joined scan, or select one scan.")
+    return False
 
 
 class CommandDeviation:
@@ -42,6 +53,8 @@ class CommandDeviation:
         designs, scans = _selection()
         if not designs or not scans:
             worker.show_error(__title__, "select a design (Part object) and an AsBuilt scan")
+            return
+        if not one_scan(__title__, scans):
             return
         if not worker.free_task_view(__title__):
             return

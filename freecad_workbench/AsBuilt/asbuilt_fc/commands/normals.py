@@ -22,7 +22,7 @@ __doc__ = ("Estimate the normals of the selected scans (PCA over 20 neighbours; 
 
 
 def _selected_scans():
-    return [o for o in FreeCADGui.Selection.getSelection() if scan_obj.is_scan(o)]
+    return scan_obj.scans_in(FreeCADGui.Selection.getSelection())
 
 
 class CommandNormals:
@@ -32,7 +32,7 @@ class CommandNormals:
     def IsActive(self):
         if FreeCAD.ActiveDocument is None:
             return False
-        return any(scan_obj.is_scan(o) for o in FreeCADGui.Selection.getSelection())
+        return bool(_selected_scans())
 
     def Activated(self):
         self.run(_selected_scans())

@@ -19,7 +19,7 @@ import asbuilt
 import asbuilt_fc
 from asbuilt_fc.objects import rebuild_asbuilt as model_obj
 from . import worker
-from .deviation import _selection
+from .deviation import _selection, one_scan
 
 __title__ = "Rebuild as-built"
 __doc__ = ("Fit the exact as-built CAD model of the selected registered scan, with the selected "
@@ -44,6 +44,8 @@ class CommandRebuildAsBuilt:
         designs, scans = _selection()
         if not designs or not scans:
             worker.show_error(__title__, "select a design (Part object) and a registered AsBuilt scan")
+            return
+        if not one_scan(__title__, scans):
             return
         try:
             faces = faces_from_selection(FreeCADGui.Selection.getSelectionEx(), designs[0])

@@ -16,7 +16,7 @@ import asbuilt
 import asbuilt_fc
 from asbuilt_fc.objects import register as reg_obj
 from . import worker
-from .deviation import _selection
+from .deviation import _selection, one_scan
 
 __title__ = "Refine pose"
 __doc__ = ("Move the selected scan onto the selected design: point-to-plane ICP against the exact "
@@ -35,6 +35,11 @@ class CommandRegister:
 
     def Activated(self):
         designs, scans = _selection()
+        if not designs or not scans:
+            worker.show_error(__title__, "select a design (Part object) and an AsBuilt scan")
+            return
+        if not one_scan(__title__, scans):
+            return
         self.run(designs[0], scans[0])
 
     def run(self, design, scan, max_distance=5.0, lock=(), faces=()):
@@ -70,7 +75,7 @@ class CommandRegister:
 
 class CommandRegisterDesign:
     def GetResources(self):
-        return {"Pixmap": asbuilt_fc.icon("AsBuilt_Register"), "MenuText": "Register to design",
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_RegisterDesign"), "MenuText": "Register to design",
                 "ToolTip": "Move the selected scan onto the selected design from anywhere: coarse "
                            "registration, then ICP on the exact faces; says whether the result is "
                            "sure, ambiguous (symmetric part) or failed"}
@@ -82,6 +87,8 @@ class CommandRegisterDesign:
         designs, scans = _selection()
         if not designs or not scans:
             worker.show_error("Register to design", "select a design (Part object) and an AsBuilt scan")
+            return
+        if not one_scan("Register to design", scans):
             return
         if not worker.free_task_view("Register to design"):
             return
@@ -122,7 +129,7 @@ class CommandRegisterDesign:
 
 class CommandPickPairs:
     def GetResources(self):
-        return {"Pixmap": asbuilt_fc.icon("AsBuilt_Register"), "MenuText": "Pick point pairs",
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_PickPairs"), "MenuText": "Pick point pairs",
                 "ToolTip": "Register the selected scan on the selected design from three or more "
                            "point pairs picked in the 3D view, refined by ICP"}
 
@@ -135,6 +142,8 @@ class CommandPickPairs:
         designs, scans = _selection()
         if not designs or not scans:
             worker.show_error("Pick point pairs", "select a design (Part object) and an AsBuilt scan")
+            return
+        if not one_scan("Pick point pairs", scans):
             return
         if not worker.free_task_view("Pick point pairs"):
             return

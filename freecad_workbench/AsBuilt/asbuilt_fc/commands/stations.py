@@ -20,17 +20,48 @@ __doc__ = ("Join the selected scans (one scanner station each) into the first on
 
 
 def _scans():
-    return [o for o in FreeCADGui.Selection.getSelection() if scan_obj.is_scan(o)]
+    return scan_obj.scans_in(FreeCADGui.Selection.getSelection())
 
 
-def _ask_radius():
-    """The target radius (mm) from the user, 0 for no targets, None when cancelled."""
+#: What the GUI calls the core's geometry-only start (``coarse``).
+COARSE_TEXT = "Start from the geometry alone (coarse; distinctive shapes only)"
+
+
+def _ask_settings():
+    """``(target radius mm or None, coarse)`` from the user, None when cancelled."""
     from PySide import QtGui
 
-    value, ok = QtGui.QInputDialog.getDouble(
-        FreeCADGui.getMainWindow(), "AsBuilt: join stations",
-        "Sphere target radius (mm), 0 for none (start from the current placements):", 0.0, 0.0, 1e6, 3)
-    return value if ok else None
+    dlg = QtGui.QDialog(FreeCADGui.getMainWindow())
+    dlg.setObjectName("AsBuiltJoinSettings")
+    dlg.setWindowTitle("AsBuilt: join stations")
+    lay = QtGui.QFormLayout(dlg)
+    radius = QtGui.QDoubleSpinBox()
+    radius.setRange(0.0, 1e6)
+    radius.setDecimals(3)
+    radius.setSuffix(" mm")
+    radius.setToolTip("0: no targets; the scans start from their current placements")
+    lay.addRow("Sphere target radius", radius)
+    coarse = QtGui.QCheckBox(COARSE_TEXT)
+    coarse.setToolTip("Places stations that neither targets nor placements place, from their shape alone "
+                      "(multi-start ICP); a symmetric scene is reported ambiguous")
+    lay.addRow(coarse)
+    box = QtGui.QDialogButtonBox(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+    box.accepted.connect(dlg.accept)
+    box.rejected.connect(dlg.reject)
+    lay.addRow(box)
+    try:
+        if dlg.exec_() != QtGui.QDialog.Accepted:
+            return None
+        return (radius.value() or None), coarse.isChecked()
+    finally:
+        dlg.setParent(None)
+        dlg.deleteLater()
+
+
+def gui_reason(text):
+    """The core's reason in the GUI's words (its ``coarse`` option is a check box here)."""
+    return str(text).replace("enable the geometry-only start `coarse`", f"tick '{COARSE_TEXT}' in the Join "
+                             "stations dialog")
 
 
 class CommandJoinStations:
@@ -41,12 +72,14 @@ class CommandJoinStations:
         return FreeCAD.ActiveDocument is not None and len(_scans()) >= 2
 
     def Activated(self):
-        radius = _ask_radius()
-        if radius is None:
+        scans = _scans()
+        answer = _ask_settings()
+        if answer is None:
             return
-        self.run(_scans(), radius if radius > 0 else None)
+        radius, coarse = answer
+        self.run(scans, radius, coarse=coarse)
 
-    def run(self, scans, target_radius=None):
+    def run(self, scans, target_radius=None, coarse=False):
         """Joins and applies; returns the result dict, or None when cancelled or failed (the
         error is shown, the document unchanged)."""
         progress = asbuilt.Progress()
@@ -54,7 +87,8 @@ class CommandJoinStations:
             inputs = st_obj.inputs_of(scans)
             r = worker.run_with_progress(
                 f"Joining {len(scans)} stations",
-                lambda: st_obj.compute(inputs, target_radius, None if target_radius else True, None, progress),
+                lambda: st_obj.compute(inputs, target_radius, False if coarse else (None if target_radius else True),
+                                       {"coarse": {}} if coarse else None, progress),
                 progress,
             )
             if progress.is_cancelled():
@@ -63,7 +97,8 @@ class CommandJoinStations:
             names = ", ".join(f"App.ActiveDocument.getObject({s.Name!r})" for s in scans)
             worker.record(
                 "from asbuilt_fc.objects import stations\n"
-                f"stations.join_stations([{names}], {target_radius!r})"
+                f"stations.join_stations([{names}], {target_radius!r}"
+                + (", use_placements=False, params={'coarse': {}})" if coarse else ")")
             )
             used = [e for e in r["edges"] if e["used"]]
             worst = max((e["residual_mm"] for e in used), default=0.0)
@@ -74,7 +109,7 @@ class CommandJoinStations:
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: join stations cancelled\n")
         except Exception as e:
-            worker.show_error(__title__, e)
+            worker.show_error(__title__, gui_reason(e))
         return None
 
 

@@ -47,6 +47,24 @@ def run_with_progress(title, fn, progress):
 _panel = None
 
 
+def _is_open(panel):
+    """True while ``panel``'s form is still in the task view (FreeCAD deletes it on close)."""
+    form = getattr(panel, "form", None)
+    if form is None:
+        return False
+    try:
+        import shiboken2
+
+        if not shiboken2.isValid(form):
+            return False
+    except ImportError:
+        pass
+    try:
+        return form.parent() is not None
+    except RuntimeError:  # deleted
+        return False
+
+
 def free_task_view(title):
     """Makes room for a command's task panel: an AsBuilt panel still open is closed as its
     Close/Cancel button would (its reject), another workbench's dialog is refused with a
@@ -56,6 +74,8 @@ def free_task_view(title):
     if not FreeCADGui.Control.activeDialog():
         _panel = None
         return True
+    if _panel is not None and not _is_open(_panel):
+        _panel = None  # closed since: the open dialog is not ours
     if _panel is not None:
         panel, _panel = _panel, None
         try:

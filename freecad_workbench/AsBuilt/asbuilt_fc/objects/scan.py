@@ -59,6 +59,25 @@ def is_scan(obj):
     return getattr(getattr(obj, "Proxy", None), "Type", None) == ScanProxy.Type
 
 
+def scans_in(objs):
+    """The AsBuilt scans among ``objs``, a selected group (the stations of a multi-station
+    import) standing for the scans in it; in order, without repeats."""
+    out, seen = [], set()
+
+    def add(o, depth=0):
+        if is_scan(o):
+            if o.Name not in seen:
+                seen.add(o.Name)
+                out.append(o)
+        elif depth < 4 and o.isDerivedFrom("App::DocumentObjectGroup"):
+            for c in o.Group:
+                add(c, depth + 1)
+
+    for o in objs:
+        add(o)
+    return out
+
+
 def load_cloud(obj):
     """The full-precision cloud of a scan object, as :func:`asbuilt.read_cloud` gives it
     (``points`` in the shifted frame, ``shift`` = ``obj.GlobalShift``, its stations)."""
