@@ -195,6 +195,8 @@ pub(crate) fn read_xyz(path: &Path, params: &XyzReadParams) -> Result<(PointClou
             return Err(perr(n, "binary data (NUL byte) in a text file".into()));
         }
         let line = std::str::from_utf8(raw).map_err(|_| perr(n, "not UTF-8 text".into()))?;
+        // A UTF-8 byte-order mark (Windows editors) is not part of the first value or name.
+        let line = if n == 1 { line.strip_prefix('\u{feff}').unwrap_or(line) } else { line };
         if line.trim().is_empty() {
             continue;
         }
