@@ -37,15 +37,48 @@ fn parse_err(path: &Path, location: impl Into<String>, e: impl std::fmt::Display
 }
 
 /// Message of an `e57` error with its source chain.
+///
+/// A page whose CRC-32C does not match is reported as such: the `e57` crate wraps that error in
+/// "File appears to be truncated", but the page is there and its bytes are corrupt.
 fn describe(e: &e57::Error) -> String {
-    let mut msg = e.to_string();
+    let mut chain = vec![e.to_string()];
     let mut src = std::error::Error::source(e);
     while let Some(s) = src {
-        msg.push_str(": ");
-        msg.push_str(&s.to_string());
+        chain.push(s.to_string());
         src = s.source();
     }
+    if let Some(crc) = chain.iter().find(|m| m.starts_with("Detected invalid checksum")) {
+        return checksum_message(crc);
+    }
+    let mut msg = String::new();
+    for m in &chain {
+        // The crate repeats its source's text in its own message.
+        if !msg.is_empty() && msg.ends_with(m.as_str()) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(m);
+    }
     msg
+}
+
+/// "page N (bytes a–b) fails its CRC-32C checksum" from the crate's
+/// "Detected invalid checksum (expected: [..], actual: [..]) for page N".
+fn checksum_message(crc: &str) -> String {
+    let page = crc.rsplit("for page ").next().and_then(|p| p.trim().parse::<u64>().ok());
+    let sums = crc.find('(').and_then(|a| crc[a..].find(')').map(|b| &crc[a + 1..a + b]));
+    let sums = sums.map(|s| format!(" ({s})")).unwrap_or_default();
+    match page {
+        // The `e57` crate reads only 1024-byte pages (the page size every writer uses).
+        Some(p) => format!(
+            "page {p} (bytes {}–{}) fails its CRC-32C checksum{sums}: the file is corrupt",
+            p * 1024,
+            p * 1024 + 1023
+        ),
+        None => format!("a page fails its CRC-32C checksum{sums}: the file is corrupt"),
+    }
 }
 
 /// A buffered reader whose seeks within its buffer cost nothing. The `e57` crate seeks before
@@ -185,6 +218,14 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek + Send>(src: R, file_le
     let mut stations = Vec::with_capacity(scans.len());
     let mut invalid = 0usize;
     let mut non_finite_intensity = 0usize;
+    // float32 Cartesian coordinates of an unposed scan: the file frame's values are quantised.
+    let float32 = scans.iter().any(|pc| {
+        pose_of(pc) == Isometry3::identity()
+            && pc.prototype.iter().any(|r| {
+                matches!(r.name, e57::RecordName::CartesianX | e57::RecordName::CartesianY | e57::RecordName::CartesianZ)
+                    && matches!(r.data_type, e57::RecordDataType::Single { .. })
+            })
+    });
     // Extension fields by key (`nor:normalX`, or the scalar name), NaN where a scan lacks them.
     let mut extras: Vec<(String, Vec<f64>)> = Vec::new();
 
@@ -194,6 +235,20 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek + Send>(src: R, file_le
         let start = points.len();
         let (has_color, has_int, has_grid) = (pc.has_color(), pc.has_intensity(), pc.has_row_column());
         let identity = pose == Isometry3::identity();
+        if pc.records == 0 {
+            // Nothing to decode: as libE57Format, the binary section of an empty scan is not read
+            // (its header may be invalid, as in libE57Format's InvalidCVHeader.e57), but its
+            // offset must lie past the 48-byte file header (ZeroPointsInvalid.e57 has 0).
+            if pc.file_offset < 48 || pc.file_offset >= file_len {
+                let msg = format!(
+                    "the points' fileOffset {} lies outside the data (bytes 48–{file_len})",
+                    pc.file_offset
+                );
+                return Err(parse_err(path, format!("scan {i}"), msg));
+            }
+            stations.push(Station { name, pose, range: start..start });
+            continue;
+        }
         let ext = extension_fields(pc);
         // Records kept (valid coordinates), needed to line up the extension fields read below.
         let mut valid: Option<Vec<u64>> = (!ext.is_empty()).then(Vec::new);
@@ -316,6 +371,7 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek + Send>(src: R, file_le
         keep_stations: true,
         records: Some(total as usize),
         dropped_invalid: invalid,
+        float32,
     })
 }
 

@@ -25,12 +25,18 @@ pub(crate) struct Raw {
     pub records: Option<usize>,
     /// Records the format flags invalid, already left out of `cloud`.
     pub dropped_invalid: usize,
+    /// The coordinates were stored as float32 (binary PLY/PCD `float`, E57 single precision):
+    /// far from the origin the file itself has quantised them (see [`FLOAT32_STEP_WARN_MM`]).
+    pub float32: bool,
 }
+
+/// A float32 spacing (mm) at the largest coordinate above this gets a warning.
+pub(crate) const FLOAT32_STEP_WARN_MM: f64 = 0.1;
 
 impl Raw {
     /// A single-station result with no stated unit (PLY, XYZ).
     pub fn plain(cloud: PointCloud, warnings: Vec<String>) -> Raw {
-        Raw { cloud, warnings, units: None, keep_stations: false, records: None, dropped_invalid: 0 }
+        Raw { cloud, warnings, units: None, keep_stations: false, records: None, dropped_invalid: 0, float32: false }
     }
 }
 
@@ -38,7 +44,7 @@ impl Raw {
 /// points dropped, unit converted (the file's own unit wins over [`ReadParams::units`]), station
 /// poses scaled and shifted along with the points.
 pub(crate) fn finish_raw(raw: Raw, path: &Path, params: &ReadParams) -> Result<Loaded> {
-    let Raw { mut cloud, mut warnings, units: stated, keep_stations, records, dropped_invalid } = raw;
+    let Raw { mut cloud, mut warnings, units: stated, keep_stations, records, dropped_invalid, float32 } = raw;
     let n = cloud.len();
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into());
     if !keep_stations || cloud.stations.is_empty() {
@@ -74,6 +80,9 @@ pub(crate) fn finish_raw(raw: Raw, path: &Path, params: &ReadParams) -> Result<L
         warnings.push(format!(
             "dropped {dropped} of {n} points with NaN or infinite coordinates (or beyond ±{MAX_ABS_MM:e} mm)"
         ));
+    }
+    if float32 {
+        float32_warning(&cloud, k, &mut warnings);
     }
     if k != 1.0 {
         for p in &mut cloud.points {
@@ -120,6 +129,37 @@ pub(crate) fn finish_raw(raw: Raw, path: &Path, params: &ReadParams) -> Result<L
     }
     let records = records.unwrap_or(n + dropped_invalid);
     Ok(Loaded { cloud, warnings, dropped_non_finite: dropped, records, dropped_invalid })
+}
+
+/// Warns when float32 coordinates (source units, `k` mm per unit) reach values where
+/// consecutive float32 numbers are more than [`FLOAT32_STEP_WARN_MM`] apart.
+fn float32_warning(cloud: &PointCloud, k: f64, warnings: &mut Vec<String>) {
+    let big = max_abs(cloud);
+    if !(big.is_finite() && big < f32::MAX as f64) {
+        return;
+    }
+    // Spacing of float32 values at `big`: one unit in the last place.
+    let b = (big as f32).abs();
+    let step = (f32::from_bits(b.to_bits() + 1) - b) as f64 * k;
+    if step > FLOAT32_STEP_WARN_MM {
+        warnings.push(format!(
+            "coordinates are stored as float32 and reach {:.3e} mm, where float32 values are {} mm apart: \
+             the file holds them only to within ±{} mm (precision lost when it was written)",
+            big * k,
+            short(step),
+            short(step / 2.0)
+        ));
+    }
+}
+
+/// A length for a message: at most 4 significant digits, no trailing zeros.
+fn short(v: f64) -> String {
+    let s = format!("{v:.*}", (3 - v.abs().log10().floor().min(3.0) as i32).max(0) as usize);
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 fn max_abs(cloud: &PointCloud) -> f64 {

@@ -17,7 +17,7 @@
 //! Corrupt compressed point data cannot be checked up front (LAZ has no checksums): a panic of
 //! the decoder on it is caught and reported with the point it failed on.
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
@@ -39,6 +39,41 @@ fn perr(path: &Path, location: impl Into<String>, msg: impl std::fmt::Display) -
 struct Pre {
     points: u64,
     compressed: bool,
+    /// Header bytes the decoder sees changed: (file offset, bytes) (a VLR count cut down).
+    patches: Vec<(u64, Vec<u8>)>,
+    warnings: Vec<String>,
+}
+
+/// A reader that shows some bytes of the file changed (the header fields the precheck
+/// corrected), so that the `las` crate reads the file as laspy and PDAL do.
+struct Patched<R> {
+    inner: R,
+    pos: u64,
+    patches: Vec<(u64, Vec<u8>)>,
+}
+
+impl<R: Read> Read for Patched<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(out)?;
+        let (start, end) = (self.pos, self.pos + n as u64);
+        for (at, bytes) in &self.patches {
+            for (k, &b) in bytes.iter().enumerate() {
+                let o = at + k as u64;
+                if (start..end).contains(&o) {
+                    out[(o - start) as usize] = b;
+                }
+            }
+        }
+        self.pos = end;
+        Ok(n)
+    }
+}
+
+impl<R: Seek> Seek for Patched<R> {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.pos = self.inner.seek(to)?;
+        Ok(self.pos)
+    }
 }
 
 fn le_u16(b: &[u8], at: usize) -> u16 {
@@ -88,7 +123,6 @@ fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
                     format!("first extended VLR at byte {evlr_start} lies past the end ({len} bytes)"),
                 ));
             }
-            use std::io::{Seek, SeekFrom};
             file.seek(SeekFrom::Start(evlr_start + 20)).map_err(|e| Error::io(path, e))?;
             let mut l = [0u8; 8];
             file.read_exact(&mut l).map_err(|e| Error::io(path, e))?;
@@ -105,12 +139,51 @@ fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
     if offset > len || offset < header_size {
         return Err(perr(path, "byte 96", format!("offset to point data {offset} outside the file ({len} bytes)")));
     }
+    // x = offset + scale · X: a scale of 0 puts every point on the offset, silently.
+    for (axis, at) in [("x", 131usize), ("y", 139), ("z", 147)] {
+        let scale = f64::from_le_bytes(h[at..at + 8].try_into().unwrap_or([0; 8]));
+        if scale == 0.0 || !scale.is_finite() {
+            return Err(perr(
+                path,
+                format!("byte {at}"),
+                format!("{axis} scale factor is {scale}: every point would have the same {axis} (the offset)"),
+            ));
+        }
+    }
+    let mut warnings = Vec::new();
+    let mut patches = Vec::new();
+    let declared_vlrs = le_u32(&h, 100);
+    let (kept, laszip) = vlrs_before_points(file, header_size, offset, declared_vlrs)?;
+    if kept < declared_vlrs {
+        // As laspy and PDAL: the points start at the offset, whatever the VLR count says.
+        let s = if declared_vlrs == 1 { "" } else { "s" };
+        warnings.push(format!(
+            "the header declares {declared_vlrs} VLR{s}, but only {kept} end before the point data (byte {offset}): \
+             the rest ignored, points read from byte {offset}"
+        ));
+        patches.push((100, kept.to_le_bytes().to_vec()));
+    }
     let compressed = format & 0xC0 != 0;
     if compressed {
         if points > len.saturating_mul(MAX_LAZ_POINTS_PER_BYTE) {
             return Err(perr(path, "byte 107", format!("{points} points claimed in a LAZ file of {len} bytes")));
         }
-        check_chunk_table(path, file, offset, len)?;
+        // LASzip's VLR data: compressor u16, coder u16, version u8 u8 u16, options u32, chunk size u32.
+        let mut vlr = [0u8; 16];
+        let pointwise = laszip.is_some_and(|at| {
+            file.seek(SeekFrom::Start(at)).is_ok() && file.read_exact(&mut vlr).is_ok() && le_u16(&vlr, 0) == 1
+        });
+        if pointwise {
+            // The old pointwise compressor (LASzip 1.x) has no chunks and no chunk table, and
+            // writes chunk size 0, which `laz` takes for "variable-size chunks" and then panics
+            // on the missing table. Any fixed size reads it right: `laz` treats a pointwise
+            // stream as one chunk whatever the size says.
+            if le_u32(&vlr, 12) == 0 {
+                patches.push((laszip.unwrap_or(0) + 12, 50_000u32.to_le_bytes().to_vec()));
+            }
+        } else {
+            check_chunk_table(path, file, offset, len)?;
+        }
     } else {
         let need = offset.saturating_add(points.saturating_mul(record));
         if need > len {
@@ -120,14 +193,57 @@ fn precheck(path: &Path, file: &mut File, len: u64) -> Result<Pre> {
                 format!("{points} points × {record} bytes from byte {offset} need {need} bytes; the file has {len}"),
             ));
         }
+        // Whole records after the declared ones, before the EVLRs (1.4) or waveform data (1.3):
+        // read the declared count, as laspy and PDAL do, and say so.
+        let mut end = len;
+        if minor >= 3 && h.len() >= 235 {
+            let waveform = le_u64(&h, 227);
+            if waveform >= need {
+                end = end.min(waveform);
+            }
+        }
+        if minor >= 4 && h.len() >= 375 && le_u32(&h, 243) > 0 {
+            end = end.min(le_u64(&h, 235).max(need));
+        }
+        let extra = (end - need) / record.max(1);
+        if extra > 0 {
+            warnings.push(format!(
+                "the header declares {points} points, but {extra} more records ({} bytes) follow them: \
+                 read the {points} declared points",
+                end - need
+            ));
+        }
     }
-    Ok(Pre { points, compressed })
+    Ok(Pre { points, compressed, patches, warnings })
+}
+
+/// How many of the `declared` VLRs, from byte `header_size`, end by the point data at `offset`,
+/// and where the data of the LASzip VLR among them starts.
+fn vlrs_before_points(file: &mut File, header_size: u64, offset: u64, declared: u32) -> Result<(u32, Option<u64>)> {
+    let mut at = header_size;
+    let mut kept = 0;
+    let mut laszip = None;
+    let mut head = [0u8; 54];
+    while kept < declared && at + 54 <= offset {
+        if file.seek(SeekFrom::Start(at)).is_err() || file.read_exact(&mut head).is_err() {
+            break;
+        }
+        let end = at + 54 + le_u16(&head, 20) as u64;
+        if end > offset {
+            break;
+        }
+        if head[2..18].starts_with(b"laszip encoded") && le_u16(&head, 18) == 22204 {
+            laszip = Some(at + 54);
+        }
+        at = end;
+        kept += 1;
+    }
+    Ok((kept, laszip))
 }
 
 /// The LAZ chunk table's entry count must fit in the file: `laz` allocates it up front
 /// (found by fuzzing: a count of 2^32 − 1 asked for 37 GB).
 fn check_chunk_table(path: &Path, file: &mut File, offset: u64, len: u64) -> Result<()> {
-    use std::io::{Seek, SeekFrom};
     let mut read_at = |at: u64, buf: &mut [u8]| -> bool {
         at.saturating_add(buf.len() as u64) <= len
             && file.seek(SeekFrom::Start(at)).is_ok()
@@ -169,17 +285,18 @@ pub(crate) fn read_las(path: &Path, units: SourceUnits) -> Result<Raw> {
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
     let pre = precheck(path, &mut file, meta.len())?;
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let read = Patched { inner: BufReader::new(file), pos: 0, patches: pre.patches.clone() };
     // NOTE: the decoders are third-party; a panic on hostile input must not reach the caller.
-    match catch_unwind(AssertUnwindSafe(|| decode(BufReader::new(file), &pre, path, units))) {
+    match catch_unwind(AssertUnwindSafe(|| decode(read, &pre, path, units))) {
         Ok(r) => r,
         Err(_) => Err(perr(path, "point data", "LAS/LAZ decoder failed on malformed data")),
     }
 }
 
-fn decode(read: BufReader<File>, pre: &Pre, path: &Path, units: SourceUnits) -> Result<Raw> {
+fn decode(read: Patched<BufReader<File>>, pre: &Pre, path: &Path, units: SourceUnits) -> Result<Raw> {
     let mut reader = las::Reader::new(read).map_err(|e| perr(path, "header", e))?;
     let header = reader.header().clone();
-    let mut warnings = Vec::new();
+    let mut warnings = pre.warnings.clone();
     let n = header.number_of_points();
     if n != pre.points {
         warnings.push(format!("header point counts disagree ({} vs {n}); using {n}", pre.points));
@@ -203,7 +320,7 @@ fn decode(read: BufReader<File>, pre: &Pre, path: &Path, units: SourceUnits) -> 
         let got = match catch_unwind(AssertUnwindSafe(|| reader.fill_points(want, &mut pd))) {
             Ok(r) => r.map_err(|e| perr(path, format!("point {read}"), e))?,
             Err(_) => {
-                let at = match failing_point(path, read, read + want) {
+                let at = match failing_point(path, pre, read, read + want) {
                     Some(p) => format!("point {p}"),
                     None => format!("points {read}–{}", read + want - 1),
                 };
@@ -254,14 +371,15 @@ fn decode(read: BufReader<File>, pre: &Pre, path: &Path, units: SourceUnits) -> 
         }
         None => None,
     };
-    Ok(Raw { cloud, warnings, units: stated, keep_stations: false, records: None, dropped_invalid: 0 })
+    Ok(Raw { cloud, warnings, units: stated, keep_stations: false, records: None, dropped_invalid: 0, float32: false })
 }
 
 /// After a decoder panic somewhere in points `first..end`, decodes the file again, one point
 /// at a time from `first`, to find the point it fails on (error path only).
-fn failing_point(path: &Path, first: u64, end: u64) -> Option<u64> {
+fn failing_point(path: &Path, pre: &Pre, first: u64, end: u64) -> Option<u64> {
     let file = File::open(path).ok()?;
-    let mut reader = catch_unwind(|| las::Reader::new(BufReader::new(file))).ok()?.ok()?;
+    let read = Patched { inner: BufReader::new(file), pos: 0, patches: pre.patches.clone() };
+    let mut reader = catch_unwind(AssertUnwindSafe(|| las::Reader::new(read))).ok()?.ok()?;
     let header = reader.header().clone();
     let mut pd = las::PointDataBuilder::new().for_header(&header).build();
     let mut at = 0u64;

@@ -179,8 +179,8 @@ pub fn write_cloud(path: impl AsRef<Path>, cloud: &PointCloud, params: &WritePar
 /// Format from the first bytes of a file with an unknown extension.
 fn sniff(path: &Path) -> Result<Format> {
     let mut src = source::Source::open(path)?;
-    let head = src.fill(4)?;
-    if head.starts_with(b"ply\n") || head.starts_with(b"ply\r") {
+    let head = src.fill(64)?;
+    if ply_header::is_magic(head) {
         return Ok(Format::Ply);
     }
     let head = src.fill(8)?;

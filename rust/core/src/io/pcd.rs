@@ -183,7 +183,8 @@ fn parse_header(src: &mut Source, warnings: &mut Vec<String>) -> Result<Header> 
             warnings.push(format!("field `{name}` has COUNT {count}: skipped"));
             Role::Skip
         } else {
-            match name.as_str() {
+            // PDAL writes `X Y Z Intensity`: roles ignore case, names are kept as written.
+            match name.to_ascii_lowercase().as_str() {
                 "x" => Role::X,
                 "y" => Role::Y,
                 "z" => Role::Z,
@@ -339,9 +340,23 @@ pub(crate) fn read_pcd(path: &Path, units: SourceUnits) -> Result<Raw> {
     let mut acc = Acc::new(&h, cap);
     match h.data {
         Data::Ascii => read_ascii(&mut src, &h, &mut acc, &mut warnings)?,
-        Data::Binary => read_binary(&mut src, &h, &mut acc)?,
+        Data::Binary => {
+            read_binary(&mut src, &h, &mut acc)?;
+            // As PCL: the declared points are read; more records after them are named.
+            let left = src.len.saturating_sub(src.pos());
+            if left >= h.record as u64 && h.record > 0 {
+                warnings.push(format!(
+                    "data after the {} declared points: {left} bytes ({} more records' worth) ignored",
+                    h.points,
+                    left / h.record as u64
+                ));
+            }
+        }
         Data::Compressed => read_compressed(&mut src, &h, &mut acc)?,
     }
+    // Binary float32 coordinates are quantised in the file; text ones are parsed in full.
+    let float32 = h.data != Data::Ascii
+        && h.fields.iter().any(|f| matches!(f.role, Role::X | Role::Y | Role::Z) && f.ty == b'F' && f.size == 4);
 
     let count = acc.points.len();
     let mut cloud = PointCloud::new(acc.points);
@@ -367,7 +382,7 @@ pub(crate) fn read_pcd(path: &Path, units: SourceUnits) -> Result<Raw> {
     } else {
         None
     };
-    Ok(Raw { cloud, warnings, units: stated, keep_stations: true, records: None, dropped_invalid: 0 })
+    Ok(Raw { cloud, warnings, units: stated, keep_stations: true, records: None, dropped_invalid: 0, float32 })
 }
 
 fn read_ascii(src: &mut Source, h: &Header, acc: &mut Acc, warnings: &mut Vec<String>) -> Result<()> {

@@ -203,13 +203,17 @@ pub(crate) fn read_ply(path: &Path) -> Result<Raw> {
     let cap = usize::try_from(cap).map_err(|_| src.err_at_line(e.line, "vertex count too large"))?;
     let mut acc = Acc::new(&plan, cap);
     read_element(&mut src, &header, e, Some((&plan, &mut acc)))?;
+    check_trailing(&mut src, &header, vi, &mut warnings)?;
     let mut cloud = acc.into_cloud(plan);
     let (units, stations) = super::ply_meta::parse(&header.comments, cloud.len(), &mut warnings);
     let keep_stations = !stations.is_empty();
     if keep_stations {
         cloud.stations = stations;
     }
-    Ok(Raw { cloud, warnings, units, keep_stations, records: None, dropped_invalid: 0 })
+    // Binary float coordinates are quantised in the file; text ones are parsed in full.
+    let float32 = header.encoding != Encoding::Ascii
+        && e.props.iter().filter(|p| ["x", "y", "z"].contains(&p.name.as_str())).any(|p| p.kind == Kind::Scalar(ScalarType::F32));
+    Ok(Raw { cloud, warnings, units, keep_stations, records: None, dropped_invalid: 0, float32 })
 }
 
 /// Fails if the elements up to the vertex element cannot fit in the file; warns for later ones.
@@ -237,6 +241,46 @@ fn check_sizes(src: &Source, h: &Header, vi: usize, warnings: &mut Vec<String>) 
             warnings.push(format!("{msg} (element not read)"));
             return Ok(());
         }
+    }
+    Ok(())
+}
+
+/// After the vertex element: warns when the file holds more than the header declares (a vertex
+/// count lower than the data). The declared records are what is read, as other PLY readers do.
+/// Text: the lines left against the later elements' counts; binary: the bytes left against the
+/// later elements' sizes (not checked when a later element has lists).
+fn check_trailing(src: &mut Source, h: &Header, vi: usize, warnings: &mut Vec<String>) -> Result<()> {
+    let e = &h.elements[vi];
+    let later = &h.elements[vi + 1..];
+    let what = format!("data after the {} declared `{}` records", e.count, e.name);
+    if h.encoding == Encoding::Ascii {
+        let expected: u64 = later.iter().map(|l| l.count).sum();
+        let (mut lines, mut first) = (0u64, None);
+        while let Some(l) = src.line()? {
+            if !l.text.iter().all(|b| b.is_ascii_whitespace()) {
+                lines += 1;
+                first.get_or_insert(l.no);
+            }
+        }
+        if lines > expected {
+            let extra = lines - expected;
+            let from = if later.is_empty() { format!(" (from line {})", first.unwrap_or(0)) } else { String::new() };
+            let s = if extra == 1 { "" } else { "s" };
+            warnings.push(format!("{what}: {extra} more line{s}{from} not read"));
+        }
+        return Ok(());
+    }
+    let sizes: Option<Vec<u64>> = later.iter().map(|l| l.fixed_size().map(|r| r as u64 * l.count)).collect();
+    let Some(sizes) = sizes else {
+        return Ok(());
+    };
+    let expected = sizes.iter().fold(0u64, |a, &b| a.saturating_add(b));
+    let left = src.len.saturating_sub(src.pos());
+    if left > expected {
+        let extra = left - expected;
+        let records = e.fixed_size().map(|r| extra / r.max(1) as u64).unwrap_or(0);
+        let worth = if records > 0 { format!(" ({records} more records' worth)") } else { String::new() };
+        warnings.push(format!("{what}: {extra} bytes{worth} not read"));
     }
     Ok(())
 }

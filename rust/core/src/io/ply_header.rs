@@ -143,11 +143,11 @@ pub(crate) struct Header {
 
 /// Parses the header; `src` is left at the first body byte.
 pub(crate) fn parse_header(src: &mut Source) -> Result<Header> {
-    let head = src.fill(5)?;
+    let head = src.fill(64)?;
     if head.is_empty() {
         return Err(src.err_at_byte(0, "empty file"));
     }
-    if !(head.starts_with(b"ply\n") || head.starts_with(b"ply\r\n")) {
+    if !is_magic(head) {
         return Err(src.err_at_byte(0, "not a PLY file: it must start with a line `ply`"));
     }
     let mut encoding = None;
@@ -217,6 +217,18 @@ pub(crate) fn parse_header(src: &mut Source) -> Result<Header> {
         return Err(src.err_at_line(lines, "header has no `format` line"));
     };
     Ok(Header { encoding, elements, body_start: src.pos(), lines, comments })
+}
+
+/// Whether `head` starts with the magic line `ply`, which may end in spaces, tabs or `\r`
+/// (PDAL's `simple_text.ply` has `ply `, and PDAL and plyfile read it).
+pub(crate) fn is_magic(head: &[u8]) -> bool {
+    let Some(rest) = head.strip_prefix(b"ply") else {
+        return false;
+    };
+    match rest.iter().position(|&b| b == b'\n') {
+        Some(k) => rest[..k].iter().all(|&b| matches!(b, b' ' | b'\t' | b'\r')),
+        None => false,
+    }
 }
 
 fn add_property(src: &Source, elements: &mut [Element], n: u64, name: &str, kind: Kind) -> Result<()> {

@@ -113,5 +113,5 @@ pub(crate) fn read_pts(path: &Path, units: SourceUnits) -> Result<Raw> {
     } else {
         None
     };
-    Ok(Raw { cloud, warnings, units: stated, keep_stations: false, records: None, dropped_invalid: 0 })
+    Ok(Raw { cloud, warnings, units: stated, keep_stations: false, records: None, dropped_invalid: 0, float32: false })
 }

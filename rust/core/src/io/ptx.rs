@@ -170,7 +170,7 @@ pub(crate) fn read_ptx(path: &Path, units: SourceUnits) -> Result<Raw> {
     } else {
         None
     };
-    Ok(Raw { cloud, warnings, units: stated, keep_stations: true, records: Some(records), dropped_invalid: invalid })
+    Ok(Raw { cloud, warnings, units: stated, keep_stations: true, records: Some(records), dropped_invalid: invalid, float32: false })
 }
 
 /// The registration as an isometry; a non-rigid matrix keeps only its translation.
