@@ -593,7 +593,39 @@ def case_sections():
     result["alive"] = True
 
 
-CASES = {"dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_widths():
+    """Item 7: the task panels fit the combo view (a scroll bar instead of a wider dock or cut-off
+    counts): Clean scan, Deviation map, Register to design, Rebuild as-built, Pick point pairs."""
+    from asbuilt_fc.commands import worker
+    from PySide import QtGui
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    combo = [d for d in main_window().findChildren(QtGui.QDockWidget) if d.objectName() == "Combo View"][0]
+    st = result["steps"] = {"combo_start": combo.width()}
+    for cmd, sel in (("AsBuilt_Clean", (scan,)), ("AsBuilt_Deviation", (design, scan)),
+                     ("AsBuilt_RegisterDesign", (design, scan)), ("AsBuilt_RebuildAsBuilt", (design, scan)),
+                     ("AsBuilt_PickPairs", (design, scan))):
+        select(*sel)
+        if cmd == "AsBuilt_Deviation":
+            run_deviation()
+        else:
+            FreeCADGui.runCommand(cmd)
+            pump()
+        pump(10)
+        panel = worker._panel
+        form = getattr(panel, "form", None)
+        st[cmd] = {"open": bool(FreeCADGui.Control.activeDialog()), "combo": combo.width(),
+                   "form_min": form.minimumSizeHint().width() if form is not None else None,
+                   "errors": list(result["errors"])}
+        png = os.path.join(OUT, f"panel_{cmd}.png")
+        main_window().grab().save(png)
+        st[cmd]["png"] = png
+        close_task()
+        pump(5)
+
+
+CASES = {"widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -239,3 +239,16 @@ def test_sections_plane_misses_part(tmp_path):
     assert res["part_z"][1] - res["part_z"][0] < 40
     assert res["alive"] and res["groups"] == 1 and res["undo"][:1] == ["AsBuilt: sections"]
     assert "miss" in res["status"] and "0, 0, 40" in res["status"], res["status"]
+
+
+def test_task_panels_fit_combo_view(tmp_path):
+    """Issue 19 item 7: the task panels (Clean scan, Deviation map, Register to design, Rebuild
+    as-built, Pick point pairs) are no wider than the combo view: what does not fit scrolls."""
+    res = run_case("widths", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    for cmd in ("AsBuilt_Clean", "AsBuilt_Deviation", "AsBuilt_RegisterDesign", "AsBuilt_RebuildAsBuilt",
+                "AsBuilt_PickPairs"):
+        st = s[cmd]
+        assert st["open"], cmd
+        assert st["form_min"] <= s["combo_start"] and st["combo"] == s["combo_start"], (cmd, st, s["combo_start"])

@@ -202,19 +202,10 @@ class TaskDeviation:
 
         self.obj = obj
         self.outline = None
-        # The content scrolls inside the combo view instead of widening it.
+        # (worker.show_panel puts it in a scroll area when wider than the combo view)
         w = QtGui.QWidget()
         w.setWindowTitle(__title__)
-        outer = QtGui.QVBoxLayout(w)
-        outer.setContentsMargins(0, 0, 0, 0)
-        scroll = QtGui.QScrollArea()
-        scroll.setWidgetResizable(True)
-        scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAlwaysOff)
-        scroll.setFrameShape(QtGui.QFrame.NoFrame)
-        outer.addWidget(scroll)
-        inner = QtGui.QWidget()
-        scroll.setWidget(inner)
-        lay = QtGui.QVBoxLayout(inner)
+        lay = QtGui.QVBoxLayout(w)
         self.verdict = QtGui.QLabel()
         self.verdict.setWordWrap(True)
         self.verdict.setObjectName("AsBuiltVerdict")

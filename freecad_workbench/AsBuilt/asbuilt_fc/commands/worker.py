@@ -93,6 +93,29 @@ def free_task_view(title):
     return False
 
 
+def fit_combo_view(panel):
+    """Puts ``panel.form`` in a scroll area when it is wider than the combo view would be, so the
+    task view gets a scroll bar instead of cutting off the right-hand side (counts, buttons)."""
+    from PySide import QtCore, QtGui
+
+    form = getattr(panel, "form", None)
+    if form is None or isinstance(form, (list, tuple)) or getattr(panel, "_scroll_wrapped", False):
+        return
+    if form.minimumSizeHint().width() <= 240:
+        return
+    scroll = QtGui.QScrollArea()
+    scroll.setWindowTitle(form.windowTitle())
+    scroll.setWindowIcon(form.windowIcon())
+    scroll.setWidgetResizable(True)
+    scroll.setFrameShape(QtGui.QFrame.NoFrame)
+    scroll.setHorizontalScrollBarPolicy(QtCore.Qt.ScrollBarAsNeeded)
+    scroll.setMinimumHeight(min(640, form.sizeHint().height() + 24))
+    scroll.setWidget(form)
+    panel.form_content = form
+    panel.form = scroll
+    panel._scroll_wrapped = True
+
+
 def show_panel(panel, title="AsBuilt"):
     """Shows an AsBuilt task panel (closing the previous AsBuilt one).
 
@@ -107,6 +130,7 @@ def show_panel(panel, title="AsBuilt"):
         global _panel
         if not free_task_view(title):
             return
+        fit_combo_view(panel)
         FreeCADGui.Control.showDialog(panel)
         _panel = panel
 
