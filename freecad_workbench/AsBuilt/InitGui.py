@@ -24,7 +24,13 @@ class AsBuiltWorkbench(FreeCADGui.Workbench):
         self.appendMenu("AsBuilt", commands.MENU)
 
     def Activated(self):
-        pass
+        # STEP parts named after their file, not "Open CASCADE STEP translator 7.6 1".
+        try:
+            from asbuilt_fc import step_names
+
+            step_names.install()
+        except Exception as e:  # never in the way of the workbench
+            FreeCAD.Console.PrintWarning(f"AsBuilt: STEP names: {e}\n")
 
     def Deactivated(self):
         pass

@@ -625,7 +625,28 @@ def case_widths():
         pump(5)
 
 
-CASES = {"widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_step_names():
+    """Item 7: a STEP part opened with File > Open (Std_Open, its file dialog answered) or
+    imported with File > Import (Std_Import) is named after the file, not after the STEP
+    translator that wrote it."""
+    case, truth = machined_case()
+    step = os.path.join(case, "design.step")
+    before = set(FreeCAD.listDocuments())
+    answer_folder_dialog(step, result["dialogs"])
+    FreeCADGui.runCommand("Std_Open")
+    pump(10)
+    new = [d for n, d in FreeCAD.listDocuments().items() if n not in before]
+    result["opened"] = [[o.Label for o in d.Objects] for d in new]
+    result["opened_doc"] = [d.Label for d in new]
+    doc = FreeCAD.newDocument("Imported")
+    FreeCADGui.setActiveDocument("Imported")
+    answer_folder_dialog(step, result["dialogs"])
+    FreeCADGui.runCommand("Std_Import")
+    pump(10)
+    result["imported"] = [o.Label for o in doc.Objects]
+
+
+CASES = {"step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

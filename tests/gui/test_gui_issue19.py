@@ -252,3 +252,12 @@ def test_task_panels_fit_combo_view(tmp_path):
         st = s[cmd]
         assert st["open"], cmd
         assert st["form_min"] <= s["combo_start"] and st["combo"] == s["combo_start"], (cmd, st, s["combo_start"])
+
+
+def test_step_parts_named_after_file(tmp_path):
+    """Issue 19 item 7: File > Open and File > Import of an OCCT-written STEP (dialogs answered)
+    name the part after the file ("design"), not "Open CASCADE STEP translator 7.6 1"."""
+    res = run_case("step_names", tmp_path)
+    assert res["dialogs"] == ["Open document", "Import file"], res["dialogs"]
+    assert res["opened"] == [["design"]] and res["opened_doc"] == ["design"]
+    assert res["imported"] == ["design"]
