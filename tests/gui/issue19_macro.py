@@ -388,6 +388,12 @@ def case_legend():
     select(design, scan)
     run_deviation()
     state("first", "legend_first")
+    # A face row of the panel: outlined in magenta, the design still not selection-green.
+    from asbuilt_fc.commands import worker
+
+    worker._panel.table.selectRow(0)
+    pump()
+    state("row_selected", "legend_row_selected")
     close_task()
     # A second map with another tolerance: the first one and its legend go.
     select(design, scan)

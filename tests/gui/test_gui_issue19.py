@@ -157,6 +157,12 @@ def test_legend_follows_maps(tmp_path):
     assert _colour_share(png, (0.0, 0.1, 0.25, 0.9), (225, 25, 25), 30) > 0.002
     assert _colour_share(png, (0.0, 0.1, 0.25, 0.9), (247, 247, 247), 6) > 0.05
     assert _colour_share(png, (0.75, 0.0, 1.0, 0.3), (225, 25, 25), 30) < 0.0005
+    # A face row picked in the panel: a magenta outline, no selection green on the design.
+    row = s["row_selected"]["png"]
+    assert _colour_share(row, (0.25, 0.2, 0.8, 0.9), (255, 0, 255), 40) > 0.001
+    # FreeCAD's shaded selection green (about 150, 250, 150: 65 % of this area with the design
+    # selected and no map; measured) is nowhere.
+    assert _colour_share(row, (0.25, 0.2, 0.8, 0.9), (150, 250, 150), 40) < 0.001
     second = s["second"]
     assert len(second["maps"]) == 2 and second["visible"] == [second["maps"][1]]
     assert second["displays_visible"] == [second["maps"][1]] and second["legends"] == 1

@@ -189,12 +189,25 @@ def _update_selectable(doc, shown):
             FreeCADGui.Selection.removeSelection(d)
         if vo.Selectable:
             vo.Selectable = False
+        # An as-built model's fit-error face colours would read against the map's legend:
+        # neutral grey while the map shows.
+        if "FaceColors" in d.PropertiesList and len(d.Shape.Faces) > 0:
+            grey = [(0.8, 0.8, 0.8, 0.0)] * len(d.Shape.Faces)
+            if [tuple(round(v, 3) for v in c) for c in vo.DiffuseColor] != [tuple(v for v in c) for c in grey]:
+                vo.DiffuseColor = grey
     for key in [k for k in _unselectable if k[0] == doc.Name and k[1] not in designs]:
         was = _unselectable.pop(key)
         d = doc.getObject(key[1])
         vo = getattr(d, "ViewObject", None)
         if vo is not None and "Selectable" in vo.PropertiesList:
             vo.Selectable = was
+        if d is not None and vo is not None and "FaceColors" in d.PropertiesList:
+            try:
+                from asbuilt_fc.objects.rebuild_asbuilt import show_colors
+
+                show_colors(d)
+            except Exception:
+                pass
 
 
 def legend_texts(doc=None):
