@@ -260,7 +260,17 @@ def rebuild_as_built():
     result["rba_dev_enabled"] = panel.dev_button.isEnabled()
     dev = panel.on_deviation()
     result["rba_dev_points"] = dev.PointCount if dev else 0
+    # While the map of the scan against the model shows, the model is neutral grey (its fit-RMS
+    # colours would read against the map's legend); hidden, the map gives them back.
+    for _ in range(5):
+        QtGui.QApplication.processEvents()
+    result["rba_model_grey_under_map"] = bool(obj) and all(
+        abs(c[0] - 0.8) < 0.01 and abs(c[1] - 0.8) < 0.01 for c in obj.ViewObject.DiffuseColor)
     dev.ViewObject.Visibility = False
+    for _ in range(5):
+        QtGui.QApplication.processEvents()
+    result["rba_model_colours_back"] = bool(obj) and all(
+        abs(a - b) < 1.5 / 255 for c, d in zip(obj.ViewObject.DiffuseColor, obj.FaceColors) for a, b in zip(c[:3], d[:3]))
     dev.Display.ViewObject.Visibility = False
     s.Display.ViewObject.Visibility = False
     view = FreeCADGui.activeDocument().activeView()

@@ -126,6 +126,7 @@ def test_gui_smoke(tmp_path):
     # The whole model stands in for the design, which is hidden; a model of some faces is not.
     assert res["rba_design_hidden"]
     assert res["rba_dev_enabled"] and res["rba_dev_points"] > 10000
+    assert res["rba_model_grey_under_map"] and res["rba_model_colours_back"]
     img = QtGui.QImage(res["rba_png"])
     vivid = 0
     for y in range(0, img.height(), 2):
