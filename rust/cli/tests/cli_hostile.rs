@@ -197,3 +197,20 @@ fn roundtrip_keeps_an_existing_output_without_overwrite() {
     assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
     assert_ne!(std::fs::read_to_string(&out).unwrap_or_default(), "keep me");
 }
+
+#[test]
+fn coincident_points_are_quick_to_clean_and_refused_by_rebuild() {
+    let d = tmp_dir("coincident");
+    let pose = synth(&d);
+    let same = d.join("same.xyz");
+    std::fs::write(&same, "1 2 3\n".repeat(4000)).unwrap();
+    let t = Instant::now();
+    let o = run(&["clean", s(&same), s(&d.join("kept.ply")), "--units", "mm"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(t.elapsed() < Duration::from_secs(10), "clean of 4000 identical points: {:?}", t.elapsed());
+    let t = Instant::now();
+    let o = run(&["rebuild", "--design", s(&d.join("design.step")), "--scan", s(&same), "--units", "mm", "--pose", s(&pose), "--out", s(&d.join("rb.step"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("coincide"), "{}", stderr(&o));
+    assert!(t.elapsed() < Duration::from_secs(10), "rebuild's refusal: {:?}", t.elapsed());
+}

@@ -6,7 +6,7 @@ use super::components::{remove_small_clusters, ClusterParams};
 use super::crop::{crop, remove_non_finite, CropParams};
 use super::duplicates::{remove_duplicates, DuplicateParams};
 use super::residual::{remove_surface_outliers, ResidualParams};
-use super::selection::Selection;
+use super::selection::{Reason, Selection};
 use super::statistical::{remove_radius_outliers, remove_statistical_outliers, RadiusParams, StatisticalParams};
 use super::voxel::{downsample_voxel, VoxelMode, VoxelParams};
 use crate::local::{NeighbourParams, Neighbourhoods};
@@ -42,6 +42,22 @@ impl Filter {
     }
     fn needs_radius(&self) -> bool {
         matches!(self, Filter::Radius(_) | Filter::Clusters(_))
+    }
+    /// The reason of the points this step removes.
+    fn reason(&self) -> Reason {
+        match self {
+            Filter::Crop(_) => Reason::Cropped,
+            Filter::Duplicates(_) => Reason::Duplicate,
+            Filter::Voxel(_) => Reason::Voxel,
+            Filter::Statistical(_) => Reason::Statistical,
+            Filter::Radius(_) => Reason::Radius,
+            Filter::Clusters(_) => Reason::SmallCluster,
+            Filter::SurfaceResidual(_) => Reason::SurfaceResidual,
+        }
+    }
+    /// True for a step that keeps one point per place (so one of a group of coincident points).
+    fn thins(&self) -> bool {
+        matches!(self, Filter::Duplicates(_) | Filter::Voxel(_))
     }
 }
 
@@ -100,7 +116,8 @@ impl CleanParams {
 }
 
 /// The point spacing the default radius of the radius and cluster filters is a multiple of: the
-/// 90th percentile of the nearest-neighbour distances (0 for fewer than two points).
+/// 90th percentile of the nearest-neighbour distances among the distinct points (0 for fewer
+/// than two).
 ///
 /// Not the median: where stations overlap the points are several times denser than where one
 /// station sees the part, and a radius from the median cut the sparse parts into small clusters
@@ -109,7 +126,10 @@ impl CleanParams {
 /// # Errors
 /// [`crate::Error::InvalidInput`] for non-finite points; [`crate::Error::Cancelled`].
 pub fn radius_spacing(points: &[Point3<f64>], progress: &Progress) -> Result<f64> {
-    let nb1 = Neighbourhoods::build(points, &NeighbourParams { k: 1, radius: None }, progress)?;
+    // Of the distinct points: duplicates are no spacing (and a pile of them cost n² here).
+    let (unique, _) = coincident_groups(points, &(0..points.len()).collect::<Vec<_>>());
+    let points: Vec<Point3<f64>> = unique.iter().map(|&i| points[i]).collect();
+    let nb1 = Neighbourhoods::build(&points, &NeighbourParams { k: 1, radius: None }, progress)?;
     let mut d: Vec<f64> =
         (0..points.len()).filter_map(|i| nb1.knn(i).first().map(|&j| (points[j as usize] - points[i]).norm())).collect();
     if d.is_empty() {
@@ -141,13 +161,63 @@ pub fn radius_spacing(points: &[Point3<f64>], progress: &Progress) -> Result<f64
 pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {
     params.validate()?;
     let mut sel = remove_non_finite(points);
+    // Coincident points are judged once, as one point, and share its verdict: a pile of them (a
+    // scanner's "no return" at the origin) made every neighbour list hold the whole pile, all
+    // at distance 0 (3000 such points in a 20k-point scan took 46 s, against 0.16 s without).
+    let finite = sel.kept();
+    let (unique, group) = coincident_groups(points, &finite);
+    let sub: Vec<Point3<f64>> = unique.iter().map(|&i| points[i]).collect();
+    let judged = run_steps(&sub, params, progress)?;
+    // The first of a group takes the verdict; the others too, unless a step that keeps one
+    // point per place (duplicates, voxel) came before the one that removed the first.
+    let step_of = |r: Reason| params.steps.iter().position(|s| s.reason() == r).unwrap_or(usize::MAX);
+    let thinning = params.steps.iter().position(Filter::thins);
+    for (&i, &g) in finite.iter().zip(&group) {
+        let verdict = judged.reasons[g];
+        sel.reasons[i] = match thinning {
+            Some(t) if unique[g] != i && verdict.is_none_or(|r| step_of(r) > t) => Some(params.steps[t].reason()),
+            _ => verdict,
+        };
+    }
+    Ok(sel)
+}
+
+/// The distinct points among `points[idx]` (the first index of each, in input order) and, for
+/// each of `idx`, the position of its point among them. Sorting makes it O(n log n).
+fn coincident_groups(points: &[Point3<f64>], idx: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    // -0.0 and 0.0 are the same coordinate: adding 0.0 turns the one into the other.
+    let bits = |i: usize| points[i].coords.map(|c| (c + 0.0).to_bits());
+    let mut order: Vec<usize> = (0..idx.len()).collect();
+    order.sort_unstable_by_key(|&k| (<[u64; 3]>::from(bits(idx[k])), k));
+    let mut first = vec![0; idx.len()]; // position in `idx` of each one's group's first
+    for w in 0..order.len() {
+        let k = order[w];
+        first[k] = if w > 0 && bits(idx[order[w - 1]]) == bits(idx[k]) { first[order[w - 1]] } else { k };
+    }
+    let mut unique = Vec::new();
+    let mut position = vec![usize::MAX; idx.len()];
+    let group = (0..idx.len())
+        .map(|k| {
+            let f = first[k];
+            if position[f] == usize::MAX {
+                position[f] = unique.len();
+                unique.push(idx[f]);
+            }
+            position[f]
+        })
+        .collect();
+    (unique, group)
+}
+
+/// The steps of the stack on distinct finite `points`, each on the survivors of the previous ones.
+fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {
+    let mut sel = Selection::keep_all(points.len());
     let k = params.steps.iter().map(Filter::k).max().unwrap_or(0).max(1);
     let any_radius = params.steps.iter().any(Filter::needs_radius);
     let mut radius = params.radius;
     if any_radius && radius.is_none() {
-        // Spacing measured once, on the finite input, before any filter.
-        let sub: Vec<Point3<f64>> = sel.kept().iter().map(|&i| points[i]).collect();
-        let s = radius_spacing(&sub, progress)?;
+        // Spacing measured once, on the distinct input, before any filter.
+        let s = radius_spacing(points, progress)?;
         radius = Some(if s > 0.0 { params.radius_factor * s } else { f64::MIN_POSITIVE });
     }
     let np = NeighbourParams { k, radius: radius.filter(|_| any_radius) };

@@ -129,21 +129,24 @@ impl Scratch {
     fn sort_exact(&mut self, tree: &KdTree, q: &[f64; 3], m: usize) {
         self.cand[..m].sort_unstable();
         // Sorted by rounded distance: only runs of equal rounded distances can be out of the
-        // exact order, and an insertion sort touches nothing else.
-        let exact = |sc: &Scratch, c: u64| {
-            let s = sc.slot(c);
-            (dist2(&tree.pts[s], q), tree.ids[s])
+        // exact order. Each run is sorted on its own, in O(r log r): coincident points make one
+        // run of all of them (an insertion sort there made a pile of n duplicates cost n³).
+        let (slots, ids, pts) = (&self.slots, &tree.ids, &tree.pts);
+        let exact = |c: &u64| {
+            let s = slots[key_slot(*c)] as usize;
+            (dist2(&pts[s], q), ids[s])
         };
-        for i in 1..m {
-            let mut p = i;
-            while p > 0 && key_rounded(self.cand[p]) == key_rounded(self.cand[p - 1]) {
-                let (a, b) = (exact(self, self.cand[p]), exact(self, self.cand[p - 1]));
-                if !(a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)) {
-                    break;
-                }
-                self.cand.swap(p, p - 1);
-                p -= 1;
+        let mut start = 0;
+        while start < m {
+            let r = key_rounded(self.cand[start]);
+            let end = start + self.cand[start..m].iter().take_while(|&&c| key_rounded(c) == r).count();
+            if end - start > 1 {
+                self.cand[start..end].sort_unstable_by(|a, b| {
+                    let (a, b) = (exact(a), exact(b));
+                    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+                });
             }
+            start = end;
         }
     }
 

@@ -193,6 +193,17 @@ pub fn segment_with(
         }
     };
     let spacing = median_spacing(points, nb);
+    if !(spacing > 0.0) {
+        // Every size below is a multiple of the spacing: at 0 the edge samples alone filled
+        // 3.6 GB (1000 identical points).
+        return Err(Error::input(
+            "scan",
+            format!(
+                "its median point spacing is 0: at least half of its {} points coincide with another; remove the duplicates first (asbuilt clean)",
+                points.len()
+            ),
+        ));
+    }
     let band = if params.edge_band > 0.0 { params.edge_band } else { 2.0 * spacing };
     let edges = edge_samples(model, 0.25 * band);
     let edge_index = if edges.is_empty() { None } else { Some(SpatialIndex::new(&edges)?) };
