@@ -353,10 +353,48 @@ def case_undo_others():
     click("Make sections")
     state("sections")
     close_task()
+    # Clean scan: Cancel changes nothing and leaves nothing open; OK is one step.
+    select(scan)
+    FreeCADGui.runCommand("AsBuilt_Clean")
+    pump()
+    task_button("Cancel").click()
+    pump()
+    state("clean_cancelled")
+    select(scan)
+    FreeCADGui.runCommand("AsBuilt_Clean")
+    pump()
+    task_button("OK").click()
+    pump()
+    state("clean")
+    # Join stations: a failed join (targets of a radius the scene lacks, no placements to start
+    # from) leaves nothing open; one from the placements is one step.
+    from asbuilt_fc.objects import scan as scan_obj
+
+    s2 = scan_obj.make_scan(os.path.join(case, "scan.ply"), doc, units="mm", label="station 2")
+    s2.Display.Placement = scan.Display.Placement
+    doc.recompute()
+    state("station2")
+    log = []
+    answer_join(50.0, False, log)
+    select(scan, s2)
+    FreeCADGui.runCommand("AsBuilt_JoinStations")
+    pump()
+    state("join_failed")
+    import FreeCAD as App
+
+    s2.Display.Placement = App.Placement(App.Vector(0.3, -0.2, 0.1), App.Rotation(App.Vector(0, 0, 1), 0.5)).multiply(
+        scan.Display.Placement)
+    doc.recompute()
+    state("station2_moved")
+    answer_join(0.0, False, log)
+    select(scan, s2)
+    FreeCADGui.runCommand("AsBuilt_JoinStations")
+    pump()
+    state("join")
     doc.addObject("Part::Box", "LaterBox")
     state("later_change")
     # Undo one by one: each removes only its own command's objects.
-    for k in range(4):
+    for k in range(6):
         FreeCADGui.runCommand("Std_Undo")
         pump()
         state(f"undo{k + 1}")

@@ -101,11 +101,11 @@ def test_undo_register_then_map(tmp_path):
 
 
 def test_undo_other_commands(tmp_path):
-    """Issue 19 item 3, the other commands: normals, rebuild, deviation map and Make sections
-    each one undo step, a cancelled command leaves nothing open, a later change joins none."""
+    """Issue 19 item 3, the other commands: normals, rebuild, deviation map, Make sections, Clean
+    (panel OK) and Join stations each one undo step; a cancelled (normals, Clean's Cancel) or
+    failed (join) command leaves nothing open and adds no step; a later change joins none."""
     res = run_case("undo_others", tmp_path)
     s = res["steps"]
-    assert res["errors"] == [], res["errors"]
     for tag, st in s.items():
         assert st["active"] is None and not st["pending"], (tag, st)
     assert s["normals"]["undo"][:1] == ["AsBuilt: compute normals"]
@@ -113,11 +113,20 @@ def test_undo_other_commands(tmp_path):
     assert s["normals_cancelled"]["undo"] == s["rebuild"]["undo"]
     assert s["deviation"]["undo"][:1] == ["AsBuilt: deviation map"]
     assert s["sections"]["undo"][:1] == ["AsBuilt: sections"]
+    assert s["clean_cancelled"]["undo"] == s["sections"]["undo"]
+    assert s["clean_cancelled"]["names"] == s["sections"]["names"]
+    assert s["clean"]["undo"][:1] == ["AsBuilt: clean"]
+    assert s["join_failed"]["undo"] == s["station2"]["undo"], "a failed join is no step"
+    assert s["join"]["undo"][:1] == ["AsBuilt: join stations"]
     # The box added by hand is no AsBuilt step.
-    assert s["later_change"]["undo"] == s["sections"]["undo"]
-    assert s["undo1"]["names"] == sorted(s["deviation"]["names"] + ["LaterBox"])
-    assert s["undo2"]["names"] == sorted(s["rebuild"]["names"] + ["LaterBox"])
-    assert s["undo3"]["names"] == sorted(s["normals"]["names"] + ["LaterBox"])
+    assert s["later_change"]["undo"] == s["join"]["undo"]
+    # Undo one by one: join, the second station's import (set-up), clean, sections, map, rebuild,
+    # normals; each takes back only its own command's objects.
+    box = ["LaterBox"]
+    assert s["undo1"]["undo"] == s["station2"]["undo"]
+    for k, tag in enumerate(("station2", "clean", "sections", "deviation", "rebuild", "normals")):
+        assert s[f"undo{k + 1}"]["names"] == sorted(s[tag]["names"] + box), (k + 1, tag)
+    assert len(res["errors"]) == 1 and "join stations failed" in res["errors"][0]
 
 
 def _colour_share(png, box, rgb, tol=40, step=2):
