@@ -48,14 +48,15 @@ const DEVIATIONS: &[(&str, Outcome, &str)] = &[
     (
         "asmaloney+libE57Format-test-data/3rdParty/las2e57/ColourRepresentation.e57",
         Read(153, 153),
-        "libE57Format refuses the colour limits' representation; the e57 crate reads the points \
-         and AsBuilt normalises the colours by the limits given",
+        "written by las2e57: the root has no `images2D` (as las2e57_no_images_tag.e57) and no \
+         colour limits; pye57 fails on it. AsBuilt reads the points, colours scaled by the \
+         prototype's 0–65535 range",
     ),
     (
         "cry-inc+e57/testdata/las2e57_no_images_tag.e57",
         Read(153, 153),
-        "the root lacks `images2D`, which pye57 requires; AsBuilt reads no images, so it reads \
-         the points",
+        "the root lacks `images2D` (required by the standard; the e57 crate's test of tolerating \
+         it); pye57 fails on it. AsBuilt reads no images, so it reads the points",
     ),
     (
         "cry-inc+e57/testdata/empty_pc.e57",

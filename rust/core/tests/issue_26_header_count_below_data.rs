@@ -1,5 +1,6 @@
 //! Regression (issue 26, item 8): a header that declares fewer points than the file holds made
 //! PLY, LAS, PCD (binary) and E57 read the declared count and drop the rest silently.
+//! (PCD ascii already warned; its case is here so that all formats are checked alike.)
 //!
 //! What the mature readers do (counts.csv of the corpora, and their code): laspy, PCL,
 //! libE57Format and plyfile all read the declared count and ignore what follows. AsBuilt now
@@ -95,5 +96,43 @@ fn pcd_ascii_and_binary_read_the_declared_count_and_warn() {
     let l = read_cloud(&f, &ReadParams::default()).unwrap();
     assert_eq!(l.cloud.len(), 2);
     assert!(warned(&l.warnings, &["2 declared points", "12 bytes"]), "{:?}", l.warnings);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// CRC-32C (Castagnoli), as E57 pages carry it (stored big-endian).
+fn crc32c(data: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in data {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 { (crc >> 1) ^ 0x82F6_3B78 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
+#[test]
+fn e57_reads_the_declared_count_and_warns() {
+    let dir = tmp_dir("e57");
+    let f = dir.join("full.e57");
+    let pts: Vec<_> = (0..1000).map(|i| Point3::new(i as f64, (i % 7) as f64, 0.5 * (i % 3) as f64)).collect();
+    write_cloud(&f, &PointCloud::new(pts.clone()), &WriteParams::default()).unwrap();
+    let full = read_cloud(&f, &ReadParams::default()).unwrap();
+    assert_eq!(full.cloud.len(), 1000);
+    assert!(!full.warnings.iter().any(|w| w.contains("recordCount")), "{:?}", full.warnings);
+    // recordCount="1000" -> "0600" (same length), and the page's CRC-32C made right again.
+    let mut d = std::fs::read(&f).unwrap();
+    let key = b"recordCount=\"1000\"";
+    let at = d.windows(key.len()).position(|w| w == key).expect("recordCount in one page") + key.len() - 5;
+    d[at..at + 4].copy_from_slice(b"0600");
+    let page = at / 1024 * 1024;
+    let crc = crc32c(&d[page..page + 1020]);
+    d[page + 1020..page + 1024].copy_from_slice(&crc.to_be_bytes());
+    let g = dir.join("fewer.e57");
+    std::fs::write(&g, &d).unwrap();
+    let l = read_cloud(&g, &ReadParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(l.cloud.len(), 600);
+    assert_eq!(l.cloud.points[..], full.cloud.points[..600]);
+    assert!(warned(&l.warnings, &["declares 600 records", "holds 1000"]), "{:?}", l.warnings);
     std::fs::remove_dir_all(&dir).unwrap();
 }

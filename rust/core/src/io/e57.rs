@@ -334,6 +334,9 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek + Send>(src: R, file_le
             v.resize(points.len(), f64::NAN);
         }
         stations.push(Station { name, pose, range: start..points.len() });
+        if let Some(w) = more_records_than_declared(path, pc, i) {
+            warnings.push(w);
+        }
     }
     if invalid > 0 {
         warnings.push(format!("dropped {invalid} of {total} records flagged invalid (no valid coordinates)"));
@@ -372,6 +375,23 @@ pub(crate) fn read_from<R: std::io::Read + std::io::Seek + Send>(src: R, file_le
         records: Some(total as usize),
         dropped_invalid: invalid,
         float32,
+    })
+}
+
+/// A warning when scan `i`'s binary section holds more records than its `recordCount`: the
+/// declared count is what is read (as libE57Format does), the rest is named.
+fn more_records_than_declared(path: &Path, pc: &e57::PointCloud, i: usize) -> Option<String> {
+    use e57::RecordName as N;
+    let field = pc.prototype.iter().position(|r| matches!(r.name, N::CartesianX | N::SphericalRange))?;
+    let mut file = File::open(path).ok()?;
+    let (stored, slack) =
+        super::e57_section::stored_records(&mut file, pc.file_offset, field, &pc.prototype[field].data_type)?;
+    (stored > pc.records + slack).then(|| {
+        format!(
+            "scan {i}: the XML declares {} records (recordCount), but its binary section holds {stored}: \
+             read the {} declared",
+            pc.records, pc.records
+        )
     })
 }
 

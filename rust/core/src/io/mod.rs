@@ -27,6 +27,7 @@ use crate::{Error, Result};
 
 mod atomic;
 pub mod e57;
+mod e57_section;
 pub mod e57_write;
 mod finish;
 pub mod las;
