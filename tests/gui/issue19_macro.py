@@ -690,7 +690,109 @@ def case_step_names():
     result["imported"] = [o.Label for o in doc.Objects]
 
 
-CASES = {"step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_session():
+    """A design engineer's session on the generated machined part, all through the GUI: open
+    the design (File > Open), import the scan (Import scan, its file dialog), clean it (panel
+    OK), register it to the design, deviation map with a tolerance entered before it, tolerance
+    changed in the panel, report exported (folder dialog), sections made; then undo step by step
+    (each undo gives the document as it was before that command), redo all, save, close, reopen
+    (no recompute needed, the map and its legend back). Screenshots of each step."""
+    from asbuilt_fc.commands import worker
+    from PySide import QtGui
+
+    case, truth = machined_case()
+    st = result["steps"] = {}
+    snapshots = []
+
+    def snap(tag, doc, png=True):
+        scan_objs = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"]
+        st[tag] = {"names": names(doc), "undo": list(doc.UndoNames), "legends": len(legends(doc)),
+                   "poses": {o.Name: list(o.Display.Placement.toMatrix().A) for o in scan_objs if o.Display},
+                   "visible": sorted(o.Name for o in doc.Objects if o.ViewObject and o.ViewObject.Visibility),
+                   "maps": [m.Name for m in deviations(doc)],
+                   "map_tol": [[m.TolUpper, m.TolLower] for m in deviations(doc)],
+                   "active": FreeCAD.getActiveTransaction()}
+        if png:
+            st[tag]["png"] = shot("session_" + tag)
+        snapshots.append(tag)
+
+    before = set(FreeCAD.listDocuments())
+    answer_folder_dialog(os.path.join(case, "design.step"), result["dialogs"])
+    FreeCADGui.runCommand("Std_Open")
+    pump(10)
+    doc = [d for n, d in FreeCAD.listDocuments().items() if n not in before][0]
+    doc.UndoMode = 1
+    design = doc.Objects[0]
+    snap("opened", doc)
+    answer_folder_dialog(os.path.join(case, "scan.ply"), result["dialogs"])
+    FreeCADGui.runCommand("AsBuilt_ImportScan")
+    pump(10)
+    scans = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"]
+    st["imported_scans"] = [[o.Label, o.PointCount] for o in scans]
+    # The file holds the scanner's stations, each imported as a scan: one station goes on (the
+    # one-scan commands refuse several; there is no merge of joined stations yet).
+    scan = max(scans, key=lambda o: o.PointCount)
+    snap("imported", doc)
+    select(scan)
+    FreeCADGui.runCommand("AsBuilt_Clean")
+    pump(5)
+    before_clean = set(o.Name for o in doc.Objects)
+    task_button("OK").click()
+    pump(5)
+    cleaned = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"
+               and o.Name not in before_clean][0]
+    st["cleaned_points"] = [scan.PointCount, cleaned.PointCount]
+    snap("cleaned", doc)
+    select(design, cleaned)
+    FreeCADGui.runCommand("AsBuilt_RegisterDesign")
+    pump(5)
+    labels = [l.text() for l in main_window().findChildren(QtGui.QLabel)]
+    st["register_headline"] = [t for t in labels if t.startswith(("SUCCESS", "AMBIGUOUS", "FAILED"))]
+    close_task()
+    snap("registered", doc)
+    select(design, cleaned)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2, "Pass when within ≥": 95.0})
+    snap("mapped", doc)
+    field("Upper tolerance +").setValue(0.5)
+    click("Update map")
+    pump(5)
+    verdicts = [l.text() for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltVerdict"]
+    st["verdict_after_update"] = verdicts[-1] if verdicts else None
+    snap("tolerance_changed", doc)
+    report = os.path.join(OUT, "report")
+    os.makedirs(report)
+    answer_folder_dialog(report, result["dialogs"])
+    click("Export report…")
+    st["report_files"] = sorted(os.listdir(report))
+    for label, v in (("Step (mm)", "8"), ("Count", "3"), ("First plane through", "0, 0, 5")):
+        field(label).setText(v)
+    click("Make sections")
+    snap("sectioned", doc)
+    close_task()
+    # Undo each step: the document as it was before that command.
+    order = ["sectioned", "tolerance_changed", "mapped", "registered", "cleaned", "imported"]
+    for k, tag in enumerate(order):
+        FreeCADGui.runCommand("Std_Undo")
+        pump(5)
+        snap(f"undo{k + 1}", doc, png=(k in (0, 2, 5)))
+    for k in range(len(order)):
+        FreeCADGui.runCommand("Std_Redo")
+        pump(5)
+    snap("redone", doc)
+    path = os.path.join(OUT, "session.FCStd")
+    doc.saveAs(path)
+    name = doc.Name
+    FreeCAD.closeDocument(name)
+    pump(5)
+    t0 = time.time()
+    doc = FreeCAD.openDocument(path)
+    pump(10)
+    st["reopen_s"] = time.time() - t0
+    st["reopen_touched"] = [o.Name for o in doc.Objects if "Touched" in o.State]
+    snap("reopened", doc)
+
+
+CASES = {"session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

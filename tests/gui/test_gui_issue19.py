@@ -276,3 +276,41 @@ def test_step_parts_named_after_file(tmp_path):
     assert res["dialogs"] == ["Open document", "Import file"], res["dialogs"]
     assert res["opened"] == [["design"]] and res["opened_doc"] == ["design"]
     assert res["imported"] == ["design"]
+
+
+def test_whole_session(tmp_path):
+    """Issue 19, a whole session on the generated machined part through the GUI: open the
+    design (File > Open), import the scan (its file dialog), clean (panel OK), register to the
+    design, a deviation map with the tolerance entered before it, the tolerance changed in the
+    panel (verdict and legend follow), the report exported (folder dialog), sections; undo
+    step by step, each giving the document as it was before that command; redo all; save,
+    reopen: the same objects, the scan's pose to the last digit, the map and its legend."""
+    res = run_case("session", tmp_path, timeout=400)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    assert res["dialogs"] == ["Open document", "Import scan", "Report folder"], res["dialogs"]
+    assert s["cleaned_points"][1] < s["cleaned_points"][0]
+    assert s["register_headline"], "no verdict in the Register to design panel"
+    assert "±0.5" in s["verdict_after_update"] and s["tolerance_changed"]["map_tol"] == [[0.5, 0.5]]
+    assert "report.html" in s["report_files"]
+    steps = ["opened", "imported", "cleaned", "registered", "mapped", "tolerance_changed", "sectioned"]
+    names = ["import scan", "clean", "register to design", "deviation map", "deviation settings", "sections"]
+    assert s["sectioned"]["undo"] == [f"AsBuilt: {n}" for n in reversed(names)], s["sectioned"]["undo"]
+    for tag in steps + ["redone", "reopened"]:
+        assert s[tag]["active"] is None, (tag, s[tag]["active"])
+    # Each undo: the document as it was before that command (objects, poses, visibility, maps).
+    for k in range(1, 7):
+        now, was = s[f"undo{k}"], s[steps[-1 - k]]
+        for key in ("names", "poses", "maps", "map_tol", "legends", "visible"):
+            assert now[key] == was[key], (k, steps[-1 - k], key, now[key], was[key])
+    red = s["redone"]
+    for key in ("names", "poses", "maps", "map_tol", "legends"):
+        assert red[key] == s["sectioned"][key], key
+    back = s["reopened"]
+    assert back["names"] == red["names"] and back["maps"] == red["maps"] and back["map_tol"] == red["map_tol"]
+    # FreeCAD 0.20 alone reopens a Points display's Placement rounded to 6 digits (~2e-5 here).
+    assert back["poses"].keys() == red["poses"].keys()
+    worst = max(abs(a - b) for k in red["poses"] for a, b in zip(red["poses"][k], back["poses"][k]))
+    assert worst < 1e-12, f"a pose changed by {worst} over save and reopen"
+    assert back["legends"] == 1
+    assert s["reopen_s"] < 20

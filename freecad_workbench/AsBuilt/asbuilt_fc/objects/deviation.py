@@ -66,9 +66,20 @@ class DeviationProxy(BaseProxy):
     def onChanged(self, obj, prop):
         # A changed setting makes the results stale: the object is touched (FreeCAD does that
         # for any property) and execute measures again.
+        if getattr(obj.Document, "Restoring", False):
+            return
         if prop in SETTINGS and "ComputedWith" in obj.PropertiesList and obj.ComputedWith:
             if signature(settings_of(obj)) != obj.ComputedWith:
                 obj.touch()
+
+    def onDocumentRestored(self, obj):
+        super().onDocumentRestored(obj)
+        from .placements import restore_display
+
+        try:
+            restore_display(obj.Display)
+        except Exception as e:  # never in the way of opening a document
+            report_error(obj, f"exact placement not restored: {e}")
 
     def execute(self, obj):
         try:

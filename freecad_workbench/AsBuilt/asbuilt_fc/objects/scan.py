@@ -17,6 +17,12 @@ from .base import BaseProxy, report_error, transaction
 #: Default maximum number of displayed points.
 DISPLAY_LIMIT = 2_000_000
 
+# Displays keep their exact Placement across save/reopen (FreeCAD 0.20 rounds a Points
+# feature's to 6 digits): see placements.
+from . import placements as _placements  # noqa: E402
+
+_placements.install()
+
 
 class ScanProxy(BaseProxy):
     """Proxy of ``AsBuilt::Scan`` (an ``App::FeaturePython``)."""
@@ -44,6 +50,15 @@ class ScanProxy(BaseProxy):
         super().ensure_properties(obj)
         for prop in ("PointCount", "DisplayedPoints", "SourceUnits", "Warnings", "GlobalShift", "Stations"):
             obj.setEditorMode(prop, 1)
+
+    def onDocumentRestored(self, obj):
+        super().onDocumentRestored(obj)
+        from .placements import restore_display
+
+        try:
+            restore_display(obj.Display)
+        except Exception as e:  # never in the way of opening a document
+            report_error(obj, f"exact placement not restored: {e}")
 
     def execute(self, obj):
         try:
