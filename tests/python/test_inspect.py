@@ -30,7 +30,8 @@ def test_box_deviations_are_exact_and_faces_are_freecads():
     assert list(r["colors"][4]) == [160, 160, 160]  # no data is grey
     assert r["colors"][0].tolist() == r["colors"][1].tolist()  # both inside the green band
     # Asymmetric and per-face tolerances; the normal and axis modes.
-    r = asbuilt.inspect(box, pts[:3], tol=(0.5, 0.05), face_tolerances={f"Face{top + 1}": (0.4, 0.2)})
+    r = asbuilt.inspect(box, pts[:3], tol=(0.5, 0.05), face_tolerances={f"Face{top + 1}": (0.4, 0.2)},
+                        min_face_points=1)
     assert r["summary"]["pass"]
     r = asbuilt.inspect(box, pts[:4], mode="axis", axis=(0, 0, -2))
     assert np.allclose(r["distance"], [-0.05, 0.08, -0.3, 0.0], atol=1e-9)

@@ -413,7 +413,8 @@ def _tolerance(t):
     return {"upper": float(t), "lower": float(t)}
 
 
-def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose=None, units=None,
+def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, min_measured=None,
+            min_face_points=None, pose=None, units=None,
             max_distance=10.0, mode="shortest", axis=None, scale="banded", range=None, bands=5,
             mesh_deflection=0.1, sections=None, section_slab=1.0, section_bin=1.0, report=None,
             overwrite=False, csv=True, title=None, inputs=None, progress=None):
@@ -427,6 +428,11 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
     :param tol: ``0.1`` for ±0.1 mm, or ``(upper, lower)`` for +upper/−lower.
     :param face_tolerances: {face: tol} with FreeCAD face numbers (``3`` or ``"Face3"``).
     :param min_within: share of points within tolerance for a face (and the part) to pass.
+    :param min_measured: share of the scan's points that must be measured (found a face within
+        ``max_distance``) for the part to pass; below it ``summary["verdict"]`` is ``"no
+        data"`` (None: the core's default, 0.5).
+    :param min_face_points: a face with fewer measured points is ``"no data"`` (None: the
+        core's default, 10).
     :param pose: 4x4 (row-major, mm) scan → design transform; identity if None.
     :param units: unit of a scan file that states none.
     :param mode: ``"shortest"``, ``"normal"`` (component along the face normal) or ``"axis"``
@@ -442,7 +448,8 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
     :returns: dict: ``distance`` (N,), ``face`` (N,) (MapShapes index, −1 no data),
         ``foot`` (N, 3), ``uv`` (N, 2), ``location`` (N,) (0 none, 1 face, 2 edge, 3 vertex),
         ``within`` (N,) bool, ``colors`` (N, 3) uint8, ``summary`` (statistics: ``overall``,
-        ``faces``, ``histogram``, ``worst``, ``pass``), ``scale``, ``legend``, ``report``
+        ``faces``, ``histogram``, ``worst``, ``measured_share``, ``verdict``: ``"pass"``,
+        ``"fail"`` or ``"no_data"``, ``pass``: the verdict is pass), ``scale``, ``legend``, ``report``
         (files written, or None), ``warnings``.
     :raises InvalidInputError, OSError, OcctError, CancelledError: as the readers and stages.
     """
@@ -486,6 +493,10 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, pose
         "stats": {"tolerance": tolerance, "face_tolerances": faces, "min_within_share": float(min_within)},
         "mesh_deflection": float(mesh_deflection),
     }
+    if min_measured is not None:
+        params["stats"]["min_measured_share"] = float(min_measured)
+    if min_face_points is not None:
+        params["stats"]["min_face_points"] = int(min_face_points)
     if pose is not None:
         m = np.asarray(pose, dtype=np.float64).reshape(-1)
         if m.size != 16:

@@ -97,14 +97,14 @@ fn an_inspection_that_measured_too_little_is_no_data_not_pass() {
     let nan = d.join("nan.xyz");
     std::fs::write(&nan, "nan nan nan\nnan 1 2\n").unwrap();
     let o = run(&["inspect", "--design", ds, "--scan", s(&nan), "--units", "mm", "--tol", "1000"]);
-    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(3), "no data"), "{}", stderr(&o));
+    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(3), "no_data"), "{}", stderr(&o));
 
     // The scan in metres read as millimetres' worth of metres: every point far beyond the design.
     let xyz = d.join("scan.xyz");
     let o = run(&["convert", s(&d.join("scan.ply")), s(&xyz)]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o = run(&["inspect", "--design", ds, "--scan", s(&xyz), "--pose", s(&pose), "--units", "m", "--tol", "1000"]);
-    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(3), "no data"), "{}", stderr(&o));
+    assert_eq!((o.status.code(), verdict(&o).as_str()), (Some(3), "no_data"), "{}", stderr(&o));
     assert!(stderr(&o).contains("no data"), "{}", stderr(&o));
 
     // The same scan in millimetres with its pose passes a loose tolerance: the verdict is not

@@ -49,12 +49,12 @@ pub enum Verdict {
 }
 
 impl Verdict {
-    /// `"pass"`, `"fail"` or `"no data"`, as reports print it.
+    /// `"pass"`, `"fail"` or `"no_data"`: its JSON spelling, in every summary.
     pub fn label(self) -> &'static str {
         match self {
             Verdict::Pass => "pass",
             Verdict::Fail => "fail",
-            Verdict::NoData => "no data",
+            Verdict::NoData => "no_data",
         }
     }
 }

@@ -72,7 +72,11 @@ code{font-size:12px}";
 pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[ViewPicture]) -> String {
     let s = input.stats;
     let mut h = String::with_capacity(1 << 20);
-    let verdict = s.verdict.label().to_uppercase();
+    let verdict = match s.verdict {
+        Verdict::Pass => "PASS",
+        Verdict::Fail => "FAIL",
+        Verdict::NoData => "NO DATA",
+    };
     let _ = write!(
         h,
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>{} — deviation report</title><style>{STYLE}</style></head><body>",

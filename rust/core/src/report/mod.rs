@@ -165,7 +165,7 @@ impl ReportFiles {
 /// The machine-readable summary (`summary.json`).
 #[derive(Clone, Debug, Serialize)]
 pub struct SummaryJson<'a> {
-    /// `"pass"`, `"fail"` or `"no data"`.
+    /// `"pass"`, `"fail"` or `"no_data"`.
     pub verdict: &'static str,
     /// Title.
     pub title: &'a str,
