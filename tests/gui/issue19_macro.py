@@ -596,7 +596,7 @@ def case_dialogs():
     st["group_active"]["AsBuilt_Deviation"] = bool(FreeCADGui.Command.get("AsBuilt_Deviation").isActive())
     FreeCADGui.runCommand("AsBuilt_Deviation")
     pump()
-    FreeCADGui.runCommand("AsBuilt_RegisterDesign")
+    FreeCADGui.runCommand("AsBuilt_Register")
     pump()
     st["group_one_scan"] = {"maps": len(deviations(doc)), "errors": result["errors"][n:]}
     # Join stations with targets of a radius the scene does not have: the reason names the
@@ -792,7 +792,48 @@ def case_session():
     snap("reopened", doc)
 
 
-CASES = {"session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_register_group():
+    """Item 7: the stations of a multi-station scan, selected as their group, registered to the
+    design together: every station moves (by one rigid motion: their relative poses stay), in
+    one undo step, onto the true pose."""
+    import numpy as np
+    import Part
+
+    from asbuilt_fc.objects import scan as scan_obj
+
+    case, truth = machined_case()
+    doc = FreeCAD.newDocument("Group")
+    doc.UndoMode = 1
+    design = doc.addObject("Part::Feature", "Design")
+    design.Shape = Part.read(os.path.join(case, "design.step"))
+    group = scan_obj.import_scan(os.path.join(case, "scan.ply"), doc, units="mm")
+    doc.recompute()
+    doc.clearUndos()
+    scans = scan_obj.scans_in([group])
+    result["stations"] = len(scans)
+    before = [np.array(s.Display.Placement.toMatrix().A).reshape(4, 4) for s in scans]
+    select(design, group)
+    result["active"] = bool(FreeCADGui.Command.get("AsBuilt_RegisterDesign").isActive())
+    FreeCADGui.runCommand("AsBuilt_RegisterDesign")
+    pump(5)
+    after = [np.array(s.Display.Placement.toMatrix().A).reshape(4, 4) for s in scans]
+    moves = [a @ np.linalg.inv(b) for a, b in zip(after, before)]
+    result["moved"] = [bool(np.abs(m - np.eye(4)).max() > 1e-3) for m in moves]
+    result["same_motion"] = max(float(np.abs(m - moves[0]).max()) for m in moves)
+    true = np.array(truth["scan_pose"]).reshape(4, 4)
+    shift = [s.GlobalShift for s in scans]
+    from asbuilt_fc.objects import deviation as dev_obj
+
+    errs = []
+    for s in scans:
+        p = dev_obj.scan_pose(s)
+        errs.append(float(np.abs(p[:3, 3] - true[:3, 3]).max()))
+    result["translation_error_mm"] = max(errs)
+    result["undo"] = list(doc.UndoNames)
+    close_task()
+
+
+CASES = {"register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -223,8 +223,8 @@ def test_tolerance_inputs_recompute(tmp_path):
 def test_task_dialogs_groups_join_icons(tmp_path):
     """Issue 19 item 7: a command run while an AsBuilt panel is open replaces it (no "Active task
     dialog found", no duplicate map); a foreign dialog makes it refuse before changing anything;
-    a group of station scans counts as its scans; one-scan commands refuse several scans with a
-    reason; Join stations' failure names a check box its dialog has (no `coarse` the GUI lacks);
+    a group of station scans counts as its scans; one-scan commands (deviation map, refine pose)
+    refuse several scans with a reason; Join stations' failure names a check box its dialog has (no `coarse` the GUI lacks);
     the deviation panel is no wider than the combo view; every command has its own icon."""
     res = run_case("dialogs", tmp_path)
     s = res["steps"]
@@ -237,6 +237,7 @@ def test_task_dialogs_groups_join_icons(tmp_path):
     assert all(s["group_active"].values()), s["group_active"]
     g = s["group_one_scan"]
     assert g["maps"] == 2 and len(g["errors"]) == 2 and all("2 scans selected" in e for e in g["errors"]), g
+    assert g["errors"][1].startswith("Refine pose")
     j = s["join"]
     assert j["checkboxes"] and any("coarse" in t for t in j["checkboxes"][0])
     assert len(j["errors"]) == 1 and "`coarse`" not in j["errors"][0], j["errors"]
@@ -314,3 +315,17 @@ def test_whole_session(tmp_path):
     assert worst < 1e-12, f"a pose changed by {worst} over save and reopen"
     assert back["legends"] == 1
     assert s["reopen_s"] < 20
+
+
+def test_register_station_group(tmp_path):
+    """Issue 19 item 7: with the four stations of a scan selected (as their group), Register to
+    design moves every one of them by the same rigid motion, onto the true pose, in one undo
+    step (it used to move the first only, silently)."""
+    res = run_case("register_group", tmp_path)
+    assert res["errors"] == [], res["errors"]
+    assert res["stations"] == 4 and res["active"]
+    assert all(res["moved"]), res["moved"]
+    assert res["same_motion"] < 1e-9
+    # 0.155 mm measured (the generated part is deformed, the fit is to the design)
+    assert res["translation_error_mm"] < 0.3, res["translation_error_mm"]
+    assert res["undo"] == ["AsBuilt: register to design"]

@@ -34,8 +34,8 @@ def one_scan(title, scans):
     if len(scans) == 1:
         return True
     names = ", ".join(s.Label for s in scans[:4]) + (", …" if len(scans) > 4 else "")
-    worker.show_error(title, f"{len(scans)} scans selected ({names}): this command works on one scan. Join the "
-                             f"stations first (Join stations) and use the joined scan, or select one scan.")
+    worker.show_error(title, f"{len(scans)} scans selected ({names}): {title} works on one scan at a time; "
+                             f"select one of them (Register to design takes several stations together).")
     return False
 
 

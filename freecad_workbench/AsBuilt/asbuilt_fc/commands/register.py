@@ -88,29 +88,37 @@ class CommandRegisterDesign:
         if not designs or not scans:
             worker.show_error("Register to design", "select a design (Part object) and an AsBuilt scan")
             return
-        if not one_scan("Register to design", scans):
-            return
         if not worker.free_task_view("Register to design"):
             return
-        r = self.run(designs[0], scans[0])
+        # Several scans (the stations of one scan): registered together, all moved alike.
+        r = self.run(designs[0], scans[0] if len(scans) == 1 else scans)
         if r is not None:
             from asbuilt_fc.taskpanels import register as panel
 
-            worker.show_panel(panel.TaskRegister(panel.RegisterResult(designs[0], scans[0], r)), "Register to design")
+            worker.show_panel(panel.TaskRegister(panel.RegisterResult(designs[0], scans[0], r, scans=scans)),
+                              "Register to design")
 
     def run(self, design, scan, voxel=None, max_distance=5.0):
         """Registers and applies the pose unless failed; returns the result dict, or None when
         cancelled or on an error (shown, the document unchanged)."""
         progress = asbuilt.Progress()
+        many = isinstance(scan, (list, tuple))
         try:
-            inputs = reg_obj.inputs_of(design, scan)
-            r = worker.run_with_progress(
-                f"Registering {scan.Label} to {design.Label}",
-                lambda: reg_obj.compute_register(inputs, voxel, max_distance, progress=progress),
-                progress,
-            )
+            if many:
+                inputs = reg_obj.inputs_of_many(design, scan)
+                label = f"{len(scan)} scans"
+                fn = lambda: reg_obj.compute_register_many(inputs, voxel, max_distance, progress=progress)  # noqa: E731
+            else:
+                inputs = reg_obj.inputs_of(design, scan)
+                label = scan.Label
+                fn = lambda: reg_obj.compute_register(inputs, voxel, max_distance, progress=progress)  # noqa: E731
+            r = worker.run_with_progress(f"Registering {label} to {design.Label}", fn, progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
+            if r["verdict"] != "failed" and many:
+                reg_obj.apply_pose_many(design, scan, r)
+                FreeCAD.Console.PrintMessage(f"AsBuilt: {label} to {design.Label}: {r['verdict']}: {r['reason']}\n")
+                return r
             if r["verdict"] != "failed":
                 reg_obj.apply_pose(design, scan, r, name="AsBuilt: register to design")
                 worker.record(
@@ -118,7 +126,7 @@ class CommandRegisterDesign:
                     f"register.register_to_design(App.ActiveDocument.getObject({design.Name!r}), "
                     f"App.ActiveDocument.getObject({scan.Name!r}), {voxel!r}, {max_distance!r})"
                 )
-            FreeCAD.Console.PrintMessage(f"AsBuilt: {scan.Label} to {design.Label}: {r['verdict']}: {r['reason']}\n")
+            FreeCAD.Console.PrintMessage(f"AsBuilt: {label} to {design.Label}: {r['verdict']}: {r['reason']}\n")
             return r
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: registration cancelled\n")

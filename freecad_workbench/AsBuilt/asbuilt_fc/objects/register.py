@@ -43,6 +43,51 @@ def compute_register(inputs, voxel=None, max_distance=5.0, lock=(), faces=(), pr
                             progress=progress)
 
 
+def inputs_of_many(design, scans):
+    """``(brep, [(cloud source, current pose)], None)`` for :func:`compute_register_many`: the
+    scans of one object (the stations of a scan, joined or imported in one frame) registered as
+    one rigid body."""
+    from .clean import source_of
+
+    brep = dev_obj.inputs_of(design, scans[0])[0]
+    return brep, [(source_of(s), dev_obj.scan_pose(s)) for s in scans], None
+
+
+def compute_register_many(inputs, voxel=None, max_distance=5.0, progress=None):
+    """Registers several scans as one rigid body: their points where the document shows them,
+    together; ``pose`` of the result maps that common (document) frame to the design. No
+    document access."""
+    import numpy as np
+
+    from .clean import read_source
+
+    brep, items, _ = inputs
+    parts = []
+    for source, pose in items:
+        c = read_source(source)
+        p = c["points"] + np.asarray(c["shift"])
+        parts.append(p @ pose[:3, :3].T + pose[:3, 3])
+    pts = np.vstack(parts)
+    ref = pts.mean(axis=0)
+    cloud = {"points": pts - ref, "shift": tuple(float(v) for v in ref)}
+    r = asbuilt.register(brep, cloud, voxel=voxel, max_distance=max_distance, progress=progress)
+    r["base_poses"] = [pose for _, pose in items]
+    return r
+
+
+def apply_pose_many(design, scans, result, name="AsBuilt: register to design", pose=None):
+    """Moves every scan by the common pose of :func:`compute_register_many` (their relative
+    poses unchanged), in one transaction."""
+    import numpy as np
+
+    doc = scans[0].Document
+    common = np.asarray(result["pose"] if pose is None else pose, dtype=np.float64)
+    with transaction(doc, name):
+        for s, base in zip(scans, result["base_poses"]):
+            apply_pose(design, s, result, doc=doc, name=name, pose=common @ base)
+    return scans
+
+
 def register_to_design(design, scan, voxel=None, max_distance=5.0, lock=(), faces=(), progress=None):
     """Computes (:func:`compute_register`) and, unless the verdict is ``"failed"``, applies the
     pose in one undo step ``"AsBuilt: register to design"``; returns the result."""

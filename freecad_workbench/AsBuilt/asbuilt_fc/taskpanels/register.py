@@ -19,12 +19,15 @@ VERDICT_COLORS = {"success": (0, 140, 0), "ambiguous": (200, 120, 0), "failed": 
 class RegisterResult:
     """A registration result on a design and a scan, with what the panel shows."""
 
-    def __init__(self, design, scan, result):
+    def __init__(self, design, scan, result, scans=None):
         self.design, self.scan, self.result = design, scan, result
+        #: All the scans registered together (the stations of one scan), the first is ``scan``.
+        self.scans = list(scans) if scans else [scan]
 
     def headline(self):
         r = self.result
-        return f"{r['verdict'].upper()}: {r['reason']}"
+        together = f" ({len(self.scans)} scans registered together, all moved alike)" if len(self.scans) > 1 else ""
+        return f"{r['verdict'].upper()}: {r['reason']}{together}"
 
     def summary_rows(self):
         """``(label, value)`` rows: score, RMS, overlap, ICP iterations."""
@@ -60,6 +63,10 @@ class RegisterResult:
     def use_alternative(self, i):
         """Moves the scan to alternative ``i`` in one undo step."""
         pose = self.result["alternatives"][i]["pose"]
+        if len(self.scans) > 1:
+            reg_obj.apply_pose_many(self.design, self.scans, self.result, name="AsBuilt: use alternative pose",
+                                    pose=pose)
+            return
         reg_obj.apply_pose(self.design, self.scan, self.result, name="AsBuilt: use alternative pose", pose=pose)
 
     def colour_map(self):
