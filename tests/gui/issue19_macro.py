@@ -615,6 +615,12 @@ def case_dialogs():
     for c in commands.TOOLBAR:
         icons[c] = FreeCADGui.Command.get(c).getInfo().get("pixmap", "")
     st["icons"] = icons
+    # The Addon Manager's metadata, read by FreeCAD's own parser.
+    md = FreeCAD.Metadata(os.path.join(WB_DIR, "package.xml"))
+    wbs = md.Content.get("workbench", [])
+    st["metadata"] = {"name": md.Name, "version": md.Version,
+                      "classes": [w.Classname for w in wbs],
+                      "icon": os.path.isfile(os.path.join(WB_DIR, md.Icon))}
 
 
 def case_sections():

@@ -244,6 +244,7 @@ def test_task_dialogs_groups_join_icons(tmp_path):
     assert "targets missing" in j["errors"][0] and "Start from the geometry alone" in j["errors"][0]
     icons = [os.path.basename(p) for p in s["icons"].values()]
     assert len(set(icons)) == len(icons), s["icons"]
+    assert s["metadata"] == {"name": "AsBuilt", "version": "0.1.0", "classes": ["AsBuiltWorkbench"], "icon": True}
 
 
 def test_sections_plane_misses_part(tmp_path):
