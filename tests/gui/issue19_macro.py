@@ -839,7 +839,70 @@ def case_register_group():
     close_task()
 
 
-CASES = {"register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_pawn():
+    """The real pawn (PawnTargetv6.step, pawn_ring.ply at its recorded pose): deviation map with
+    a tolerance entered, the tolerance changed in the panel, sections with the panel's defaults,
+    undone step by step."""
+    import numpy as np
+    import Part
+    from PySide import QtGui
+
+    from asbuilt_fc.objects import scan as scan_obj
+
+    data = os.environ["ASBUILT_GUI_DATA"]
+    pawn = os.path.join(data, "scanner_sim_pawn")
+    doc = FreeCAD.newDocument("Pawn")
+    doc.UndoMode = 1
+    design = doc.addObject("Part::Feature", "Pawn")
+    design.Shape = Part.read(os.path.join(pawn, "PawnTargetv6.step"))
+    s = scan_obj.make_scan(os.path.join(pawn, "pawn_ring.ply"), doc, units="mm")
+    g = json.load(open(os.path.join(pawn, "pawn_geometry.json")))
+    u, _, vt = np.linalg.svd(np.array(g["obj_rotation"]))
+    rot = u @ vt
+    t = -1000.0 * rot @ np.array(g["obj_translation"])
+    s.Display.Placement = FreeCAD.Placement(FreeCAD.Matrix(*rot[0], t[0], *rot[1], t[1], *rot[2], t[2], 0, 0, 0, 1))
+    doc.recompute()
+    doc.clearUndos()
+    st = result["steps"] = {}
+    start = names(doc)
+
+    def verdict():
+        v = [l.text() for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltVerdict"]
+        return v[-1] if v else None
+
+    select(design, s)
+    t0 = time.time()
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.1, "Pass when within ≥": 95.0})
+    st["map_s"] = time.time() - t0
+    m = deviations(doc)[-1]
+    st["made"] = {"verdict": verdict(), "passed": bool(m.Passed), "legend_texts": legends_text(doc),
+                  "png": shot("pawn_made")}
+    field("Upper tolerance +").setValue(0.45)
+    field("Pass when within ≥").setValue(90.0)
+    click("Update map")
+    pump(5)
+    st["updated"] = {"verdict": verdict(), "passed": bool(m.Passed), "legend_texts": legends_text(doc),
+                     "png": shot("pawn_updated")}
+    result["part_z"] = [design.Shape.BoundBox.ZMin, design.Shape.BoundBox.ZMax]
+    click("Make sections")
+    labels = [l for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltSectionStatus"]
+    st["sections"] = {"status": labels[-1].text() if labels else None, "undo": list(doc.UndoNames),
+                      "png": shot("pawn_sections")}
+    close_task()
+    for k in range(3):
+        FreeCADGui.runCommand("Std_Undo")
+        pump(5)
+    st["undone"] = {"names": names(doc), "start": start, "legends": len(legends(doc)),
+                    "scan_visible": bool(s.Display.ViewObject.Visibility)}
+
+
+def legends_text(doc):
+    from asbuilt_fc.viewproviders import deviation as vp
+
+    return vp.legend_texts(doc)
+
+
+CASES = {"pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

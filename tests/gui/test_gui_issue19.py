@@ -330,3 +330,26 @@ def test_register_station_group(tmp_path):
     # 0.155 mm measured (the generated part is deformed, the fit is to the design)
     assert res["translation_error_mm"] < 0.3, res["translation_error_mm"]
     assert res["undo"] == ["AsBuilt: register to design"]
+
+
+def test_pawn_tolerance_sections_undo(tmp_path):
+    """Issue 19 on the real pawn (PawnTargetv6.step, pawn_ring.ply): a deviation map at ±0.1 mm
+    / 95 % fails (the ring is 0.2 mm proud), at ±0.45 mm / 90 % in the panel it passes, the
+    legend follows; sections with the panel's defaults say what they cut; three undos give the
+    document back as it was, without legend."""
+    scan = DATA / "scanner_sim_pawn" / "pawn_ring.ply"
+    if not scan.exists():
+        pytest.skip(f"real data not found under {DATA}")
+    res = run_case("pawn", tmp_path, timeout=400)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    assert "FAIL" in s["made"]["verdict"] and not s["made"]["passed"]
+    assert any("±0.1" in t for t in s["made"]["legend_texts"][0])
+    assert "PASS" in s["updated"]["verdict"] and s["updated"]["passed"], s["updated"]["verdict"]
+    assert any("±0.45" in t for t in s["updated"]["legend_texts"][0])
+    # The ring covers the base only: of the planes at z = 0..40 mm most see no scan point.
+    assert s["sections"]["status"].startswith("5 sections made.") and "no scan points" in s["sections"]["status"], \
+        s["sections"]["status"]
+    assert s["sections"]["undo"][:3] == ["AsBuilt: sections", "AsBuilt: deviation settings", "AsBuilt: deviation map"]
+    u = s["undone"]
+    assert u["names"] == u["start"] and u["legends"] == 0 and u["scan_visible"]

@@ -344,12 +344,14 @@ class TaskDeviation:
             group = dev_obj.make_sections(self.obj, axis=axis, origin=origin, step=float(self.sec_step.text()),
                                           count=count, slab=float(self.sec_slab.text()))
             self.obj.Document.recompute()
-            missed = []
+            missed, empty = [], 0
             for f in group.Group:
                 if "SectionData" in f.PropertiesList:
                     data = json.loads(f.SectionData)
                     if f.Shape.isNull() or not f.Shape.Edges:
                         missed.append(", ".join(f"{v:g}" for v in data["plane"]["origin"]))
+                    elif not data.get("points_used"):
+                        empty += 1
             if missed and len(missed) == count:
                 text = (f"All {count} planes miss the part: no section. Move the first plane into the part "
                         f"or shorten the step.")
@@ -358,6 +360,8 @@ class TaskDeviation:
                         f"part (through {'; '.join(missed)}).")
             else:
                 text = f"{count} sections made."
+            if empty:
+                text += f" {empty} of them have no scan points within the slab (design profile only)."
             self.section_status.setText(text)
             FreeCAD.Console.PrintMessage(f"AsBuilt: sections: {text}\n")
             return group
