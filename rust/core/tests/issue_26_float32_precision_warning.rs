@@ -54,8 +54,8 @@ fn float32_coordinates_far_from_the_origin_warn_with_the_spacing() {
     // PCD binary, TYPE F SIZE 4, UTM coordinates in metres (as PDAL's utm17 files): 0.5 m steps.
     let f = dir.join("utm.pcd");
     let mut d = b"VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\n".to_vec();
-    for v in [289814.15f32, 4320978.61, 170.76] {
-        d.extend_from_slice(&v.to_le_bytes());
+    for v in [289814.15f64, 4320978.61, 170.76] {
+        d.extend_from_slice(&(v as f32).to_le_bytes());
     }
     std::fs::write(&f, &d).unwrap();
     let l = read_cloud(&f, &ReadParams::default()).unwrap();

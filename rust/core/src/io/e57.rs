@@ -17,6 +17,10 @@
 //! surface-normals extension (`nor:normalX/Y/Z`) as normals, AsBuilt's own `asbuilt:` fields
 //! (see [`e57_write`](super::e57_write)) under their names, others as `namespace_name`
 //! scalars (NaN in scans without them). E57 is metres by definition.
+//!
+//! A page failing its CRC-32C is an error naming the page. A scan with 0 records is not decoded
+//! (as libE57Format). A scan whose binary section holds more records than its `recordCount`
+//! is read as declared, with a warning (the records are counted from the data packets).
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};

@@ -1,4 +1,5 @@
-//! What every reader's output goes through: non-finite removal, unit conversion, global shift.
+//! What every reader's output goes through: non-finite removal, unit conversion, global shift,
+//! and the warning for float32 coordinates quantised by the file.
 use std::path::Path;
 
 use nalgebra::Vector3;

@@ -16,6 +16,13 @@
 //! [`MAX_LAZ_POINTS_PER_BYTE`] points per byte, and an extended VLR must lie inside the file.
 //! Corrupt compressed point data cannot be checked up front (LAZ has no checksums): a panic of
 //! the decoder on it is caught and reported with the point it failed on.
+//!
+//! Header faults that mature readers (laspy, PDAL) get past are handled as they do, with a
+//! warning: VLRs that do not end by the offset to the point data are ignored (PDAL's
+//! `bad_vlr_count.las`), and records after the declared count are left unread. A scale factor
+//! of 0 (or not finite) is refused: every point would sit on the offset. The old pointwise
+//! LASzip compressor (1.x, chunk size 0) is shown to `laz` with a fixed chunk size, which it
+//! needs to decode such a file without panicking.
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};

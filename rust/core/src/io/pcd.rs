@@ -1,6 +1,7 @@
 //! PCL point cloud data (`.pcd`, v0.5–0.7): read `ascii`, `binary` and `binary_compressed` (LZF).
 //!
-//! Fields: `x y z` (required); `normal_x normal_y normal_z` become normals; `rgb`/`rgba` (packed
+//! Fields (roles in any case: PDAL writes `X Y Z Intensity`): `x y z` (required);
+//! `normal_x normal_y normal_z` become normals; `rgb`/`rgba` (packed
 //! 0x00RRGGBB in a `F` or `U` 4-byte field) become colours; `intensity` becomes intensity; every
 //! other single-count field is kept as a named scalar (padding fields `_` and multi-count fields
 //! such as descriptors are skipped with a warning). Organised clouds (`HEIGHT > 1`) get the named
@@ -13,7 +14,8 @@
 //!
 //! The declared `POINTS` (which must equal `WIDTH × HEIGHT`) is checked against the bytes left in
 //! the file, and a compressed block's sizes against the file length and LZF's largest ratio,
-//! before anything is allocated.
+//! before anything is allocated. Data after the declared points is ignored, as PCL does, with a
+//! warning.
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};

@@ -9,7 +9,9 @@
 //! after it are not read.
 //!
 //! Sizes are checked against the file length before anything is allocated: a header that
-//! declares more records than the file can hold is a [`crate::Error::Parse`] at the header.
+//! declares more records than the file can hold is a [`crate::Error::Parse`] at the header. Data
+//! beyond what the header declares is not read (as other PLY readers do) and is named in a
+//! warning. The magic line `ply` may carry trailing whitespace.
 //!
 //! The writer stores coordinates and normals as `double` (so a round trip is bit-exact),
 //! colours as `uchar`, intensity as `float` and scalars as `double`, and records the source unit
