@@ -214,3 +214,48 @@ fn coincident_points_are_quick_to_clean_and_refused_by_rebuild() {
     assert!(stderr(&o).contains("coincide"), "{}", stderr(&o));
     assert!(t.elapsed() < Duration::from_secs(10), "rebuild's refusal: {:?}", t.elapsed());
 }
+
+#[test]
+fn a_report_that_cannot_be_written_whole_leaves_the_folder_as_it_was() {
+    // A disk that fills up: files beyond 100 KiB fail (RLIMIT_FSIZE, SIGXFSZ ignored, as a full
+    // disk fails a write with ENOSPC).
+    let d = tmp_dir("fulldisk");
+    let pose = synth(&d);
+    let (design, scan, r) = (d.join("design.step"), d.join("scan.ply"), d.join("R"));
+    let inspect = |extra: &str| {
+        let cmd = format!(
+            "ulimit -f 100; trap '' XFSZ; exec '{BIN}' inspect --design '{}' --scan '{}' --pose '{}' --report '{}' {extra}",
+            s(&design), s(&scan), s(&pose), s(&r)
+        );
+        Command::new("sh").args(["-c", &cmd]).output().unwrap()
+    };
+    let o = inspect("");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("File too large"), "the error names the cause: {}", stderr(&o));
+    let left: Vec<_> = walk(&r);
+    assert!(left.is_empty(), "a failed report left {left:?}");
+
+    // Over an existing report, the old one stays whole.
+    let o = run(&["inspect", "--design", s(&design), "--scan", s(&scan), "--pose", s(&pose), "--report", s(&r)]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    let before: Vec<_> = walk(&r).into_iter().map(|p| (p.clone(), std::fs::read(&p).unwrap())).collect();
+    let o = inspect("--overwrite --tol 0.5");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let after: Vec<_> = walk(&r).into_iter().map(|p| (p.clone(), std::fs::read(&p).unwrap())).collect();
+    assert!(before == after, "the previous report changed");
+}
+
+/// The files under `dir`, sorted.
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out.sort();
+    out
+}

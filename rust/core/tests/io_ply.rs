@@ -129,7 +129,7 @@ fn writes_never_replace_without_permission_or_the_source() {
     let loaded = read_cloud(&f, &ReadParams::default()).unwrap().cloud;
     assert_eq!(loaded.len(), 2);
     let e = write_cloud(&f, &loaded, &over).unwrap_err();
-    assert!(e.to_string().contains("read from"), "{e}");
+    assert!(e.to_string().contains("an input of this run"), "{e}");
     assert_eq!(read_cloud(&f, &ReadParams::default()).unwrap().cloud.len(), 2);
     assert!(write_cloud(d.join("x.unknown"), &c, &WriteParams::default()).is_err());
     let mut bad = c.clone();

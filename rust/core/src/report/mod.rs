@@ -253,6 +253,7 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
         }
     }
     std::fs::create_dir_all(dir.join("views")).map_err(|e| Error::io(dir, e))?;
+    let mut staged = Staged { files: Vec::new() };
 
     let colors = input.scale.colors(&input.deviations.distance);
     let worst = worst_details(input);
@@ -272,7 +273,7 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
     for (view, path) in crate::report::render::STANDARD_VIEWS.iter().zip(&files.images) {
         let r = render::render(input.design, input.points, &colors, view, w, h, extent);
         let png = r.image.to_png();
-        write_file(path, params.overwrite, &png)?;
+        staged.file(path, &png)?;
         let callouts: Vec<[f64; 2]> = worst.iter().take(params.callouts).map(|d| r.pixel(&Point3::from(d.point))).collect();
         views.push(html::ViewPicture { name: view.name, png, callouts });
     }
@@ -290,12 +291,12 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
         provenance: &input.provenance,
     };
     let json = serde_json::to_vec_pretty(&summary).map_err(|e| Error::input("report", e.to_string()))?;
-    write_file(&files.json, params.overwrite, &json)?;
+    staged.file(&files.json, &json)?;
 
     // points.csv
     if let Some(csv) = &files.csv {
         let tol: Vec<Tolerance> = input.stats.faces.iter().map(|f| f.tolerance).collect();
-        write_csv(csv, params.overwrite, input, &tol)?;
+        staged.csv(csv, input, &tol)?;
     }
 
     // deviation.ply
@@ -306,22 +307,73 @@ pub fn write_report(dir: &Path, input: &ReportInput<'_>, params: &ReportParams) 
         "face".into(),
         input.deviations.face.iter().map(|&f| if f == crate::deviation::NO_FACE { -1.0 } else { f as f64 }).collect(),
     ));
-    write_cloud(&files.ply, &cloud, &WriteParams { overwrite: params.overwrite, ..Default::default() })?;
+    staged.cloud(&files.ply, &cloud)?;
 
     // report.html
     let page = html::page(input, &worst, &views);
-    write_file(&files.html, params.overwrite, page.as_bytes())?;
+    staged.file(&files.html, page.as_bytes())?;
+    staged.commit()?;
     Ok(files)
 }
 
-fn write_file(path: &Path, overwrite: bool, bytes: &[u8]) -> Result<()> {
-    crate::io::write_atomic(path, &[], overwrite, |w| w.write_all(bytes))
+/// Report files written under temporary names beside their targets and renamed over them
+/// together once all are written, so a failure (a full disk) leaves no half report: the folder
+/// holds the previous report or none, never pictures without their page. Dropped uncommitted,
+/// it removes what it wrote.
+struct Staged {
+    files: Vec<(PathBuf, PathBuf)>,
 }
 
-fn write_csv(path: &Path, overwrite: bool, input: &ReportInput<'_>, tol: &[Tolerance]) -> Result<()> {
+impl Staged {
+    fn temp(path: &Path) -> PathBuf {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        // The extension is kept: the cloud writer picks the format by it.
+        path.with_file_name(format!(".partial-{}-{name}", std::process::id()))
+    }
+
+    fn file(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
+        self.stage(path, |tmp| crate::io::write_bytes(tmp, bytes, true))
+    }
+
+    fn csv(&mut self, path: &Path, input: &ReportInput<'_>, tol: &[Tolerance]) -> Result<()> {
+        self.stage(path, |tmp| write_csv(tmp, input, tol))
+    }
+
+    fn cloud(&mut self, path: &Path, cloud: &PointCloud) -> Result<()> {
+        self.stage(path, |tmp| write_cloud(tmp, cloud, &WriteParams { overwrite: true, ..Default::default() }))
+    }
+
+    fn stage(&mut self, path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+        let tmp = Staged::temp(path);
+        write(&tmp).map_err(|e| match e {
+            Error::Io { source, .. } => Error::io(path, source),
+            e => e,
+        })?;
+        self.files.push((tmp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// Renames every file over its target (renames take no space).
+    fn commit(mut self) -> Result<()> {
+        for (tmp, path) in std::mem::take(&mut self.files) {
+            std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.files {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+fn write_csv(path: &Path, input: &ReportInput<'_>, tol: &[Tolerance]) -> Result<()> {
     use std::fmt::Write as _;
     let dev = input.deviations;
-    crate::io::write_atomic(path, &[], overwrite, |w| {
+    crate::io::write_atomic(path, &[], true, |w| {
         w.write_all(b"index,x,y,z,deviation,face,foot_x,foot_y,foot_z,u,v,location,within\n")?;
         let mut line = String::with_capacity(256);
         for (i, p) in input.points.iter().enumerate() {
