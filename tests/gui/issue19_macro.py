@@ -902,7 +902,66 @@ def legends_text(doc):
     return vp.legend_texts(doc)
 
 
-CASES = {"pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_real_steps():
+    """Every real STEP file: a scan sampled from its own surface (tessellation nodes), the
+    Deviation map command with the dialog's defaults, Make sections with the panel's defaults.
+    FreeCAD must live through all of them; a file FreeCAD reads as a null shape is an error the
+    user is told, not a crash."""
+    import numpy as np
+    import Part
+
+    import asbuilt
+    from asbuilt_fc.objects import scan as scan_obj
+    from PySide import QtGui
+
+    folder = os.path.join(os.environ["ASBUILT_GUI_DATA"], "step")
+    out = result["files"] = {}
+    for fname in sorted(os.listdir(folder)):
+        if not fname.lower().endswith((".step", ".stp")):
+            continue
+        rec = out[fname] = {}
+        t0 = time.time()
+        doc = FreeCAD.newDocument("Real")
+        doc.UndoMode = 1
+        try:
+            shape = Part.read(os.path.join(folder, fname))
+        except Exception as e:
+            rec["read_error"] = str(e)
+            shape = None
+        if shape is None or shape.isNull() or not shape.Faces:
+            rec["null"] = True
+            FreeCAD.closeDocument(doc.Name)
+            continue
+        design = doc.addObject("Part::Feature", "Design")
+        design.Shape = shape
+        diag = shape.BoundBox.DiagonalLength
+        verts, _ = shape.tessellate(diag / 200.0)
+        pts = np.array([[v.x, v.y, v.z] for v in verts], dtype=np.float64)
+        if len(pts) > 20000:
+            pts = pts[np.linspace(0, len(pts) - 1, 20000).astype(int)]
+        ply = os.path.join(OUT, fname + ".ply")
+        asbuilt.write_cloud(ply, pts)
+        s = scan_obj.make_scan(ply, doc, units="mm")
+        doc.recompute()
+        n = len(result["errors"])
+        select(design, s)
+        run_deviation({})
+        rec["maps"] = len(deviations(doc))
+        if rec["maps"]:
+            click("Make sections")
+            labels = [l for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltSectionStatus"]
+            rec["sections"] = labels[-1].text() if labels else None
+            rec["passed"] = bool(deviations(doc)[-1].Passed)
+            close_task()
+        rec["errors"] = result["errors"][n:]
+        rec["points"] = len(pts)
+        rec["s"] = round(time.time() - t0, 1)
+        FreeCAD.closeDocument(doc.Name)
+        pump(3)
+    result["alive"] = True
+
+
+CASES = {"real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -353,3 +353,22 @@ def test_pawn_tolerance_sections_undo(tmp_path):
     assert s["sections"]["undo"][:3] == ["AsBuilt: sections", "AsBuilt: deviation settings", "AsBuilt: deviation map"]
     u = s["undone"]
     assert u["names"] == u["start"] and u["legends"] == 0 and u["scan_visible"]
+
+
+def test_real_step_files_panel_defaults(tmp_path):
+    """Issue 19, done-when: no crash with any panel default on any of the real STEP files. For
+    each file in data/real/step a scan sampled from its own surface, the Deviation map command
+    with the dialog's defaults and Make sections with the panel's: FreeCAD lives, no error, the
+    panel says what the planes did (two files used to fail with "Line through identic points":
+    a zero-length deviation whisker)."""
+    if not (DATA / "step").is_dir():
+        pytest.skip(f"real data not found under {DATA}")
+    res = run_case("real_steps", tmp_path, timeout=500)
+    assert res["alive"]
+    files = res["files"]
+    assert len(files) >= 9, sorted(files)
+    for name, rec in files.items():
+        if rec.get("null"):
+            continue  # FreeCAD 0.20 reads it as a null shape (DESIGN.md): nothing to map
+        assert rec["maps"] == 1 and rec["errors"] == [], (name, rec)
+        assert rec["sections"] and ("made" in rec["sections"] or "miss the part" in rec["sections"]), (name, rec)

@@ -356,10 +356,11 @@ class TaskDeviation:
                 text = (f"All {count} planes miss the part: no section. Move the first plane into the part "
                         f"or shorten the step.")
             elif missed:
-                text = (f"{count - len(missed)} sections made; {len(missed)} of the {count} planes miss the "
-                        f"part (through {'; '.join(missed)}).")
+                made = count - len(missed)
+                text = (f"{made} section{'s' if made != 1 else ''} made; {len(missed)} of the {count} planes "
+                        f"miss the part (through {'; '.join(missed)}).")
             else:
-                text = f"{count} sections made."
+                text = f"{count} section{'s' if count != 1 else ''} made."
             if empty:
                 text += f" {empty} of them have no scan points within the slab (design profile only)."
             self.section_status.setText(text)

@@ -404,9 +404,11 @@ def make_sections(obj, axis=(0.0, 0.0, 1.0), origin=(0.0, 0.0, 0.0), step=10.0, 
                 size = max((FreeCAD.Vector(*q).distanceToPoint(FreeCAD.Vector(*p["plane"]["origin"]))
                             for pl in p["design"] for q in pl["points"]), default=1.0)
                 mag = magnify or (max(1.0, round(0.16 * size / worst)) if worst > 0 else 1.0)
+                # A whisker shorter than 1e-5 mm is no line (Part refuses or cannot draw it).
                 whiskers = [Part.makeLine(FreeCAD.Vector(*s["design"]),
                                           FreeCAD.Vector(*s["design"]) + FreeCAD.Vector(*s["normal"]) * (s["offset"] * mag))
-                            for s in p["samples"] if s["offset"] is not None and s["offset"] != 0.0]
+                            for s in p["samples"]
+                            if s["offset"] is not None and abs(s["offset"] * mag) * FreeCAD.Vector(*s["normal"]).Length > 1e-5]
                 for name, shapes in (("Design", wires(p["design"])), ("AsBuilt", wires(p["as_built"])),
                                      ("Deviation", whiskers)):
                     f = doc.addObject("Part::Feature", f"Section{k + 1}{name}")
