@@ -136,3 +136,43 @@ fn complete_iges_files_still_read() {
     assert_eq!(check_iges_complete(&std::fs::read(&p).unwrap()), Ok(()));
     assert_eq!(Shape::read(&p).unwrap().info().unwrap().faces, 10);
 }
+
+/// The screw as BREP (V3, from the bridge, or V1, FreeCAD's) with one polygon, one polygon on
+/// triangulation and one triangulation added to its tables (referenced by no shape).
+fn screw_with_meshes(v1: bool, nodes: &str) -> String {
+    let mut brep = Shape::read(real("step/screw.step")).unwrap().to_brep_string().unwrap();
+    if v1 {
+        brep = brep.replace("CASCADE Topology V3, (c) Open Cascade", "CASCADE Topology V1, (c) Matra-Datavision");
+    }
+    let normals = if v1 { "" } else { " 1" };
+    let normal_values = if v1 { "" } else { "0 0 1 0 0 1 0 0 1\n" };
+    let tri =
+        format!("Triangulations 1\n{nodes} 1 1{normals} 0.1\n0 0 0 1 0 0 0 1 0\n0 0 1 0 0 1\n1 2 3\n{normal_values}");
+    let out = brep
+        .replacen("\nPolygon3D 0\n", "\nPolygon3D 1\n2 1\n0.1\n0 0 0 1 0 0\n0 1\n", 1)
+        .replacen("\nPolygonOnTriangulations 0\n", "\nPolygonOnTriangulations 1\n2 1 2 \np 0.1 1 0 1\n", 1)
+        .replacen("\nTriangulations 0\n", &format!("\n{tri}"), 1);
+    for added in ["\nPolygon3D 1\n", "\nPolygonOnTriangulations 1\n", "\nTriangulations 1\n"] {
+        assert!(out.contains(added), "{added}");
+    }
+    out
+}
+
+#[test]
+fn polygon_and_triangulation_tables_are_walked_as_occt_reads_them() {
+    for v1 in [false, true] {
+        // OCCT reads the added entries as the walk does: the shape after them still reads.
+        let brep = screw_with_meshes(v1, "3");
+        assert_eq!(check_brep_counts(brep.as_bytes()), Ok(()), "v1 {v1}");
+        assert_eq!(Shape::from_brep_string(&brep).unwrap().info().unwrap().faces, 10, "v1 {v1}");
+        // Two billion nodes in a 100-byte triangulation: OCCT allocated 7.8 GB in 47 s before
+        // failing (under an 8 GB cap); now refused before it reads.
+        let big = screw_with_meshes(v1, "2000000000");
+        let e = within(20, "an inflated triangulation", move || Shape::from_brep_string(&big).map(|_| ()));
+        let e = e.expect_err("two billion nodes").to_string();
+        assert!(
+            e.contains("entry 1 of table `Triangulations`") && e.contains("2000000000 nodes and 1 triangles"),
+            "{e}"
+        );
+    }
+}
