@@ -694,6 +694,14 @@ def case_step_names():
     FreeCADGui.runCommand("Std_Import")
     pump(10)
     result["imported"] = [o.Label for o in doc.Objects]
+    # A file FreeCAD 0.20 reads as a null shape: the user is told.
+    null = os.path.join(os.environ["ASBUILT_GUI_DATA"], "step", "bug29241.stp")
+    if os.path.exists(null):
+        n = len(result["errors"])
+        answer_folder_dialog(null, result["dialogs"])
+        FreeCADGui.runCommand("Std_Open")
+        pump(10)
+        result["null_errors"] = result["errors"][n:]
 
 
 def case_session():

@@ -275,9 +275,12 @@ def test_step_parts_named_after_file(tmp_path):
     """Issue 19 item 7: File > Open and File > Import of an OCCT-written STEP (dialogs answered)
     name the part after the file ("design"), not "Open CASCADE STEP translator 7.6 1"."""
     res = run_case("step_names", tmp_path)
-    assert res["dialogs"] == ["Open document", "Import file"], res["dialogs"]
+    assert res["dialogs"][:2] == ["Open document", "Import file"], res["dialogs"]
     assert res["opened"] == [["design"]] and res["opened_doc"] == ["design"]
     assert res["imported"] == ["design"]
+    # bug29241.stp (AP242) FreeCAD 0.20 reads as a null shape: said, not silently empty.
+    if "null_errors" in res:
+        assert len(res["null_errors"]) == 1 and "no geometry" in res["null_errors"][0], res["null_errors"]
 
 
 def test_whole_session(tmp_path):

@@ -26,6 +26,27 @@ def rename(objs, filename):
     return n
 
 
+def check_read(objs, filename):
+    """Tells the user when a STEP/IGES file gave nothing to work with (FreeCAD 0.20 reads some
+    AP242 files as a null shape): no object, or only objects without faces."""
+    shapes = [o.Shape for o in objs if hasattr(o, "Shape")]
+    if any(not s.isNull() and (s.Faces or s.Edges) for s in shapes):
+        return True
+    msg = (f"{os.path.basename(str(filename))}: FreeCAD read no geometry from this file (a null shape: "
+           f"FreeCAD 0.20 cannot read some AP242 files). Export it again as AP214 or AP203, or as BREP/IGES.")
+    try:
+        from asbuilt_fc.commands import worker
+
+        worker.show_error("Open", msg)
+    except Exception:
+        FreeCAD.Console.PrintError(f"AsBuilt: {msg}\n")
+    return False
+
+
+def _is_cad(filename):
+    return str(filename).lower().endswith((".step", ".stp", ".iges", ".igs"))
+
+
 def install():
     """Wraps ``ImportGui.open``/``insert`` (and ``Import``'s) once; safe to call again."""
     for modname in ("ImportGui", "Import"):
@@ -47,6 +68,8 @@ def install():
                     rename(doc.Objects, name)
                     if doc.Label.startswith("Unnamed"):
                         doc.Label = os.path.splitext(os.path.basename(str(name)))[0]
+                    if _is_cad(name):
+                        check_read(doc.Objects, name)
             return r
 
         def _insert(name, docname=None, *args, _orig=orig_insert, **kw):
@@ -54,7 +77,10 @@ def install():
             before = set(o.Name for o in doc.Objects) if doc is not None else set()
             r = _orig(name, docname, *args, **kw) if docname is not None else _orig(name, *args, **kw)
             if doc is not None:
-                rename([o for o in doc.Objects if o.Name not in before], name)
+                new = [o for o in doc.Objects if o.Name not in before]
+                rename(new, name)
+                if _is_cad(name):
+                    check_read(new, name)
             return r
 
         mod.open, mod.insert = _open, _insert
