@@ -259,3 +259,43 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     out.sort();
     out
 }
+
+#[test]
+fn a_faithful_copy_of_an_invalid_shape_is_not_a_success() {
+    let d = tmp_dir("invalid");
+    synth(&d);
+    // The design with one vertex moved 3 mm off its edges: BRepCheck calls it invalid.
+    let text = std::fs::read_to_string(d.join("design.brep")).unwrap();
+    let ve = text.find("\nVe\n").unwrap() + 4;
+    let line = ve + text[ve..].find('\n').unwrap() + 1;
+    let end = line + text[line..].find('\n').unwrap();
+    let moved: Vec<String> = text[line..end].split_whitespace().map(|c| (c.parse::<f64>().unwrap() + 3.0).to_string()).collect();
+    let bad = d.join("bad.brep");
+    std::fs::write(&bad, format!("{}{}{}", &text[..line], moved.join(" "), &text[end..])).unwrap();
+    let o = run(&["info", s(&bad)]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["check"]["valid"], false, "the test shape must be invalid");
+    let o = run(&["roundtrip", s(&bad), s(&d.join("copy.brep"))]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not a valid shape"), "{}", stderr(&o));
+}
+
+#[test]
+fn info_and_convert_agree_on_unknown_extensions_and_no_unit_is_invented() {
+    let d = tmp_dir("extensions");
+    let foo = d.join("points.foo");
+    std::fs::write(&foo, "1 2 3\n4 5 6\n7 8 9\n").unwrap();
+    let (info, convert) = (run(&["info", s(&foo)]), run(&["convert", s(&foo), s(&d.join("out.ply"))]));
+    assert_eq!(info.status.code(), Some(2));
+    assert_eq!(stderr(&info), stderr(&convert), "both read it the same way (was: info tried it as CAD)");
+    let xyz = d.join("points.xyz");
+    std::fs::write(&xyz, "1 2 3\n4 5 6\n7 8 9\n").unwrap();
+    let ply = d.join("points.ply");
+    let o = run(&["convert", s(&xyz), s(&ply)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["units"], "unknown", "a unit the input does not state is not recorded as fact");
+    let o = run(&["info", "--json", s(&ply)]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["units"], "unknown", "{j}");
+}

@@ -35,7 +35,8 @@ pub fn run(args: &ConvertArgs) -> super::CmdResult {
     let cloud = &loaded.cloud;
     let out_units = match args.out_units.as_deref().map(str::parse::<SourceUnits>).transpose()? {
         Some(u) => u,
-        None if cloud.units == SourceUnits::Unknown => SourceUnits::Millimetre,
+        // A unit the input does not state is not written as if it were known: the output
+        // states none either (its numbers are the input's).
         None => cloud.units,
     };
     write_cloud(&args.output, cloud, &WriteParams { units: out_units, overwrite: args.overwrite, ..Default::default() })?;

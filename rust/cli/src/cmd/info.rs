@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, Format, Loaded, ReadParams};
-use asbuilt_occt::Shape;
+use asbuilt_occt::{CadFormat, Shape};
 use serde_json::json;
 
 /// Arguments of `asbuilt info`.
@@ -23,7 +23,9 @@ pub struct InfoArgs {
 /// Prints the summary: JSON `{info, check}` for CAD; stations, counts, fields, bounds and
 /// units for a cloud.
 pub fn run(args: &InfoArgs) -> super::CmdResult {
-    if Format::from_path(&args.input).is_none() {
+    // A CAD extension is CAD; anything else is a cloud, its format sniffed from the content
+    // when the extension does not say (as `convert` reads it).
+    if Format::from_path(&args.input).is_none() && CadFormat::from_path(&args.input).is_ok() {
         let shape = Shape::read(&args.input)?;
         let out = json!({ "file": args.input, "info": shape.info()?, "check": shape.check()? });
         println!("{}", serde_json::to_string_pretty(&out)?);

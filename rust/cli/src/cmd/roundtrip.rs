@@ -30,7 +30,7 @@ pub struct RoundtripArgs {
 }
 
 /// Runs the round trip, writes the result, prints the JSON report; exit code 1 when the
-/// copy is not faithful.
+/// copy is not faithful or not valid.
 pub fn run(args: &RoundtripArgs) -> super::CmdResult {
     super::refuse_inputs([args.output.as_path()], &[args.input.as_path()])?;
     if args.output.exists() && !args.overwrite {
@@ -46,6 +46,10 @@ pub fn run(args: &RoundtripArgs) -> super::CmdResult {
     output.write(&args.output)?;
     let out = serde_json::json!({ "input": args.input, "output": args.output, "report": report });
     println!("{}", serde_json::to_string_pretty(&out)?);
-    Ok(if report.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    // A faithful copy of an invalid shape is still an invalid shape: not a success.
+    if report.faithful && !report.output_check.valid {
+        eprintln!("asbuilt: {}: the input is not a valid shape (BRepCheck), nor is its faithful copy", args.input.display());
+    }
+    Ok(if report.faithful && report.output_check.valid { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
