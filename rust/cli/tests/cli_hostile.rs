@@ -299,3 +299,22 @@ fn info_and_convert_agree_on_unknown_extensions_and_no_unit_is_invented() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["units"], "unknown", "{j}");
 }
+
+#[test]
+fn messages_name_what_is_wrong_with_the_data_not_a_parameter_never_set() {
+    let d = tmp_dir("messages");
+    synth(&d);
+    // Two points 1e200 mm apart: their spacing overflows; no "radius = inf" the user never set.
+    let far = d.join("far.xyz");
+    std::fs::write(&far, "0 0 0\n1e200 0 0\n").unwrap();
+    let o = run(&["clean", s(&far), s(&d.join("far.ply")), "--units", "mm"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("too far apart") && !stderr(&o).contains("radius"), "{}", stderr(&o));
+    // 2000 points in a 0.1 mm cube against a 100 mm part: not "needs at least 21 points, got 1".
+    let tiny = d.join("tiny.xyz");
+    let text: String = (0..2000).map(|i| format!("{} {} {}\n", (i % 13) as f64 * 0.007, (i % 7) as f64 * 0.013, (i % 11) as f64 * 0.009)).collect();
+    std::fs::write(&tiny, text).unwrap();
+    let o = run(&["register", "--design", s(&d.join("design.step")), "--scan", s(&tiny), "--units", "mm"]);
+    assert!(!stderr(&o).contains("got 1"), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(3), "a failed registration, with its reason: {}", stderr(&o));
+}

@@ -218,6 +218,13 @@ fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
     if any_radius && radius.is_none() {
         // Spacing measured once, on the distinct input, before any filter.
         let s = radius_spacing(points, progress)?;
+        if !(params.radius_factor * s).is_finite() {
+            // Not "radius = inf": the user set no radius; the points are what is wrong.
+            return Err(Error::input(
+                "cloud",
+                format!("its points are too far apart to measure a spacing ({s} mm): coordinates beyond about 1e150 mm overflow"),
+            ));
+        }
         radius = Some(if s > 0.0 { params.radius_factor * s } else { f64::MIN_POSITIVE });
     }
     let np = NeighbourParams { k, radius: radius.filter(|_| any_radius) };

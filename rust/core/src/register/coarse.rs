@@ -242,7 +242,7 @@ impl DesignSamples {
     /// oriented PCA normals, voxels holding under a tenth of the median count left out.
     ///
     /// # Errors
-    /// [`Error::TooFewPoints`] when fewer than `normal_k` + 1 voxels are occupied;
+    /// [`Error::InvalidInput`] when fewer than `normal_k` + 1 voxels are occupied, or
     /// [`Error::InvalidInput`] for non-finite points; [`Error::Cancelled`].
     pub fn scan_samples(&self, points: &[Point3<f64>], progress: &Progress) -> Result<Samples> {
         let p = &self.params;
@@ -264,7 +264,17 @@ impl DesignSamples {
         let pts: Vec<Point3<f64>> =
             vox.points.iter().zip(&vox.counts).filter(|(_, &c)| c >= min_count).map(|(p, _)| *p).collect();
         if pts.len() <= p.normal_k {
-            return Err(Error::TooFewPoints { stage: "coarse registration", need: p.normal_k + 1, got: pts.len() });
+            // Say what is counted: voxels, not the scan's points (2000 points reported as "got 1").
+            return Err(Error::input(
+                "scan",
+                format!(
+                    "its {} points fill {} voxel(s) of {:.3} mm, and coarse registration needs at least {}: is the scan much smaller than the design (its unit), or only a few points of it?",
+                    points.len(),
+                    pts.len(),
+                    self.voxel,
+                    p.normal_k + 1
+                ),
+            ));
         }
         let normals = pca_normals(&pts, p.normal_k, Orientation::Consistent(ConsistentParams::default()), progress)?;
         Samples::new(pts, normals, self.voxel, p)
