@@ -40,3 +40,11 @@ class AsBuiltWorkbench(FreeCADGui.Workbench):
 
 
 FreeCADGui.addWorkbench(AsBuiltWorkbench())
+
+# Edit > Preferences > AsBuilt: defaults of a new deviation map, scan display.
+try:
+    from asbuilt_fc.preferences import PreferencePage as _AsBuiltPreferences
+
+    FreeCADGui.addPreferencePage(_AsBuiltPreferences, "AsBuilt")
+except Exception as _e:  # never in the way of FreeCAD's start
+    FreeCAD.Console.PrintWarning(f"AsBuilt: preferences page: {_e}\n")

@@ -969,7 +969,60 @@ def case_real_steps():
     result["alive"] = True
 
 
-CASES = {"real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def case_preferences():
+    """Native: Edit > Preferences > AsBuilt (Std_DlgPreferences, the dialog answered): the
+    defaults set there are what the next Import scan (points shown, point size) and Deviation
+    map (tolerance, pass criterion, max distance) start from."""
+    QtCore, QtGui = qt()
+    case, truth = machined_case()
+    values = {"ToleranceUpper": 0.25, "ToleranceLower": 0.15, "MinWithin": 90.0, "MaxDistance": 4.0,
+              "DisplayLimit": 5000, "PointSize": 4.0}
+    seen = result["pref_widgets"] = []
+    t0 = time.time()
+
+    def poll():
+        w = QtGui.QApplication.activeModalWidget()
+        found = w.findChildren(QtGui.QWidget) if w is not None else []
+        mine = {c.objectName()[len("AsBuiltPref"):]: c for c in found if c.objectName().startswith("AsBuiltPref")}
+        if not mine:
+            if time.time() - t0 < 30:
+                QtCore.QTimer.singleShot(200, poll)
+            return
+        seen.extend(sorted(mine))
+        for k, v in values.items():
+            mine[k].setValue(v)
+        box = [b for b in w.findChildren(QtGui.QDialogButtonBox)][0]
+        box.button(QtGui.QDialogButtonBox.Ok).click()
+
+    QtCore.QTimer.singleShot(300, poll)
+    FreeCADGui.runCommand("Std_DlgPreferences")
+    pump(5)
+    import Part
+
+    doc = FreeCAD.newDocument("Prefs")
+    design = doc.addObject("Part::Feature", "Design")
+    design.Shape = Part.read(os.path.join(case, "design.step"))
+    doc.recompute()
+    answer_folder_dialog(os.path.join(case, "scan.ply"), result["dialogs"])
+    FreeCADGui.runCommand("AsBuilt_ImportScan")
+    pump(10)
+    from asbuilt_fc.objects import scan as scan_obj
+
+    scans = [o for o in doc.Objects if scan_obj.is_scan(o)]
+    result["displayed"] = [[o.PointCount, o.DisplayedPoints, o.Display.ViewObject.PointSize] for o in scans]
+    import numpy as np
+
+    from asbuilt_fc.objects import register as reg_obj
+
+    s = max(scans, key=lambda o: o.PointCount)
+    select(design, s)
+    run_deviation(None)
+    m = deviations(doc)[-1]
+    result["map"] = [m.TolUpper, m.TolLower, m.MinWithin, m.MaxDistance]
+    close_task()
+
+
+CASES = {"preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -40,7 +40,7 @@ def run_case(case, tmp_path, timeout=240, extra_env=None):
         PYTHONPATH=str(wb),
     )
     if WB_OVERRIDE:
-        (tmp_path / "home").mkdir()
+        (tmp_path / "home").mkdir(exist_ok=True)
         env["HOME"] = str(tmp_path / "home")
     env.update(extra_env or {})
     cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", "freecad", str(HERE / "issue19_macro.py")]
@@ -375,3 +375,20 @@ def test_real_step_files_panel_defaults(tmp_path):
             continue  # FreeCAD 0.20 reads it as a null shape (DESIGN.md): nothing to map
         assert rec["maps"] == 1 and rec["errors"] == [], (name, rec)
         assert rec["sections"] and ("made" in rec["sections"] or "miss the part" in rec["sections"]), (name, rec)
+
+
+def test_preferences_page(tmp_path):
+    """Issue 19, native: Edit > Preferences > AsBuilt (the real dialog, answered by a timer)
+    sets the defaults of the next Import scan (points displayed at most, point size) and of the
+    Deviation map dialog (tolerance +upper/-lower, pass criterion, max distance). FreeCAD runs
+    with a HOME of its own: the user's preferences are not touched."""
+    (tmp_path / "home").mkdir(exist_ok=True)
+    res = run_case("preferences", tmp_path, extra_env={"HOME": str(tmp_path / "home")})
+    assert res["errors"] == [], res["errors"]
+    assert {"ToleranceUpper", "ToleranceLower", "MinWithin", "MaxDistance", "DisplayLimit",
+            "PointSize", "ScaleKind"} <= set(res["pref_widgets"]), res["pref_widgets"]
+    # The file's four stations share the 5000 displayed points in proportion to their sizes.
+    shown = [d[1] for d in res["displayed"]]
+    assert len(shown) == 4 and 4990 <= sum(shown) <= 5000, res["displayed"]
+    assert all(size == 4.0 for _, _, size in res["displayed"]), res["displayed"]
+    assert res["map"] == [0.25, 0.15, 90.0, 4.0], res["map"]

@@ -61,8 +61,10 @@ class CommandDeviation:
         settings = ask_settings()
         if settings is None:
             return
+        from asbuilt_fc import preferences as prefs
+
         obj = self.run(designs[0], scans[0], tol=settings["tol"], max_distance=settings["max_distance"],
-                       min_within=settings["min_within"])
+                       min_within=settings["min_within"], scale=prefs.get("ScaleKind"))
         if obj is not None:
             # The design stays unselected under its map: selection green reads as "in tolerance".
             FreeCADGui.Selection.clearSelection()
@@ -105,8 +107,23 @@ class CommandDeviation:
         return None
 
 
-#: The settings the last map was made with (the next one starts from them).
-_last = {"tol": (0.1, 0.1), "min_within": 1.0, "max_distance": 10.0}
+#: The settings the last map was made with (the next one starts from them); None: from the
+#: preferences.
+_last = None
+
+
+def _defaults():
+    from asbuilt_fc import preferences as prefs
+
+    if _last is not None:
+        return dict(_last)
+    return {"tol": (prefs.get("ToleranceUpper"), prefs.get("ToleranceLower")),
+            "min_within": prefs.get("MinWithin") / 100.0, "max_distance": prefs.get("MaxDistance")}
+
+
+def _remember(values):
+    global _last
+    _last = dict(values)
 
 
 class SettingsForm:
@@ -174,7 +191,7 @@ def ask_settings():
     dlg.setObjectName("AsBuiltDeviationSettings")
     dlg.setWindowTitle("Deviation map settings")
     lay = QtGui.QVBoxLayout(dlg)
-    form = SettingsForm(**_last)
+    form = SettingsForm(**_defaults())
     lay.addWidget(form.widget)
     box = QtGui.QDialogButtonBox(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
     box.accepted.connect(dlg.accept)
@@ -187,7 +204,7 @@ def ask_settings():
     finally:
         dlg.setParent(None)  # out of the main window's children now, deleted later
         dlg.deleteLater()
-    _last.update(values)
+    _remember(values)
     return values
 
 
@@ -320,7 +337,7 @@ class TaskDeviation:
                 obj.MaxDistance = settings["max_distance"]
                 dev_obj.apply_result(obj, result, settings)
             obj.purgeTouched()
-            _last.update(v)
+            _remember(v)
             self.fill()
             if FreeCAD.GuiUp:
                 from asbuilt_fc.viewproviders.deviation import refresh_legends

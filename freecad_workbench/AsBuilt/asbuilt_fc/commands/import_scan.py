@@ -52,8 +52,15 @@ class CommandImportScan:
             )
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
+            from asbuilt_fc import preferences as prefs
+
             doc = FreeCAD.ActiveDocument or FreeCAD.newDocument()
-            obj = scan_obj.import_scan(path, doc, units=units, cloud=cloud)
+            obj = scan_obj.import_scan(path, doc, units=units, cloud=cloud, display_limit=prefs.get("DisplayLimit"))
+            size = prefs.get("PointSize")
+            for s in scan_obj.scans_in([obj]):
+                vo = getattr(s.Display, "ViewObject", None) if s.Display is not None else None
+                if vo is not None and "PointSize" in vo.PropertiesList:
+                    vo.PointSize = size
             worker.record(
                 "from asbuilt_fc.objects import scan\n"
                 f"scan.import_scan({path!r}, App.ActiveDocument, units={units!r})"
