@@ -496,6 +496,14 @@ def case_tolerance():
     run_deviation({"Symmetric (±)": False, "Upper tolerance +": 0.2, "Lower tolerance -": 0.05,
                    "Pass when within ≥": 95.0, "Max distance": 5.0})
     state("made", "tolerance_made")
+    from asbuilt_fc.commands import worker
+
+    st["histogram_made"] = {"counts": list(worker._panel.histogram_counts),
+                            "pixmap": worker._panel.histogram.pixmap() is not None
+                            and not worker._panel.histogram.pixmap().isNull()}
+    png = os.path.join(OUT, "histogram_made.png")
+    worker._panel.histogram.pixmap().save(png)
+    st["histogram_made"]["png"] = png
     # In the panel: symmetric ±2 mm, pass at 90 %, then Update map.
     field("Pass when within ≥").setValue(90.0)
     [c for c in main_window().findChildren(QtGui.QCheckBox) if c.text() == "Symmetric (±)"][-1].setChecked(True)
@@ -503,6 +511,8 @@ def case_tolerance():
     click("Update map")
     pump(5)
     state("panel_updated", "tolerance_panel")
+    st["histogram_updated"] = {"counts": list(worker._panel.histogram_counts)}
+    worker._panel.histogram.pixmap().save(os.path.join(OUT, "histogram_updated.png"))
     # In the property editor's place: TolUpper/TolLower set, the object is touched, a recompute
     # measures again.
     m = deviations(doc)[-1]

@@ -218,6 +218,11 @@ def test_tolerance_inputs_recompute(tmp_path):
     assert any("±0.3" in t for t in rc["legend_texts"][0]) and "±0.3" in rc["verdict"]
     assert made["green_share"] < rc["green_share"] < up["green_share"]
     assert rc["maps"] == 1
+    # The panel's histogram: every measured point in one of its bins, redrawn over the new range.
+    h0, h1 = s["histogram_made"], s["histogram_updated"]
+    measured = 11982  # points with a face (the count the verdict gives)
+    assert h0["pixmap"] and sum(h0["counts"]) == measured and sum(h1["counts"]) == measured
+    assert h0["counts"] != h1["counts"]
 
 
 def test_task_dialogs_groups_join_icons(tmp_path):

@@ -236,6 +236,12 @@ class TaskDeviation:
         update.clicked.connect(lambda *_: self.on_update())
         bl.addWidget(update)
         lay.addWidget(box)
+        self.histogram = QtGui.QLabel()
+        self.histogram.setObjectName("AsBuiltHistogram")
+        self.histogram.setToolTip("Deviations of the measured points over the legend's range, coloured as the map; "
+                                  "the tolerance band between the dashed lines, counts beyond the range at the ends")
+        self.histogram_counts = []
+        lay.addWidget(self.histogram)
         self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
         self.table.setHorizontalHeaderLabels(self.COLUMNS)
         self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
@@ -289,6 +295,10 @@ class TaskDeviation:
             f"≥ {100 * dev_obj.min_within_of(obj):g} % within<br>{o.get('count', 0)} points, "
             f"{s.get('no_data', 0)} without data<br>median {o.get('p50', float('nan')):+.4f} mm, "
             f"RMS {o.get('rms', float('nan')):.4f} mm, {100 * o.get('within_share', 0):.2f} % within")
+        try:
+            self.draw_histogram()
+        except Exception as e:  # the numbers above still stand
+            FreeCAD.Console.PrintWarning(f"AsBuilt: histogram: {e}\n")
         faces = [f for f in s.get("faces", []) if f["summary"]["count"] > 0]
         self.table.blockSignals(True)
         self.table.clearContents()
@@ -308,6 +318,49 @@ class TaskDeviation:
             self.faces.append(f["face"])
         self.table.resizeColumnsToContents()
         self.table.blockSignals(False)
+
+    def draw_histogram(self, width=250, height=110, bins=40):
+        """The deviations of the measured points, binned over the legend's range (outside it:
+        the end bars), each bin in the colour the map gives it, the tolerance as dashed lines."""
+        import numpy as np
+        from PySide import QtCore, QtGui
+
+        obj = self.obj
+        legend = json.loads(obj.Legend or "[]")
+        r = dev_obj.load_results(obj)
+        d = np.asarray(r["distance"], dtype=np.float64)[np.asarray(r["face"]) >= 0]
+        d = d[np.isfinite(d)]
+        if not legend or not len(d):
+            self.histogram.clear()
+            self.histogram_counts = []
+            return
+        lo, hi = legend[0]["lo"], legend[-1]["hi"]
+        counts, edges = np.histogram(np.clip(d, lo, hi), bins=bins, range=(lo, hi))
+        self.histogram_counts = [int(c) for c in counts]
+        pix = QtGui.QPixmap(width, height)
+        pix.fill(QtGui.QColor(250, 250, 250))
+        p = QtGui.QPainter(pix)
+        top = max(int(counts.max()), 1)
+        x0, x1, y0, y1 = 6, width - 6, 6, height - 18
+        bw = (x1 - x0) / bins
+        for k, c in enumerate(counts):
+            mid = 0.5 * (edges[k] + edges[k + 1])
+            col = next((e["color"] for e in legend if e["lo"] <= mid <= e["hi"]), [160, 160, 160])
+            h = (y1 - y0) * c / top
+            p.fillRect(QtCore.QRectF(x0 + k * bw, y1 - h, max(bw - 1, 1), h), QtGui.QColor(*col))
+        pen = QtGui.QPen(QtGui.QColor(40, 40, 40))
+        pen.setStyle(QtCore.Qt.DashLine)
+        p.setPen(pen)
+        for t in (obj.TolUpper, -obj.TolLower):
+            if lo < t < hi:
+                x = x0 + (t - lo) / (hi - lo) * (x1 - x0)
+                p.drawLine(QtCore.QPointF(x, y0), QtCore.QPointF(x, y1))
+        p.setPen(QtGui.QColor(40, 40, 40))
+        p.drawLine(x0, y1, x1, y1)
+        p.drawText(QtCore.QRectF(3, y1 + 2, width - 6, 14), QtCore.Qt.AlignLeft, f"{lo:+.3f}")
+        p.drawText(QtCore.QRectF(3, y1 + 2, width - 6, 14), QtCore.Qt.AlignRight, f"{hi:+.3f} mm")
+        p.end()
+        self.histogram.setPixmap(pix)
 
     def on_update(self):
         """Measures again with the panel's settings (worker thread, progress, Cancel) and
