@@ -133,6 +133,17 @@ fn sizes_that_would_exhaust_memory_or_time_are_refused_at_once() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--section-count"), "{}", stderr(&o));
 
+    // A radius that makes every point every other's neighbour (was 11 s and 1.3 GB on this
+    // 13k-point scan, n² in general) and a grid mesh far finer than the points (ran for minutes).
+    let t = Instant::now();
+    let o = run(&["clean", ss, s(&d.join("c.ply")), "--radius", "1e9"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("radius") && stderr(&o).contains("neighbours"), "{}", stderr(&o));
+    let o = run(&["rebuild", "--design", ds, "--scan", ss, "--pose", s(&pose), "--out", s(&d.join("m.step")), "--mesh", "1e-6"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("mesh") && stderr(&o).contains("spacing"), "{}", stderr(&o));
+    assert!(t.elapsed() < Duration::from_secs(20), "{:?}", t.elapsed());
+
     for (flag, value) in [("--tol", "-1"), ("--units", "")] {
         let o = run(&["inspect", "--design", ds, "--scan", ss, "--pose", s(&pose), flag, value]);
         assert_eq!(o.status.code(), Some(2), "{flag} {value:?}: {}", stderr(&o));

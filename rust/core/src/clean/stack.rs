@@ -209,6 +209,40 @@ fn coincident_groups(points: &[Point3<f64>], idx: &[usize]) -> (Vec<usize>, Vec<
     (unique, group)
 }
 
+/// Most neighbours a point may have on average in the radius lists: far past any filter's use
+/// (the default radius gives about 30), and what a radius of 1e9 mm reaches first (every point
+/// the neighbour of every other: 1.3 GB for 13k points).
+const MAX_MEAN_NEIGHBOURS: f64 = 1000.0;
+/// Most neighbour pairs in all (about 8 bytes each in the lists: 8 GB).
+const MAX_RADIUS_PAIRS: f64 = 1e9;
+
+/// Refuses a radius so large that the radius lists would not fit in memory, from the
+/// neighbour counts of up to 64 points spread over the input.
+fn check_radius_pairs(points: &[Point3<f64>], radius: f64) -> Result<()> {
+    let n = points.len();
+    if n < 2 {
+        return Ok(());
+    }
+    let samples = n.min(64);
+    let r2 = radius * radius;
+    let within: usize = (0..samples)
+        .map(|s| points[s * n / samples])
+        .map(|q| points.iter().filter(|p| (*p - q).norm_squared() <= r2).count())
+        .sum();
+    let mean = within as f64 / samples as f64;
+    let pairs = mean * n as f64;
+    if mean > MAX_MEAN_NEIGHBOURS.min(n as f64 - 1.0).max(64.0) || pairs > MAX_RADIUS_PAIRS {
+        return Err(Error::param(
+            "radius",
+            format!("{radius} mm"),
+            format!(
+                "a radius that gives each point fewer neighbours: at this one each of the {n} points has about {mean:.0} ({pairs:.1e} pairs; at most {MAX_MEAN_NEIGHBOURS:.0} a point and {MAX_RADIUS_PAIRS:.0e} in all)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The steps of the stack on distinct finite `points`, each on the survivors of the previous ones.
 fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {
     let mut sel = Selection::keep_all(points.len());
@@ -228,6 +262,9 @@ fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
         radius = Some(if s > 0.0 { params.radius_factor * s } else { f64::MIN_POSITIVE });
     }
     let np = NeighbourParams { k, radius: radius.filter(|_| any_radius) };
+    if let Some(r) = np.radius {
+        check_radius_pairs(points, r)?;
+    }
     let mut cache: Option<(usize, Neighbourhoods)> = None;
     for step in &params.steps {
         let kept = sel.kept();

@@ -254,6 +254,30 @@ pub struct Rebuild {
     pub seconds: BTreeMap<String, f64>,
 }
 
+/// The finest grid mesh in point spacings: grid points closer than this only repeat their
+/// neighbours' local fits (and a mesh of 1e-6 mm ran for minutes on a 13k-point scan).
+const MIN_MESH_SPACINGS: f64 = 0.25;
+
+/// Refuses a mesh size (global, or a face's own) finer than [`MIN_MESH_SPACINGS`] of the
+/// scan's point spacing, naming the finest one that makes sense.
+fn check_mesh_sizes(params: &RebuildParams, spacing: f64) -> Result<()> {
+    let finest = MIN_MESH_SPACINGS * spacing;
+    let spacings = (params.mesh == 0.0).then_some(params.mesh_spacings).into_iter().chain(params.overrides.iter().filter_map(|o| o.mesh_spacings));
+    let mms = std::iter::once(params.mesh).filter(|&m| m > 0.0).chain(params.overrides.iter().filter_map(|o| o.mesh));
+    for mm in mms.chain(spacings.map(|k| k * spacing)) {
+        if mm < finest {
+            return Err(Error::param(
+                "mesh",
+                format!("{mm} mm"),
+                format!(
+                    "at least {finest:.4} mm, a quarter of the scan's point spacing ({spacing:.4} mm): finer grid points only repeat their neighbours"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Per face, while it is being fitted.
 struct FaceWork<'a> {
     base: BaseSurface<'a>,
@@ -588,6 +612,7 @@ pub fn rebuild(
         ));
     }
     let spacing = seg.spacing;
+    check_mesh_sizes(params, spacing)?;
     let mesh = if params.mesh > 0.0 { params.mesh } else { params.mesh_spacings * spacing };
     let radius = (params.radius_spacings * spacing).max(0.75 * mesh);
     // How far each face's field reaches past its edges, for the neighbours' intersections.
