@@ -416,7 +416,7 @@ def case_legend():
         maps = deviations(doc)
         st[tag] = {"maps": [m.Name for m in maps], "visible": [m.Name for m in maps if vis(m)],
                    "displays_visible": [m.Name for m in maps if m.Display and vis(m.Display)],
-                   "legends": len(legends(doc)),
+                   "legends": len(legends(doc)), "callouts": callouts(doc),
                    "design_selected": any(s.Object == design for s in FreeCADGui.Selection.getSelectionEx()),
                    "design_selectable": bool(getattr(design.ViewObject, "Selectable", True))}
         if png:
@@ -426,6 +426,7 @@ def case_legend():
     select(design, scan)
     run_deviation()
     state("first", "legend_first")
+    st["first"]["worst"] = json.loads(deviations(doc)[-1].Summary)["worst"][:5]
     # A face row of the panel: outlined in magenta, the design still not selection-green.
     from asbuilt_fc.commands import worker
 
@@ -912,6 +913,12 @@ def case_pawn():
         pump(5)
     st["undone"] = {"names": names(doc), "start": start, "legends": len(legends(doc)),
                     "scan_visible": bool(s.Display.ViewObject.Visibility)}
+
+
+def callouts(doc):
+    from asbuilt_fc.viewproviders import deviation as vp
+
+    return vp.callout_texts(doc) if hasattr(vp, "callout_texts") else []
 
 
 def legends_text(doc):

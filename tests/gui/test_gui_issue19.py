@@ -159,6 +159,10 @@ def test_legend_follows_maps(tmp_path):
     assert res["errors"] == [], res["errors"]
     first = s["first"]
     assert first["legends"] == 1 and len(first["visible"]) == 1
+    # The worst points labelled in the 3D view with their deviation, as in the HTML report.
+    worst = [w for w in first["worst"] if w["face"] >= 0]
+    assert len(first["callouts"]) == 1 and len(first["callouts"][0]) == 5, first["callouts"]
+    assert first["callouts"][0][0] == f"1: {worst[0]['distance']:+.3f} mm (Face{worst[0]['face'] + 1})"
     assert not first["design_selected"] and not first["design_selectable"]
     # The legend's red top box and its light panel are in the left quarter of the picture; the
     # top-right corner (navigation cube) holds no legend colours.
@@ -177,6 +181,7 @@ def test_legend_follows_maps(tmp_path):
     assert second["displays_visible"] == [second["maps"][1]] and second["legends"] == 1
     assert not second["design_selected"] and not second["design_selectable"]
     assert s["second_hidden"]["legends"] == 0 and s["second_hidden"]["visible"] == []
+    assert s["second_hidden"]["callouts"] == [] and s["all_undone"]["callouts"] == []
     assert s["second_hidden"]["design_selectable"], "no map shown: the design is selectable again"
     assert s["first_shown"]["legends"] == 1 and s["first_shown"]["visible"] == [second["maps"][0]]
     assert s["one_at_a_time"]["legends"] == 1 and len(s["one_at_a_time"]["visible"]) == 1

@@ -143,12 +143,13 @@ def refresh_legends(doc):
     if doc is None or doc.Name not in FreeCAD.listDocuments():
         for key in [k for k in _legends if doc is None or k[0] == getattr(doc, "Name", None)]:
             _legends.pop(key, None)
+            _callouts.pop(key, None)
         return
     view = _view(doc)
     shown = _shown_maps(doc)
     wanted = {}
     for slot, o in enumerate(shown):
-        wanted[(doc.Name, o.Name)] = (o, slot, o.Legend + "|" + o.Label + "|" + _subtitle(o))
+        wanted[(doc.Name, o.Name)] = (o, slot, o.Legend + "|" + o.Label + "|" + _subtitle(o) + "|" + str(hash(o.Summary)))
     for key in [k for k in _legends if k[0] == doc.Name]:
         v, node, sig, slot = _legends[key]
         w = wanted.get(key)
@@ -158,6 +159,7 @@ def refresh_legends(doc):
                 v.getSceneGraph().removeChild(node)
             except Exception:  # the view was closed
                 pass
+            _hide_callouts(key)
     if view is not None:
         for key, (o, slot, sig) in wanted.items():
             if key in _legends:
@@ -169,6 +171,10 @@ def refresh_legends(doc):
             view.getSceneGraph().addChild(node)
             _legends[key] = (view, node, sig, slot)
             _texts[key] = texts
+            try:
+                _show_callouts(key, view, o)
+            except Exception as e:  # the legend stands without them
+                FreeCAD.Console.PrintWarning(f"AsBuilt: call-outs of {o.Label}: {e}\n")
     _update_selectable(doc, shown)
 
 
@@ -208,6 +214,71 @@ def _update_selectable(doc, shown):
                 show_colors(d)
             except Exception:
                 pass
+
+
+#: Call-outs of the worst points shown: {key of _legends: (view, node, texts)}.
+_callouts = {}
+#: How many of a map's worst points get a call-out.
+CALLOUTS = 5
+
+
+def _show_callouts(key, view, obj):
+    """Labels the map's worst points in the 3D view with their deviation (as the HTML report)."""
+    from pivy import coin
+
+    from asbuilt_fc.objects import deviation as dev_obj
+
+    worst = [w for w in json.loads(obj.Summary or "{}").get("worst", []) if w.get("face", -1) >= 0][:CALLOUTS]
+    if not worst:
+        return
+    pts = dev_obj.load_results(obj)["points"]
+    root = coin.SoAnnotation()
+    root.setName("AsBuiltCallouts")
+    light = coin.SoLightModel()
+    light.model = coin.SoLightModel.BASE_COLOR
+    root.addChild(light)
+    style = coin.SoDrawStyle()
+    style.pointSize = 9
+    root.addChild(style)
+    font = coin.SoFont()
+    font.size = 13
+    root.addChild(font)
+    texts = []
+    for k, w in enumerate(worst):
+        x, y, z = (float(v) for v in pts[int(w["index"])])
+        sep = coin.SoSeparator()
+        col = coin.SoBaseColor()
+        col.rgb = (0.0, 0.0, 0.0)
+        sep.addChild(col)
+        c = coin.SoCoordinate3()
+        c.point.setValue(x, y, z)
+        sep.addChild(c)
+        sep.addChild(coin.SoPointSet())
+        tr = coin.SoTranslation()
+        tr.translation = (x, y, z)
+        sep.addChild(tr)
+        t = coin.SoText2()
+        text = f"  {k + 1}: {w['distance']:+.3f} mm (Face{int(w['face']) + 1})"
+        t.string = text
+        sep.addChild(t)
+        root.addChild(sep)
+        texts.append(text.strip())
+    view.getSceneGraph().addChild(root)
+    _callouts[key] = (view, root, texts)
+
+
+def _hide_callouts(key):
+    v, node, _ = _callouts.pop(key, (None, None, None))
+    if v is not None:
+        try:
+            v.getSceneGraph().removeChild(node)
+        except Exception:
+            pass
+
+
+def callout_texts(doc=None):
+    """The call-out labels shown (in ``doc``'s view, or in all), one list per map."""
+    return [c[2] for k, c in _callouts.items() if doc is None or k[0] == doc.Name]
 
 
 def legend_texts(doc=None):
@@ -257,7 +328,7 @@ class _Observer:
             schedule_refresh(obj.Document)
 
     def slotChangedObject(self, obj, prop):
-        if prop in ("Legend", "Label", "Passed", "TolUpper", "TolLower") and _is_deviation(obj):
+        if prop in ("Legend", "Label", "Passed", "TolUpper", "TolLower", "Summary") and _is_deviation(obj):
             schedule_refresh(obj.Document)
         if prop == "Summary" and _is_deviation(obj):
             _schedule_panel_fill(obj)
@@ -271,6 +342,8 @@ class _Observer:
     def slotDeletedDocument(self, doc):
         for key in [k for k in _legends if k[0] == doc.Name]:
             _legends.pop(key, None)
+        for key in [k for k in _callouts if k[0] == doc.Name]:
+            _callouts.pop(key, None)
         for key in [k for k in _unselectable if k[0] == doc.Name]:
             _unselectable.pop(key, None)
 
