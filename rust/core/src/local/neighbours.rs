@@ -128,6 +128,10 @@ impl NeighbourParams {
     }
 }
 
+/// Most kNN list entries (n × k, 4 bytes each: 2 GB): a k set by the user beyond any filter's
+/// use (k = 1e9 took every other point as a neighbour of each, n² of them).
+const MAX_KNN_ENTRIES: f64 = 5e8;
+
 /// kNN lists (flat, `k` per point) and optional radius lists (CSR), indices as `u32`.
 ///
 /// A point's own index is never in its lists. Lists are sorted by distance, ties by index.
@@ -178,6 +182,13 @@ impl Neighbourhoods {
         }
         let n = points.len();
         let k = params.k.min(n.saturating_sub(1));
+        if n as f64 * k as f64 > MAX_KNN_ENTRIES {
+            return Err(Error::param(
+                "k",
+                params.k,
+                format!("at most {:.0} for these {n} points (n × k <= {MAX_KNN_ENTRIES:.0e} list entries)", MAX_KNN_ENTRIES / n as f64),
+            ));
+        }
         progress.start(n as u64);
         let tree = &index.tree;
         // Queries run in tree order (neighbouring queries share their tree paths and leaves).
