@@ -165,8 +165,9 @@ fn polygon_and_triangulation_tables_are_walked_as_occt_reads_them() {
         let brep = screw_with_meshes(v1, "3");
         assert_eq!(check_brep_counts(brep.as_bytes()), Ok(()), "v1 {v1}");
         assert_eq!(Shape::from_brep_string(&brep).unwrap().info().unwrap().faces, 10, "v1 {v1}");
-        // Two billion nodes in a 100-byte triangulation: OCCT allocated 7.8 GB in 47 s before
-        // failing (under an 8 GB cap); now refused before it reads.
+        // Two billion nodes in a 100-byte triangulation (one 48 GB allocation in OCCT; the
+        // polygon on it, 2e9 node indices, took 47 s and 7.8 GB under an 8 GB cap before
+        // failing): refused before OCCT reads.
         let big = screw_with_meshes(v1, "2000000000");
         let e = within(20, "an inflated triangulation", move || Shape::from_brep_string(&big).map(|_| ()));
         let e = e.expect_err("two billion nodes").to_string();
@@ -174,5 +175,69 @@ fn polygon_and_triangulation_tables_are_walked_as_occt_reads_them() {
             e.contains("entry 1 of table `Triangulations`") && e.contains("2000000000 nodes and 1 triangles"),
             "{e}"
         );
+        let big = screw_with_meshes(v1, "3").replacen("\n2 1 2 \np", "\n2000000000 1 2 \np", 1);
+        let e = within(20, "an inflated polygon", move || Shape::from_brep_string(&big).map(|_| ()));
+        let e = e.expect_err("two billion polygon nodes").to_string();
+        assert!(e.contains("entry 1 of table `PolygonOnTriangulations`") && e.contains("2000000000 nodes"), "{e}");
     }
+    // A B-spline curve of the screw with 2e8 poles (OCCT: 13.4 s and 4.7 GB before failing).
+    let brep = Shape::read(real("step/screw.step")).unwrap().to_brep_string().unwrap();
+    let line = brep.lines().skip_while(|l| !l.starts_with("Curves ")).find(|l| l.starts_with("7 ")).unwrap();
+    let mut words: Vec<&str> = line.split_whitespace().collect();
+    words[4] = "200000000";
+    let big = brep.replacen(line, &words.join(" "), 1);
+    let e = within(20, "an inflated B-spline", move || Shape::from_brep_string(&big).map(|_| ()));
+    let e = e.expect_err("2e8 poles").to_string();
+    assert!(e.contains("of table `Curves`") && e.contains("declares 200000000 poles"), "{e}");
+}
+
+/// The real designs as BREP, V3 as the bridge writes them and V1 as FreeCAD does (header only:
+/// the geometry tables are the same).
+fn real_breps() -> Vec<(String, String)> {
+    let mut files: Vec<PathBuf> = ["step", "scanner_sim_pawn", "iges"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(real(d)).unwrap().map(|e| e.unwrap().path()))
+        .filter(|p| asbuilt_occt::CadFormat::from_path(p).is_ok())
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .filter_map(|p| {
+            Some((p.file_name()?.to_string_lossy().into_owned(), Shape::read(&p).ok()?.to_brep_string().ok()?))
+        })
+        .collect()
+}
+
+#[test]
+fn every_b_spline_of_every_real_design_is_walked_in_step() {
+    asbuilt_occt::catch_occt_signals().unwrap();
+    let breps = real_breps();
+    assert!(breps.len() >= 12, "{} real designs", breps.len());
+    let mut inflated = 0;
+    for (name, brep) in &breps {
+        assert_eq!(check_brep_counts(brep.as_bytes()), Ok(()), "{name}");
+        // The last B-spline entry of each geometry table, its pole count made 10^9: refused
+        // only if the walk reached it in step with OCCT's layout through every entry before.
+        let lines: Vec<&str> = brep.lines().collect();
+        for (table, code, pole_field) in [("Curve2ds", "7", 4), ("Curves", "7", 4), ("Surfaces", "9", 7)] {
+            let start = lines.iter().position(|l| l.split_whitespace().next() == Some(table)).unwrap();
+            let end = start
+                + 1
+                + lines[start + 1..].iter().position(|l| l.starts_with(|c: char| c.is_ascii_alphabetic())).unwrap();
+            let Some(i) = (start + 1..end).rev().find(|&i| lines[i].split_whitespace().next() == Some(code)) else {
+                continue;
+            };
+            let mut words: Vec<&str> = lines[i].split_whitespace().collect();
+            words[pole_field] = "1000000000";
+            let mut bad = lines.clone();
+            let edited = words.join(" ");
+            bad[i] = &edited;
+            let e = check_brep_counts(bad.join("\n").as_bytes()).expect_err(&format!("{name} {table} line {}", i + 1));
+            let e = e.to_string();
+            assert!(e.contains(&format!("of table `{table}`")) && e.contains("declares 1000000000"), "{name}: {e}");
+            inflated += 1;
+        }
+    }
+    eprintln!("{} real designs, {inflated} geometry tables with a B-spline walked to their last one", breps.len());
+    assert!(inflated >= 20, "only {inflated} tables with a B-spline");
 }

@@ -30,7 +30,7 @@ fuzz_target!(|data: &[u8]| {
                     }
                 }
                 BrepPrecheckError::EntryTooLarge { section, line, remaining, needed, .. } => {
-                    assert!(["Polygon3D", "PolygonOnTriangulations", "Triangulations"].contains(&section));
+                    assert!(BREP_TABLES.iter().any(|&(name, _)| name == section));
                     assert!(needed > remaining as u128 && remaining < data.len() && (1..=lines).contains(&line));
                 }
                 BrepPrecheckError::TableCut { section, line, entry, entries, found } => {

@@ -8,11 +8,14 @@
 //! two bytes (itself and the separator before it), so a count is possible only if
 //! `count * 2 * min_words <= bytes after the count`.
 //!
-//! The polygon and triangulation tables are walked entry by entry: OCCT allocates each entry's
-//! nodes and triangles before reading them (`Triangulations 1` / `2000000000 1 0 0.1` took
-//! 47 s and 7.8 GB under an 8 GB cap before `bad_alloc`), and where the stream fails inside such a
-//! table every later entry reuses the last counts. Curves and surfaces (B-spline pole counts)
-//! are not walked: their layout depends on each geometry type.
+//! The tables whose entries carry counts of their own are walked entry by entry: OCCT allocates
+//! an entry's nodes, triangles, poles and knots before reading them and fills them from a
+//! failed stream (under an 8 GB cap: a polygon on triangulation of 2e9 nodes took 47 s and
+//! 7.8 GB before `bad_alloc`, a B-spline curve of 2e8 poles 13.4 s and 4.7 GB). Polygons and triangulations are walked strictly
+//! (a table cut short is refused: where OCCT's stream fails there, every later entry reuses the
+//! last counts); curves and surfaces leniently (the walk of a table stops, and the text passes,
+//! where the words do not follow the layout of `GeomTools_Curve2dSet`, `GeomTools_CurveSet`
+//! and `GeomTools_SurfaceSet`).
 //!
 //! This file depends on `std` only: the fuzz targets in `rust/occt/fuzz` include it as is.
 use std::fmt;
@@ -63,16 +66,17 @@ pub enum BrepPrecheckError {
         /// The fewest bytes one entry can take.
         min_entry_bytes: usize,
     },
-    /// A polygon or triangulation entry declares more nodes or triangles than the bytes after
-    /// it can hold (each takes at least one word of two bytes per value).
+    /// An entry declares more nodes, triangles, poles or knots than the bytes after it can
+    /// hold (each value takes at least one word of two bytes).
     EntryTooLarge {
-        /// The table (`Polygon3D`, `PolygonOnTriangulations` or `Triangulations`).
+        /// The table (`Polygon3D`, `PolygonOnTriangulations`, `Triangulations`, `Curve2ds`,
+        /// `Curves` or `Surfaces`).
         section: &'static str,
         /// 1-based line of the table header.
         line: usize,
         /// 1-based entry.
         entry: u128,
-        /// What the entry declares (`2000000000 nodes and 1 triangles`).
+        /// What the entry declares (`2000000000 nodes and 1 triangles`, `47 poles and 45 knots`).
         declared: String,
         /// Bytes after the entry's header.
         remaining: usize,
@@ -196,6 +200,10 @@ enum Walk {
     /// `Triangulations`: `nbnodes nbtriangles hasuv [hasnormals (V3)] deflection`, 3 x nbnodes
     /// coordinates, 2 x nbnodes uv, 3 x nbtriangles indices, 3 x nbnodes normals.
     Triangulation,
+    /// `Curve2ds` (2) or `Curves` (3): geometry entries, walked by [`Walker::curve`].
+    Curves(u128),
+    /// `Surfaces`: walked by [`Walker::surface`].
+    Surfaces,
 }
 
 /// Reads the words of table entries, checking each count against the bytes left.
@@ -296,6 +304,16 @@ impl<'a> Walker<'a, '_> {
                         self.body(nodes, format!("{nodes} parameters"))?;
                     }
                 }
+                Walk::Curves(dim) => {
+                    if !self.curve(dim, 0)? {
+                        return Ok(());
+                    }
+                }
+                Walk::Surfaces => {
+                    if !self.surface(0)? {
+                        return Ok(());
+                    }
+                }
                 Walk::Triangulation => {
                     let nodes = self.count()?;
                     let triangles = self.count()?;
@@ -312,18 +330,134 @@ impl<'a> Walker<'a, '_> {
     }
 }
 
+/// The geometry tables (`GeomTools_Curve2dSet`, `GeomTools_CurveSet`, `GeomTools_SurfaceSet`),
+/// whose entries start with a type code. Where the words do not follow the layout expected
+/// (`Ok(false)`), the walk of the table stops and the text passes: only a count that cannot
+/// fit is refused, so a layout this walk does not know can never refuse a file.
+impl Walker<'_, '_> {
+    /// The next word as a whole non-negative integer; `None` if it is not one or the text ends.
+    fn int(&mut self) -> Result<Option<u128>, BrepPrecheckError> {
+        let data = self.data();
+        let Some((at, w)) = self.words.next() else { return Ok(None) };
+        if w.len() > BREP_MAX_WORD {
+            return Err(BrepPrecheckError::WordTooLong { line: line_of(data, at), len: w.len() });
+        }
+        let (value, text) = leading_count(w);
+        Ok((!text.is_empty() && text.len() == w.len() && w[0] != b'-').then_some(value))
+    }
+
+    /// Skips `n` words; `false` at the end of the text.
+    fn skip_soft(&mut self, n: u128) -> bool {
+        (0..n).all(|_| self.words.next().is_some())
+    }
+
+    /// Poles (`dim` values, plus a weight when rational) and knots (value, multiplicity),
+    /// checked against the bytes left before they are skipped.
+    fn poles(&mut self, poles: u128, per_pole: u128, knots: u128, declared: String) -> Result<bool, BrepPrecheckError> {
+        let words = poles.saturating_mul(per_pole).saturating_add(knots.saturating_mul(2));
+        let remaining = self.data().len() - self.words.pos;
+        if words.saturating_mul(2) > remaining as u128 {
+            return Err(BrepPrecheckError::EntryTooLarge {
+                section: self.section,
+                line: line_of(self.data(), self.header),
+                entry: self.entry,
+                declared,
+                remaining,
+                needed: words.saturating_mul(2),
+            });
+        }
+        Ok(self.skip_soft(words))
+    }
+
+    /// One curve of dimension `dim` (2 or 3). Types as `GeomTools_Curve(2d)Set` writes them:
+    /// 1 line, 2 circle, 3 ellipse, 4 parabola, 5 hyperbola, 6 Bezier, 7 B-spline, 8 trimmed,
+    /// 9 offset.
+    fn curve(&mut self, dim: u128, depth: u32) -> Result<bool, BrepPrecheckError> {
+        let Some(kind) = self.int()? else { return Ok(false) };
+        // Values after the code: location, axes (dim - 1 directions in 2D, 3 in 3D), radii.
+        let axes = if dim == 3 { 3 * 3 } else { 2 * 2 };
+        let fixed = match kind {
+            1 => 2 * dim,
+            2 | 4 => dim + axes + 1,
+            3 | 5 => dim + axes + 2,
+            6 => {
+                let (Some(rational), Some(degree)) = (self.int()?, self.int()?) else { return Ok(false) };
+                let poles = degree.saturating_add(1);
+                return self.poles(poles, dim + u128::from(rational != 0), 0, format!("{poles} poles"));
+            }
+            7 => {
+                let mut v = [0u128; 5];
+                for x in &mut v {
+                    let Some(n) = self.int()? else { return Ok(false) };
+                    *x = n;
+                }
+                let [rational, _periodic, _degree, poles, knots] = v;
+                let per_pole = dim + u128::from(rational != 0);
+                return self.poles(poles, per_pole, knots, format!("{poles} poles and {knots} knots"));
+            }
+            8 if depth < 32 => return Ok(self.skip_soft(2) && self.curve(dim, depth + 1)?),
+            9 if depth < 32 => {
+                let skip = if dim == 3 { 4 } else { 1 };
+                return Ok(self.skip_soft(skip) && self.curve(dim, depth + 1)?);
+            }
+            _ => return Ok(false),
+        };
+        Ok(self.skip_soft(fixed))
+    }
+
+    /// One surface. Types as `GeomTools_SurfaceSet` writes them: 1 plane, 2 cylinder, 3 cone,
+    /// 4 sphere, 5 torus, 6 linear extrusion, 7 revolution, 8 Bezier, 9 B-spline,
+    /// 10 rectangular trimmed, 11 offset.
+    fn surface(&mut self, depth: u32) -> Result<bool, BrepPrecheckError> {
+        let Some(kind) = self.int()? else { return Ok(false) };
+        let fixed = match kind {
+            1 => 12,
+            2 | 4 => 13,
+            3 | 5 => 14,
+            6 => return Ok(self.skip_soft(3) && self.curve(3, depth + 1)?),
+            7 => return Ok(self.skip_soft(6) && self.curve(3, depth + 1)?),
+            8 => {
+                let mut v = [0u128; 4];
+                for x in &mut v {
+                    let Some(n) = self.int()? else { return Ok(false) };
+                    *x = n;
+                }
+                let [ur, vr, ud, vd] = v;
+                let poles = ud.saturating_add(1).saturating_mul(vd.saturating_add(1));
+                let per_pole = 3 + u128::from(ur != 0 || vr != 0);
+                return self.poles(poles, per_pole, 0, format!("{poles} poles"));
+            }
+            9 => {
+                let mut v = [0u128; 10];
+                for x in &mut v {
+                    let Some(n) = self.int()? else { return Ok(false) };
+                    *x = n;
+                }
+                let [ur, vr, _up, _vp, _ud, _vd, nu, nv, ku, kv] = v;
+                let per_pole = 3 + u128::from(ur != 0 || vr != 0);
+                let declared = format!("{nu} x {nv} poles and {ku} + {kv} knots");
+                return self.poles(nu.saturating_mul(nv), per_pole, ku.saturating_add(kv), declared);
+            }
+            10 if depth < 32 => return Ok(self.skip_soft(4) && self.surface(depth + 1)?),
+            11 if depth < 32 => return Ok(self.skip_soft(1) && self.surface(depth + 1)?),
+            _ => return Ok(false),
+        };
+        Ok(self.skip_soft(fixed))
+    }
+}
+
 /// Checks that no table of an OCCT BREP text declares more entries than the text can hold,
-/// that the entries of the polygon and triangulation tables hold the nodes and triangles
-/// they declare (OCCT allocates them up front: 2e9 nodes took 47 s and 7.8 GB before failing),
-/// and that no word would overflow OCCT's word buffer.
+/// that no polygon, triangulation, Bezier or B-spline entry declares more nodes, triangles,
+/// poles or knots than follow it (OCCT allocates them up front: 2e9 polygon nodes took 47 s and
+/// 7.8 GB before failing), and that no word would overflow OCCT's word buffer.
 ///
 /// Text that is not BREP at all passes (OCCT then refuses it with its own message). O(n) in the
 /// length of `data`, no allocation beyond the error.
 ///
 /// # Errors
 /// [`BrepPrecheckError::CountTooLarge`] for the first impossible table count,
-/// [`BrepPrecheckError::EntryTooLarge`] and [`BrepPrecheckError::TableCut`] for a polygon or
-/// triangulation entry that declares more than follows or is cut short,
+/// [`BrepPrecheckError::EntryTooLarge`] for an entry that declares more than follows it,
+/// [`BrepPrecheckError::TableCut`] for a polygon or triangulation table cut short,
 /// [`BrepPrecheckError::WordTooLong`] for the first over-long word.
 ///
 /// # Examples
@@ -381,6 +515,9 @@ pub fn check_brep_counts(data: &[u8]) -> Result<(), BrepPrecheckError> {
             "Polygon3D" => Walk::Polygon3D,
             "PolygonOnTriangulations" => Walk::PolygonOnTriangulation,
             "Triangulations" => Walk::Triangulation,
+            "Curve2ds" => Walk::Curves(2),
+            "Curves" => Walk::Curves(3),
+            "Surfaces" => Walk::Surfaces,
             _ => continue,
         };
         // A count OCCT reads only in part (`5x`) leaves the stream where this walk cannot follow.
@@ -442,7 +579,7 @@ mod tests {
         let normals = "0 0 1 ".repeat(4);
         let v3 = v3.replace("1 2 3 1 3 4\n", &format!("1 2 3 1 3 4\n{normals}\n"));
         assert_eq!(check_brep_counts(v3.as_bytes()), Ok(()));
-        // What cost 47 s and 7.8 GB in OCCT: two billion nodes in a 200-byte table.
+        // Two billion nodes in a 200-byte table (a 48 GB allocation in OCCT).
         let big = t.replace("4 2 1 0.1", "2000000000 1 0 0.1");
         let e = check_brep_counts(big.as_bytes()).unwrap_err();
         assert!(matches!(e, BrepPrecheckError::EntryTooLarge { section: "Triangulations", entry: 1, .. }), "{e:?}");
@@ -456,6 +593,32 @@ mod tests {
         let e = check_brep_counts(b"Triangulations 2\n0 0 0 0.1\nx 0 0 0.1\n").unwrap_err().to_string();
         assert!(e.ends_with("entry 2 of 2: `x` at line 3 where a count or flag is expected"), "{e}");
         assert!(check_brep_counts(b"Triangulations 1\n0 0 2 0.1\n").is_err());
+    }
+
+    #[test]
+    fn bezier_and_b_spline_entries_are_walked() {
+        // A line, a trimmed rational B-spline (3 poles + weights, 2 knots), a Bezier; a plane,
+        // an extrusion of a line, a B-spline surface (2 x 2 poles, 2 + 2 knots).
+        let curves = "Curves 3\n1 0 0 0 1 0 0\n8 0 1\n7 1 0 2 3 2 0 0 0 1 1 0 0 1 2 0 0 1 0 3 1 3\n6 0 1 0 0 0 1 1 1\n";
+        let surfaces = "Surfaces 3\n1 0 0 0 0 0 1 1 0 0 0 1 0\n6 0 0 1 1 0 0 0 1 0 0\n\
+                        9 0 0 0 0 1 1 2 2 2 2 0 0 0 1 0 0 0 1 0 1 1 0 0 2 1 2 0 2 1 2\nTriangulations 0\n";
+        let t = format!("{HEAD}Locations 0\nCurve2ds 1\n7 0 0 1 2 2 0 0 1 1 0 2 1 2\n{curves}{surfaces}");
+        assert_eq!(check_brep_counts(t.as_bytes()), Ok(()));
+        for (from, to, section, what) in [
+            ("7 1 0 2 3 2", "7 1 0 2 3000 2", "Curves", "3000 poles and 2 knots"),
+            ("6 0 1 0", "6 0 900 0", "Curves", "901 poles"),
+            ("7 0 0 1 2 2", "7 0 0 1 2 2000", "Curve2ds", "2 poles and 2000 knots"),
+            ("9 0 0 0 0 1 1 2 2", "9 0 0 0 0 1 1 200 2", "Surfaces", "200 x 2 poles and 2 + 2 knots"),
+        ] {
+            let e = check_brep_counts(t.replacen(from, to, 1).as_bytes()).unwrap_err();
+            assert!(
+                matches!(&e, BrepPrecheckError::EntryTooLarge { section: s, entry: 1.., .. } if *s == section),
+                "{e:?}"
+            );
+            assert!(e.to_string().contains(&format!("declares {what}")), "{e}");
+        }
+        // A layout the walk does not know stops the walk; it never refuses.
+        assert_eq!(check_brep_counts(t.replacen("6 0 1 0", "12 0 1 0", 1).as_bytes()), Ok(()));
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //!
 //! OCCT 7.6 loops on a BREP whose table count is larger than the file (about 100 ns per
 //! missing entry, up to 2^31 of them, at constant memory) and allocates gigabytes for a
-//! triangulation whose node count is ([`check_brep_counts`]); it reads the first half of an
+//! triangulation or B-spline whose node or pole count is ([`check_brep_counts`]); it reads the first half of an
 //! IGES file as a valid, smaller model ([`check_iges_complete`]). Both checks are pure
 //! functions of the bytes, O(n), and pass anything they do not recognise, so that OCCT still
 //! gives its own message for other faults.
