@@ -645,7 +645,23 @@ def case_sections():
     run_deviation()
     result["defaults"] = {k: field(k).text() for k in ("Axis", "First plane through", "Step (mm)", "Count")}
     result["part_z"] = [design.Shape.BoundBox.ZMin, design.Shape.BoundBox.ZMax]
-    click("Make sections")
+    # Which thread cuts (the GUI must stay live while it does).
+    import threading
+
+    import asbuilt
+
+    real, threads = asbuilt.sections, []
+
+    def recording(*a, **k):
+        threads.append(threading.current_thread().name)
+        return real(*a, **k)
+
+    asbuilt.sections = recording
+    try:
+        click("Make sections")
+    finally:
+        asbuilt.sections = real
+    result["section_threads"] = threads
     labels = [l for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltSectionStatus"]
     result["status"] = labels[-1].text() if labels else None
     groups = [o for o in doc.Objects if o.Name.startswith("Sections")]

@@ -266,6 +266,7 @@ def test_sections_plane_misses_part(tmp_path):
     assert res["part_z"][1] - res["part_z"][0] < 40
     assert res["alive"] and res["groups"] == 1 and res["undo"][:1] == ["AsBuilt: sections"]
     assert "miss" in res["status"] and "0, 0, 40" in res["status"], res["status"]
+    assert res["section_threads"] == ["AsBuilt worker"], "the cut ran on the GUI thread"
 
 
 def test_task_panels_fit_combo_view(tmp_path):

@@ -411,8 +411,19 @@ class TaskDeviation:
             if len(axis) != 3 or len(origin) != 3:
                 raise asbuilt.InvalidInputError("axis and first plane need three numbers each (x, y, z)")
             count = int(self.sec_count.text())
-            group = dev_obj.make_sections(self.obj, axis=axis, origin=origin, step=float(self.sec_step.text()),
-                                          count=count, slab=float(self.sec_slab.text()))
+            step, slab = float(self.sec_step.text()), float(self.sec_slab.text())
+            inputs = dev_obj.section_inputs(self.obj)
+            # Off the GUI thread (the cut itself cannot stop half-way: Cancel drops its result).
+            progress = asbuilt.Progress()
+            profiles = worker.run_with_progress(
+                f"Cutting {self.obj.Label} by {count} planes",
+                lambda: dev_obj.compute_sections(inputs, axis, origin, step, count, slab),
+                progress)
+            if progress.is_cancelled():
+                FreeCAD.Console.PrintMessage("AsBuilt: sections cancelled\n")
+                return None
+            group = dev_obj.make_sections(self.obj, axis=axis, origin=origin, step=step, count=count, slab=slab,
+                                          profiles=profiles)
             self.obj.Document.recompute()
             missed, empty = [], 0
             for f in group.Group:

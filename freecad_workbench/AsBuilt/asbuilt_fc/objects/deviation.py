@@ -363,25 +363,38 @@ def export_report(obj, folder, overwrite=False, progress=None):
     return write_report(report_inputs(obj), folder, overwrite, progress)
 
 
+def section_inputs(obj):
+    """What :func:`compute_sections` needs of a deviation object, read on the GUI thread."""
+    return inputs_of(obj.Design, obj.Scan)
+
+
+def compute_sections(inputs, axis=(0.0, 0.0, 1.0), origin=(0.0, 0.0, 0.0), step=10.0, count=5, slab=1.0,
+                     bin=1.0):
+    """The section profiles (:func:`asbuilt.sections`); no document access (worker thread)."""
+    from .clean import read_source
+
+    brep, source, pose = inputs
+    cloud = read_source(source)
+    planes = {"axis": axis, "origin": origin, "step": step, "count": count}
+    return asbuilt.sections(brep, cloud, planes, pose=pose, slab=slab, bin=bin)
+
+
 def make_sections(obj, axis=(0.0, 0.0, 1.0), origin=(0.0, 0.0, 0.0), step=10.0, count=5, slab=1.0,
-                  bin=1.0, magnify=None, doc=None):
+                  bin=1.0, magnify=None, doc=None, profiles=None):
     """Cuts the design and the scan of deviation object ``obj`` by ``count`` planes normal to
     ``axis`` (from ``origin``, ``step`` mm apart) and adds, in a group, per section: the design
     profile and the as-built profile as wires, and the deviation whiskers (design → as-built,
     magnified ``magnify`` times; default so the largest is 8 % of the profile size). Each
     section's areas and centroids are in its ``SectionData`` (JSON). One undo step.
+    ``profiles`` may be a :func:`compute_sections` result already made (on a worker thread).
 
     :returns: the group.
     """
     import Part
 
     doc = doc or obj.Document
-    brep, source, pose = inputs_of(obj.Design, obj.Scan)
-    from .clean import read_source
-
-    cloud = read_source(source)
-    planes = {"axis": axis, "origin": origin, "step": step, "count": count}
-    profiles = asbuilt.sections(brep, cloud, planes, pose=pose, slab=slab, bin=bin)
+    if profiles is None:
+        profiles = compute_sections(section_inputs(obj), axis, origin, step, count, slab, bin)
     created = []
     try:
         with transaction(doc, "AsBuilt: sections"):
