@@ -97,7 +97,6 @@ pub fn modeling_error(
     let index = SpatialIndex::new(points)?;
     let dev = deviation(design, points, params, progress)?;
     let scan_to_model = DistanceSummary::of(dev.distance.iter().filter(|d| d.is_finite()).map(|d| d.abs()).collect());
-    let max2 = params.max_distance * params.max_distance;
     let faces: Vec<(FaceModelingError, Vec<f64>)> = design
         .faces
         .par_iter()
@@ -106,10 +105,10 @@ pub fn modeling_error(
             let nodes = f.mesh.as_ref().map_or(&[][..], |m| m.vertices.as_slice());
             let d: Vec<f64> = nodes
                 .iter()
-                .filter_map(|q| {
-                    let (_, d2) = *index.nearest_n(q, 1).first()?;
-                    (d2 <= max2).then(|| d2.sqrt())
-                })
+                // Bounded: a node far from the scan (a face it did not see, the axis of a ring
+                // of points) made the unbounded nearest visit most of the tree (38 % of a
+                // rebuild of the real pawn, whose scan covers one face of 46).
+                .filter_map(|q| index.nearest_within(q, params.max_distance).map(|(_, d2)| d2.sqrt()))
                 .collect();
             let fe = FaceModelingError {
                 face: i,
