@@ -44,12 +44,18 @@ def run_case(case, tmp_path, timeout=240, extra_env=None):
         env["HOME"] = str(tmp_path / "home")
     env.update(extra_env or {})
     cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", "freecad", str(HERE / "issue19_macro.py")]
+    # Its own session, so a run that times out takes FreeCAD and Xvfb down with it.
+    proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     try:
-        proc = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-        log = proc.stdout + proc.stderr
-        rc = proc.returncode
-    except subprocess.TimeoutExpired as e:
-        log, rc = f"timeout\n{e.stdout}\n{e.stderr}", None
+        out_text, err_text = proc.communicate(timeout=timeout)
+        log, rc = out_text + err_text, proc.returncode
+    except subprocess.TimeoutExpired:
+        import signal
+
+        os.killpg(proc.pid, signal.SIGKILL)
+        out_text, err_text = proc.communicate()
+        log, rc = f"timeout\n{out_text}\n{err_text}", None
     res_file = out / "result.json"
     assert res_file.exists(), f"the macro wrote no result (rc {rc}):\n{log[-4000:]}"
     res = json.loads(res_file.read_text())
