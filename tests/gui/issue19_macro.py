@@ -1055,7 +1055,33 @@ def case_preferences():
     close_task()
 
 
-CASES = {"preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+
+def case_nodata():
+    """Issue 26 item 2 in the GUI: a deviation map of a scan that measured nothing (placed 1 m
+    off its design) says NO DATA, in grey, in the panel and on the legend: never PASS."""
+    from asbuilt_fc.viewproviders import deviation as vp
+    from PySide import QtGui
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    p = scan.Display.Placement
+    p.Base = p.Base + FreeCAD.Vector(1000, 0, 0)
+    scan.Display.Placement = p
+    doc.recompute()
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 1000.0, "Max distance": 5.0})
+    labels = []
+    for _ in range(100):  # the panel opens once the command has returned
+        pump(2, 0.05)
+        labels = [l for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltVerdict"]
+        if labels:
+            break
+    m = deviations(doc)[-1]
+    result["nodata"] = {"verdict": labels[-1].text() if labels else None, "legend_texts": vp.legend_texts(doc),
+                        "passed": bool(m.Passed), "summary_verdict": json.loads(m.Summary)["verdict"],
+                        "png": shot("nodata")}
+
+CASES = {"nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

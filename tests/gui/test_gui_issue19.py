@@ -409,3 +409,14 @@ def test_preferences_page(tmp_path):
     assert len(shown) == 4 and 4990 <= sum(shown) <= 5000, res["displayed"]
     assert all(size == 4.0 for _, _, size in res["displayed"]), res["displayed"]
     assert res["map"] == [0.25, 0.15, 90.0, 4.0], res["map"]
+
+
+def test_a_map_that_measured_nothing_says_no_data(tmp_path):
+    """Issue 26 item 2 through the GUI: a scan 1 m off its design, mapped at ±1000 mm, used to
+    say PASS; the panel and the legend say NO DATA (grey) and Passed is false."""
+    res = run_case("nodata", tmp_path)
+    assert res["errors"] == [], res["errors"]  # the panel's figures were None.__format__ on no data
+    r = res["nodata"]
+    assert r["summary_verdict"] == "no_data" and not r["passed"], r
+    assert "NO DATA" in (r["verdict"] or "") and "PASS" not in r["verdict"], r["verdict"]
+    assert any("NO DATA" in t for texts in r["legend_texts"] for t in texts), r["legend_texts"]

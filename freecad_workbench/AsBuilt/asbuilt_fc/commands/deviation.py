@@ -289,12 +289,17 @@ class TaskDeviation:
         if hasattr(self, "settings"):
             self.settings.set_values((up, lo), dev_obj.min_within_of(obj), obj.MaxDistance)
         tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
+        v = dev_obj.verdict_of(obj)
+        why = ""
+        if v == "no_data":
+            why = (f"<br>too little measured to judge: {100 * (s.get('measured_share') or 0):.1f} % of the scan "
+                   f"(is it registered, in the right unit, of this part?)")
         self.verdict.setText(
-            f"<b style='font-size:16px;color:{'#2a9d3a' if obj.Passed else '#c62828'}'>"
-            f"{'PASS' if obj.Passed else 'FAIL'}</b> &nbsp; tolerance {tol} mm, pass at "
+            f"<b style='font-size:16px;color:{dev_obj.VERDICT_COLOUR[v]}'>"
+            f"{dev_obj.VERDICT_TEXT[v]}</b> &nbsp; tolerance {tol} mm, pass at "
             f"≥ {100 * dev_obj.min_within_of(obj):g} % within<br>{o.get('count', 0)} points, "
-            f"{s.get('no_data', 0)} without data<br>median {o.get('p50', float('nan')):+.4f} mm, "
-            f"RMS {o.get('rms', float('nan')):.4f} mm, {100 * o.get('within_share', 0):.2f} % within")
+            f"{s.get('no_data', 0)} without data<br>median {dev_obj.number(o, 'p50'):+.4f} mm, "
+            f"RMS {dev_obj.number(o, 'rms'):.4f} mm, {100 * dev_obj.number(o, 'within_share', 0.0):.2f} % within{why}")
         try:
             self.draw_histogram()
         except Exception as e:  # the numbers above still stand
@@ -309,10 +314,11 @@ class TaskDeviation:
             ftol = f"±{t['upper']}" if t["upper"] == t["lower"] else f"+{t['upper']}/-{t['lower']}"
             cells = [f"Face{f['face'] + 1}", str(m["count"]), f"{m['min']:+.4f}", f"{m['max']:+.4f}",
                      f"{m['mean']:+.4f}", f"{m['rms']:.4f}", f"{m['p50']:+.4f}",
-                     f"{100 * m['within_share']:.2f}", ftol, "pass" if f["pass"] else "FAIL"]
+                     f"{100 * m['within_share']:.2f}", ftol,
+                     {"pass": "pass", "fail": "FAIL", "no_data": "no data"}.get(f.get("verdict"), "pass" if f["pass"] else "FAIL")]
             for col, text in enumerate(cells):
                 item = QtGui.QTableWidgetItem(text)
-                if not f["pass"]:
+                if f.get("verdict", "pass" if f["pass"] else "fail") == "fail":
                     item.setBackground(QtGui.QColor(253, 236, 234))
                 self.table.setItem(row, col, item)
             self.faces.append(f["face"])

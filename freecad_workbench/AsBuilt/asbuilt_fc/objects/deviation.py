@@ -3,7 +3,7 @@
 The object links the design and the scan and keeps what the inspection measured: the
 per-point results in full precision in an included binary PLY (``Results``: design-frame
 points with the scalars ``deviation`` and ``face``, and the map colours), the statistics as
-JSON (``Summary``), the verdict (``Passed``) and the colour scale (``Scale``, ``Legend``). A
+JSON (``Summary``), the verdict (``Passed``; pass, fail or no data in ``Summary``) and the colour scale (``Scale``, ``Legend``). A
 ``Points::Feature`` (``Display``) shows the coloured points, decimated to ``DisplayLimit``.
 
 The scan is taken where the document shows it: its display's Placement (the global shift,
@@ -44,7 +44,8 @@ class DeviationProxy(BaseProxy):
             ("App::PropertyString", "Summary", "Results", "Statistics per face and overall (JSON)", ""),
             ("App::PropertyString", "Scale", "Results", "Colour scale used (JSON)", ""),
             ("App::PropertyString", "Legend", "Results", "Legend entries (JSON)", ""),
-            ("App::PropertyBool", "Passed", "Results", "Every face passes its tolerance", False),
+            ("App::PropertyBool", "Passed", "Results",
+             "The verdict is pass: every measured face within its tolerance, and enough of the scan measured", False),
             ("App::PropertyInteger", "PointCount", "Results", "Points measured against the design", 0),
             ("App::PropertyLink", "Display", "Display", "Points::Feature showing the coloured points", None),
             ("App::PropertyInteger", "DisplayLimit", "Display", "Maximum number of displayed points",
@@ -309,10 +310,32 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
             raise
     o = summary["overall"]
     FreeCAD.Console.PrintMessage(
-        f"AsBuilt: {obj.Label}: {'PASS' if obj.Passed else 'FAIL'}; {o['count']} points, "
-        f"median {o['p50']:+.4f} mm, RMS {o['rms']:.4f} mm, {100 * o['within_share']:.2f} % within\n")
+        f"AsBuilt: {obj.Label}: {VERDICT_TEXT[verdict_of(obj)]}; {o['count']} points, "
+        f"median {number(o, 'p50'):+.4f} mm, RMS {number(o, 'rms'):.4f} mm, "
+        f"{100 * number(o, 'within_share', 0.0):.2f} % within\n")
     return obj
 
+
+
+#: How each verdict of ``asbuilt.inspect`` reads and is coloured in the panel and legend.
+VERDICT_TEXT = {"pass": "PASS", "fail": "FAIL", "no_data": "NO DATA"}
+VERDICT_COLOUR = {"pass": "#2a9d3a", "fail": "#c62828", "no_data": "#757575"}
+
+
+def number(summary, key, missing=float("nan")):
+    """A figure of a summary: JSON writes a NaN (nothing measured) as null."""
+    v = summary.get(key)
+    return missing if v is None else v
+
+
+def verdict_of(obj):
+    """``"pass"``, ``"fail"`` or ``"no_data"`` (too little measured to judge: never a pass) of a
+    deviation object, from its summary."""
+    try:
+        v = json.loads(obj.Summary or "{}").get("verdict")
+    except ValueError:
+        v = None
+    return v if v in VERDICT_TEXT else ("pass" if obj.Passed else "fail")
 
 def load_results(obj):
     """The per-point results of a deviation object: dict ``points`` (design frame),

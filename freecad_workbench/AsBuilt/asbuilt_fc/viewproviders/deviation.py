@@ -133,8 +133,9 @@ def _shown_maps(doc):
 def _subtitle(o):
     up, lo = getattr(o, "TolUpper", 0.0), getattr(o, "TolLower", 0.0)
     tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
-    verdict = "PASS" if o.Passed else "FAIL"
-    return f"{verdict}  tol {tol} mm"
+    from asbuilt_fc.objects.deviation import VERDICT_TEXT, verdict_of
+
+    return f"{VERDICT_TEXT[verdict_of(o)]}  tol {tol} mm"
 
 
 def refresh_legends(doc):
