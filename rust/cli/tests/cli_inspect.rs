@@ -163,3 +163,45 @@ fn exit_codes_follow_the_verdict() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.json"));
 }
+
+/// The HTML report's legend holds all its text: its box is sized to the widest band bounds and
+/// reaches below the "no data" row, and the views beside it cannot shrink it (a fixed
+/// 190-pixel box in a flex row cut the bounds and the "no data" row off).
+#[test]
+fn the_report_legend_holds_its_bounds_and_no_data() {
+    let d = tmp_dir("legend");
+    let o = Command::new(BIN).args(["synth", "machined", "--out", d.to_str().unwrap()]).output().unwrap();
+    assert!(o.status.success());
+    let r = d.join("R");
+    let o = Command::new(BIN)
+        .args(["inspect", "--design", d.join("design.step").to_str().unwrap(), "--scan", d.join("scan.ply").to_str().unwrap()])
+        .args(["--report", r.to_str().unwrap(), "--tol", "0.05"])
+        .output()
+        .unwrap();
+    assert!(matches!(o.status.code(), Some(0 | 1 | 3)), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = std::fs::read_to_string(r.join("report.html")).unwrap();
+    let at = page.find("deviation (mm)</text>").expect("the legend");
+    let start = page[..at].rfind("<svg").unwrap();
+    let svg = &page[start..start + page[start..].find("</svg>").unwrap()];
+    let attr = |tag: &str, name: &str| -> f64 {
+        let i = tag.find(&format!("{name}=\"")).unwrap() + name.len() + 2;
+        tag[i..i + tag[i..].find('"').unwrap()].parse().unwrap()
+    };
+    let (width, height) = (attr(svg, "width"), attr(svg, "height"));
+    let texts: Vec<(f64, f64)> = svg
+        .match_indices("<text ")
+        .map(|(i, _)| {
+            let tag = &svg[i..];
+            let body = &tag[tag.find('>').unwrap() + 1..tag.find("</text>").unwrap()];
+            // 12 px text: about 6.5 px a character.
+            (attr(tag, "y"), attr(tag, "x") + 6.5 * body.chars().count() as f64)
+        })
+        .collect();
+    assert!(svg.contains(">no data</text>"));
+    for (y, right) in &texts {
+        assert!(*y + 4.0 <= height, "text at y {y} below the legend's height {height}");
+        assert!(*right <= width, "text reaching {right} px in a {width} px legend");
+    }
+    let wrapper = &page[..start];
+    assert!(wrapper.ends_with("<div style=\"flex:none\">"), "the legend may shrink beside the views");
+}

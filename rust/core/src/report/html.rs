@@ -131,8 +131,10 @@ pub(super) fn page(input: &ReportInput<'_>, worst: &[WorstDetail], views: &[View
         let _ = write!(h, "</svg><figcaption>{}</figcaption></figure>", v.name);
     }
     h += "</div>";
+    // Not shrunk by the views beside it (the flex row cut its bounds off).
+    h += "<div style=\"flex:none\">";
     h += &legend_svg(input);
-    h += "</div>";
+    h += "</div></div>";
 
     h += "<h2>Histogram</h2>";
     h += &histogram_svg(input);
@@ -226,18 +228,21 @@ fn input_size(png: &[u8]) -> (u32, u32) {
 fn legend_svg(input: &ReportInput<'_>) -> String {
     let entries = input.scale.legend();
     let row = 22.0;
-    let hgt = row * (entries.len() + 1) as f64 + 10.0;
-    let mut s = format!("<svg width=\"190\" height=\"{hgt}\" xmlns=\"http://www.w3.org/2000/svg\" font-size=\"12\">");
+    let labels: Vec<String> = entries.iter().map(|e| format!("{} … {}", mm(e.lo), mm(e.hi))).collect();
+    // Sized to its content: the bands, then the "no data" swatch (row - 6 high) below them;
+    // a fixed 190 x 22(n+1)+10 box cut the widest bounds and the "no data" row off.
+    let hgt = 20.0 + row * entries.len() as f64 + 4.0 + (row - 6.0) + 4.0;
+    let chars = labels.iter().map(|l| l.chars().count()).max().unwrap_or(0).max(14);
+    let width = 34.0 + 7.5 * chars as f64 + 8.0;
+    let mut s = format!("<svg width=\"{width}\" height=\"{hgt}\" xmlns=\"http://www.w3.org/2000/svg\" font-size=\"12\">");
     let _ = write!(s, "<text x=\"0\" y=\"14\" font-weight=\"bold\">deviation (mm)</text>");
-    for (k, e) in entries.iter().rev().enumerate() {
+    for (k, (e, label)) in entries.iter().zip(&labels).rev().enumerate() {
         let y = 20.0 + k as f64 * row;
         let _ = write!(
             s,
-            "<rect x=\"0\" y=\"{y}\" width=\"28\" height=\"{row}\" fill=\"{}\"/><text x=\"34\" y=\"{}\">{} … {}</text>",
+            "<rect x=\"0\" y=\"{y}\" width=\"28\" height=\"{row}\" fill=\"{}\"/><text x=\"34\" y=\"{}\">{label}</text>",
             rgb(e.color),
             y + 15.0,
-            mm(e.lo),
-            mm(e.hi)
         );
     }
     let y = 20.0 + entries.len() as f64 * row + 4.0;
