@@ -931,6 +931,125 @@ def case_pawn():
                     "scan_visible": bool(s.Display.ViewObject.Visibility)}
 
 
+class Heartbeat:
+    """A QTimer ticking every 50 ms on the GUI thread: the longest gap between ticks over a step
+    is how long the GUI stood still (no repaint, no input) during it."""
+
+    def __init__(self, period=50):
+        QtCore, _ = qt()
+        self.ticks = []
+        self.timer = QtCore.QTimer()
+        self.timer.timeout.connect(lambda: self.ticks.append(time.time()))
+        self.timer.start(period)
+
+    def step(self, fn):
+        """Runs ``fn()`` (then lets the events run for 0.3 s); returns ``(value, seconds, stall)``."""
+        t0 = time.time()
+        self.ticks.append(t0)
+        value = fn()
+        t_end = time.time() + 0.3
+        while time.time() < t_end:
+            pump(1, 0.01)
+        t1 = time.time()
+        ts = sorted(t for t in self.ticks if t0 <= t <= t1) + [t1]
+        stall = max((b - a for a, b in zip(ts, ts[1:])), default=0.0)
+        return value, t1 - t0 - 0.3, stall
+
+
+def pawn_document(name="Pawn"):
+    """The real pawn: PawnTargetv6.step and pawn_ring.ply at its recorded pose."""
+    import numpy as np
+    import Part
+
+    from asbuilt_fc.objects import scan as scan_obj
+
+    data = os.environ["ASBUILT_GUI_DATA"]
+    pawn = os.path.join(data, "scanner_sim_pawn")
+    doc = FreeCAD.newDocument(name)
+    doc.UndoMode = 1
+    design = doc.addObject("Part::Feature", "Pawn")
+    design.Shape = Part.read(os.path.join(pawn, "PawnTargetv6.step"))
+    s = scan_obj.make_scan(os.path.join(pawn, "pawn_ring.ply"), doc, units="mm")
+    g = json.load(open(os.path.join(pawn, "pawn_geometry.json")))
+    u, _, vt = np.linalg.svd(np.array(g["obj_rotation"]))
+    rot = u @ vt
+    t = -1000.0 * rot @ np.array(g["obj_translation"])
+    s.Display.Placement = FreeCAD.Placement(FreeCAD.Matrix(*rot[0], t[0], *rot[1], t[1], *rot[2], t[2], 0, 0, 0, 1))
+    doc.recompute()
+    doc.clearUndos()
+    return doc, design, s
+
+
+def case_rebuild_pawn():
+    """Issue 19 item 4 on the real pawn: Rebuild as-built with the panel's defaults (the faces
+    the scan covers preselected), Run, Apply, Deviation map: scan vs model, each undone and
+    redone, save, close, reopen; every step timed and its GUI-thread stall measured by a
+    heartbeat timer."""
+    from PySide import QtGui
+
+    from asbuilt_fc.objects import rebuild_asbuilt as model_obj
+
+    doc, design, s = pawn_document()
+    st = result["steps"] = {}
+    hb = Heartbeat()
+    start = names(doc)
+
+    def label(name):
+        found = [l.text() for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == name]
+        return found[-1] if found else None
+
+    def models():
+        return [o for o in doc.Objects if model_obj.is_asbuilt_model(o)]
+
+    def record(tag, timing, **more):
+        _, secs, stall = timing
+        st[tag] = dict({"s": secs, "stall": stall, "names": names(doc), "undo": list(doc.UndoNames),
+                        "errors": list(result["errors"])}, **more)
+        FreeCAD.Console.PrintMessage(f"ISSUE19 {tag}: {secs:.2f} s, stall {stall:.2f} s\n")
+
+    select(design, s)
+    timing = hb.step(lambda: (FreeCADGui.runCommand("AsBuilt_RebuildAsBuilt"), pump(5)))
+    faces = field("Faces").text() if buttons("Run") else None
+    record("open", timing, faces=faces, coverage=label("AsBuiltCoverage"))
+    timing = hb.step(lambda: click("Run"))
+    record("run", timing, verdict=label("AsBuiltRebuildVerdict"), summary=label("AsBuiltRebuildSummary"))
+    timing = hb.step(lambda: (task_button("Apply").click(), pump(5)))
+    m = models()
+    record("apply", timing, models=len(m), valid=bool(m and m[-1].Valid), faithful=bool(m and m[-1].Faithful),
+           faces_out=m[-1].FacesOut if m else None, flagged=list(m[-1].Flagged) if m else None,
+           verdict=label("AsBuiltRebuildVerdict"), png=shot("rebuild_applied"))
+    timing = hb.step(lambda: click("Deviation map: scan vs model"))
+    maps = deviations(doc)
+    record("map", timing, maps=len(maps), legends=legends_text(doc),
+           on_model=bool(maps and m and maps[-1].Design == m[-1]), png=shot("rebuild_map"))
+    close_task()
+    for tag in ("undo_map", "undo_model"):
+        record(tag, hb.step(lambda: (FreeCADGui.runCommand("Std_Undo"), pump(5))), legends=len(legends(doc)),
+               design_visible=bool(design.ViewObject.Visibility))
+    for tag in ("redo_model", "redo_map"):
+        record(tag, hb.step(lambda: (FreeCADGui.runCommand("Std_Redo"), pump(5))), legends=len(legends(doc)))
+    path = os.path.join(OUT, "pawn_rebuilt.FCStd")
+    record("save", hb.step(lambda: doc.saveAs(path)))
+    saved = names(doc)
+    FreeCAD.closeDocument(doc.Name)
+    pump(5)
+    holder = {}
+
+    def reopen():
+        holder["doc"] = FreeCAD.openDocument(path)
+        pump(10)
+
+    timing = hb.step(reopen)
+    doc = holder["doc"]
+    m = models()
+    record("reopen", timing, saved=saved, models=len(m), valid=bool(m and m[-1].Valid),
+           touched=[o.Name for o in doc.Objects if "Touched" in o.State],
+           heavy_touched=[o.Name for o in doc.Objects if "Touched" in o.State
+                          and (model_obj.is_asbuilt_model(o) or getattr(getattr(o, "Proxy", None), "Type", "")
+                               == "AsBuilt::Deviation")], legends=legends_text(doc),
+           png=shot("rebuild_reopened"))
+
+
 def callouts(doc):
     from asbuilt_fc.viewproviders import deviation as vp
 
@@ -1081,7 +1200,7 @@ def case_nodata():
                         "passed": bool(m.Passed), "summary_verdict": json.loads(m.Summary)["verdict"],
                         "png": shot("nodata")}
 
-CASES = {"nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+CASES = {"rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -39,7 +39,8 @@ class CommandRebuildAsBuilt:
         return bool(designs) and bool(scans)
 
     def Activated(self):
-        from asbuilt_fc.taskpanels.rebuild_asbuilt import RebuildAsBuilt, TaskRebuildAsBuilt, faces_from_selection
+        from asbuilt_fc.taskpanels.rebuild_asbuilt import (RebuildAsBuilt, TaskRebuildAsBuilt, coverage_compute,
+                                                           faces_from_selection)
 
         designs, scans = _selection()
         if not designs or not scans:
@@ -55,7 +56,28 @@ class CommandRebuildAsBuilt:
         if not worker.free_task_view(__title__):
             return
         try:
-            panel = TaskRebuildAsBuilt(RebuildAsBuilt(designs[0], scans[0], faces=faces))
+            model = RebuildAsBuilt(designs[0], scans[0], faces=faces)
+        except Exception as e:
+            worker.show_error(__title__, e)
+            return
+        # Which faces the scan covers (the segmentation, off the GUI thread): the panel
+        # preselects them unless faces were selected, and says how many are left out.
+        progress = asbuilt.Progress()
+        try:
+            cov = worker.run_with_progress(f"Finding the faces of {designs[0].Label} that {scans[0].Label} covers",
+                                           lambda: coverage_compute(model.inputs, model.settings["max_distance"],
+                                                                    progress), progress)
+            if progress.is_cancelled():
+                raise asbuilt.CancelledError("cancelled")
+            model.set_coverage(cov)
+        except asbuilt.CancelledError:
+            FreeCAD.Console.PrintMessage("AsBuilt: rebuild as-built cancelled\n")
+            return
+        except Exception as e:  # the panel still opens: every face, and why
+            model.coverage_error = str(e)
+            FreeCAD.Console.PrintWarning(f"AsBuilt: {__title__}: scan coverage: {e}\n")
+        try:
+            panel = TaskRebuildAsBuilt(model)
         except Exception as e:
             worker.show_error(__title__, e)
             return

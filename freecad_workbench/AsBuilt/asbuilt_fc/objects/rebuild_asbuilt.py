@@ -272,6 +272,7 @@ def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surfac
                         points_per_control=points_per_control, surface_tolerance=surface_tolerance,
                         fairing=fairing, degree=degree, faces=faces, overrides=overrides, progress=progress)
     r["model_vs_design"] = model_vs_design(brep, r["brep"], faces=faces) if design_deviation else None
+    r["left_out"] = left_out(r, faces)
     r["params"] = {"mesh": str(mesh), "max_distance": float(max_distance),
                    "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
                    "fairing": None if fairing is None else float(fairing), "degree": degree, "faces": faces,
@@ -279,9 +280,34 @@ def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surfac
     return r
 
 
-def flagged(report):
-    """``["Face2: too little data ...", ...]``: the faces the model does not fit from their own data."""
-    return [f"Face{f['face'] + 1}: {f['flag']}" for f in report["faces"] if f.get("flag")]
+def left_out(result, faces):
+    """The design faces a run of some faces (``faces``: 0-based ids, empty = every face) did
+    not rebuild: ``[{"face": id, "points": scan points the segmentation gave it}, ...]``; the
+    model leaves them to the design (shown as it is, under the model)."""
+    import numpy as np
+
+    if not faces:
+        return []
+    n = int(result["report"]["design"]["faces"])
+    seg = np.asarray(result.get("face", ()), dtype=np.int64)
+    counts = np.bincount(seg[seg >= 0], minlength=n) if len(seg) else np.zeros(n, dtype=np.int64)
+    rebuilt = set(int(f) for f in faces)
+    return [{"face": i, "points": int(counts[i])} for i in range(n) if i not in rebuilt]
+
+
+def left_out_text(item):
+    """``"Face3: kept from the design: 12 scan points, too little data"`` for one item of
+    :func:`left_out`."""
+    n = item["points"]
+    why = "no scan point" if n == 0 else f"{n} scan point{'s' if n != 1 else ''}, too little data"
+    return f"Face{item['face'] + 1}: kept from the design ({why})"
+
+
+def flagged(report, left=()):
+    """``["Face2: too little data ...", ...]``: the faces the model does not fit from their own
+    data, then the design faces left out of the run (``left``: :func:`left_out`)."""
+    return ([f"Face{f['face'] + 1}: {f['flag']}" for f in report["faces"] if f.get("flag")]
+            + [left_out_text(f) for f in left or ()])
 
 
 def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0,
@@ -350,7 +376,7 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
                 obj.ModelingError = float(me["model_to_scan"]["max"])
             if me.get("scan_to_model", {}).get("rms") is not None:
                 obj.ScanToModelRms = float(me["scan_to_model"]["rms"])
-            obj.Flagged = flagged(report)
+            obj.Flagged = flagged(report, result.get("left_out"))
             obj.Report = json.dumps(report)
             obj.ModelVsDesign = json.dumps(result.get("model_vs_design"))
             obj.FaceRms = rms

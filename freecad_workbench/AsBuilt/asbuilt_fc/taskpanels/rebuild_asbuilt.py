@@ -49,6 +49,22 @@ def faces_from_selection(selection, design):
     return ", ".join(f"Face{i + 1}" for i in sorted(ids))
 
 
+#: Fewest scan points a face needs to be preselected (the segmentation's ``min_points``: under it
+#: a face has too little data to fit).
+MIN_FACE_POINTS = 50
+
+
+def coverage_compute(inputs, max_distance=1.0, progress=None):
+    """The segmentation's per-face coverage of the scan (worker thread, no document access):
+    ``[{"face", "points", "covered", "flagged"}, ...]`` of :func:`asbuilt.segment`."""
+    from asbuilt_fc.objects.clean import read_source
+
+    brep, source, pose = inputs
+    cloud = read_source(source)
+    return asbuilt.segment(brep, cloud, pose=pose, max_distance=max_distance, min_points=MIN_FACE_POINTS,
+                           progress=progress)["faces"]
+
+
 class RebuildAsBuilt:
     """The Rebuild as-built panel without Qt: settings, run, result rows, apply.
 
@@ -72,6 +88,48 @@ class RebuildAsBuilt:
         self._result_key = None
         self.made = None  # the object of the last apply
         self.deviation = None
+        self.coverage = None  # per face (by id) the segmentation's coverage, once known
+        self.coverage_error = None
+        self.preselected = False  # the faces setting came from the coverage
+
+    # -- coverage ----------------------------------------------------------------------------
+    def set_coverage(self, faces):
+        """Takes :func:`coverage_compute`'s per-face list; when no faces were selected, the
+        faces setting becomes the faces the scan covers (at least :data:`MIN_FACE_POINTS`
+        points each). A scan that covers none leaves it empty (every face)."""
+        self.coverage = {int(f["face"]): f for f in faces}
+        if not self.settings["faces"].strip():
+            ids = self.covered_faces()
+            if ids:
+                self.settings["faces"] = ", ".join(f"Face{i + 1}" for i in ids)
+                self.preselected = True
+
+    def covered_faces(self):
+        """Design face ids with at least :data:`MIN_FACE_POINTS` scan points (sorted)."""
+        return sorted(i for i, f in (self.coverage or {}).items()
+                      if f["points"] >= MIN_FACE_POINTS and not f.get("flagged"))
+
+    def coverage_text(self):
+        """What the panel says of the coverage: how many faces the scan covers, which are
+        preselected and how many are left out (kept from the design)."""
+        n = len(self.design.Shape.Faces)
+        if self.coverage is None:
+            return (f"Scan coverage not known ({self.coverage_error}): every face is rebuilt unless Faces says "
+                    "which" if self.coverage_error else "Scan coverage not measured")
+        ids = self.covered_faces()
+        if not ids:
+            return (f"The scan covers none of the design's {n} faces with {MIN_FACE_POINTS} points or more: "
+                    "is it registered?")
+        names = ", ".join(f"Face{i + 1} ({self.coverage[i]['points']} points, "
+                          f"{100 * self.coverage[i]['covered']:.0f} % of its area)" for i in ids[:6])
+        more = f" and {len(ids) - 6} more" if len(ids) > 6 else ""
+        left = n - len(ids)
+        text = f"The scan covers {len(ids)} of the design's {n} faces: {names}{more}"
+        text += " — preselected in Faces." if self.preselected else "."
+        if left:
+            text += (f" {left} face{'s' if left != 1 else ''} left out (fewer than {MIN_FACE_POINTS} scan points: "
+                     "too little data): kept from the design and flagged.")
+        return text
 
     # -- settings ----------------------------------------------------------------------------
     def mesh(self):
@@ -203,7 +261,8 @@ class RebuildAsBuilt:
         rows = [
             ("Valid (BRepCheck)", "yes" if r["check"]["valid"] else "NO"),
             ("Faces / edges", f"{o['faces']} / {o['edges']} (design {d['faces']} / {d['edges']})"),
-            ("Faces rebuilt", ", ".join(f"Face{i + 1}" for i in subset) + f" ({len(subset)} of {d['faces']})"
+            ("Faces rebuilt", ", ".join(f"Face{i + 1}" for i in subset[:8]) + ("…" if len(subset) > 8 else "")
+             + f" ({len(subset)} of {d['faces']}; {d['faces'] - len(subset)} kept from the design)"
              if subset else f"all {d['faces']}"),
             ("B-spline degree (u, v)", degrees),
             ("Solids closed", f"{closed} (design {d['solids']})"),
@@ -315,6 +374,10 @@ class TaskRebuildAsBuilt:
         w.setWindowTitle(__title__)
         lay = QtGui.QVBoxLayout(w)
         lay.addWidget(QtGui.QLabel(f"<b>{model.design.Label}</b> (design) from <b>{model.scan.Label}</b> (scan)"))
+        self.coverage = QtGui.QLabel(model.coverage_text())
+        self.coverage.setObjectName("AsBuiltCoverage")
+        self.coverage.setWordWrap(True)
+        lay.addWidget(self.coverage)
         form = QtGui.QFormLayout()
         row = QtGui.QHBoxLayout()
         self.mesh = QtGui.QDoubleSpinBox()
@@ -370,9 +433,11 @@ class TaskRebuildAsBuilt:
         run_row.addWidget(self.live)
         lay.addLayout(run_row)
         self.verdict = QtGui.QLabel("Run fits the model; Apply adds it to the document.")
+        self.verdict.setObjectName("AsBuiltRebuildVerdict")
         self.verdict.setWordWrap(True)
         lay.addWidget(self.verdict)
         self.summary = QtGui.QLabel("")
+        self.summary.setObjectName("AsBuiltRebuildSummary")
         self.summary.setWordWrap(True)
         lay.addWidget(self.summary)
         self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
