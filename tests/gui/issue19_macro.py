@@ -1011,6 +1011,20 @@ def case_rebuild_pawn():
     timing = hb.step(lambda: (FreeCADGui.runCommand("AsBuilt_RebuildAsBuilt"), pump(5)))
     faces = field("Faces").text() if buttons("Run") else None
     record("open", timing, faces=faces, coverage=label("AsBuiltCoverage"))
+    # A Run cancelled from its progress dialog 1.5 s in: nothing made, the panel says so.
+    cancel = {}
+
+    def press_cancel():
+        w = [d for d in QtGui.QApplication.topLevelWidgets() if isinstance(d, QtGui.QProgressDialog) and d.isVisible()]
+        if w:
+            cancel["at"] = time.time()
+            w[-1].cancel()
+
+    QtCore, _ = qt()
+    QtCore.QTimer.singleShot(1500, press_cancel)
+    timing = hb.step(lambda: click("Run"))
+    cancel["after_cancel_s"] = time.time() - cancel["at"] if "at" in cancel else None
+    record("run_cancelled", timing, verdict=label("AsBuiltRebuildVerdict"), **cancel)
     timing = hb.step(lambda: click("Run"))
     record("run", timing, verdict=label("AsBuiltRebuildVerdict"), summary=label("AsBuiltRebuildSummary"))
     timing = hb.step(lambda: (task_button("Apply").click(), pump(5)))

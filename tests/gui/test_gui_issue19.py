@@ -435,6 +435,8 @@ def test_rebuild_pawn_coverage_no_freeze(tmp_path):
     print("times", times, "stalls", stalls)
     assert s["open"]["faces"] == "Face20", s["open"]["faces"]
     assert s["open"]["coverage"] and "45" in s["open"]["coverage"] and "left out" in s["open"]["coverage"]
+    c = s["run_cancelled"]
+    assert c.get("at") and c["verdict"] == "Cancelled: nothing was changed." and c["names"] == s["open"]["names"], c
     assert s["run"]["verdict"] and "FAITHFUL: valid" in s["run"]["verdict"] \
         and "NOT FAITHFUL" not in s["run"]["verdict"], s["run"]["verdict"]
     assert s["apply"]["models"] == 1 and s["apply"]["valid"], s["apply"]
@@ -449,6 +451,10 @@ def test_rebuild_pawn_coverage_no_freeze(tmp_path):
     assert r["legends"], "the map's legend should be back after reopening"
     assert res["errors"] == [], res["errors"]
     assert any("Face1: kept from the design" in f for f in s["apply"]["flagged"]), s["apply"]["flagged"]
+    # Under the model and its map the design is not selection green (the map's in-tolerance
+    # green): the command's selection is cleared by Apply.
+    for tag in ("apply", "map"):
+        assert _colour_share(s[tag]["png"], (0.25, 0.1, 0.8, 0.95), (150, 250, 150), 40) < 0.001, tag
     # Save is FreeCAD's own zip of the document (the scan's and the map's full-precision files:
     # 1.2 s here), the one step not measured against the second.
     slow = {k: v for k, v in stalls.items() if v >= 1.0 and k != "save"}

@@ -555,6 +555,13 @@ class TaskRebuildAsBuilt:
                 return self.model.applied()
             obj = self.model.apply()
             worker.record(self.model.script())
+            if FreeCAD.GuiUp:
+                # The design and scan picked for the command stay selected otherwise: the
+                # design then shows selection green (the map's "in tolerance" green) under
+                # the model and its map.
+                import FreeCADGui
+
+                FreeCADGui.Selection.clearSelection()
         except Exception as e:
             self.show_error(e)
             worker.show_error(__title__, e)
