@@ -224,7 +224,7 @@ def test_panel_degree_and_faces_from_the_selection(doc, machined):
     assert r["params"]["faces"] == [1, 4] and r["params"]["degree"] == [4, 4]
     assert panel.headline().startswith("FAITHFUL") and "2 selected" in panel.headline()
     summary = dict(panel.summary_rows())
-    assert summary["Faces rebuilt"] == "Face2, Face5 (2 of 20)" and summary["B-spline degree (u, v)"] == "(4, 4)"
+    assert summary["Faces rebuilt"] == "Face2, Face5 (2 of 20; 18 kept from the design)" and summary["B-spline degree (u, v)"] == "(4, 4)"
     rows = panel.face_rows()
     # The design's names of the faces, and model vs design measured on each of them.
     assert [row[0] for row in rows] == ["Face2", "Face5"] and all(row[5] is not None for row in rows)
@@ -340,3 +340,42 @@ def test_rebuild_as_built_in_freecadcmd(machined, tmp_path):
     assert out.get("ok"), out.get("traceback")
     assert out["new"] == 1 and out["faces"] == out["colors"] == 20 and out["valid"] and out["faithful"]
     assert out["undo"] == "AsBuilt: rebuild as-built" and not out["gui"]
+
+
+def test_panel_preselects_the_faces_the_scan_covers(doc, machined):
+    """Issue 19 item 4: the panel preselects the faces the segmentation gives enough points
+    and says how many are left out; a run of some faces lists the others as left out (with the
+    points the segmentation gave them), kept from the design and flagged on the model; faces
+    selected by the user are kept as they are."""
+    import numpy as np
+
+    from asbuilt_fc.objects import rebuild_asbuilt as model_obj
+    from asbuilt_fc.taskpanels.rebuild_asbuilt import MIN_FACE_POINTS, RebuildAsBuilt, coverage_compute
+
+    design, s = _design_and_scan(doc, machined)
+    panel = RebuildAsBuilt(design, s)
+    cov = coverage_compute(panel.inputs, 1.0)
+    n = len(design.Shape.Faces)
+    assert sorted(f["face"] for f in cov) == list(range(n))
+    panel.set_coverage(cov)
+    want = sorted(f["face"] for f in cov if f["points"] >= MIN_FACE_POINTS and not f["flagged"])
+    assert want and panel.face_ids() == want and panel.preselected
+    text = panel.coverage_text()
+    assert f"covers {len(want)} of the design's {n} faces" in text and "preselected" in text
+    if len(want) < n:
+        assert f"{n - len(want)} face" in text and "left out" in text and "kept from the design" in text
+    # Two of the covered faces only (as a user would narrow it): the others are left out.
+    panel.settings["faces"] = f"Face{want[0] + 1}, Face{want[1] + 1}"
+    r = panel.run()
+    left = r["left_out"]
+    assert sorted(f["face"] for f in left) == sorted(set(range(n)) - set(want[:2]))
+    counts = np.bincount(r["face"][r["face"] >= 0], minlength=n)
+    assert all(f["points"] == counts[f["face"]] for f in left)
+    obj = panel.apply()
+    assert obj.Valid and obj.FacesOut == 2
+    kept = [t for t in obj.Flagged if "kept from the design" in t]
+    assert len(kept) == n - 2 and kept[0] == model_obj.left_out_text(left[0])
+    # Faces picked by the user stay as picked.
+    picked = RebuildAsBuilt(design, s, faces="Face1")
+    picked.set_coverage(cov)
+    assert picked.face_ids() == [0] and not picked.preselected
