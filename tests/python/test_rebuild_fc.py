@@ -359,11 +359,20 @@ def test_panel_preselects_the_faces_the_scan_covers(doc, machined):
     assert sorted(f["face"] for f in cov) == list(range(n))
     panel.set_coverage(cov)
     want = sorted(f["face"] for f in cov if f["points"] >= MIN_FACE_POINTS and not f["flagged"])
-    assert want and panel.face_ids() == want and panel.preselected
+    assert want and panel.preselected
     text = panel.coverage_text()
-    assert f"covers {len(want)} of the design's {n} faces" in text and "preselected" in text
     if len(want) < n:
+        assert panel.face_ids() == want
+        assert f"covers {len(want)} of the design's {n} faces" in text and "preselected" in text
         assert f"{n - len(want)} face" in text and "left out" in text and "kept from the design" in text
+    else:  # every face covered: the setting stays "every face"
+        assert panel.face_ids() == [] and text == f"The scan covers all {n} faces of the design: every face is rebuilt."
+    # The scan's points on one face only: that face is preselected, the others left out.
+    one = RebuildAsBuilt(design, s)
+    one.set_coverage([dict(f, points=f["points"] if f["face"] == want[0] else 0, flagged=f["face"] != want[0])
+                      for f in cov])
+    assert one.face_ids() == [want[0]]
+    assert f"{n - 1} faces left out" in one.coverage_text() and "kept from the design" in one.coverage_text()
     # Two of the covered faces only (as a user would narrow it): the others are left out.
     panel.settings["faces"] = f"Face{want[0] + 1}, Face{want[1] + 1}"
     r = panel.run()

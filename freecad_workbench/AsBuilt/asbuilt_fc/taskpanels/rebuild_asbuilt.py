@@ -101,7 +101,9 @@ class RebuildAsBuilt:
         if not self.settings["faces"].strip():
             ids = self.covered_faces()
             if ids:
-                self.settings["faces"] = ", ".join(f"Face{i + 1}" for i in ids)
+                # Every face covered: the setting stays empty (every face, the whole model).
+                if len(ids) < len(self.design.Shape.Faces):
+                    self.settings["faces"] = ", ".join(f"Face{i + 1}" for i in ids)
                 self.preselected = True
 
     def covered_faces(self):
@@ -120,6 +122,8 @@ class RebuildAsBuilt:
         if not ids:
             return (f"The scan covers none of the design's {n} faces with {MIN_FACE_POINTS} points or more: "
                     "is it registered?")
+        if len(ids) == n:
+            return f"The scan covers all {n} faces of the design: every face is rebuilt."
         names = ", ".join(f"Face{i + 1} ({self.coverage[i]['points']} points, "
                           f"{100 * self.coverage[i]['covered']:.0f} % of its area)" for i in ids[:6])
         more = f" and {len(ids) - 6} more" if len(ids) > 6 else ""
