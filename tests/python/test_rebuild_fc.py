@@ -373,6 +373,11 @@ def test_panel_preselects_the_faces_the_scan_covers(doc, machined):
                       for f in cov])
     assert one.face_ids() == [want[0]]
     assert f"{n - 1} faces left out" in one.coverage_text() and "kept from the design" in one.coverage_text()
+    # A run of every face that came out invalid points to the covered face; a valid one does not.
+    one.result = {"report": {"check": {"valid": False}, "design": {"faces": n}}, "params": {"faces": []}}
+    assert one.coverage_hint().startswith(f"The scan covers Face{want[0] + 1} only: put it in Faces")
+    one.result["report"]["check"]["valid"] = True
+    assert one.coverage_hint() == ""
     # Two of the covered faces only (as a user would narrow it): the others are left out.
     panel.settings["faces"] = f"Face{want[0] + 1}, Face{want[1] + 1}"
     r = panel.run()

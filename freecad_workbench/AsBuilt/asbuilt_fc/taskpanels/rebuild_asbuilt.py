@@ -231,6 +231,18 @@ class RebuildAsBuilt:
         """The design face ids the kept result rebuilt (sorted); [] when it rebuilt every face."""
         return list((self.result or {}).get("params", {}).get("faces") or [])
 
+    def coverage_hint(self):
+        """After a run that is not valid: the faces the scan covers, when they are not what was
+        run (the faces without data are then kept from the design, and the model is valid
+        whenever the design is); ``""`` otherwise."""
+        r = self._report()
+        ids = self.covered_faces()
+        if r["check"]["valid"] or not ids or ids == (self.rebuilt_faces() or list(range(r["design"]["faces"]))):
+            return ""
+        names = ", ".join(f"Face{i + 1}" for i in ids)
+        return (f"The scan covers {names} only: put {'them' if len(ids) > 1 else 'it'} in Faces and Run again to "
+                "rebuild the covered faces and keep the others from the design.")
+
     def headline(self):
         r = self._report()
         subset = self.rebuilt_faces()
@@ -489,7 +501,11 @@ class TaskRebuildAsBuilt:
         m = self.model
         ok = m.result["report"]["faithful"]
         r, g, b = VERDICT_COLORS[bool(ok)]
-        self.verdict.setText(f"<b style='color: rgb({r}, {g}, {b})'>{m.headline()}</b>")
+        import html
+
+        hint = m.coverage_hint()
+        self.verdict.setText(f"<b style='color: rgb({r}, {g}, {b})'>{html.escape(m.headline(), quote=False)}</b>"
+                             + (f"<br>{html.escape(hint, quote=False)}" if hint else ""))
         self.summary.setText("<table>" + "".join(f"<tr><td>{k}</td><td>&nbsp;{v}</td></tr>"
                                                  for k, v in m.summary_rows()) + "</table>")
         rows = m.face_rows()
