@@ -111,3 +111,38 @@ fn inlet_stations_join_from_no_pose() {
     assert!(j["verdict"]["reason"].as_str().unwrap().contains("targets missing"), "{}", j["verdict"]);
     assert!(!none.exists());
 }
+
+/// A check on a case from another generator (`../shared/data/validation/channel`, not tuned
+/// on): three TLS stations of a flow channel (range noise σ 2 mm, sphere targets of radius
+/// 75 mm, neighbours sharing 3). It failed "targets missing" while the targets were searched in
+/// the ICP's 60 000-point sample (one station's six spheres came out as two); every station is
+/// now within σ of its true pose relative to station 0 (0.1° at the channel's 4 m is 7 mm).
+#[test]
+fn validation_channel_joins_through_its_targets() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/validation/channel");
+    if !dir.join("truth.json").exists() {
+        eprintln!("skipped: {} not found", dir.display());
+        return;
+    }
+    let d = tmp_dir("validation_channel");
+    let files: Vec<String> = (1..=3).map(|k| dir.join(format!("scan_s{k}.ply")).to_str().unwrap().to_string()).collect();
+    let out = d.join("joined.ply");
+    let mut args: Vec<&str> = vec!["join-stations"];
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--target-radius", "75", "--units", "mm", "--out", out.to_str().unwrap()]);
+    let o = run(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let flat = |m: &serde_json::Value| serde_json::Value::Array(m.as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().clone()).collect());
+    let truth: Vec<Isometry3<f64>> = t["stations"].as_array().unwrap().iter().map(|s| pose(&flat(&s["T_design_from_station"]))).collect();
+    let sigma = 2.0;
+    let stations = j["stations"].as_array().unwrap();
+    assert_eq!(stations[1]["spheres"].as_array().unwrap().len(), 6, "the middle station sees all six targets");
+    assert!(stations.iter().all(|s| s["rejected_spheres"].is_array()), "each station says what it did not take");
+    for (k, s) in stations.iter().enumerate() {
+        let err = (truth[0].inverse() * truth[k]).inverse() * pose(&s["pose"]);
+        let (deg, mm) = (err.rotation.angle().to_degrees(), err.translation.vector.norm());
+        assert!(deg < 0.1 && mm < sigma, "station {k}: {deg:.4} deg, {mm:.3} mm off");
+    }
+}

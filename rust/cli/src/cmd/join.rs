@@ -171,6 +171,7 @@ pub fn run(args: &JoinArgs) -> super::CmdResult {
             serde_json::json!({
                 "name": name, "file": file, "points": s.points, "used_points": s.used_points,
                 "start": s.start, "pose": to_row_major(pose), "spheres": s.spheres,
+                "rejected_spheres": s.rejected_spheres,
             })
         })
         .collect();

@@ -2,7 +2,7 @@
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
-use super::targets::Sphere;
+use super::targets::{RejectedSphere, Sphere};
 
 fn row_major_all<S: serde::Serializer>(poses: &[Isometry3<f64>], s: S) -> std::result::Result<S::Ok, S::Error> {
     poses.iter().map(crate::transform::to_row_major).collect::<Vec<_>>().serialize(s)
@@ -33,6 +33,8 @@ pub struct StationReport {
     pub used_points: usize,
     /// Sphere targets found, in the station's frame.
     pub spheres: Vec<Sphere>,
+    /// Candidates not taken for targets, and why (the 10 with the most points).
+    pub rejected_spheres: Vec<RejectedSphere>,
     /// Where its starting pose came from.
     pub start: Start,
 }

@@ -35,4 +35,4 @@ pub use icp_pair::{icp_pair, PairIcpParams, PairIcpResult};
 pub use multistart::MultiStartParams;
 pub use pose_graph::{adjust_poses, PoseEdge, PoseGraphParams, PoseGraphResult};
 pub use stations::{join_cloud, join_stations, EdgeIcp, EdgeReport, JoinParams, JoinResult, JoinVerdict, Start, StationReport, TargetResidual};
-pub use targets::{detect_spheres, match_targets, Sphere, SphereParams, TargetMatch};
+pub use targets::{detect_spheres, detect_spheres_explained, match_targets, RejectedSphere, Sphere, SphereParams, TargetMatch};

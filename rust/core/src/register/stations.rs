@@ -2,7 +2,7 @@
 //!
 //! [`join_stations`] runs, in order:
 //! 1. per station: an even-stride sample of at most `max_points` points, PCA normals, a kd-tree;
-//!    sphere targets of the known radius ([`super::detect_spheres`]) when `targets` is set;
+//!    sphere targets of the known radius ([`super::detect_spheres`], on all the station's points) when `targets` is set;
 //! 2. per pair of stations: targets matched by their mutual distances ([`super::match_targets`]); with
 //!    >= 3 shared targets, their Kabsch pose ([`super::pose_from_pairs`]) is a measurement of the pair's
 //!    relative pose. A symmetric target layout gives several such poses; the one the points
@@ -28,7 +28,7 @@ use super::multistart::{place_by_geometry, MultiStartParams};
 pub use super::join_result::{EdgeIcp, EdgeReport, JoinResult, JoinVerdict, Start, StationReport, TargetResidual};
 use super::joint::refine_jointly;
 use super::pose_graph::{adjust_poses, PoseEdge, PoseGraphParams};
-use super::targets::{detect_spheres_with_normals, match_targets, SphereParams};
+use super::targets::{detect_spheres_explained, detect_spheres_with_normals, match_targets, SphereParams};
 use super::pose_from_pairs;
 use crate::cloud::PointCloud;
 use crate::local::check_points;
@@ -201,11 +201,21 @@ pub fn join_stations(
             Error::TooFewPoints { need, got, .. } => Error::TooFewPoints { stage: "join stations", need, got },
             e => e,
         })?;
-        let spheres = match &params.targets {
+        // Targets at the station's full resolution: a distant sphere holds few points, and
+        // the ICP's even-stride sample left some under `min_points` (seed 000's channel: one
+        // station saw six targets and three were found). The sample is for the ICP alone.
+        let (spheres, rejected_spheres) = match &params.targets {
+            Some(tp) if stride > 1 => detect_spheres_explained(pts, tp, progress)?,
             Some(tp) => detect_spheres_with_normals(&cloud.points, &cloud.normals, &cloud.degenerate, tp, progress)?,
-            None => Vec::new(),
+            None => (Vec::new(), Vec::new()),
         };
-        reports.push(StationReport { points: pts.len(), used_points: cloud.points.len(), spheres, start: Start::None });
+        reports.push(StationReport {
+            points: pts.len(),
+            used_points: cloud.points.len(),
+            spheres,
+            rejected_spheres,
+            start: Start::None,
+        });
         clouds.push(cloud);
     }
     let mut poses: Vec<Isometry3<f64>> = match initial {
@@ -323,7 +333,19 @@ pub fn join_stations(
         let why = if params.targets.is_none() {
             "no sphere targets were asked for and no station poses were given".to_string()
         } else {
-            let found: Vec<String> = unplaced.iter().map(|&k| format!("station {k}: {} spheres", reports[k].spheres.len())).collect();
+            // Per station, what was found and why the likeliest other candidates were not taken.
+            let found: Vec<String> = unplaced
+                .iter()
+                .map(|&k| {
+                    let r = &reports[k];
+                    let why: Vec<String> = r.rejected_spheres.iter().take(3).map(|x| format!("{} points: {}", x.points, x.reason)).collect();
+                    if why.is_empty() {
+                        format!("station {k}: {} spheres", r.spheres.len())
+                    } else {
+                        format!("station {k}: {} spheres; not taken: {}", r.spheres.len(), why.join("; "))
+                    }
+                })
+                .collect();
             format!(
                 "stations {unplaced:?} share fewer than 3 unambiguous sphere targets with the joined stations ({})",
                 found.join(", ")

@@ -115,6 +115,20 @@ pub struct Sphere {
     pub cap_deg: f64,
 }
 
+/// A candidate sphere (a cluster of centre votes) that was not taken for a target, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RejectedSphere {
+    /// Its centre as fitted (or the votes' mean, when the fit failed) (mm).
+    pub centre: Point3<f64>,
+    /// Points within its inlier band.
+    pub points: usize,
+    /// Why it is not a target.
+    pub reason: String,
+}
+
+/// Rejected candidates kept per station, those with the most points first.
+const MAX_REJECTED: usize = 10;
+
 fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return 0.0;
@@ -157,17 +171,19 @@ fn fit_centre(points: &[Point3<f64>], ids: &[u32], mut c: Point3<f64>, r: f64) -
     Some(c)
 }
 
-/// Fits and checks the sphere seeded at `seed`; `None` when it is not a target.
-fn fit_sphere(index: &SpatialIndex, points: &[Point3<f64>], seed: Point3<f64>, p: &SphereParams) -> Option<Sphere> {
+/// Fits and checks the sphere seeded at `seed`; `Err` when it is not a target, with why.
+fn fit_sphere(index: &SpatialIndex, points: &[Point3<f64>], seed: Point3<f64>, p: &SphereParams) -> Result<Sphere, RejectedSphere> {
     let r = p.radius;
     let mut band = p.max_band * r;
     let mut c = seed;
+    let reject = |c: Point3<f64>, points: usize, reason: String| RejectedSphere { centre: c, points, reason };
     for _ in 0..4 {
         let ids = inliers(index, points, &c, r, band);
         if ids.len() < p.min_points {
-            return None;
+            return Err(reject(c, ids.len(), format!("{} points on it, fewer than min_points {}", ids.len(), p.min_points)));
         }
-        c = fit_centre(points, &ids, c, r)?;
+        c = fit_centre(points, &ids, c, r)
+            .ok_or_else(|| reject(c, ids.len(), "its centre fit did not converge".to_string()))?;
         let mad = median(ids.iter().map(|&i| ((points[i as usize] - c).norm() - r).abs()).collect());
         // The band follows the noise, never wider than the first one and never so narrow that
         // noise-free data loses its points.
@@ -175,7 +191,7 @@ fn fit_sphere(index: &SpatialIndex, points: &[Point3<f64>], seed: Point3<f64>, p
     }
     let ids = inliers(index, points, &c, r, band);
     if ids.len() < p.min_points {
-        return None;
+        return Err(reject(c, ids.len(), format!("{} points on it, fewer than min_points {}", ids.len(), p.min_points)));
     }
     let n = ids.len() as f64;
     let (mut s2, mut mean, mut m) = (0.0, Vector3::zeros(), Matrix3::zeros());
@@ -193,18 +209,30 @@ fn fit_sphere(index: &SpatialIndex, points: &[Point3<f64>], seed: Point3<f64>, p
     let cap_deg = cos.acos().to_degrees();
     // Directions all in one plane (an arc or a ring, as a cylinder of radius R gives) leave the
     // second-moment matrix singular; a cap of 12° or more does not.
-    let flat = SymmetricEigen::new(m / n).eigenvalues.min();
+    let eig = SymmetricEigen::new(m / n).eigenvalues;
+    let flat = eig.min();
+    // All around the centre, yet thin across one direction: a band of a cylinder of radius R
+    // (near a pipe's end, the shell test alone let it through), not a sphere seen whole.
+    let band_of_cylinder = cap_deg > 90.0 && flat < 0.15 * eig.max();
     let inside = index.within(&c, (r - 3.0 * band).max(0.0)).len();
     let shell = inliers(index, points, &c, r, 2.0 * band).len() - ids.len();
-    if cap_deg < p.min_cap_deg
-        || flat < 0.01
-        || inside as f64 > p.max_inside_fraction * n
-        || shell as f64 > p.max_shell_fraction * n
-        || (p.max_rms > 0.0 && rms > p.max_rms)
-    {
-        return None;
+    let why = if cap_deg < p.min_cap_deg {
+        Some(format!("its points cover a cap of {cap_deg:.1}°, under min_cap_deg {}°", p.min_cap_deg))
+    } else if flat < 0.01 || band_of_cylinder {
+        Some("its points lie on one ring or arc (a cylinder of the radius gives that)".to_string())
+    } else if inside as f64 > p.max_inside_fraction * n {
+        Some(format!("{inside} points inside it: a solid, not a sphere's surface"))
+    } else if shell as f64 > p.max_shell_fraction * n {
+        Some(format!("{shell} points just outside its band: part of a larger surface"))
+    } else if p.max_rms > 0.0 && rms > p.max_rms {
+        Some(format!("residual RMS {rms:.3} mm over max_rms {}", p.max_rms))
+    } else {
+        None
+    };
+    match why {
+        Some(reason) => Err(reject(c, ids.len(), reason)),
+        None => Ok(Sphere { centre: c, rms, points: ids.len(), band, cap_deg }),
     }
-    Some(Sphere { centre: c, rms, points: ids.len(), band, cap_deg })
 }
 
 /// Finds the sphere targets of radius `params.radius` among `points` (one station, any frame),
@@ -239,6 +267,26 @@ pub fn detect_spheres(points: &[Point3<f64>], params: &SphereParams, progress: &
     let nb = Neighbourhoods::build(points, &NeighbourParams { k: params.k, radius: None }, progress)?;
     let np = NormalParams { k: params.k, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
     let normals = estimate_normals(points, &nb, &np, progress)?;
+    Ok(detect_spheres_with_normals(points, &normals.normals, &normals.degenerate, params, progress)?.0)
+}
+
+/// [`detect_spheres`], with the candidates it did not take and why (at most 10, those with the
+/// most points first; candidates with fewer than `min_points` points are not listed).
+///
+/// # Errors
+/// As [`detect_spheres`].
+pub fn detect_spheres_explained(
+    points: &[Point3<f64>],
+    params: &SphereParams,
+    progress: &Progress,
+) -> Result<(Vec<Sphere>, Vec<RejectedSphere>)> {
+    params.validate()?;
+    if points.len() < params.min_points.max(params.k + 1) {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    let nb = Neighbourhoods::build(points, &NeighbourParams { k: params.k, radius: None }, progress)?;
+    let np = NormalParams { k: params.k, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
+    let normals = estimate_normals(points, &nb, &np, progress)?;
     detect_spheres_with_normals(points, &normals.normals, &normals.degenerate, params, progress)
 }
 
@@ -249,7 +297,7 @@ pub(crate) fn detect_spheres_with_normals(
     degenerate: &[bool],
     params: &SphereParams,
     progress: &Progress,
-) -> Result<Vec<Sphere>> {
+) -> Result<(Vec<Sphere>, Vec<RejectedSphere>)> {
     let r = params.radius;
     let mut votes = Vec::with_capacity(2 * points.len());
     for ((p, n), &d) in points.iter().zip(normals).zip(degenerate) {
@@ -259,7 +307,7 @@ pub(crate) fn detect_spheres_with_normals(
         }
     }
     if votes.len() < params.min_points {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), Vec::new()));
     }
     progress.check()?;
     let vindex = SpatialIndex::new(&votes)?;
@@ -269,6 +317,7 @@ pub(crate) fn detect_spheres_with_normals(
     order.sort_by(|&a, &b| counts[b].cmp(&counts[a]).then(a.cmp(&b)));
     let index = SpatialIndex::new(points)?;
     let mut found: Vec<Sphere> = Vec::new();
+    let mut rejected: Vec<RejectedSphere> = Vec::new();
     let mut tried: Vec<Point3<f64>> = Vec::new();
     for i in order {
         let v = votes[i];
@@ -282,14 +331,19 @@ pub(crate) fn detect_spheres_with_normals(
             vindex.within(&v, tol).iter().map(|&(j, _)| votes[j as usize].coords).sum::<Vector3<f64>>()
                 / counts[i] as f64,
         );
-        if let Some(s) = fit_sphere(&index, points, seed, params) {
-            if !found.iter().any(|f| (f.centre - s.centre).norm() < r) {
-                found.push(s);
-            }
+        match fit_sphere(&index, points, seed, params) {
+            Ok(s) if !found.iter().any(|f| (f.centre - s.centre).norm() < r) => found.push(s),
+            Ok(_) => {}
+            Err(why) if why.points >= params.min_points => rejected.push(why),
+            Err(_) => {}
         }
     }
     found.sort_by(|a, b| b.points.cmp(&a.points));
-    Ok(found)
+    // A candidate that a found target explains (the same sphere, refitted) is no rejection.
+    rejected.retain(|x| !found.iter().any(|f| (f.centre - x.centre).norm() < r));
+    rejected.sort_by(|a, b| b.points.cmp(&a.points));
+    rejected.truncate(MAX_REJECTED);
+    Ok((found, rejected))
 }
 
 /// Target pairs `(index in a, index in b)` that two stations share, by their mutual distances.
