@@ -32,3 +32,13 @@ fn a_cylinder_of_the_target_radius_is_rejected_with_its_reason() {
         assert!(x.reason.contains("ring or arc") || x.reason.contains("cap") || x.reason.contains("larger surface"), "{}", x.reason);
     }
 }
+
+#[test]
+fn a_target_radius_larger_than_the_scan_is_refused_at_once() {
+    // The votes of a radius of 1e9 mm all counted for each other: minutes on a real station.
+    let pts: Vec<_> = (0..20_000).map(|i| Point3::new((i % 200) as f64, (i / 200) as f64, ((i % 7) as f64).sin())).collect();
+    let t = std::time::Instant::now();
+    let e = detect_spheres_explained(&pts, &SphereParams { radius: 1e9, ..Default::default() }, &Progress::new()).unwrap_err();
+    assert!(e.to_string().contains("extent"), "{e}");
+    assert!(t.elapsed().as_secs() < 5, "{:?}", t.elapsed());
+}

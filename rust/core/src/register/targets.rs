@@ -290,6 +290,25 @@ pub fn detect_spheres_explained(
     detect_spheres_with_normals(points, &normals.normals, &normals.degenerate, params, progress)
 }
 
+/// Refuses a target radius larger than the station's extent: no such sphere can be in it, and
+/// the centre votes, one radius off the points, would all count for each other (a radius of
+/// 1e9 mm ran for minutes).
+fn check_radius_against_extent(points: &[Point3<f64>], r: f64) -> Result<()> {
+    let (lo, hi) = points.iter().fold(
+        (Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY), Point3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    );
+    let diagonal = (hi - lo).norm();
+    if diagonal.is_finite() && r > diagonal {
+        return Err(Error::param(
+            "radius",
+            format!("{r} mm"),
+            format!("a target radius within the station's extent ({diagonal:.1} mm across): is it in the scan's unit?"),
+        ));
+    }
+    Ok(())
+}
+
 /// [`detect_spheres`] with normals already estimated (`degenerate` ones cast no vote).
 pub(crate) fn detect_spheres_with_normals(
     points: &[Point3<f64>],
@@ -299,6 +318,7 @@ pub(crate) fn detect_spheres_with_normals(
     progress: &Progress,
 ) -> Result<(Vec<Sphere>, Vec<RejectedSphere>)> {
     let r = params.radius;
+    check_radius_against_extent(points, r)?;
     let mut votes = Vec::with_capacity(2 * points.len());
     for ((p, n), &d) in points.iter().zip(normals).zip(degenerate) {
         if !d {
