@@ -75,12 +75,9 @@ class DeviationProxy(BaseProxy):
 
     def onDocumentRestored(self, obj):
         super().onDocumentRestored(obj)
-        from .placements import restore_display
+        from .placements import restore_display_of
 
-        try:
-            restore_display(obj.Display)
-        except Exception as e:  # never in the way of opening a document
-            report_error(obj, f"exact placement not restored: {e}")
+        restore_display_of(obj)
 
     def execute(self, obj):
         try:

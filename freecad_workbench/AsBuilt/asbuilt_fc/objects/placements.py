@@ -83,3 +83,14 @@ def install():
     if _observer is None:
         _observer = _Observer()
         FreeCAD.addDocumentObserver(_observer)
+
+
+def restore_display_of(obj):
+    """After a reopen, gives ``obj``'s display its exact Placement back; a failure is reported,
+    never raised, so it cannot stop a document from opening."""
+    from .base import report_error
+
+    try:
+        restore_display(obj.Display)
+    except Exception as e:
+        report_error(obj, f"exact placement not restored: {e}")

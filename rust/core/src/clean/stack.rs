@@ -128,8 +128,13 @@ impl CleanParams {
 pub fn radius_spacing(points: &[Point3<f64>], progress: &Progress) -> Result<f64> {
     // Of the distinct points: duplicates are no spacing (and a pile of them cost n² here).
     let (unique, _) = coincident_groups(points, &(0..points.len()).collect::<Vec<_>>());
-    let points: Vec<Point3<f64>> = unique.iter().map(|&i| points[i]).collect();
-    let nb1 = Neighbourhoods::build(&points, &NeighbourParams { k: 1, radius: None }, progress)?;
+    let distinct: Vec<Point3<f64>> = unique.iter().map(|&i| points[i]).collect();
+    spacing_of_distinct(&distinct, progress)
+}
+
+/// [`radius_spacing`] of points known to be distinct.
+fn spacing_of_distinct(points: &[Point3<f64>], progress: &Progress) -> Result<f64> {
+    let nb1 = Neighbourhoods::build(points, &NeighbourParams { k: 1, radius: None }, progress)?;
     let mut d: Vec<f64> =
         (0..points.len()).filter_map(|i| nb1.knn(i).first().map(|&j| (points[j as usize] - points[i]).norm())).collect();
     if d.is_empty() {
@@ -251,7 +256,7 @@ fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
     let mut radius = params.radius;
     if any_radius && radius.is_none() {
         // Spacing measured once, on the distinct input, before any filter.
-        let s = radius_spacing(points, progress)?;
+        let s = spacing_of_distinct(points, progress)?;
         if !(params.radius_factor * s).is_finite() {
             // Not "radius = inf": the user set no radius; the points are what is wrong.
             return Err(Error::input(

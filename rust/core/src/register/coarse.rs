@@ -169,7 +169,7 @@ const MAX_DESIGN_SAMPLES: f64 = 8e6;
 
 /// Refuses a voxel so small for the design that its samples would not fit in memory (a
 /// voxel of 1e-6 mm asked for 10^16 of them), naming the smallest voxel that fits.
-fn check_sample_count(design: &Design, voxel: f64, density: f64) -> Result<()> {
+fn check_sample_count(design: &Design, voxel: f64, density: f64, diagonal: f64) -> Result<()> {
     let area: f64 = design.faces.iter().map(|f| f.mesh_area()).sum();
     if area * density > MAX_DESIGN_SAMPLES {
         let smallest = (4.0 * area / MAX_DESIGN_SAMPLES).sqrt();
@@ -179,7 +179,7 @@ fn check_sample_count(design: &Design, voxel: f64, density: f64) -> Result<()> {
             format!(
                 "at least {smallest:.3} mm for this design ({area:.0} mm² of faces would take {:.1e} samples, at most {MAX_DESIGN_SAMPLES:.0e}); the default is its diagonal / 50 = {:.3} mm",
                 area * density,
-                design_diagonal(design).unwrap_or(f64::NAN) / 50.0
+                diagonal / 50.0
             ),
         ));
     }
@@ -198,7 +198,7 @@ impl DesignSamples {
         let voxel = if params.voxel > 0.0 { params.voxel } else { diagonal / 50.0 };
         // Four samples per voxel face area before downsampling, so every voxel on a face gets one.
         let density = 4.0 / (voxel * voxel);
-        check_sample_count(design, voxel, density)?;
+        check_sample_count(design, voxel, density, diagonal)?;
         progress.start(design.faces.len() as u64);
         let raw: Vec<Vec<(Point3<f64>, Vector3<f64>)>> = design
             .faces

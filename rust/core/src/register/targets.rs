@@ -260,14 +260,7 @@ fn fit_sphere(index: &SpatialIndex, points: &[Point3<f64>], seed: Point3<f64>, p
 /// [`Error::InvalidParam`] from [`SphereParams::validate`]; [`Error::InvalidInput`] for a
 /// non-finite point; [`Error::Cancelled`].
 pub fn detect_spheres(points: &[Point3<f64>], params: &SphereParams, progress: &Progress) -> Result<Vec<Sphere>> {
-    params.validate()?;
-    if points.len() < params.min_points.max(params.k + 1) {
-        return Ok(Vec::new());
-    }
-    let nb = Neighbourhoods::build(points, &NeighbourParams { k: params.k, radius: None }, progress)?;
-    let np = NormalParams { k: params.k, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
-    let normals = estimate_normals(points, &nb, &np, progress)?;
-    Ok(detect_spheres_with_normals(points, &normals.normals, &normals.degenerate, params, progress)?.0)
+    Ok(detect_spheres_explained(points, params, progress)?.0)
 }
 
 /// [`detect_spheres`], with the candidates it did not take and why (at most 10, those with the

@@ -269,8 +269,8 @@ impl<'a> Walker<'a, '_> {
         Ok(())
     }
 
-    /// Checks that `words` more words fit the bytes left, then skips them.
-    fn body(&mut self, words: u128, declared: String) -> Result<(), BrepPrecheckError> {
+    /// Refuses an entry whose `words` more words (2 bytes each at least) cannot fit the bytes left.
+    fn fits(&self, words: u128, declared: String) -> Result<(), BrepPrecheckError> {
         let remaining = self.data().len() - self.words.pos;
         if words.saturating_mul(2) > remaining as u128 {
             return Err(BrepPrecheckError::EntryTooLarge {
@@ -282,6 +282,12 @@ impl<'a> Walker<'a, '_> {
                 needed: words.saturating_mul(2),
             });
         }
+        Ok(())
+    }
+
+    /// Checks that `words` more words fit the bytes left, then skips them.
+    fn body(&mut self, words: u128, declared: String) -> Result<(), BrepPrecheckError> {
+        self.fits(words, declared)?;
         self.skip(words)
     }
 
@@ -355,17 +361,7 @@ impl Walker<'_, '_> {
     /// checked against the bytes left before they are skipped.
     fn poles(&mut self, poles: u128, per_pole: u128, knots: u128, declared: String) -> Result<bool, BrepPrecheckError> {
         let words = poles.saturating_mul(per_pole).saturating_add(knots.saturating_mul(2));
-        let remaining = self.data().len() - self.words.pos;
-        if words.saturating_mul(2) > remaining as u128 {
-            return Err(BrepPrecheckError::EntryTooLarge {
-                section: self.section,
-                line: line_of(self.data(), self.header),
-                entry: self.entry,
-                declared,
-                remaining,
-                needed: words.saturating_mul(2),
-            });
-        }
+        self.fits(words, declared)?;
         Ok(self.skip_soft(words))
     }
 
