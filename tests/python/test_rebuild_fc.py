@@ -354,10 +354,11 @@ def test_panel_preselects_the_faces_the_scan_covers(doc, machined):
 
     design, s = _design_and_scan(doc, machined)
     panel = RebuildAsBuilt(design, s)
-    cov = coverage_compute(panel.inputs, 1.0)
+    cov, band = coverage_compute(panel.inputs)
     n = len(design.Shape.Faces)
     assert sorted(f["face"] for f in cov) == list(range(n))
-    panel.set_coverage(cov)
+    assert band["from_data"] and band["lo"] < 0 < band["hi"]
+    panel.set_coverage(cov, band)
     want = sorted(f["face"] for f in cov if f["points"] >= MIN_FACE_POINTS and not f["flagged"])
     assert want and panel.preselected
     text = panel.coverage_text()
@@ -366,7 +367,8 @@ def test_panel_preselects_the_faces_the_scan_covers(doc, machined):
         assert f"covers {len(want)} of the design's {n} faces" in text and "preselected" in text
         assert f"{n - len(want)} face" in text and "left out" in text and "kept from the design" in text
     else:  # every face covered: the setting stays "every face"
-        assert panel.face_ids() == [] and text == f"The scan covers all {n} faces of the design: every face is rebuilt."
+        assert panel.face_ids() == [] and text.startswith(f"The scan covers all {n} faces of the design: every face is rebuilt.")
+    assert "Distance band: " in text and "from the data" in text
     # The scan's points on one face only: that face is preselected, the others left out.
     one = RebuildAsBuilt(design, s)
     one.set_coverage([dict(f, points=f["points"] if f["face"] == want[0] else 0, flagged=f["face"] != want[0])

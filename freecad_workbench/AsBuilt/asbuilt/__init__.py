@@ -761,23 +761,47 @@ def register(design, scan, *, pose=None, units=None, voxel=None, max_distance=5.
     return r
 
 
-def segment(design, scan, *, pose=None, units=None, max_distance=1.0, max_angle=30.0, edge_band=0.0,
+def _max_distance_param(v):
+    """``max_distance=`` of :func:`segment` and :func:`rebuild` as the core's: None (or
+    ``"auto"``) for the band measured from the data, else a distance > 0 (mm)."""
+    import math
+
+    if v is None or (isinstance(v, str) and v.strip().lower() == "auto"):
+        return None
+    try:
+        ok = math.isfinite(float(v)) and float(v) > 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise InvalidInputError(f"max_distance = {v!r}: expected None ('auto': from the data) or a number > 0 (mm)")
+    return float(v)
+
+
+def segment(design, scan, *, pose=None, units=None, max_distance=None, max_angle=30.0, edge_band=0.0,
             min_region=20, min_points=50, progress=None):
     """Segments a registered scan by the design's faces: each point goes to the exact face it
-    lies on (within ``max_distance`` mm, foot inside the face); points within ``edge_band`` mm
+    lies on (within the distance band, foot inside the face); points within ``edge_band`` mm
     of a design edge (0: two point spacings) are left out as ambiguous, as are regions of a
     face smaller than ``min_region`` points.
+
+    ``max_distance``: None (default, or ``"auto"``) takes the band of signed distances the
+    scan's surface spans, measured from the data (outliers told apart by disagreeing with their
+    neighbours); a number (mm) takes ``±max_distance`` instead.
 
     ``design`` and ``scan`` as for :func:`inspect`, ``pose`` the scan → design 4x4. Returns a
     dict: ``face`` (N,) int32 array (0-based face ids, -1 unassigned), ``unassigned`` (N,)
     list of reasons (``"no"``, ``"off_design"``, ``"edge_band"``, ``"normal"``,
-    ``"small_region"``), ``faces`` (per face: ``face``, ``points``, ``covered`` share of its
-    area, ``flagged`` when under ``min_points``), ``spacing`` and ``edge_band`` (mm).
+    ``"small_region"``, ``"beyond_band"``), ``faces`` (per face: ``face``, ``points``,
+    ``covered`` share of its area, ``flagged`` when under ``min_points``), ``spacing`` and
+    ``edge_band`` (mm), ``band`` (``lo``, ``hi`` signed distances taken, mm; ``from_data``;
+    ``noise`` σ measured; ``coherent_outside`` and ``left_out``: the patches of coherent
+    surface outside the band, each ``points``, ``distance`` range, ``centre``, ``extent``,
+    ``face``).
     """
     import numpy as np
 
     brep, pts, shift = _design_and_scan(design, scan, units)
-    params = {"segment": {"max_distance": float(max_distance), "max_angle_deg": float(max_angle),
+    params = {"segment": {"max_distance": _max_distance_param(max_distance), "max_angle_deg": float(max_angle),
                           "edge_band": float(edge_band), "min_region": int(min_region),
                           "min_points": int(min_points)}}
     if pose is not None:
@@ -909,7 +933,7 @@ def _face_ids(faces, name="faces"):
     return sorted(ids)
 
 
-def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0, points_per_control=25.0,
+def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=None, points_per_control=25.0,
             fairing=None, surface_tolerance=1e-4, degree=3, faces=None, overrides=None, modeling_error=True,
             progress=None):
     """The exact as-built model of a registered scan (seed 001, reverse modeling with the design
@@ -924,7 +948,10 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
     :param pose: 4x4 (row-major, mm) scan → design transform; identity if None.
     :param mesh: grid mesh size: ``"2x"`` (default) = 2 point spacings, or a size in mm
         (``0.8`` or ``"0.8"``).
-    :param max_distance: points farther than this from the design are left out (mm).
+    :param max_distance: points farther than this from the design are left out (mm); None
+        (default, or ``"auto"``): the band of distances the scan's surface spans, measured from
+        the data; ``report["band"]`` says what was taken and the coherent surface left out
+        (as :func:`segment`).
     :param points_per_control: fewest scan points per control value of a face's offset field.
     :param fairing: fairing weight of the offset fields (relative; None: the core's 1e-3).
     :param surface_tolerance: largest distance between a face's B-spline and its as-built
@@ -971,15 +998,15 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
     import numpy as np
 
     mm, spacings = _mesh_params(mesh)
-    for name, v in (("max_distance", max_distance), ("points_per_control", points_per_control),
-                    ("surface_tolerance", surface_tolerance)):
+    band = _max_distance_param(max_distance)
+    for name, v in (("points_per_control", points_per_control), ("surface_tolerance", surface_tolerance)):
         try:
             ok = math.isfinite(float(v)) and float(v) > 0
         except (TypeError, ValueError):
             ok = False
         if not ok:
             raise InvalidInputError(f"{name} = {v!r}: expected a number > 0")
-    params = {"segment": {"max_distance": float(max_distance)}, "mesh": mm,
+    params = {"segment": {"max_distance": band}, "mesh": mm,
               "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
               "degree": _degree_param(degree), "faces": _face_ids(faces), "overrides": _overrides_param(overrides)}
     if spacings is not None:
@@ -1004,8 +1031,9 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=1.0,
     report = _json.loads(report)
     if report["assigned"] == 0:
         # The core still returns the design (offset by nothing): no model of the scan at all.
-        raise InvalidInputError(f"scan: none of its {len(pts)} points lies within max_distance = "
-                                f"{float(max_distance):g} mm of the design; is it registered (pose)?")
+        reach = report["band"]["searched"] if band is None else band
+        raise InvalidInputError(f"scan: none of its {len(pts)} points lies within {reach:g} mm of the design; "
+                                "is it registered (pose)?")
     return {"brep": model, "report": report, "face": np.asarray(face, dtype=np.int64)}
 
 

@@ -180,7 +180,7 @@ pub fn table1_job(spacing: f64, seed: u64) -> Res<Value> {
     for &k in &TABLE_1_MESH {
         let params = RebuildParams {
             mesh: k * spacing,
-            segment: asbuilt_core::segment::SegmentParams { max_distance: 4.0 * spacing, ..Default::default() },
+            segment: asbuilt_core::segment::SegmentParams { max_distance: Some(4.0 * spacing), ..Default::default() },
             ..Default::default()
         };
         let t = Instant::now();

@@ -72,6 +72,9 @@ pub struct RebuildReport {
     pub radius: f64,
     /// Points assigned to a face.
     pub assigned: usize,
+    /// The signed distances to the design points were taken from: measured from the data
+    /// (default) or `±max_distance`, with the coherent surface it left out.
+    pub band: asbuilt_core::segment::DistanceBand,
     /// Points in the scan.
     pub points: usize,
     /// Model → scan and scan → model distances (None when not asked).
@@ -140,7 +143,7 @@ pub fn rebuild_scan(
         let t2 = std::time::Instant::now();
         let model_data =
             export_design(&built, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
-        let dp = DeviationParams { max_distance: params.rebuild.segment.max_distance, ..Default::default() };
+        let dp = DeviationParams { max_distance: r.segmentation.band.max_distance(), ..Default::default() };
         let mut m = modeling_error(&model_data, &points, &dp, &Progress::new())?;
         // The model's faces are the design's (or the selected ones) in order: name them by
         // their design ids, as the rest of the report does.
@@ -168,6 +171,7 @@ pub fn rebuild_scan(
         mesh: r.mesh,
         radius: r.radius,
         assigned: r.segmentation.face.iter().filter(|f| **f >= 0).count(),
+        band: r.segmentation.band.clone(),
         points: points.len(),
         modeling_error: modeling,
         seconds,

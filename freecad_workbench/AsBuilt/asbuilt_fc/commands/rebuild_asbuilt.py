@@ -69,7 +69,7 @@ class CommandRebuildAsBuilt:
                                                                     progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
-            model.set_coverage(cov)
+            model.set_coverage(*cov)
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: rebuild as-built cancelled\n")
             return
@@ -83,7 +83,7 @@ class CommandRebuildAsBuilt:
             return
         worker.show_panel(panel, __title__)
 
-    def run(self, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
+    def run(self, design, scan, mesh="2x", max_distance=None, points_per_control=25.0, surface_tolerance=1e-4,
             degree=3, faces=None):
         """Rebuilds and adds the model without the panel (scripts, tests); returns it, or None
         when cancelled or failed (the error is shown, the document unchanged)."""

@@ -47,7 +47,10 @@ class AsBuiltModelProxy(BaseProxy):
             ("App::PropertyLink", "Design", "Rebuild", "Design (Part object): the prior whose topology the model keeps", None),
             ("App::PropertyLink", "Scan", "Rebuild", "Registered AsBuilt scan the model was fitted to", None),
             ("App::PropertyString", "Mesh", "Rebuild", "Grid mesh size run: '2x' (point spacings) or mm", ""),
-            ("App::PropertyFloat", "MaxDistance", "Rebuild", "Points farther from the design were left out (mm)", 0.0),
+            ("App::PropertyFloat", "MaxDistance", "Rebuild",
+             "Points farther from the design were left out (mm): the band used, measured from the data unless set", 0.0),
+            ("App::PropertyString", "Band", "Rebuild",
+             "Signed distances to the design the points were taken from, and the coherent surface left outside", ""),
             ("App::PropertyFloat", "PointsPerControl", "Rebuild", "Fewest scan points per control value", 0.0),
             ("App::PropertyFloat", "SurfaceTolerance", "Rebuild", "B-spline to offset-surface tolerance (mm)", 0.0),
             # Models made before these existed were bicubic, of every face: the defaults say so.
@@ -81,7 +84,7 @@ class AsBuiltModelProxy(BaseProxy):
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for prop in ("Mesh", "MaxDistance", "PointsPerControl", "SurfaceTolerance", "Degree", "Faces", "Overrides",
+        for prop in ("Mesh", "MaxDistance", "Band", "PointsPerControl", "SurfaceTolerance", "Degree", "Faces", "Overrides",
                      "Params",
                      "Faithful", "Valid",
                      "FacesOut", "FacesDesign", "EdgesOut", "EdgesDesign", "MaxGap", "MaxTangentJump",
@@ -250,7 +253,25 @@ def overrides_text(overrides):
     return [f"Face{o['face'] + 1} {override_settings_text(o)}" for o in sorted(overrides or (), key=lambda o: o["face"])]
 
 
-def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surface_tolerance=1e-4,
+def band_text(band):
+    """What a run's distance band (``report["band"]``) took, in words: ``"-0.912 to +2.204 mm
+    from the data (noise sigma 0.100 mm)"``, with the coherent surface it left outside."""
+    if not band:
+        return "not known"
+    if not band.get("from_data"):
+        return f"±{max(band['hi'], -band['lo']):.3f} mm, as set"
+    text = f"{band['lo']:+.3f} to {band['hi']:+.3f} mm from the data (noise σ {band['noise']:.3f} mm)"
+    patches = band.get("left_out") or []
+    if patches:
+        p = patches[0]
+        text += (f"; {band['coherent_outside']} coherent points outside it in {len(patches)}"
+                 f"{'+' if len(patches) >= 10 else ''} patch{'es' if len(patches) != 1 else ''}, the largest "
+                 f"{p['points']} points {p['extent']:.0f} mm across at {p['distance'][0]:+.1f} to "
+                 f"{p['distance'][1]:+.1f} mm over Face{p['face'] + 1} (real surface, or a target or clutter)")
+    return text
+
+
+def compute(inputs, mesh="2x", max_distance=None, points_per_control=25.0, surface_tolerance=1e-4,
             fairing=None, degree=3, faces=None, design_deviation=True, progress=None, overrides=None):
     """Runs the rebuild; no document access (safe on a worker thread). Returns the dict of
     :func:`asbuilt.rebuild` plus ``model_vs_design`` (see :func:`model_vs_design`; None when
@@ -273,7 +294,7 @@ def compute(inputs, mesh="2x", max_distance=1.0, points_per_control=25.0, surfac
                         fairing=fairing, degree=degree, faces=faces, overrides=overrides, progress=progress)
     r["model_vs_design"] = model_vs_design(brep, r["brep"], faces=faces) if design_deviation else None
     r["left_out"] = left_out(r, faces)
-    r["params"] = {"mesh": str(mesh), "max_distance": float(max_distance),
+    r["params"] = {"mesh": str(mesh), "max_distance": asbuilt._max_distance_param(max_distance),
                    "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),
                    "fairing": None if fairing is None else float(fairing), "degree": degree, "faces": faces,
                    "overrides": core_overrides, "pose": [float(v) for v in pose.reshape(-1)]}
@@ -310,7 +331,7 @@ def flagged(report, left=()):
             + [left_out_text(f) for f in left or ()])
 
 
-def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_control=25.0,
+def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=None, points_per_control=25.0,
                      surface_tolerance=1e-4, fairing=None, result=None, label=None, progress=None,
                      degree=3, faces=None, overrides=None):
     """Adds the as-built model of ``scan`` (an AsBuilt scan, registered: its display's Placement
@@ -358,7 +379,10 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=1.0, points_per_
             obj.Design = design
             obj.Scan = scan
             obj.Mesh = str(p.get("mesh", mesh))
-            obj.MaxDistance = float(p.get("max_distance", max_distance))
+            band = report.get("band") or {}
+            set_md = p.get("max_distance", asbuilt._max_distance_param(max_distance))
+            obj.MaxDistance = float(max(band["hi"], -band["lo"])) if band else float(set_md or 0.0)
+            obj.Band = band_text(band)
             obj.PointsPerControl = float(p.get("points_per_control", points_per_control))
             obj.SurfaceTolerance = float(p.get("surface_tolerance", surface_tolerance))
             obj.Degree = [int(d) for d in p.get("degree", asbuilt._degree_param(degree))]

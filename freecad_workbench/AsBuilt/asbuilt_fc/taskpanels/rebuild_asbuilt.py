@@ -54,15 +54,16 @@ def faces_from_selection(selection, design):
 MIN_FACE_POINTS = 50
 
 
-def coverage_compute(inputs, max_distance=1.0, progress=None):
+def coverage_compute(inputs, max_distance=None, progress=None):
     """The segmentation's per-face coverage of the scan (worker thread, no document access):
-    ``[{"face", "points", "covered", "flagged"}, ...]`` of :func:`asbuilt.segment`."""
+    ``([{"face", "points", "covered", "flagged"}, ...], band)`` of :func:`asbuilt.segment`."""
     from asbuilt_fc.objects.clean import read_source
 
     brep, source, pose = inputs
     cloud = read_source(source)
-    return asbuilt.segment(brep, cloud, pose=pose, max_distance=max_distance, min_points=MIN_FACE_POINTS,
-                           progress=progress)["faces"]
+    r = asbuilt.segment(brep, cloud, pose=pose, max_distance=max_distance, min_points=MIN_FACE_POINTS,
+                        progress=progress)
+    return r["faces"], r.get("band")
 
 
 class RebuildAsBuilt:
@@ -82,22 +83,25 @@ class RebuildAsBuilt:
         if not isinstance(faces, str):
             faces = ", ".join(f"Face{i + 1}" for i in asbuilt._face_ids(faces))
         self.settings = {"mesh": 2.0, "mesh_unit": "spacings", "surface_tolerance": 1e-4,
-                         "points_per_control": 25.0, "max_distance": 1.0, "degree": 3, "faces": faces,
+                         "points_per_control": 25.0, "max_distance": None, "degree": 3, "faces": faces,
                          "overrides": ""}
         self.result = None
         self._result_key = None
         self.made = None  # the object of the last apply
         self.deviation = None
         self.coverage = None  # per face (by id) the segmentation's coverage, once known
+        self.band = None  # the distance band the coverage was measured in
         self.coverage_error = None
         self.preselected = False  # the faces setting came from the coverage
 
     # -- coverage ----------------------------------------------------------------------------
-    def set_coverage(self, faces):
-        """Takes :func:`coverage_compute`'s per-face list; when no faces were selected, the
-        faces setting becomes the faces the scan covers (at least :data:`MIN_FACE_POINTS`
-        points each). A scan that covers none leaves it empty (every face)."""
+    def set_coverage(self, faces, band=None):
+        """Takes :func:`coverage_compute`'s per-face list (and band); when no faces were
+        selected, the faces setting becomes the faces the scan covers (at least
+        :data:`MIN_FACE_POINTS` points each). A scan that covers none leaves it empty (every
+        face)."""
         self.coverage = {int(f["face"]): f for f in faces}
+        self.band = band
         if not self.settings["faces"].strip():
             ids = self.covered_faces()
             if ids:
@@ -133,6 +137,8 @@ class RebuildAsBuilt:
         if left:
             text += (f" {left} face{'s' if left != 1 else ''} left out (fewer than {MIN_FACE_POINTS} scan points: "
                      "too little data): kept from the design and flagged.")
+        if self.band:
+            text += f" Distance band: {model_obj.band_text(self.band)}."
         return text
 
     # -- settings ----------------------------------------------------------------------------
@@ -146,12 +152,12 @@ class RebuildAsBuilt:
         s = self.settings
         mesh = self.mesh()
         asbuilt._mesh_params(mesh)
-        for name in ("surface_tolerance", "points_per_control", "max_distance"):
+        for name in ("surface_tolerance", "points_per_control"):
             v = float(s[name])
             if not v > 0:
                 raise asbuilt.InvalidInputError(f"{name} = {v!r}: expected a number > 0")
         u, v = asbuilt._degree_param(s["degree"])
-        return {"mesh": mesh, "max_distance": float(s["max_distance"]),
+        return {"mesh": mesh, "max_distance": asbuilt._max_distance_param(s["max_distance"]),
                 "points_per_control": float(s["points_per_control"]),
                 "surface_tolerance": float(s["surface_tolerance"]),
                 "degree": u if u == v else (u, v), "faces": self.face_ids() or None,
@@ -288,6 +294,7 @@ class RebuildAsBuilt:
              f"{_mm(m2s.get('max'))} / {_mm(m2s.get('rms'))}" if m2s else "not measured"),
             ("Scan → model (RMS / p95)", f"{_mm(s2m.get('rms'))} / {_mm(s2m.get('p95'))}" if s2m else "not measured"),
             ("Model vs design (max / RMS)", f"{_mm(mvd.get('max'))} / {_mm(mvd.get('rms'))}" if mvd else "not measured"),
+            ("Distance band", model_obj.band_text(r.get("band"))),
             ("Points on faces", f"{r['assigned']} of {r['points']}"),
             ("Point spacing / grid mesh", f"{r['spacing']:.3f} / {r['mesh']:.3f} mm"),
             ("Faces flagged", str(sum(1 for f in r["faces"] if f.get("flag")))),
@@ -415,9 +422,12 @@ class TaskRebuildAsBuilt:
         form.addRow("Points per control", self.ppc)
         self.max_distance = QtGui.QDoubleSpinBox()
         self.max_distance.setDecimals(3)
-        self.max_distance.setRange(0.001, 1e4)
-        self.max_distance.setValue(model.settings["max_distance"])
-        self.max_distance.setToolTip("Points farther than this from the design are left out (mm)")
+        # 0 is "auto": the band measured from the data (the default).
+        self.max_distance.setRange(0.0, 1e4)
+        self.max_distance.setSpecialValueText("auto (from the data)")
+        self.max_distance.setValue(model.settings["max_distance"] or 0.0)
+        self.max_distance.setToolTip("Points farther than this from the design are left out (mm); auto: the band "
+                                     "of distances the scan's surface spans, measured from the data")
         form.addRow("Max distance (mm)", self.max_distance)
         self.degree = QtGui.QSpinBox()
         self.degree.setRange(2, 9)
@@ -482,7 +492,7 @@ class TaskRebuildAsBuilt:
         except ValueError:
             raise asbuilt.InvalidInputError(f"surface tolerance {text!r}: expected a number (mm)") from None
         s["points_per_control"] = float(self.ppc.value())
-        s["max_distance"] = float(self.max_distance.value())
+        s["max_distance"] = float(self.max_distance.value()) or None
         s["degree"] = int(self.degree.value())
         s["faces"] = self.faces.text().strip()
         s["overrides"] = self.overrides.text().strip()

@@ -40,3 +40,43 @@ pub fn report_files(dir: &std::path::Path, csv: bool) -> Vec<std::path::PathBuf>
     let params = asbuilt_core::report::ReportParams { csv, ..Default::default() };
     asbuilt_core::report::ReportFiles::in_dir(dir, &params).all().into_iter().map(std::path::Path::to_path_buf).collect()
 }
+
+/// A `--max-distance` value: a distance in mm, or `auto` (None) for the band measured from
+/// the data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaxDistance(pub Option<f64>);
+
+/// Parses `auto` or a distance > 0 (mm) for [`MaxDistance`].
+pub fn parse_max_distance(s: &str) -> Result<MaxDistance, String> {
+    if s.trim().eq_ignore_ascii_case("auto") {
+        return Ok(MaxDistance(None));
+    }
+    match s.trim().parse::<f64>() {
+        Ok(m) if m > 0.0 => Ok(MaxDistance(Some(m))),
+        _ => Err(format!("expected `auto` or a distance > 0 in mm, got `{s}`")),
+    }
+}
+
+/// What a measured distance band took and what coherent surface it left out, for the user
+/// (None for a band given as `--max-distance`).
+pub fn band_note(b: &asbuilt_core::segment::DistanceBand) -> Option<String> {
+    if !b.from_data {
+        return None;
+    }
+    let mut s = format!(
+        "distance band measured from the data: {:+.3} to {:+.3} mm from the design (noise sigma {:.3} mm; {} of {} points on faces agree with their neighbours)",
+        b.lo, b.hi, b.noise, b.coherent, b.on_faces
+    );
+    if let Some(p) = b.left_out.first() {
+        s += &format!(
+            "; {} coherent points lie outside it, in patches, the largest {} points {:.0} mm across at {:+.1} to {:+.1} mm over Face{} (real surface, or not the design's: a target, clutter)",
+            b.coherent_outside,
+            p.points,
+            p.extent,
+            p.distance[0],
+            p.distance[1],
+            p.face + 1
+        );
+    }
+    Some(s)
+}

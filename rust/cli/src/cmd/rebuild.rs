@@ -44,9 +44,10 @@ pub struct RebuildArgs {
     /// Unit of a scan file that states none: mm, m, in, ft, us_ft.
     #[arg(long)]
     pub units: Option<String>,
-    /// Points farther than this from the design are left out (mm).
-    #[arg(long, default_value_t = 1.0)]
-    pub max_distance: f64,
+    /// Points farther than this from the design are left out (mm); `auto`: the band of
+    /// distances the scan's surface spans, measured from the data and reported.
+    #[arg(long, default_value = "auto", value_parser = super::parse_max_distance)]
+    pub max_distance: super::MaxDistance,
     /// Fewest scan points per control value of a face's offset field.
     #[arg(long, default_value_t = 25.0)]
     pub points_per_control: f64,
@@ -149,7 +150,7 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     if let Some(k) = spacings {
         params.rebuild.mesh_spacings = k;
     }
-    params.rebuild.segment.max_distance = args.max_distance;
+    params.rebuild.segment.max_distance = args.max_distance.0;
     params.rebuild.points_per_control = args.points_per_control;
     params.rebuild.surface_tolerance = args.surface_tolerance;
     params.rebuild.degree = match args.degree[..] {
@@ -178,6 +179,9 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     built.shape.write(&tmp)?;
     std::fs::rename(&tmp, &args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
 
+    if let Some(note) = super::band_note(&r.band) {
+        eprintln!("asbuilt: {note}");
+    }
     let flagged: Vec<_> = r
         .faces
         .iter()
@@ -191,6 +195,7 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         "failures": r.failures,
         "points": r.points,
         "assigned": r.assigned,
+        "band": r.band,
         "spacing": r.spacing,
         "mesh": r.mesh,
         "max_gap": r.max_gap,

@@ -608,7 +608,10 @@ pub fn rebuild(
     if seg.face.iter().all(|&f| f < 0) {
         return Err(Error::input(
             "scan",
-            format!("no point lies within {} mm of a design face: is the scan registered to the design?", params.segment.max_distance),
+            format!(
+                "no point lies within {:.3} mm of a design face: is the scan registered to the design?",
+                seg.band.max_distance()
+            ),
         ));
     }
     let spacing = seg.spacing;

@@ -2,7 +2,8 @@
 //! chosen automatically).
 //!
 //! 1. **Seeds**: each point's closest point on the exact trimmed faces (the deviation engine):
-//!    a point within [`SegmentParams::max_distance`] whose foot lies inside a face (not on its
+//!    a point within the distance band (measured from the data, [`band`], unless
+//!    [`SegmentParams::max_distance`] is given) whose foot lies inside a face (not on its
 //!    boundary) and, when normals are given, whose normal is within
 //!    [`SegmentParams::max_angle_deg`] of the face's, belongs to that face.
 //! 2. **Edge band**: points whose foot lies within [`SegmentParams::edge_band`] of a design edge
@@ -22,12 +23,16 @@ use crate::deviation::{ClosestPoint, DeviationModel, Location};
 use crate::local::{median_spacing, NeighbourParams, Neighbourhoods, SpatialIndex};
 use crate::{Error, Progress, Result};
 
+mod band;
+pub use band::{DistanceBand, LeftOut};
+
 /// Parameters of [`segment`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct SegmentParams {
-    /// Points farther than this from the design are left out (mm). Default 1.
-    pub max_distance: f64,
+    /// Points farther than this from the design are left out (mm). Default `None`: the band
+    /// of signed distances the scan's surface spans, measured from the data (see [`band`]).
+    pub max_distance: Option<f64>,
     /// Largest angle between a point's normal (either sign) and its face's (degrees). Default 30.
     pub max_angle_deg: f64,
     /// Half width of the ambiguous band around design edges (mm); 0 = 2 point spacings.
@@ -43,7 +48,7 @@ pub struct SegmentParams {
 
 impl Default for SegmentParams {
     fn default() -> Self {
-        SegmentParams { max_distance: 1.0, max_angle_deg: 30.0, edge_band: 0.0, k: 10, min_region: 20, min_points: 50 }
+        SegmentParams { max_distance: None, max_angle_deg: 30.0, edge_band: 0.0, k: 10, min_region: 20, min_points: 50 }
     }
 }
 
@@ -53,7 +58,9 @@ impl SegmentParams {
     /// # Errors
     /// [`Error::InvalidParam`] naming the first bad one.
     pub fn validate(&self) -> Result<()> {
-        Error::positive("max_distance", self.max_distance)?;
+        if let Some(m) = self.max_distance {
+            Error::positive("max_distance", m)?;
+        }
         if !(self.max_angle_deg > 0.0 && self.max_angle_deg <= 90.0) {
             return Err(Error::param("max_angle_deg", self.max_angle_deg, "an angle in (0, 90]"));
         }
@@ -82,6 +89,8 @@ pub enum Unassigned {
     Normal = 3,
     /// In a region of its face too small to trust.
     SmallRegion = 4,
+    /// Its foot is inside a face but its distance lies outside the band measured from the data.
+    BeyondBand = 5,
 }
 
 /// Coverage of one face.
@@ -110,6 +119,8 @@ pub struct Segmentation {
     pub spacing: f64,
     /// Edge band used (mm).
     pub edge_band: f64,
+    /// The signed distances points were taken from (measured, or `±max_distance`).
+    pub band: DistanceBand,
     /// Per point: its exact closest point on its face, for the assigned points (kept for the
     /// stages that fit the faces; not serialised).
     #[serde(skip)]
@@ -209,32 +220,48 @@ pub fn segment_with(
     let edge_index = if edges.is_empty() { None } else { Some(SpatialIndex::new(&edges)?) };
     let cos_max = params.max_angle_deg.to_radians().cos();
     progress.check()?;
-    // 1–2: seeds from the closest faces, the edge band and the normal check.
-    let seed = |i: usize, p: &Point3<f64>| -> ((i32, Unassigned), Option<ClosestPoint>) {
-        let Some(c) = model.closest_point(p, params.max_distance) else { return ((-1, Unassigned::OffDesign), None) };
-        if c.location != Location::Face {
-            return ((-1, Unassigned::OffDesign), None);
+    // 1: every point's foot, as far as the band can reach.
+    let reach = params.max_distance.unwrap_or_else(|| band::search_reach(points, spacing));
+    let found: Vec<Option<ClosestPoint>> = points.par_iter().map(|p| model.closest_point(p, reach)).collect();
+    progress.check()?;
+    let normal_ok = |i: usize, c: &ClosestPoint| {
+        normals.is_none_or(|n| {
+            let f = &design.faces[c.face as usize];
+            f.surface.normal(c.uv[0], c.uv[1]).is_some_and(|m| m.dot(&n[i]).abs() >= cos_max)
+        })
+    };
+    let inside = |c: &Option<ClosestPoint>| c.as_ref().is_some_and(|c| c.location == Location::Face);
+    let band_of = match params.max_distance {
+        Some(m) => DistanceBand::fixed(m),
+        None => {
+            let eligible: Vec<bool> = (0..points.len())
+                .into_par_iter()
+                .map(|i| inside(&found[i]) && found[i].as_ref().is_some_and(|c| normal_ok(i, c)))
+                .collect();
+            band::measure(points, &found, &eligible, nb, params.k, spacing, reach, params.min_region)
         }
-        let near_edge = |q: &Point3<f64>| {
-            edge_index.as_ref().is_some_and(|x| x.nearest_within(q, band).is_some_and(|(_, d2)| d2 < band * band))
-        };
+    };
+    progress.check()?;
+    // 1–2: seeds inside the band, off the edge band, with the normal check.
+    let near_edge = |q: &Point3<f64>| {
+        edge_index.as_ref().is_some_and(|x| x.nearest_within(q, band).is_some_and(|(_, d2)| d2 < band * band))
+    };
+    let seed = |i: usize| -> ((i32, Unassigned), Option<ClosestPoint>) {
+        let Some(c) = found[i].filter(|_| inside(&found[i])) else { return ((-1, Unassigned::OffDesign), None) };
+        if !band_of.contains(c.distance) {
+            let why = if band_of.from_data { Unassigned::BeyondBand } else { Unassigned::OffDesign };
+            return ((-1, why), None);
+        }
         if near_edge(&c.foot) {
             return ((-1, Unassigned::EdgeBand), None);
         }
-        if let Some(n) = normals {
-            let f = &design.faces[c.face as usize];
-            let ok = f.surface.normal(c.uv[0], c.uv[1]).is_some_and(|m| m.dot(&n[i]).abs() >= cos_max);
-            if !ok {
-                return ((-1, Unassigned::Normal), None);
-            }
+        if !normal_ok(i, &c) {
+            return ((-1, Unassigned::Normal), None);
         }
         ((c.face as i32, Unassigned::No), Some(c))
     };
-    let (mut label, feet): (Vec<(i32, Unassigned)>, Vec<Option<ClosestPoint>>) = points
-        .par_iter()
-        .enumerate()
-        .map(|(i, p)| seed(i, p))
-        .unzip();
+    let (mut label, feet): (Vec<(i32, Unassigned)>, Vec<Option<ClosestPoint>>) =
+        (0..points.len()).into_par_iter().map(seed).unzip();
     progress.check()?;
     // 3: regions of each face over the kNN graph; small ones are dropped.
     let mut region = vec![u32::MAX; points.len()];
@@ -301,6 +328,7 @@ pub fn segment_with(
         faces,
         spacing,
         edge_band: band,
+        band: band_of,
         feet: feet.into_iter().zip(&label).map(|(c, l)| c.filter(|_| l.0 >= 0)).collect(),
     })
 }
