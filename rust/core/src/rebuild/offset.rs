@@ -133,19 +133,96 @@ impl<'a> OffsetFace<'a> {
     }
 
     /// The parameter w near `start` whose offset point is closest to `x` (Gauss–Newton).
+    ///
+    /// The normal equations carry a ridge of 1e-12 of their trace. Where one parameter hardly
+    /// moves the point (a cone's apex, a sphere's pole, any row of poles collapsed to a point) the
+    /// undamped step along it is the ratio of two round-off-sized numbers, so its size is down
+    /// to rounding: the seams of the real pawn's cones end 6e-14 mm from their apex; read from
+    /// STEP the last foot stayed put, read back from BREP text (15 digits) it went 8e10 rad
+    /// around and took the seam's pcurves 5 mm off the face (issue 19). With the ridge that
+    /// parameter keeps its start value; elsewhere the ridge is far below the equations' own
+    /// size and the foot is the same.
     pub fn foot(&self, x: &Point3<f64>, start: [f64; 2]) -> Option<[f64; 2]> {
         let mut w = start;
         for _ in 0..20 {
             let o = self.offset_point(w)?;
             let [ju, jv] = self.offset_jacobian(w)?;
             let g = Matrix2::new(ju.dot(&ju), ju.dot(&jv), ju.dot(&jv), jv.dot(&jv));
+            let ridge = 1e-12 * g.trace();
             let r = x - o;
-            let step = g.try_inverse()? * Vector2::new(ju.dot(&r), jv.dot(&r));
+            let step = (g + Matrix2::identity() * ridge).try_inverse()? * Vector2::new(ju.dot(&r), jv.dot(&r));
+            if !(step.x.is_finite() && step.y.is_finite()) {
+                return None;
+            }
             w = [w[0] + step.x, w[1] + step.y];
             if (ju * step.x + jv * step.y).norm() < 1e-11 {
                 return Some(w);
             }
         }
         Some(w)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::SurfaceKind;
+    use crate::nurbs::BSplineSurface;
+    use crate::rebuild::field::Axis;
+
+    /// A square pyramid as a bilinear B-spline: u around the base (closed, 4 spans), v from the
+    /// apex (v = 0, the whole row of poles at the origin) to the base at z = 1.
+    fn pyramid() -> DesignFace {
+        let base = [[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]];
+        let poles = base.iter().flat_map(|[x, y]| [Point3::origin(), Point3::new(*x, *y, 1.0)]).collect();
+        let surface = BSplineSurface {
+            degree_u: 1,
+            degree_v: 1,
+            knots_u: vec![0.0, 1.0, 2.0, 3.0, 4.0],
+            mults_u: vec![2, 1, 1, 1, 2],
+            knots_v: vec![0.0, 1.0],
+            mults_v: vec![2, 2],
+            poles,
+            weights: vec![],
+            periodic_u: false,
+            periodic_v: false,
+        };
+        DesignFace {
+            id: 0,
+            kind: SurfaceKind::BSpline,
+            reversed: false,
+            surface,
+            nurbs_tolerance: 0.0,
+            uv_bounds: [0.0, 4.0, 0.0, 1.0],
+            wires: vec![],
+            solid: None,
+            tolerance: 1e-7,
+            mesh: None,
+        }
+    }
+
+    /// Issue 19: a foot started a round-off away from an apex (where the edge of a seam read
+    /// back from BREP text ends) stays at its start around the apex, and lands on the point.
+    #[test]
+    fn foot_next_to_an_apex_keeps_its_start_around_it() {
+        let design = pyramid();
+        let face = OffsetFace {
+            base: BaseSurface::new(&design),
+            offset: SplineField::zero(Axis::new(0.0, 4.0, 4, true), Axis::new(0.0, 1.0, 2, false)),
+        };
+        assert!(face.base.closed[0]);
+        // The as-built vertex 10 nm from the apex, inside the pyramid; the start a round-off
+        // (5e-14) up the face from the apex, where the normal is still defined.
+        let x = Point3::new(1e-9, 0.5e-9, 1e-8);
+        for u in [0.0, 0.7, 2.5, 4.0] {
+            let w = face.foot(&x, [u, 5e-14]).expect("a foot");
+            assert!((w[0] - u).abs() < 1e-4, "start u {u}: foot {w:?}");
+            let miss = (face.offset_point(w).unwrap() - x).norm();
+            assert!(miss <= x.coords.norm() + 1e-12, "start u {u}: foot {w:?} {miss:.2e} mm from the point");
+        }
+        // Away from the apex the foot is the exact one.
+        let x = design.surface.point(1.3, 0.6);
+        let w = face.foot(&x, [1.2, 0.5]).expect("a foot");
+        assert!((w[0] - 1.3).abs() < 1e-9 && (w[1] - 0.6).abs() < 1e-9, "{w:?}");
     }
 }
