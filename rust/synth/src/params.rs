@@ -270,11 +270,30 @@ pub struct DeformationParams {
     pub wavelength: f64,
     /// Number of sine terms. Default 4.
     pub terms: usize,
+    /// Localised bumps and dents added to the field (gaussians on the part's faces or edges,
+    /// spread by area). Default 0.
+    pub bumps: usize,
+    /// Their peak |d| (mm), uniform in [lo, hi]; half are dents. Default [0.1, 0.5].
+    pub bump_amplitude: [f64; 2],
+    /// Their gaussian width as a share of their face's size (√area), uniform in [lo, hi].
+    /// Default [0.05, 0.3].
+    pub bump_width: [f64; 2],
+    /// Share of the bumps centred on a design edge, across the faces it joins (the width then
+    /// a share of the larger face's size). Default 0.
+    pub bump_on_edges: f64,
 }
 
 impl Default for DeformationParams {
     fn default() -> Self {
-        DeformationParams { amplitude: 0.5, wavelength: 0.0, terms: 4 }
+        DeformationParams {
+            amplitude: 0.5,
+            wavelength: 0.0,
+            terms: 4,
+            bumps: 0,
+            bump_amplitude: [0.1, 0.5],
+            bump_width: [0.05, 0.3],
+            bump_on_edges: 0.0,
+        }
     }
 }
 
@@ -285,7 +304,16 @@ impl DeformationParams {
         if self.terms == 0 || self.terms > 64 {
             return Err(Error::param("deformation.terms", self.terms, "1..=64"));
         }
-        Ok(())
+        if self.bumps > 10_000 {
+            return Err(Error::param("deformation.bumps", self.bumps, "0..=10000"));
+        }
+        range_pair("deformation.bump_amplitude", self.bump_amplitude)?;
+        in_range("deformation.bump_amplitude", self.bump_amplitude[1], 0.0, 1e3)?;
+        range_pair("deformation.bump_width", self.bump_width)?;
+        if !(self.bump_width[0] > 0.0 && self.bump_width[1] <= 10.0) {
+            return Err(Error::param("deformation.bump_width", format!("{:?}", self.bump_width), "shares in (0, 10]"));
+        }
+        in_range("deformation.bump_on_edges", self.bump_on_edges, 0.0, 1.0)
     }
 }
 

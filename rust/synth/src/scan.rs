@@ -166,6 +166,9 @@ const STREAM_LAYOUT: u64 = 1;
 const STREAM_FACE: u64 = 2;
 const STREAM_TARGET: u64 = 3;
 const STREAM_OUTLIER: u64 = 4;
+/// The bumps of the deformation: a stream of their own, so that cases without bumps draw
+/// exactly what they drew before bumps existed.
+const STREAM_BUMPS: u64 = 5;
 
 /// The ChaCha8 stream for (seed, purpose, a, b).
 fn stream(seed: u64, purpose: u64, a: u64, b: u64) -> ChaCha8Rng {
@@ -265,7 +268,8 @@ pub fn simulate(design: &Design, case: &CaseParams, seed: u64) -> Result<ScanSim
 
     // Layout: field, scan pose, stations, targets (one stream, fixed draw order).
     let mut rng = stream(seed, STREAM_LAYOUT, 0, 0);
-    let field = DeformationField::random(&case.deformation, diag, &mut rng);
+    let mut field = DeformationField::random(&case.deformation, diag, &mut rng);
+    field.add_bumps(&case.deformation, design, &mut stream(seed, STREAM_BUMPS, 0, 0));
     let random_pose = random_isometry(&mut rng, sp.pose_rotation_deg.to_radians(), sp.pose_translation);
     let scan_pose = match &sp.pose {
         Some(m) => asbuilt_core::transform::from_row_major(m)?,

@@ -30,8 +30,6 @@ pub(crate) struct GridValue {
     pub offset: f64,
     /// Relative weight (0–1]: the share of a full neighbourhood the fit had.
     pub weight: f64,
-    /// Standard error of `offset` (mm) from the fit's residuals.
-    pub se: f64,
 }
 
 /// Offsets on the grid `us` × `vs` from `points` (indexed by `index` over their feet). A grid
@@ -85,7 +83,7 @@ pub(crate) fn grid_offsets(
                     (r.dot(&e1), r.dot(&e2), p.distance, (-2.0 * d2 / (scale * scale)).exp())
                 })
                 .collect();
-            let (plane, se) = robust_plane(&samples)?;
+            let (plane, _se) = robust_plane(&samples)?;
             let total: f64 = samples.iter().map(|s| s.3).sum();
             let weight = (total / full).min(1.0);
             // The plane at the weighted centroid, and its parameters from the tangent-plane
@@ -95,7 +93,7 @@ pub(crate) fn grid_offsets(
             let jacobian = Matrix2::new(l.du.dot(&e1), l.dv.dot(&e1), l.du.dot(&e2), l.dv.dot(&e2));
             let duv = jacobian.try_inverse()? * Vector2::new(cx, cy);
             let offset = plane.x + plane.y * cx + plane.z * cy;
-            Some(GridValue { uv: [u + duv.x, v + duv.y], offset, weight, se })
+            Some(GridValue { uv: [u + duv.x, v + duv.y], offset, weight })
         })
     })
     .collect()

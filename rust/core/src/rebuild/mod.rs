@@ -376,23 +376,19 @@ impl<'a> FaceWork<'a> {
         ]
     }
 
-    /// Pass 1: spans doubled (within the control budget) until the residual at the grid points
-    /// is down to their own noise (the model error is then below a quarter of it) or stops
-    /// falling. True when the data settled the spans so (not the budget or the grid).
+    /// Pass 1: from the coarsest spans, one direction refined at a time (the one whose doubling
+    /// lowers the grid residual most per added control) while the points' residuals still hold
+    /// structure ([`FaceWork::has_structure`]) and the control budget and the grid allow. True
+    /// when the data settled the spans so (not the budget or the grid).
+    ///
+    /// A test on the residual RMS would let the noise hide a bump over a tenth of a face (it
+    /// barely moves the RMS); local residual means against σ/√n do not.
     fn fit_adaptive(&mut self, params: &RebuildParams, mesh: f64) -> bool {
         // Each control value needs its share of scan points and of grid values.
         let budget = (self.points.len() as f64 / params.points_per_control).min(self.grid.len() as f64 / 4.0).max(4.0);
-        let floor2 = {
-            let w: f64 = self.grid.iter().map(|g| g.weight).sum();
-            self.grid.iter().map(|g| g.weight * g.se * g.se).sum::<f64>() / w.max(1e-300)
-        };
         let grid_cap = self.grid_cap(params, mesh);
-        // Independent data: the grid values, or the points where they are fewer.
-        let independent = (self.grid.len().min(self.points.len()) as f64).max(1.0);
-        let mut best: Option<(SplineField, [usize; 2], f64)> = None;
-        let mut settled = false;
-        // Around a closed direction, MIN_CLOSED_SPANS from the first level, even past the
-        // budget (the second harmonics need them), while the points give at least 10 per control
+        // Around a closed direction, MIN_CLOSED_SPANS from the start, even past the budget
+        // (the second harmonics need them), while the points give at least 10 per control
         // value; else 4.
         let closed_min = {
             let [u, v] = self.axes(self.level(0, MIN_CLOSED_SPANS));
@@ -402,47 +398,121 @@ impl<'a> FaceWork<'a> {
                 4
             }
         };
-        for k in 0..12 {
-            let level = self.level(k, closed_min);
-            let spans = [level[0].min(grid_cap[0]), level[1].min(grid_cap[1])];
-            let [u, v] = self.axes(spans);
-            if best.is_some() && (u.count() * v.count()) as f64 > budget {
-                break;
-            }
-            if best.as_ref().is_some_and(|b| b.1 == spans) {
-                // A closed direction's minimum of 4 spans can make the first levels alike.
-                if spans == grid_cap {
-                    break;
-                }
-                continue;
-            }
-            let Some(f) = self.fit(spans, &[], params.fairing, mesh) else { break };
-            let rms = weighted_rms(&self.grid, &f);
-            // A refinement must lower the residual by 3 %, and its sum by more than ln N of the
-            // residual variance per added control (Schwarz's criterion, N the independent
-            // data): with few data per control, a fall of a few per cent is the fit following
-            // the noise.
-            let controls = (u.count() * v.count()) as f64;
-            if let Some(b) = &best {
-                let [bu, bv] = self.axes(b.1);
-                let added = controls - (bu.count() * bv.count()) as f64;
-                if rms > 0.97 * b.2 || rms * rms * (1.0 + independent.ln() * added / independent) > b.2 * b.2 {
-                    settled = true;
-                    break;
-                }
-            }
-            best = Some((f, spans, rms));
-            if rms * rms <= 1.06 * floor2 {
+        let first = self.level(0, closed_min);
+        let mut spans = [first[0].min(grid_cap[0]), first[1].min(grid_cap[1])];
+        let Some(mut field) = self.fit(spans, &[], params.fairing, mesh) else { return false };
+        let mut settled = false;
+        let grid_weight: f64 = self.grid.iter().map(|g| g.weight).sum();
+        let sum_sq = |f: &SplineField| weighted_rms(&self.grid, f).powi(2) * grid_weight;
+        let controls = |s: [usize; 2]| {
+            let [u, v] = self.axes(s);
+            (u.count() * v.count()) as f64
+        };
+        for _ in 0..24 {
+            if !self.has_structure(&field) {
                 settled = true;
                 break;
             }
+            let now = sum_sq(&field);
+            let mut best: Option<(SplineField, [usize; 2], f64)> = None;
+            for d in 0..2 {
+                let mut s = spans;
+                s[d] = (2 * s[d]).min(grid_cap[d]);
+                if s[d] == spans[d] || controls(s) > budget {
+                    continue;
+                }
+                let Some(f) = self.fit(s, &[], params.fairing, mesh) else { continue };
+                let gain = (now - sum_sq(&f)) / (controls(s) - controls(spans));
+                if best.as_ref().is_none_or(|b| gain > b.2) {
+                    best = Some((f, s, gain));
+                }
+            }
+            let Some((f, s, _)) = best else { break };
+            field = f;
+            spans = s;
         }
-        if let Some((f, spans, _)) = best {
-            self.field = f;
-            self.spans = spans;
-        }
+        self.field = field;
+        self.spans = spans;
         settled
     }
+
+    /// True when the residuals of the face's points to `field` hold structure the noise cannot
+    /// explain: a cell of a grid over the face's rectangle ([`CELL_POINTS`] points a cell on
+    /// average, shaped like the face; aligned, or shifted by half a cell) whose mean residual
+    /// is beyond `z σ/√n` (σ the residuals' robust scatter, z the two-sided Bonferroni bound
+    /// over the cells at 1 % false alarms) and beyond a tenth of σ (a smaller bias is below
+    /// anything a deviation map shows). Points beyond 4 σ are left out. The cells are finer
+    /// than the spans: structure smaller than a span (waves, a narrow bump) averages out over
+    /// a span.
+    fn has_structure(&self, field: &SplineField) -> bool {
+        let res: Vec<f64> = self.points.par_iter().map(|(p, uv)| p.distance - field.value(uv[0], uv[1])).collect();
+        let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
+        if abs.len() < 2 * MIN_CELL_POINTS {
+            return false;
+        }
+        let m = abs.len() / 2;
+        let sigma = 1.4826 * *abs.select_nth_unstable_by(m, f64::total_cmp).1;
+        if !(sigma > 0.0) {
+            return false;
+        }
+        let cells = (self.points.len() as f64 / CELL_POINTS as f64).max(1.0);
+        let aspect = (self.lengths[0] / self.lengths[1].max(1e-12)).clamp(1e-6, 1e6);
+        let counts = [(cells * aspect).sqrt().round().max(1.0) as usize, (cells / aspect).sqrt().round().max(1.0) as usize];
+        let index = |k: usize, t: f64, shift: f64| -> usize {
+            let (a, b) = (self.rect[2 * k], self.rect[2 * k + 1]);
+            let x = ((t - a) / (b - a).max(1e-300) * counts[k] as f64 + shift).floor() as i64;
+            if self.base.closed[k] {
+                x.rem_euclid(counts[k] as i64) as usize
+            } else {
+                x.clamp(0, counts[k] as i64) as usize
+            }
+        };
+        let nv = counts[1] + 1;
+        let mut sums: Vec<(f64, usize)> = Vec::new();
+        for shift in [0.0, 0.5] {
+            let mut grid = vec![(0.0, 0usize); (counts[0] + 1) * nv];
+            for ((_, uv), r) in self.points.iter().zip(&res) {
+                if r.abs() <= 4.0 * sigma {
+                    let c = &mut grid[index(0, uv[0], shift) * nv + index(1, uv[1], shift)];
+                    c.0 += r;
+                    c.1 += 1;
+                }
+            }
+            sums.extend(grid.into_iter().filter(|c| c.1 >= MIN_CELL_POINTS));
+        }
+        let z = bonferroni_z(sums.len(), 0.01);
+        sums.iter().any(|&(s, n)| {
+            let mean = (s / n as f64).abs();
+            mean > 0.1 * sigma && mean > z * sigma / (n as f64).sqrt()
+        })
+    }
+}
+
+/// Points a cell of [`FaceWork::has_structure`]'s grid holds on average.
+const CELL_POINTS: usize = 100;
+/// Fewest points of a cell whose mean residual [`FaceWork::has_structure`] tests.
+const MIN_CELL_POINTS: usize = 20;
+
+/// The z beyond which |N(0, 1)| falls with probability `alpha / cells` (two-sided Bonferroni),
+/// by bisection on the normal tail (erfc by Abramowitz & Stegun 7.1.26, error < 1.5e-7).
+fn bonferroni_z(cells: usize, alpha: f64) -> f64 {
+    let two_sided_tail = |z: f64| {
+        let x = z / std::f64::consts::SQRT_2;
+        let t = 1.0 / (1.0 + 0.3275911 * x);
+        let poly = t * (0.254829592 + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))));
+        poly * (-x * x).exp()
+    };
+    let p = alpha / cells.max(1) as f64;
+    let (mut lo, mut hi) = (0.0, 40.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if two_sided_tail(mid) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
 }
 
 impl FaceWork<'_> {
@@ -933,4 +1003,16 @@ pub fn rebuild(
         })
         .collect();
     Ok(Rebuild { design: out, faces: face_fits, edges: edge_fits, segmentation: seg, spacing, mesh, radius, seconds })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::bonferroni_z;
+
+    #[test]
+    fn bonferroni_bound_is_the_normal_tail() {
+        // Two-sided 1 %: 2.576; over 1000 cells: 1e-5 per cell, 4.417.
+        assert!((bonferroni_z(1, 0.01) - 2.576).abs() < 0.02, "{}", bonferroni_z(1, 0.01));
+        assert!((bonferroni_z(1000, 0.01) - 4.417).abs() < 0.02, "{}", bonferroni_z(1000, 0.01));
+    }
 }

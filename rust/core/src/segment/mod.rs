@@ -291,10 +291,12 @@ pub fn segment_with(
         }
     }
     // 4: coverage by samples of each face near an assigned point of the face.
+    // By the points' feet: a part deformed by more than a few spacings lies that far off its
+    // design face, and would leave it "uncovered" where the scan saw all of it.
     let mut by_face: Vec<Vec<Point3<f64>>> = vec![Vec::new(); design.faces.len()];
-    for (l, p) in label.iter().zip(points) {
-        if l.0 >= 0 {
-            by_face[l.0 as usize].push(*p);
+    for (l, c) in label.iter().zip(&feet) {
+        if let (true, Some(c)) = (l.0 >= 0, c) {
+            by_face[l.0 as usize].push(c.foot);
         }
     }
     let counts: Vec<usize> = by_face.iter().map(Vec::len).collect();
