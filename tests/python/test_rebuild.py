@@ -213,3 +213,35 @@ def test_bad_input_names_the_parameter(case):
     progress.cancel()
     with pytest.raises(asbuilt.CancelledError):
         asbuilt.rebuild(design, cloud, pose=pose, progress=progress)
+
+
+def test_band_is_measured_and_reported(case, built):
+    """Issue 20 item 1: the segmentation's band comes from the data by default and is reported
+    (the case is deformed by up to 0.5 mm with sigma 0.05 mm: the band brackets the deformation
+    plus a few sigma, and the measured noise is sigma's); a number sets it instead; 'auto' and
+    None are the same; a bad one is named."""
+    b = built["report"]["band"]
+    assert b["from_data"] and -0.5 - 8 * SIGMA <= b["lo"] < 0 < b["hi"] <= 0.5 + 8 * SIGMA, b
+    assert abs(b["noise"] - SIGMA) < 0.3 * SIGMA, b["noise"]
+    seg = asbuilt.segment(str(case["dir"] / "design.step"), case["cloud"], pose=case["pose"], max_distance=0.3)
+    assert seg["band"] == {**seg["band"], "lo": -0.3, "hi": 0.3, "from_data": False}
+    assert "beyond_band" not in seg["unassigned"]
+    auto = asbuilt.segment(str(case["dir"] / "design.step"), case["cloud"], pose=case["pose"], max_distance="auto")
+    # (The rebuild's segmentation runs on 20 neighbours, segment's on 10: the same band to a
+    # fraction of sigma.)
+    assert auto["band"]["lo"] == pytest.approx(b["lo"], abs=0.5 * SIGMA), (auto["band"], b)
+    assert auto["band"]["hi"] == pytest.approx(b["hi"], abs=0.5 * SIGMA), (auto["band"], b)
+    with pytest.raises(asbuilt.InvalidInputError, match="max_distance"):
+        asbuilt.rebuild(str(case["dir"] / "design.step"), case["cloud"], pose=case["pose"], max_distance=-1)
+
+
+def test_inspection_band_from_the_data(case):
+    """max_distance='auto' in an inspection: the "no data" distance follows the part (a fixed
+    0.2 mm loses the bulges of this 0.5 mm deformation; the measured band loses none of the
+    surface points) and the band is returned."""
+    surface = case["truth"]["kind"] == 0
+    fixed = asbuilt.inspect(case["design"], case["cloud"], pose=case["pose"], max_distance=0.2)
+    auto = asbuilt.inspect(case["design"], case["cloud"], pose=case["pose"], max_distance="auto")
+    measured = lambda r: np.isfinite(r["distance"][surface]).mean()  # noqa: E731
+    assert fixed["band"] is None and measured(fixed) < 0.9, measured(fixed)
+    assert auto["band"]["from_data"] and measured(auto) >= 0.999, measured(auto)

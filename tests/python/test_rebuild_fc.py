@@ -177,7 +177,10 @@ def test_panel_runs_applies_and_maps_the_scan_against_the_model(doc, machined):
     assert "rebuild_as_built(App.ActiveDocument" in panel.script()
     dev = panel.deviation_map(panel.deviation_compute(panel.deviation_inputs()))
     assert dev.Design == model and dev.Scan == s and dev.PointCount == len(scan.load_cloud(s)["points"])
-    assert dev.MaxDistance == model.MaxDistance == 1.0
+    # The map measures the scan within the band the model was fitted from (measured from the data).
+    band = r["report"]["band"]
+    assert band["from_data"] and dev.MaxDistance == model.MaxDistance == max(band["hi"], -band["lo"])
+    assert "from the data" in model.Band
     stats = json.loads(dev.Summary)
     # The scan against the model, over the points within 1 mm: the noise, as the report's own
     # scan → model figure says.

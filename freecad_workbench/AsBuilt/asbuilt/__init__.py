@@ -435,6 +435,10 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, min_
         core's default, 10).
     :param pose: 4x4 (row-major, mm) scan → design transform; identity if None.
     :param units: unit of a scan file that states none.
+    :param max_distance: points farther than this from the design are "no data" (mm); None or
+        ``"auto"``: the band the scan's surface spans, measured from the data (as the rebuild's
+        segmentation measures it; for a part deformed past a fixed number), returned as
+        ``band``.
     :param mode: ``"shortest"``, ``"normal"`` (component along the face normal) or ``"axis"``
         (component along ``axis``).
     :param scale: ``"banded"`` or ``"continuous"``; ``range`` (lo, hi) mm, ``bands`` per side.
@@ -488,8 +492,10 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, min_
     else:
         raise InvalidInputError(f"mode {mode!r}: expected 'shortest', 'normal' or 'axis'")
     tolerance = _tolerance(tol)
+    band = _max_distance_param(max_distance)
     params = {
-        "deviation": {"max_distance": float(max_distance), "mode": dev_mode},
+        "deviation": {"mode": dev_mode} if band is None else {"max_distance": band, "mode": dev_mode},
+        "max_distance_from_data": band is None,
         "stats": {"tolerance": tolerance, "face_tolerances": faces, "min_within_share": float(min_within)},
         "mesh_deflection": float(mesh_deflection),
     }
@@ -531,6 +537,7 @@ def inspect(design, scan, tol=0.1, *, face_tolerances=None, min_within=1.0, min_
         "scale": _json.loads(r["scale_json"]), "legend": _json.loads(r["legend_json"]),
         "report": None if r["report_json"] is None else _json.loads(r["report_json"]),
         "sections": _json.loads(r["sections_json"]),
+        "band": _json.loads(r["band_json"]),
         "warnings": warnings + list(r["warnings"]),
     }
 

@@ -49,6 +49,10 @@ pub struct InspectParams {
     pub sections: Vec<SectionPlane>,
     /// How the as-built section profiles are fitted.
     pub section: SectionParams,
+    /// Take `deviation.max_distance` from the data: the largest distance either side of the
+    /// band the scan's surface spans ([`asbuilt_core::segment::measure_band`]), so that a part
+    /// deformed past a fixed number keeps its worst places measured. Default false.
+    pub max_distance_from_data: bool,
 }
 
 /// The colour scale asked for: kind, range (automatic when None: [`ColorScale::auto`] for the
@@ -95,6 +99,7 @@ impl Default for InspectParams {
             scale: ScaleRequest::default(),
             sections: Vec::new(),
             section: SectionParams::default(),
+            max_distance_from_data: false,
         }
     }
 }
@@ -116,6 +121,8 @@ pub struct Inspection {
     pub sections: Vec<SectionProfile>,
     /// What the scan reader reported.
     pub warnings: Vec<String>,
+    /// The band measured when [`InspectParams::max_distance_from_data`] asked for it.
+    pub band: Option<asbuilt_core::segment::DistanceBand>,
 }
 
 /// The cloud's points in the design frame: source coordinates (shift added back) through `pose`.
@@ -201,11 +208,21 @@ fn measure(
     progress: &Progress,
 ) -> Result<Inspection, InspectError> {
     let points = design_frame_points(cloud, pose.as_ref());
-    let deviations = deviation::deviation(&design, &points, &params.deviation, progress)?;
+    let model = deviation::DeviationModel::new(&design, &params.deviation.engine)?;
+    let mut dp = params.deviation.clone();
+    let band = if params.max_distance_from_data {
+        let b = asbuilt_core::segment::measure_band(&model, &points, None, &Default::default(), progress)?;
+        dp.max_distance = b.max_distance();
+        Some(b)
+    } else {
+        None
+    };
+    let deviations = deviation::measure(&model, &points, &dp, progress)?;
+    drop(model);
     let stats = deviation::statistics(&deviations, design.faces.len(), &params.stats)?;
     let scale = params.scale.resolve(&deviations.distance, params.stats.tolerance)?;
     let sections = sections(shape, &points, &params.sections, &params.section, SECTION_DEFLECTION)?;
-    Ok(Inspection { design, points, deviations, stats, scale, sections, warnings: Vec::new() })
+    Ok(Inspection { design, points, deviations, stats, scale, sections, warnings: Vec::new(), band })
 }
 
 /// Modeling error both ways (see [`asbuilt_core::deviation::modeling_error`]) of `shape` against

@@ -164,6 +164,7 @@ pub fn inspect<'py>(
             .map_err(|e| PyErr::from(Failure::Internal(e.to_string())))?,
     )?;
     d.set_item("sections_json", js(serde_json::to_string(&r.sections))?)?;
+    d.set_item("band_json", js(serde_json::to_string(&r.band))?)?;
     d.set_item("warnings", r.warnings)?;
     Ok(d)
 }

@@ -43,9 +43,10 @@ pub struct InspectArgs {
     /// Unit of a scan file that states none: mm, m, in, ft, us_ft.
     #[arg(long)]
     pub units: Option<String>,
-    /// Points farther than this from the design are "no data" (mm).
-    #[arg(long, default_value_t = 10.0)]
-    pub max_distance: f64,
+    /// Points farther than this from the design are "no data" (mm); `auto`: the band the
+    /// scan's surface spans, measured from the data (for a part deformed past a fixed number).
+    #[arg(long, default_value = "10", value_parser = super::parse_max_distance)]
+    pub max_distance: super::MaxDistance,
     /// Deviation reported: shortest, normal (component along the face normal) or axis.
     #[arg(long, default_value = "shortest")]
     pub mode: String,
@@ -138,7 +139,10 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
     params.stats.min_within_share = args.min_within;
     params.stats.min_measured_share = args.min_measured;
     params.stats.min_face_points = args.min_face_points;
-    params.deviation.max_distance = args.max_distance;
+    match args.max_distance.0 {
+        Some(m) => params.deviation.max_distance = m,
+        None => params.max_distance_from_data = true,
+    }
     params.deviation.mode = match (args.mode.as_str(), &args.axis) {
         ("shortest", None) => DeviationMode::Shortest,
         ("normal", None) => DeviationMode::Normal,
@@ -188,6 +192,16 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         eprintln!("asbuilt: {}: {w}", args.scan.display());
     }
     let scale = r.scale;
+    if let Some(note) = r.band.as_ref().and_then(super::band_note) {
+        eprintln!("asbuilt: {note}");
+    } else if r.stats.measured_share < 0.95 && r.stats.measured_share > 0.0 {
+        // A part deformed past the fixed distance loses its worst places to "no data".
+        eprintln!(
+            "asbuilt: {:.1} % of the points are farther than --max-distance {} mm from the design (no data); if the part is deformed that much, --max-distance auto measures the band from the data",
+            100.0 * (1.0 - r.stats.measured_share),
+            params.deviation.max_distance
+        );
+    }
 
     let mut out = json!({
         "verdict": r.stats.verdict.label(),
@@ -199,6 +213,9 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         "rms": r.stats.overall.rms, "p50": r.stats.overall.p50,
         "faces_failed": r.stats.faces.iter().filter(|f| f.verdict == Verdict::Fail).map(|f| f.face + 1).collect::<Vec<_>>(),
     });
+    if let Some(b) = &r.band {
+        out["band"] = serde_json::to_value(b)?;
+    }
     if !r.sections.is_empty() {
         out["sections"] = r
             .sections

@@ -151,6 +151,62 @@ fn edge_samples(model: &DeviationModel, step: f64) -> Vec<Point3<f64>> {
     out
 }
 
+/// The band of signed distances to `model`'s design that the surface of `points` (design frame,
+/// registered) spans, measured from the data as the segmentation measures it (see [`band`]):
+/// for an inspection whose "no data" distance should follow the part rather than a fixed
+/// number. `normals` (any sign) enable the normal check; `params.k` and `params.max_angle_deg`
+/// are used.
+///
+/// # Errors
+/// As [`segment`].
+pub fn measure_band(
+    model: &DeviationModel,
+    points: &[Point3<f64>],
+    normals: Option<&[Vector3<f64>]>,
+    params: &SegmentParams,
+    progress: &Progress,
+) -> Result<DistanceBand> {
+    let auto = SegmentParams { max_distance: None, ..params.clone() };
+    auto.validate()?;
+    if points.len() <= auto.k {
+        return Err(Error::TooFewPoints { stage: "distance band", need: auto.k + 1, got: points.len() });
+    }
+    let nb = Neighbourhoods::build(points, &NeighbourParams { k: auto.k, radius: None }, progress)?;
+    let spacing = median_spacing(points, &nb);
+    if !(spacing > 0.0) {
+        return Err(Error::input("scan", "its median point spacing is 0: remove the duplicates first (asbuilt clean)"));
+    }
+    let reach = band::search_reach(points, spacing);
+    let found: Vec<Option<ClosestPoint>> = points.par_iter().map(|p| model.closest_point(p, reach)).collect();
+    progress.check()?;
+    let eligible = eligible_feet(model, &found, normals, auto.max_angle_deg);
+    Ok(band::measure(points, &found, &eligible, &nb, auto.k, spacing, reach, auto.min_region))
+}
+
+/// Per point: its foot lies inside a face and, with normals, its normal is within `max_angle_deg`
+/// of the face's.
+fn eligible_feet(
+    model: &DeviationModel,
+    found: &[Option<ClosestPoint>],
+    normals: Option<&[Vector3<f64>]>,
+    max_angle_deg: f64,
+) -> Vec<bool> {
+    let cos_max = max_angle_deg.to_radians().cos();
+    let design = model.design();
+    (0..found.len())
+        .into_par_iter()
+        .map(|i| {
+            found[i].as_ref().is_some_and(|c| {
+                c.location == Location::Face
+                    && normals.is_none_or(|n| {
+                        let f = &design.faces[c.face as usize];
+                        f.surface.normal(c.uv[0], c.uv[1]).is_some_and(|m| m.dot(&n[i]).abs() >= cos_max)
+                    })
+            })
+        })
+        .collect()
+}
+
 /// Segments `points` (design frame, registered) by the faces of `model`'s design; see the module
 /// doc. `normals` (any sign) enable the normal check.
 ///
@@ -234,10 +290,7 @@ pub fn segment_with(
     let band_of = match params.max_distance {
         Some(m) => DistanceBand::fixed(m),
         None => {
-            let eligible: Vec<bool> = (0..points.len())
-                .into_par_iter()
-                .map(|i| inside(&found[i]) && found[i].as_ref().is_some_and(|c| normal_ok(i, c)))
-                .collect();
+            let eligible = eligible_feet(model, &found, normals, params.max_angle_deg);
             band::measure(points, &found, &eligible, nb, params.k, spacing, reach, params.min_region)
         }
     };
