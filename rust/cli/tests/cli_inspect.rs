@@ -144,7 +144,7 @@ fn exit_codes_follow_the_verdict() {
     // Bad arguments and files are errors (2) that say what is wrong.
     for (extra, needle) in [
         (vec!["--tol", "abc"], "tolerance `abc`"),
-        (vec!["--face-tol", "Face0=0.1"], "face number"),
+        (vec!["--face-tol", "Face0=0.1"], "FreeCAD counts from 1"),
         (vec!["--mode", "axis"], "--axis"),
     ] {
         let out = inspect(&dir, &extra);

@@ -113,8 +113,7 @@ fn parse_tol(s: &str) -> Result<Tolerance, String> {
 
 fn parse_face_tol(s: &str) -> Result<FaceTolerance, String> {
     let (face, tol) = s.split_once('=').ok_or_else(|| format!("--face-tol `{s}`: expected `Face3=0.05`"))?;
-    let face = super::face_id(face)
-        .ok_or_else(|| format!("--face-tol `{s}`: face number must be 1 or more (FreeCAD's Face1 …)"))?;
+    let face = super::face_id(face).map_err(|e| format!("--face-tol `{s}`: {e}"))?;
     Ok(FaceTolerance { face, tolerance: parse_tol(tol)? })
 }
 

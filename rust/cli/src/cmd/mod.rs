@@ -21,9 +21,14 @@ pub fn read_pose_file(p: &std::path::Path) -> Result<[f64; 16], String> {
     asbuilt_core::transform::pose_from_json(&v).map_err(|e| format!("{}: {e}", p.display()))
 }
 
-/// 0-based face id of FreeCAD's `Face3` or `3` (None below 1 or not a number).
-pub fn face_id(s: &str) -> Option<usize> {
-    s.trim().trim_start_matches("Face").parse::<usize>().ok().filter(|&n| n >= 1).map(|n| n - 1)
+/// 0-based face id of FreeCAD's `Face3` or `3` (FreeCAD counts faces from 1): the one parser
+/// of face names of every verb (`FaceFace3`, `Face0` and `x` are refused, naming the text).
+pub fn face_id(s: &str) -> Result<usize, String> {
+    let t = s.trim();
+    match t.strip_prefix("Face").unwrap_or(t).parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n - 1),
+        _ => Err(format!("`{s}`: expected a face as FreeCAD names it (`Face3` or `3`; FreeCAD counts from 1)")),
+    }
 }
 
 /// Refuses, before any work, every output that is one of the run's inputs by any name
@@ -79,4 +84,18 @@ pub fn band_note(b: &asbuilt_core::segment::DistanceBand) -> Option<String> {
         );
     }
     Some(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::face_id;
+
+    #[test]
+    fn one_face_name_parser() {
+        assert_eq!(face_id("Face3"), Ok(2));
+        assert_eq!(face_id(" 7 "), Ok(6));
+        for bad in ["FaceFace3", "Face0", "0", "x", "", "Face-1", "face3"] {
+            assert!(face_id(bad).is_err(), "{bad}");
+        }
+    }
 }

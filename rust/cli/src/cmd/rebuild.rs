@@ -70,7 +70,7 @@ pub struct RebuildArgs {
 /// `Face3 mesh=1x degree=5,5` → the face's override.
 fn parse_override(s: &str) -> Result<FaceOverride, String> {
     let mut words = s.split_whitespace();
-    let face = parse_face(words.next().unwrap_or("")).map_err(|e| format!("--override `{s}`: {e}"))?;
+    let face = super::face_id(words.next().unwrap_or("")).map_err(|e| format!("--override `{s}`: {e}"))?;
     let mut o = FaceOverride { face, mesh: None, mesh_spacings: None, degree: None };
     for w in words {
         match w.split_once('=') {
@@ -95,16 +95,6 @@ fn parse_degree(s: &str) -> Result<[usize; 2], String> {
         [d] => Ok([d, d]),
         [u, v] => Ok([u, v]),
         _ => Err(format!("degree `{s}`: expected one degree or two (`5` or `3,5`)")),
-    }
-}
-
-/// `Face7` or `7` → 6 (FreeCAD's names count from 1).
-fn parse_face(s: &str) -> Result<usize, String> {
-    let t = s.trim();
-    let n = t.strip_prefix("Face").unwrap_or(t);
-    match n.parse::<usize>() {
-        Ok(k) if k >= 1 => Ok(k - 1),
-        _ => Err(format!("`{s}`: expected a face as FreeCAD names it (`Face7` or `7`)")),
     }
 }
 
@@ -158,7 +148,7 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         [u, v] => [u, v],
         _ => return Err("--degree: expected one degree or two (`3` or `3,5`)".into()),
     };
-    params.rebuild.faces = args.faces.iter().map(|f| parse_face(f).map_err(|e| format!("--faces {e}"))).collect::<Result<_, _>>()?;
+    params.rebuild.faces = args.faces.iter().map(|f| super::face_id(f).map_err(|e| format!("--faces {e}"))).collect::<Result<_, _>>()?;
     params.rebuild.overrides = args.overrides.iter().map(|o| parse_override(o)).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);

@@ -64,10 +64,6 @@ pub struct RegisterArgs {
     pub faces: Vec<String>,
 }
 
-fn face_id(s: &str) -> Result<usize, String> {
-    super::face_id(s).ok_or_else(|| format!("--faces `{s}`: expected Face3 or 3 (FreeCAD's numbering starts at 1)"))
-}
-
 /// Where the aligned cloud and the summary go.
 struct Outputs {
     cloud: Option<PathBuf>,
@@ -126,7 +122,7 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
         }
     }
     params.align.icp.dof = dof;
-    params.align.icp.faces = args.faces.iter().map(|s| face_id(s)).collect::<Result<_, _>>()?;
+    params.align.icp.faces = args.faces.iter().map(|s| super::face_id(s).map_err(|e| format!("--faces {e}"))).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
     }

@@ -14,8 +14,9 @@
 //!    (robustly: their median absolute value).
 //! 2. **Contiguity.** Sorted, the coherent distances of a deformed surface run without a gap
 //!    from its lowest to its highest point; a separate object (a target sphere's far cap, a
-//!    pipe) lies beyond a gap. From the median outwards, the band ends at the first run of
-//!    [`SUPPORT`] values spanning more than `8 σ` (at least half a spacing).
+//!    pipe) lies beyond a gap. From the median outwards, the band ends at the first step wider
+//!    than `8 σ` (at least half a spacing), or at the first stray value: one that no
+//!    [`SUPPORT`] consecutive values within that gap of each other hold.
 //! 3. **Margin.** The noise spreads the outermost surface points by up to ~3 σ past the coherent
 //!    ones; the band is widened by that much on each side.
 //!
