@@ -12,16 +12,22 @@ class AsBuiltWorkbench(FreeCADGui.Workbench):
     ToolTip = "Scan-to-CAD deviation and as-built NURBS models"
 
     def __init__(self):
+        # FreeCAD runs this file with names of its own scope out of the class body's and the
+        # methods' reach: everything is imported here.
         import asbuilt_fc
+        from asbuilt_fc import QT_TRANSLATE_NOOP
 
-        self.__class__.Icon = asbuilt_fc.icon("AsBuilt")
+        cls = self.__class__
+        cls.Icon = asbuilt_fc.icon("AsBuilt")
+        cls.MenuText = QT_TRANSLATE_NOOP("Workbench", "AsBuilt")
+        cls.ToolTip = QT_TRANSLATE_NOOP("Workbench", "Scan-to-CAD deviation and as-built NURBS models")
 
     def Initialize(self):
-        from asbuilt_fc import commands
+        from asbuilt_fc import QT_TRANSLATE_NOOP, commands
 
         # Pipeline order: input, then model.
-        self.appendToolbar("AsBuilt", commands.TOOLBAR)
-        self.appendMenu("AsBuilt", commands.MENU)
+        self.appendToolbar(QT_TRANSLATE_NOOP("Workbench", "AsBuilt"), commands.TOOLBAR)
+        self.appendMenu(QT_TRANSLATE_NOOP("Workbench", "AsBuilt"), commands.MENU)
 
     def Activated(self):
         # STEP parts named after their file, not "Open CASCADE STEP translator 7.6 1".

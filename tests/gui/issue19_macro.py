@@ -41,6 +41,9 @@ def pump(n=5, sleep=0.0):
 def setup():
     if WB_DIR and WB_DIR not in sys.path:
         sys.path.insert(0, WB_DIR)
+    # Loaded at start-up from the user Mod folder (install.sh links it there), unless a test
+    # runs another copy (ASBUILT_TEST_WB, its own HOME).
+    result["wb_from_mod"] = "AsBuiltWorkbench" in FreeCADGui.listWorkbenches()
     if "AsBuiltWorkbench" not in FreeCADGui.listWorkbenches():
         exec(open(os.path.join(WB_DIR, "InitGui.py")).read(), {"__name__": "InitGui"})
     FreeCADGui.activateWorkbench("AsBuiltWorkbench")
@@ -59,14 +62,15 @@ def setup():
             mod.show_error = record_error
 
 
-def machined_case(seed=7, spacing=2.0, name="machined"):
-    """A generated machined block (design.step, scan.ply, truth) in OUT/<name>."""
+def machined_case(seed=7, spacing=2.0, name="machined", scan=None):
+    """A generated machined block (design.step, scan.ply, truth) in OUT/<name>; ``scan``
+    overrides scan settings (e.g. sphere targets)."""
     import asbuilt
 
     case = os.path.join(OUT, name)
     os.makedirs(case, exist_ok=True)
     params = {"name": "machined", "design": {"kind": "machined"}, "deformed_cad": {"enabled": False},
-              "scan": {"spacing": spacing, "noise_sigma": 0.05}}
+              "scan": dict({"spacing": spacing, "noise_sigma": 0.05}, **(scan or {}))}
     truth = asbuilt.synth("machined", seed, case, params)
     return case, truth
 
@@ -208,11 +212,15 @@ def run_deviation(values=None):
     pump()
 
 
-def shot(name, fit=True):
+def shot(name, fit=True, direction=None):
+    """The 3D view saved as OUT/<name>.png: isometric, or looking along ``direction`` (x, y, z)."""
     _, QtGui = qt()
     view = FreeCADGui.activeDocument().activeView()
     if fit:
-        view.viewIsometric()
+        if direction is not None and hasattr(view, "setViewDirection"):
+            view.setViewDirection(tuple(float(v) for v in direction))
+        else:
+            view.viewIsometric()
         view.fitAll()
     pump(5)
     png = os.path.join(OUT, name + ".png")
@@ -731,106 +739,526 @@ def case_step_names():
         result["null_errors"] = result["errors"][n:]
 
 
+#: Sphere targets of the session's generated case: 6 of radius 8 mm set irregularly around the
+#: block, which the 4 stations of its file share (at 1 mm spacing they join, every station within
+#: 0.02 mm of its true pose; at 2 mm they are too sparse). The generator's default layout (5
+#: targets, nearly symmetric) is not used: its join moves two stations 230 mm off and says
+#: success (see the report of this change).
+SESSION_TARGETS = {"target_radius": 8.0,
+                   "target_centres": [[75, 55, 9], [-80, 50, 21], [-60, -70, 14], [85, -45, 25], [10, 80, 30],
+                                      [-20, -85, 5]]}
+
+
+def scan_objects(doc):
+    return [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"]
+
+
 def case_session():
     """A design engineer's session on the generated machined part, all through the GUI: open
-    the design (File > Open), import the scan (Import scan, its file dialog), clean it (panel
-    OK), register it to the design, deviation map with a tolerance entered before it, tolerance
-    changed in the panel, report exported (folder dialog), sections made; then undo step by step
-    (each undo gives the document as it was before that command), redo all, save, close, reopen
-    (no recompute needed, the map and its legend back). Screenshots of each step."""
+    the design (File > Open), import the scan (Import scan, its file dialog: four stations),
+    join the stations (Join stations on their group, its dialog answered: sphere targets of
+    8 mm), clean the largest station (panel OK), register it to the design, deviation map with a
+    tolerance entered before it, tolerance changed in the panel, report exported (folder
+    dialog), sections made, Rebuild as-built (the covered faces preselected; Run, Apply), the
+    Deviation map: scan vs model (with the tolerance set for the design map); then undo step by
+    step (each undo gives the document as it was before that command), redo all, save, close,
+    reopen (no recompute needed, the maps and their legend back). Screenshots of each step."""
+    case, truth = machined_case(spacing=1.0, name="session", scan=SESSION_TARGETS)
+    run_session(case, os.path.join(case, "design.step"), os.path.join(case, "scan.ply"), join_radius=8.0)
+
+
+def pawn_pose():
+    """The real pawn's scan → design pose (4x4, mm) from its recorded geometry."""
+    import numpy as np
+
+    g = json.load(open(os.path.join(os.environ["ASBUILT_GUI_DATA"], "scanner_sim_pawn", "pawn_geometry.json")))
+    u, _, vt = np.linalg.svd(np.array(g["obj_rotation"]))
+    rot = u @ vt
+    m = np.eye(4)
+    m[:3, :3] = rot
+    m[:3, 3] = -1000.0 * rot @ np.array(g["obj_translation"])
+    return m
+
+
+def case_session_pawn():
+    """The whole session on the real pawn (PawnTargetv6.step, pawn_ring.ply: one station, the
+    ring at the base): as :func:`case_session` without the join (one station) and with the scan
+    placed at its recorded pose instead of Register to design (the ring alone is symmetric about
+    the pawn's axis: a registration cannot settle its turn), tolerance ±0.1 then ±0.45 mm."""
+    pawn = os.path.join(os.environ["ASBUILT_GUI_DATA"], "scanner_sim_pawn")
+    run_session(pawn, os.path.join(pawn, "PawnTargetv6.step"), os.path.join(pawn, "pawn_ring.ply"),
+                register=False, pose=pawn_pose(), tolerance=(0.1, 0.45), sections=())
+
+
+def run_session(case, step_path, scan_path, join_radius=None, register=True, tolerance=(0.2, 0.5),
+                sections=(("Step (mm)", "8"), ("Count", "3"), ("First plane through", "0, 0, 5")), pose=None):
+    """The session of :func:`case_session` on any design and scan (``join_radius`` None: no join
+    step; ``register`` False: the scan is placed at ``pose`` (4x4) instead of Register to design,
+    e.g. a symmetric part a registration cannot settle)."""
     from asbuilt_fc.commands import worker
+    from asbuilt_fc.objects import rebuild_asbuilt as model_obj
     from PySide import QtGui
 
-    case, truth = machined_case()
     st = result["steps"] = {}
-    snapshots = []
+    order = []  # the tags of the steps that are one undo step each, in order
+    hb = Heartbeat()
+    timings = result["timings"] = {}
 
-    def snap(tag, doc, png=True):
-        scan_objs = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"]
+    look = {}  # the view direction of the pictures once the scan is on the part: from its station
+
+    def snap(tag, doc, png=True, step=True):
+        scan_objs = scan_objects(doc)
         st[tag] = {"names": names(doc), "undo": list(doc.UndoNames), "legends": len(legends(doc)),
+                   "legend_texts": legends_text(doc),
                    "poses": {o.Name: list(o.Display.Placement.toMatrix().A) for o in scan_objs if o.Display},
                    "visible": sorted(o.Name for o in doc.Objects if o.ViewObject and o.ViewObject.Visibility),
                    "maps": [m.Name for m in deviations(doc)],
                    "map_tol": [[m.TolUpper, m.TolLower] for m in deviations(doc)],
+                   "models": [o.Name for o in doc.Objects if model_obj.is_asbuilt_model(o)],
                    "active": FreeCAD.getActiveTransaction()}
         if png:
-            st[tag]["png"] = shot("session_" + tag)
-        snapshots.append(tag)
+            FreeCADGui.Selection.clearSelection()  # a click into empty space: no selection green
+            st[tag]["png"] = shot("session_" + tag, direction=look.get("direction"))
+        if step:
+            order.append(tag)
+
+    def timed(tag, fn):
+        value, secs, stall = hb.step(fn)
+        timings[tag] = {"s": round(secs, 2), "stall": round(stall, 2)}
+        FreeCAD.Console.PrintMessage(f"ISSUE19 session {tag}: {secs:.2f} s, stall {stall:.2f} s\n")
+        return value
 
     before = set(FreeCAD.listDocuments())
-    answer_folder_dialog(os.path.join(case, "design.step"), result["dialogs"])
-    FreeCADGui.runCommand("Std_Open")
-    pump(10)
+    answer_folder_dialog(step_path, result["dialogs"])
+    timed("open", lambda: (FreeCADGui.runCommand("Std_Open"), pump(10)))
     doc = [d for n, d in FreeCAD.listDocuments().items() if n not in before][0]
     doc.UndoMode = 1
     design = doc.Objects[0]
+    st["design_label"] = design.Label
     snap("opened", doc)
-    answer_folder_dialog(os.path.join(case, "scan.ply"), result["dialogs"])
-    FreeCADGui.runCommand("AsBuilt_ImportScan")
-    pump(10)
-    scans = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"]
+    answer_folder_dialog(scan_path, result["dialogs"])
+    timed("import", lambda: (FreeCADGui.runCommand("AsBuilt_ImportScan"), pump(10)))
+    scans = scan_objects(doc)
     st["imported_scans"] = [[o.Label, o.PointCount] for o in scans]
-    # The file holds the scanner's stations, each imported as a scan: one station goes on (the
-    # one-scan commands refuse several; there is no merge of joined stations yet).
+    groups = [o for o in doc.Objects if o.isDerivedFrom("App::DocumentObjectGroup")]
+    # A multi-station file: one scan per station, in a group named after the file. The stations
+    # are joined; one station goes on (the one-scan commands refuse several; there is no merge
+    # of joined stations yet).
     scan = max(scans, key=lambda o: o.PointCount)
+    st["imported_undo"] = list(doc.UndoNames)
+    if len(scans) > 1:
+        # The other stations hidden (Std_ToggleVisibility on their displays, as Space does): the
+        # session goes on with one station, whose map then shows on the part without their points.
+        # (FreeCAD records no undo step for it.)
+        select(*[o.Display for o in scans if o is not scan])
+        FreeCADGui.runCommand("Std_ToggleVisibility")
+        pump(5)
     snap("imported", doc)
+    before_join = {o.Name: station_pose(o) for o in scans}
+    if join_radius is not None:
+        log = []
+        answer_join(join_radius, False, log)
+        select(groups[0])
+        timed("join", lambda: (FreeCADGui.runCommand("AsBuilt_JoinStations"), pump(10)))
+        pump(10)
+        st["join_dialog"] = log
+        st["join_verdict"] = label_text("AsBuiltJoinVerdict")
+        st["join_stations_table"] = table_texts("AsBuiltJoinStations")
+        st["join_pairs_table"] = table_texts("AsBuiltJoinPairs")
+        panel_png = os.path.join(OUT, "session_join_panel.png")
+        main_window().grab().save(panel_png)
+        st["join_panel_png"] = panel_png
+        # How far the join moved each station's points (the file's scanner poses are true here).
+        st["join_moved_mm"] = {o.Label: station_moved(o, before_join[o.Name]) for o in scans}
+        snap("joined", doc)
+    if pose is not None:
+        from asbuilt_fc.objects import register as reg_obj
+
+        # Placed as a user would type its Placement (no AsBuilt step).
+        import numpy as np
+
+        scan.Display.Placement = reg_obj._placement(np.asarray(pose).reshape(4, 4), scan.GlobalShift)
+        doc.recompute()
+        order.remove("imported")  # undoing the import takes the placed scan away
+        snap("placed", doc)
     select(scan)
-    FreeCADGui.runCommand("AsBuilt_Clean")
-    pump(5)
+    timed("clean_panel", lambda: (FreeCADGui.runCommand("AsBuilt_Clean"), pump(5)))
     before_clean = set(o.Name for o in doc.Objects)
-    task_button("OK").click()
-    pump(5)
-    cleaned = [o for o in doc.Objects if getattr(getattr(o, "Proxy", None), "Type", "") == "AsBuilt::Scan"
-               and o.Name not in before_clean][0]
+    timed("clean", lambda: (task_button("OK").click(), pump(5)))
+    cleaned = [o for o in scan_objects(doc) if o.Name not in before_clean][0]
     st["cleaned_points"] = [scan.PointCount, cleaned.PointCount]
+    import numpy as np
+
+    # The cleaned copy stays where its source is (joined, placed).
+    st["clean_pose_change"] = float(np.abs(station_pose(cleaned) - station_pose(scan)).max())
     snap("cleaned", doc)
+    if register:
+        select(design, cleaned)
+        timed("register", lambda: (FreeCADGui.runCommand("AsBuilt_RegisterDesign"), pump(5)))
+        labels = [l.text() for l in main_window().findChildren(QtGui.QLabel)]
+        st["register_headline"] = [t for t in labels if t.startswith(("SUCCESS", "AMBIGUOUS", "FAILED"))]
+        close_task()
+        look["direction"] = view_from_station(cleaned, design)
+        snap("registered", doc)
+    look["direction"] = view_from_station(cleaned, design)
     select(design, cleaned)
-    FreeCADGui.runCommand("AsBuilt_RegisterDesign")
-    pump(5)
-    labels = [l.text() for l in main_window().findChildren(QtGui.QLabel)]
-    st["register_headline"] = [t for t in labels if t.startswith(("SUCCESS", "AMBIGUOUS", "FAILED"))]
-    close_task()
-    snap("registered", doc)
-    select(design, cleaned)
-    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2, "Pass when within ≥": 95.0})
+    first, second = tolerance
+    timed("map", lambda: run_deviation({"Symmetric (±)": True, "Upper tolerance +": first,
+                                         "Pass when within ≥": 95.0}))
+    st["verdict_made"] = label_text("AsBuiltVerdict")
     snap("mapped", doc)
-    field("Upper tolerance +").setValue(0.5)
-    click("Update map")
-    pump(5)
-    verdicts = [l.text() for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == "AsBuiltVerdict"]
-    st["verdict_after_update"] = verdicts[-1] if verdicts else None
+    field("Upper tolerance +").setValue(second)
+    timed("update_map", lambda: (click("Update map"), pump(5)))
+    st["verdict_after_update"] = label_text("AsBuiltVerdict")
     snap("tolerance_changed", doc)
     report = os.path.join(OUT, "report")
     os.makedirs(report)
     answer_folder_dialog(report, result["dialogs"])
-    click("Export report…")
+    timed("report", lambda: click("Export report…"))
     st["report_files"] = sorted(os.listdir(report))
-    for label, v in (("Step (mm)", "8"), ("Count", "3"), ("First plane through", "0, 0, 5")):
+    for label, v in sections:
         field(label).setText(v)
-    click("Make sections")
+    timed("sections", lambda: click("Make sections"))
+    st["sections_status"] = label_text("AsBuiltSectionStatus")
     snap("sectioned", doc)
     close_task()
+    # Rebuild as-built: the panel preselects the faces the scan covers; Run, Apply.
+    select(design, cleaned)
+    timed("rebuild_panel", lambda: (FreeCADGui.runCommand("AsBuilt_RebuildAsBuilt"), pump(5)))
+    st["rebuild_open"] = {"faces": field("Faces").text() if buttons("Run") else None,
+                          "coverage": label_text("AsBuiltCoverage"), "design_faces": len(design.Shape.Faces)}
+    timed("rebuild_run", lambda: click("Run"))
+    st["rebuild_run"] = {"verdict": label_text("AsBuiltRebuildVerdict"), "summary": label_text("AsBuiltRebuildSummary")}
+    timed("rebuild_apply", lambda: (task_button("Apply").click(), pump(5)))
+    models = [o for o in doc.Objects if model_obj.is_asbuilt_model(o)]
+    st["rebuilt_model"] = {"models": len(models), "valid": bool(models and models[-1].Valid),
+                           "faithful": bool(models and models[-1].Faithful),
+                           "faces": list(models[-1].Faces) if models else None,
+                           "flagged": list(models[-1].Flagged) if models else None,
+                           "model_visible": bool(models and models[-1].ViewObject.Visibility)}
+    snap("rebuilt", doc)
+    timed("model_map", lambda: click("Deviation map: scan vs model"))
+    maps = deviations(doc)
+    st["model_map"] = {"on_model": bool(maps and models and maps[-1].Design == models[-1]),
+                       "tol": [maps[-1].TolUpper, maps[-1].TolLower] if maps else None,
+                       "min_within": maps[-1].MinWithin if maps else None,
+                       "design_map_tol": [maps[0].TolUpper, maps[0].TolLower] if maps else None,
+                       "status": label_text("AsBuiltModelMapStatus"),
+                       "verdict": json.loads(maps[-1].Summary)["verdict"] if maps else None}
+    snap("model_mapped", doc)
+    close_task()
     # Undo each step: the document as it was before that command.
-    order = ["sectioned", "tolerance_changed", "mapped", "registered", "cleaned", "imported"]
-    for k, tag in enumerate(order):
-        FreeCADGui.runCommand("Std_Undo")
-        pump(5)
-        snap(f"undo{k + 1}", doc, png=(k in (0, 2, 5)))
-    for k in range(len(order)):
-        FreeCADGui.runCommand("Std_Redo")
-        pump(5)
-    snap("redone", doc)
+    steps = list(order)
+    result["order"] = steps
+    for k in range(len(steps) - 1):
+        timed(f"undo{k + 1}", lambda: (FreeCADGui.runCommand("Std_Undo"), pump(5)))
+        snap(f"undo{k + 1}", doc, png=True, step=False)
+    for k in range(len(steps) - 1):
+        timed(f"redo{k + 1}", lambda: (FreeCADGui.runCommand("Std_Redo"), pump(5)))
+    snap("redone", doc, step=False)
     path = os.path.join(OUT, "session.FCStd")
-    doc.saveAs(path)
+    timed("save", lambda: doc.saveAs(path))
     name = doc.Name
     FreeCAD.closeDocument(name)
     pump(5)
+    holder = {}
     t0 = time.time()
-    doc = FreeCAD.openDocument(path)
-    pump(10)
+    timed("reopen", lambda: (holder.setdefault("doc", FreeCAD.openDocument(path)), pump(10)))
+    doc = holder["doc"]
     st["reopen_s"] = time.time() - t0
     st["reopen_touched"] = [o.Name for o in doc.Objects if "Touched" in o.State]
-    snap("reopened", doc)
+    snap("reopened", doc, step=False)
+    # A recompute after reopening measures nothing again (the results are the saved ones).
+    import asbuilt
+
+    threads, undo = record_threads(asbuilt, "inspect")
+    try:
+        timed("recompute_reopened", lambda: (FreeCADGui.runCommand("Std_Refresh"), pump(5)))
+    finally:
+        undo()
+    st["reopen_recompute"] = {"inspects": len(threads), "invalid": [o.Name for o in doc.Objects if "Invalid" in o.State],
+                              "touched": [o.Name for o in doc.Objects if "Touched" in o.State],
+                              "legend_texts": legends_text(doc)}
+
+
+def view_from_station(scan, design):
+    """The direction from ``scan``'s scanner station (its pose in the file, where the document
+    puts the scan) to the middle of ``design``: the pictures then show the faces it saw."""
+    import numpy as np
+
+    from asbuilt_fc.objects import scan as scan_obj
+
+    c = scan_obj.load_cloud(scan)
+    st = (c.get("stations") or [{}])[0]
+    if st.get("pose") is None:
+        return None
+    origin = np.asarray(st["pose"], dtype=np.float64).reshape(4, 4)[:3, 3] + np.asarray(c["shift"])
+    p = station_pose(scan)
+    o = p[:3, :3] @ origin + p[:3, 3]
+    centre = design.Shape.BoundBox.Center
+    d = np.array([centre.x, centre.y, centre.z]) - o
+    return (d / np.linalg.norm(d)).tolist()
+
+
+def station_pose(scan):
+    from asbuilt_fc.objects import deviation as dev_obj
+
+    return dev_obj.scan_pose(scan)
+
+
+def station_moved(scan, before):
+    """Largest displacement (mm) of ``scan``'s points from pose ``before`` to its pose now."""
+    import numpy as np
+
+    from asbuilt_fc.objects import scan as scan_obj
+
+    c = scan_obj.load_cloud(scan)
+    pts = np.asarray(c["points"])[::20] + np.asarray(c["shift"])
+    now = station_pose(scan)
+    a = pts @ before[:3, :3].T + before[:3, 3]
+    b = pts @ now[:3, :3].T + now[:3, 3]
+    return float(np.linalg.norm(a - b, axis=1).max())
+
+
+def label_text(name):
+    """The text of the last label named ``name`` in the main window (the task panels), or None."""
+    _, QtGui = qt()
+    found = [l.text() for l in main_window().findChildren(QtGui.QLabel) if l.objectName() == name]
+    return found[-1] if found else None
+
+
+def table_texts(name):
+    """The cells (row by row) of the last table named ``name`` in the main window, or None."""
+    _, QtGui = qt()
+    found = [t for t in main_window().findChildren(QtGui.QTableWidget) if t.objectName() == name]
+    if not found:
+        return None
+    t = found[-1]
+    return [[t.item(i, j).text() if t.item(i, j) else "" for j in range(t.columnCount())] for i in range(t.rowCount())]
+
+
+def list_texts(name):
+    """The items of the last list widget named ``name`` in the main window, or None."""
+    _, QtGui = qt()
+    found = [t for t in main_window().findChildren(QtGui.QListWidget) if t.objectName() == name]
+    return [found[-1].item(i).text() for i in range(found[-1].count())] if found else None
+
+
+def _property_row(model, parent, want):
+    """The value index of the property editor's row whose name (spaces dropped) is ``want``."""
+    QtCore, _ = qt()
+    for r in range(model.rowCount(parent)):
+        i0 = model.index(r, 0, parent)
+        if str(model.data(i0, QtCore.Qt.DisplayRole) or "").replace(" ", "") == want:
+            return model.index(r, 1, parent)
+        found = _property_row(model, i0, want)
+        if found is not None:
+            return found
+    return None
+
+
+def edit_property(obj, prop, text):
+    """Selects ``obj`` (as a click in the tree would), opens the property editor's field of
+    ``prop`` (Data tab), types ``text`` and presses Return: FreeCAD's own editor commits it."""
+    QtCore, QtGui = qt()
+    # The Model tab of the combo view, as the user clicks it (the Tasks tab shows while a panel is
+    # open, and the property view does not follow the selection while hidden).
+    tabs = [t for t in main_window().findChildren(QtGui.QTabWidget)
+            if any(t.tabText(i).replace("&", "") == "Model" for i in range(t.count()))]
+    previous = [(t, t.currentIndex()) for t in tabs]
+    for t in tabs:
+        t.setCurrentIndex([i for i in range(t.count()) if t.tabText(i).replace("&", "") == "Model"][0])
+    select(obj)
+    pump(20, 0.03)  # the property view follows the selection on a timer
+    try:
+        _edit_property(prop, text)
+    finally:
+        for t, i in previous:
+            t.setCurrentIndex(i)
+        pump(5)
+
+
+def _edit_property(prop, text):
+    QtCore, QtGui = qt()
+    for view in main_window().findChildren(QtGui.QTreeView):
+        if view.metaObject().className() != "Gui::PropertyEditor::PropertyEditor":
+            continue
+        m = view.model()
+        idx = _property_row(m, QtCore.QModelIndex(), prop)
+        if idx is None:
+            continue
+        view.setCurrentIndex(idx)
+        view.edit(idx)
+        pump(5)
+        editors = [w for w in view.findChildren(QtGui.QAbstractSpinBox) if w.isVisible()] or \
+                  [w for w in view.findChildren(QtGui.QLineEdit) if w.isVisible()]
+        if not editors:
+            raise RuntimeError(f"no editor opened for {prop}")
+        ed = editors[0]
+        line = ed if isinstance(ed, QtGui.QLineEdit) else ed.findChild(QtGui.QLineEdit)
+        line.selectAll()
+        line.setText(text)
+        QtGui.QApplication.sendEvent(ed, QtGui.QKeyEvent(QtCore.QEvent.KeyPress, QtCore.Qt.Key_Return,
+                                                         QtCore.Qt.NoModifier))
+        pump(5)
+        view.setCurrentIndex(m.index(0, 0, QtCore.QModelIndex()))  # off the row: the editor closes
+        pump(5)
+        return
+    seen = []
+    for view in main_window().findChildren(QtGui.QTreeView):
+        if view.metaObject().className() == "Gui::PropertyEditor::PropertyEditor":
+            m = view.model()
+            seen.append([(str(m.data(m.index(r, 0, QtCore.QModelIndex()), QtCore.Qt.DisplayRole)),
+                          [str(m.data(m.index(c, 0, m.index(r, 0, QtCore.QModelIndex())), QtCore.Qt.DisplayRole))
+                           for c in range(m.rowCount(m.index(r, 0, QtCore.QModelIndex())))])
+                         for r in range(m.rowCount(QtCore.QModelIndex()))])
+    seen.append([o.Name for o in FreeCADGui.Selection.getSelection()])
+    raise RuntimeError(f"no property {prop} in the property editor (groups shown: {seen})")
+
+
+def record_threads(module, name):
+    """Wraps ``module.name`` so each call records the thread it ran on; returns (list, undo)."""
+    import threading
+
+    real, threads = getattr(module, name), []
+
+    def recording(*a, **k):
+        threads.append(threading.current_thread().name)
+        return real(*a, **k)
+
+    setattr(module, name, recording)
+    return threads, lambda: setattr(module, name, real)
+
+
+def case_min_measured():
+    """Gap 2 of issue 19: the pass criterion on the measured share of the scan (min_measured,
+    core default 50 %) in the settings dialog, the panel and the object (MinMeasured): a map
+    with max distance 0.1 mm measures 37 % of the scan: NO DATA at >= 50 %; 30 % in the panel
+    (Update map): PASS; 40 % typed into the property editor and Recompute: NO DATA again,
+    measured on the worker thread."""
+    import asbuilt
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+    hb = Heartbeat()
+
+    def state(tag, png=None):
+        m = deviations(doc)[-1]
+        s = json.loads(m.Summary)
+        try:
+            panel_value = field("Pass when measured ≥").value()
+        except RuntimeError:
+            panel_value = None
+        st[tag] = {"min_measured": getattr(m, "MinMeasured", None), "measured_share": s.get("measured_share"),
+                   "summary_verdict": s.get("verdict"), "passed": bool(m.Passed), "verdict": label_text("AsBuiltVerdict"),
+                   "legend_texts": legends_text(doc), "touched": "Touched" in m.State, "undo": list(doc.UndoNames),
+                   "panel_measured": panel_value, "maps": len(deviations(doc))}
+        if png:
+            st[tag]["png"] = shot(png)
+
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.1, "Pass when within ≥": 95.0,
+                   "Pass when measured ≥": 50.0, "Max distance": 0.1})
+    state("made", "min_measured_made")
+    field("Pass when measured ≥").setValue(30.0)
+    click("Update map")
+    pump(5)
+    state("panel_updated", "min_measured_panel")
+    m = deviations(doc)[-1]
+    threads, undo = record_threads(asbuilt, "inspect")
+    try:
+        edit_property(m, "MinMeasured", "40")
+        state("edited")
+        _, secs, stall = hb.step(lambda: (FreeCADGui.runCommand("Std_Refresh"), pump(5)))
+    finally:
+        undo()
+    pump(10)
+    state("recomputed", "min_measured_recomputed")
+    st["recomputed"].update({"threads": threads, "s": secs, "stall": stall})
+
+
+def case_recompute_pawn():
+    """Gap 6 of issue 19 on the real pawn (204 k points measured): the tolerance of a deviation
+    map typed into the property editor, then Recompute: the map is measured again on the
+    worker thread (progress dialog) while the GUI stays live; verdict, legend and panel follow."""
+    import asbuilt
+
+    doc, design, s = pawn_document()
+    st = result["steps"] = {}
+    hb = Heartbeat()
+    select(design, s)
+    _, secs, stall = hb.step(lambda: run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.1,
+                                                     "Pass when within ≥": 95.0}))
+    m = deviations(doc)[-1]
+    st["made"] = {"s": secs, "stall": stall, "verdict": label_text("AsBuiltVerdict"), "legend_texts": legends_text(doc),
+                  "passed": bool(m.Passed)}
+    threads, undo = record_threads(asbuilt, "inspect")
+    try:
+        edit_property(m, "TolUpper", "0.45")
+        edit_property(m, "TolLower", "0.45")
+        edit_property(m, "MinWithin", "90")
+        st["edited"] = {"touched": "Touched" in m.State, "tol": [m.TolUpper, m.TolLower]}
+        _, secs, stall = hb.step(lambda: (FreeCADGui.runCommand("Std_Refresh"), pump(5)))
+    finally:
+        undo()
+    pump(10)
+    st["recomputed"] = {"s": secs, "stall": stall, "threads": threads, "touched": "Touched" in m.State,
+                        "verdict": label_text("AsBuiltVerdict"), "legend_texts": legends_text(doc),
+                        "passed": bool(m.Passed), "png": shot("pawn_recomputed")}
+
+
+def case_join_rejected():
+    """Gap 3 of issue 19: Join stations shows, per station, the sphere candidates it did not take
+    and why. The generated block's four stations with five 8 mm targets: joined with a radius of
+    7 mm the join fails and the panel lists the candidates turned down ('part of a larger
+    surface'); with 8 mm it joins and the panel lists the targets found."""
+    import Part
+    from PySide import QtGui
+
+    from asbuilt_fc.objects import scan as scan_obj
+
+    case, truth = machined_case(spacing=1.0, name="targets", scan=SESSION_TARGETS)
+    doc = FreeCAD.newDocument("Join")
+    doc.UndoMode = 1
+    design = doc.addObject("Part::Feature", "Design")
+    design.Shape = Part.read(os.path.join(case, "design.step"))
+    group = scan_obj.import_scan(os.path.join(case, "scan.ply"), doc, units="mm")
+    doc.recompute()
+    doc.clearUndos()
+    scans = scan_obj.scans_in([group])
+    st = result["steps"] = {}
+
+    combo = [d for d in main_window().findChildren(QtGui.QDockWidget) if d.objectName() == "Combo View"][0]
+
+    def state(tag):
+        from asbuilt_fc.commands import worker
+
+        png = os.path.join(OUT, f"join_{tag}.png")
+        main_window().grab().save(png)
+        form = getattr(worker._panel, "form_content", None) or getattr(worker._panel, "form", None)
+        st.setdefault("widths", {})[tag] = {"combo": combo.width(),
+                                            "form_min": form.minimumSizeHint().width() if form is not None else None}
+        st[tag] = {"verdict": label_text("AsBuiltJoinVerdict"), "note": label_text("AsBuiltJoinRejectedNote"),
+                   "stations": table_texts("AsBuiltJoinStations"), "rejected": list_texts("AsBuiltJoinRejected"),
+                   "pairs": table_texts("AsBuiltJoinPairs"), "errors": list(result["errors"]),
+                   "undo": list(doc.UndoNames), "png": png,
+                   "records": [json.loads(s.StationJoin) if "StationJoin" in s.PropertiesList else None
+                               for s in scans]}
+
+    log = []
+    answer_join(7.0, False, log)
+    select(group)
+    FreeCADGui.runCommand("AsBuilt_JoinStations")
+    pump(10)
+    state("wrong_radius")
+    answer_join(8.0, False, log)
+    select(group)
+    FreeCADGui.runCommand("AsBuilt_JoinStations")
+    pump(10)
+    state("right_radius")
+    st["labels"] = [s.Label for s in scans]
+    close_task()
 
 
 def case_register_group():
@@ -1141,8 +1569,8 @@ def case_preferences():
     map (tolerance, pass criterion, max distance) start from."""
     QtCore, QtGui = qt()
     case, truth = machined_case()
-    values = {"ToleranceUpper": 0.25, "ToleranceLower": 0.15, "MinWithin": 90.0, "MaxDistance": 4.0,
-              "DisplayLimit": 5000, "PointSize": 4.0}
+    values = {"ToleranceUpper": 0.25, "ToleranceLower": 0.15, "MinWithin": 90.0, "MinMeasured": 60.0,
+              "MaxDistance": 4.0, "DisplayLimit": 5000, "PointSize": 4.0}
     seen = result["pref_widgets"] = []
     t0 = time.time()
 
@@ -1184,7 +1612,7 @@ def case_preferences():
     select(design, s)
     run_deviation(None)
     m = deviations(doc)[-1]
-    result["map"] = [m.TolUpper, m.TolLower, m.MinWithin, m.MaxDistance]
+    result["map"] = [m.TolUpper, m.TolLower, m.MinWithin, m.MaxDistance, getattr(m, "MinMeasured", None)]
     close_task()
 
 
@@ -1214,7 +1642,103 @@ def case_nodata():
                         "passed": bool(m.Passed), "summary_verdict": json.loads(m.Summary)["verdict"],
                         "png": shot("nodata")}
 
-CASES = {"rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
+def translatable_strings(*roots):
+    """``(context, text)`` of every ``QT_TRANSLATE_NOOP(...)`` / ``translate(...)`` call with
+    literal arguments in the Python files under ``roots``: what lupdate extracts into a .ts file."""
+    import ast
+
+    files = []
+    for root in roots:
+        if os.path.isfile(root):
+            files.append(root)
+        for dirpath, _, names_ in os.walk(root):
+            files += [os.path.join(dirpath, n) for n in names_ if n.endswith(".py")]
+    out = set()
+    for path in files:
+        with open(path, encoding="utf-8") as f:
+            tree = ast.parse(f.read())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
+                    and node.func.id in ("QT_TRANSLATE_NOOP", "translate") and len(node.args) >= 2 \
+                    and all(isinstance(x, ast.Constant) and isinstance(x.value, str) for x in node.args[:2]):
+                out.add((node.args[0].value, node.args[1].value))
+    return out
+
+
+def case_translations():
+    """Gap 5 of issue 19: the workbench's strings are ready for translation. A translator that
+    knows exactly what lupdate would extract from the sources (the marked strings, in their
+    contexts; each rendered as «text», as a compiled .qm would render its translations) is
+    installed: every command's menu text and tooltip, the menu, the task panels' titles and the
+    settings dialog's title follow it; without it they read as before."""
+    QtCore, QtGui = qt()
+    from asbuilt_fc import commands
+    from asbuilt_fc.commands import worker
+
+    pairs = translatable_strings(os.path.join(WB_DIR, "asbuilt_fc"), os.path.join(WB_DIR, "InitGui.py"))
+    result["pairs"] = sorted(pairs)
+
+    def actions():
+        out = {}
+        for c in commands.TOOLBAR:
+            acts = [x for x in main_window().findChildren(QtGui.QAction) if x.objectName() == c]
+            out[c] = [acts[0].text(), acts[0].toolTip()] if acts else None
+        return out
+
+    def menus():
+        return [x.text() for x in main_window().menuBar().actions()]
+
+    def panel_titles(doc, design, scan, tag):
+        titles, dialogs = {}, []
+        answer_settings({}, dialogs)
+        select(design, scan)
+        FreeCADGui.runCommand("AsBuilt_Deviation")
+        pump(10)
+        titles["AsBuilt_Deviation"] = worker._panel.form.windowTitle() if worker._panel else None
+        for cmd, sel in (("AsBuilt_Clean", (scan,)), ("AsBuilt_RegisterDesign", (design, scan)),
+                         ("AsBuilt_RebuildAsBuilt", (design, scan)), ("AsBuilt_PickPairs", (design, scan))):
+            select(*sel)
+            FreeCADGui.runCommand(cmd)
+            pump(10)
+            titles[cmd] = worker._panel.form.windowTitle() if worker._panel else None
+            close_task()
+        close_task()
+        result.setdefault("panel_shots", []).append(shot(f"translations_{tag}"))
+        return titles, dialogs
+
+    class Marked(QtCore.QTranslator):
+        """Translates the extracted strings only (a .qm made from them), as «text»."""
+
+        def translate(self, context, source, disambiguation=None, n=-1):
+            key = (context.decode() if isinstance(context, bytes) else context,
+                   source.decode() if isinstance(source, bytes) else source)
+            return f"«{key[1]}»" if key in pairs else None
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+    st["english"] = {"actions": actions(), "menus": menus()}
+    st["english"]["panels"], st["english"]["dialogs"] = panel_titles(doc, design, scan, "english")
+    def language_changed():
+        # What Edit > Preferences > General > Language does after loading a .qm: the main window
+        # gets a LanguageChange and FreeCAD retranslates every command and the workbench's menus.
+        QtCore.QCoreApplication.sendEvent(main_window(), QtCore.QEvent(QtCore.QEvent.LanguageChange))
+        pump(20)
+
+    tr = Marked()
+    QtCore.QCoreApplication.installTranslator(tr)
+    language_changed()
+    try:
+        st["marked"] = {"actions": actions(), "menus": menus()}
+        st["marked"]["panels"], st["marked"]["dialogs"] = panel_titles(doc, design, scan, "marked")
+    finally:
+        QtCore.QCoreApplication.removeTranslator(tr)
+        language_changed()
+    st["removed"] = {"actions": actions(), "menus": menus()}
+
+
+CASES = {"session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+         "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 
 def main():

@@ -300,42 +300,214 @@ def test_step_parts_named_after_file(tmp_path):
         assert len(res["null_errors"]) == 1 and "no geometry" in res["null_errors"][0], res["null_errors"]
 
 
-def test_whole_session(tmp_path):
-    """Issue 19, a whole session on the generated machined part through the GUI: open the
-    design (File > Open), import the scan (its file dialog), clean (panel OK), register to the
-    design, a deviation map with the tolerance entered before it, the tolerance changed in the
-    panel (verdict and legend follow), the report exported (folder dialog), sections; undo
-    step by step, each giving the document as it was before that command; redo all; save,
-    reopen: the same objects, the scan's pose to the last digit, the map and its legend."""
-    res = run_case("session", tmp_path, timeout=400)
+def _check_session(res, steps, undo_names, tol):
+    """What every whole-session run must show: no error, each undo the document as it was
+    before its command (objects, scan poses, visibility, maps and their tolerance, legends,
+    models), redo all, the reopened document as saved (poses to the last digit, maps, models,
+    the legend) with nothing measured again by a recompute, and the GUI never still for 1 s
+    (save, FreeCAD's own zip of the full-precision files, aside)."""
     s = res["steps"]
     assert res["errors"] == [], res["errors"]
-    assert res["dialogs"] == ["Open document", "Import scan", "Report folder"], res["dialogs"]
-    assert s["cleaned_points"][1] < s["cleaned_points"][0]
-    assert s["register_headline"], "no verdict in the Register to design panel"
-    assert "±0.5" in s["verdict_after_update"] and s["tolerance_changed"]["map_tol"] == [[0.5, 0.5]]
-    assert "report.html" in s["report_files"]
-    steps = ["opened", "imported", "cleaned", "registered", "mapped", "tolerance_changed", "sectioned"]
-    names = ["import scan", "clean", "register to design", "deviation map", "deviation settings", "sections"]
-    assert s["sectioned"]["undo"] == [f"AsBuilt: {n}" for n in reversed(names)], s["sectioned"]["undo"]
+    assert res["order"] == steps, res["order"]
+    assert s[steps[-1]]["undo"] == [f"AsBuilt: {n}" for n in reversed(undo_names)], s[steps[-1]]["undo"]
     for tag in steps + ["redone", "reopened"]:
         assert s[tag]["active"] is None, (tag, s[tag]["active"])
-    # Each undo: the document as it was before that command (objects, poses, visibility, maps).
-    for k in range(1, 7):
+    for k in range(1, len(steps)):
         now, was = s[f"undo{k}"], s[steps[-1 - k]]
-        for key in ("names", "poses", "maps", "map_tol", "legends", "visible"):
+        for key in ("names", "poses", "maps", "map_tol", "legends", "visible", "models"):
             assert now[key] == was[key], (k, steps[-1 - k], key, now[key], was[key])
-    red = s["redone"]
-    for key in ("names", "poses", "maps", "map_tol", "legends"):
-        assert red[key] == s["sectioned"][key], key
+    red, last = s["redone"], s[steps[-1]]
+    for key in ("names", "poses", "maps", "map_tol", "legends", "visible", "models"):
+        assert red[key] == last[key], key
     back = s["reopened"]
-    assert back["names"] == red["names"] and back["maps"] == red["maps"] and back["map_tol"] == red["map_tol"]
+    for key in ("names", "maps", "map_tol", "models"):
+        assert back[key] == red[key], key
     # FreeCAD 0.20 alone reopens a Points display's Placement rounded to 6 digits (~2e-5 here).
     assert back["poses"].keys() == red["poses"].keys()
     worst = max(abs(a - b) for k in red["poses"] for a, b in zip(red["poses"][k], back["poses"][k]))
     assert worst < 1e-12, f"a pose changed by {worst} over save and reopen"
-    assert back["legends"] == 1
+    assert back["legends"] == 1 and any(f"±{tol:g}" in t for t in back["legend_texts"][0]), back["legend_texts"]
+    rc = s["reopen_recompute"]
+    assert rc["inspects"] == 0 and rc["invalid"] == [] and rc["touched"] == [], rc
     assert s["reopen_s"] < 20
+    # Rebuild as-built: the faces the scan covers preselected, the others kept from the design.
+    op = s["rebuild_open"]
+    assert op["faces"] and "preselected in Faces" in op["coverage"] and "left out" in op["coverage"], op
+    assert "FAITHFUL: valid" in s["rebuild_run"]["verdict"] and "NOT FAITHFUL" not in s["rebuild_run"]["verdict"]
+    m = s["rebuilt_model"]
+    assert m["models"] == 1 and m["valid"] and m["faithful"] and ", ".join(m["faces"]) == op["faces"], m
+    assert any("kept from the design" in f for f in m["flagged"]), m["flagged"]
+    # The model's fit-error colours show under no deviation legend (the design map is hidden by
+    # Apply, and back with its Undo).
+    assert s["rebuilt"]["legends"] == 0 and s["rebuilt"]["maps"] == s["sectioned"]["maps"]
+    # The map of the scan against the model takes the tolerance set for the design map.
+    mm = s["model_map"]
+    assert mm["on_model"] and mm["tol"] == mm["design_map_tol"] == [tol, tol], mm
+    assert f"±{tol:g} mm (as " in mm["status"] and mm["verdict"] == "pass", mm
+    assert any(f"±{tol:g}" in t for t in s["model_mapped"]["legend_texts"][0])
+    slow = {k: v for k, v in res["timings"].items() if v["stall"] >= 1.0 and k != "save"}
+    assert not slow, f"the GUI stood still >= 1 s in {slow}"
+
+
+def test_whole_session(tmp_path):
+    """Issue 19, a whole session on the generated machined part through the GUI: open the
+    design (File > Open), import the scan (its file dialog: four stations), join the stations
+    (Join stations on their group, 8 mm sphere targets: every station within 0.1 mm of the true
+    pose the file gives), clean (panel OK: the copy keeps its station's pose), register to the
+    design, a deviation map with the tolerance entered before it, the tolerance changed in the
+    panel (verdict and legend follow), the report exported (folder dialog), sections, Rebuild
+    as-built (covered faces preselected; Run, Apply), Deviation map: scan vs model (at the
+    design map's tolerance); undo step by step, each giving the document as it was before that
+    command; redo all; save, reopen: the same objects, the scan's pose to the last digit, the
+    maps and legend, nothing measured again. Screenshots of every step in the artefacts."""
+    res = run_case("session", tmp_path, timeout=600)
+    s = res["steps"]
+    print("timings", res["timings"])
+    assert res["dialogs"] == ["Open document", "Import scan", "Report folder"], res["dialogs"]
+    assert len(s["imported_scans"]) == 4, s["imported_scans"]
+    assert "JOINED" in s["join_verdict"] and "from the placements" in s["join_verdict"], s["join_verdict"]
+    assert [len(r) for r in s["join_stations_table"]] == [5] * 4 and all(int(r[2]) >= 3 for r in s["join_stations_table"])
+    assert all(v < 0.1 for v in s["join_moved_mm"].values()), s["join_moved_mm"]
+    assert s["cleaned_points"][1] < s["cleaned_points"][0]
+    assert s["clean_pose_change"] < 1e-9, s["clean_pose_change"]
+    assert s["register_headline"], "no verdict in the Register to design panel"
+    assert "±0.5" in s["verdict_after_update"] and s["tolerance_changed"]["map_tol"] == [[0.5, 0.5]]
+    assert "report.html" in s["report_files"]
+    steps = ["opened", "imported", "joined", "cleaned", "registered", "mapped", "tolerance_changed", "sectioned",
+             "rebuilt", "model_mapped"]
+    names = ["import scan", "join stations", "clean", "register to design", "deviation map", "deviation settings",
+             "sections", "rebuild as-built", "deviation map"]
+    _check_session(res, steps, names, 0.5)
+
+
+def test_whole_session_pawn(tmp_path):
+    """Issue 19, the whole session on the real pawn (PawnTargetv6.step, pawn_ring.ply, one
+    station): open, import, the scan placed at its recorded pose (the ring alone cannot fix the
+    pawn's turn: no Register to design), clean (the copy keeps the pose), map at ±0.1 mm FAIL
+    (the ring is 0.2 mm proud), ±0.45 mm in the panel PASS, report, sections, Rebuild as-built
+    (Face20 preselected, 45 faces kept from the design), map vs model at ±0.45 mm; undo each
+    step, redo, save, reopen."""
+    if not (DATA / "scanner_sim_pawn" / "pawn_ring.ply").exists():
+        pytest.skip(f"real data not found under {DATA}")
+    res = run_case("session_pawn", tmp_path, timeout=600)
+    s = res["steps"]
+    print("timings", res["timings"])
+    assert s["clean_pose_change"] < 1e-9, s["clean_pose_change"]
+    assert "FAIL" in s["verdict_made"] and "PASS" in s["verdict_after_update"], (s["verdict_made"], s["verdict_after_update"])
+    assert s["rebuild_open"]["faces"] == "Face20" and "45 faces left out" in s["rebuild_open"]["coverage"]
+    steps = ["opened", "placed", "cleaned", "mapped", "tolerance_changed", "sectioned", "rebuilt", "model_mapped"]
+    names = ["import scan", "clean", "deviation map", "deviation settings", "sections", "rebuild as-built",
+             "deviation map"]
+    _check_session(res, steps, names, 0.45)
+
+
+def test_min_measured_in_panel_and_property(tmp_path):
+    """Issue 19, pass criterion on the measured share (core default 50 %: below it NO DATA):
+    asked in the Deviation map dialog, in the panel and as the map's MinMeasured. Max distance
+    0.1 mm measures 37 % of the generated scan: NO DATA at >= 50 % (the panel says why); 30 % in
+    the panel and Update map: PASS; 40 % typed into the property editor, then Recompute: NO DATA,
+    measured again on the worker thread, the panel following."""
+    res = run_case("min_measured", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    made, up, ed, rc = s["made"], s["panel_updated"], s["edited"], s["recomputed"]
+    assert made["min_measured"] == 50.0 and abs(made["measured_share"] - 0.373) < 0.01
+    assert made["summary_verdict"] == "no_data" and "NO DATA" in made["verdict"] and "≥ 50 %" in made["verdict"]
+    assert any("NO DATA" in t for t in made["legend_texts"][0])
+    assert up["min_measured"] == 30.0 and up["summary_verdict"] == "pass" and up["passed"] and "PASS" in up["verdict"]
+    assert up["undo"][:2] == ["AsBuilt: deviation settings", "AsBuilt: deviation map"]
+    assert any("PASS" in t for t in up["legend_texts"][0])
+    assert ed["min_measured"] == 40.0 and ed["touched"] and ed["summary_verdict"] == "pass"
+    assert not rc["touched"] and rc["summary_verdict"] == "no_data" and not rc["passed"]
+    assert "NO DATA" in rc["verdict"] and rc["panel_measured"] == 40.0
+    assert rc["threads"] == ["AsBuilt worker"], rc["threads"]
+    assert rc["maps"] == 1
+
+
+def test_property_edit_recomputes_off_gui_thread_pawn(tmp_path):
+    """Issue 19, a property-editor edit of a map's tolerance on the real pawn (204 k points):
+    TolUpper/TolLower/MinWithin typed into the property editor, Recompute: the map is measured
+    again on the worker thread, with the progress dialog, and the GUI never stands still for a
+    second (it froze for the whole measurement before); the verdict goes FAIL -> PASS."""
+    if not (DATA / "scanner_sim_pawn" / "pawn_ring.ply").exists():
+        pytest.skip(f"real data not found under {DATA}")
+    res = run_case("recompute_pawn", tmp_path)
+    s = res["steps"]
+    print("made", s["made"]["s"], s["made"]["stall"], "recomputed", s["recomputed"]["s"], s["recomputed"]["stall"])
+    assert res["errors"] == [], res["errors"]
+    assert not s["made"]["passed"] and "FAIL" in s["made"]["verdict"]
+    assert s["edited"]["touched"] and s["edited"]["tol"] == [0.45, 0.45]
+    rc = s["recomputed"]
+    assert rc["threads"] == ["AsBuilt worker"], rc["threads"]
+    assert not rc["touched"] and rc["passed"] and "PASS" in rc["verdict"] and "±0.45" in rc["verdict"]
+    assert any("±0.45" in t for t in rc["legend_texts"][0])
+    assert rc["stall"] < 1.0, rc
+
+
+def test_join_shows_rejected_spheres(tmp_path):
+    """Issue 19, Join stations shows what each station's sphere search turned down, and why:
+    the generated block's four stations with six 8 mm targets. Joined with a 7 mm radius the
+    join fails (nothing changes) and its panel lists per station the candidates not taken,
+    with centre, points and the core's reason ('part of a larger surface'); with 8 mm it joins,
+    the panel lists the targets found per station, every pair's figures and no candidate
+    turned down; the panel fits the combo view."""
+    res = run_case("join_rejected", tmp_path)
+    s = res["steps"]
+    wrong, right = s["wrong_radius"], s["right_radius"]
+    assert len(res["errors"]) == 1 and "join stations failed" in res["errors"][0], res["errors"]
+    assert "FAILED" in wrong["verdict"] and "Nothing was changed" in wrong["verdict"]
+    assert wrong["undo"] == [] and wrong["records"] == [None] * 4
+    assert "radius 7 mm" in wrong["note"] and "turned down" in wrong["note"]
+    per_station = [int(r[3]) for r in wrong["stations"]]
+    assert len(wrong["rejected"]) == sum(per_station) and all(n > 0 for n in per_station), wrong["stations"]
+    for label in s["labels"]:
+        assert any(t.startswith(label + ":") for t in wrong["rejected"]), label
+    assert all(" points at (" in t and "part of a larger surface" in t for t in wrong["rejected"]), wrong["rejected"][:3]
+    assert "JOINED" in right["verdict"] and right["undo"] == ["AsBuilt: join stations"]
+    assert [int(r[2]) for r in right["stations"]] == [6, 5, 6, 4], right["stations"]
+    assert right["rejected"] == [] and "No candidate was turned down" in right["note"]
+    assert len(right["pairs"]) == 6 and all(len(r) == 8 for r in right["pairs"])
+    # Each pair's shared targets fit one rigid motion to the noise (sigma 0.05 mm; 0.011-0.016
+    # measured): the panel shows it, a wrong match would read in millimetres.
+    assert all(float(r[2]) < 0.05 for r in right["pairs"]), right["pairs"]
+    assert all(r is not None and r["verdict"]["status"] == "success" and "rejected_spheres" in r for r in right["records"])
+    for tag, w in s["widths"].items():
+        assert w["form_min"] <= w["combo"], (tag, w)
+
+
+def test_strings_ready_for_translation(tmp_path):
+    """Issue 19, native: the workbench's strings are marked for lupdate (QT_TRANSLATE_NOOP in
+    the command's context for menu texts and tooltips, "AsBuilt" for panel and dialog titles,
+    "Workbench" for the menu). A translator holding exactly the extracted strings (rendered
+    «text») retranslates every command's menu text and tooltip, the AsBuilt menu, the task
+    panels' titles and the settings dialog's title; without it everything reads as before. The
+    workbench loads from the Mod folder at start-up (a name InitGui.py's class body used from
+    its module scope used to stop it)."""
+    res = run_case("translations", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    assert res["wb_from_mod"] or WB_OVERRIDE
+    en, marked, removed = s["english"], s["marked"], s["removed"]
+    expected = {"AsBuilt_ImportScan": "Import scan", "AsBuilt_Clean": "Clean scan", "AsBuilt_Normals": "Compute normals",
+                "AsBuilt_JoinStations": "Join stations", "AsBuilt_RegisterDesign": "Register to design",
+                "AsBuilt_PickPairs": "Pick point pairs", "AsBuilt_Register": "Refine pose",
+                "AsBuilt_Deviation": "Deviation map", "AsBuilt_RebuildAsBuilt": "Rebuild as-built",
+                "AsBuilt_Rebuild": "Rebuild design from NURBS"}
+    assert {c: a[0] for c, a in en["actions"].items()} == expected
+    assert removed["actions"] == en["actions"] and removed["menus"] == en["menus"]
+    for cmd, text in expected.items():
+        t, tip = marked["actions"][cmd]
+        assert t == f"«{text}»", (cmd, t)
+        body = en["actions"][cmd][1].split("</h3>", 1)[-1].split("<br>")[0]
+        assert f"«{body}»" in tip, (cmd, tip)
+    assert "«AsBuilt»" in marked["menus"] and "AsBuilt" in en["menus"]
+    panels = {"AsBuilt_Deviation": "Deviation map", "AsBuilt_Clean": "Clean scan",
+              "AsBuilt_RegisterDesign": "Register to design", "AsBuilt_RebuildAsBuilt": "Rebuild as-built",
+              "AsBuilt_PickPairs": "Pick point pairs"}
+    assert en["panels"] == panels
+    assert marked["panels"] == {c: f"«{t}»" for c, t in panels.items()}
+    assert en["dialogs"] == ["Deviation map settings"] and marked["dialogs"] == ["«Deviation map settings»"]
+    assert ["AsBuilt", "Join stations"] in res["pairs"]
 
 
 def test_register_station_group(tmp_path):
@@ -402,13 +574,13 @@ def test_preferences_page(tmp_path):
     (tmp_path / "home").mkdir(exist_ok=True)
     res = run_case("preferences", tmp_path, extra_env={"HOME": str(tmp_path / "home")})
     assert res["errors"] == [], res["errors"]
-    assert {"ToleranceUpper", "ToleranceLower", "MinWithin", "MaxDistance", "DisplayLimit",
+    assert {"ToleranceUpper", "ToleranceLower", "MinWithin", "MinMeasured", "MaxDistance", "DisplayLimit",
             "PointSize", "ScaleKind"} <= set(res["pref_widgets"]), res["pref_widgets"]
     # The file's four stations share the 5000 displayed points in proportion to their sizes.
     shown = [d[1] for d in res["displayed"]]
     assert len(shown) == 4 and 4990 <= sum(shown) <= 5000, res["displayed"]
     assert all(size == 4.0 for _, _, size in res["displayed"]), res["displayed"]
-    assert res["map"] == [0.25, 0.15, 90.0, 4.0], res["map"]
+    assert res["map"] == [0.25, 0.15, 90.0, 4.0, 60.0], res["map"]
 
 
 def test_a_map_that_measured_nothing_says_no_data(tmp_path):

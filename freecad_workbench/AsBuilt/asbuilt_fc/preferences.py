@@ -14,6 +14,9 @@ SETTINGS = {
                        "Largest allowed deviation into the material (entered positive), for a new map"),
     "MinWithin": ("float", 100.0, "Pass when within ≥", 0.0, 100.0, 1, " %",
                   "A face, and the part, passes when at least this share of its points is within tolerance"),
+    "MinMeasured": ("float", 50.0, "Pass when measured ≥", 0.0, 100.0, 1, " %",
+                    "The part is judged only when at least this share of the scan's points is measured; below it "
+                    "the verdict is NO DATA"),
     "MaxDistance": ("float", 10.0, "Max distance", 0.001, 1e6, 3, " mm",
                     "Points farther than this from the design are 'no data'"),
     "ScaleKind": ("choice", "banded", "Colour scale", ["banded", "continuous"], None, None, "",
@@ -60,7 +63,8 @@ class PreferencePage:
         self.form = QtGui.QWidget(parent)
         self.form.setWindowTitle("AsBuilt")
         lay = QtGui.QVBoxLayout(self.form)
-        groups = {"Deviation map": ("ToleranceUpper", "ToleranceLower", "MinWithin", "MaxDistance", "ScaleKind"),
+        groups = {"Deviation map": ("ToleranceUpper", "ToleranceLower", "MinWithin", "MinMeasured", "MaxDistance",
+                                    "ScaleKind"),
                   "Scans": ("DisplayLimit", "PointSize")}
         self.widgets = {}
         for title, names in groups.items():

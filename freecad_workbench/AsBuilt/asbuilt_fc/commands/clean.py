@@ -12,14 +12,17 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP
 from asbuilt_fc.objects import clean as clean_obj
 from asbuilt_fc.objects import scan as scan_obj
 from asbuilt_fc.objects.base import transaction
 from . import worker
 
-__title__ = "Clean scan"
-__doc__ = ("Remove outliers from the selected scan into a new scan (task panel: filter stack with "
-           "defaults from the measured spacing, preview of what each filter removes); the original stays")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_Clean", "Clean scan")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_Clean",
+    "Remove outliers from the selected scan into a new scan (task panel: filter stack with "
+    "defaults from the measured spacing, preview of what each filter removes); the original stays")
 
 
 def _selected_scans():

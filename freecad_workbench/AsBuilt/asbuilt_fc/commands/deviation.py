@@ -11,13 +11,20 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import deviation as dev_obj
 from asbuilt_fc.objects import scan as scan_obj
 from . import worker
 
-__title__ = "Deviation map"
-__doc__ = ("Colour the selected scan by its exact signed distance to the selected design, with "
-           "statistics per face, a verdict against the tolerance and an HTML/JSON/CSV report")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_Deviation", "Deviation map")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_Deviation",
+    "Colour the selected scan by its exact signed distance to the selected design, with "
+    "statistics per face, a verdict against the tolerance and an HTML/JSON/CSV report")
+
+
+#: The task panel's title.
+PANEL_TITLE = QT_TRANSLATE_NOOP("AsBuilt", "Deviation map")
 
 
 def _selection():
@@ -64,14 +71,15 @@ class CommandDeviation:
         from asbuilt_fc import preferences as prefs
 
         obj = self.run(designs[0], scans[0], tol=settings["tol"], max_distance=settings["max_distance"],
-                       min_within=settings["min_within"], scale=prefs.get("ScaleKind"))
+                       min_within=settings["min_within"], scale=prefs.get("ScaleKind"),
+                       min_measured=settings["min_measured"])
         if obj is not None:
             # The design stays unselected under its map: selection green reads as "in tolerance".
             FreeCADGui.Selection.clearSelection()
             worker.show_panel(TaskDeviation(obj), __title__)
 
     def run(self, design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
-            scale="banded", min_within=1.0):
+            scale="banded", min_within=1.0, min_measured=dev_obj.DEFAULT_MIN_MEASURED):
         """Measures and adds the deviation object; returns it, or None when cancelled or failed
         (the error is shown, the document unchanged)."""
         progress = asbuilt.Progress()
@@ -82,18 +90,18 @@ class CommandDeviation:
             result = worker.run_with_progress(
                 f"Measuring {scan.Label} against {design.Label}",
                 lambda: dev_obj.compute(inputs, (up, lo), ft, max_distance, mode, scale, progress,
-                                        min_within=min_within),
+                                        min_within=min_within, min_measured=min_measured),
                 progress,
             )
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             obj = dev_obj.make_deviation(design, scan, (up, lo), face_tolerances, max_distance, mode, scale,
-                                         result=result, min_within=min_within)
+                                         result=result, min_within=min_within, min_measured=min_measured)
             worker.record(
                 "from asbuilt_fc.objects import deviation\n"
                 f"deviation.make_deviation(App.ActiveDocument.getObject({design.Name!r}), "
                 f"App.ActiveDocument.getObject({scan.Name!r}), ({up!r}, {lo!r}), {face_tolerances!r}, "
-                f"{max_distance!r}, {mode!r}, {scale!r}, min_within={min_within!r})"
+                f"{max_distance!r}, {mode!r}, {scale!r}, min_within={min_within!r}, min_measured={min_measured!r})"
             )
             if FreeCAD.GuiUp:
                 from asbuilt_fc.viewproviders.deviation import show_legend
@@ -118,7 +126,8 @@ def _defaults():
     if _last is not None:
         return dict(_last)
     return {"tol": (prefs.get("ToleranceUpper"), prefs.get("ToleranceLower")),
-            "min_within": prefs.get("MinWithin") / 100.0, "max_distance": prefs.get("MaxDistance")}
+            "min_within": prefs.get("MinWithin") / 100.0, "min_measured": prefs.get("MinMeasured") / 100.0,
+            "max_distance": prefs.get("MaxDistance")}
 
 
 def _remember(values):
@@ -127,10 +136,11 @@ def _remember(values):
 
 
 class SettingsForm:
-    """Tolerance (symmetric, or +upper/-lower), pass criterion (minimum % within) and max
-    distance, as a form (``self.widget``); :meth:`values` reads it."""
+    """Tolerance (symmetric, or +upper/-lower), pass criteria (minimum % within, minimum %
+    of the scan measured) and max distance, as a form (``self.widget``); :meth:`values` reads it."""
 
-    def __init__(self, tol=(0.1, 0.1), min_within=1.0, max_distance=10.0):
+    def __init__(self, tol=(0.1, 0.1), min_within=1.0, max_distance=10.0,
+                 min_measured=dev_obj.DEFAULT_MIN_MEASURED):
         from PySide import QtGui
 
         self.widget = QtGui.QWidget()
@@ -151,15 +161,19 @@ class SettingsForm:
         self.upper = spin(tol[0], 0.0, 1000.0, 4, 0.01, " mm")
         self.lower = spin(tol[1], 0.0, 1000.0, 4, 0.01, " mm")
         self.within = spin(100.0 * min_within, 0.0, 100.0, 1, 1.0, " %")
+        self.measured = spin(100.0 * min_measured, 0.0, 100.0, 1, 5.0, " %")
         self.max_distance = spin(max_distance, 0.001, 1e6, 3, 1.0, " mm")
         self.upper.setToolTip("Largest allowed deviation outside the material")
         self.lower.setToolTip("Largest allowed deviation into the material (entered positive)")
         self.within.setToolTip("A face, and the part, passes when at least this share of its points is within tolerance")
+        self.measured.setToolTip("The part is judged only when at least this share of the scan's points is measured "
+                                 "(found a face within the max distance); below it the verdict is NO DATA")
         self.max_distance.setToolTip("Points farther than this from the design are 'no data'")
         form.addRow("", self.symmetric)
         form.addRow("Upper tolerance +", self.upper)
         form.addRow("Lower tolerance -", self.lower)
         form.addRow("Pass when within ≥", self.within)
+        form.addRow("Pass when measured ≥", self.measured)
         form.addRow("Max distance", self.max_distance)
         self.symmetric.toggled.connect(self._sync)
         self.upper.valueChanged.connect(self._sync)
@@ -171,16 +185,17 @@ class SettingsForm:
         if sym and self.lower.value() != self.upper.value():
             self.lower.setValue(self.upper.value())
 
-    def set_values(self, tol, min_within, max_distance):
+    def set_values(self, tol, min_within, max_distance, min_measured=dev_obj.DEFAULT_MIN_MEASURED):
         self.symmetric.setChecked(abs(tol[0] - tol[1]) < 1e-12)
         self.upper.setValue(tol[0])
         self.lower.setValue(tol[1])
         self.within.setValue(100.0 * min_within)
+        self.measured.setValue(100.0 * min_measured)
         self.max_distance.setValue(max_distance)
 
     def values(self):
         return {"tol": (self.upper.value(), self.lower.value()), "min_within": self.within.value() / 100.0,
-                "max_distance": self.max_distance.value()}
+                "min_measured": self.measured.value() / 100.0, "max_distance": self.max_distance.value()}
 
 
 def ask_settings():
@@ -189,7 +204,7 @@ def ask_settings():
 
     dlg = QtGui.QDialog(FreeCADGui.getMainWindow())
     dlg.setObjectName("AsBuiltDeviationSettings")
-    dlg.setWindowTitle("Deviation map settings")
+    dlg.setWindowTitle(translate("AsBuilt", "Deviation map settings"))
     lay = QtGui.QVBoxLayout(dlg)
     form = SettingsForm(**_defaults())
     lay.addWidget(form.widget)
@@ -221,7 +236,7 @@ class TaskDeviation:
         self.outline = None
         # (worker.show_panel puts it in a scroll area when wider than the combo view)
         w = QtGui.QWidget()
-        w.setWindowTitle(__title__)
+        w.setWindowTitle(translate("AsBuilt", PANEL_TITLE))
         lay = QtGui.QVBoxLayout(w)
         self.verdict = QtGui.QLabel()
         self.verdict.setWordWrap(True)
@@ -229,7 +244,8 @@ class TaskDeviation:
         lay.addWidget(self.verdict)
         box = QtGui.QGroupBox("Tolerance")
         bl = QtGui.QVBoxLayout(box)
-        self.settings = SettingsForm((obj.TolUpper, obj.TolLower), dev_obj.min_within_of(obj), obj.MaxDistance)
+        self.settings = SettingsForm((obj.TolUpper, obj.TolLower), dev_obj.min_within_of(obj), obj.MaxDistance,
+                                     dev_obj.min_measured_of(obj))
         bl.addWidget(self.settings.widget)
         update = QtGui.QPushButton("Update map")
         update.setToolTip("Measure again with these settings (one undo step)")
@@ -287,18 +303,20 @@ class TaskDeviation:
         o = s.get("overall", {})
         up, lo = obj.TolUpper, obj.TolLower
         if hasattr(self, "settings"):
-            self.settings.set_values((up, lo), dev_obj.min_within_of(obj), obj.MaxDistance)
+            self.settings.set_values((up, lo), dev_obj.min_within_of(obj), obj.MaxDistance, dev_obj.min_measured_of(obj))
         tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
         v = dev_obj.verdict_of(obj)
         why = ""
         if v == "no_data":
-            why = (f"<br>too little measured to judge: {100 * (s.get('measured_share') or 0):.1f} % of the scan "
+            why = (f"<br>too little measured to judge: {100 * (s.get('measured_share') or 0):.1f} % of the scan, "
+                   f"the pass criterion asks ≥ {100 * dev_obj.min_measured_of(obj):g} % "
                    f"(is it registered, in the right unit, of this part?)")
         self.verdict.setText(
             f"<b style='font-size:16px;color:{dev_obj.VERDICT_COLOUR[v]}'>"
             f"{dev_obj.VERDICT_TEXT[v]}</b> &nbsp; tolerance {tol} mm, pass at "
             f"≥ {100 * dev_obj.min_within_of(obj):g} % within<br>{o.get('count', 0)} points, "
-            f"{s.get('no_data', 0)} without data<br>median {dev_obj.number(o, 'p50'):+.4f} mm, "
+            f"{s.get('no_data', 0)} without data ({100 * (s.get('measured_share') or 0):.1f} % measured, "
+            f"≥ {100 * dev_obj.min_measured_of(obj):g} % needed)<br>median {dev_obj.number(o, 'p50'):+.4f} mm, "
             f"RMS {dev_obj.number(o, 'rms'):.4f} mm, {100 * dev_obj.number(o, 'within_share', 0.0):.2f} % within{why}")
         try:
             self.draw_histogram()
@@ -386,13 +404,14 @@ class TaskDeviation:
                 f"Measuring {obj.Label} again",
                 lambda: dev_obj.compute(inputs, settings["tol"], settings["face_tolerances"], settings["max_distance"],
                                         settings["mode"], settings["scale"], progress,
-                                        min_within=settings["min_within"]),
+                                        min_within=settings["min_within"], min_measured=settings["min_measured"]),
                 progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             with transaction(obj.Document, "AsBuilt: deviation settings"):
                 obj.TolUpper, obj.TolLower = settings["tol"]
                 obj.MinWithin = 100.0 * settings["min_within"]
+                obj.MinMeasured = 100.0 * settings["min_measured"]
                 obj.MaxDistance = settings["max_distance"]
                 dev_obj.apply_result(obj, result, settings)
             obj.purgeTouched()

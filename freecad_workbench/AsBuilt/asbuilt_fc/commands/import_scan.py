@@ -11,11 +11,13 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP
 from asbuilt_fc.objects import scan as scan_obj
 from . import worker
 
-__title__ = "Import scan"
-__doc__ = "Import a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ/ASC/TXT/CSV) in full precision"
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_ImportScan", "Import scan")
+__doc__ = QT_TRANSLATE_NOOP("AsBuilt_ImportScan",
+                            "Import a point cloud (E57, PLY, PCD, LAS/LAZ, PTX, PTS, XYZ/ASC/TXT/CSV) in full precision")
 
 FILTER = ("Point cloud (*.e57 *.ply *.pcd *.las *.laz *.ptx *.pts *.xyz *.asc *.txt *.csv);;"
           "All files (*)")

@@ -9,16 +9,19 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP
 from asbuilt_fc.objects import normals as normals_obj
 from asbuilt_fc.objects import clean as clean_obj
 from asbuilt_fc.objects import scan as scan_obj
 from asbuilt_fc.objects.base import transaction
 from . import worker
 
-__title__ = "Compute normals"
-__doc__ = ("Estimate the normals of the selected scans (PCA over 20 neighbours; facing the scanner "
-           "of each station when the scan has scanner poses, else consistently oriented) and store "
-           "them with the points")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_Normals", "Compute normals")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_Normals",
+    "Estimate the normals of the selected scans (PCA over 20 neighbours; facing the scanner "
+    "of each station when the scan has scanner poses, else consistently oriented) and store "
+    "them with the points")
 
 
 def _selected_scans():

@@ -5,13 +5,16 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP
 from asbuilt_fc.objects import rebuild as rebuild_obj
 from asbuilt_fc.objects.base import transaction
 from . import worker
 
-__title__ = "Rebuild design from NURBS"
-__doc__ = ("Rebuild the selected Part objects from the NURBS data of their faces, following their "
-           "topology; the report (faces, deviation, validity) is kept on the result")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_Rebuild", "Rebuild design from NURBS")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_Rebuild",
+    "Rebuild the selected Part objects from the NURBS data of their faces, following their "
+    "topology; the report (faces, deviation, validity) is kept on the result")
 
 
 def _selected_sources():

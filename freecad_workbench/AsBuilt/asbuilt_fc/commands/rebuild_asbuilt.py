@@ -17,15 +17,18 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP
 from asbuilt_fc.objects import rebuild_asbuilt as model_obj
 from . import worker
 from .deviation import _selection, one_scan
 
-__title__ = "Rebuild as-built"
-__doc__ = ("Fit the exact as-built CAD model of the selected registered scan, with the selected "
-           "design as prior: one B-spline face per design face, sewn with the design's topology, "
-           "coloured by fit error. Select faces of the design (e.g. Face3) to rebuild only those: "
-           "the panel's Faces setting starts with them")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_RebuildAsBuilt", "Rebuild as-built")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_RebuildAsBuilt",
+    "Fit the exact as-built CAD model of the selected registered scan, with the selected "
+    "design as prior: one B-spline face per design face, sewn with the design's topology, "
+    "coloured by fit error. Select faces of the design (e.g. Face3) to rebuild only those: "
+    "the panel's Faces setting starts with them")
 
 
 class CommandRebuildAsBuilt:

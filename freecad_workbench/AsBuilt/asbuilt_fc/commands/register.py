@@ -14,13 +14,16 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP
 from asbuilt_fc.objects import register as reg_obj
 from . import worker
 from .deviation import _selection, one_scan
 
-__title__ = "Refine pose"
-__doc__ = ("Move the selected scan onto the selected design: point-to-plane ICP against the exact "
-           "faces from where the scan is now (robust to outliers and partial coverage)")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_Register", "Refine pose")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_Register",
+    "Move the selected scan onto the selected design: point-to-plane ICP against the exact "
+    "faces from where the scan is now (robust to outliers and partial coverage)")
 
 
 class CommandRegister:
@@ -75,10 +78,12 @@ class CommandRegister:
 
 class CommandRegisterDesign:
     def GetResources(self):
-        return {"Pixmap": asbuilt_fc.icon("AsBuilt_RegisterDesign"), "MenuText": "Register to design",
-                "ToolTip": "Move the selected scan onto the selected design from anywhere: coarse "
-                           "registration, then ICP on the exact faces; says whether the result is "
-                           "sure, ambiguous (symmetric part) or failed"}
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_RegisterDesign"),
+                "MenuText": QT_TRANSLATE_NOOP("AsBuilt_RegisterDesign", "Register to design"),
+                "ToolTip": QT_TRANSLATE_NOOP("AsBuilt_RegisterDesign",
+                                             "Move the selected scan onto the selected design from anywhere: coarse "
+                                             "registration, then ICP on the exact faces; says whether the result is "
+                                             "sure, ambiguous (symmetric part) or failed")}
 
     def IsActive(self):
         return CommandRegister.IsActive(self)
@@ -137,9 +142,11 @@ class CommandRegisterDesign:
 
 class CommandPickPairs:
     def GetResources(self):
-        return {"Pixmap": asbuilt_fc.icon("AsBuilt_PickPairs"), "MenuText": "Pick point pairs",
-                "ToolTip": "Register the selected scan on the selected design from three or more "
-                           "point pairs picked in the 3D view, refined by ICP"}
+        return {"Pixmap": asbuilt_fc.icon("AsBuilt_PickPairs"),
+                "MenuText": QT_TRANSLATE_NOOP("AsBuilt_PickPairs", "Pick point pairs"),
+                "ToolTip": QT_TRANSLATE_NOOP("AsBuilt_PickPairs",
+                                             "Register the selected scan on the selected design from three or more "
+                                             "point pairs picked in the 3D view, refined by ICP")}
 
     def IsActive(self):
         return CommandRegister.IsActive(self)

@@ -10,13 +10,16 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import scan as scan_obj
 from asbuilt_fc.objects import stations as st_obj
 from . import worker
 
-__title__ = "Join stations"
-__doc__ = ("Join the selected scans (one scanner station each) into the first one's frame: sphere "
-           "targets, ICP on the overlaps, global adjustment")
+__title__ = QT_TRANSLATE_NOOP("AsBuilt_JoinStations", "Join stations")
+__doc__ = QT_TRANSLATE_NOOP(
+    "AsBuilt_JoinStations",
+    "Join the selected scans (one scanner station each) into the first one's frame: sphere "
+    "targets, ICP on the overlaps, global adjustment")
 
 
 def _scans():
@@ -33,7 +36,7 @@ def _ask_settings():
 
     dlg = QtGui.QDialog(FreeCADGui.getMainWindow())
     dlg.setObjectName("AsBuiltJoinSettings")
-    dlg.setWindowTitle("AsBuilt: join stations")
+    dlg.setWindowTitle(translate("AsBuilt", "AsBuilt: join stations"))
     lay = QtGui.QFormLayout(dlg)
     radius = QtGui.QDoubleSpinBox()
     radius.setRange(0.0, 1e6)
@@ -73,26 +76,35 @@ class CommandJoinStations:
 
     def Activated(self):
         scans = _scans()
+        if not worker.free_task_view(__title__):
+            return
         answer = _ask_settings()
         if answer is None:
             return
         radius, coarse = answer
         self.run(scans, radius, coarse=coarse)
 
-    def run(self, scans, target_radius=None, coarse=False):
+    def run(self, scans, target_radius=None, coarse=False, panel=True):
         """Joins and applies; returns the result dict, or None when cancelled or failed (the
-        error is shown, the document unchanged)."""
+        error is shown, the document unchanged). The Join stations panel then shows what the
+        join did, a failed one included: per station the targets found and the sphere
+        candidates it did not take, and why."""
+        from asbuilt_fc.taskpanels import stations as st_panel
+
         progress = asbuilt.Progress()
+        r = None
         try:
             inputs = st_obj.inputs_of(scans)
+            one_file = st_obj.stations_of_one_file(scans)
             r = worker.run_with_progress(
                 f"Joining {len(scans)} stations",
                 lambda: st_obj.compute(inputs, target_radius, False if coarse else (None if target_radius else True),
-                                       {"coarse": {}} if coarse else None, progress),
+                                       {"coarse": {}} if coarse else None, progress, one_file),
                 progress,
             )
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
+            st_panel.log_result(r, [s.Label for s in scans])
             st_obj.apply_poses(scans, r)
             names = ", ".join(f"App.ActiveDocument.getObject({s.Name!r})" for s in scans)
             worker.record(
@@ -101,15 +113,22 @@ class CommandJoinStations:
                 + (", use_placements=False, params={'coarse': {}})" if coarse else ")")
             )
             used = [e for e in r["edges"] if e["used"]]
-            worst = max((e["residual_mm"] for e in used), default=0.0)
+            worst = max((e["residual_mm"] for e in used if e.get("residual_mm") is not None), default=0.0)
             FreeCAD.Console.PrintMessage(
                 f"AsBuilt: {len(scans)} stations joined from the {r['started_from']}: {len(used)} pairs, "
                 f"largest pair residual {worst:.4f} mm, {len(r['targets'])} target views\n")
             return r
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: join stations cancelled\n")
+            r = None
         except Exception as e:
-            worker.show_error(__title__, gui_reason(e))
+            more = ""
+            if r is not None and any(st.get("rejected_spheres") for st in r["stations"]):
+                more = " The Join stations panel lists the sphere candidates each station did not take, and why."
+            worker.show_error(__title__, gui_reason(e) + more)
+        finally:
+            if panel and r is not None:
+                worker.show_panel(st_panel.TaskJoinStations(r, scans, target_radius, gui_reason), __title__)
         return None
 
 

@@ -43,6 +43,16 @@ def run_with_progress(title, fn, progress):
     return result["value"]
 
 
+def _install_long_runner():
+    """Recomputes of AsBuilt objects (a property edited in the property editor) measure on a
+    worker thread with this progress dialog, as the commands do."""
+    from asbuilt_fc.objects import base
+
+    base.long_runner = run_with_progress
+
+
+_install_long_runner()
+
 #: The AsBuilt task panel shown last (FreeCAD does not give the Python object of its dialog).
 _panel = None
 

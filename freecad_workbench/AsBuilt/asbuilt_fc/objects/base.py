@@ -41,6 +41,26 @@ class BaseProxy:
     loads = __setstate__
 
 
+#: How a long computation inside a proxy's ``execute`` runs (``runner(title, fn, progress)``
+#: returns ``fn()``): with the GUI up, :mod:`asbuilt_fc.commands.worker` sets it to a worker
+#: thread with a progress dialog and Cancel, so a recompute after a property edit does not
+#: freeze the window; headless (None) ``fn`` runs in place.
+long_runner = None
+
+
+def run_long(title, fn, progress=None):
+    """Runs ``fn()`` (a computation that touches no document) through :data:`long_runner`
+    when it is set and this is the GUI thread; in place otherwise (or without the
+    ``asbuilt.Progress`` the runner's Cancel needs). Returns its result or raises its
+    exception."""
+    import threading
+
+    runner = long_runner
+    if runner is None or progress is None or threading.current_thread() is not threading.main_thread():
+        return fn()
+    return runner(title, fn, progress)
+
+
 def report_error(obj, err):
     """Prints ``AsBuilt: <label>: <err>`` to the report view."""
     label = getattr(obj, "Label", str(obj))

@@ -132,6 +132,13 @@ def make_clean(scan, params=None, normals=False, mean_shift=False, doc=None, res
         with transaction(doc, "AsBuilt: clean"):
             obj = scan_obj.make_scan(scan.SourceFile or scan.Cloud, doc, cloud=result["cloud"],
                                      label=label, display_limit=scan.DisplayLimit)
+            # The copy stays where its source is (registered, joined or placed by hand): its
+            # display gets the source's pose, not just its global shift.
+            if scan.Display is not None and obj.Display is not None:
+                from .deviation import scan_pose
+                from .register import _placement
+
+                obj.Display.Placement = _placement(scan_pose(scan), obj.GlobalShift)
             for typ, name, group, tip in CLEAN_PROPERTIES:
                 if name not in obj.PropertiesList:
                     obj.addProperty(typ, name, group, tip)

@@ -17,7 +17,7 @@ import FreeCAD
 
 import asbuilt
 from . import scan as scan_obj
-from .base import BaseProxy, report_error, transaction
+from .base import BaseProxy, report_error, run_long, transaction
 
 
 class DeviationProxy(BaseProxy):
@@ -36,6 +36,9 @@ class DeviationProxy(BaseProxy):
             ("App::PropertyFloat", "MinWithin", "Tolerance",
              "Pass criterion: a face (and the part) passes when at least this % of its points are within "
              "tolerance", 100.0),
+            ("App::PropertyFloat", "MinMeasured", "Tolerance",
+             "Pass criterion on the scan: with less than this % of its points measured (a face within MaxDistance) "
+             "the verdict is NO DATA, never a pass", 100.0 * DEFAULT_MIN_MEASURED),
             ("App::PropertyFloat", "MaxDistance", "Deviation", "Points farther than this are 'no data' (mm)", 10.0),
             ("App::PropertyEnumeration", "Mode", "Deviation", "Deviation reported per point", None),
             ("App::PropertyEnumeration", "ScaleKind", "Colour map", "Banded (green inside tolerance) or continuous", None),
@@ -87,9 +90,18 @@ class DeviationProxy(BaseProxy):
             if not obj.ComputedWith:  # a file from before ComputedWith: its results stand
                 obj.ComputedWith = signature(settings)
             elif obj.ComputedWith != signature(settings):
-                result = compute(inputs_of(obj.Design, obj.Scan), settings["tol"], settings["face_tolerances"],
-                                 settings["max_distance"], settings["mode"], settings["scale"],
-                                 min_within=settings["min_within"])
+                # A property edit (tolerance, criteria, max distance): measured again off the GUI
+                # thread when the GUI is up (run_long), the document read here and written below.
+                inputs = inputs_of(obj.Design, obj.Scan)
+                progress = asbuilt.Progress()
+                result = run_long(f"Measuring {obj.Label} again with its new settings",
+                                  lambda: compute(inputs, settings["tol"], settings["face_tolerances"],
+                                                  settings["max_distance"], settings["mode"], settings["scale"],
+                                                  progress, min_within=settings["min_within"],
+                                                  min_measured=settings["min_measured"]), progress)
+                if progress.is_cancelled():
+                    raise asbuilt.CancelledError("measuring again was cancelled: the map still shows the results of "
+                                                 "its previous settings; recompute to measure with the new ones")
                 apply_result(obj, result, settings)
         except Exception as e:
             report_error(obj, e)
@@ -97,14 +109,15 @@ class DeviationProxy(BaseProxy):
 
 
 #: Properties whose change recomputes the map.
-SETTINGS = ("TolUpper", "TolLower", "FaceTolerances", "MinWithin", "MaxDistance", "Mode", "ScaleKind")
+SETTINGS = ("TolUpper", "TolLower", "FaceTolerances", "MinWithin", "MinMeasured", "MaxDistance", "Mode", "ScaleKind")
 
 
 def settings_of(obj):
     """The measuring settings of a deviation object, as :func:`compute` takes them."""
     return {"tol": (float(obj.TolUpper), abs(float(obj.TolLower))),
             "face_tolerances": parse_face_tolerances(obj.FaceTolerances),
-            "min_within": min_within_of(obj), "max_distance": float(obj.MaxDistance),
+            "min_within": min_within_of(obj), "min_measured": min_measured_of(obj),
+            "max_distance": float(obj.MaxDistance),
             "mode": str(obj.Mode), "scale": str(obj.ScaleKind)}
 
 
@@ -115,6 +128,11 @@ def signature(settings):
     s["face_tolerances"] = sorted((int(k), v if not isinstance(v, tuple) else list(v))
                                   for k, v in s["face_tolerances"].items())
     s["min_within"] = round(s["min_within"], 12)
+    # The core's default is left out, so a map saved before MinMeasured existed (measured with
+    # that default) still matches its ComputedWith and is not measured again on reopening.
+    mm = s.pop("min_measured", None)
+    if mm is not None and abs(mm - DEFAULT_MIN_MEASURED) > 1e-12:
+        s["min_measured"] = round(mm, 12)
     return json.dumps(s, sort_keys=True)
 
 
@@ -144,10 +162,43 @@ def apply_result(obj, result, settings):
             disp.Color = [tuple(v) for v in (np.asarray(c, dtype=np.float64) / 255.0).tolist()]
 
 
+#: The core's pass criterion on the measured share of the scan (``StatsParams::min_measured_share``).
+DEFAULT_MIN_MEASURED = 0.5
+
+
+def min_measured_of(obj):
+    """The measured-share criterion of a deviation object as a share (0..1): ``MinMeasured`` is
+    in % (an object from before it: the core's default)."""
+    v = getattr(obj, "MinMeasured", 100.0 * DEFAULT_MIN_MEASURED)
+    return max(0.0, min(1.0, float(v) / 100.0))
+
+
 def min_within_of(obj):
     """The pass criterion of a deviation object as a share (0..1): ``MinWithin`` is in %."""
     v = getattr(obj, "MinWithin", 100.0)
     return max(0.0, min(1.0, float(v) / 100.0))
+
+
+def map_settings_for(scan, design, doc=None):
+    """The tolerance a new map of ``scan`` starts from when nobody asks the user (the map of the
+    scan against its as-built model): that of the user's map of ``scan`` against ``design``
+    (the last one made, a visible one first), else of any map against ``design``, else the
+    preferences' defaults. Returns ``{"tol": (upper, lower), "min_within", "min_measured",
+    "scale", "source"}``; ``source`` says where it came from (the map's Label, or
+    ``"preferences"``)."""
+    doc = doc or getattr(scan, "Document", None) or getattr(design, "Document", None)
+    maps = [o for o in (doc.Objects if doc is not None else []) if is_deviation(o) and o.Design == design]
+    mine = [m for m in maps if m.Scan == scan] or maps
+    if mine:
+        shown = [m for m in mine if getattr(getattr(m, "ViewObject", None), "Visibility", False)]
+        m = (shown or mine)[-1]
+        return {"tol": (float(m.TolUpper), abs(float(m.TolLower))), "min_within": min_within_of(m),
+                "min_measured": min_measured_of(m), "scale": str(m.ScaleKind), "source": m.Label}
+    from asbuilt_fc import preferences as prefs
+
+    return {"tol": (prefs.get("ToleranceUpper"), prefs.get("ToleranceLower")),
+            "min_within": prefs.get("MinWithin") / 100.0, "min_measured": prefs.get("MinMeasured") / 100.0,
+            "scale": prefs.get("ScaleKind"), "source": "preferences"}
 
 
 def is_deviation(obj):
@@ -198,7 +249,7 @@ def inputs_of(design, scan):
 
 
 def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mode="shortest",
-            scale="banded", progress=None, min_within=1.0):
+            scale="banded", progress=None, min_within=1.0, min_measured=DEFAULT_MIN_MEASURED):
     """Runs the inspection; no document access (safe on a worker thread). Returns the dict of
     :func:`asbuilt.inspect` plus ``points`` (design frame)."""
     import numpy as np
@@ -209,7 +260,7 @@ def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mod
     cloud = read_source(source)
     r = asbuilt.inspect(brep, cloud, tol=tol, face_tolerances=face_tolerances, pose=pose,
                         max_distance=max_distance, mode=mode, scale=scale, progress=progress,
-                        min_within=min_within)
+                        min_within=min_within, min_measured=min_measured)
     p = cloud["points"] + np.asarray(cloud["shift"])
     r["points"] = p @ pose[:3, :3].T + pose[:3, 3]
     return r
@@ -220,7 +271,8 @@ def _write_display(path, pts, colors):
 
 
 def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
-                   scale="banded", doc=None, result=None, display_limit=scan_obj.DISPLAY_LIMIT, min_within=1.0):
+                   scale="banded", doc=None, result=None, display_limit=scan_obj.DISPLAY_LIMIT, min_within=1.0,
+                   min_measured=DEFAULT_MIN_MEASURED):
     """Adds the deviation map of ``scan`` against ``design`` to the document.
 
     One transaction ``"AsBuilt: deviation map"``; on any error the document is left as it
@@ -229,6 +281,8 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
     :param tol: ``0.1`` or ``(upper, lower)`` (mm).
     :param face_tolerances: {face number: tol}, FreeCAD numbering, or strings ``Face3=0.05``.
     :param min_within: pass criterion, the share (0..1) of a face's points within tolerance.
+    :param min_measured: pass criterion on the scan, the share (0..1) of its points measured;
+        below it the verdict is no data.
     :returns: the ``AsBuilt::Deviation`` object.
     """
     import numpy as np
@@ -241,7 +295,8 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
         for k, v in (face_tolerances or {}).items()]
     ft = parse_face_tolerances(ft_list)
     if result is None:
-        result = compute(inputs_of(design, scan), (up, lo), ft, max_distance, mode, scale, min_within=min_within)
+        result = compute(inputs_of(design, scan), (up, lo), ft, max_distance, mode, scale, min_within=min_within,
+                         min_measured=min_measured)
     pts = result["points"]
     colors = result["colors"]
     idx = scan_obj.display_indices(len(pts), display_limit)
@@ -275,6 +330,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.FaceTolerances = ft_list
                 obj.MaxDistance = float(max_distance)
                 obj.MinWithin = 100.0 * float(min_within)
+                obj.MinMeasured = 100.0 * float(min_measured)
                 obj.Mode = mode
                 obj.ScaleKind = scale
                 obj.Results = full
@@ -352,6 +408,7 @@ def report_inputs(obj):
         "tol": (obj.TolUpper, obj.TolLower),
         "face_tolerances": parse_face_tolerances(obj.FaceTolerances),
         "min_within": min_within_of(obj),
+        "min_measured": min_measured_of(obj),
         "max_distance": obj.MaxDistance,
         "mode": obj.Mode,
         "scale": obj.ScaleKind,
@@ -368,7 +425,8 @@ def write_report(inputs, folder, overwrite=False, progress=None):
     brep, source, pose = inputs["inputs"]
     cloud = read_source(source)
     r = asbuilt.inspect(brep, cloud, tol=inputs["tol"], face_tolerances=inputs["face_tolerances"],
-                        min_within=inputs["min_within"], pose=pose, max_distance=inputs["max_distance"],
+                        min_within=inputs["min_within"], min_measured=inputs.get("min_measured"), pose=pose,
+                        max_distance=inputs["max_distance"],
                         mode=inputs["mode"], scale=inputs["scale"], report=os.fspath(folder),
                         overwrite=overwrite, title=inputs["title"], inputs=inputs["files"],
                         progress=progress)

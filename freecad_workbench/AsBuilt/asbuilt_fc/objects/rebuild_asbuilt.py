@@ -413,6 +413,12 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=None, points_per
                 # of some of them is shown over it.
                 if design.ViewObject is not None and obj.FacesOut == obj.FacesDesign:
                     design.ViewObject.Visibility = False
+                # One colour scale on screen: the model's fit-error colours do not show under a
+                # deviation map's legend (its blue would read as -0.9 mm). The maps shown are
+                # hidden, in this undo step, so Undo shows them again.
+                for o in doc.Objects:
+                    if dev_obj.is_deviation(o) and o.ViewObject is not None and o.ViewObject.Visibility:
+                        o.ViewObject.Visibility = False
             obj.recompute()
             apply_colors(obj)
             if not obj.isValid():
@@ -431,15 +437,33 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=None, points_per
     return obj
 
 
-def deviation_map(model, tol=0.1, max_distance=None, result=None):
-    """The Deviation map of the model's scan against the model (``AsBuilt::Deviation``, one
-    undo step ``"AsBuilt: deviation map"``): how far every scan point is from the as-built
-    surfaces. ``max_distance`` (mm) defaults to the model's ``MaxDistance``, so the map measures
-    the points the fit could use (the others show as no data). ``result`` may be a
-    :func:`asbuilt_fc.objects.deviation.compute` result made on a worker thread."""
+def deviation_settings(model):
+    """The settings of the map of the model's scan against the model: the tolerance and pass
+    criteria the user set for the scan against the design (that map's, else the preferences':
+    :func:`asbuilt_fc.objects.deviation.map_settings_for`), and the model's ``MaxDistance`` (the
+    band the fit used)."""
     if not is_asbuilt_model(model):
         raise asbuilt.InvalidInputError(f"{getattr(model, 'Label', model)} is not an as-built model")
     if model.Scan is None:
         raise asbuilt.InvalidInputError(f"{model.Label} has no scan")
-    md = float(model.MaxDistance) if max_distance is None else float(max_distance)
-    return dev_obj.make_deviation(model, model.Scan, tol=tol, max_distance=md, result=result)
+    s = dev_obj.map_settings_for(model.Scan, model.Design, model.Document)
+    s["max_distance"] = float(model.MaxDistance)
+    return s
+
+
+def deviation_map(model, tol=None, max_distance=None, result=None, min_within=None, min_measured=None,
+                  scale=None):
+    """The Deviation map of the model's scan against the model (``AsBuilt::Deviation``, one
+    undo step ``"AsBuilt: deviation map"``): how far every scan point is from the as-built
+    surfaces. What is not given comes from :func:`deviation_settings`: the tolerance and pass
+    criteria of the user's map of the scan against the design (else the preferences'), and
+    ``max_distance`` (mm) the model's ``MaxDistance``, so the map measures the points the fit
+    could use (the others show as no data). ``result`` may be a
+    :func:`asbuilt_fc.objects.deviation.compute` result made on a worker thread (with the same
+    settings)."""
+    s = deviation_settings(model)
+    given = {"tol": tol, "max_distance": max_distance, "min_within": min_within, "min_measured": min_measured,
+             "scale": scale}
+    s.update({k: v for k, v in given.items() if v is not None})
+    return dev_obj.make_deviation(model, model.Scan, tol=s["tol"], max_distance=s["max_distance"], result=result,
+                                  min_within=s["min_within"], min_measured=s["min_measured"], scale=s["scale"])

@@ -13,11 +13,12 @@ import json
 import FreeCAD
 
 import asbuilt
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import clean as clean_obj
 from asbuilt_fc.objects import scan as scan_obj
 from asbuilt_fc.objects.base import transaction
 
-__title__ = "Clean scan"
+__title__ = QT_TRANSLATE_NOOP("AsBuilt", "Clean scan")
 
 #: The filters in the order the stack runs them: ``(filter, label, reason, tooltip)``;
 #: ``reason`` is the ``asbuilt.clean_cloud`` reason name of the points the filter removes.
@@ -336,7 +337,7 @@ class TaskClean:
         self.overlays = [RemovalPreview(s, c) for s, c in zip(self.stack.scans, self.stack.clouds)]
         st = self.stack
         w = QtGui.QWidget()
-        w.setWindowTitle(__title__)
+        w.setWindowTitle(translate("AsBuilt", __title__))
         lay = QtGui.QVBoxLayout(w)
         npts = sum(len(c["points"]) for c in st.clouds)
         names = ", ".join(s.Label for s in st.scans)

@@ -11,10 +11,11 @@ import numpy as np
 import FreeCAD
 
 import asbuilt
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import deviation as dev_obj
 from asbuilt_fc.objects import register as reg_obj
 
-__title__ = "Pick point pairs"
+__title__ = QT_TRANSLATE_NOOP("AsBuilt", "Pick point pairs")
 
 
 class PairPicker:
@@ -82,7 +83,7 @@ class TaskPickPairs:
 
         self.picker = picker
         self.form = QtGui.QWidget()
-        self.form.setWindowTitle(__title__)
+        self.form.setWindowTitle(translate("AsBuilt", __title__))
         lay = QtGui.QVBoxLayout(self.form)
         lay.addWidget(QtGui.QLabel("Click a point on the scan, then the same feature on the design; "
                                    "three pairs or more, spread out."))

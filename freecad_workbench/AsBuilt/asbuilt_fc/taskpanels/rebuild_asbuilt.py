@@ -18,10 +18,11 @@ import json
 import FreeCAD
 
 import asbuilt
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import deviation as dev_obj
 from asbuilt_fc.objects import rebuild_asbuilt as model_obj
 
-__title__ = "Rebuild as-built"
+__title__ = QT_TRANSLATE_NOOP("AsBuilt", "Rebuild as-built")
 
 #: Verdict colours (RGB) of the panel's headline.
 VERDICT_COLORS = {True: (0, 140, 0), False: (200, 0, 0)}
@@ -354,23 +355,28 @@ class RebuildAsBuilt:
 
     def deviation_inputs(self):
         """What :meth:`deviation_compute` needs, read on the GUI thread (after :meth:`apply`):
-        the model and scan, and the model's max distance."""
+        the model and scan, and the map's settings (the tolerance the user set for the scan
+        against the design, the model's max distance: :func:`model_obj.deviation_settings`)."""
         if self.applied() is None:
             raise asbuilt.AsBuiltError("apply the model first")
-        return dev_obj.inputs_of(self.made, self.scan), float(self.made.MaxDistance)
+        return dev_obj.inputs_of(self.made, self.scan), model_obj.deviation_settings(self.made)
 
     @staticmethod
     def deviation_compute(inputs, progress=None):
-        """The scan against the model (worker thread), with the tolerance and max distance of
-        :meth:`deviation_map`: :func:`asbuilt_fc.objects.deviation.compute`."""
-        inputs, max_distance = inputs
-        return dev_obj.compute(inputs, (0.1, 0.1), max_distance=max_distance, progress=progress)
+        """The scan against the model (worker thread), with the settings of
+        :meth:`deviation_inputs`: :func:`asbuilt_fc.objects.deviation.compute`."""
+        inputs, s = inputs
+        return dev_obj.compute(inputs, s["tol"], max_distance=s["max_distance"], scale=s["scale"], progress=progress,
+                               min_within=s["min_within"], min_measured=s["min_measured"])
 
-    def deviation_map(self, result=None):
-        """Adds the Deviation map of the scan against the applied model; returns it."""
+    def deviation_map(self, result=None, settings=None):
+        """Adds the Deviation map of the scan against the applied model (with ``settings`` of
+        :meth:`deviation_inputs` when ``result`` was measured with them); returns it."""
         if self.applied() is None:
             raise asbuilt.AsBuiltError("apply the model first")
-        self.deviation = model_obj.deviation_map(self.made, result=result)
+        s = dict(settings or model_obj.deviation_settings(self.made))
+        s.pop("source", None)
+        self.deviation = model_obj.deviation_map(self.made, result=result, **s)
         return self.deviation
 
     def script(self):
@@ -379,6 +385,16 @@ class RebuildAsBuilt:
                 f"rebuild_asbuilt.rebuild_as_built(App.ActiveDocument, App.ActiveDocument.getObject({self.design.Name!r}), "
                 f"App.ActiveDocument.getObject({self.scan.Name!r}), "
                 + ", ".join(f"{k}={v!r}" for k, v in self.kwargs().items()) + ")")
+
+
+def map_status_text(obj, source):
+    """What the panel says of the map of the scan against the model: its verdict and the
+    tolerance it took, and from where."""
+    up, lo = obj.TolUpper, obj.TolLower
+    tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
+    whence = "the preferences' default" if source == "preferences" else f"as {source}"
+    return (f"{obj.Label}: {dev_obj.VERDICT_TEXT[dev_obj.verdict_of(obj)]} at {tol} mm ({whence}), pass at "
+            f"≥ {100 * dev_obj.min_within_of(obj):g} % within")
 
 
 class TaskRebuildAsBuilt:
@@ -394,7 +410,7 @@ class TaskRebuildAsBuilt:
 
         self.model = model
         w = QtGui.QWidget()
-        w.setWindowTitle(__title__)
+        w.setWindowTitle(translate("AsBuilt", __title__))
         lay = QtGui.QVBoxLayout(w)
         lay.addWidget(QtGui.QLabel(f"<b>{model.design.Label}</b> (design) from <b>{model.scan.Label}</b> (scan)"))
         self.coverage = QtGui.QLabel(model.coverage_text())
@@ -476,8 +492,14 @@ class TaskRebuildAsBuilt:
         lay.addWidget(self.table)
         self.dev_button = QtGui.QPushButton("Deviation map: scan vs model")
         self.dev_button.setEnabled(False)
+        self.dev_button.setToolTip("Measure the scan against the applied model, with the tolerance of your map of the "
+                                   "scan against the design (else the preferences' default)")
         self.dev_button.clicked.connect(self.on_deviation)
         lay.addWidget(self.dev_button)
+        self.dev_status = QtGui.QLabel("")
+        self.dev_status.setObjectName("AsBuiltModelMapStatus")
+        self.dev_status.setWordWrap(True)
+        lay.addWidget(self.dev_status)
         self.form = w
 
     # -- widgets <-> model -------------------------------------------------------------------
@@ -610,8 +632,9 @@ class TaskRebuildAsBuilt:
                                               lambda: self.model.deviation_compute(inputs, progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
-            obj = self.model.deviation_map(result)
+            obj = self.model.deviation_map(result, inputs[1])
             obj.Document.recompute()
+            self.dev_status.setText(map_status_text(obj, inputs[1]["source"]))
             if FreeCAD.GuiUp:
                 from asbuilt_fc.viewproviders.deviation import show_legend
 

@@ -8,9 +8,10 @@ is its Qt form.
 """
 import FreeCAD
 
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import register as reg_obj
 
-__title__ = "Register to design"
+__title__ = QT_TRANSLATE_NOOP("AsBuilt", "Register to design")
 
 #: Verdict colours (RGB) of the panel's headline.
 VERDICT_COLORS = {"success": (0, 140, 0), "ambiguous": (200, 120, 0), "failed": (200, 0, 0)}
@@ -85,7 +86,7 @@ class TaskRegister:
 
         self.model = result
         self.form = QtGui.QWidget()
-        self.form.setWindowTitle(__title__)
+        self.form.setWindowTitle(translate("AsBuilt", __title__))
         lay = QtGui.QVBoxLayout(self.form)
         head = QtGui.QLabel(result.headline())
         head.setWordWrap(True)

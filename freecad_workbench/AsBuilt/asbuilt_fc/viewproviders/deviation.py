@@ -165,7 +165,8 @@ def refresh_legends(doc):
         for key, (o, slot, sig) in wanted.items():
             if key in _legends:
                 continue
-            label = o.Label if len(o.Label) <= 24 else o.Label[:23] + "…"
+            # "..." not "…": Coin's SoText2 draws Latin-1 only (the ellipsis came out as "&").
+            label = o.Label if len(o.Label) <= 24 else o.Label[:21] + "..."
             texts = []
             node = make_legend_node(json.loads(o.Legend or "[]"), title="Deviation (mm)",
                                     subtitle=f"{label}\n{_subtitle(o)}", slot=slot, texts=texts)
