@@ -1178,6 +1178,32 @@ def case_min_measured():
     st["recomputed"].update({"threads": threads, "s": secs, "stall": stall})
 
 
+def case_max_distance_auto():
+    """Issue 20 item 1 in FreeCAD: Max distance "auto (from the data)" (0) in the Deviation map
+    dialog: the no-data distance is the band the scan's surface spans, measured from the data,
+    and the panel says so. Against a fixed 0.1 mm (37 % measured, NO DATA) on the same scan."""
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+
+    def state(tag, png=None):
+        m = deviations(doc)[-1]
+        s = json.loads(m.Summary)
+        st[tag] = {"max_distance": m.MaxDistance, "band": getattr(m, "Band", None),
+                   "measured_share": s.get("measured_share"), "verdict": label_text("AsBuiltVerdict"),
+                   "spin_text": field("Max distance").text(), "maps": len(deviations(doc))}
+        if png:
+            st[tag]["png"] = shot(png)
+
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2, "Pass when within ≥": 95.0, "Max distance": 0.1})
+    state("fixed", "max_distance_fixed")
+    close_task()
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2, "Pass when within ≥": 95.0, "Max distance": 0.0})
+    state("auto", "max_distance_auto")
+
+
 def case_recompute_pawn():
     """Gap 6 of issue 19 on the real pawn (204 k points measured): the tolerance of a deviation
     map typed into the property editor, then Recompute: the map is measured again on the
@@ -1737,7 +1763,7 @@ def case_translations():
     st["removed"] = {"actions": actions(), "menus": menus()}
 
 
-CASES = {"session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+CASES = {"max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
          "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 

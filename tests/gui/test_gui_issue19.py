@@ -631,3 +631,20 @@ def test_rebuild_pawn_coverage_no_freeze(tmp_path):
     # 1.2 s here), the one step not measured against the second.
     slow = {k: v for k, v in stalls.items() if v >= 1.0 and k != "save"}
     assert not slow, f"the GUI stood still >= 1 s in {slow} (step times {times})"
+
+
+def test_max_distance_auto_in_the_deviation_dialog(tmp_path):
+    """Issue 20 item 1 in FreeCAD: "auto (from the data)" as the Deviation map's max distance
+    (the spin box at 0): the no-data distance follows the part. The same scan at a fixed 0.1 mm
+    is 37 % measured (NO DATA); auto measures the part's surface (91 % of the uncleaned scan: the
+    rest are its sphere targets and outliers; the band -0.65..+0.50 mm for a deformation of up to
+    0.5 mm and sigma 0.05 mm), the object keeps MaxDistance 0 with the band measured, and the
+    panel says it."""
+    res = run_case("max_distance_auto", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    fixed, auto = s["fixed"], s["auto"]
+    assert abs(fixed["measured_share"] - 0.373) < 0.02 and "NO DATA" in fixed["verdict"], fixed
+    assert auto["max_distance"] == 0.0 and auto["spin_text"] == "auto (from the data)", auto
+    assert "from the data" in auto["band"] and "max distance auto:" in auto["verdict"], auto
+    assert auto["measured_share"] >= 0.85 and "NO DATA" not in auto["verdict"], auto

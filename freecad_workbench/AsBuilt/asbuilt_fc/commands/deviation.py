@@ -3,6 +3,7 @@ measured on a worker thread and added as an ``AsBuilt::Deviation`` with a colour
 colour-bar legend in the 3D view, and a task panel with the per-face table (selecting a row
 highlights the face) and Export report. One undo step; Cancel leaves the document as it was.
 """
+import html
 import json
 import os
 
@@ -162,13 +163,16 @@ class SettingsForm:
         self.lower = spin(tol[1], 0.0, 1000.0, 4, 0.01, " mm")
         self.within = spin(100.0 * min_within, 0.0, 100.0, 1, 1.0, " %")
         self.measured = spin(100.0 * min_measured, 0.0, 100.0, 1, 5.0, " %")
-        self.max_distance = spin(max_distance, 0.001, 1e6, 3, 1.0, " mm")
+        # 0 is "auto": the band measured from the data (a part deformed past any fixed number).
+        self.max_distance = spin(max_distance or 0.0, 0.0, 1e6, 3, 1.0, " mm")
+        self.max_distance.setSpecialValueText("auto (from the data)")
         self.upper.setToolTip("Largest allowed deviation outside the material")
         self.lower.setToolTip("Largest allowed deviation into the material (entered positive)")
         self.within.setToolTip("A face, and the part, passes when at least this share of its points is within tolerance")
         self.measured.setToolTip("The part is judged only when at least this share of the scan's points is measured "
                                  "(found a face within the max distance); below it the verdict is NO DATA")
-        self.max_distance.setToolTip("Points farther than this from the design are 'no data'")
+        self.max_distance.setToolTip("Points farther than this from the design are 'no data'; auto: the band of "
+                                     "distances the scan's surface spans, measured from the data")
         form.addRow("", self.symmetric)
         form.addRow("Upper tolerance +", self.upper)
         form.addRow("Lower tolerance -", self.lower)
@@ -191,7 +195,7 @@ class SettingsForm:
         self.lower.setValue(tol[1])
         self.within.setValue(100.0 * min_within)
         self.measured.setValue(100.0 * min_measured)
-        self.max_distance.setValue(max_distance)
+        self.max_distance.setValue(max_distance or 0.0)
 
     def values(self):
         return {"tol": (self.upper.value(), self.lower.value()), "min_within": self.within.value() / 100.0,
@@ -317,7 +321,8 @@ class TaskDeviation:
             f"≥ {100 * dev_obj.min_within_of(obj):g} % within<br>{o.get('count', 0)} points, "
             f"{s.get('no_data', 0)} without data ({100 * (s.get('measured_share') or 0):.1f} % measured, "
             f"≥ {100 * dev_obj.min_measured_of(obj):g} % needed)<br>median {dev_obj.number(o, 'p50'):+.4f} mm, "
-            f"RMS {dev_obj.number(o, 'rms'):.4f} mm, {100 * dev_obj.number(o, 'within_share', 0.0):.2f} % within{why}")
+            f"RMS {dev_obj.number(o, 'rms'):.4f} mm, {100 * dev_obj.number(o, 'within_share', 0.0):.2f} % within{why}"
+            + (f"<br>max distance auto: {html.escape(obj.Band)}" if getattr(obj, "Band", "") else ""))
         try:
             self.draw_histogram()
         except Exception as e:  # the numbers above still stand

@@ -39,7 +39,12 @@ class DeviationProxy(BaseProxy):
             ("App::PropertyFloat", "MinMeasured", "Tolerance",
              "Pass criterion on the scan: with less than this % of its points measured (a face within MaxDistance) "
              "the verdict is NO DATA, never a pass", 100.0 * DEFAULT_MIN_MEASURED),
-            ("App::PropertyFloat", "MaxDistance", "Deviation", "Points farther than this are 'no data' (mm)", 10.0),
+            ("App::PropertyFloat", "MaxDistance", "Deviation",
+             "Points farther than this are 'no data' (mm); 0 = auto: the band the scan's surface spans, measured "
+             "from the data (see Band)", 10.0),
+            ("App::PropertyString", "Band", "Results",
+             "With MaxDistance auto: the band of distances measured from the data, and the coherent surface outside it",
+             ""),
             ("App::PropertyEnumeration", "Mode", "Deviation", "Deviation reported per point", None),
             ("App::PropertyEnumeration", "ScaleKind", "Colour map", "Banded (green inside tolerance) or continuous", None),
             ("App::PropertyFileIncluded", "Results", "Results",
@@ -63,7 +68,7 @@ class DeviationProxy(BaseProxy):
             obj.Mode = ["shortest", "normal"]
         if not obj.ScaleKind:
             obj.ScaleKind = ["banded", "continuous"]
-        for prop in ("Summary", "Scale", "Legend", "Passed", "PointCount"):
+        for prop in ("Summary", "Scale", "Legend", "Passed", "PointCount", "Band"):
             obj.setEditorMode(prop, 1)
         obj.setEditorMode("ComputedWith", 2)
 
@@ -153,6 +158,8 @@ def apply_result(obj, result, settings):
     obj.Legend = json.dumps(result["legend"])
     obj.Passed = bool(summary["pass"])
     obj.PointCount = int(len(pts))
+    if "Band" in obj.PropertiesList:  # a map made before the band existed gets it on its next run
+        obj.Band = band_text(result.get("band")) if result.get("band") else ""
     obj.ComputedWith = signature(settings)
     disp = obj.Display
     if disp is not None and "Color" in disp.PropertiesList:
@@ -248,10 +255,35 @@ def inputs_of(design, scan):
     return design.Shape.exportBrepToString(), source_of(scan), scan_pose(scan)
 
 
+def band_text(band):
+    """What a measured distance band (``report["band"]`` of a rebuild, ``band`` of an
+    inspection) took, in words: ``"-0.912 to +2.204 mm from the data (noise σ 0.100 mm)"``,
+    with the coherent surface it left outside; ``"±1.000 mm, as set"`` for a fixed one."""
+    if not band:
+        return "not known"
+    if not band.get("from_data"):
+        return f"±{max(band['hi'], -band['lo']):.3f} mm, as set"
+    text = f"{band['lo']:+.3f} to {band['hi']:+.3f} mm from the data (noise σ {band['noise']:.3f} mm)"
+    patches = band.get("left_out") or []
+    if patches:
+        p = patches[0]
+        text += (f"; {band['coherent_outside']} coherent points outside it in {len(patches)}"
+                 f"{'+' if len(patches) >= 10 else ''} patch{'es' if len(patches) != 1 else ''}, the largest "
+                 f"{p['points']} points {p['extent']:.0f} mm across at {p['distance'][0]:+.1f} to "
+                 f"{p['distance'][1]:+.1f} mm over Face{p['face'] + 1} (real surface, or a target or clutter)")
+    return text
+
+
+def inspect_max_distance(max_distance):
+    """``max_distance=`` of :func:`asbuilt.inspect` for a map's MaxDistance: 0 (or None) is
+    auto (None: measured from the data), else the distance (mm)."""
+    return float(max_distance) if max_distance else None
+
+
 def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mode="shortest",
             scale="banded", progress=None, min_within=1.0, min_measured=DEFAULT_MIN_MEASURED):
     """Runs the inspection; no document access (safe on a worker thread). Returns the dict of
-    :func:`asbuilt.inspect` plus ``points`` (design frame)."""
+    :func:`asbuilt.inspect` plus ``points`` (design frame). ``max_distance`` 0 or None: auto."""
     import numpy as np
 
     from .clean import read_source
@@ -259,7 +291,7 @@ def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mod
     brep, source, pose = inputs
     cloud = read_source(source)
     r = asbuilt.inspect(brep, cloud, tol=tol, face_tolerances=face_tolerances, pose=pose,
-                        max_distance=max_distance, mode=mode, scale=scale, progress=progress,
+                        max_distance=inspect_max_distance(max_distance), mode=mode, scale=scale, progress=progress,
                         min_within=min_within, min_measured=min_measured)
     p = cloud["points"] + np.asarray(cloud["shift"])
     r["points"] = p @ pose[:3, :3].T + pose[:3, 3]
@@ -328,7 +360,8 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.Scan = scan
                 obj.TolUpper, obj.TolLower = float(up), float(lo)
                 obj.FaceTolerances = ft_list
-                obj.MaxDistance = float(max_distance)
+                obj.MaxDistance = float(max_distance or 0.0)
+                obj.Band = band_text(result.get("band")) if result.get("band") else ""
                 obj.MinWithin = 100.0 * float(min_within)
                 obj.MinMeasured = 100.0 * float(min_measured)
                 obj.Mode = mode
@@ -426,7 +459,7 @@ def write_report(inputs, folder, overwrite=False, progress=None):
     cloud = read_source(source)
     r = asbuilt.inspect(brep, cloud, tol=inputs["tol"], face_tolerances=inputs["face_tolerances"],
                         min_within=inputs["min_within"], min_measured=inputs.get("min_measured"), pose=pose,
-                        max_distance=inputs["max_distance"],
+                        max_distance=inspect_max_distance(inputs["max_distance"]),
                         mode=inputs["mode"], scale=inputs["scale"], report=os.fspath(folder),
                         overwrite=overwrite, title=inputs["title"], inputs=inputs["files"],
                         progress=progress)

@@ -254,21 +254,8 @@ def overrides_text(overrides):
 
 
 def band_text(band):
-    """What a run's distance band (``report["band"]``) took, in words: ``"-0.912 to +2.204 mm
-    from the data (noise sigma 0.100 mm)"``, with the coherent surface it left outside."""
-    if not band:
-        return "not known"
-    if not band.get("from_data"):
-        return f"±{max(band['hi'], -band['lo']):.3f} mm, as set"
-    text = f"{band['lo']:+.3f} to {band['hi']:+.3f} mm from the data (noise σ {band['noise']:.3f} mm)"
-    patches = band.get("left_out") or []
-    if patches:
-        p = patches[0]
-        text += (f"; {band['coherent_outside']} coherent points outside it in {len(patches)}"
-                 f"{'+' if len(patches) >= 10 else ''} patch{'es' if len(patches) != 1 else ''}, the largest "
-                 f"{p['points']} points {p['extent']:.0f} mm across at {p['distance'][0]:+.1f} to "
-                 f"{p['distance'][1]:+.1f} mm over Face{p['face'] + 1} (real surface, or a target or clutter)")
-    return text
+    """See :func:`asbuilt_fc.objects.deviation.band_text`."""
+    return dev_obj.band_text(band)
 
 
 def compute(inputs, mesh="2x", max_distance=None, points_per_control=25.0, surface_tolerance=1e-4,
