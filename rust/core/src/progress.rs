@@ -4,11 +4,13 @@
 //! FreeCAD, the CLI, a test) reads [`Progress::fraction`] and may call [`Progress::cancel`] from
 //! another thread. Only atomics: no locks on the hot path.
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
 
-/// Atomic progress counter plus cancel flag.
+/// Atomic progress counter plus cancel flag. A sub-stage runs under a [`Progress::child`]: its
+/// own counter, the same cancel flag, so that Cancel stops whatever runs.
 #[derive(Debug, Default)]
 pub struct Progress {
-    cancelled: AtomicBool,
+    cancelled: Arc<AtomicBool>,
     done: AtomicU64,
     total: AtomicU64,
 }
@@ -17,6 +19,11 @@ impl Progress {
     /// A fresh, not-cancelled progress with nothing to do yet.
     pub fn new() -> Self {
         Self::default()
+    }
+    /// A progress for a sub-stage: a counter of its own (the caller's bar moves between its
+    /// stages, not within this one) and the caller's cancel flag.
+    pub fn child(&self) -> Self {
+        Progress { cancelled: Arc::clone(&self.cancelled), ..Self::default() }
     }
     /// Start a (sub)task of `total` units; resets the done counter.
     pub fn start(&self, total: u64) {
@@ -56,6 +63,19 @@ impl Progress {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[test]
+    fn a_child_shares_the_cancel_and_not_the_counter() {
+        let p = Progress::new();
+        p.start(4);
+        p.advance(1);
+        let c = p.child();
+        c.start(10);
+        c.advance(10);
+        assert_eq!((p.fraction(), c.fraction()), (0.25, 1.0));
+        assert!(c.check().is_ok());
+        p.cancel();
+        assert!(c.check().is_err() && c.child().is_cancelled());
+    }
     #[test]
     fn cancel_is_seen_by_check() {
         let p = Progress::new();

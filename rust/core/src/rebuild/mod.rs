@@ -652,14 +652,14 @@ pub fn rebuild(
     let (estimated, nb) = match normals {
         None if points.len() > 20 => {
             let k = params.segment.k.max(20);
-            let nb = Neighbourhoods::build(points, &NeighbourParams { k, radius: None }, &Progress::new())?;
+            let nb = Neighbourhoods::build(points, &NeighbourParams { k, radius: None }, &progress.child())?;
             let np = NormalParams { k: 20, orientation: Orientation::None, smoothing_passes: 0, ..Default::default() };
-            (Some(estimate_normals(points, &nb, &np, &Progress::new())?.normals), Some(nb))
+            (Some(estimate_normals(points, &nb, &np, &progress.child())?.normals), Some(nb))
         }
         _ => (None, None),
     };
     let normals = normals.or(estimated.as_deref());
-    let seg = segment_with(model, points, normals, nb.as_ref(), &params.segment, &Progress::new())?;
+    let seg = segment_with(model, points, normals, nb.as_ref(), &params.segment, &progress.child())?;
     drop(nb);
     let sub_model = match &subset {
         Some(s) => Some(DeviationModel::new(&s.design, model.params())?),

@@ -257,7 +257,7 @@ pub fn align(
         progress.check()?;
         alt.fit = score_of(model, &few, &alt.pose, a.fit_distance);
         if alt.fit >= 0.75 * params.ambiguity * best_fit {
-            if let Ok(r) = icp(model, &few, &alt.pose, &params.icp, &Progress::new()) {
+            if let Ok(r) = icp(model, &few, &alt.pose, &params.icp, &progress.child()) {
                 (alt.pose, alt.rms) = (r.pose, r.rms);
                 alt.score = score_of(model, &few, &r.pose, thr);
                 alt.fit = score_of(model, &few, &r.pose, a.fit_distance);
@@ -329,7 +329,7 @@ fn refined_poses(
     let mut refined: Vec<Alternative> = Vec::new();
     for h in hypotheses {
         progress.check()?;
-        let Ok(r) = icp(model, few, &h.pose, refine, &Progress::new()) else { continue };
+        let Ok(r) = icp(model, few, &h.pose, refine, &progress.child()) else { continue };
         refined.push(Alternative { score: score_of(model, few, &r.pose, thr), fit: 0.0, pose: r.pose, rms: r.rms });
     }
     refined.sort_by(|a, b| b.score.total_cmp(&a.score));

@@ -128,13 +128,18 @@ pub struct Samples {
 }
 
 impl Samples {
-    fn new(points: Vec<Point3<f64>>, normals: Vec<Vector3<f64>>, voxel: f64, params: &CoarseParams) -> Result<Self> {
-        let progress = Progress::new();
+    fn new(
+        points: Vec<Point3<f64>>,
+        normals: Vec<Vector3<f64>>,
+        voxel: f64,
+        params: &CoarseParams,
+        progress: &Progress,
+    ) -> Result<Self> {
         let index = SpatialIndex::new(&points)?;
-        let descriptors = fpfh(&points, &normals, params.feature_radius * voxel, params.max_nn, &progress)?;
+        let descriptors = fpfh(&points, &normals, params.feature_radius * voxel, params.max_nn, &progress.child())?;
         let features = if params.feature_points_only && points.len() > params.normal_k {
-            let nb = Neighbourhoods::build(&points, &NeighbourParams { k: params.normal_k, radius: None }, &progress)?;
-            feature_degree(&normals, &nb, &FeatureParams { k: params.normal_k }, &progress)?.features
+            let nb = Neighbourhoods::build(&points, &NeighbourParams { k: params.normal_k, radius: None }, &progress.child())?;
+            feature_degree(&normals, &nb, &FeatureParams { k: params.normal_k }, &progress.child())?.features
         } else {
             (0..points.len() as u32).collect()
         };
@@ -229,7 +234,7 @@ impl DesignSamples {
                 *n = -*n;
             }
         }
-        let samples = Samples::new(points, pca, voxel, params)?;
+        let samples = Samples::new(points, pca, voxel, params, progress)?;
         Ok(DesignSamples { samples, voxel, diagonal, params: params.clone() })
     }
 
@@ -277,7 +282,7 @@ impl DesignSamples {
             ));
         }
         let normals = pca_normals(&pts, p.normal_k, Orientation::Consistent(ConsistentParams::default()), progress)?;
-        Samples::new(pts, normals, self.voxel, p)
+        Samples::new(pts, normals, self.voxel, p, progress)
     }
 }
 
