@@ -122,6 +122,9 @@ impl JoinParams {
     }
 }
 
+/// An ICP edge whose RMS exceeds this many times the median of the pairs' is not used.
+const ICP_RMS_RATIO: f64 = 3.0;
+
 /// Target-derived relative pose of a pair.
 struct TargetEdge {
     pairs: Vec<(usize, usize)>,
@@ -246,17 +249,33 @@ pub fn join_stations(
                 let to: Vec<_> = pairs.iter().map(|&(a, _)| ci[a]).collect();
                 pose_from_pairs(&from, &to).ok()
             };
-            let Some((pose, residuals)) = kabsch(&m.pairs) else { continue };
-            let mut cands = vec![(m.pairs.clone(), pose, residuals)];
-            for alt in &m.alternatives {
-                if let Some((p, r)) = kabsch(alt) {
-                    let moved = cj.iter().map(|c| (p * c - pose * c).norm()).fold(0.0, f64::max);
-                    if moved > params.target_tolerance && !cands.iter().any(|(_, q, _)| cj.iter().all(|c| (p * c - q * c).norm() <= params.target_tolerance)) {
-                        cands.push((alt.clone(), p, r));
+            // Only a rigid fit is a pose: distances agree for a mirror image too, and its Kabsch
+            // residuals (tens of mm) say so. A candidate off by more than the tolerance is refused.
+            let rigid = |r: &[f64]| r.iter().all(|&x| x <= params.target_tolerance);
+            let mut cands: Vec<(Vec<(usize, usize)>, Isometry3<f64>, Vec<f64>)> = Vec::new();
+            for set in std::iter::once(&m.pairs).chain(&m.alternatives) {
+                if let Some((p, r)) = kabsch(set).filter(|(_, r)| rigid(r)) {
+                    if !cands.iter().any(|(_, q, _)| cj.iter().all(|c| (p * c - q * c).norm() <= params.target_tolerance)) {
+                        cands.push((set.clone(), p, r));
                     }
                 }
             }
-            let ambiguous = if cands.len() > 1 {
+            if cands.is_empty() {
+                continue;
+            }
+            let ambiguous = if let (true, Some(init)) = (cands.len() > 1, initial) {
+                // A symmetric layout and the file's own poses: the candidate they agree with,
+                // when it is clearly the nearest.
+                let given = init[i].inverse() * init[j];
+                let mut scored: Vec<(f64, usize)> = cands
+                    .iter()
+                    .enumerate()
+                    .map(|(k, c)| (cj.iter().map(|x| (c.1 * x - given * x).norm()).fold(0.0, f64::max), k))
+                    .collect();
+                scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+                cands.swap(0, scored[0].1);
+                !(scored[1].0 > 4.0 * scored[0].0.max(params.target_tolerance))
+            } else if cands.len() > 1 {
                 // A symmetric layout: let the points decide, clearly or not at all.
                 let mut scored: Vec<(f64, usize)> =
                     cands.iter().enumerate().map(|(k, c)| (overlap_at(&clouds[j], &clouds[i], &c.1, &params.icp), k)).collect();
@@ -361,6 +380,7 @@ pub fn join_stations(
 
     // Pairwise ICP of every overlapping pair (j onto i).
     let mut gedges: Vec<(usize, PoseEdge, Point3<f64>, bool)> = Vec::new();
+    let mut icp_edges: Vec<(usize, PoseEdge, Point3<f64>, f64)> = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
             progress.check()?;
@@ -373,9 +393,9 @@ pub fn join_stations(
                     Ok(r) => {
                         rep.icp = Some(EdgeIcp { rms: r.rms, overlap: r.overlap, pairs: r.pairs, converged: r.converged, iterations: r.iterations });
                         if r.overlap >= params.min_overlap {
-                            gedges.push((edges.len(), PoseEdge { from: i, to: j, measured: r.pose, information: r.information }, r.centroid, true));
+                            icp_edges.push((edges.len(), PoseEdge { from: i, to: j, measured: r.pose, information: r.information }, r.centroid, r.rms));
                         } else {
-                            rep.note = Some(format!("overlap {:.3} below min_overlap {}", r.overlap, params.min_overlap));
+                            rep.note = Some(format!("ICP not used: overlap {:.3} below min_overlap {}", r.overlap, params.min_overlap));
                         }
                     }
                     Err(Error::Cancelled) => return Err(Error::Cancelled),
@@ -403,6 +423,24 @@ pub fn join_stations(
         }
     }
 
+    // An ICP whose RMS is far above the others' (the noise) did not find the same surface: no evidence.
+    let mut rms: Vec<f64> = icp_edges.iter().map(|e| e.3).collect();
+    rms.sort_by(f64::total_cmp);
+    let typical = rms.get(rms.len() / 2).copied().unwrap_or(0.0);
+    for (k, e, c, r) in icp_edges {
+        if r <= ICP_RMS_RATIO * typical {
+            gedges.push((k, e, c, true));
+        } else {
+            edges[k].note = Some(format!("ICP not used: RMS {r:.3} mm, over {ICP_RMS_RATIO} times the pairs' median {typical:.3} mm"));
+        }
+    }
+    let target_only: Vec<usize> = gedges.iter().filter(|g| !g.3).map(|g| g.0).filter(|&k| !gedges.iter().any(|g| g.3 && g.0 == k)).collect();
+    for k in target_only {
+        if edges[k].icp.is_some() && edges[k].note.is_none() {
+            edges[k].note = Some("joined by its targets alone".to_string());
+        }
+    }
+
     // Global adjustment; inconsistent edges dropped, worst first, while every station stays joined.
     let mut graph_iterations = 0;
     loop {
@@ -424,6 +462,19 @@ pub fn join_stations(
         let worst = (0..gedges.len()).max_by(|&a, &b| res[a].0.total_cmp(&res[b].0));
         if let Some(w) = worst.filter(|&w| res[w].0 > params.max_edge_residual) {
             let rest = connected(n, gedges.iter().enumerate().filter(|&(k, _)| k != w).map(|(_, (_, e, _, _))| (e.from, e.to)));
+            if !gedges[w].3 && res[w].0 > 10.0 * params.max_edge_residual {
+                // Target matches that contradict each other by far more than any measurement
+                // error: some are wrong correspondences of a (nearly) symmetric layout.
+                return Ok(failed(
+                    format!(
+                        "ambiguous targets: the target match of stations {} and {} contradicts the others by {:.1} mm; the target layout is (nearly) symmetric and its matches cannot be told apart. Give the stations' poses or place the targets irregularly",
+                        gedges[w].1.from, gedges[w].1.to, res[w].0
+                    ),
+                    poses,
+                    reports,
+                    edges,
+                ));
+            }
             if rest.iter().all(|&c| c == rest[0]) {
                 let (k, _, _, _) = gedges.remove(w);
                 edges[k].note = Some(format!("dropped: {:.3} mm from the adjusted poses", res[w].0));
