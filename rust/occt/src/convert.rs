@@ -12,7 +12,7 @@ use crate::{OcctError, Result, Shape};
 
 /// What [`export_design`] computes besides the exact geometry.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ExportOptions {
     /// Linear deflection of the per-face tessellation (mm); 0 = no tessellation. Default 0.1.
     pub mesh_deflection: f64,
@@ -31,7 +31,7 @@ impl Default for ExportOptions {
 
 /// How [`build_shape`] joins the rebuilt faces.
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct BuildParams {
     /// `BRepBuilderAPI_Sewing` tolerance (mm), for what the faces do not already share.
     /// Default 1e-4.

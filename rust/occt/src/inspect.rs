@@ -30,7 +30,7 @@ pub enum InspectError {
 
 /// Parameters of [`inspect`] / [`inspect_files`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct InspectParams {
     /// The distance engine and the search distance.
     pub deviation: DeviationParams,
@@ -58,7 +58,7 @@ pub struct InspectParams {
 /// The colour scale asked for: kind, range (automatic when None: [`ColorScale::auto`] for the
 /// global tolerance) and bands.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ScaleRequest {
     /// Banded (default) or continuous.
     pub kind: ScaleKind,
@@ -299,7 +299,7 @@ pub fn inspect_files(
 
 /// Parameters of [`segment_scan`].
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SegmentRequest {
     /// Scan → design pose (row-major 4x4, mm, applied to the source coordinates); identity when None.
     pub pose: Option<[f64; 16]>,

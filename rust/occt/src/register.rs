@@ -14,7 +14,7 @@ use crate::{export_design, ExportOptions, Shape};
 
 /// Parameters of [`refine_pose`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RegisterParams {
     /// Initial scan → design transform (row-major 4x4, mm), applied to the scan's source
     /// coordinates; identity when None.
@@ -55,7 +55,7 @@ pub fn refine_pose(
 
 /// Parameters of [`register_scan`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct AlignRequest {
     /// Initial scan → design transform (row-major 4x4, mm, applied to the scan's source
     /// coordinates): ICP from there, no coarse stage. None (default): coarse + ICP.

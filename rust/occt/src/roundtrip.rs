@@ -12,7 +12,7 @@ use asbuilt_core::Progress;
 
 /// Parameters of [`roundtrip`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RoundtripParams {
     /// Export settings (no tessellation is needed for the round trip).
     pub export: ExportOptions,

@@ -17,7 +17,7 @@ use crate::{Error, Result};
 
 /// Parameters of the deformed CAD.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct DeformedCadParams {
     /// Build `deformed.step` at all. Default true.
     pub enabled: bool,

@@ -5,7 +5,7 @@ use crate::{Error, Result};
 
 /// Knobs of the closest-point engine ([`super::DeviationModel`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct EngineParams {
     /// Newton iterations stop once the 3-D step is below this (mm). Quadratic convergence makes
     /// the foot good to about its square. Default 1e-10.
@@ -71,7 +71,7 @@ pub enum DeviationMode {
 
 /// Parameters of [`super::deviation`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct DeviationParams {
     /// Closest-point engine.
     pub engine: EngineParams,
@@ -172,7 +172,7 @@ pub struct FaceTolerance {
 
 /// Parameters of [`super::statistics`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StatsParams {
     /// Global tolerance. Default ±0.1 mm.
     pub tolerance: Tolerance,

@@ -27,7 +27,7 @@ pub enum GlobalShift {
 
 /// Options for [`read_cloud`](super::read_cloud).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ReadParams {
     /// File format; `None` (default) decides by extension, then by content.
     pub format: Option<Format>,
@@ -42,7 +42,7 @@ pub struct ReadParams {
 
 /// Options for [`write_cloud`](super::write_cloud).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct WriteParams {
     /// File format; `None` (default) decides by extension.
     pub format: Option<Format>,

@@ -87,7 +87,7 @@ pub enum XyzField {
 
 /// Text reading options; every `None` means "detect".
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct XyzReadParams {
     /// Field separator (default: detected on the first data line).
     pub delimiter: Option<Delimiter>,
@@ -101,7 +101,7 @@ pub struct XyzReadParams {
 
 /// Text writing options.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct XyzWriteParams {
     /// Separator (default: comma for `.csv`, space otherwise).
     pub delimiter: Option<Delimiter>,

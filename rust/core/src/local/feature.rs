@@ -8,7 +8,7 @@ use crate::{Error, Progress, Result};
 
 /// Parameters of [`feature_degree`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct FeatureParams {
     /// Neighbours in the average of eq. 3. Default 20.
     pub k: usize,

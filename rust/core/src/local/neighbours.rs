@@ -96,7 +96,7 @@ impl SpatialIndex {
 
 /// Which neighbourhoods to build.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NeighbourParams {
     /// Neighbours per point, the point itself excluded. Default 20.
     pub k: usize,

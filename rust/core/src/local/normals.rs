@@ -52,7 +52,7 @@ impl Orientation {
 
 /// Parameters of [`estimate_normals`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NormalParams {
     /// Neighbours in the PCA (the point itself is added). Default 20.
     pub k: usize,

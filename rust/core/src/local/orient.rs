@@ -54,7 +54,7 @@ pub fn orient_towards(points: &[Point3<f64>], normals: &mut [Vector3<f64>], orig
 
 /// Parameters of the globally consistent orientation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ConsistentParams {
     /// Graph degree: each point links to its first `k` neighbours (and is linked back). Default 10.
     pub k: usize,

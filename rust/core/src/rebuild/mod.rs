@@ -54,7 +54,7 @@ use offset::{BaseSurface, OffsetFace};
 
 /// Parameters of [`rebuild`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RebuildParams {
     /// The segmentation by design faces.
     pub segment: SegmentParams,

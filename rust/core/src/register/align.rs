@@ -24,7 +24,7 @@ const LONGER_RANSAC: usize = 2;
 
 /// Parameters of [`align`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct AlignParams {
     /// The coarse stage (used when the [`DesignSamples`] are built by [`align_to_design`]).
     pub coarse: CoarseParams,

@@ -32,7 +32,7 @@ use crate::{Error, Progress, Result};
 
 /// Parameters of coarse registration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CoarseParams {
     /// Voxel edge of the matched samples (mm); 0 = the design's bounding-box diagonal / 50.
     /// Default 0.

@@ -26,7 +26,7 @@ use crate::{Error, Progress, Result};
 /// Which of the six degrees of freedom ICP may change, in the design frame (rotations about
 /// axes through the scan's centroid).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Dof {
     /// Rotation about x, y, z.
     pub rotate: [bool; 3],
@@ -48,7 +48,7 @@ impl Dof {
 
 /// Parameters of [`icp`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct IcpParams {
     /// Iterations at most. Default 60.
     pub max_iterations: usize,

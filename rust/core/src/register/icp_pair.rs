@@ -25,7 +25,7 @@ use crate::{Error, Progress, Result};
 
 /// Parameters of [`icp_pair`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PairIcpParams {
     /// Iterations at most. Default 40.
     pub max_iterations: usize,

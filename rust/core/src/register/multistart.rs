@@ -20,7 +20,7 @@ use crate::{Error, Progress, Result};
 
 /// Parameters of the geometry-only start ([`super::JoinParams::coarse`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct MultiStartParams {
     /// Points of the decimated copy of each station the cheap ICPs run on (source and
     /// target). Default 3000.

@@ -29,7 +29,7 @@ pub struct PoseEdge {
 
 /// Parameters of [`adjust_poses`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PoseGraphParams {
     /// Gauss–Newton iterations at most. Default 50.
     pub max_iterations: usize,

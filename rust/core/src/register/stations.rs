@@ -41,7 +41,7 @@ pub(crate) fn row_major<S: serde::Serializer>(pose: &Isometry3<f64>, s: S) -> st
 
 /// Parameters of [`join_stations`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct JoinParams {
     /// Sphere targets (their known radius and detection settings); `None` uses none. Default `None`.
     pub targets: Option<SphereParams>,

@@ -18,7 +18,7 @@ use crate::{Error, Progress, Result};
 
 /// Parameters of [`detect_spheres`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SphereParams {
     /// Known target radius (mm). Default 0, which is invalid: it must be set.
     pub radius: f64,

@@ -103,7 +103,7 @@ pub struct ReportInput<'a> {
 
 /// Options of [`write_report`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ReportParams {
     /// Replace report files already in the folder. Default false.
     pub overwrite: bool,

@@ -66,7 +66,7 @@ pub fn planes_along_path(path: &[Point3<f64>], count: usize) -> Vec<SectionPlane
 
 /// Options of [`section_profile`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SectionParams {
     /// Scan points within this distance of the plane are used (mm). Default 1.
     pub slab: f64,

@@ -28,7 +28,7 @@ pub use band::{DistanceBand, LeftOut};
 
 /// Parameters of [`segment`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SegmentParams {
     /// Points farther than this from the design are left out (mm). Default `None`: the band
     /// of signed distances the scan's surface spans, measured from the data (see [`band`]).
