@@ -18,7 +18,7 @@ from asbuilt_fc.objects import clean, scan
 from conftest import data_file
 
 NAMES = ["kept", "non_finite", "cropped", "statistical", "radius", "duplicate", "small_cluster",
-         "surface_residual", "voxel"]
+         "surface_residual", "voxel", "floating_cluster"]
 
 
 def planted(seed=7):
@@ -65,7 +65,32 @@ def test_default_stack_finds_every_planted_outlier():
     assert s["removed"]["small_cluster"] == 32 and s["removed"]["surface_residual"] == 20 + lost
     assert abs(s["spacing_mm"] - 1.0) < 0.01
     assert abs(s["radius_mm"] - 3.0 * s["spacing_mm"]) < 1e-12
-    assert [st["filter"] for st in s["params"]["steps"]] == ["clusters", "surface_residual"]
+    assert [st["filter"] for st in s["params"]["steps"]] == ["floating", "clusters", "surface_residual"]
+    assert s["removed"]["floating_cluster"] == 0
+
+
+def test_floating_clusters_go_and_the_option_keeps_them():
+    """Issue 20 item 4: a dense blob of 500 points (sigma 2.5 mm) 20 mm over the planted plane,
+    too big for a small cluster, goes as a floating cluster; ``floating=False`` keeps it, and
+    ``floating=`` sets the step as the CLI's --floating / --no-floating do."""
+    pts, lab = planted()
+    rng = np.random.default_rng(3)
+    blob = np.array([30.0, 30.0, 20.0]) + rng.normal(0.0, 2.5, (500, 3))
+    pts = np.vstack([pts, blob])
+    lab = np.concatenate([lab, np.full(500, 4)])
+    r = asbuilt.clean_cloud(pts)
+    assert (~r["keep"][lab == 4]).mean() >= 0.98
+    assert (~r["keep"][lab == 0]).mean() <= 0.001
+    assert (r["reasons"][lab == 4] == NAMES.index("floating_cluster")).mean() >= 0.9
+    off = asbuilt.clean_cloud(pts, floating=False)
+    assert off["summary"]["removed"]["floating_cluster"] == 0
+    assert [st["filter"] for st in off["summary"]["params"]["steps"]] == ["clusters", "surface_residual"]
+    assert off["keep"][lab == 4].mean() > 0.5
+    assert asbuilt.clean_params(floating=60)["steps"][0] == dict(asbuilt.default_clean_steps()[0], min_points=60)
+    assert asbuilt.clean_params(k=20, floating={"margin": 0.3})["steps"] == [
+        {"filter": "floating", "margin": 0.3}, {"filter": "statistical", "k": 20}]
+    with pytest.raises(asbuilt.InvalidInputError, match="floating"):
+        asbuilt.clean_params(floating="yes")
 
 
 def test_statistical_filter_alone_misses_near_surface_outliers():
@@ -323,7 +348,7 @@ def test_make_clean_keeps_f64_points_and_attributes(doc, planted_scan):
     summary = json.loads(obj.CleanSummary)
     assert summary["removed"]["small_cluster"] == 32
     assert summary["removed"]["surface_residual"] == obj.RemovedCount - 32
-    assert [s["filter"] for s in json.loads(obj.CleanParams)["steps"]] == ["clusters", "surface_residual"]
+    assert [s["filter"] for s in json.loads(obj.CleanParams)["steps"]] == ["floating", "clusters", "surface_residual"]
     full = scan.load_cloud(obj)
     # Full float64: the kept points are the source's, bit for bit, in global coordinates too.
     assert np.array_equal(full["points"], src_cloud["points"][keep])

@@ -56,11 +56,11 @@ def test_defaults_come_from_the_spacing_and_equal_the_cli_stack(doc, planted_sca
     # The crop box defaults to the scan's bounding box in global coordinates.
     assert np.allclose(st.rows["crop"]["params"]["min"], pts.min(axis=0))
     assert np.allclose(st.rows["crop"]["params"]["max"], pts.max(axis=0))
-    assert [f for f in st.rows if st.rows[f]["enabled"]] == ["clusters", "surface_residual"]
+    assert [f for f in st.rows if st.rows[f]["enabled"]] == ["floating", "clusters", "surface_residual"]
     assert st.mean_shift["enabled"] is False and st.mean_shift_option() is False
     # The enabled rows are the CLI/Python default stack: same reasons point for point.
     p = st.params()
-    assert [s["filter"] for s in p["steps"]] == ["clusters", "surface_residual"]
+    assert [s["filter"] for s in p["steps"]] == ["floating", "clusters", "surface_residual"]
     st.run()
     ref = asbuilt.clean_cloud(scan.load_cloud(src)["points"])
     assert np.array_equal(st.results[0]["reasons"], ref["reasons"])

@@ -149,19 +149,24 @@ def write_cloud(path, points, normals=None, colors=None, intensity=None, scalars
 
 
 def clean_params(params=None, k=None, std_ratio=None, radius=None, min_neighbours=None,
-                 voxel=None, steps=None, radius_factor=None):
+                 voxel=None, steps=None, radius_factor=None, floating=None):
     """The filter stack (a ``CleanParams`` dict) that :func:`clean_cloud` and ``asbuilt clean``
     run for these options.
 
     ``params`` (dict or JSON string, ``CleanParams`` of the core: ``radius``, ``radius_factor``,
-    ``steps``) is the base; without it the default stack (small clusters, then the surface
-    residual, at 3 x the measured spacing). The step options replace its steps, in this
-    order, exactly as the CLI flags do:
+    ``steps``) is the base; without it the default stack (floating clusters, small clusters,
+    then the surface residual, at 3 x the measured spacing). The step options replace its
+    steps, in this order, exactly as the CLI flags do:
 
     * ``k`` / ``std_ratio``: statistical filter (a point goes when its mean distance to its
       ``k`` neighbours exceeds mean + ``std_ratio`` sigma; defaults 20 and 2);
     * ``radius`` (mm) / ``min_neighbours`` (default 4): radius filter;
     * ``voxel`` (mm): voxel downsampling keeping the point nearest each voxel's centroid.
+
+    ``floating`` (as ``--floating`` / ``--no-floating``): ``False`` takes the floating-cluster
+    step out (volumetric structure such as vegetation stays); ``True``, an int (its
+    ``min_points``, default 40) or a dict of its parameters (``k`` 20, ``margin`` 0.2, ``band``
+    0.1, ``noise_ratio`` 2, ``min_points`` 40) sets it, put first when the stack lacks it.
 
     ``steps`` (a list of step dicts such as ``{"filter": "statistical", "k": 20, "std_ratio":
     3}``) and ``radius_factor`` set those fields directly.
@@ -202,24 +207,47 @@ def clean_params(params=None, k=None, std_ratio=None, radius=None, min_neighbour
         new.append({"filter": "voxel", "size": float(voxel), "mode": "nearest_to_centroid"})
     if new:
         base["steps"] = new
+    if floating is not None:
+        if not isinstance(floating, (bool, int, dict)):
+            raise InvalidInputError(f"floating = {floating!r}: expected True, False, a min_points int or a dict")
+        st = [dict(s) for s in base.get("steps", default_clean_steps())]
+        at = next((i for i, s in enumerate(st) if s.get("filter") == "floating"), None)
+        if floating is False:
+            st = [s for s in st if s.get("filter") != "floating"]
+        else:
+            opts = ({} if floating is True else dict(floating) if isinstance(floating, dict)
+                    else {"min_points": int(floating)})
+            if at is None:
+                st.insert(0, dict({"filter": "floating"}, **opts))
+            else:
+                st[at].update(opts)
+        base["steps"] = st
     return base
 
 
+def default_clean_steps():
+    """The default filter stack's steps (``CleanParams`` of the core): floating clusters, small
+    clusters, surface residual, with their default parameters."""
+    return _json.loads(_native.default_clean_params())["steps"]
+
+
 def clean_cloud(points, params=None, *, k=None, std_ratio=None, radius=None, min_neighbours=None,
-                voxel=None, steps=None, radius_factor=None, units=None, progress=None):
+                voxel=None, steps=None, radius_factor=None, floating=None, units=None, progress=None):
     """Run the outlier filter stack on a cloud: which points stay, and why each other one goes.
 
     Filters never move points; apply the mask yourself (``points[result["keep"]]``).
 
     :param points: ``(N, 3)`` float64 array (mm), a cloud dict from :func:`read_cloud`, or a
         path of any readable cloud file (read with ``units``).
-    :param params, k, std_ratio, radius, min_neighbours, voxel, steps, radius_factor: the
-        stack, see :func:`clean_params` (default: small clusters, then surface residual).
+    :param params, k, std_ratio, radius, min_neighbours, voxel, steps, radius_factor, floating:
+        the stack, see :func:`clean_params` (default: floating clusters, small clusters, then
+        surface residual).
     :param progress: optional :class:`Progress` (poll / cancel from another thread); the GIL is
         released while the filters run.
     :returns: dict with ``keep`` (N,) bool, ``reasons`` (N,) uint8 (0 = kept, i =
         ``reason_names[i]``), ``reason_names`` (``["kept", "non_finite", "cropped",
-        "statistical", "radius", "duplicate", "small_cluster", "surface_residual", "voxel"]``),
+        "statistical", "radius", "duplicate", "small_cluster", "surface_residual", "voxel",
+        "floating_cluster"]``),
         ``summary`` (``points``, ``kept``, ``removed_total``, ``removed`` {reason: count},
         ``spacing_mm`` 90th percentile of the nearest-neighbour distances of the input, ``radius_mm`` used by
         the radius-based steps or None, ``params`` the stack run, ``seconds``), and for file or
@@ -236,7 +264,7 @@ def clean_cloud(points, params=None, *, k=None, std_ratio=None, radius=None, min
     pts = _points_array(cloud["points"] if cloud is not None else points, "points")
     stack = clean_params(params, k=k, std_ratio=std_ratio, radius=radius,
                          min_neighbours=min_neighbours, voxel=voxel, steps=steps,
-                         radius_factor=radius_factor)
+                         radius_factor=radius_factor, floating=floating)
     reasons, names, summary = _native.clean_cloud(pts, _json.dumps(stack), progress)
     out = {
         "keep": reasons == 0,

@@ -250,3 +250,48 @@ fn mean_shift_with_stations_keeps_a_thin_wall_apart() {
     eprintln!("thin wall through the CLI: RMS {before:.3} → {mixed:.3} (consistent) / {apart:.3} mm (stations)");
     assert!(apart < 0.8 * mixed && apart < 0.7 * before, "{before} {mixed} {apart}");
 }
+
+/// The synthetic plane with a dense blob of 400 points (σ 2 mm) 20 mm above it, appended.
+fn plane_and_blob(dir: &Path) -> PathBuf {
+    let mut s = std::fs::read_to_string(synthetic(dir)).unwrap();
+    let mut state: u64 = 777;
+    let mut u = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..400 {
+        let mut g = || 2.0 * (u() + u() + u() - 1.5) * 2.0;
+        s += &format!("{} {} {}\n", 25.0 + g(), 25.0 + g(), 20.0 + g());
+    }
+    let p = dir.join("plane_blob.xyz");
+    std::fs::write(&p, s).unwrap();
+    p
+}
+
+/// Issue 20 item 4: the default stack takes a floating blob (too big for a small cluster here);
+/// `--no-floating` keeps it; `--floating MIN` sets the step's size and puts it before the
+/// steps the options give.
+#[test]
+fn floating_clusters_default_off_and_size() {
+    let d = tmp_dir("floating");
+    let input = plane_and_blob(&d);
+    let out = d.join("clean.xyz");
+    let (i, o) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let j = summary(&asbuilt(&["clean", i, o, "--units", "mm", "--overwrite"]));
+    let steps: Vec<&str> = j["params"]["steps"].as_array().unwrap().iter().map(|s| s["filter"].as_str().unwrap()).collect();
+    assert_eq!(steps, ["floating", "clusters", "surface_residual"]);
+    let floating = j["removed"]["floating_cluster"].as_u64().unwrap();
+    assert!(floating >= 380, "{j}");
+    assert!(j["kept"].as_u64().unwrap() >= 2490, "{j}");
+    let j = summary(&asbuilt(&["clean", i, o, "--units", "mm", "--overwrite", "--no-floating"]));
+    assert_eq!(j["removed"]["floating_cluster"], 0, "{j}");
+    assert!(j["kept"].as_u64().unwrap() > 2700, "the blob stays: {j}");
+    let j = summary(&asbuilt(&["clean", i, o, "--units", "mm", "--overwrite", "--floating", "1000"]));
+    assert_eq!(j["removed"]["floating_cluster"], 0, "fewer enclosed points than 1000: {j}");
+    let j = summary(&asbuilt(&["clean", i, o, "--units", "mm", "--overwrite", "--floating", "30", "--radius", "3"]));
+    let steps: Vec<&str> = j["params"]["steps"].as_array().unwrap().iter().map(|s| s["filter"].as_str().unwrap()).collect();
+    assert_eq!(steps, ["floating", "radius"]);
+    assert_eq!(j["params"]["steps"][0]["min_points"], 30);
+    let bad = asbuilt(&["clean", i, o, "--floating", "30", "--no-floating"]);
+    assert_eq!(bad.status.code(), Some(2));
+}

@@ -100,6 +100,31 @@ fn invalid_params_are_named() {
     named(clean(&pts, &CleanParams { steps: vec![Filter::Voxel(VoxelParams { size: -1.0, ..Default::default() })], ..Default::default() }, &p), "size");
     let other = Neighbourhoods::build(&pts[1..], &NeighbourParams { k: 10, radius: None }, &p).unwrap();
     assert!(matches!(remove_statistical_outliers(&pts, &other, &StatisticalParams { k: 5, ..Default::default() }, &p), Err(Error::InvalidInput { .. })));
+    named(remove_floating_clusters(&pts, &nb, &FloatingParams { k: 20, ..Default::default() }, &p), "k");
+    named(remove_floating_clusters(&pts, &nb, &FloatingParams { k: 8, margin: 1.5, ..Default::default() }, &p), "margin");
+    named(clean(&pts, &CleanParams { steps: vec![Filter::Floating(FloatingParams { min_points: 0, ..Default::default() })], ..Default::default() }, &p), "min_points");
+}
+
+/// The cluster step after another step judges the survivors on the radius graph of the points
+/// before it (no new search): exactly what a fresh search over the survivors gives.
+#[test]
+fn clusters_after_a_step_judge_the_survivors_as_a_fresh_search_does() {
+    let mut scan = Scan::scene(2.0, 0.1, 21);
+    scan.add_outliers(0.03, 22);
+    let p = Progress::new();
+    let radius = Some(6.0);
+    for first in [Filter::Floating(FloatingParams::default()), Filter::SurfaceResidual(ResidualParams::default())] {
+        let both = CleanParams { radius, steps: vec![first.clone(), Filter::Clusters(ClusterParams::default())], ..Default::default() };
+        let shared = clean(&scan.points, &both, &p).unwrap();
+        let one = clean(&scan.points, &CleanParams { radius, steps: vec![first.clone()], ..Default::default() }, &p).unwrap();
+        let kept = one.kept();
+        let sub: Vec<_> = kept.iter().map(|&i| scan.points[i]).collect();
+        let fresh = clean(&sub, &CleanParams { radius, steps: vec![Filter::Clusters(ClusterParams::default())], ..Default::default() }, &p).unwrap();
+        let mut want = one.clone();
+        want.compose(&fresh);
+        assert!(fresh.kept_count() < sub.len(), "the cluster step removes something here");
+        assert_eq!(shared, want, "{first:?}");
+    }
 }
 
 #[test]
@@ -214,6 +239,7 @@ fn one_and_two_threads_agree_per_filter() {
                 remove_surface_outliers(&scan.points, &nb, &ResidualParams::default(), &p).unwrap(),
                 remove_duplicates(&scan.points, &DuplicateParams { tolerance: 0.3 }, &p).unwrap(),
                 downsample_voxel(&scan.points, &VoxelParams::default(), &p).unwrap(),
+                remove_floating_clusters(&scan.points, &nb, &FloatingParams::default(), &p).unwrap(),
             )
         })
     };

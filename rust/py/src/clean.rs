@@ -110,6 +110,12 @@ pub fn clean_cloud<'py>(
     Ok((Array1::from_vec(codes).into_pyarray(py).into_any(), names, summary))
 }
 
+/// The default filter stack (`CleanParams::default()`) as JSON.
+#[pyfunction]
+pub fn default_clean_params() -> PyResult<String> {
+    serde_json::to_string(&CleanParams::default()).map_err(|e| PyErr::from(Failure::Internal(e.to_string())))
+}
+
 fn parse_orientation(o: &Bound<'_, PyAny>) -> PyResult<Orientation> {
     if o.is_none() {
         return Ok(Orientation::None);

@@ -35,6 +35,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cloud::read_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(cloud::write_cloud, m)?)?;
     m.add_function(wrap_pyfunction!(clean::clean_cloud, m)?)?;
+    m.add_function(wrap_pyfunction!(clean::default_clean_params, m)?)?;
     m.add_function(wrap_pyfunction!(clean::estimate_normals, m)?)?;
     m.add_function(wrap_pyfunction!(clean::mean_shift, m)?)?;
     m.add_function(wrap_pyfunction!(inspect::inspect, m)?)?;

@@ -1,4 +1,5 @@
-//! A bounding-volume hierarchy over triangles for occlusion rays (any-hit segment queries).
+//! A bounding-volume hierarchy over triangles for occlusion rays (any-hit segment queries) and
+//! the distance from a point to the nearest triangle.
 use nalgebra::{Point3, Vector3};
 
 /// Axis-aligned box.
@@ -37,6 +38,10 @@ impl Aabb {
             }
         }
         true
+    }
+    /// Squared distance from `p` to the box (0 inside).
+    fn dist2(&self, p: &Point3<f64>) -> f64 {
+        (0..3).map(|a| (self.min[a] - p[a]).max(p[a] - self.max[a]).max(0.0).powi(2)).sum()
     }
 }
 
@@ -141,6 +146,69 @@ impl TriangleBvh {
         }
         false
     }
+
+    /// Distance (mm) from `p` to the nearest triangle; infinite when there is none.
+    pub fn distance(&self, p: &Point3<f64>) -> f64 {
+        let mut best2 = f64::INFINITY;
+        let mut stack: Vec<u32> = Vec::with_capacity(64);
+        if !self.nodes.is_empty() {
+            stack.push(0);
+        }
+        while let Some(n) = stack.pop() {
+            let node = &self.nodes[n as usize];
+            if node.bounds.dist2(p) >= best2 {
+                continue;
+            }
+            if node.count > 0 {
+                let s = node.start as usize;
+                for &i in &self.order[s..s + node.count as usize] {
+                    best2 = best2.min((closest_on_triangle(p, &self.tris[i as usize]) - p).norm_squared());
+                }
+            } else {
+                stack.push(node.start);
+                stack.push(node.start + 1);
+            }
+        }
+        best2.sqrt()
+    }
+}
+
+/// The point of triangle `t` nearest to `p` (Ericson, Real-Time Collision Detection, 5.1.5).
+fn closest_on_triangle(p: &Point3<f64>, t: &[Point3<f64>; 3]) -> Point3<f64> {
+    let [a, b, c] = *t;
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = va + vb + vc;
+    if !(denom.abs() > 0.0) {
+        // Degenerate (zero-area) triangle: the nearest of its corners.
+        return *[a, b, c].iter().min_by(|x, y| (*x - p).norm_squared().total_cmp(&(*y - p).norm_squared())).unwrap_or(&a);
+    }
+    a + ab * (vb / denom) + ac * (vc / denom)
 }
 
 /// Möller–Trumbore: ray parameter of the hit with triangle `tri`, if any (both sides).
@@ -194,5 +262,40 @@ mod tests {
             agree += brute as usize;
         }
         assert!(agree > 5, "too few hits to mean anything: {agree}");
+    }
+
+    /// Oracle: the nearest-triangle distance equals a linear scan, and each closest point is no
+    /// farther than dense barycentric samples of its triangle.
+    #[test]
+    fn distance_agrees_with_brute_force() {
+        let mut s = 777u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 10.0 - 5.0
+        };
+        let tris: Vec<[Point3<f64>; 3]> = (0..200)
+            .map(|_| {
+                let c = Point3::new(rnd(), rnd(), rnd());
+                [c, c + Vector3::new(rnd(), rnd(), rnd()) * 0.3, c + Vector3::new(rnd(), rnd(), rnd()) * 0.3]
+            })
+            .collect();
+        let bvh = TriangleBvh::new(tris.clone());
+        for _ in 0..300 {
+            let p = Point3::new(rnd(), rnd(), rnd()) * 1.5;
+            let brute = tris.iter().map(|t| (closest_on_triangle(&p, t) - p).norm()).fold(f64::INFINITY, f64::min);
+            assert!((bvh.distance(&p) - brute).abs() < 1e-12);
+        }
+        for t in tris.iter().take(20) {
+            let p = Point3::new(rnd(), rnd(), rnd());
+            let d = (closest_on_triangle(&p, t) - p).norm();
+            for i in 0..=40 {
+                for j in 0..=(40 - i) {
+                    let (u, v) = (i as f64 / 40.0, j as f64 / 40.0);
+                    let q = t[0] + (t[1] - t[0]) * u + (t[2] - t[0]) * v;
+                    assert!(d <= (q - p).norm() + 1e-12);
+                }
+            }
+        }
+        assert_eq!(TriangleBvh::new(Vec::new()).distance(&Point3::origin()), f64::INFINITY);
     }
 }

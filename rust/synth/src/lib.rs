@@ -38,7 +38,7 @@ pub use field::DeformationField;
 pub use params::{
     CaseParams, DeformationParams, DesignParams, Hole, InletParams, MachinedParams, NozzleParams, ScanParams, PRESETS,
 };
-pub use scan::{simulate, PointKind, PointTruth, ScanSim, StationScan, Target};
+pub use scan::{simulate, Blob, PointKind, PointTruth, ScanSim, StationScan, Target};
 
 /// One generated case, in memory.
 pub struct SynthCase {

@@ -39,7 +39,7 @@ pub struct TruthJson<'a> {
     /// Row-major 4x4, scan frame → design frame.
     pub scan_pose: [f64; 16],
     /// Per station.
-    pub stations: Vec<StationJson>,
+    pub stations: Vec<StationJson<'a>>,
     /// Sphere targets (design frame).
     pub targets: &'a [crate::Target],
     /// Bounding box of the design tessellation [min, max].
@@ -56,7 +56,7 @@ pub struct TruthJson<'a> {
 
 /// One station in `truth.json`.
 #[derive(Serialize)]
-pub struct StationJson {
+pub struct StationJson<'a> {
     /// Station name (also the PLY file stem).
     pub name: String,
     /// Scanner origin, design frame (mm).
@@ -69,6 +69,9 @@ pub struct StationJson {
     pub stats: Summary,
     /// Targets with at least one point in this station.
     pub targets_seen: Vec<usize>,
+    /// Its blobs of cluster outliers (centre in the design frame, offset, σ, points), in the
+    /// order of their index (the per-point blob index is in memory only, `PointTruth::blob`).
+    pub blobs: &'a [crate::Blob],
 }
 
 /// Point counts and distance statistics.
@@ -228,6 +231,7 @@ pub(crate) fn truth_json(case: &SynthCase) -> TruthJson<'_> {
                 pose_in_scan: to_row_major(&st.pose_in_scan),
                 stats: Summary::of(&[st], nf),
                 targets_seen: seen,
+                blobs: &st.blobs,
             }
         })
         .collect();

@@ -356,8 +356,19 @@ pub struct ScanParams {
     pub clusters_per_station: usize,
     /// Distance of a blob centre from the surface along the normal (mm). Default [10, 100].
     pub cluster_offset: [f64; 2],
-    /// σ of the points of a blob (mm). Default 3.
-    pub cluster_sigma: f64,
+    /// σ of the points of a blob (mm): each blob draws its own, uniform in [lo, hi] (a single
+    /// number in JSON is [σ, σ]). Default [3, 3].
+    #[serde(deserialize_with = "number_or_range")]
+    pub cluster_sigma: [f64; 2],
+    /// Points per blob; 0 (default): `cluster_outlier_fraction` of the station's points shared
+    /// by its blobs. When set, the blobs are added on top of the other points and
+    /// `cluster_outlier_fraction` is not used.
+    pub cluster_points: usize,
+    /// Draw a blob again (up to 100 times) while its centre is nearer the design than 0.95 ×
+    /// its offset (a normal across a bore or a concave part meets the part again), so that
+    /// the offset is the blob's distance from the part. Default false (the offset is along
+    /// the normal only).
+    pub cluster_clearance: bool,
     /// Number of sphere targets (ignored when `target_centres` is given). Default 4.
     pub targets: usize,
     /// Explicit target centres in the design frame (mm); empty = a ring around the part.
@@ -394,7 +405,9 @@ impl Default for ScanParams {
             cluster_outlier_fraction: 0.01,
             clusters_per_station: 2,
             cluster_offset: [10.0, 100.0],
-            cluster_sigma: 3.0,
+            cluster_sigma: [3.0, 3.0],
+            cluster_points: 0,
+            cluster_clearance: false,
             targets: 4,
             target_centres: Vec::new(),
             target_radius: 0.0,
@@ -431,10 +444,14 @@ impl ScanParams {
         }
         range_pair("scan.near_outlier_offset", self.near_outlier_offset)?;
         range_pair("scan.cluster_offset", self.cluster_offset)?;
-        if self.cluster_outlier_fraction > 0.0 && self.clusters_per_station == 0 {
-            return Err(Error::param("scan.clusters_per_station", 0, ">= 1 when cluster_outlier_fraction > 0"));
+        if (self.cluster_outlier_fraction > 0.0 || self.cluster_points > 0) && self.clusters_per_station == 0 {
+            return Err(Error::param("scan.clusters_per_station", 0, ">= 1 when cluster_outlier_fraction or cluster_points > 0"));
         }
-        in_range("scan.cluster_sigma", self.cluster_sigma, 0.0, 1e6)?;
+        range_pair("scan.cluster_sigma", self.cluster_sigma)?;
+        in_range("scan.cluster_sigma", self.cluster_sigma[1], 0.0, 1e6)?;
+        if self.cluster_points > 10_000_000 {
+            return Err(Error::param("scan.cluster_points", self.cluster_points, "at most 1e7 points a blob"));
+        }
         if self.target_centres.iter().flatten().any(|x| !x.is_finite()) {
             return Err(Error::param("scan.target_centres", &self.target_centres, "finite coordinates"));
         }
@@ -447,6 +464,20 @@ impl ScanParams {
         in_range("scan.mesh_deflection", self.mesh_deflection, 1e-4, 100.0)?;
         in_range("scan.mesh_angle", self.mesh_angle, 0.01, 1.5)
     }
+}
+
+/// A σ given as one number (both ends) or as [lo, hi].
+fn number_or_range<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<[f64; 2], D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Given {
+        One(f64),
+        Two([f64; 2]),
+    }
+    Ok(match Given::deserialize(d)? {
+        Given::One(v) => [v, v],
+        Given::Two(r) => r,
+    })
 }
 
 fn finite(name: &'static str, v: f64) -> Result<()> {

@@ -40,7 +40,8 @@ pub enum PointKind {
     /// Near-surface outlier: a surface point moved 1 mm+ along its normal; `distance` is the
     /// true signed distance along that normal (d + offset), `noise` 0.
     NearOutlier = 3,
-    /// Point of a dense blob 10–100 mm off the surface: no face, `distance` NaN.
+    /// Point of a gaussian blob off the surface (a bird, a cable, a passer-by; `cluster_offset`,
+    /// `cluster_sigma`): no face, `distance` NaN; its blob in [`PointTruth::blob`].
     ClusterOutlier = 4,
 }
 
@@ -78,6 +79,8 @@ pub struct PointTruth {
     pub clean: Vec<Point3<f64>>,
     /// Measured point in the design frame (= `pose * points[i]`).
     pub measured: Vec<Point3<f64>>,
+    /// Index of a cluster outlier's blob in [`StationScan::blobs`], -1 for every other point.
+    pub blob: Vec<i32>,
 }
 
 impl PointTruth {
@@ -91,6 +94,7 @@ impl PointTruth {
         self.normal.push(s.normal);
         self.clean.push(s.clean);
         self.measured.push(s.measured);
+        self.blob.push(s.blob);
     }
     /// Number of points.
     pub fn len(&self) -> usize {
@@ -121,6 +125,25 @@ pub struct StationScan {
     pub points: Vec<Point3<f64>>,
     /// Truth per point.
     pub truth: PointTruth,
+    /// The station's blobs of cluster outliers, in the order of [`PointTruth::blob`].
+    pub blobs: Vec<Blob>,
+}
+
+/// One gaussian blob of cluster outliers.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Blob {
+    /// Centre in the design frame (mm).
+    pub centre: [f64; 3],
+    /// Distance of the centre from the surface point it was placed over, along that point's
+    /// outward normal (mm).
+    pub offset: f64,
+    /// Distance of the centre from the design's tessellation (mm): the offset, or less where
+    /// the normal meets the part again (see `cluster_clearance`).
+    pub clearance: f64,
+    /// σ of its points about the centre, per axis (mm).
+    pub sigma: f64,
+    /// Number of its points.
+    pub points: usize,
 }
 
 /// A sphere target.
@@ -159,6 +182,7 @@ struct Sample {
     normal: Vector3<f64>,
     clean: Point3<f64>,
     measured: Point3<f64>,
+    blob: i32,
 }
 
 /// Purposes of the random streams.
@@ -354,7 +378,7 @@ pub fn simulate(design: &Design, case: &CaseParams, seed: u64) -> Result<ScanSim
             let mut samples: Vec<Sample> = face_samples[s * nf..(s + 1) * nf].iter().flatten().copied().collect();
             samples.extend(target_samples[s * nt..(s + 1) * nt].iter().flatten().copied());
             let mut rng = stream(seed, STREAM_OUTLIER, s as u64, 0);
-            add_outliers(&mut samples, case, &grown, &mut rng);
+            let blobs = add_outliers(&mut samples, case, &grown, &bvh, &mut rng);
             let pose_in_scan = Isometry3::from_parts(
                 Translation3::from((scan_pose.inverse() * origin).coords),
                 station_rotations[s],
@@ -367,7 +391,7 @@ pub fn simulate(design: &Design, case: &CaseParams, seed: u64) -> Result<ScanSim
                 truth.push(smp);
                 points.push(inv * smp.measured);
             }
-            StationScan { name: format!("station_{s:02}"), origin: *origin, pose, pose_in_scan, points, truth }
+            StationScan { name: format!("station_{s:02}"), origin: *origin, pose, pose_in_scan, points, truth, blobs }
         })
         .collect();
     Ok(ScanSim { field, scan_pose, stations, targets, bbox })
@@ -442,6 +466,7 @@ fn sample_face(
             normal: n,
             clean,
             measured: clean + n * e,
+            blob: -1,
         });
     }
     out
@@ -477,25 +502,36 @@ fn sample_target(
             normal: n,
             clean: s,
             measured: s + n * e,
+            blob: -1,
         });
     }
     out
 }
 
-/// Appends the outliers of one station. With `n` inliers and outlier fractions `f_k`
-/// (sum `f`), the station ends with `N = round(n / (1 − f))` points of which
-/// `round(f_k N)` are of kind k.
-fn add_outliers(samples: &mut Vec<Sample>, case: &CaseParams, grown: &[Point3<f64>; 2], rng: &mut ChaCha8Rng) {
+/// Appends the outliers of one station and returns its blobs. With `n` inliers and outlier
+/// fractions `f_k` (sum `f`), the station ends with `N = round(n / (1 − f))` points of which
+/// `round(f_k N)` are of kind k; with `cluster_points` set, the cluster fraction is left out of
+/// `f` and each blob has that many points.
+fn add_outliers(
+    samples: &mut Vec<Sample>,
+    case: &CaseParams,
+    grown: &[Point3<f64>; 2],
+    bvh: &TriangleBvh,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Blob> {
     let sp = &case.scan;
     let n_in = samples.len();
     let surface: Vec<usize> = (0..n_in).filter(|&i| samples[i].kind == PointKind::Surface).collect();
-    let f = sp.far_outlier_fraction + sp.near_outlier_fraction + sp.cluster_outlier_fraction;
+    let cluster_fraction = if sp.cluster_points > 0 { 0.0 } else { sp.cluster_outlier_fraction };
+    let f = sp.far_outlier_fraction + sp.near_outlier_fraction + cluster_fraction;
     let total = (n_in as f64 / (1.0 - f)).round();
     let n_far = (sp.far_outlier_fraction * total).round() as usize;
     let (n_near, n_cluster) = if surface.is_empty() {
         (0, 0)
+    } else if sp.cluster_points > 0 {
+        ((sp.near_outlier_fraction * total).round() as usize, sp.cluster_points * sp.clusters_per_station)
     } else {
-        ((sp.near_outlier_fraction * total).round() as usize, (sp.cluster_outlier_fraction * total).round() as usize)
+        ((sp.near_outlier_fraction * total).round() as usize, (cluster_fraction * total).round() as usize)
     };
     let nan2 = [f64::NAN; 2];
     for _ in 0..n_far {
@@ -514,6 +550,7 @@ fn add_outliers(samples: &mut Vec<Sample>, case: &CaseParams, grown: &[Point3<f6
             normal: Vector3::zeros(),
             clean: p,
             measured: p,
+            blob: -1,
         });
     }
     let [near_lo, near_hi] = sp.near_outlier_offset;
@@ -531,14 +568,25 @@ fn add_outliers(samples: &mut Vec<Sample>, case: &CaseParams, grown: &[Point3<f6
             ..src
         });
     }
+    let mut blobs = Vec::new();
     if n_cluster > 0 {
         let k = sp.clusters_per_station.max(1);
         let [lo, hi] = sp.cluster_offset;
-        let blob = Normal::new(0.0, sp.cluster_sigma).unwrap_or_else(|_| unreachable!("sigma validated >= 0"));
+        let [sigma_lo, sigma_hi] = sp.cluster_sigma;
         for b in 0..k {
-            let src = samples[surface[rng.random_range(0..surface.len())]];
-            let h = if hi > lo { rng.random_range(lo..=hi) } else { lo };
-            let centre = src.clean + src.normal * h;
+            let (mut centre, mut h, mut clearance) = (Point3::origin(), lo, 0.0);
+            for _ in 0..100 {
+                let src = samples[surface[rng.random_range(0..surface.len())]];
+                h = if hi > lo { rng.random_range(lo..=hi) } else { lo };
+                centre = src.clean + src.normal * h;
+                clearance = bvh.distance(&centre);
+                if !sp.cluster_clearance || clearance >= 0.95 * h {
+                    break;
+                }
+            }
+            // Drawn only for a range, so that cases with one σ keep their points.
+            let sigma = if sigma_hi > sigma_lo { rng.random_range(sigma_lo..=sigma_hi) } else { sigma_lo };
+            let blob = Normal::new(0.0, sigma).unwrap_or_else(|_| unreachable!("sigma validated >= 0"));
             let m = n_cluster / k + usize::from(b < n_cluster % k);
             for _ in 0..m {
                 let p = centre + Vector3::new(blob.sample(rng), blob.sample(rng), blob.sample(rng));
@@ -552,8 +600,11 @@ fn add_outliers(samples: &mut Vec<Sample>, case: &CaseParams, grown: &[Point3<f6
                     normal: Vector3::zeros(),
                     clean: p,
                     measured: p,
+                    blob: b as i32,
                 });
             }
+            blobs.push(Blob { centre: centre.into(), offset: h, clearance, sigma, points: m });
         }
     }
+    blobs
 }

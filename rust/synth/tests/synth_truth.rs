@@ -275,3 +275,42 @@ fn deformed_cad_follows_the_truth() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// Blobs of cluster outliers (issue 20 item 4): `cluster_points` per blob, each blob's σ drawn
+/// in `cluster_sigma` and its points spread by it, labelled per point (`PointTruth::blob`),
+/// centres at least 0.95 × their offset from the part with `cluster_clearance`; one σ in JSON
+/// still reads as [σ, σ].
+#[test]
+fn blobs_have_their_size_spread_labels_and_clearance() {
+    let mut c = quick("nozzle");
+    c.scan.cluster_points = 300;
+    c.scan.clusters_per_station = 2;
+    c.scan.cluster_sigma = [3.0, 15.0];
+    c.scan.cluster_offset = [10.0, 100.0];
+    c.scan.cluster_clearance = true;
+    let s = generate(&c, 5).unwrap();
+    let mut sigmas = Vec::new();
+    for st in &s.scan.stations {
+        assert_eq!(st.blobs.len(), 2, "{}", st.name);
+        assert_eq!(st.truth.count(PointKind::ClusterOutlier), 600, "{}", st.name);
+        for (b, blob) in st.blobs.iter().enumerate() {
+            let pts: Vec<_> = (0..st.truth.len()).filter(|&i| st.truth.blob[i] == b as i32).map(|i| st.truth.clean[i]).collect();
+            assert_eq!((pts.len(), blob.points), (300, 300));
+            assert!((3.0..=15.0).contains(&blob.sigma), "{blob:?}");
+            assert!(blob.clearance >= 0.95 * blob.offset && (10.0..=100.0).contains(&blob.offset), "{blob:?}");
+            let c = nalgebra::Point3::from(blob.centre);
+            let rms = (pts.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / (3.0 * pts.len() as f64)).sqrt();
+            assert!((rms / blob.sigma - 1.0).abs() < 0.15, "spread {rms} for σ {}", blob.sigma);
+            sigmas.push(blob.sigma);
+        }
+        assert!(st.truth.blob.iter().zip(&st.truth.kind).all(|(&b, &k)| (b >= 0) == (k == PointKind::ClusterOutlier)));
+    }
+    assert!(sigmas.iter().any(|&x| x != sigmas[0]), "each blob draws its own σ: {sigmas:?}");
+    let json = s.truth_json();
+    assert_eq!(json["stations"][0]["blobs"].as_array().unwrap().len(), 2);
+    let one: CaseParams = serde_json::from_str(r#"{"scan": {"cluster_sigma": 4.0}}"#).unwrap();
+    assert_eq!(one.scan.cluster_sigma, [4.0, 4.0]);
+    let mut bad = quick("nozzle");
+    bad.scan.cluster_sigma = [5.0, 3.0];
+    assert!(generate(&bad, 1).err().unwrap().to_string().contains("scan.cluster_sigma"));
+}

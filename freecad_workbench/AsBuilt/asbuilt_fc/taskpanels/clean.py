@@ -4,9 +4,9 @@ cleaned scan, one undo step ``"AsBuilt: clean"``) and Cancel (the document as it
 
 The logic is :class:`CleanStack` (no Qt, no document changes until :meth:`CleanStack.apply`),
 so tests drive it headless; :class:`TaskClean` is its Qt form. Defaults come from the median
-point spacing measured on the scan, as ``asbuilt clean`` derives them: the default stack (small
-clusters, then the surface residual, at a radius of 3 x the spacing), the other filters off,
-voxel size 2 x the spacing, mean shift off.
+point spacing measured on the scan, as ``asbuilt clean`` derives them: the default stack
+(floating clusters, small clusters, then the surface residual, at a radius of 3 x the
+spacing), the other filters off, voxel size 2 x the spacing, mean shift off.
 """
 import json
 
@@ -27,6 +27,11 @@ FILTERS = [
      "Keep the points inside the box (global coordinates, mm); 'remove inside' inverts it"),
     ("duplicates", "Duplicates", "duplicate",
      "Remove points within the tolerance (mm) of an earlier kept point; 0: exact duplicates"),
+    ("floating", "Floating clusters", "floating_cluster",
+     "Volumetric blobs off the surface (birds, cables, people) go: groups of at least min points "
+     "enclosed by their neighbours (deeper than margin x their radius) and on no sheet (no plane "
+     "through them holds half their neighbours within band x their radius), grown into their "
+     "shells. Off: volumetric structure such as vegetation stays"),
     ("statistical", "Statistical outliers", "statistical",
      "A point goes when its mean distance to its k neighbours exceeds mean + std ratio x sigma"),
     ("radius", "Radius outliers", "radius",
@@ -46,6 +51,7 @@ FILTERS = [
 PARAMS = {
     "crop": [("min", "min", "vec3"), ("max", "max", "vec3"), ("invert", "remove inside", "bool")],
     "duplicates": [("tolerance", "tolerance", "float")],
+    "floating": [("min_points", "min points", "int"), ("margin", "margin", "float"), ("band", "band", "float")],
     "statistical": [("k", "k", "int"), ("std_ratio", "std ratio", "float")],
     "radius": [("min_neighbours", "min neighbours", "int")],
     "clusters": [("min_points", "min points", "int"), ("min_fraction", "min fraction", "float")],
@@ -68,6 +74,7 @@ REASON_COLORS = {
     "small_cluster": (200, 0, 70),
     "surface_residual": (255, 130, 0),
     "voxel": (255, 210, 60),
+    "floating_cluster": (170, 0, 130),
 }
 
 #: Radius of the radius and cluster filters as a multiple of the spacing (the core's default).
@@ -83,6 +90,7 @@ def default_rows(spacing, bbox):
         "crop": {"enabled": False, "params": {"min": [float(v) for v in lo], "max": [float(v) for v in hi],
                                               "invert": False}},
         "duplicates": {"enabled": False, "params": {"tolerance": 0.0}},
+        "floating": {"enabled": True, "params": {"min_points": 40, "margin": 0.2, "band": 0.1}},
         "statistical": {"enabled": False, "params": {"k": 20, "std_ratio": 2.0}},
         "radius": {"enabled": False, "params": {"min_neighbours": 4}},
         "clusters": {"enabled": True, "params": {"min_points": 20, "min_fraction": 0.01}},

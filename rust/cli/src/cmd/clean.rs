@@ -1,17 +1,19 @@
 //! `asbuilt clean IN OUT`: outlier filters (and on request normals and mean-shift smoothing)
 //! on any readable point cloud; the kept points go to OUT, a JSON summary to stdout.
 //!
-//! With no step option the default stack of [`CleanParams`] runs (small clusters, then the
-//! surface residual, at a radius derived from the measured spacing). `--k/--std-ratio`,
-//! `--radius` and `--voxel` replace the stack by the steps given, in that order. Filters keep
-//! coordinates unchanged; only `--mean-shift` moves points.
+//! With no step option the default stack of [`CleanParams`] runs (floating clusters, small
+//! clusters, then the surface residual, at a radius derived from the measured spacing).
+//! `--k/--std-ratio`, `--radius` and `--voxel` replace the stack by the steps given, in that
+//! order; `--floating MIN` puts the floating-cluster step first (with that many points at
+//! least) and `--no-floating` takes it out. Filters keep coordinates unchanged; only
+//! `--mean-shift` moves points.
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
 use asbuilt_core::clean::{
-    clean, mean_shift, CleanParams, Filter, MeanShiftParams, RadiusParams, Reason, Selection,
-    StatisticalParams, VoxelMode, VoxelParams,
+    clean, mean_shift, CleanParams, Filter, FloatingParams, MeanShiftParams, RadiusParams, Reason,
+    Selection, StatisticalParams, VoxelMode, VoxelParams,
 };
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
@@ -46,6 +48,14 @@ pub struct CleanArgs {
     /// Voxel downsampling (nearest-to-centroid point kept), voxel edge in mm.
     #[arg(long)]
     pub voxel: Option<f64>,
+    /// Floating clusters (volumetric blobs off the surface: birds, cables, people; in the
+    /// default stack) with at least MIN enclosed points (default 40), run first. Its other
+    /// parameters (k, margin, band, noise_ratio) through --params.
+    #[arg(long, value_name = "MIN", conflicts_with = "no_floating")]
+    pub floating: Option<usize>,
+    /// Without the floating-cluster step (keeps volumetric structure such as vegetation).
+    #[arg(long)]
+    pub no_floating: bool,
     /// Mean-shift smoothing of the kept points along their normals (moves points; computes normals).
     #[arg(long)]
     pub mean_shift: bool,
@@ -120,6 +130,15 @@ pub fn stack_from_args(args: &CleanArgs) -> Result<CleanParams, String> {
     }
     if !steps.is_empty() {
         params.steps = steps;
+    }
+    if args.no_floating {
+        params.steps.retain(|s| !matches!(s, Filter::Floating(_)));
+    }
+    if let Some(min_points) = args.floating {
+        match params.steps.iter_mut().find_map(|s| if let Filter::Floating(f) = s { Some(f) } else { None }) {
+            Some(f) => f.min_points = min_points,
+            None => params.steps.insert(0, Filter::Floating(FloatingParams { min_points, ..Default::default() })),
+        }
     }
     Ok(params)
 }

@@ -3,11 +3,13 @@
 //!
 //! Filters never shrink a cloud silently: each returns a [`Selection`] over its input, and
 //! [`Selection::apply`] makes the reduced cloud with all attributes. [`clean`] runs a stack of
-//! filters in order; its default (small clusters, then the surface residual) is the one the
-//! accuracy tests measure against far, near-surface and clustered outliers.
+//! filters in order; its default (floating clusters, small clusters, then the surface
+//! residual) is the one the accuracy tests measure against far, near-surface, clustered and
+//! floating outliers.
 mod components;
 mod crop;
 mod duplicates;
+mod floating;
 mod mean_shift;
 mod residual;
 mod selection;
@@ -18,6 +20,7 @@ mod voxel;
 pub use components::{connected_clusters, remove_small_clusters, ClusterParams};
 pub use crop::{crop, remove_non_finite, CropParams, Region};
 pub use duplicates::{remove_duplicates, DuplicateParams};
+pub use floating::{remove_floating_clusters, FloatingParams};
 pub use mean_shift::{mean_shift, MeanShift, MeanShiftParams, ShiftMode};
 pub use residual::{remove_surface_outliers, ResidualParams};
 pub use selection::{Reason, Selection};

@@ -3,7 +3,6 @@ use nalgebra::{Matrix3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::selection::{Reason, Selection};
-use crate::local::par::map_points;
 use crate::local::{median_in_place, plane_of, Neighbourhoods};
 use crate::{Error, Progress, Result};
 
@@ -70,11 +69,22 @@ fn residual(points: &[Point3<f64>], i: usize, nbrs: &[u32]) -> (f64, f64) {
     if degenerate {
         return (0.0, 0.0);
     }
-    let mut res: Vec<f64> = nbrs.iter().map(|&j| (points[j as usize].coords - c).dot(&n).abs()).collect();
+    // A stack buffer for the usual k (no allocation per point).
+    let mut buf = [0.0; 64];
+    let mut heap = Vec::new();
+    let res: &mut [f64] = if nbrs.len() <= buf.len() {
+        &mut buf[..nbrs.len()]
+    } else {
+        heap.resize(nbrs.len(), 0.0);
+        &mut heap
+    };
+    for (r, &j) in res.iter_mut().zip(nbrs) {
+        *r = (points[j as usize].coords - c).dot(&n).abs();
+    }
     // NOTE: on noise-free (synthetic, CAD-sampled) data the MAD is rounding noise; a floor of
     // 1e-6 × the neighbourhood size keeps exact surface points from being flagged.
     let size = (nbrs.iter().map(|&j| (points[j as usize].coords - c).norm_squared()).sum::<f64>() / m).sqrt();
-    let scale = (1.4826 * median_in_place(&mut res)).max(1e-6 * size);
+    let scale = (1.4826 * median_in_place(res)).max(1e-6 * size);
     ((points[i].coords - c).dot(&n).abs(), scale)
 }
 
@@ -103,7 +113,7 @@ pub fn remove_surface_outliers(
         return Ok(Selection::keep_all(n));
     }
     progress.start(n as u64);
-    let rs = map_points(n, progress, |i| residual(points, i, nb.knn_first(i, k)))?;
+    let rs = nb.map_knn(k, progress, |i, nbrs| residual(points, i, nbrs))?;
     let mut scales: Vec<f64> = rs.iter().map(|r| r.1).collect();
     let global = median_in_place(&mut scales);
     let floor = (params.scale_floor * global).max(params.min_scale);

@@ -24,11 +24,13 @@ pub enum Reason {
     SurfaceResidual,
     /// Not the representative of its voxel (downsampling).
     Voxel,
+    /// Member of a volumetric blob off the surface (floating cluster).
+    FloatingCluster,
 }
 
 impl Reason {
     /// Every reason, in declaration order (the order of reason codes in the Python API).
-    pub const ALL: [Reason; 8] = [
+    pub const ALL: [Reason; 9] = [
         Reason::NonFinite,
         Reason::Cropped,
         Reason::Statistical,
@@ -37,6 +39,7 @@ impl Reason {
         Reason::SmallCluster,
         Reason::SurfaceResidual,
         Reason::Voxel,
+        Reason::FloatingCluster,
     ];
 
     /// The snake_case name, as serde writes it in JSON configs and summaries.
@@ -50,6 +53,7 @@ impl Reason {
             Reason::SmallCluster => "small_cluster",
             Reason::SurfaceResidual => "surface_residual",
             Reason::Voxel => "voxel",
+            Reason::FloatingCluster => "floating_cluster",
         }
     }
 }

@@ -2,9 +2,10 @@
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
-use super::components::{remove_small_clusters, ClusterParams};
+use super::components::{remove_small_clusters, remove_small_clusters_among, ClusterParams};
 use super::crop::{crop, remove_non_finite, CropParams};
 use super::duplicates::{remove_duplicates, DuplicateParams};
+use super::floating::{remove_floating_clusters, FloatingParams};
 use super::residual::{remove_surface_outliers, ResidualParams};
 use super::selection::{Reason, Selection};
 use super::statistical::{remove_radius_outliers, remove_statistical_outliers, RadiusParams, StatisticalParams};
@@ -28,6 +29,8 @@ pub enum Filter {
     Clusters(ClusterParams),
     /// [`remove_surface_outliers`].
     SurfaceResidual(ResidualParams),
+    /// [`remove_floating_clusters`].
+    Floating(FloatingParams),
     /// [`downsample_voxel`], keeping the nearest-to-centroid point of each voxel.
     Voxel(VoxelParams),
 }
@@ -37,6 +40,7 @@ impl Filter {
         match self {
             Filter::Statistical(p) => p.k,
             Filter::SurfaceResidual(p) => p.k,
+            Filter::Floating(p) => p.k,
             _ => 0,
         }
     }
@@ -53,6 +57,7 @@ impl Filter {
             Filter::Radius(_) => Reason::Radius,
             Filter::Clusters(_) => Reason::SmallCluster,
             Filter::SurfaceResidual(_) => Reason::SurfaceResidual,
+            Filter::Floating(_) => Reason::FloatingCluster,
         }
     }
     /// True for a step that keeps one point per place (so one of a group of coincident points).
@@ -71,8 +76,9 @@ pub struct CleanParams {
     pub radius: Option<f64>,
     /// Multiple of the spacing used when `radius` is `None`. Default 3.
     pub radius_factor: f64,
-    /// Filters, run in order on the survivors of the previous ones. Default: small clusters
-    /// (far, isolated and drifting clusters), then the surface residual (near-surface outliers).
+    /// Filters, run in order on the survivors of the previous ones. Default: floating
+    /// clusters (volumetric blobs off the surface), small clusters (far, isolated and drifting
+    /// clusters, and what the blobs leave), then the surface residual (near-surface outliers).
     pub steps: Vec<Filter>,
 }
 
@@ -81,7 +87,11 @@ impl Default for CleanParams {
         CleanParams {
             radius: None,
             radius_factor: 3.0,
-            steps: vec![Filter::Clusters(ClusterParams::default()), Filter::SurfaceResidual(ResidualParams::default())],
+            steps: vec![
+                Filter::Floating(FloatingParams::default()),
+                Filter::Clusters(ClusterParams::default()),
+                Filter::SurfaceResidual(ResidualParams::default()),
+            ],
         }
     }
 }
@@ -108,6 +118,7 @@ impl CleanParams {
                 Filter::Radius(_) => {}
                 Filter::Clusters(p) => p.validate()?,
                 Filter::SurfaceResidual(p) => p.validate()?,
+                Filter::Floating(p) => p.validate()?,
                 Filter::Voxel(p) => p.validate()?,
             }
         }
@@ -270,13 +281,36 @@ fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
     if let Some(r) = np.radius {
         check_radius_pairs(points, r)?;
     }
-    let mut cache: Option<(usize, Neighbourhoods)> = None;
-    for step in &params.steps {
+    // The neighbourhoods and the input indices they were built over.
+    let mut cache: Option<(Vec<usize>, Neighbourhoods)> = None;
+    for (si, step) in params.steps.iter().enumerate() {
         let kept = sel.kept();
         let sub: Vec<Point3<f64>> = kept.iter().map(|&i| points[i]).collect();
+        if let (Filter::Clusters(p), Some((built, nb))) = (step, &cache) {
+            // The radius graph of the survivors is the cached graph restricted to them: no
+            // new search (this is what lets the floating-cluster step run first for free).
+            if built.len() != kept.len() {
+                let mut alive = vec![false; built.len()];
+                let mut at = 0;
+                for (slot, &i) in built.iter().enumerate() {
+                    if at < kept.len() && kept[at] == i {
+                        alive[slot] = true;
+                        at += 1;
+                    }
+                }
+                let judged = remove_small_clusters_among(nb, &alive, p)?;
+                let s = Selection { reasons: (0..built.len()).filter(|&slot| alive[slot]).map(|slot| judged.reasons[slot]).collect() };
+                let changed = s.kept_count() != s.len();
+                sel.compose(&s);
+                if changed {
+                    cache = None;
+                }
+                continue;
+            }
+        }
         let nb = if step.k() > 0 || step.needs_radius() {
-            if !matches!(&cache, Some((c, _)) if *c == kept.len()) {
-                cache = Some((kept.len(), Neighbourhoods::build(&sub, &np, progress)?));
+            if !matches!(&cache, Some((c, _)) if c.len() == kept.len()) {
+                cache = Some((kept.clone(), Neighbourhoods::build(&sub, &np, progress)?));
             }
             cache.as_ref().map(|c| &c.1)
         } else {
@@ -290,11 +324,13 @@ fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
             (Filter::Radius(p), Some(nb)) => remove_radius_outliers(&sub, nb, p)?,
             (Filter::Clusters(p), Some(nb)) => remove_small_clusters(&sub, nb, p)?,
             (Filter::SurfaceResidual(p), Some(nb)) => remove_surface_outliers(&sub, nb, p, progress)?,
+            (Filter::Floating(p), Some(nb)) => remove_floating_clusters(&sub, nb, p, progress)?,
             _ => Selection::keep_all(sub.len()),
         };
         let changed = s.kept_count() != s.len();
         sel.compose(&s);
-        if changed {
+        // Only a cluster step can judge survivors on neighbourhoods of more points.
+        if changed && !matches!(params.steps.get(si + 1), Some(Filter::Clusters(_))) {
             cache = None;
         }
     }
