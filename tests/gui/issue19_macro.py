@@ -1204,6 +1204,31 @@ def case_max_distance_auto():
     state("auto", "max_distance_auto")
 
 
+def case_color_range():
+    """Issue 19, the deviation panel as the peers have it: the colour range and the number of
+    bands asked in the Deviation map dialog (±1 mm, 3 bands a side) and changed in the panel
+    (4 bands, Update map); the legend follows, and the object keeps them."""
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+
+    def state(tag, png=None):
+        m = deviations(doc)[-1]
+        st[tag] = {"range": m.ColorRange, "bands": m.ColorBands, "legend": json.loads(m.Legend),
+                   "legend_texts": legends_text(doc), "maps": len(deviations(doc))}
+        if png:
+            st[tag]["png"] = shot(png)
+
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2, "Pass when within ≥": 95.0,
+                   "Colour range ±": 1.0, "Colour bands": 3})
+    state("made", "color_range_made")
+    field("Colour bands").setValue(4)
+    click("Update map")
+    pump(5)
+    state("updated", "color_range_updated")
+
+
 def case_recompute_pawn():
     """Gap 6 of issue 19 on the real pawn (204 k points measured): the tolerance of a deviation
     map typed into the property editor, then Recompute: the map is measured again on the
@@ -1763,7 +1788,7 @@ def case_translations():
     st["removed"] = {"actions": actions(), "menus": menus()}
 
 
-CASES = {"max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+CASES = {"color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
          "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 

@@ -648,3 +648,21 @@ def test_max_distance_auto_in_the_deviation_dialog(tmp_path):
     assert auto["max_distance"] == 0.0 and auto["spin_text"] == "auto (from the data)", auto
     assert "from the data" in auto["band"] and "max distance auto:" in auto["verdict"], auto
     assert auto["measured_share"] >= 0.85 and "NO DATA" not in auto["verdict"], auto
+
+
+def test_color_range_and_bands_in_dialog_and_panel(tmp_path):
+    """Issue 19: colour range and bands asked up front (±1 mm, 3 bands a side beyond ±0.2) and
+    changed in the panel (4 bands): the legend spans ±1 with that many bands, and the object
+    keeps both."""
+    res = run_case("color_range", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    made, up = s["made"], s["updated"]
+    assert (made["range"], made["bands"]) == (1.0, 3) and (up["range"], up["bands"]) == (1.0, 4), (made, up)
+    assert up["maps"] == made["maps"] == 1
+    for st, bands in ((made, 3), (up, 4)):
+        texts = " ".join(str(t) for t in st["legend_texts"])
+        assert "+1.000" in texts and "-1.000" in texts, texts
+        # The banded legend: the tolerance band, then `bands` bands a side out to the range.
+        assert len(st["legend"]) >= 2 * bands + 1, (bands, st["legend"])
+    assert len(up["legend"]) > len(made["legend"]), (made["legend"], up["legend"])

@@ -73,14 +73,15 @@ class CommandDeviation:
 
         obj = self.run(designs[0], scans[0], tol=settings["tol"], max_distance=settings["max_distance"],
                        min_within=settings["min_within"], scale=prefs.get("ScaleKind"),
-                       min_measured=settings["min_measured"])
+                       min_measured=settings["min_measured"], color_range=settings["color_range"],
+                       bands=settings["bands"])
         if obj is not None:
             # The design stays unselected under its map: selection green reads as "in tolerance".
             FreeCADGui.Selection.clearSelection()
             worker.show_panel(TaskDeviation(obj), __title__)
 
     def run(self, design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
-            scale="banded", min_within=1.0, min_measured=dev_obj.DEFAULT_MIN_MEASURED):
+            scale="banded", min_within=1.0, min_measured=dev_obj.DEFAULT_MIN_MEASURED, color_range=0.0, bands=5):
         """Measures and adds the deviation object; returns it, or None when cancelled or failed
         (the error is shown, the document unchanged)."""
         progress = asbuilt.Progress()
@@ -91,18 +92,21 @@ class CommandDeviation:
             result = worker.run_with_progress(
                 f"Measuring {scan.Label} against {design.Label}",
                 lambda: dev_obj.compute(inputs, (up, lo), ft, max_distance, mode, scale, progress,
-                                        min_within=min_within, min_measured=min_measured),
+                                        min_within=min_within, min_measured=min_measured, color_range=color_range,
+                                        bands=bands),
                 progress,
             )
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             obj = dev_obj.make_deviation(design, scan, (up, lo), face_tolerances, max_distance, mode, scale,
-                                         result=result, min_within=min_within, min_measured=min_measured)
+                                         result=result, min_within=min_within, min_measured=min_measured,
+                                         color_range=color_range, bands=bands)
             worker.record(
                 "from asbuilt_fc.objects import deviation\n"
                 f"deviation.make_deviation(App.ActiveDocument.getObject({design.Name!r}), "
                 f"App.ActiveDocument.getObject({scan.Name!r}), ({up!r}, {lo!r}), {face_tolerances!r}, "
-                f"{max_distance!r}, {mode!r}, {scale!r}, min_within={min_within!r}, min_measured={min_measured!r})"
+                f"{max_distance!r}, {mode!r}, {scale!r}, min_within={min_within!r}, min_measured={min_measured!r}, "
+                f"color_range={color_range!r}, bands={bands!r})"
             )
             if FreeCAD.GuiUp:
                 from asbuilt_fc.viewproviders.deviation import show_legend
@@ -128,7 +132,7 @@ def _defaults():
         return dict(_last)
     return {"tol": (prefs.get("ToleranceUpper"), prefs.get("ToleranceLower")),
             "min_within": prefs.get("MinWithin") / 100.0, "min_measured": prefs.get("MinMeasured") / 100.0,
-            "max_distance": prefs.get("MaxDistance")}
+            "max_distance": prefs.get("MaxDistance"), "color_range": 0.0, "bands": 5}
 
 
 def _remember(values):
@@ -141,7 +145,7 @@ class SettingsForm:
     of the scan measured) and max distance, as a form (``self.widget``); :meth:`values` reads it."""
 
     def __init__(self, tol=(0.1, 0.1), min_within=1.0, max_distance=10.0,
-                 min_measured=dev_obj.DEFAULT_MIN_MEASURED):
+                 min_measured=dev_obj.DEFAULT_MIN_MEASURED, color_range=0.0, bands=5):
         from PySide import QtGui
 
         self.widget = QtGui.QWidget()
@@ -166,6 +170,14 @@ class SettingsForm:
         # 0 is "auto": the band measured from the data (a part deformed past any fixed number).
         self.max_distance = spin(max_distance or 0.0, 0.0, 1e6, 3, 1.0, " mm")
         self.max_distance.setSpecialValueText("auto (from the data)")
+        # 0 is the core's automatic range (from the tolerance).
+        self.color_range = spin(color_range or 0.0, 0.0, 1e6, 4, 0.05, " mm")
+        self.color_range.setSpecialValueText("from the tolerance")
+        self.color_range.setToolTip("The colours span ±this; beyond it a point takes the end colour")
+        self.bands = QtGui.QSpinBox()
+        self.bands.setRange(1, 50)
+        self.bands.setValue(int(bands))
+        self.bands.setToolTip("Colour bands on each side of the tolerance (banded scale)")
         self.upper.setToolTip("Largest allowed deviation outside the material")
         self.lower.setToolTip("Largest allowed deviation into the material (entered positive)")
         self.within.setToolTip("A face, and the part, passes when at least this share of its points is within tolerance")
@@ -179,6 +191,8 @@ class SettingsForm:
         form.addRow("Pass when within ≥", self.within)
         form.addRow("Pass when measured ≥", self.measured)
         form.addRow("Max distance", self.max_distance)
+        form.addRow("Colour range ±", self.color_range)
+        form.addRow("Colour bands", self.bands)
         self.symmetric.toggled.connect(self._sync)
         self.upper.valueChanged.connect(self._sync)
         self._sync()
@@ -189,17 +203,21 @@ class SettingsForm:
         if sym and self.lower.value() != self.upper.value():
             self.lower.setValue(self.upper.value())
 
-    def set_values(self, tol, min_within, max_distance, min_measured=dev_obj.DEFAULT_MIN_MEASURED):
+    def set_values(self, tol, min_within, max_distance, min_measured=dev_obj.DEFAULT_MIN_MEASURED, color_range=0.0,
+                   bands=5):
         self.symmetric.setChecked(abs(tol[0] - tol[1]) < 1e-12)
         self.upper.setValue(tol[0])
         self.lower.setValue(tol[1])
         self.within.setValue(100.0 * min_within)
         self.measured.setValue(100.0 * min_measured)
         self.max_distance.setValue(max_distance or 0.0)
+        self.color_range.setValue(color_range or 0.0)
+        self.bands.setValue(int(bands))
 
     def values(self):
         return {"tol": (self.upper.value(), self.lower.value()), "min_within": self.within.value() / 100.0,
-                "min_measured": self.measured.value() / 100.0, "max_distance": self.max_distance.value()}
+                "min_measured": self.measured.value() / 100.0, "max_distance": self.max_distance.value(),
+                "color_range": self.color_range.value(), "bands": self.bands.value()}
 
 
 def ask_settings():
@@ -249,7 +267,8 @@ class TaskDeviation:
         box = QtGui.QGroupBox("Tolerance")
         bl = QtGui.QVBoxLayout(box)
         self.settings = SettingsForm((obj.TolUpper, obj.TolLower), dev_obj.min_within_of(obj), obj.MaxDistance,
-                                     dev_obj.min_measured_of(obj))
+                                     dev_obj.min_measured_of(obj), getattr(obj, "ColorRange", 0.0),
+                                     getattr(obj, "ColorBands", 5))
         bl.addWidget(self.settings.widget)
         update = QtGui.QPushButton("Update map")
         update.setToolTip("Measure again with these settings (one undo step)")
@@ -307,7 +326,8 @@ class TaskDeviation:
         o = s.get("overall", {})
         up, lo = obj.TolUpper, obj.TolLower
         if hasattr(self, "settings"):
-            self.settings.set_values((up, lo), dev_obj.min_within_of(obj), obj.MaxDistance, dev_obj.min_measured_of(obj))
+            self.settings.set_values((up, lo), dev_obj.min_within_of(obj), obj.MaxDistance, dev_obj.min_measured_of(obj),
+                                     getattr(obj, "ColorRange", 0.0), getattr(obj, "ColorBands", 5))
         tol = f"±{up:g}" if up == lo else f"+{up:g}/-{lo:g}"
         v = dev_obj.verdict_of(obj)
         why = ""
@@ -409,7 +429,8 @@ class TaskDeviation:
                 f"Measuring {obj.Label} again",
                 lambda: dev_obj.compute(inputs, settings["tol"], settings["face_tolerances"], settings["max_distance"],
                                         settings["mode"], settings["scale"], progress,
-                                        min_within=settings["min_within"], min_measured=settings["min_measured"]),
+                                        min_within=settings["min_within"], min_measured=settings["min_measured"],
+                                        color_range=settings["color_range"], bands=settings["bands"]),
                 progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
@@ -418,6 +439,7 @@ class TaskDeviation:
                 obj.MinWithin = 100.0 * settings["min_within"]
                 obj.MinMeasured = 100.0 * settings["min_measured"]
                 obj.MaxDistance = settings["max_distance"]
+                obj.ColorRange, obj.ColorBands = settings["color_range"], settings["bands"]
                 dev_obj.apply_result(obj, result, settings)
             obj.purgeTouched()
             _remember(v)

@@ -47,6 +47,9 @@ class DeviationProxy(BaseProxy):
              ""),
             ("App::PropertyEnumeration", "Mode", "Deviation", "Deviation reported per point", None),
             ("App::PropertyEnumeration", "ScaleKind", "Colour map", "Banded (green inside tolerance) or continuous", None),
+            ("App::PropertyFloat", "ColorRange", "Colour map",
+             "Colours span ±this (mm); 0 = from the tolerance (the core's automatic range)", 0.0),
+            ("App::PropertyInteger", "ColorBands", "Colour map", "Colour bands on each side of the tolerance (banded)", 5),
             ("App::PropertyFileIncluded", "Results", "Results",
              "Per-point results, full precision (binary PLY: deviation, face, colours)", None),
             ("App::PropertyString", "Summary", "Results", "Statistics per face and overall (JSON)", ""),
@@ -103,7 +106,9 @@ class DeviationProxy(BaseProxy):
                                   lambda: compute(inputs, settings["tol"], settings["face_tolerances"],
                                                   settings["max_distance"], settings["mode"], settings["scale"],
                                                   progress, min_within=settings["min_within"],
-                                                  min_measured=settings["min_measured"]), progress)
+                                                  min_measured=settings["min_measured"],
+                                                  color_range=settings["color_range"], bands=settings["bands"]),
+                                  progress)
                 if progress.is_cancelled():
                     raise asbuilt.CancelledError("measuring again was cancelled: the map still shows the results of "
                                                  "its previous settings; recompute to measure with the new ones")
@@ -114,7 +119,8 @@ class DeviationProxy(BaseProxy):
 
 
 #: Properties whose change recomputes the map.
-SETTINGS = ("TolUpper", "TolLower", "FaceTolerances", "MinWithin", "MinMeasured", "MaxDistance", "Mode", "ScaleKind")
+SETTINGS = ("TolUpper", "TolLower", "FaceTolerances", "MinWithin", "MinMeasured", "MaxDistance", "Mode", "ScaleKind",
+            "ColorRange", "ColorBands")
 
 
 def settings_of(obj):
@@ -123,7 +129,8 @@ def settings_of(obj):
             "face_tolerances": parse_face_tolerances(obj.FaceTolerances),
             "min_within": min_within_of(obj), "min_measured": min_measured_of(obj),
             "max_distance": float(obj.MaxDistance),
-            "mode": str(obj.Mode), "scale": str(obj.ScaleKind)}
+            "mode": str(obj.Mode), "scale": str(obj.ScaleKind),
+            "color_range": float(getattr(obj, "ColorRange", 0.0)), "bands": int(getattr(obj, "ColorBands", 5))}
 
 
 def signature(settings):
@@ -138,6 +145,11 @@ def signature(settings):
     mm = s.pop("min_measured", None)
     if mm is not None and abs(mm - DEFAULT_MIN_MEASURED) > 1e-12:
         s["min_measured"] = round(mm, 12)
+    # The same for the colour range and bands (maps made before them used the defaults).
+    if not s.get("color_range"):
+        s.pop("color_range", None)
+    if s.get("bands", 5) == 5:
+        s.pop("bands", None)
     return json.dumps(s, sort_keys=True)
 
 
@@ -281,9 +293,11 @@ def inspect_max_distance(max_distance):
 
 
 def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mode="shortest",
-            scale="banded", progress=None, min_within=1.0, min_measured=DEFAULT_MIN_MEASURED):
+            scale="banded", progress=None, min_within=1.0, min_measured=DEFAULT_MIN_MEASURED, color_range=0.0,
+            bands=5):
     """Runs the inspection; no document access (safe on a worker thread). Returns the dict of
-    :func:`asbuilt.inspect` plus ``points`` (design frame). ``max_distance`` 0 or None: auto."""
+    :func:`asbuilt.inspect` plus ``points`` (design frame). ``max_distance`` 0 or None: auto;
+    ``color_range`` (mm) the colours' ±span, 0: from the tolerance; ``bands`` per side."""
     import numpy as np
 
     from .clean import read_source
@@ -292,7 +306,8 @@ def compute(inputs, tol=(0.1, 0.1), face_tolerances=None, max_distance=10.0, mod
     cloud = read_source(source)
     r = asbuilt.inspect(brep, cloud, tol=tol, face_tolerances=face_tolerances, pose=pose,
                         max_distance=inspect_max_distance(max_distance), mode=mode, scale=scale, progress=progress,
-                        min_within=min_within, min_measured=min_measured)
+                        min_within=min_within, min_measured=min_measured,
+                        range=(-float(color_range), float(color_range)) if color_range else None, bands=int(bands))
     p = cloud["points"] + np.asarray(cloud["shift"])
     r["points"] = p @ pose[:3, :3].T + pose[:3, 3]
     return r
@@ -304,7 +319,7 @@ def _write_display(path, pts, colors):
 
 def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.0, mode="shortest",
                    scale="banded", doc=None, result=None, display_limit=scan_obj.DISPLAY_LIMIT, min_within=1.0,
-                   min_measured=DEFAULT_MIN_MEASURED):
+                   min_measured=DEFAULT_MIN_MEASURED, color_range=0.0, bands=5):
     """Adds the deviation map of ``scan`` against ``design`` to the document.
 
     One transaction ``"AsBuilt: deviation map"``; on any error the document is left as it
@@ -328,7 +343,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
     ft = parse_face_tolerances(ft_list)
     if result is None:
         result = compute(inputs_of(design, scan), (up, lo), ft, max_distance, mode, scale, min_within=min_within,
-                         min_measured=min_measured)
+                         min_measured=min_measured, color_range=color_range, bands=bands)
     pts = result["points"]
     colors = result["colors"]
     idx = scan_obj.display_indices(len(pts), display_limit)
@@ -366,6 +381,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.MinMeasured = 100.0 * float(min_measured)
                 obj.Mode = mode
                 obj.ScaleKind = scale
+                obj.ColorRange, obj.ColorBands = float(color_range or 0.0), int(bands)
                 obj.Results = full
                 obj.Summary = json.dumps(summary)
                 obj.Scale = json.dumps(result["scale"])
@@ -445,6 +461,7 @@ def report_inputs(obj):
         "max_distance": obj.MaxDistance,
         "mode": obj.Mode,
         "scale": obj.ScaleKind,
+        "color_range": float(getattr(obj, "ColorRange", 0.0)), "bands": int(getattr(obj, "ColorBands", 5)),
         "title": obj.Label,
         "files": [("scan", src)] if src and os.path.isfile(src) else [],
     }
@@ -461,6 +478,8 @@ def write_report(inputs, folder, overwrite=False, progress=None):
                         min_within=inputs["min_within"], min_measured=inputs.get("min_measured"), pose=pose,
                         max_distance=inspect_max_distance(inputs["max_distance"]),
                         mode=inputs["mode"], scale=inputs["scale"], report=os.fspath(folder),
+                        range=(-inputs["color_range"], inputs["color_range"]) if inputs.get("color_range") else None,
+                        bands=int(inputs.get("bands", 5)),
                         overwrite=overwrite, title=inputs["title"], inputs=inputs["files"],
                         progress=progress)
     return r["report"]
