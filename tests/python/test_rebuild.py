@@ -104,9 +104,12 @@ def test_modeling_error_both_ways(built):
     me = built["report"]["modeling_error"]
     assert me is not None
     m2s, s2m = me["model_to_scan"], me["scan_to_model"]
-    # Model samples to the nearest scan point: bounded by max_distance (1 mm), and at 2 mm
-    # spacing about a third of the spacing on average.
-    assert m2s["count"] > 1000 and 0 < m2s["mean"] <= m2s["max"] <= 1.0
+    # Model samples to the nearest scan point: bounded by the band the segmentation took
+    # (measured from the data: about 0.65 mm here, where a fixed 1 mm was), and at 2 mm spacing
+    # about a third of the spacing on average; at least 25 samples a face.
+    band = built["report"]["band"]
+    reach = max(band["hi"], -band["lo"])
+    assert m2s["count"] >= 25 * 20 and 0 < m2s["mean"] <= m2s["max"] <= reach + 1e-9, (m2s, reach)
     # Scan points to the model: about the noise.
     assert s2m["count"] > 0.8 * built["report"]["points"]
     assert 0.6 * SIGMA < s2m["rms"] < 1.5 * SIGMA and s2m["p95"] < 3 * SIGMA
