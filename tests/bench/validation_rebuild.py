@@ -14,6 +14,7 @@ loop to tune in: the case comes from a generator that is not ours.
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -39,9 +40,11 @@ def rebuild(exe, case_dir, truth, out, extra):
     t = time.perf_counter()
     run = subprocess.run(cmd, capture_output=True, text=True)
     seconds = time.perf_counter() - t
+    # The largest child so far, the rebuild being the first (kB on Linux).
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
     if run.returncode not in (0, 1):
         sys.exit(f"rebuild failed ({run.returncode}): {run.stderr}")
-    return model, json.loads(run.stdout), seconds, run.stderr.strip()
+    return model, json.loads(run.stdout), seconds, peak_mb, run.stderr.strip()
 
 
 def truth_error(case_dir, truth, model):
@@ -86,10 +89,16 @@ def main():
         truth = json.load(f)
     out = a.out or tempfile.mkdtemp(prefix=f"asbuilt-validation-{a.case}-")
     os.makedirs(out, exist_ok=True)
-    model, report, seconds, note = rebuild(a.asbuilt, case_dir, truth, out, a.extra)
+    model, report, seconds, peak_mb, note = rebuild(a.asbuilt, case_dir, truth, out, a.extra)
+    me = report.get("modeling_error")
+    if me is not None:
+        me = {k: me[k] for k in ("model_to_scan", "scan_to_model", "samples", "sample_spacing", "coverage", "bytes",
+                                 "seconds")}
+        me["share_of_rebuild"] = report["seconds"]["modeling error"] / seconds
     result = {
         "case": a.case, "args": a.extra, "valid": report["valid"], "faithful": report["faithful"],
-        "seconds": seconds, "stage_seconds": report["seconds"], "band": {k: v for k, v in report["band"].items()
+        "seconds": seconds, "peak_mb": peak_mb, "stage_seconds": report["seconds"], "modeling_error": me,
+        "band": {k: v for k, v in report["band"].items()
                                                                         if k != "left_out"},
         "left_out": report["band"]["left_out"][:3], "note": note,
         "faces_fit": [{k: f.get(k) for k in ("face", "points", "controls", "spans", "residual_rms")}

@@ -614,14 +614,18 @@ def _section_planes(sections):
 
 def modeling_error(design, scan, *, pose=None, units=None, max_distance=10.0, sample_spacing=0.1,
                    progress=None):
-    """Modeling error both ways between a shape and a cloud (seed 001): the shape's
-    tessellation nodes (``sample_spacing`` = its deflection, mm) matched with their nearest
-    scan point (``model_to_scan``; its ``max`` is the paper's modeling error), and the scan
-    points' exact distance to the shape (``scan_to_model``). Samples or points farther than
-    ``max_distance`` count as not covered. Meant for a fitted as-built model against its scan.
+    """Modeling error both ways between a shape and a cloud (seed 001): samples of the
+    shape's exact faces, by area at the scan's median point spacing (no more samples than
+    points), matched with their nearest scan point (``model_to_scan``; its ``max`` is the
+    paper's modeling error), and the scan points' exact distance to the shape
+    (``scan_to_model``). Samples or points farther than ``max_distance`` count as not covered
+    (``coverage``: the share of samples matched). ``sample_spacing`` is the deflection (mm) of
+    the tessellation the closest-point engine starts from. Meant for a fitted as-built model
+    against its scan.
 
     ``design`` and ``scan`` as for :func:`inspect`. Returns a dict with ``model_to_scan``,
-    ``scan_to_model`` (``count``, ``max``, ``mean``, ``rms``, ``p95``) and ``faces``.
+    ``scan_to_model`` (``count``, ``max``, ``mean``, ``rms``, ``p95``), ``faces``,
+    ``samples``, ``sample_spacing``, ``coverage``, ``bytes`` and ``seconds``.
     """
     import numpy as np
 

@@ -1,8 +1,9 @@
 //! `--only rebuild`: reverse modeling with the CAD prior (issue 7).
 //!
 //! - **Speed**: the 50-face machined part and the nozzle, about `--rebuild-points` points each
-//!   (registered, design frame), from the scan to the sewn STEP: time per stage, total, peak
-//!   memory (child process per case).
+//!   (registered, design frame), from the scan to the sewn STEP with the defaults (the modeling
+//!   error included): time per stage, total, peak memory (child process per case), and the
+//!   modeling error's share, split and working memory.
 //! - **Table 1** of seed 001 on the nozzle with noise σ equal to the point spacing, on three
 //!   scans (the worst row by row is the table): each scan denoised by mean shift on normals
 //!   facing its stations' scanners, then rebuilt at mesh sizes 0.4, 2, 4, ..., 20 spacings; per size
@@ -10,7 +11,8 @@
 //!   denoised point, in spacings, over the part the scan covers: samples within a spacing of
 //!   the face's data; also within 3), the error against the true deformed surface, and the time
 //!   of the paper's scope (grid points, nearest points, surfaces: after registration and
-//!   segmentation) and of the whole rebuild.
+//!   segmentation), of the core rebuild, and of the whole rebuild as `rebuild_scan` runs it
+//!   (core, OCCT build, the default modeling error).
 //! - **One face against FreeCAD**: the top face of the bent machined part (about 37k points,
 //!   σ 0.02 mm) rebuilt from its own points, against `ReverseEngineering.approxSurface` on the
 //!   same points (its defaults and a sweep of its settings, `tests/bench/freecad_approx.py`):
@@ -97,7 +99,8 @@ pub fn speed_job(name: &str, points: usize, out: &Path) -> Res<Value> {
     let case = speed_case(name, points)?;
     let generate = t.elapsed().as_secs_f64();
     let cloud = PointCloud::new(measured(&case));
-    let request = RebuildRequest { modeling_error: false, ..Default::default() };
+    // The defaults, as `asbuilt rebuild` runs them (the modeling error included).
+    let request = RebuildRequest::default();
     let (r, mut m) = crate::timed(|| -> Res<_> {
         let built = rebuild_scan(&case.shape, &cloud, &request, &Progress::new())?;
         let t = Instant::now();
@@ -119,6 +122,21 @@ pub fn speed_job(name: &str, points: usize, out: &Path) -> Res<Value> {
     m["stages"] = json!(stages);
     m["generate_seconds"] = json!(generate);
     m["raw_bytes"] = json!(cloud.len() * 24);
+    if let Some(me) = &built.report.modeling_error {
+        let secs = built.report.seconds.get("modeling error").copied().unwrap_or(0.0);
+        m["modeling_error"] = json!({
+            "seconds": secs,
+            "share_of_rebuild": m["seconds"].as_f64().map(|t| secs / t),
+            "split_seconds": me.seconds,
+            "samples": me.samples,
+            "sample_spacing": me.sample_spacing,
+            "coverage": me.coverage,
+            "bytes": me.bytes,
+            "bytes_over_raw": me.bytes as f64 / (cloud.len() * 24) as f64,
+            "model_to_scan": me.model_to_scan,
+            "scan_to_model": me.scan_to_model,
+        });
+    }
     Ok(m)
 }
 
@@ -204,6 +222,10 @@ pub fn table1_job(spacing: f64, seed: u64) -> Res<Value> {
             }
         };
         let check = shape.check()?;
+        // What `rebuild_scan` does next by default: the modeling error both ways, timed.
+        let t = Instant::now();
+        let default_me = asbuilt_occt::modeling_error_of(&shape, &report.face_map, &case.design, &model, &r, &denoised, &prog)?;
+        let modeling_seconds = t.elapsed().as_secs_f64();
         // The paper's modeling error: model samples → nearest denoised point, largest.
         let sampled = asbuilt_occt::export_design(&shape, &ExportOptions { mesh_deflection: 0.1 * spacing, ..Default::default() })?;
         let me = modeling_error(&sampled, &denoised, &DeviationParams { max_distance: 5.0 * spacing, ..Default::default() }, &prog)?;
@@ -251,6 +273,9 @@ pub fn table1_job(spacing: f64, seed: u64) -> Res<Value> {
             "seconds_paper_scope": scope,
             "seconds_rebuild": core_seconds,
             "seconds_build": build_seconds,
+            "seconds_modeling_error": modeling_seconds,
+            "seconds_whole": core_seconds + build_seconds + modeling_seconds,
+            "default_modeling_error_mm": {"model_to_scan": default_me.model_to_scan, "scan_to_model": default_me.scan_to_model, "coverage": default_me.coverage, "samples": default_me.samples},
             "valid": check.valid,
             "faces": report.face_map.iter().filter(|f| f.is_some()).count(),
             "spans": r.faces.iter().map(|f| f.spans).collect::<Vec<_>>(),
@@ -294,6 +319,7 @@ pub fn table1_worst(scans: &[Value]) -> Value {
             "truth_rms_spacings": worst("truth_rms_spacings"),
             "seconds_paper_scope": worst("seconds_paper_scope"),
             "seconds_rebuild": worst("seconds_rebuild"),
+            "seconds_whole": worst("seconds_whole"),
             "failed_or_invalid": failed,
             "paper": paper.map(|p| json!({"max_error_spacings": p.1, "seconds": p.2})),
             "beats_paper_error": paper.map(|p| !failed && max_error < p.1),

@@ -1,6 +1,6 @@
 //! The deviation modes and the modeling error on a plane face whose truth is known by hand:
 //! shortest distance, normal component, component along a fixed axis (inside the face and
-//! beyond its edge), and model → scan distances from the face's tessellation nodes.
+//! beyond its edge), and the modeling error: model → scan from samples by area, scan → model.
 use asbuilt_core::deviation::{deviation, modeling_error, DeviationMode, DeviationParams, Location};
 use asbuilt_core::design::*;
 use asbuilt_core::nurbs::BSplineSurface;
@@ -48,17 +48,32 @@ fn square() -> Design {
 
 #[test]
 fn modeling_error_both_ways_on_an_offset_grid() {
-    let d = square_meshed(10); // nodes every 1 mm
+    let d = square_meshed(10);
     // The scan: a 0.05 mm grid 0.1 mm above the left half (x ≤ 5) only.
     let pts: Vec<Point3<f64>> =
         (0..=100).flat_map(|i| (0..=200).map(move |j| Point3::new(i as f64 * 0.05, j as f64 * 0.05, 0.1))).collect();
     let p = DeviationParams { max_distance: 0.5, ..Default::default() };
     let e = modeling_error(&d, &pts, &p, &Default::default()).unwrap();
-    // Nodes on the covered half sit right under a scan point: 0.1 mm each; the rest is unmatched.
-    assert_eq!((e.faces[0].samples, e.faces[0].matched), (121, 66));
-    assert!((e.model_to_scan.max - 0.1).abs() < 1e-12 && (e.model_to_scan.mean - 0.1).abs() < 1e-12);
+    // No denser than the scan: its spacing is 0.05 mm, but 100 mm² at that would be 40k
+    // samples for 20k points, so the samples are as many as the points (0.9 of them).
+    let s = e.sample_spacing;
+    assert!((s - (100.0 / (0.9 * pts.len() as f64)).sqrt()).abs() < 1e-12, "spacing {s}");
+    assert!(e.samples <= pts.len() && (e.samples as f64 - 100.0 / (s * s)).abs() < 0.02 * e.samples as f64, "{} samples", e.samples);
+    assert_eq!(e.faces[0].samples, e.samples);
+    // Covered: the half under the scan and the band beyond x = 5 where a point is within 0.5 mm
+    // (0.49 mm wide at 0.1 mm under the points).
+    let covered = (5.0 + (0.5f64 * 0.5 - 0.01).sqrt()) / 10.0;
+    assert!((e.coverage - covered).abs() < 0.01, "coverage {}", e.coverage);
+    assert_eq!(e.model_to_scan.count, e.faces[0].matched);
+    // Under the scan a sample is 0.1 mm below its nearest point and at most half the grid's
+    // diagonal aside; beyond the edge up to the search distance.
+    let under = 0.1f64.hypot(0.025 * 2f64.sqrt());
+    assert!(e.model_to_scan.max <= 0.5 && e.model_to_scan.max > 0.45, "max {}", e.model_to_scan.max);
+    let share_under = 5.0 / (10.0 * e.coverage);
+    assert!(e.model_to_scan.mean > 0.1 && e.model_to_scan.mean < share_under * under + (1.0 - share_under) * 0.5);
+    assert!(e.bytes as f64 <= 1.5 * 24.0 * pts.len() as f64, "{} bytes for {} points", e.bytes, pts.len());
     assert_eq!(e.scan_to_model.count, pts.len());
-    assert!((e.scan_to_model.max - 0.1).abs() < 1e-12 && (e.scan_to_model.rms - 0.1).abs() < 1e-12);
+    assert!((e.scan_to_model.max - 0.1).abs() < 1e-6 && (e.scan_to_model.rms - 0.1).abs() < 1e-6);
     assert!(modeling_error(&d, &[], &p, &Default::default()).is_err());
 }
 

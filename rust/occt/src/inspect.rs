@@ -226,8 +226,8 @@ fn measure(
 }
 
 /// Modeling error both ways (see [`asbuilt_core::deviation::modeling_error`]) of `shape` against
-/// `cloud`, with `params`' pose, search distance and mesh deflection (the sample spacing of
-/// the model → scan direction).
+/// `cloud`, with `params`' pose, search distance and mesh deflection (of the tessellation the
+/// closest-point engine starts from; the model → scan samples follow the scan's spacing).
 ///
 /// # Errors
 /// As [`inspect`].

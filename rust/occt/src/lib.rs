@@ -22,7 +22,7 @@ pub use agreement::{nurbs_agreement, Agreement};
 pub use inspect::{
     design_frame_points, inspect, inspect_exported, inspect_files, modeling_error, sections, segment_scan, SECTION_DEFLECTION, InspectError, InspectParams, Inspection, ScaleRequest, SegmentRequest};
 pub use convert::{build_shape, export_design, BuildParams, BuildReport, ExportOptions, FaceFailure};
-pub use rebuild::{rebuild_scan, AsBuilt, RebuildReport, RebuildRequest};
+pub use rebuild::{modeling_error_of, rebuild_scan, AsBuilt, RebuildReport, RebuildRequest};
 pub use register::{refine_pose, register_scan, AlignRequest, RegisterParams, ScanRegistration};
 pub use roundtrip::{roundtrip, RoundtripParams, RoundtripReport};
 pub use shape::{CadFormat, CheckReport, Shape, ShapeInfo};

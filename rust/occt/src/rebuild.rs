@@ -2,8 +2,8 @@
 //! rebuilt faces joined on the design's own edges and sewn, checked with `BRepCheck_Analyzer`,
 //! and its modeling error both ways (seed 001 §4).
 use asbuilt_core::cloud::PointCloud;
-use asbuilt_core::design::Design;
-use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, EngineParams, ModelingError};
+use asbuilt_core::design::{Design, Tessellation};
+use asbuilt_core::deviation::{modeling_error_from_feet, DeviationModel, EngineParams, ModelingError, ModelingParams};
 use asbuilt_core::rebuild::{rebuild, EdgeFit, FaceFit, RebuildParams};
 use asbuilt_core::Progress;
 use serde::{Deserialize, Serialize};
@@ -20,8 +20,9 @@ pub struct RebuildRequest {
     pub pose: Option<[f64; 16]>,
     /// The reverse-modeling stages.
     pub rebuild: RebuildParams,
-    /// Deflection of the design tessellation the closest-point engine starts from, and of the
-    /// as-built model's tessellation for its modeling error (mm). Default 0.05.
+    /// Deflection of the design tessellation the closest-point engine starts from (mm). The
+    /// as-built model is not tessellated: its modeling error samples its exact faces at the
+    /// scan's spacing. Default 0.05.
     pub mesh_deflection: f64,
     /// Sewing tolerance for what the shared edges leave open (mm). Default 0.01.
     pub sew_tolerance: f64,
@@ -91,10 +92,39 @@ pub struct AsBuilt {
     pub report: RebuildReport,
     /// Per scan point: its design face, or -1.
     pub face: Vec<i32>,
-    /// The model exported (NURBS faces and a tessellation at `mesh_deflection`) for its
-    /// modeling error, kept for an inspection of the scan against it
-    /// ([`crate::inspect_exported`]); None when the modeling error was not asked.
-    pub model: Option<Design>,
+    /// Per face of `shape` (MapShapes index): the tessellation of the design face it was fitted
+    /// on and that face's orientation, for [`AsBuilt::inspection_model`].
+    carried: Vec<Option<(Tessellation, bool)>>,
+}
+
+impl AsBuilt {
+    /// The as-built model as design data for an inspection of the scan against it
+    /// ([`crate::inspect_exported`]): `shape` exported (its own face, edge and vertex ids)
+    /// with the design's tessellation carried onto its faces at the same parameters. That
+    /// spares tessellating its fitted faces, which `BRepMesh` took 47-52 s to do on the
+    /// validation nozzle's (0.05 mm); the deviation engine measures how far each triangle is
+    /// from its face, so a mesh near the face serves as well. None when a face has no carried
+    /// tessellation (then [`crate::inspect`] tessellates the shape itself).
+    ///
+    /// # Errors
+    /// [`InspectError::Occt`] when the shape cannot be exported.
+    pub fn inspection_model(&self) -> Result<Option<Design>, InspectError> {
+        let mut model = export_design(&self.shape, &ExportOptions { mesh_deflection: 0.0, ..Default::default() })?;
+        if model.faces.len() != self.carried.len() || self.carried.iter().any(Option::is_none) {
+            return Ok(None);
+        }
+        for (mf, (dm, reversed)) in model.faces.iter_mut().zip(self.carried.iter().flatten()) {
+            let mut mesh = dm.clone();
+            for (v, uv) in mesh.vertices.iter_mut().zip(&dm.uv) {
+                *v = mf.surface.point(uv.x, uv.y);
+            }
+            if mf.reversed != *reversed {
+                mesh.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+            }
+            mf.mesh = Some(mesh);
+        }
+        Ok(Some(model))
+    }
 }
 
 /// Rebuilds the as-built model of `shape` from the registered `cloud` (see
@@ -139,24 +169,22 @@ pub fn rebuild_scan(
         (r.design.faces.len() as u32, r.design.edges.len() as u32, r.design.solid_count as u32)
     };
     let faithful = check.valid && build.failures.is_empty() && (output.faces, output.edges, output.solids) == want;
-    let (modeling, model) = if params.modeling_error {
+    let modeling = if params.modeling_error {
         let t2 = std::time::Instant::now();
-        let model_data =
-            export_design(&built, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
-        let dp = DeviationParams { max_distance: r.segmentation.band.max_distance(), ..Default::default() };
-        let mut m = modeling_error(&model_data, &points, &dp, &Progress::new())?;
-        // The model's faces are the design's (or the selected ones) in order: name them by
-        // their design ids, as the rest of the report does.
-        for f in &mut m.faces {
-            if let Some(fit) = r.faces.get(f.face) {
-                f.face = fit.face;
+        let m = modeling_error_of(&built, &build.face_map, &design, &model, &r, &points, progress)?;
+        seconds.insert("modeling error".to_string(), t2.elapsed().as_secs_f64());
+        Some(m)
+    } else {
+        None
+    };
+    let mut carried = vec![None; output.faces as usize];
+    for (k, fit) in r.faces.iter().enumerate() {
+        if let (Some(Some(j)), Some(f)) = (build.face_map.get(k), design.faces.get(fit.face)) {
+            if let (Some(slot), Some(mesh)) = (carried.get_mut(*j as usize), f.mesh.as_ref()) {
+                *slot = Some((mesh.clone(), f.reversed));
             }
         }
-        seconds.insert("modeling error".to_string(), t2.elapsed().as_secs_f64());
-        (Some(m), Some(model_data))
-    } else {
-        (None, None)
-    };
+    }
     let report = RebuildReport {
         design: design_info,
         output,
@@ -176,5 +204,68 @@ pub fn rebuild_scan(
         modeling_error: modeling,
         seconds,
     };
-    Ok(AsBuilt { shape: built, report, face: r.segmentation.face, model })
+    Ok(AsBuilt { shape: built, report, face: r.segmentation.face, carried })
+}
+
+/// Modeling error both ways of `built`, the shape [`build_shape`] made of `r.design` (with its
+/// `face_map`), against the scan `points` (mm, design frame) that `r` was rebuilt from on
+/// `design` and its closest-point model `engine` ([`modeling_error_from_feet`]): the built
+/// shape's faces (`r.design`'s when the bridge built all of them in order, else the shape
+/// exported without a tessellation), sampled at the scan's spacing, and each point's foot on
+/// the design from the segmentation, within the segmentation's band. Faces are named by their
+/// design ids.
+///
+/// Not `BRepMesh` on the model: on the validation nozzle's fitted B-spline faces (79 x 67 to
+/// 109 x 105 poles) it took 47-52 s of a 61 s rebuild at 0.05 mm, most of it in its Delaunay
+/// cell filter, for 47k nodes.
+///
+/// # Errors
+/// [`InspectError::Occt`] when the shape cannot be exported; [`InspectError::Core`] from
+/// [`modeling_error_from_feet`].
+pub fn modeling_error_of(
+    built: &Shape,
+    face_map: &[Option<u32>],
+    design: &Design,
+    engine: &DeviationModel,
+    r: &asbuilt_core::rebuild::Rebuild,
+    points: &[nalgebra::Point3<f64>],
+    progress: &Progress,
+) -> Result<ModelingError, InspectError> {
+    let t = std::time::Instant::now();
+    // The model as the bridge was given it, when it built every face in order: the bridge keeps
+    // the faces' B-spline surfaces and pcurves and builds one edge per design edge, so that is
+    // the built shape's geometry, face for face (`rust/synth/tests/issue_20_modeling_error_cost.rs`
+    // compares it with the shape's export; only the edges' numbering differs). Otherwise the
+    // shape's export (0.16-0.25 s for the 50-face machined part, most of it re-deriving pcurves).
+    let in_order = face_map.len() == r.design.faces.len() && face_map.iter().enumerate().all(|(k, j)| *j == Some(k as u32));
+    let exported = if in_order {
+        None
+    } else {
+        Some(export_design(built, &ExportOptions { mesh_deflection: 0.0, ..Default::default() })?)
+    };
+    let model = exported.as_ref().unwrap_or(&r.design);
+    let export_seconds = t.elapsed().as_secs_f64();
+    // Model face j is design face f when the bridge built r.design's face k (design face f)
+    // as j.
+    let mut face_of = vec![None; design.faces.len()];
+    for (k, fit) in r.faces.iter().enumerate() {
+        if let (Some(Some(j)), Some(slot)) = (face_map.get(k), face_of.get_mut(fit.face)) {
+            *slot = Some(*j as usize).filter(|&j| j < model.faces.len());
+        }
+    }
+    let mp = ModelingParams { max_distance: r.segmentation.band.max_distance(), sample_spacing: r.spacing };
+    let mut m = modeling_error_from_feet(model, engine, &face_of, &r.segmentation.feet, points, &mp, progress)?;
+    let mut design_of = vec![None; model.faces.len()];
+    for (f, j) in face_of.iter().enumerate() {
+        if let Some(j) = j {
+            design_of[*j] = Some(f);
+        }
+    }
+    for f in &mut m.faces {
+        if let Some(Some(d)) = design_of.get(f.face) {
+            f.face = *d;
+        }
+    }
+    m.seconds.insert("model data".to_string(), export_seconds);
+    Ok(m)
 }

@@ -171,7 +171,7 @@ pub fn inspect<'py>(
 
 /// Modeling error both ways of the BREP `brep` against `points` ((N, 3) mm, source frame less
 /// `shift`), with `params_json` (an `InspectParams`: pose, deviation.max_distance,
-/// mesh_deflection = sample spacing). Returns the `ModelingError` as JSON.
+/// mesh_deflection of the tessellation the engine starts from). Returns the `ModelingError` as JSON.
 #[pyfunction]
 #[pyo3(signature = (brep, points, shift, params_json, progress=None))]
 pub fn modeling_error<'py>(

@@ -202,8 +202,8 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         let json_path = dir.join("rebuild.json");
         check_free(&json_path, args.overwrite)?;
         let ip = InspectParams { pose: params.pose, ..Default::default() };
-        // The model's export for its modeling error serves the report too.
-        let dev = match built.model {
+        // The model with the design's tessellation on its faces: no tessellation of its own.
+        let dev = match built.inspection_model()? {
             Some(model) => inspect_exported(&built.shape, model, &loaded.cloud, &ip, &Progress::new())?,
             None => inspect(&built.shape, &loaded.cloud, &ip, &Progress::new())?,
         };

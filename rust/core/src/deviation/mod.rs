@@ -34,7 +34,7 @@ mod stats;
 pub mod trim;
 
 pub use model::{ClosestPoint, DeviationModel, Location};
-pub use modeling::{modeling_error, DistanceSummary, FaceModelingError, ModelingError};
+pub use modeling::{modeling_error, modeling_error_from_feet, DistanceSummary, FaceModelingError, ModelingError, ModelingParams};
 pub use params::{DeviationMode, DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
 pub use stage::{deviation, measure, PointDeviations, NO_FACE};
 pub use stats::{statistics, DeviationStats, FaceStats, Histogram, Summary, Verdict, WorstPoint};
