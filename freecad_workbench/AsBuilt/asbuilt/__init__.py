@@ -803,17 +803,21 @@ def register(design, scan, *, pose=None, units=None, voxel=None, max_distance=5.
 def _max_distance_param(v):
     """``max_distance=`` of :func:`segment` and :func:`rebuild` as the core's: None (or
     ``"auto"``) for the band measured from the data, else a distance > 0 (mm)."""
-    import math
-
     if v is None or (isinstance(v, str) and v.strip().lower() == "auto"):
         return None
-    try:
-        ok = math.isfinite(float(v)) and float(v) > 0
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
+    if not _is_positive(v):
         raise InvalidInputError(f"max_distance = {v!r}: expected None ('auto': from the data) or a number > 0 (mm)")
     return float(v)
+
+
+def _is_positive(v):
+    """True for a finite number > 0 (or its text)."""
+    import math
+
+    try:
+        return math.isfinite(float(v)) and float(v) > 0
+    except (TypeError, ValueError):
+        return False
 
 
 def segment(design, scan, *, pose=None, units=None, max_distance=None, max_angle=30.0, edge_band=0.0,
@@ -1039,11 +1043,7 @@ def rebuild(design, scan, *, pose=None, units=None, mesh="2x", max_distance=None
     mm, spacings = _mesh_params(mesh)
     band = _max_distance_param(max_distance)
     for name, v in (("points_per_control", points_per_control), ("surface_tolerance", surface_tolerance)):
-        try:
-            ok = math.isfinite(float(v)) and float(v) > 0
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
+        if not _is_positive(v):
             raise InvalidInputError(f"{name} = {v!r}: expected a number > 0")
     params = {"segment": {"max_distance": band}, "mesh": mm,
               "points_per_control": float(points_per_control), "surface_tolerance": float(surface_tolerance),

@@ -253,11 +253,6 @@ def overrides_text(overrides):
     return [f"Face{o['face'] + 1} {override_settings_text(o)}" for o in sorted(overrides or (), key=lambda o: o["face"])]
 
 
-def band_text(band):
-    """See :func:`asbuilt_fc.objects.deviation.band_text`."""
-    return dev_obj.band_text(band)
-
-
 def compute(inputs, mesh="2x", max_distance=None, points_per_control=25.0, surface_tolerance=1e-4,
             fairing=None, degree=3, faces=None, design_deviation=True, progress=None, overrides=None):
     """Runs the rebuild; no document access (safe on a worker thread). Returns the dict of
@@ -369,7 +364,7 @@ def rebuild_as_built(doc, design, scan, mesh="2x", max_distance=None, points_per
             band = report.get("band") or {}
             set_md = p.get("max_distance", asbuilt._max_distance_param(max_distance))
             obj.MaxDistance = float(max(band["hi"], -band["lo"])) if band else float(set_md or 0.0)
-            obj.Band = band_text(band)
+            obj.Band = dev_obj.band_text(band)
             obj.PointsPerControl = float(p.get("points_per_control", points_per_control))
             obj.SurfaceTolerance = float(p.get("surface_tolerance", surface_tolerance))
             obj.Degree = [int(d) for d in p.get("degree", asbuilt._degree_param(degree))]

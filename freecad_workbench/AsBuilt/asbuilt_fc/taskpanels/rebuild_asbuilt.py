@@ -139,7 +139,7 @@ class RebuildAsBuilt:
             text += (f" {left} face{'s' if left != 1 else ''} left out (fewer than {MIN_FACE_POINTS} scan points: "
                      "too little data): kept from the design and flagged.")
         if self.band:
-            text += f" Distance band: {model_obj.band_text(self.band)}."
+            text += f" Distance band: {dev_obj.band_text(self.band)}."
         return text
 
     # -- settings ----------------------------------------------------------------------------
@@ -295,7 +295,7 @@ class RebuildAsBuilt:
              f"{_mm(m2s.get('max'))} / {_mm(m2s.get('rms'))}" if m2s else "not measured"),
             ("Scan → model (RMS / p95)", f"{_mm(s2m.get('rms'))} / {_mm(s2m.get('p95'))}" if s2m else "not measured"),
             ("Model vs design (max / RMS)", f"{_mm(mvd.get('max'))} / {_mm(mvd.get('rms'))}" if mvd else "not measured"),
-            ("Distance band", model_obj.band_text(r.get("band"))),
+            ("Distance band", dev_obj.band_text(r.get("band"))),
             ("Points on faces", f"{r['assigned']} of {r['points']}"),
             ("Point spacing / grid mesh", f"{r['spacing']:.3f} / {r['mesh']:.3f} mm"),
             ("Faces flagged", str(sum(1 for f in r["faces"] if f.get("flag")))),
