@@ -91,7 +91,7 @@ APT_PACKAGES=(
   freecad
   libocct-foundation-dev libocct-modeling-data-dev libocct-modeling-algorithms-dev
   libocct-data-exchange-dev libocct-ocaf-dev
-  xvfb xauth
+  xvfb xauth xdotool
   python3-venv python3-numpy python3-pytest
   g++ pkg-config
   curl ca-certificates git

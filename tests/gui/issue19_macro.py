@@ -1788,7 +1788,64 @@ def case_translations():
     st["removed"] = {"actions": actions(), "menus": menus()}
 
 
-CASES = {"color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+def case_reopen_untouched():
+    """Gap of issue 19: a deviation map made, undone and redone (Std_Undo, Std_Redo), the
+    document saved and reopened: no object reads Touched (a recompute would measure nothing)."""
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+
+    def state(tag, d):
+        st[tag] = {"touched": [o.Name for o in d.Objects if "Touched" in o.State],
+                   "states": {o.Name: list(o.State) for o in d.Objects}, "undo": list(d.UndoNames),
+                   "redo": list(d.RedoNames)}
+
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2})
+    close_task()
+    state("mapped", doc)
+    # The same map saved and reopened without undo/redo, for comparison.
+    plain = os.path.join(OUT, "plain.FCStd")
+    doc.saveAs(plain)
+    FreeCAD.closeDocument(doc.Name)
+    pump(5)
+    d2 = FreeCAD.openDocument(plain)
+    pump(10)
+    state("plain_reopened", d2)
+    FreeCAD.closeDocument(d2.Name)
+    pump(5)
+    doc, design, scan = open_design_and_scan(case, truth)
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2})
+    close_task()
+    FreeCADGui.runCommand("Std_Undo")
+    pump(5)
+    state("undone", doc)
+    FreeCADGui.runCommand("Std_Redo")
+    pump(5)
+    state("redone", doc)
+    path = os.path.join(OUT, "reopen.FCStd")
+    doc.saveAs(path)
+    state("saved", doc)
+    FreeCAD.closeDocument(doc.Name)
+    pump(5)
+    doc = FreeCAD.openDocument(path)
+    pump(10)
+    state("reopened", doc)
+    st["reopened"]["png"] = shot("reopen_untouched")
+    import asbuilt
+
+    threads, undo = record_threads(asbuilt, "inspect")
+    try:
+        FreeCADGui.runCommand("Std_Refresh")
+        pump(5)
+    finally:
+        undo()
+    state("refreshed", doc)
+    st["refreshed"]["inspects"] = len(threads)
+
+
+CASES = {"reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
          "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 

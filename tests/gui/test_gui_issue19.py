@@ -666,3 +666,17 @@ def test_color_range_and_bands_in_dialog_and_panel(tmp_path):
         # The banded legend: the tolerance band, then `bands` bands a side out to the range.
         assert len(st["legend"]) >= 2 * bands + 1, (bands, st["legend"])
     assert len(up["legend"]) > len(made["legend"]), (made["legend"], up["legend"])
+
+
+def test_reopen_after_undo_redo_untouched(tmp_path):
+    """Issue 19: a map made, undone, redone, saved and reopened shows as up to date: no object
+    Touched, and Refresh measures nothing. It used to come back with the registered scan's
+    display Touched (with or without undo/redo): the exact Placement given back after the
+    reopen touched it."""
+    res = run_case("reopen_untouched", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    assert s["redone"]["undo"][:1] == ["AsBuilt: deviation map"], s["redone"]
+    for tag in ("mapped", "plain_reopened", "redone", "saved", "reopened", "refreshed"):
+        assert s[tag]["touched"] == [], (tag, s[tag]["states"])
+    assert s["refreshed"]["inspects"] == 0, "a recompute after reopening measured again"

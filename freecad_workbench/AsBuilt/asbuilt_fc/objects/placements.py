@@ -64,7 +64,12 @@ def restore_display(d):
         return
     now = _matrix(d.Placement)
     if exact != now and all(abs(a - b) <= 1e-5 * max(1.0, abs(a)) for a, b in zip(exact, now)):
+        was_touched = "Touched" in d.State
         d.Placement = FreeCAD.Placement(FreeCAD.Matrix(*exact, 0.0, 0.0, 0.0, 1.0))
+        # The saved pose given back, not a change: the display stays up to date (it read as
+        # Touched after every reopen of a registered scan, and its map with it).
+        if not was_touched:
+            d.purgeTouched()
 
 
 class _Observer:
