@@ -1845,7 +1845,179 @@ def case_reopen_untouched():
     st["refreshed"]["inspects"] = len(threads)
 
 
-CASES = {"reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+def gl_viewport():
+    """The 3D view's OpenGL viewport widget (where X mouse events land)."""
+    _, QtGui = qt()
+    views = [w for w in main_window().findChildren(QtGui.QWidget)
+             if w.metaObject().className() in ("Gui::View3DInventorViewer", "SIM::Coin3D::Quarter::QuarterWidget")
+             and w.isVisible()]
+    if not views:
+        raise RuntimeError("no visible 3D viewer: " + str(sorted(set(
+            w.metaObject().className() for w in main_window().findChildren(QtGui.QWidget)))))
+    return views[-1].viewport() if hasattr(views[-1], "viewport") else views[-1]
+
+
+def x_click(point, log=None):
+    """A real X mouse click (xdotool) on the 3D view where ``point`` (x, y, z) shows: the pointer
+    is moved there and the position the viewer's own mouse-move event reports (Coin pixels) is
+    compared with the point's (``getPointOnScreen``); the pointer is corrected until they agree
+    (under Xvfb the Coin event position was 12 px / 39 px off Qt's mapToGlobal), then clicked."""
+    import subprocess
+
+    from pivy import coin
+
+    QtCore, _ = qt()
+    view = FreeCADGui.activeDocument().activeView()
+    x, y = view.getPointOnScreen(FreeCAD.Vector(*point))  # Coin pixels, y from the bottom
+    vp = gl_viewport()
+    seen = []
+
+    def moved(node):
+        seen.append(tuple(node.getEvent().getPosition().getValue()))
+
+    typ = coin.SoLocation2Event.getClassTypeId()
+    cb = view.addEventCallbackPivy(typ, moved)
+    g = vp.mapToGlobal(QtCore.QPoint(int(x), int(vp.height() - 1 - y)))
+    gx, gy, tries = g.x(), g.y(), []
+    try:
+        for _ in range(4):
+            seen.clear()
+            subprocess.run(["xdotool", "mousemove", str(gx), str(gy)], check=True, timeout=20)
+            pump(10, 0.02)
+            if not seen:  # no move event (already there): nudge
+                subprocess.run(["xdotool", "mousemove", str(gx + 3), str(gy + 3)], check=True, timeout=20)
+                pump(5, 0.02)
+                seen.clear()
+                subprocess.run(["xdotool", "mousemove", str(gx), str(gy)], check=True, timeout=20)
+                pump(10, 0.02)
+            ex, ey = seen[-1] if seen else (x, y)
+            tries.append([gx, gy, int(ex), int(ey)])
+            if (int(ex), int(ey)) == (int(x), int(y)):
+                break
+            gx, gy = gx + int(x - ex), gy - int(y - ey)
+    finally:
+        view.removeEventCallbackPivy(typ, cb)
+    subprocess.run(["xdotool", "click", "1"], check=True, timeout=20)
+    pump(30, 0.03)
+    if log is not None:
+        from asbuilt_fc.commands import worker
+
+        panel = worker._panel
+        log.append({"coin": [int(x), int(y)], "tries": tries, "viewport": [vp.width(), vp.height()],
+                    "coin_size": list(view.getSize()) if hasattr(view, "getSize") else None,
+                    "event": list(getattr(panel, "last_click", None) or [])})
+
+
+def case_label_points():
+    """Issue 19: user-picked call-outs. In the deviation panel, "Label points" down, a real X
+    click (xdotool) on the map in the 3D view labels the nearest scan point with its deviation
+    (P1, P2 ...) in the scene and in the panel's list, one undo step each; Undo/Redo take it
+    back and give it back; Clear labels (one step) removes them; they are saved with the
+    document and come back on reopening; the HTML report lists them."""
+    import numpy as np
+
+    from asbuilt_fc.objects import deviation as dev_obj
+
+    QtCore, QtGui = qt()
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2})
+    m = deviations(doc)[-1]
+    r = dev_obj.load_results(m)
+    pts, dev, face = np.asarray(r["points"]), np.asarray(r["distance"]), np.asarray(r["face"])
+    # Targets: measured points on the top face (seen from above), near the middle and a quarter off.
+    view = FreeCADGui.activeDocument().activeView()
+    view.setViewDirection((0.0, 0.0, -1.0))
+    view.fitAll()
+    pump(10, 0.02)
+    good = (face >= 0) & (np.abs(dev) < 0.3)
+    top = np.where(good & (pts[:, 2] >= pts[good, 2].max() - 0.5))[0]
+    c = pts[top].mean(axis=0)
+    span = pts[top].max(axis=0) - pts[top].min(axis=0)
+    targets = []
+    for off in ((0.0, 0.0), (0.25, 0.2)):
+        aim = c + np.array([off[0] * span[0], off[1] * span[1], 0.0])
+        targets.append(int(top[np.argmin(((pts[top, :2] - aim[:2]) ** 2).sum(axis=1))]))
+    st["targets"] = [{"index": i, "point": pts[i].tolist(), "deviation": float(dev[i]), "face": int(face[i]) + 1}
+                     for i in targets]
+    clicks = st["clicks"] = []
+
+    def state(tag, d=None, png=None):
+        d = d or doc
+        mm = deviations(d)[-1]
+        from asbuilt_fc.viewproviders import deviation as vp
+
+        st[tag] = {"labelled": list(mm.LabelledPoints), "list": list_texts("AsBuiltLabelledPoints"),
+                   "scene": vp.picked_texts(d), "undo": list(d.UndoNames), "redo": list(d.RedoNames),
+                   "status": label_text("AsBuiltLabelStatus"), "touched": "Touched" in mm.State,
+                   "selection": [o.Name for o in FreeCADGui.Selection.getSelection()]}
+        if png:
+            st[tag]["png"] = shot(png, fit=False)
+
+    state("made")
+    # A click with the button up labels nothing (the view's own selection).
+    x_click(pts[targets[0]], clicks)
+    state("not_labelling")
+    FreeCADGui.Selection.clearSelection()
+    label = [b for b in main_window().findChildren(QtGui.QPushButton) if b.objectName() == "AsBuiltLabelPoints"]
+    st["has_button"] = bool(label)
+    label[-1].click()
+    pump(5)
+    st["button_down"] = label[-1].isChecked()
+    x_click(pts[targets[0]], clicks)
+    state("label1", png="label_points_1")
+    x_click(pts[targets[1]], clicks)
+    state("label2", png="label_points_2")
+    FreeCADGui.runCommand("Std_Undo")
+    pump(10)
+    state("undo1")
+    FreeCADGui.runCommand("Std_Redo")
+    pump(10)
+    state("redo1")
+    label[-1].click()  # up again: a click labels nothing
+    pump(5)
+    x_click(c + np.array([-0.25 * span[0], -0.2 * span[1], 0.0]), clicks)
+    state("button_up")
+    # The report lists them.
+    folder = os.path.join(OUT, "report")
+    os.makedirs(folder, exist_ok=True)
+    answer_folder_dialog(folder, result["dialogs"])
+    click("Export report…")
+    html_path = os.path.join(folder, "report.html")
+    st["report_has_section"] = False
+    if os.path.isfile(html_path):
+        text = open(html_path, encoding="utf-8").read()
+        at = text.find("labelled-points")
+        st["report_has_section"] = at >= 0
+        st["report_section"] = text[at:at + 2000] if at >= 0 else ""
+    # Saved with the document, back on reopening (panel and scene).
+    path = os.path.join(OUT, "labels.FCStd")
+    doc.saveAs(path)
+    close_task()
+    FreeCAD.closeDocument(doc.Name)
+    pump(5)
+    doc = FreeCAD.openDocument(path)
+    pump(10)
+    m = deviations(doc)[-1]
+    m.ViewObject.Proxy.doubleClicked(m.ViewObject)
+    pump(10)
+    view = FreeCADGui.activeDocument().activeView()
+    view.setViewDirection((0.0, 0.0, -1.0))
+    view.fitAll()
+    pump(10)
+    state("reopened", doc, png="label_points_reopened")
+    click("Clear labels")
+    pump(10)
+    state("cleared", doc)
+    FreeCADGui.runCommand("Std_Undo")
+    pump(10)
+    state("clear_undone", doc)
+    close_task()
+
+
+CASES = {"label_points": case_label_points, "reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
          "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 

@@ -680,3 +680,48 @@ def test_reopen_after_undo_redo_untouched(tmp_path):
     for tag in ("mapped", "plain_reopened", "redone", "saved", "reopened", "refreshed"):
         assert s[tag]["touched"] == [], (tag, s[tag]["states"])
     assert s["refreshed"]["inspects"] == 0, "a recompute after reopening measured again"
+
+
+def test_label_points_on_map(tmp_path):
+    """Issue 19, the deviation panel: user-picked call-outs. With "Label points" down, a real X
+    click (xdotool) on the map labels the nearest scan point with its signed deviation (P1, P2),
+    in the 3D scene and the panel's list, each label one undo step; Undo/Redo, Clear labels (one
+    step, undone), save/reopen keep them right; with the button up a click labels nothing; the
+    HTML report lists them."""
+    if not shutil.which("xdotool"):
+        pytest.skip("xdotool not installed (tests/bootstrap.sh installs it)")
+    res = run_case("label_points", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    assert s["has_button"] and s["button_down"]
+    assert s["not_labelling"]["labelled"] == [] and s["not_labelling"]["list"] == []
+    t1, t2 = s["targets"]
+
+    def text(k, t):
+        return f"P{k}: {t['deviation']:+.3f} mm (Face{t['face']})"
+
+    l1, l2 = s["label1"], s["label2"]
+    assert l1["labelled"] == [t1["index"]], (l1, t1, res["steps"]["clicks"])
+    assert l1["list"] == [text(1, t1)] and l1["scene"] == [[text(1, t1)]], l1
+    assert l1["undo"][:1] == ["AsBuilt: label point"] and not l1["touched"]
+    assert l1["selection"] == [], "the labelling click also selected"
+    assert l2["labelled"] == [t1["index"], t2["index"]]
+    assert l2["list"] == [text(1, t1), text(2, t2)] and l2["scene"] == [[text(1, t1), text(2, t2)]]
+    assert l2["undo"][:2] == ["AsBuilt: label point"] * 2
+    u = s["undo1"]
+    assert u["labelled"] == [t1["index"]] and u["list"] == [text(1, t1)] and u["scene"] == [[text(1, t1)]], u
+    assert u["redo"][:1] == ["AsBuilt: label point"]
+    r = s["redo1"]
+    assert r["list"] == l2["list"] and r["scene"] == l2["scene"]
+    assert s["button_up"]["labelled"] == l2["labelled"] and s["button_up"]["undo"] == r["undo"]
+    assert s["report_has_section"]
+    for t in (t1, t2):
+        assert f"{t['deviation']:+.4f}" in s["report_section"]
+    ro = s["reopened"]
+    assert ro["labelled"] == l2["labelled"] and ro["list"] == l2["list"] and ro["scene"] == l2["scene"], ro
+    assert not ro["touched"]
+    c = s["cleared"]
+    assert c["labelled"] == [] and c["list"] == [] and c["scene"] in ([], [[]])
+    assert c["undo"][:1] == ["AsBuilt: clear point labels"]
+    cu = s["clear_undone"]
+    assert cu["list"] == l2["list"] and cu["scene"] == l2["scene"]

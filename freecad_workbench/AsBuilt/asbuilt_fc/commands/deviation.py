@@ -290,6 +290,35 @@ class TaskDeviation:
         self.fill()
         self.table.itemSelectionChanged.connect(self.on_select)
         lay.addWidget(self.table)
+        # Labelled points: while "Label points" is down, a click on the map labels its nearest
+        # point with the deviation there (P1, P2 ..., kept in LabelledPoints, one undo step each).
+        box = QtGui.QGroupBox(translate("AsBuilt", "Labelled points"))
+        pl = QtGui.QVBoxLayout(box)
+        row = QtGui.QHBoxLayout()
+        self.label_button = QtGui.QPushButton(translate("AsBuilt", "Label points"))
+        self.label_button.setObjectName("AsBuiltLabelPoints")
+        self.label_button.setCheckable(True)
+        self.label_button.setToolTip(translate(
+            "AsBuilt", "While down, a click on the map in the 3D view labels the nearest scan point with its "
+                       "deviation (one undo step per label)"))
+        self.label_button.toggled.connect(lambda on: self.set_labelling(on))
+        row.addWidget(self.label_button)
+        clear = QtGui.QPushButton(translate("AsBuilt", "Clear labels"))
+        clear.setToolTip(translate("AsBuilt", "Remove the labelled points (one undo step)"))
+        clear.clicked.connect(lambda *_: self.on_clear_labels())
+        row.addWidget(clear)
+        pl.addLayout(row)
+        self.label_list = QtGui.QListWidget()
+        self.label_list.setObjectName("AsBuiltLabelledPoints")
+        self.label_list.setMaximumHeight(90)
+        pl.addWidget(self.label_list)
+        self.label_status = QtGui.QLabel("")
+        self.label_status.setObjectName("AsBuiltLabelStatus")
+        self.label_status.setWordWrap(True)
+        pl.addWidget(self.label_status)
+        lay.addWidget(box)
+        self._pick = None  # (view, event type, callback) while labelling
+        self.fill_labels()
         button = QtGui.QPushButton("Export report…")
         # clicked(bool) passes `checked`: never let it reach on_export's folder.
         button.clicked.connect(lambda *_: self.on_export())
@@ -562,16 +591,150 @@ class TaskDeviation:
             worker.show_error("Export report", e)
         return None
 
+    def fill_labels(self):
+        """The list of labelled points from the object (after a label, a clear, an undo)."""
+        try:
+            entries = dev_obj.labelled_points(self.obj)
+        except Exception as e:  # a missing results file: no labels to list
+            FreeCAD.Console.PrintWarning(f"AsBuilt: labelled points: {e}\n")
+            entries = []
+        self.label_list.clear()
+        for e in entries:
+            self.label_list.addItem(dev_obj.label_text(e))
+
+    def set_labelling(self, on):
+        """Starts (``on``) or stops labelling points with clicks on the 3D view."""
+        from pivy import coin
+
+        if self._pick is not None:
+            view, typ, cb = self._pick
+            self._pick = None
+            try:
+                view.removeEventCallbackPivy(typ, cb)
+            except Exception:  # the view was closed
+                pass
+        if on:
+            from asbuilt_fc.viewproviders.deviation import _view
+
+            view = _view(self.obj.Document)
+            if view is None or not hasattr(view, "addEventCallbackPivy"):
+                self.label_status.setText(translate("AsBuilt", "No 3D view to click in."))
+                self.label_button.setChecked(False)
+                return
+            typ = coin.SoMouseButtonEvent.getClassTypeId()
+            cb = view.addEventCallbackPivy(typ, self._on_click)
+            self._pick = (view, typ, cb)
+            self.label_status.setText(translate("AsBuilt", "Click on the map to label the nearest point."))
+        elif self.label_button.isChecked():
+            self.label_button.setChecked(False)
+
+    def _on_click(self, node):
+        """Coin event callback: a left click labels the point under it (after the event)."""
+        from pivy import coin
+        from PySide import QtCore
+
+        try:
+            ev = node.getEvent()
+            if ev.getButton() != coin.SoMouseButtonEvent.BUTTON1:
+                return
+            node.setHandled()  # no selection from this click
+            if ev.getState() != coin.SoButtonEvent.DOWN:
+                return
+            x, y = ev.getPosition().getValue()
+            QtCore.QTimer.singleShot(0, lambda: self.label_at((int(x), int(y))))
+        except Exception as e:  # never out of an event callback
+            FreeCAD.Console.PrintError(f"AsBuilt: label point: {e}\n")
+
+    def label_at(self, pos):
+        """Labels the map point nearest to what is under view position ``pos`` (Coin pixels,
+        from the bottom left); returns its entry or None (nothing there)."""
+        try:
+            view = self._pick[0] if self._pick else None
+            if view is None:
+                return None
+            self.last_click = tuple(pos)
+            key = (self.obj.Results, self.obj.PointCount)
+            if getattr(self, "_pick_points", (None, None))[0] != key:
+                self._pick_points = (key, dev_obj.load_results(self.obj)["points"])
+            index = pick_index(view, self._pick_points[1], pos)
+            if index is None:
+                self.label_status.setText(translate("AsBuilt", "Nothing under the cursor: click on the map's points."))
+                return None
+            entry = dev_obj.add_label(self.obj, index)
+            worker.record("from asbuilt_fc.objects import deviation\n"
+                          f"deviation.add_label(App.ActiveDocument.getObject({self.obj.Name!r}), {index})")
+            self.label_status.setText(translate("AsBuilt", "Labelled:") + " " + dev_obj.label_text(entry))
+            self.fill_labels()
+            from asbuilt_fc.viewproviders.deviation import refresh_legends
+
+            refresh_legends(self.obj.Document)
+            return entry
+        except Exception as e:
+            worker.show_error(translate("AsBuilt", "Label points"), e)
+        return None
+
+    def on_clear_labels(self):
+        """Removes every label (one undo step); returns True when there were some."""
+        try:
+            done = dev_obj.clear_labels(self.obj)
+            self.fill_labels()
+            from asbuilt_fc.viewproviders.deviation import refresh_legends
+
+            refresh_legends(self.obj.Document)
+            return done
+        except Exception as e:
+            worker.show_error(translate("AsBuilt", "Clear labels"), e)
+        return False
+
     def getStandardButtons(self):
         from PySide import QtGui
 
         return int(QtGui.QDialogButtonBox.Close)
 
     def reject(self):
+        try:
+            self.set_labelling(False)
+        except Exception:
+            pass
         self.clear_outline()
         FreeCADGui.Selection.clearSelection()
         FreeCADGui.Control.closeDialog()
         return True
+
+
+def pick_index(view, points, pos, radius=10.0, depth_band=1.0):
+    """Index of the point of ``points`` (n x 3, document frame) the user clicked at view pixel
+    ``pos`` (Coin's: from the bottom left): of the points drawn within ``radius`` pixels of it,
+    those within ``depth_band`` mm of the front-most, the nearest on screen; None without any.
+    The points are projected with the camera's matrix, its pixel scale taken from the view
+    (``getPoint`` of three pixels), so a million points take one numpy pass."""
+    import numpy as np
+
+    pts = np.asarray(points, dtype=np.float64)
+    if not len(pts):
+        return None
+    cam = view.getCameraNode()
+    m = np.array(cam.getViewVolume().getMatrix().getValue(), dtype=np.float64)
+
+    def ndc(p):
+        h = np.c_[np.atleast_2d(p), np.ones(len(np.atleast_2d(p)))] @ m
+        return h[:, :2] / h[:, 3:4]
+
+    ref = ndc(np.array([list(view.getPoint(0, 0)), list(view.getPoint(100, 0)), list(view.getPoint(0, 100))]))
+    sx, sy = (ref[1, 0] - ref[0, 0]) / 100.0, (ref[2, 1] - ref[0, 1]) / 100.0
+    if not sx or not sy:
+        return None
+    uv = ndc(pts)
+    px = (uv[:, 0] - ref[0, 0]) / sx - float(pos[0])
+    py = (uv[:, 1] - ref[0, 1]) / sy - float(pos[1])
+    d2 = px * px + py * py
+    near = np.where(d2 <= radius * radius)[0]
+    if not len(near):
+        return None
+    direction = np.array(list(view.getViewDirection()), dtype=np.float64)
+    depth = pts[near] @ direction
+    keep = near[depth <= depth.min() + depth_band]
+    return int(keep[np.argmin(d2[keep])])
 
 
 def face_outline(design, face, rgb=(1.0, 0.0, 1.0), width=4.0):

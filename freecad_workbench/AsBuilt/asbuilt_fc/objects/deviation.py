@@ -61,6 +61,8 @@ class DeviationProxy(BaseProxy):
             ("App::PropertyLink", "Display", "Display", "Points::Feature showing the coloured points", None),
             ("App::PropertyInteger", "DisplayLimit", "Display", "Maximum number of displayed points",
              scan_obj.DISPLAY_LIMIT),
+            ("App::PropertyIntegerList", "LabelledPoints", "Results",
+             "Scan points labelled in the 3D view with their deviation (P1, P2 ...): indices into Results", None),
             ("App::PropertyString", "ComputedWith", "Results",
              "Settings the results were measured with (JSON): a change of a setting recomputes", ""),
         ]
@@ -74,6 +76,11 @@ class DeviationProxy(BaseProxy):
         for prop in ("Summary", "Scale", "Legend", "Passed", "PointCount", "Band"):
             obj.setEditorMode(prop, 1)
         obj.setEditorMode("ComputedWith", 2)
+        obj.setEditorMode("LabelledPoints", 1)
+        try:  # a label is no setting: adding one does not make the map stale
+            obj.setPropertyStatus("LabelledPoints", "Output")
+        except Exception:
+            pass
 
     def onChanged(self, obj, prop):
         # A changed setting makes the results stale: the object is touched (FreeCAD does that
@@ -449,6 +456,66 @@ def load_results(obj):
             "face": np.asarray(c["scalars"]["face"]).astype(np.int64), "colors": c["colors"]}
 
 
+def nearest_point(obj, xyz):
+    """Index of the map's result point nearest to ``xyz`` (design frame), or None without points."""
+    import numpy as np
+
+    pts = np.asarray(load_results(obj)["points"], dtype=np.float64)
+    if not len(pts):
+        return None
+    d2 = ((pts - np.asarray(xyz, dtype=np.float64)) ** 2).sum(axis=1)
+    return int(np.argmin(d2))
+
+
+def labelled_points(obj, results=None):
+    """The labelled points of a map, in order: dicts ``name`` (P1, P2 ...), ``index``,
+    ``point`` (design frame), ``deviation`` (None: no data) and ``face`` (FreeCAD number, None:
+    no data). Indices outside the results (a damaged file) are left out."""
+    import math
+
+    idx = list(getattr(obj, "LabelledPoints", []) or [])
+    if not idx:
+        return []
+    r = results or load_results(obj)
+    n = len(r["points"])
+    out = []
+    for k, i in enumerate(idx):
+        if not 0 <= i < n:
+            continue
+        f = int(r["face"][i])
+        d = float(r["distance"][i])
+        ok = f >= 0 and math.isfinite(d)
+        out.append({"name": f"P{k + 1}", "index": int(i), "point": [float(v) for v in r["points"][i]],
+                    "deviation": d if ok else None, "face": f + 1 if ok else None})
+    return out
+
+
+def label_text(entry):
+    """``"P1: +0.123 mm (Face3)"`` (``"P1: no data"``) of a :func:`labelled_points` entry."""
+    if entry["deviation"] is None:
+        return f"{entry['name']}: no data"
+    return f"{entry['name']}: {entry['deviation']:+.3f} mm (Face{entry['face']})"
+
+
+def add_label(obj, index):
+    """Labels result point ``index`` of map ``obj`` (one undo step); returns its entry."""
+    n = int(obj.PointCount)
+    if not 0 <= int(index) < n:
+        raise asbuilt.InvalidInputError(f"point {index} is not one of the map's {n} points")
+    with transaction(obj.Document, "AsBuilt: label point"):
+        obj.LabelledPoints = list(obj.LabelledPoints) + [int(index)]
+    return labelled_points(obj)[-1]
+
+
+def clear_labels(obj):
+    """Removes the map's point labels (one undo step); False when there were none."""
+    if not list(getattr(obj, "LabelledPoints", []) or []):
+        return False
+    with transaction(obj.Document, "AsBuilt: clear point labels"):
+        obj.LabelledPoints = []
+    return True
+
+
 def report_inputs(obj):
     """What :func:`write_report` needs of a deviation object, read on the GUI thread."""
     src = obj.Scan.SourceFile
@@ -464,6 +531,7 @@ def report_inputs(obj):
         "color_range": float(getattr(obj, "ColorRange", 0.0)), "bands": int(getattr(obj, "ColorBands", 5)),
         "title": obj.Label,
         "files": [("scan", src)] if src and os.path.isfile(src) else [],
+        "labels": labelled_points(obj),
     }
 
 
@@ -482,7 +550,30 @@ def write_report(inputs, folder, overwrite=False, progress=None):
                         bands=int(inputs.get("bands", 5)),
                         overwrite=overwrite, title=inputs["title"], inputs=inputs["files"],
                         progress=progress)
+    if inputs.get("labels"):
+        add_labels_to_report(os.path.join(os.fspath(folder), "report.html"), inputs["labels"])
     return r["report"]
+
+
+def add_labels_to_report(path, labels):
+    """Adds the table of the user's labelled points to the report's HTML (before its end)."""
+
+    if not os.path.isfile(path):
+        return
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    rows = "".join(
+        f"<tr><td>{e['name']}</td><td>{'%+.4f' % e['deviation'] if e['deviation'] is not None else 'no data'}</td>"
+        f"<td>{'Face%d' % e['face'] if e['face'] else ''}</td>"
+        f"<td>{', '.join('%.3f' % v for v in e['point'])}</td></tr>" for e in labels)
+    section = ("<section id='labelled-points'><h2>Labelled points</h2>"
+               "<p>Points labelled by the user on the deviation map in FreeCAD.</p>"
+               "<table><thead><tr><th>Label</th><th>Deviation (mm)</th><th>Face</th><th>Point x, y, z (mm)</th>"
+               f"</tr></thead><tbody>{rows}</tbody></table></section>\n")
+    at = text.rfind("</body>")
+    text = text[:at] + section + text[at:] if at >= 0 else text + section
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
 
 
 def export_report(obj, folder, overwrite=False, progress=None):

@@ -150,7 +150,8 @@ def refresh_legends(doc):
     shown = _shown_maps(doc)
     wanted = {}
     for slot, o in enumerate(shown):
-        wanted[(doc.Name, o.Name)] = (o, slot, o.Legend + "|" + o.Label + "|" + _subtitle(o) + "|" + str(hash(o.Summary)))
+        wanted[(doc.Name, o.Name)] = (o, slot, o.Legend + "|" + o.Label + "|" + _subtitle(o) + "|" + str(hash(o.Summary))
+                                      + "|" + str(list(getattr(o, "LabelledPoints", []) or [])))
     for key in [k for k in _legends if k[0] == doc.Name]:
         v, node, sig, slot = _legends[key]
         w = wanted.get(key)
@@ -231,9 +232,11 @@ def _show_callouts(key, view, obj):
     from asbuilt_fc.objects import deviation as dev_obj
 
     worst = [w for w in json.loads(obj.Summary or "{}").get("worst", []) if w.get("face", -1) >= 0][:CALLOUTS]
-    if not worst:
+    picked = list(getattr(obj, "LabelledPoints", []) or [])
+    if not worst and not picked:
         return
-    pts = dev_obj.load_results(obj)["points"]
+    results = dev_obj.load_results(obj)
+    pts = results["points"]
     root = coin.SoAnnotation()
     root.setName("AsBuiltCallouts")
     light = coin.SoLightModel()
@@ -265,11 +268,43 @@ def _show_callouts(key, view, obj):
         sep.addChild(t)
         root.addChild(sep)
         texts.append(text.strip())
+    # The user's labelled points (Label points in the panel), in blue: "P1: +0.123 mm (Face3)".
+    ptexts = []
+    for e in dev_obj.labelled_points(obj, results):
+        x, y, z = e["point"]
+        sep = coin.SoSeparator()
+        col = coin.SoBaseColor()
+        col.rgb = (0.0, 0.2, 0.8)
+        sep.addChild(col)
+        c = coin.SoCoordinate3()
+        c.point.setValue(x, y, z)
+        sep.addChild(c)
+        sep.addChild(coin.SoPointSet())
+        tr = coin.SoTranslation()
+        tr.translation = (x, y, z)
+        sep.addChild(tr)
+        t = coin.SoText2()
+        text = dev_obj.label_text(e)
+        t.string = "  " + text
+        sep.addChild(t)
+        root.addChild(sep)
+        ptexts.append(text)
     view.getSceneGraph().addChild(root)
     _callouts[key] = (view, root, texts)
+    _picked[key] = ptexts
+
+
+#: The labels of the user's points shown, by the keys of _legends.
+_picked = {}
+
+
+def picked_texts(doc=None):
+    """The labels of the user's points shown in the 3D view (in ``doc``'s, or all), one list per map."""
+    return [_picked.get(k, []) for k in _callouts if doc is None or k[0] == doc.Name]
 
 
 def _hide_callouts(key):
+    _picked.pop(key, None)
     v, node, _ = _callouts.pop(key, (None, None, None))
     if v is not None:
         try:
@@ -334,6 +369,9 @@ class _Observer:
             schedule_refresh(obj.Document)
         if prop == "Summary" and _is_deviation(obj):
             _schedule_panel_fill(obj)
+        if prop == "LabelledPoints" and _is_deviation(obj):
+            schedule_refresh(obj.Document)
+            _schedule_panel_fill(obj, "fill_labels")
 
     def slotUndoDocument(self, doc):
         schedule_refresh(doc)
@@ -350,17 +388,18 @@ class _Observer:
             _unselectable.pop(key, None)
 
 
-def _schedule_panel_fill(obj):
-    """The open deviation panel of ``obj`` shows its new numbers (a recompute changed them)."""
+def _schedule_panel_fill(obj, method="fill"):
+    """The open deviation panel of ``obj`` shows its new numbers (a recompute changed them) or
+    labels (``method`` "fill_labels": an undo, a redo)."""
     from PySide import QtCore
 
     def run():
         from asbuilt_fc.commands import worker
 
         panel = worker._panel
-        if panel is not None and getattr(panel, "obj", None) is obj and hasattr(panel, "fill"):
+        if panel is not None and getattr(panel, "obj", None) is obj and hasattr(panel, method):
             try:
-                panel.fill()
+                getattr(panel, method)()
             except Exception:  # the panel was closed meanwhile
                 pass
 
