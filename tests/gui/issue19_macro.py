@@ -1739,21 +1739,55 @@ def case_translations():
     def menus():
         return [x.text() for x in main_window().menuBar().actions()]
 
+    def panel_texts(panel):
+        """The fixed texts of a panel: buttons, check boxes, group titles, form labels, table headers."""
+        form = getattr(panel, "form_content", None) or panel.form
+        out = [b.text() for b in form.findChildren(QtGui.QAbstractButton) if b.text()]
+        out += [g.title() for g in form.findChildren(QtGui.QGroupBox) if g.title()]
+        for f in form.findChildren(QtGui.QFormLayout):
+            for row in range(f.rowCount()):
+                lab = f.itemAt(row, QtGui.QFormLayout.LabelRole)
+                if lab and lab.widget() and hasattr(lab.widget(), "text") and lab.widget().text():
+                    out.append(lab.widget().text())
+        for t in form.findChildren(QtGui.QTableWidget):
+            out += [t.horizontalHeaderItem(i).text() for i in range(t.columnCount()) if t.horizontalHeaderItem(i)]
+        return out
+
     def panel_titles(doc, design, scan, tag):
         titles, dialogs = {}, []
-        answer_settings({}, dialogs)
-        select(design, scan)
-        FreeCADGui.runCommand("AsBuilt_Deviation")
-        pump(10)
-        titles["AsBuilt_Deviation"] = worker._panel.form.windowTitle() if worker._panel else None
-        for cmd, sel in (("AsBuilt_Clean", (scan,)), ("AsBuilt_RegisterDesign", (design, scan)),
-                         ("AsBuilt_RebuildAsBuilt", (design, scan)), ("AsBuilt_PickPairs", (design, scan))):
-            select(*sel)
-            FreeCADGui.runCommand(cmd)
+        texts = st.setdefault(tag + "_texts", {})
+        progress_titles = st.setdefault(tag + "_progress", [])
+        real_run = worker.run_with_progress
+
+        def recording(title, fn, progress):
+            progress_titles.append(title)
+            return real_run(title, fn, progress)
+
+        worker.run_with_progress = recording
+        try:
+            answer_settings({}, dialogs)
+            select(design, scan)
+            FreeCADGui.runCommand("AsBuilt_Deviation")
             pump(10)
-            titles[cmd] = worker._panel.form.windowTitle() if worker._panel else None
+            titles["AsBuilt_Deviation"] = worker._panel.form.windowTitle() if worker._panel else None
+            texts["AsBuilt_Deviation"] = panel_texts(worker._panel) if worker._panel else None
+            # A message box title: Make sections with an axis that is no vector.
+            field("Axis").setText("x") if "Axis" in texts["AsBuilt_Deviation"] else \
+                field("«Axis»").setText("x")
+            click("Make sections" if "Make sections" in texts["AsBuilt_Deviation"] else "«Make sections»")
+            st.setdefault(tag + "_errors", list(result["errors"]))
+            result["errors"].clear()
+            for cmd, sel in (("AsBuilt_Clean", (scan,)), ("AsBuilt_RegisterDesign", (design, scan)),
+                             ("AsBuilt_RebuildAsBuilt", (design, scan)), ("AsBuilt_PickPairs", (design, scan))):
+                select(*sel)
+                FreeCADGui.runCommand(cmd)
+                pump(10)
+                titles[cmd] = worker._panel.form.windowTitle() if worker._panel else None
+                texts[cmd] = panel_texts(worker._panel) if worker._panel else None
+                close_task()
             close_task()
-        close_task()
+        finally:
+            worker.run_with_progress = real_run
         result.setdefault("panel_shots", []).append(shot(f"translations_{tag}"))
         return titles, dialogs
 

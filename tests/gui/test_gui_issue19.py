@@ -480,7 +480,9 @@ def test_strings_ready_for_translation(tmp_path):
     the command's context for menu texts and tooltips, "AsBuilt" for panel and dialog titles,
     "Workbench" for the menu). A translator holding exactly the extracted strings (rendered
     «text») retranslates every command's menu text and tooltip, the AsBuilt menu, the task
-    panels' titles and the settings dialog's title; without it everything reads as before. The
+    panels' titles and the settings dialog's title, the panels' buttons, check boxes, group
+    titles, form labels and table headers, the progress dialogs' texts and the message boxes'
+    titles; without it everything reads as before. The
     workbench loads from the Mod folder at start-up (a name InitGui.py's class body used from
     its module scope used to stop it)."""
     res = run_case("translations", tmp_path)
@@ -508,6 +510,22 @@ def test_strings_ready_for_translation(tmp_path):
     assert marked["panels"] == {c: f"«{t}»" for c, t in panels.items()}
     assert en["dialogs"] == ["Deviation map settings"] and marked["dialogs"] == ["«Deviation map settings»"]
     assert ["AsBuilt", "Join stations"] in res["pairs"]
+    # The panels' own texts (buttons, check boxes, group titles, form labels, table headers), the
+    # progress dialogs' texts and the message boxes' titles follow the translator too.
+    for cmd, texts in s["english_texts"].items():
+        assert texts, cmd
+        marked_texts = s["marked_texts"][cmd]
+        assert len(marked_texts) == len(texts), cmd
+        unmarked = [t for t in marked_texts if not t.startswith("«")]
+        assert unmarked == [], (cmd, unmarked)
+    assert "Label points" in s["english_texts"]["AsBuilt_Deviation"]
+    assert "«Label points»" in s["marked_texts"]["AsBuilt_Deviation"]
+    assert s["english_progress"] and len(s["marked_progress"]) == len(s["english_progress"])
+    assert all(t.startswith("«") and not t.startswith("««") for t in s["marked_progress"]), s["marked_progress"]
+    assert "Measuring scan against Design" in s["english_progress"]
+    assert "«Measuring scan against Design»" in s["marked_progress"]
+    assert [e.split(":")[0] for e in s["english_errors"]] == ["Sections"]
+    assert [e.split(":")[0] for e in s["marked_errors"]] == ["«Sections»"]
 
 
 def test_register_station_group(tmp_path):

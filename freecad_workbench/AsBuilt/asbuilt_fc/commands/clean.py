@@ -12,7 +12,7 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
-from asbuilt_fc import QT_TRANSLATE_NOOP
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import clean as clean_obj
 from asbuilt_fc.objects import scan as scan_obj
 from asbuilt_fc.objects.base import transaction
@@ -76,7 +76,7 @@ class CommandClean:
                 return [clean_obj.compute_clean(clean_obj.read_source(src), params, normals,
                                                 mean_shift, progress) for src in sources]
 
-            results = worker.run_with_progress(f"Cleaning {len(scans)} scan(s)", work, progress)
+            results = worker.run_with_progress(translate("AsBuilt", "Cleaning {0} scan(s)").format(len(scans)), work, progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             made = []

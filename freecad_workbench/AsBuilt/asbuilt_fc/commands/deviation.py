@@ -90,7 +90,7 @@ class CommandDeviation:
             ft = dev_obj.parse_face_tolerances(face_tolerances)
             inputs = dev_obj.inputs_of(design, scan)
             result = worker.run_with_progress(
-                f"Measuring {scan.Label} against {design.Label}",
+                translate("AsBuilt", "Measuring {0} against {1}").format(scan.Label, design.Label),
                 lambda: dev_obj.compute(inputs, (up, lo), ft, max_distance, mode, scale, progress,
                                         min_within=min_within, min_measured=min_measured, color_range=color_range,
                                         bands=bands),
@@ -161,7 +161,7 @@ class SettingsForm:
             b.setSuffix(suffix)
             return b
 
-        self.symmetric = QtGui.QCheckBox("Symmetric (±)")
+        self.symmetric = QtGui.QCheckBox(translate("AsBuilt", "Symmetric (±)"))
         self.symmetric.setChecked(abs(tol[0] - tol[1]) < 1e-12)
         self.upper = spin(tol[0], 0.0, 1000.0, 4, 0.01, " mm")
         self.lower = spin(tol[1], 0.0, 1000.0, 4, 0.01, " mm")
@@ -169,30 +169,30 @@ class SettingsForm:
         self.measured = spin(100.0 * min_measured, 0.0, 100.0, 1, 5.0, " %")
         # 0 is "auto": the band measured from the data (a part deformed past any fixed number).
         self.max_distance = spin(max_distance or 0.0, 0.0, 1e6, 3, 1.0, " mm")
-        self.max_distance.setSpecialValueText("auto (from the data)")
+        self.max_distance.setSpecialValueText(translate("AsBuilt", "auto (from the data)"))
         # 0 is the core's automatic range (from the tolerance).
         self.color_range = spin(color_range or 0.0, 0.0, 1e6, 4, 0.05, " mm")
-        self.color_range.setSpecialValueText("from the tolerance")
-        self.color_range.setToolTip("The colours span ±this; beyond it a point takes the end colour")
+        self.color_range.setSpecialValueText(translate("AsBuilt", "from the tolerance"))
+        self.color_range.setToolTip(translate("AsBuilt", "The colours span ±this; beyond it a point takes the end colour"))
         self.bands = QtGui.QSpinBox()
         self.bands.setRange(1, 50)
         self.bands.setValue(int(bands))
-        self.bands.setToolTip("Colour bands on each side of the tolerance (banded scale)")
-        self.upper.setToolTip("Largest allowed deviation outside the material")
-        self.lower.setToolTip("Largest allowed deviation into the material (entered positive)")
-        self.within.setToolTip("A face, and the part, passes when at least this share of its points is within tolerance")
-        self.measured.setToolTip("The part is judged only when at least this share of the scan's points is measured "
-                                 "(found a face within the max distance); below it the verdict is NO DATA")
-        self.max_distance.setToolTip("Points farther than this from the design are 'no data'; auto: the band of "
-                                     "distances the scan's surface spans, measured from the data")
+        self.bands.setToolTip(translate("AsBuilt", "Colour bands on each side of the tolerance (banded scale)"))
+        self.upper.setToolTip(translate("AsBuilt", "Largest allowed deviation outside the material"))
+        self.lower.setToolTip(translate("AsBuilt", "Largest allowed deviation into the material (entered positive)"))
+        self.within.setToolTip(translate("AsBuilt", "A face, and the part, passes when at least this share of its points is within tolerance"))
+        self.measured.setToolTip(translate("AsBuilt", "The part is judged only when at least this share of the scan's points is measured "
+                                 "(found a face within the max distance); below it the verdict is NO DATA"))
+        self.max_distance.setToolTip(translate("AsBuilt", "Points farther than this from the design are 'no data'; auto: the band of "
+                                     "distances the scan's surface spans, measured from the data"))
         form.addRow("", self.symmetric)
-        form.addRow("Upper tolerance +", self.upper)
-        form.addRow("Lower tolerance -", self.lower)
-        form.addRow("Pass when within ≥", self.within)
-        form.addRow("Pass when measured ≥", self.measured)
-        form.addRow("Max distance", self.max_distance)
-        form.addRow("Colour range ±", self.color_range)
-        form.addRow("Colour bands", self.bands)
+        form.addRow(translate("AsBuilt", "Upper tolerance +"), self.upper)
+        form.addRow(translate("AsBuilt", "Lower tolerance -"), self.lower)
+        form.addRow(translate("AsBuilt", "Pass when within ≥"), self.within)
+        form.addRow(translate("AsBuilt", "Pass when measured ≥"), self.measured)
+        form.addRow(translate("AsBuilt", "Max distance"), self.max_distance)
+        form.addRow(translate("AsBuilt", "Colour range ±"), self.color_range)
+        form.addRow(translate("AsBuilt", "Colour bands"), self.bands)
         self.symmetric.toggled.connect(self._sync)
         self.upper.valueChanged.connect(self._sync)
         self._sync()
@@ -249,7 +249,11 @@ class TaskDeviation:
     """Task panel: verdict, overall numbers, tolerance settings (Update map measures again),
     the per-face table, Export report and Sections."""
 
-    COLUMNS = ["Face", "Points", "Min", "Max", "Mean", "RMS", "P50", "Within %", "Tolerance", "Verdict"]
+    COLUMNS = [QT_TRANSLATE_NOOP("AsBuilt", "Face"), QT_TRANSLATE_NOOP("AsBuilt", "Points"),
+               QT_TRANSLATE_NOOP("AsBuilt", "Min"), QT_TRANSLATE_NOOP("AsBuilt", "Max"),
+               QT_TRANSLATE_NOOP("AsBuilt", "Mean"), QT_TRANSLATE_NOOP("AsBuilt", "RMS"),
+               QT_TRANSLATE_NOOP("AsBuilt", "P50"), QT_TRANSLATE_NOOP("AsBuilt", "Within %"),
+               QT_TRANSLATE_NOOP("AsBuilt", "Tolerance"), QT_TRANSLATE_NOOP("AsBuilt", "Verdict")]
 
     def __init__(self, obj):
         from PySide import QtCore, QtGui
@@ -264,25 +268,25 @@ class TaskDeviation:
         self.verdict.setWordWrap(True)
         self.verdict.setObjectName("AsBuiltVerdict")
         lay.addWidget(self.verdict)
-        box = QtGui.QGroupBox("Tolerance")
+        box = QtGui.QGroupBox(translate("AsBuilt", "Tolerance"))
         bl = QtGui.QVBoxLayout(box)
         self.settings = SettingsForm((obj.TolUpper, obj.TolLower), dev_obj.min_within_of(obj), obj.MaxDistance,
                                      dev_obj.min_measured_of(obj), getattr(obj, "ColorRange", 0.0),
                                      getattr(obj, "ColorBands", 5))
         bl.addWidget(self.settings.widget)
-        update = QtGui.QPushButton("Update map")
-        update.setToolTip("Measure again with these settings (one undo step)")
+        update = QtGui.QPushButton(translate("AsBuilt", "Update map"))
+        update.setToolTip(translate("AsBuilt", "Measure again with these settings (one undo step)"))
         update.clicked.connect(lambda *_: self.on_update())
         bl.addWidget(update)
         lay.addWidget(box)
         self.histogram = QtGui.QLabel()
         self.histogram.setObjectName("AsBuiltHistogram")
-        self.histogram.setToolTip("Deviations of the measured points over the legend's range, coloured as the map; "
-                                  "the tolerance band between the dashed lines, counts beyond the range at the ends")
+        self.histogram.setToolTip(translate("AsBuilt", "Deviations of the measured points over the legend's range, coloured as the map; "
+                                  "the tolerance band between the dashed lines, counts beyond the range at the ends"))
         self.histogram_counts = []
         lay.addWidget(self.histogram)
         self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
-        self.table.setHorizontalHeaderLabels(self.COLUMNS)
+        self.table.setHorizontalHeaderLabels([translate("AsBuilt", c) for c in self.COLUMNS])
         self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
         self.table.setEditTriggers(QtGui.QAbstractItemView.NoEditTriggers)
         self.table.setMinimumHeight(160)
@@ -319,23 +323,25 @@ class TaskDeviation:
         lay.addWidget(box)
         self._pick = None  # (view, event type, callback) while labelling
         self.fill_labels()
-        button = QtGui.QPushButton("Export report…")
+        button = QtGui.QPushButton(translate("AsBuilt", "Export report…"))
         # clicked(bool) passes `checked`: never let it reach on_export's folder.
         button.clicked.connect(lambda *_: self.on_export())
         lay.addWidget(button)
         # Sections: planes normal to an axis.
-        box = QtGui.QGroupBox("Sections")
+        box = QtGui.QGroupBox(translate("AsBuilt", "Sections"))
         grid = QtGui.QFormLayout(box)
         self.sec_axis = QtGui.QLineEdit("0, 0, 1")
         self.sec_origin = QtGui.QLineEdit("0, 0, 0")
         self.sec_step = QtGui.QLineEdit("10")
         self.sec_count = QtGui.QLineEdit("5")
         self.sec_slab = QtGui.QLineEdit("1")
-        for label, edit in (("Axis", self.sec_axis), ("First plane through", self.sec_origin),
-                            ("Step (mm)", self.sec_step), ("Count", self.sec_count),
-                            ("Slab ± (mm)", self.sec_slab)):
-            grid.addRow(label, edit)
-        make = QtGui.QPushButton("Make sections")
+        for label, edit in ((QT_TRANSLATE_NOOP("AsBuilt", "Axis"), self.sec_axis),
+                            (QT_TRANSLATE_NOOP("AsBuilt", "First plane through"), self.sec_origin),
+                            (QT_TRANSLATE_NOOP("AsBuilt", "Step (mm)"), self.sec_step),
+                            (QT_TRANSLATE_NOOP("AsBuilt", "Count"), self.sec_count),
+                            (QT_TRANSLATE_NOOP("AsBuilt", "Slab ± (mm)"), self.sec_slab)):
+            grid.addRow(translate("AsBuilt", label), edit)
+        make = QtGui.QPushButton(translate("AsBuilt", "Make sections"))
         make.clicked.connect(lambda *_: self.on_sections())
         grid.addRow(make)
         lay.addWidget(box)
@@ -455,7 +461,7 @@ class TaskDeviation:
         try:
             inputs = dev_obj.inputs_of(obj.Design, obj.Scan)
             result = worker.run_with_progress(
-                f"Measuring {obj.Label} again",
+                translate("AsBuilt", "Measuring {0} again").format(obj.Label),
                 lambda: dev_obj.compute(inputs, settings["tol"], settings["face_tolerances"], settings["max_distance"],
                                         settings["mode"], settings["scale"], progress,
                                         min_within=settings["min_within"], min_measured=settings["min_measured"],
@@ -481,7 +487,7 @@ class TaskDeviation:
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: update map cancelled\n")
         except Exception as e:
-            worker.show_error("Update map", e)
+            worker.show_error(translate("AsBuilt", "Update map"), e)
         return False
 
     def on_sections(self):
@@ -497,7 +503,7 @@ class TaskDeviation:
             # Off the GUI thread (the cut itself cannot stop half-way: Cancel drops its result).
             progress = asbuilt.Progress()
             profiles = worker.run_with_progress(
-                f"Cutting {self.obj.Label} by {count} planes",
+                translate("AsBuilt", "Cutting {0} by {1} planes").format(self.obj.Label, count),
                 lambda: dev_obj.compute_sections(inputs, axis, origin, step, count, slab),
                 progress)
             if progress.is_cancelled():
@@ -529,7 +535,7 @@ class TaskDeviation:
             FreeCAD.Console.PrintMessage(f"AsBuilt: sections: {text}\n")
             return group
         except Exception as e:
-            worker.show_error("Sections", e)
+            worker.show_error(translate("AsBuilt", "Sections"), e)
         return None
 
     def selected_face(self):
@@ -561,7 +567,8 @@ class TaskDeviation:
         from PySide import QtGui
 
         if folder is None:
-            folder = QtGui.QFileDialog.getExistingDirectory(FreeCADGui.getMainWindow(), "Report folder")
+            folder = QtGui.QFileDialog.getExistingDirectory(FreeCADGui.getMainWindow(),
+                                                            translate("AsBuilt", "Report folder"))
             if not folder:
                 return None
         if not isinstance(folder, (str, os.PathLike)):
@@ -570,8 +577,8 @@ class TaskDeviation:
         overwrite = False
         if os.path.exists(os.path.join(folder, "report.html")):
             answer = QtGui.QMessageBox.question(
-                FreeCADGui.getMainWindow(), "Export report",
-                f"{folder} already holds a report. Replace it?",
+                FreeCADGui.getMainWindow(), translate("AsBuilt", "Export report"),
+                translate("AsBuilt", "{0} already holds a report. Replace it?").format(folder),
                 QtGui.QMessageBox.Yes | QtGui.QMessageBox.No, QtGui.QMessageBox.No)
             if answer != QtGui.QMessageBox.Yes:
                 return None
@@ -580,7 +587,7 @@ class TaskDeviation:
         try:
             inputs = dev_obj.report_inputs(self.obj)
             files = worker.run_with_progress(
-                f"Writing the report of {self.obj.Label}",
+                translate("AsBuilt", "Writing the report of {0}").format(self.obj.Label),
                 lambda: dev_obj.write_report(inputs, folder, overwrite=overwrite, progress=progress),
                 progress)
             FreeCAD.Console.PrintMessage(f"AsBuilt: report written to {os.path.join(folder, 'report.html')}\n")
@@ -588,7 +595,7 @@ class TaskDeviation:
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: export report cancelled\n")
         except Exception as e:
-            worker.show_error("Export report", e)
+            worker.show_error(translate("AsBuilt", "Export report"), e)
         return None
 
     def fill_labels(self):

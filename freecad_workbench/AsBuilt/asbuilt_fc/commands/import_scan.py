@@ -11,7 +11,7 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
-from asbuilt_fc import QT_TRANSLATE_NOOP
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import scan as scan_obj
 from . import worker
 
@@ -48,7 +48,7 @@ class CommandImportScan:
         progress = asbuilt.Progress()
         try:
             cloud = worker.run_with_progress(
-                f"Reading {os.path.basename(path)}",
+                translate("AsBuilt", "Reading {0}").format(os.path.basename(path)),
                 lambda: asbuilt.read_cloud(path, units=units),
                 progress,
             )

@@ -9,7 +9,7 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
-from asbuilt_fc import QT_TRANSLATE_NOOP
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import normals as normals_obj
 from asbuilt_fc.objects import clean as clean_obj
 from asbuilt_fc.objects import scan as scan_obj
@@ -58,7 +58,7 @@ class CommandNormals:
                     out.append((cloud, normals_obj.compute_normals(cloud, k, orientation, path, progress)))
                 return out
 
-            results = worker.run_with_progress(f"Normals of {len(scans)} scan(s)", work, progress)
+            results = worker.run_with_progress(translate("AsBuilt", "Normals of {0} scan(s)").format(len(scans)), work, progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             with transaction(doc, "AsBuilt: compute normals"):

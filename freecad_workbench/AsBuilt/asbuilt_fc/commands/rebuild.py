@@ -5,7 +5,7 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
-from asbuilt_fc import QT_TRANSLATE_NOOP
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import rebuild as rebuild_obj
 from asbuilt_fc.objects.base import transaction
 from . import worker
@@ -56,7 +56,7 @@ class CommandRebuild:
                 for b in breps:
                     rebuild_obj.compute_roundtrip(b, sew_tolerance, progress)
 
-            worker.run_with_progress(f"Rebuilding {len(sources)} object(s) from NURBS", work, progress)
+            worker.run_with_progress(translate("AsBuilt", "Rebuilding {0} object(s) from NURBS").format(len(sources)), work, progress)
             made = []
             with transaction(doc, "AsBuilt: rebuild"):
                 for s in sources:

@@ -17,7 +17,7 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
-from asbuilt_fc import QT_TRANSLATE_NOOP
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import rebuild_asbuilt as model_obj
 from . import worker
 from .deviation import _selection, one_scan
@@ -67,7 +67,7 @@ class CommandRebuildAsBuilt:
         # preselects them unless faces were selected, and says how many are left out.
         progress = asbuilt.Progress()
         try:
-            cov = worker.run_with_progress(f"Finding the faces of {designs[0].Label} that {scans[0].Label} covers",
+            cov = worker.run_with_progress(translate("AsBuilt", "Finding the faces of {0} that {1} covers").format(designs[0].Label, scans[0].Label),
                                            lambda: coverage_compute(model.inputs, model.settings["max_distance"],
                                                                     progress), progress)
             if progress.is_cancelled():
@@ -94,7 +94,7 @@ class CommandRebuildAsBuilt:
         try:
             inputs = model_obj.inputs_of(design, scan)
             result = worker.run_with_progress(
-                f"Rebuilding {design.Label} as built from {scan.Label}",
+                translate("AsBuilt", "Rebuilding {0} as built from {1}").format(design.Label, scan.Label),
                 lambda: model_obj.compute(inputs, mesh, max_distance, points_per_control, surface_tolerance,
                                           degree=degree, faces=faces, progress=progress),
                 progress,

@@ -14,7 +14,7 @@ import FreeCADGui
 
 import asbuilt
 import asbuilt_fc
-from asbuilt_fc import QT_TRANSLATE_NOOP
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate
 from asbuilt_fc.objects import register as reg_obj
 from . import worker
 from .deviation import _selection, one_scan
@@ -52,7 +52,7 @@ class CommandRegister:
         try:
             inputs = reg_obj.inputs_of(design, scan)
             r = worker.run_with_progress(
-                f"Registering {scan.Label} on {design.Label}",
+                translate("AsBuilt", "Registering {0} on {1}").format(scan.Label, design.Label),
                 lambda: reg_obj.compute(inputs, max_distance, lock, faces, progress),
                 progress,
             )
@@ -91,7 +91,7 @@ class CommandRegisterDesign:
     def Activated(self):
         designs, scans = _selection()
         if not designs or not scans:
-            worker.show_error("Register to design", "select a design (Part object) and an AsBuilt scan")
+            worker.show_error(translate("AsBuilt", "Register to design"), "select a design (Part object) and an AsBuilt scan")
             return
         if not worker.free_task_view("Register to design"):
             return
@@ -117,7 +117,7 @@ class CommandRegisterDesign:
                 inputs = reg_obj.inputs_of(design, scan)
                 label = scan.Label
                 fn = lambda: reg_obj.compute_register(inputs, voxel, max_distance, progress=progress)  # noqa: E731
-            r = worker.run_with_progress(f"Registering {label} to {design.Label}", fn, progress)
+            r = worker.run_with_progress(translate("AsBuilt", "Registering {0} to {1}").format(label, design.Label), fn, progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             if r["verdict"] != "failed" and many:
@@ -136,7 +136,7 @@ class CommandRegisterDesign:
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: registration cancelled\n")
         except Exception as e:
-            worker.show_error("Register to design", e)
+            worker.show_error(translate("AsBuilt", "Register to design"), e)
         return None
 
 
@@ -156,7 +156,7 @@ class CommandPickPairs:
 
         designs, scans = _selection()
         if not designs or not scans:
-            worker.show_error("Pick point pairs", "select a design (Part object) and an AsBuilt scan")
+            worker.show_error(translate("AsBuilt", "Pick point pairs"), "select a design (Part object) and an AsBuilt scan")
             return
         if not one_scan("Pick point pairs", scans):
             return

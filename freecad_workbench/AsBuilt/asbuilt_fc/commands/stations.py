@@ -42,11 +42,11 @@ def _ask_settings():
     radius.setRange(0.0, 1e6)
     radius.setDecimals(3)
     radius.setSuffix(" mm")
-    radius.setToolTip("0: no targets; the scans start from their current placements")
-    lay.addRow("Sphere target radius", radius)
+    radius.setToolTip(translate("AsBuilt", "0: no targets; the scans start from their current placements"))
+    lay.addRow(translate("AsBuilt", "Sphere target radius"), radius)
     coarse = QtGui.QCheckBox(COARSE_TEXT)
-    coarse.setToolTip("Places stations that neither targets nor placements place, from their shape alone "
-                      "(multi-start ICP); a symmetric scene is reported ambiguous")
+    coarse.setToolTip(translate("AsBuilt", "Places stations that neither targets nor placements place, from their shape alone "
+                      "(multi-start ICP); a symmetric scene is reported ambiguous"))
     lay.addRow(coarse)
     box = QtGui.QDialogButtonBox(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
     box.accepted.connect(dlg.accept)
@@ -97,7 +97,7 @@ class CommandJoinStations:
             inputs = st_obj.inputs_of(scans)
             one_file = st_obj.stations_of_one_file(scans)
             r = worker.run_with_progress(
-                f"Joining {len(scans)} stations",
+                translate("AsBuilt", "Joining {0} stations").format(len(scans)),
                 lambda: st_obj.compute(inputs, target_radius, False if coarse else (None if target_radius else True),
                                        {"coarse": {}} if coarse else None, progress, one_file),
                 progress,

@@ -7,6 +7,7 @@ call raise ``asbuilt.CancelledError`` at its next check.
 import threading
 
 import FreeCADGui
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate  # noqa: F401
 
 
 def run_with_progress(title, fn, progress):
@@ -23,8 +24,8 @@ def run_with_progress(title, fn, progress):
 
     thread = threading.Thread(target=target, name="AsBuilt worker", daemon=True)
     thread.start()
-    dlg = QtGui.QProgressDialog(title, "Cancel", 0, 1000, FreeCADGui.getMainWindow())
-    dlg.setWindowTitle("AsBuilt")
+    dlg = QtGui.QProgressDialog(title, translate("AsBuilt", "Cancel"), 0, 1000, FreeCADGui.getMainWindow())
+    dlg.setWindowTitle(translate("AsBuilt", "AsBuilt"))
     dlg.setWindowModality(QtCore.Qt.WindowModal)
     dlg.setMinimumDuration(400)
     try:

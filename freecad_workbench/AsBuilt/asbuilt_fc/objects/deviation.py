@@ -18,6 +18,7 @@ import FreeCAD
 import asbuilt
 from . import scan as scan_obj
 from .base import BaseProxy, report_error, run_long, transaction
+from asbuilt_fc import QT_TRANSLATE_NOOP, translate  # noqa: F401
 
 
 class DeviationProxy(BaseProxy):
@@ -109,7 +110,7 @@ class DeviationProxy(BaseProxy):
                 # thread when the GUI is up (run_long), the document read here and written below.
                 inputs = inputs_of(obj.Design, obj.Scan)
                 progress = asbuilt.Progress()
-                result = run_long(f"Measuring {obj.Label} again with its new settings",
+                result = run_long(translate("AsBuilt", "Measuring {0} again with its new settings").format(obj.Label),
                                   lambda: compute(inputs, settings["tol"], settings["face_tolerances"],
                                                   settings["max_distance"], settings["mode"], settings["scale"],
                                                   progress, min_within=settings["min_within"],

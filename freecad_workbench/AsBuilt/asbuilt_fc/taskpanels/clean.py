@@ -23,46 +23,46 @@ __title__ = QT_TRANSLATE_NOOP("AsBuilt", "Clean scan")
 #: The filters in the order the stack runs them: ``(filter, label, reason, tooltip)``;
 #: ``reason`` is the ``asbuilt.clean_cloud`` reason name of the points the filter removes.
 FILTERS = [
-    ("crop", "Crop to box", "cropped",
+    ("crop", QT_TRANSLATE_NOOP("AsBuilt", "Crop to box"), "cropped",
      "Keep the points inside the box (global coordinates, mm); 'remove inside' inverts it"),
-    ("duplicates", "Duplicates", "duplicate",
+    ("duplicates", QT_TRANSLATE_NOOP("AsBuilt", "Duplicates"), "duplicate",
      "Remove points within the tolerance (mm) of an earlier kept point; 0: exact duplicates"),
-    ("floating", "Floating clusters", "floating_cluster",
+    ("floating", QT_TRANSLATE_NOOP("AsBuilt", "Floating clusters"), "floating_cluster",
      "Volumetric blobs off the surface (birds, cables, people) go: groups of at least min points "
      "enclosed by their neighbours (deeper than margin x their radius) and on no sheet (no plane "
      "through them holds half their neighbours within band x their radius), grown into their "
      "shells. Off: volumetric structure such as vegetation stays"),
-    ("statistical", "Statistical outliers", "statistical",
+    ("statistical", QT_TRANSLATE_NOOP("AsBuilt", "Statistical outliers"), "statistical",
      "A point goes when its mean distance to its k neighbours exceeds mean + std ratio x sigma"),
-    ("radius", "Radius outliers", "radius",
+    ("radius", QT_TRANSLATE_NOOP("AsBuilt", "Radius outliers"), "radius",
      "A point goes when fewer than min neighbours other points lie within the radius"),
-    ("clusters", "Small clusters", "small_cluster",
+    ("clusters", QT_TRANSLATE_NOOP("AsBuilt", "Small clusters"), "small_cluster",
      "Connected clusters (points linked within the radius) smaller than min points, or than "
      "min fraction of the largest cluster, go: far, isolated and drifting noise"),
-    ("surface_residual", "Off the surface", "surface_residual",
+    ("surface_residual", QT_TRANSLATE_NOOP("AsBuilt", "Off the surface"), "surface_residual",
      "A point goes when its distance to its k neighbours' plane exceeds ratio robust scales: "
      "near-surface outliers"),
-    ("voxel", "Voxel downsampling", "voxel",
+    ("voxel", QT_TRANSLATE_NOOP("AsBuilt", "Voxel downsampling"), "voxel",
      "Keep the point nearest the centroid of each voxel of this size (mm)"),
 ]
 
 #: Parameters shown per filter: ``(name, label, kind)``, kind ``int``, ``float``, ``vec3`` or
 #: ``bool``.
 PARAMS = {
-    "crop": [("min", "min", "vec3"), ("max", "max", "vec3"), ("invert", "remove inside", "bool")],
-    "duplicates": [("tolerance", "tolerance", "float")],
-    "floating": [("min_points", "min points", "int"), ("margin", "margin", "float"), ("band", "band", "float")],
-    "statistical": [("k", "k", "int"), ("std_ratio", "std ratio", "float")],
-    "radius": [("min_neighbours", "min neighbours", "int")],
-    "clusters": [("min_points", "min points", "int"), ("min_fraction", "min fraction", "float")],
-    "surface_residual": [("k", "k", "int"), ("ratio", "ratio", "float"), ("scale_floor", "scale floor", "float")],
-    "voxel": [("size", "size", "float")],
+    "crop": [("min", QT_TRANSLATE_NOOP("AsBuilt", "min"), "vec3"), ("max", QT_TRANSLATE_NOOP("AsBuilt", "max"), "vec3"), ("invert", QT_TRANSLATE_NOOP("AsBuilt", "remove inside"), "bool")],
+    "duplicates": [("tolerance", QT_TRANSLATE_NOOP("AsBuilt", "tolerance"), "float")],
+    "floating": [("min_points", QT_TRANSLATE_NOOP("AsBuilt", "min points"), "int"), ("margin", QT_TRANSLATE_NOOP("AsBuilt", "margin"), "float"), ("band", QT_TRANSLATE_NOOP("AsBuilt", "band"), "float")],
+    "statistical": [("k", QT_TRANSLATE_NOOP("AsBuilt", "k"), "int"), ("std_ratio", QT_TRANSLATE_NOOP("AsBuilt", "std ratio"), "float")],
+    "radius": [("min_neighbours", QT_TRANSLATE_NOOP("AsBuilt", "min neighbours"), "int")],
+    "clusters": [("min_points", QT_TRANSLATE_NOOP("AsBuilt", "min points"), "int"), ("min_fraction", QT_TRANSLATE_NOOP("AsBuilt", "min fraction"), "float")],
+    "surface_residual": [("k", QT_TRANSLATE_NOOP("AsBuilt", "k"), "int"), ("ratio", QT_TRANSLATE_NOOP("AsBuilt", "ratio"), "float"), ("scale_floor", QT_TRANSLATE_NOOP("AsBuilt", "scale floor"), "float")],
+    "voxel": [("size", QT_TRANSLATE_NOOP("AsBuilt", "size"), "float")],
 }
 
 #: Mean-shift parameters shown (``asbuilt.mean_shift`` keywords). The edge cap is
 #: ``feature_shift_factor``: how many noise σ a point at a sharp edge may move (0: no cap).
-MEAN_SHIFT_PARAMS = [("k", "k", "int"), ("normal_bandwidth", "normal bandwidth", "float"),
-                     ("feature_shift_factor", "edge cap σ", "float")]
+MEAN_SHIFT_PARAMS = [("k", QT_TRANSLATE_NOOP("AsBuilt", "k"), "int"), ("normal_bandwidth", QT_TRANSLATE_NOOP("AsBuilt", "normal bandwidth"), "float"),
+                     ("feature_shift_factor", QT_TRANSLATE_NOOP("AsBuilt", "edge cap σ"), "float")]
 
 #: Preview colour (RGB) of the points each reason removes: reds and oranges.
 REASON_COLORS = {
@@ -338,7 +338,7 @@ class TaskClean:
         self.stack = stack or CleanStack(scans)
         if self.stack.rows is None:
             progress = asbuilt.Progress()
-            worker.run_with_progress(f"Reading {len(self.stack.scans)} scan(s)",
+            worker.run_with_progress(translate("AsBuilt", "Reading {0} scan(s)").format(len(self.stack.scans)),
                                      lambda: self.stack.load(progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
@@ -357,13 +357,13 @@ class TaskClean:
         self.radius_edit.setToolTip(f"Radius of the radius and cluster filters (default {RADIUS_FACTOR:g} x the "
                                     "median spacing of each scan)")
         self._radius_text = self.radius_edit.text()
-        form.addRow("Radius (mm)", self.radius_edit)
+        form.addRow(translate("AsBuilt", "Radius (mm)"), self.radius_edit)
         lay.addLayout(form)
 
         grid = QtGui.QGridLayout()
         self.checks, self.fields, self.count_labels = {}, {}, {}
         for row, (f, label, reason, tip) in enumerate(FILTERS):
-            cb = QtGui.QCheckBox(label)
+            cb = QtGui.QCheckBox(translate("AsBuilt", label))
             cb.setChecked(st.rows[f]["enabled"])
             cb.setToolTip(tip)
             swatch = QtGui.QLabel()
@@ -374,7 +374,7 @@ class TaskClean:
             pl.setContentsMargins(0, 0, 0, 0)
             self.fields[f] = self._param_widgets(pl, PARAMS[f], st.rows[f]["params"])
             count = QtGui.QLabel("–")
-            count.setToolTip("points this filter removes (Preview)")
+            count.setToolTip(translate("AsBuilt", "points this filter removes (Preview)"))
             grid.addWidget(cb, row, 0)
             grid.addWidget(swatch, row, 1)
             grid.addWidget(params, row, 2)
@@ -382,9 +382,9 @@ class TaskClean:
             self.checks[f] = cb
             self.count_labels[f] = count
         row = len(FILTERS)
-        self.ms_check = QtGui.QCheckBox("Mean shift")
+        self.ms_check = QtGui.QCheckBox(translate("AsBuilt", "Mean shift"))
         self.ms_check.setChecked(st.mean_shift["enabled"])
-        self.ms_check.setToolTip("Smooth the kept points along their normals (seed 000 eq. 1-2): moves points")
+        self.ms_check.setToolTip(translate("AsBuilt", "Smooth the kept points along their normals (seed 000 eq. 1-2): moves points"))
         params = QtGui.QWidget()
         pl = QtGui.QHBoxLayout(params)
         pl.setContentsMargins(0, 0, 0, 0)
@@ -394,14 +394,14 @@ class TaskClean:
             "rounded off (0: no cap, edges smoothed like the rest)")
         grid.addWidget(self.ms_check, row, 0)
         grid.addWidget(params, row, 2)
-        grid.addWidget(QtGui.QLabel("moves points"), row, 3)
+        grid.addWidget(QtGui.QLabel(translate("AsBuilt", "moves points")), row, 3)
         lay.addLayout(grid)
-        self.preview_button = QtGui.QPushButton("Preview")
-        self.preview_button.setToolTip("Run the stack: points removed per filter, and the scan coloured by "
-                                       "removal reason (the document does not change)")
+        self.preview_button = QtGui.QPushButton(translate("AsBuilt", "Preview"))
+        self.preview_button.setToolTip(translate("AsBuilt", "Run the stack: points removed per filter, and the scan coloured by "
+                                       "removal reason (the document does not change)"))
         self.preview_button.clicked.connect(self.preview)
         lay.addWidget(self.preview_button)
-        self.total = QtGui.QLabel("Preview shows what each filter removes.")
+        self.total = QtGui.QLabel(translate("AsBuilt", "Preview shows what each filter removes."))
         self.total.setWordWrap(True)
         lay.addWidget(self.total)
         self.form = w
@@ -413,10 +413,10 @@ class TaskClean:
         for name, label, kind in spec:
             v = values[name]
             if kind == "bool":
-                wdg = QtGui.QCheckBox(label)
+                wdg = QtGui.QCheckBox(translate("AsBuilt", label))
                 wdg.setChecked(bool(v))
             else:
-                layout.addWidget(QtGui.QLabel(label))
+                layout.addWidget(QtGui.QLabel(translate("AsBuilt", label)))
                 if kind == "int":
                     wdg = QtGui.QSpinBox()
                     wdg.setRange(0, 1_000_000)
@@ -480,7 +480,7 @@ class TaskClean:
         progress = asbuilt.Progress()
         try:
             self.sync()
-            worker.run_with_progress("Preview: running the filters", lambda: self.stack.run(progress), progress)
+            worker.run_with_progress(translate("AsBuilt", "Preview: running the filters"), lambda: self.stack.run(progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
         except asbuilt.CancelledError:
@@ -522,7 +522,7 @@ class TaskClean:
         progress = asbuilt.Progress()
         try:
             self.sync()
-            results = worker.run_with_progress("Cleaning", lambda: self.stack.results_for_apply(progress), progress)
+            results = worker.run_with_progress(translate("AsBuilt", "Cleaning"), lambda: self.stack.results_for_apply(progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
             self.restore()

@@ -89,7 +89,7 @@ class TaskPickPairs:
                                    "three pairs or more, spread out."))
         self.list = QtGui.QListWidget()
         lay.addWidget(self.list)
-        undo = QtGui.QPushButton("Remove last click")
+        undo = QtGui.QPushButton(translate("AsBuilt", "Remove last click"))
         undo.clicked.connect(self._undo)
         lay.addWidget(undo)
         self.status = QtGui.QLabel("")

@@ -400,8 +400,7 @@ def map_status_text(obj, source):
 class TaskRebuildAsBuilt:
     """The Qt form of :class:`RebuildAsBuilt` (``Gui.Control.showDialog(TaskRebuildAsBuilt(m))``)."""
 
-    COLUMNS = ["Face", "Points", "Coverage %", "Fit RMS (mm)", "Fit max (mm)", "vs design max (mm)", "Mesh (mm)",
-               "Degree", "Flag"]
+    COLUMNS = [QT_TRANSLATE_NOOP("AsBuilt", "Face"), QT_TRANSLATE_NOOP("AsBuilt", "Points"), QT_TRANSLATE_NOOP("AsBuilt", "Coverage %"), QT_TRANSLATE_NOOP("AsBuilt", "Fit RMS (mm)"), QT_TRANSLATE_NOOP("AsBuilt", "Fit max (mm)"), QT_TRANSLATE_NOOP("AsBuilt", "vs design max (mm)"), QT_TRANSLATE_NOOP("AsBuilt", "Mesh (mm)"), QT_TRANSLATE_NOOP("AsBuilt", "Degree"), QT_TRANSLATE_NOOP("AsBuilt", "Flag")]
     #: Table columns a user edits: a face's own mesh size and degree.
     MESH_COLUMN, DEGREE_COLUMN = 6, 7
 
@@ -427,54 +426,54 @@ class TaskRebuildAsBuilt:
         self.mesh_unit.addItems(["× point spacing", "mm"])
         row.addWidget(self.mesh)
         row.addWidget(self.mesh_unit)
-        form.addRow("Grid mesh size", row)
+        form.addRow(translate("AsBuilt", "Grid mesh size"), row)
         self.tolerance = QtGui.QLineEdit(f"{model.settings['surface_tolerance']:g}")
-        self.tolerance.setToolTip("Largest distance between a face's B-spline and its as-built offset surface (mm)")
-        form.addRow("Surface tolerance (mm)", self.tolerance)
+        self.tolerance.setToolTip(translate("AsBuilt", "Largest distance between a face's B-spline and its as-built offset surface (mm)"))
+        form.addRow(translate("AsBuilt", "Surface tolerance (mm)"), self.tolerance)
         self.ppc = QtGui.QDoubleSpinBox()
         self.ppc.setRange(0.1, 1e6)
         self.ppc.setValue(model.settings["points_per_control"])
-        self.ppc.setToolTip("Fewest scan points per control value of a face's offset field")
-        form.addRow("Points per control", self.ppc)
+        self.ppc.setToolTip(translate("AsBuilt", "Fewest scan points per control value of a face's offset field"))
+        form.addRow(translate("AsBuilt", "Points per control"), self.ppc)
         self.max_distance = QtGui.QDoubleSpinBox()
         self.max_distance.setDecimals(3)
         # 0 is "auto": the band measured from the data (the default).
         self.max_distance.setRange(0.0, 1e4)
-        self.max_distance.setSpecialValueText("auto (from the data)")
+        self.max_distance.setSpecialValueText(translate("AsBuilt", "auto (from the data)"))
         self.max_distance.setValue(model.settings["max_distance"] or 0.0)
-        self.max_distance.setToolTip("Points farther than this from the design are left out (mm); auto: the band "
-                                     "of distances the scan's surface spans, measured from the data")
-        form.addRow("Max distance (mm)", self.max_distance)
+        self.max_distance.setToolTip(translate("AsBuilt", "Points farther than this from the design are left out (mm); auto: the band "
+                                     "of distances the scan's surface spans, measured from the data"))
+        form.addRow(translate("AsBuilt", "Max distance (mm)"), self.max_distance)
         self.degree = QtGui.QSpinBox()
         self.degree.setRange(2, 9)
         d = model.settings["degree"]
         self.degree.setValue(int(d if isinstance(d, int) else max(d)))
-        self.degree.setToolTip("Degree of the faces' B-spline surfaces in both directions (3: bicubic)")
-        form.addRow("B-spline degree", self.degree)
+        self.degree.setToolTip(translate("AsBuilt", "Degree of the faces' B-spline surfaces in both directions (3: bicubic)"))
+        form.addRow(translate("AsBuilt", "B-spline degree"), self.degree)
         self.faces = QtGui.QLineEdit(model.settings["faces"])
-        self.faces.setPlaceholderText("e.g. Face1, Face7 — empty = all")
-        self.faces.setToolTip("Design faces to rebuild, e.g. Face1, Face7 (empty = all); the model then has only "
+        self.faces.setPlaceholderText(translate("AsBuilt", "e.g. Face1, Face7 — empty = all"))
+        self.faces.setToolTip(translate("AsBuilt", "Design faces to rebuild, e.g. Face1, Face7 (empty = all); the model then has only "
                               "those faces, on the edges they use. Pre-filled with the design faces selected when "
-                              "the command started.")
-        form.addRow("Faces", self.faces)
+                              "the command started."))
+        form.addRow(translate("AsBuilt", "Faces"), self.faces)
         self.overrides = QtGui.QLineEdit(model.settings["overrides"])
-        self.overrides.setPlaceholderText("e.g. Face3 mesh=1x degree=5; Face7 mesh=0.5")
-        self.overrides.setToolTip("Faces with settings of their own: mesh (1x = one point spacing, or mm) and/or "
+        self.overrides.setPlaceholderText(translate("AsBuilt", "e.g. Face3 mesh=1x degree=5; Face7 mesh=0.5"))
+        self.overrides.setToolTip(translate("AsBuilt", "Faces with settings of their own: mesh (1x = one point spacing, or mm) and/or "
                                   "degree (5 or 3,5), faces separated by ';'. Editing a face's Mesh or Degree "
-                                  "cell in the table after a run sets it too; an empty cell goes back to the run's.")
-        form.addRow("Face settings", self.overrides)
+                                  "cell in the table after a run sets it too; an empty cell goes back to the run's."))
+        form.addRow(translate("AsBuilt", "Face settings"), self.overrides)
         lay.addLayout(form)
-        self.run_button = QtGui.QPushButton("Run")
+        self.run_button = QtGui.QPushButton(translate("AsBuilt", "Run"))
         self.run_button.clicked.connect(self.on_run)
         run_row = QtGui.QHBoxLayout()
         run_row.addWidget(self.run_button)
-        self.live = QtGui.QCheckBox("Refit on face edits")
+        self.live = QtGui.QCheckBox(translate("AsBuilt", "Refit on face edits"))
         self.live.setChecked(True)
-        self.live.setToolTip("After a run, editing a face's Mesh or Degree cell fits again at once, so the "
-                             "table shows that face's new fit error (a run takes seconds on most parts)")
+        self.live.setToolTip(translate("AsBuilt", "After a run, editing a face's Mesh or Degree cell fits again at once, so the "
+                             "table shows that face's new fit error (a run takes seconds on most parts)"))
         run_row.addWidget(self.live)
         lay.addLayout(run_row)
-        self.verdict = QtGui.QLabel("Run fits the model; Apply adds it to the document.")
+        self.verdict = QtGui.QLabel(translate("AsBuilt", "Run fits the model; Apply adds it to the document."))
         self.verdict.setObjectName("AsBuiltRebuildVerdict")
         self.verdict.setWordWrap(True)
         lay.addWidget(self.verdict)
@@ -483,17 +482,17 @@ class TaskRebuildAsBuilt:
         self.summary.setWordWrap(True)
         lay.addWidget(self.summary)
         self.table = QtGui.QTableWidget(0, len(self.COLUMNS))
-        self.table.setHorizontalHeaderLabels(self.COLUMNS)
+        self.table.setHorizontalHeaderLabels([translate("AsBuilt", c) for c in self.COLUMNS])
         self.table.setEditTriggers(QtGui.QAbstractItemView.DoubleClicked | QtGui.QAbstractItemView.EditKeyPressed)
         self.table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
         self.table.itemSelectionChanged.connect(self.on_select)
         self.table.itemChanged.connect(self.on_edit)
         self._filling = False
         lay.addWidget(self.table)
-        self.dev_button = QtGui.QPushButton("Deviation map: scan vs model")
+        self.dev_button = QtGui.QPushButton(translate("AsBuilt", "Deviation map: scan vs model"))
         self.dev_button.setEnabled(False)
-        self.dev_button.setToolTip("Measure the scan against the applied model, with the tolerance of your map of the "
-                                   "scan against the design (else the preferences' default)")
+        self.dev_button.setToolTip(translate("AsBuilt", "Measure the scan against the applied model, with the tolerance of your map of the "
+                                   "scan against the design (else the preferences' default)"))
         self.dev_button.clicked.connect(self.on_deviation)
         lay.addWidget(self.dev_button)
         self.dev_status = QtGui.QLabel("")
@@ -578,7 +577,7 @@ class TaskRebuildAsBuilt:
         progress = asbuilt.Progress()
         try:
             self.sync()
-            r = worker.run_with_progress(f"Rebuilding {self.model.design.Label} as built",
+            r = worker.run_with_progress(translate("AsBuilt", "Rebuilding {0} as built").format(self.model.design.Label),
                                          lambda: self.model.run(progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
@@ -628,7 +627,7 @@ class TaskRebuildAsBuilt:
         progress = asbuilt.Progress()
         try:
             inputs = self.model.deviation_inputs()
-            result = worker.run_with_progress("Measuring the scan against the model",
+            result = worker.run_with_progress(translate("AsBuilt", "Measuring the scan against the model"),
                                               lambda: self.model.deviation_compute(inputs, progress), progress)
             if progress.is_cancelled():
                 raise asbuilt.CancelledError("cancelled")
@@ -643,7 +642,7 @@ class TaskRebuildAsBuilt:
         except asbuilt.CancelledError:
             FreeCAD.Console.PrintMessage("AsBuilt: deviation map cancelled\n")
         except Exception as e:
-            worker.show_error("Deviation map", e)
+            worker.show_error(translate("AsBuilt", "Deviation map"), e)
         return None
 
     def on_edit(self, item):

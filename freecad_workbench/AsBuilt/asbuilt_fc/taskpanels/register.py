@@ -34,10 +34,11 @@ class RegisterResult:
         """``(label, value)`` rows: score, RMS, overlap, ICP iterations."""
         r = self.result
         return [
-            ("Within %.3f mm" % r["score_distance"], "%.1f %%" % (100 * r["score"])),
-            ("RMS", "%.4f mm" % r["rms"]),
-            ("Overlap", "%.1f %%" % (100 * r["overlap"])),
-            ("ICP iterations", "%d%s" % (len(r["iterations"]), "" if r["converged"] else " (not converged)")),
+            (translate("AsBuilt", "Within {0} mm").format("%.3f" % r["score_distance"]), "%.1f %%" % (100 * r["score"])),
+            (translate("AsBuilt", "RMS"), "%.4f mm" % r["rms"]),
+            (translate("AsBuilt", "Overlap"), "%.1f %%" % (100 * r["overlap"])),
+            (translate("AsBuilt", "ICP iterations"),
+             "%d%s" % (len(r["iterations"]), "" if r["converged"] else translate("AsBuilt", " (not converged)"))),
         ]
 
     def face_rows(self):
@@ -98,9 +99,10 @@ class TaskRegister:
             grid.addRow(label, QtGui.QLabel(value))
         lay.addLayout(grid)
         for text in result.weak_rows():
-            lay.addWidget(QtGui.QLabel("Not fixed: " + text))
+            lay.addWidget(QtGui.QLabel(translate("AsBuilt", "Not fixed:") + " " + text))
         faces = QtGui.QTableWidget(0, 4)
-        faces.setHorizontalHeaderLabels(["Face", "Points", "Mean (mm)", "RMS (mm)"])
+        faces.setHorizontalHeaderLabels([translate("AsBuilt", "Face"), translate("AsBuilt", "Points"),
+                                         translate("AsBuilt", "Mean (mm)"), translate("AsBuilt", "RMS (mm)")])
         for row in result.face_rows():
             k = faces.rowCount()
             faces.insertRow(k)
@@ -111,12 +113,12 @@ class TaskRegister:
         for i, fit, score in result.alternative_rows():
             self.alts.addItem(f"Alternative {i + 1}: fit {fit:.3f}, score {score:.3f}")
         if result.result["alternatives"]:
-            lay.addWidget(QtGui.QLabel("Other poses that fit"))
+            lay.addWidget(QtGui.QLabel(translate("AsBuilt", "Other poses that fit")))
             lay.addWidget(self.alts)
-            use = QtGui.QPushButton("Use this pose")
+            use = QtGui.QPushButton(translate("AsBuilt", "Use this pose"))
             use.clicked.connect(self._use)
             lay.addWidget(use)
-        cmap = QtGui.QPushButton("Residual colour map")
+        cmap = QtGui.QPushButton(translate("AsBuilt", "Residual colour map"))
         cmap.clicked.connect(self._colour_map)
         lay.addWidget(cmap)
 

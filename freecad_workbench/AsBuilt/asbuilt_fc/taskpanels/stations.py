@@ -109,17 +109,17 @@ class TaskJoinStations:
         self.rejected.setResizeMode(QtGui.QListView.Adjust)
         for label, c, n, why in rows:
             self.rejected.addItem(rejected_text(label, c, n, why))
-        self.rejected.setToolTip("Where each candidate is (document coordinates, mm) and why it is not a sphere "
-                                 "target of the radius given: a wrong radius shows as many candidates turned down")
+        self.rejected.setToolTip(translate("AsBuilt", "Where each candidate is (document coordinates, mm) and why it is not a sphere "
+                                 "target of the radius given: a wrong radius shows as many candidates turned down"))
         self.rejected.setMinimumHeight(min(40 + 40 * len(rows), 240) if rows else 30)
         lay.addWidget(self.rejected)
         lay.addWidget(self._heading("Pairs"))
         self.pairs = self._table("AsBuiltJoinPairs", ["Pair", "Shared targets", "Target fit max (mm)", "ICP RMS (mm)",
                                                       "Overlap %", "Residual (mm / °)", "Used", "Note"],
                                  pair_rows(result, labels))
-        self.pairs.setToolTip("Per pair of stations: the targets both see and how well one rigid motion fits them "
+        self.pairs.setToolTip(translate("AsBuilt", "Per pair of stations: the targets both see and how well one rigid motion fits them "
                               "(a fit of millimetres for targets of a known layout is a wrong match), the ICP on "
-                              "their overlap, and the pair's residual after the adjustment")
+                              "their overlap, and the pair's residual after the adjustment"))
         lay.addWidget(self.pairs)
         lay.addStretch(1)
         self.form = w
