@@ -2051,7 +2051,57 @@ def case_label_points():
     close_task()
 
 
-CASES = {"label_points": case_label_points, "reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+def case_property_undo():
+    """Issue 19: a map's tolerance typed into the property editor, Recompute, then Std_Undo and
+    Std_Redo: what the undo stack holds and what the map shows after each."""
+    import asbuilt
+
+    case, truth = machined_case()
+    doc, design, scan = open_design_and_scan(case, truth)
+    st = result["steps"] = {}
+    select(design, scan)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.2, "Pass when within ≥": 95.0})
+    close_task()
+    m = deviations(doc)[-1]
+    threads, undo = record_threads(asbuilt, "inspect")
+
+    name = m.Name
+
+    def state(tag):
+        if name not in [x.Name for x in doc.Objects]:  # the Undo took the map away
+            st[tag] = {"alive": False, "undo": list(doc.UndoNames), "redo": list(doc.RedoNames)}
+            return
+        o = json.loads(m.Summary)["overall"]
+        st[tag] = {"tol": [m.TolUpper, m.TolLower], "within": o.get("within_share"), "touched": "Touched" in m.State,
+                   "undo": list(doc.UndoNames), "redo": list(doc.RedoNames), "inspects": len(threads),
+                   "legend": legends_text(doc), "computed_with": m.ComputedWith,
+                   "active": FreeCAD.getActiveTransaction() if hasattr(FreeCAD, "getActiveTransaction") else None,
+                   "alive": True}
+
+    try:
+        state("made")
+        edit_property(m, "TolUpper", "0.45")
+        state("edited")
+        FreeCADGui.runCommand("Std_Refresh")
+        pump(10)
+        state("recomputed")
+        FreeCADGui.runCommand("Std_Undo")
+        pump(10)
+        state("undo1")
+        FreeCADGui.runCommand("Std_Refresh")
+        pump(10)
+        state("undo1_recomputed")
+        FreeCADGui.runCommand("Std_Redo")
+        pump(10)
+        state("redo1")
+        FreeCADGui.runCommand("Std_Refresh")
+        pump(10)
+        state("redo1_recomputed")
+    finally:
+        undo()
+
+
+CASES = {"property_undo": case_property_undo, "label_points": case_label_points, "reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
          "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 

@@ -743,3 +743,30 @@ def test_label_points_on_map(tmp_path):
     assert c["undo"][:1] == ["AsBuilt: clear point labels"]
     cu = s["clear_undone"]
     assert cu["list"] == l2["list"] and cu["scene"] == l2["scene"]
+
+
+def test_property_edit_undo(tmp_path):
+    """Issue 19: a map's tolerance typed into the property editor is an undo step of its own
+    ("AsBuilt: edit TolUpper"; FreeCAD 0.20's editor opens none, so Ctrl+Z used to take the
+    whole map away). Recompute measures with it; Ctrl+Z gives the previous tolerance back and
+    marks the map stale (Touched, never up to date with the other tolerance's numbers); a
+    recompute gives exactly the previous map; Ctrl+Y the same for the new one."""
+    res = run_case("property_undo", tmp_path)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    made, ed, rc = s["made"], s["edited"], s["recomputed"]
+    assert ed["tol"] == [0.45, 0.2] and ed["touched"]
+    assert ed["undo"] == ["AsBuilt: edit TolUpper", "AsBuilt: deviation map"], ed["undo"]
+    assert ed["active"] is None
+    assert not rc["touched"] and rc["within"] > made["within"] and rc["inspects"] == 1
+    assert rc["undo"] == ed["undo"]
+    u = s["undo1"]
+    assert u["alive"] and u["tol"] == [0.2, 0.2] and u["touched"], u
+    assert u["redo"] == ["AsBuilt: edit TolUpper"] and u["undo"] == ["AsBuilt: deviation map"]
+    ur = s["undo1_recomputed"]
+    assert not ur["touched"] and ur["within"] == made["within"] and ur["inspects"] == 2
+    assert ur["redo"] == ["AsBuilt: edit TolUpper"], "the recompute lost the redo step"
+    r = s["redo1"]
+    assert r["tol"] == [0.45, 0.2] and r["touched"] and r["undo"] == ed["undo"]
+    rr = s["redo1_recomputed"]
+    assert not rr["touched"] and rr["within"] == rc["within"] and rr["inspects"] == 3

@@ -83,11 +83,57 @@ class DeviationProxy(BaseProxy):
         except Exception:
             pass
 
+    def onBeforeChange(self, obj, prop):
+        # The value a setting had before an edit (for its undo step, see _edit_step).
+        if prop in SETTINGS and not getattr(self, "_reapplying", False):
+            try:
+                self._before = (prop, getattr(obj, prop))
+            except Exception:
+                self._before = None
+
+    def _edit_step(self, obj, prop):
+        """A setting changed with no transaction open (FreeCAD 0.20's property editor opens none,
+        so Ctrl+Z used to take back the whole map): the change becomes an undo step of its own,
+        ``AsBuilt: edit <prop>``. Only with the GUI up, undo on, the object made (ComputedWith),
+        and not while restoring, recomputing, undoing or redoing, or inside anyone's transaction
+        (the panel's Update map, a script's). The change arrives after FreeCAD would have recorded
+        it, so the value is put back unrecorded and set again inside the step."""
+        before, self._before = getattr(self, "_before", None), None
+        if not FreeCAD.GuiUp or getattr(self, "_reapplying", False) or before is None or before[0] != prop:
+            return
+        doc = obj.Document
+        if (not doc.UndoMode or doc.Restoring or doc.Transacting or getattr(doc, "Recomputing", False)
+                or doc.HasPendingTransaction or not getattr(obj, "ComputedWith", "")):
+            return
+        get = getattr(FreeCAD, "getActiveTransaction", None)
+        if get is None or get() is not None:
+            return
+        new = getattr(obj, prop)
+        if new == before[1]:
+            return
+        self._reapplying = True
+        try:
+            setattr(obj, prop, before[1])
+            doc.openTransaction(f"AsBuilt: edit {prop}")
+            try:
+                setattr(obj, prop, new)
+            except BaseException:
+                doc.abortTransaction()
+                raise
+            doc.commitTransaction()
+        finally:
+            self._reapplying = False
+
     def onChanged(self, obj, prop):
         # A changed setting makes the results stale: the object is touched (FreeCAD does that
         # for any property) and execute measures again.
         if getattr(obj.Document, "Restoring", False):
             return
+        if prop in SETTINGS:
+            try:
+                self._edit_step(obj, prop)
+            except Exception as e:  # the edit stands, without its own undo step
+                report_error(obj, f"no undo step for the edit of {prop}: {e}")
         if prop in SETTINGS and "ComputedWith" in obj.PropertiesList and obj.ComputedWith:
             if signature(settings_of(obj)) != obj.ComputedWith:
                 obj.touch()
