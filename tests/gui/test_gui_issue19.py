@@ -748,9 +748,9 @@ def test_label_points_on_map(tmp_path):
 def test_property_edit_undo(tmp_path):
     """Issue 19: a map's tolerance typed into the property editor is an undo step of its own
     ("AsBuilt: edit TolUpper"; FreeCAD 0.20's editor opens none, so Ctrl+Z used to take the
-    whole map away). Recompute measures with it; Ctrl+Z gives the previous tolerance back and
-    marks the map stale (Touched, never up to date with the other tolerance's numbers); a
-    recompute gives exactly the previous map; Ctrl+Y the same for the new one."""
+    whole map away). Recompute measures with it; Ctrl+Z gives the previous tolerance and the
+    previous map back at once (the results measured with it, nothing measured again, up to
+    date), Ctrl+Y the new ones; a recompute after either measures nothing and keeps the redo."""
     res = run_case("property_undo", tmp_path)
     s = res["steps"]
     assert res["errors"] == [], res["errors"]
@@ -760,13 +760,17 @@ def test_property_edit_undo(tmp_path):
     assert ed["active"] is None
     assert not rc["touched"] and rc["within"] > made["within"] and rc["inspects"] == 1
     assert rc["undo"] == ed["undo"]
+    assert rc["legend"] != made["legend"]
     u = s["undo1"]
-    assert u["alive"] and u["tol"] == [0.2, 0.2] and u["touched"], u
+    assert u["alive"] and u["tol"] == [0.2, 0.2], u
     assert u["redo"] == ["AsBuilt: edit TolUpper"] and u["undo"] == ["AsBuilt: deviation map"]
+    assert not u["touched"] and u["within"] == made["within"] and u["computed_with"] == made["computed_with"]
+    assert u["legend"] == made["legend"] and u["inspects"] == 1, "the undo measured again"
     ur = s["undo1_recomputed"]
-    assert not ur["touched"] and ur["within"] == made["within"] and ur["inspects"] == 2
+    assert not ur["touched"] and ur["within"] == made["within"] and ur["inspects"] == 1
     assert ur["redo"] == ["AsBuilt: edit TolUpper"], "the recompute lost the redo step"
     r = s["redo1"]
-    assert r["tol"] == [0.45, 0.2] and r["touched"] and r["undo"] == ed["undo"]
+    assert r["tol"] == [0.45, 0.2] and r["undo"] == ed["undo"]
+    assert not r["touched"] and r["within"] == rc["within"] and r["legend"] == rc["legend"] and r["inspects"] == 1
     rr = s["redo1_recomputed"]
-    assert not rr["touched"] and rr["within"] == rc["within"] and rr["inspects"] == 3
+    assert not rr["touched"] and rr["within"] == rc["within"] and rr["inspects"] == 1

@@ -475,7 +475,7 @@ class TaskDeviation:
                 obj.MinMeasured = 100.0 * settings["min_measured"]
                 obj.MaxDistance = settings["max_distance"]
                 obj.ColorRange, obj.ColorBands = settings["color_range"], settings["bands"]
-                dev_obj.apply_result(obj, result, settings)
+                dev_obj.apply_result(obj, result, settings, inputs)
             obj.purgeTouched()
             _remember(v)
             self.fill()

@@ -153,8 +153,13 @@ class DeviationProxy(BaseProxy):
                 obj.ComputedWith = signature(settings)
             elif obj.ComputedWith != signature(settings):
                 # A property edit (tolerance, criteria, max distance): measured again off the GUI
-                # thread when the GUI is up (run_long), the document read here and written below.
+                # thread when the GUI is up (run_long), the document read here and written below;
+                # settings measured before on the same inputs (an undone edit) take their results.
                 inputs = inputs_of(obj.Design, obj.Scan)
+                cached = _cache_get(obj, inputs, settings)
+                if cached is not None:
+                    apply_result(obj, cached, settings, inputs)
+                    return
                 progress = asbuilt.Progress()
                 result = run_long(translate("AsBuilt", "Measuring {0} again with its new settings").format(obj.Label),
                                   lambda: compute(inputs, settings["tol"], settings["face_tolerances"],
@@ -166,7 +171,7 @@ class DeviationProxy(BaseProxy):
                 if progress.is_cancelled():
                     raise asbuilt.CancelledError("measuring again was cancelled: the map still shows the results of "
                                                  "its previous settings; recompute to measure with the new ones")
-                apply_result(obj, result, settings)
+                apply_result(obj, result, settings, inputs)
         except Exception as e:
             report_error(obj, e)
             raise
@@ -207,10 +212,67 @@ def signature(settings):
     return json.dumps(s, sort_keys=True)
 
 
-def apply_result(obj, result, settings):
+#: Results measured per map, for settings an undo or redo brings back: {(document, map):
+#: [(inputs and settings key, result), ...]}, the last CACHE_PER_MAP, in memory only.
+_results_cache = {}
+CACHE_PER_MAP = 4
+
+
+def _cache_key(inputs, settings):
+    import hashlib
+
+    brep, source, pose = inputs
+    h = hashlib.sha1(brep.encode("utf-8", "replace"))
+    h.update(repr(source).encode("utf-8", "replace"))
+    h.update(repr([round(float(v), 12) for v in pose.ravel()]).encode())
+    return h.hexdigest() + "|" + signature(settings)
+
+
+def _cache_put(obj, inputs, settings, result):
+    if inputs is None:
+        return
+    key = (obj.Document.Name, obj.Name)
+    entries = [e for e in _results_cache.get(key, []) if e[0] != _cache_key(inputs, settings)]
+    entries.append((_cache_key(inputs, settings), result))
+    _results_cache[key] = entries[-CACHE_PER_MAP:]
+
+
+def _cache_get(obj, inputs, settings):
+    k = _cache_key(inputs, settings)
+    for key, result in _results_cache.get((obj.Document.Name, obj.Name), []):
+        if key == k:
+            return result
+    return None
+
+
+def restore_cached(obj):
+    """After an undo or redo of a settings edit: when ``obj``'s settings no longer match what it
+    was measured with and these settings were measured before on the same design and scan, their
+    results go back on the map at once (nothing measured, no undo step) and it is up to date
+    again. Returns True when it did; False leaves it Touched (a recompute measures)."""
+    if not is_deviation(obj) or not getattr(obj, "ComputedWith", ""):
+        return False
+    settings = settings_of(obj)
+    if obj.ComputedWith == signature(settings):
+        return False
+    if (obj.Document.Name, obj.Name) not in _results_cache:
+        return False
+    cached = _cache_get(obj, inputs_of(obj.Design, obj.Scan), settings)
+    if cached is None:
+        return False
+    apply_result(obj, cached, settings)
+    obj.purgeTouched()
+    return True
+
+
+def apply_result(obj, result, settings, inputs=None):
     """Stores a :func:`compute` result on an existing deviation object: per-point results,
-    statistics, verdict, scale, legend and the display's colours."""
+    statistics, verdict, scale, legend and the display's colours. With ``inputs`` (of
+    :func:`inputs_of`) it is kept for an undo that brings these settings back."""
     import numpy as np
+
+    if inputs is not None:
+        _cache_put(obj, inputs, settings, result)
 
     pts, colors = result["points"], result["colors"]
     with tempfile.TemporaryDirectory(prefix="asbuilt_") as tmp:
@@ -445,6 +507,7 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
                 obj.Display = disp
                 obj.DisplayLimit = int(display_limit)
                 obj.ComputedWith = signature(settings_of(obj))
+                made_with = settings_of(obj)
                 if FreeCAD.GuiUp:
                     from asbuilt_fc.viewproviders.deviation import ViewProviderDeviation
 
@@ -464,6 +527,10 @@ def make_deviation(design, scan, tol=0.1, face_tolerances=None, max_distance=10.
         except BaseException:
             scan_obj._remove_leftovers(doc, created)
             raise
+    try:  # kept for an undone settings edit that brings these settings back
+        _cache_put(obj, inputs_of(design, scan), made_with, result)
+    except Exception:
+        pass
     o = summary["overall"]
     FreeCAD.Console.PrintMessage(
         f"AsBuilt: {obj.Label}: {VERDICT_TEXT[verdict_of(obj)]}; {o['count']} points, "

@@ -374,9 +374,11 @@ class _Observer:
             _schedule_panel_fill(obj, "fill_labels")
 
     def slotUndoDocument(self, doc):
+        _schedule_restore(doc)
         schedule_refresh(doc)
 
     def slotRedoDocument(self, doc):
+        _schedule_restore(doc)
         schedule_refresh(doc)
 
     def slotDeletedDocument(self, doc):
@@ -386,6 +388,30 @@ class _Observer:
             _callouts.pop(key, None)
         for key in [k for k in _unselectable if k[0] == doc.Name]:
             _unselectable.pop(key, None)
+
+
+def _schedule_restore(doc):
+    """Once an undo or redo is over: each map of ``doc`` whose settings it changed gets the
+    results measured before with those settings back (objects.deviation.restore_cached)."""
+    from PySide import QtCore
+
+    name = doc.Name
+
+    def run():
+        from asbuilt_fc.objects import deviation as dev_obj
+
+        d = FreeCAD.listDocuments().get(name)
+        if d is None:
+            return
+        for o in list(d.Objects):
+            try:
+                if _is_deviation(o) and dev_obj.restore_cached(o):
+                    _schedule_panel_fill(o)
+                    schedule_refresh(d)
+            except Exception as e:  # the map stays Touched: a recompute measures it
+                FreeCAD.Console.PrintWarning(f"AsBuilt: {o.Label}: earlier results not restored: {e}\n")
+
+    QtCore.QTimer.singleShot(0, run)
 
 
 def _schedule_panel_fill(obj, method="fill"):
