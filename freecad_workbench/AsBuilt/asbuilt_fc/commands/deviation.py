@@ -660,6 +660,14 @@ class TaskDeviation:
             if view is None:
                 return None
             self.last_click = tuple(pos)
+            try:  # the map undone or deleted meanwhile: labelling stops, quietly
+                alive = self.obj.Document.getObject(self.obj.Name) is not None
+            except Exception:
+                alive = False
+            if not alive:
+                self.set_labelling(False)
+                self.label_status.setText(translate("AsBuilt", "The map is gone: nothing to label."))
+                return None
             key = (self.obj.Results, self.obj.PointCount)
             if getattr(self, "_pick_points", (None, None))[0] != key:
                 self._pick_points = (key, dev_obj.load_results(self.obj)["points"])

@@ -285,7 +285,8 @@ def _show_callouts(key, view, obj):
         sep.addChild(tr)
         t = coin.SoText2()
         text = dev_obj.label_text(e)
-        t.string = "  " + text
+        # On the line below the point: clear of a worst-point call-out on the same spot.
+        t.string.setValues(0, 2, ["", "  " + text])
         sep.addChild(t)
         root.addChild(sep)
         ptexts.append(text)
