@@ -76,15 +76,33 @@ fn rebuilt_truth(name: &str, seed: u64) -> (f64, f64, usize) {
         b.noise,
         r.seconds
     );
+    for l in &b.left_out {
+        eprintln!(
+            "  left out: Face{} {} points at {:+.3}..{:+.3} mm, extent {:.1} mm",
+            l.face + 1,
+            l.points,
+            l.distance[0],
+            l.distance[1],
+            l.extent
+        );
+    }
     let (mut rms_w, mut max_w, mut n) = (0.0f64, 0.0f64, 0);
     for f in &r.faces {
         let surface = &r.design.faces[f.face].surface;
         let mut d = Vec::new();
+        // Worst truth error per reason the segmentation gave the point (0: on this face).
+        let mut by_reason = [0.0f64; 6];
+        let mut k = 0;
         for t in c.scan.stations.iter().map(|s| &s.truth) {
             for i in 0..t.len() {
                 if t.kind[i] == PointKind::Surface && t.face[i] == f.face as i32 {
-                    d.push(project_surface(surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt());
+                    let e = project_surface(surface, &t.clean[i], t.uv[i], 1e-12).dist2.sqrt();
+                    d.push(e);
+                    let why = r.segmentation.unassigned[k] as usize;
+                    let why = if why == 0 && r.segmentation.face[k] != f.face as i32 { 1 } else { why };
+                    by_reason[why] = by_reason[why].max(e);
                 }
+                k += 1;
             }
         }
         if d.is_empty() || f.covered < 0.9 {
@@ -94,12 +112,16 @@ fn rebuilt_truth(name: &str, seed: u64) -> (f64, f64, usize) {
         let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
         let max = d.iter().copied().fold(0.0, f64::max);
         if rms > 0.2 * SIGMA || max > 2.0 * SIGMA {
+            eprintln!("    worst truth error (σ) by the point's segmentation: on the face, elsewhere, edge band, normal, small region, beyond band: {:.2?}", by_reason.map(|e| e / SIGMA));
             eprintln!(
-                "  Face{}{}: {} pts, spans {:?}, truth rms {:.4} ({:.2} σ) max {:.4} ({:.2} σ)",
+                "  Face{}{}: {} pts, spans {:?}, residual rms {:.4} max {:.4}, surface error {:.1e}, truth rms {:.4} ({:.2} σ) max {:.4} ({:.2} σ)",
                 f.face + 1,
                 if held { "" } else { " (narrow, not asserted)" },
                 f.points,
                 f.spans,
+                f.residual_rms,
+                f.residual_max,
+                f.surface_error,
                 rms,
                 rms / SIGMA,
                 max,
@@ -112,7 +134,11 @@ fn rebuilt_truth(name: &str, seed: u64) -> (f64, f64, usize) {
             n += 1;
         }
     }
-    eprintln!("  {n} faces of {LARGE_FACE}+ points covered >= 90 %: worst rms {:.2} σ, max {:.2} σ", rms_w / SIGMA, max_w / SIGMA);
+    eprintln!(
+        "  {n} faces of {LARGE_FACE}+ points covered >= 90 %: worst rms {:.2} σ, max {:.2} σ",
+        rms_w / SIGMA,
+        max_w / SIGMA
+    );
     (rms_w, max_w, n)
 }
 
@@ -123,13 +149,22 @@ fn seeds() -> Vec<u64> {
         .unwrap_or_else(|| vec![9, 10])
 }
 
+/// Every seed measured, then the failures listed together.
 fn check(name: &str) {
+    let mut failed = Vec::new();
     for seed in seeds() {
         let (rms, max, n) = rebuilt_truth(name, seed);
-        assert!(n >= 3, "{name} seed {seed}: {n} faces covered");
-        assert!(rms <= 0.2 * SIGMA, "{name} seed {seed}: worst face RMS {:.2} σ", rms / SIGMA);
-        assert!(max <= 2.0 * SIGMA, "{name} seed {seed}: worst face max {:.2} σ", max / SIGMA);
+        if n < 3 {
+            failed.push(format!("seed {seed}: {n} faces covered"));
+        }
+        if rms > 0.2 * SIGMA {
+            failed.push(format!("seed {seed}: worst face RMS {:.2} σ", rms / SIGMA));
+        }
+        if max > 2.0 * SIGMA {
+            failed.push(format!("seed {seed}: worst face max {:.2} σ", max / SIGMA));
+        }
     }
+    assert!(failed.is_empty(), "{name}: {}", failed.join("; "));
 }
 
 #[test]
@@ -138,7 +173,7 @@ fn large_deformation_is_rebuilt_within_the_noise() {
 }
 
 #[test]
-#[ignore = "not met yet: seed 9's Face20 (10k points) reaches RMS 1.9 sigma, max 22 sigma under a 50-sigma bump 5 % of the face wide; its uniform spans stop at the control budget ([8, 32]); the bump needs local refinement"]
+#[ignore = "not met yet: with local refinement seed 9's Face20 (a 50-sigma bump 5 % of the face wide) went from RMS 1.9 sigma, max 22 sigma to 0.26 / 3.1 sigma, and Face3 reaches max 3.3 sigma where points on the steep flank of a bump next to an edge fail the normal check (left out, bridged); seed 10 passes"]
 fn bumps_and_dents_are_rebuilt_within_the_noise() {
     check("bumps");
 }
@@ -149,7 +184,7 @@ fn bumps_across_edges_are_rebuilt_within_the_noise() {
 }
 
 #[test]
-#[ignore = "not met yet: seed 9's Face6 reaches RMS 0.21 sigma (max 1.46) at the 48-span cap (max_spans)"]
+#[ignore = "not met yet: seeds 9 and 10 reach RMS 0.24 sigma (max 1.5 sigma) at the 48-span cap (max_spans) after the tangent edges' refit; uniform refinement gave 0.21 sigma on seed 9 and passed seed 10"]
 fn waviness_is_rebuilt_within_the_noise() {
     check("waviness");
 }

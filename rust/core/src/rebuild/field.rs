@@ -1,73 +1,165 @@
-//! A scalar field over a face's parameter rectangle: a uniform bicubic B-spline, periodic in a
-//! direction where the face is closed, and its weighted least-squares fit with a fairing term.
+//! A scalar field over a face's parameter rectangle: a bicubic B-spline on knots that may be
+//! finer where the data ask (locally refined), periodic in a direction where the face is
+//! closed, and its weighted least-squares fit with a fairing term.
 //!
-//! Uniform unclamped knots keep the field C2 everywhere and let it extend past the rectangle
-//! (the end spans' polynomials continue), which the intersection of neighbouring faces needs.
-//! The normal equations of a tensor-product spline are banded when the control values are
-//! numbered with the periodic direction (if any) innermost, so a banded Cholesky solves them in
-//! O(n b²).
+//! Unclamped knots (the end spans' widths repeated past the rectangle) keep the field C2
+//! everywhere and let it extend past the rectangle (the end spans' polynomials continue), which
+//! the intersection of neighbouring faces needs. The normal equations of a tensor-product
+//! spline are banded when the control values are numbered with the periodic direction (if any)
+//! innermost, so a banded Cholesky solves them in O(n b²).
 use rayon::prelude::*;
 
-/// One parameter direction of a [`SplineField`].
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One parameter direction of a [`SplineField`]: its knots over the rectangle.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
-    /// Start of the rectangle.
-    pub start: f64,
-    /// Span width.
-    pub step: f64,
-    /// Number of spans over the rectangle.
-    pub spans: usize,
-    /// Closed direction: the field repeats with period `spans * step`.
+    /// Breakpoints over the rectangle, increasing: the first is its start, the last its end.
+    pub knots: Vec<f64>,
+    /// Closed direction: the field repeats with the rectangle's width as its period.
     pub periodic: bool,
 }
 
 impl Axis {
-    /// `spans` uniform spans over `[a, b]`.
+    /// `spans` uniform spans over `[a, b]` (at least 3 around a closed direction).
     pub fn new(a: f64, b: f64, spans: usize, periodic: bool) -> Axis {
-        let spans = spans.max(1);
-        Axis { start: a, step: (b - a) / spans as f64, spans, periodic }
+        let spans = if periodic { spans.max(3) } else { spans.max(1) };
+        let knots = (0..=spans).map(|i| if i == spans { b } else { a + (b - a) * i as f64 / spans as f64 }).collect();
+        Axis { knots, periodic }
+    }
+
+    /// Number of spans over the rectangle.
+    pub fn spans(&self) -> usize {
+        self.knots.len() - 1
     }
 
     /// Number of control values along this direction.
     pub fn count(&self) -> usize {
         if self.periodic {
-            self.spans.max(3)
+            self.spans()
         } else {
-            self.spans + 3
+            self.spans() + 3
         }
+    }
+
+    /// Width of the rectangle along this direction (the period when closed).
+    pub fn width(&self) -> f64 {
+        self.knots[self.spans()] - self.knots[0]
+    }
+
+    /// The knot `k` of the whole sequence, `k` any integer: past the ends the end spans'
+    /// widths repeat (open) or the knots repeat shifted by the period (closed).
+    fn knot(&self, k: i64) -> f64 {
+        let n = self.spans() as i64;
+        let t = &self.knots;
+        if self.periodic {
+            let (q, r) = (k.div_euclid(n), k.rem_euclid(n) as usize);
+            t[r] + q as f64 * self.width()
+        } else if k < 0 {
+            t[0] + k as f64 * (t[1] - t[0])
+        } else if k > n {
+            t[n as usize] + (k - n) as f64 * (t[n as usize] - t[n as usize - 1])
+        } else {
+            t[k as usize]
+        }
+    }
+
+    /// The span holding `t` (the end span past an open end) and `t` brought into the period.
+    fn span_of(&self, t: f64) -> (usize, f64) {
+        let n = self.spans();
+        let t = if self.periodic { self.knots[0] + (t - self.knots[0]).rem_euclid(self.width()) } else { t };
+        let s = self.knots[1..n].partition_point(|&k| k <= t);
+        (s, t)
     }
 
     /// Control indices and the cubic basis (value, first derivative) at `t`.
     fn basis(&self, t: f64) -> ([usize; 4], [f64; 4], [f64; 4]) {
-        let x = (t - self.start) / self.step;
+        let (s, x) = self.span_of(t);
+        let k = |j: i64| self.knot(s as i64 + j);
+        // Cox–de Boor (The NURBS Book A2.2), keeping the quadratic row for the derivatives.
+        let mut left = [0.0; 4];
+        let mut right = [0.0; 4];
+        let mut b = [1.0, 0.0, 0.0, 0.0];
+        let mut quad = [0.0; 3];
+        for j in 1..=3 {
+            left[j] = x - k(1 - j as i64);
+            right[j] = k(j as i64) - x;
+            if j == 3 {
+                quad = [b[0], b[1], b[2]];
+            }
+            let mut saved = 0.0;
+            for r in 0..j {
+                let tmp = b[r] / (right[r + 1] + left[j - r]);
+                b[r] = saved + right[r + 1] * tmp;
+                saved = left[j - r] * tmp;
+            }
+            b[j] = saved;
+        }
+        // N'_c = 3 (Q_c / (t_c − t_{c−3}) − Q_{c+1} / (t_{c+1} − t_{c−2})), Q the quadratics
+        // (Q_{s+1..s+3} = quad on this span), c = s + r.
+        let mut d = [0.0; 4];
+        for (r, dr) in d.iter_mut().enumerate() {
+            let c = r as i64;
+            let lo = if r > 0 { quad[r - 1] / (k(c) - k(c - 3)) } else { 0.0 };
+            let hi = if r < 3 { quad[r] / (k(c + 1) - k(c - 2)) } else { 0.0 };
+            *dr = 3.0 * (lo - hi);
+        }
         let n = self.count();
-        let (i, s) = if self.periodic {
-            let f = x.floor();
-            (f as i64, x - f)
-        } else {
-            // Outside the rectangle the end span's polynomial continues.
-            let i = (x.floor() as i64).clamp(0, self.spans as i64 - 1);
-            (i, x - i as f64)
-        };
-        let idx =
-            [0i64, 1, 2, 3]
-                .map(|k| if self.periodic { (i + k).rem_euclid(n as i64) as usize } else { (i + k) as usize });
-        let s2 = s * s;
-        let s3 = s2 * s;
-        let m = 1.0 - s;
-        let b = [
-            m * m * m / 6.0,
-            (3.0 * s3 - 6.0 * s2 + 4.0) / 6.0,
-            (-3.0 * s3 + 3.0 * s2 + 3.0 * s + 1.0) / 6.0,
-            s3 / 6.0,
-        ];
-        let h = 1.0 / self.step;
-        let d = [-0.5 * m * m * h, (1.5 * s2 - 2.0 * s) * h, (-1.5 * s2 + s + 0.5) * h, 0.5 * s2 * h];
+        let idx = [0, 1, 2, 3].map(|r| if self.periodic { (s + r) % n } else { s + r });
         (idx, b, d)
+    }
+
+    /// Greville abscissa of control `c` (any integer around a closed direction: unwrapped).
+    fn greville(&self, c: i64) -> f64 {
+        (self.knot(c - 2) + self.knot(c - 1) + self.knot(c)) / 3.0
+    }
+
+    /// The width a control value stands for: half the distance between its neighbours'
+    /// Greville abscissae (one-sided at an open end).
+    fn cell(&self, c: i64) -> f64 {
+        let n = self.count() as i64;
+        if self.periodic || (c > 0 && c < n - 1) {
+            0.5 * (self.greville(c + 1) - self.greville(c - 1))
+        } else if c == 0 {
+            self.greville(1) - self.greville(0)
+        } else {
+            self.greville(c) - self.greville(c - 1)
+        }
+    }
+
+    /// The spans marked in `which` cut in two.
+    pub fn split(&self, which: &[bool]) -> Axis {
+        let mut knots = Vec::with_capacity(2 * self.knots.len());
+        for (s, w) in self.knots.windows(2).enumerate() {
+            knots.push(w[0]);
+            if which.get(s).copied().unwrap_or(false) {
+                knots.push(0.5 * (w[0] + w[1]));
+            }
+        }
+        knots.push(self.knots[self.spans()]);
+        Axis { knots, periodic: self.periodic }
+    }
+
+    /// Widest span (parameter units).
+    pub fn widest(&self) -> f64 {
+        self.knots.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max)
+    }
+
+    /// The knots of spans narrower than three quarters of the widest: where the axis was
+    /// refined locally (empty on uniform knots).
+    pub fn refined_knots(&self) -> Vec<f64> {
+        let wide = 0.75 * self.widest();
+        let mut out: Vec<f64> = Vec::new();
+        for w in self.knots.windows(2).filter(|w| w[1] - w[0] < wide) {
+            for &t in w {
+                if out.last() != Some(&t) {
+                    out.push(t);
+                }
+            }
+        }
+        out
     }
 }
 
-/// f(u, v) = Σ c_ij B_i(u) B_j(v) on uniform knots.
+/// f(u, v) = Σ c_ij B_i(u) B_j(v).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SplineField {
     /// The u direction.
@@ -81,7 +173,8 @@ pub struct SplineField {
 impl SplineField {
     /// The zero field.
     pub fn zero(u: Axis, v: Axis) -> SplineField {
-        SplineField { u, v, coef: vec![0.0; u.count() * v.count()] }
+        let coef = vec![0.0; u.count() * v.count()];
+        SplineField { u, v, coef }
     }
 
     /// f(u, v).
@@ -129,7 +222,7 @@ impl FieldFit {
     pub fn new(u: Axis, v: Axis) -> FieldFit {
         // The periodic direction innermost keeps the wrap-around couplings inside the band.
         let u_inner = u.periodic && !v.periodic;
-        let (inner, outer) = if u_inner { (u, v) } else { (v, u) };
+        let (inner, outer) = if u_inner { (&u, &v) } else { (&v, &u) };
         let n = u.count() * v.count();
         // Data rows reach 3 control values away in each direction; a periodic inner direction wraps.
         let reach = 3 * inner.count() + if inner.periodic { inner.count() } else { 3 };
@@ -194,11 +287,11 @@ impl FieldFit {
     /// count. At most 8 chunks: each holds a normal matrix of its own.
     pub fn add_values(&mut self, count: usize, value: impl Fn(usize) -> (f64, f64, f64, f64) + Sync) {
         let chunk = count.div_ceil(8).max(4096);
-        let (u, v) = (self.u, self.v);
+        let (u, v) = (&self.u, &self.v);
         let parts: Vec<FieldFit> = (0..count.div_ceil(chunk))
             .into_par_iter()
             .map(|c| {
-                let mut part = FieldFit::new(u, v);
+                let mut part = FieldFit::new(u.clone(), v.clone());
                 for i in c * chunk..((c + 1) * chunk).min(count) {
                     let (x, y, target, w) = value(i);
                     part.add_value(x, y, target, w);
@@ -241,7 +334,7 @@ impl FieldFit {
     /// The control values of `field` in the fit's own numbering (the inverse of
     /// [`Self::field`]); None when the field is on other axes.
     pub fn values(&self, field: &SplineField) -> Option<Vec<f64>> {
-        if (field.u, field.v) != (self.u, self.v) {
+        if (&field.u, &field.v) != (&self.u, &self.v) {
             return None;
         }
         let nv = self.v.count();
@@ -296,7 +389,7 @@ impl FieldFit {
                 coef[i * nv + j] = x[self.index(i, j)];
             }
         }
-        SplineField { u: self.u, v: self.v, coef }
+        SplineField { u: self.u.clone(), v: self.v.clone(), coef }
     }
 
     /// Sum of the data rows' weights.
@@ -306,8 +399,11 @@ impl FieldFit {
 
     /// Solves with fairing weight `fairing` (relative to the mean data weight per control
     /// value): the squared second differences of the control values in u, v and across, which
-    /// is the thin-plate energy of the field on its uniform net. A tiny ridge keeps a field with
-    /// no data at all at zero.
+    /// is the thin-plate energy of the field on its net. On refined knots the differences are
+    /// divided ones (on the controls' Greville abscissae, so that a linear field costs
+    /// nothing) and each weighs by the share of the rectangle its controls stand for: a
+    /// refined region is faired as a uniform field of its own spans would be. A tiny ridge
+    /// keeps a field with no data at all at zero.
     ///
     /// Returns `None` when the system is not positive definite (which the ridge prevents for
     /// finite input).
@@ -330,56 +426,64 @@ impl FieldFit {
 
     /// Adds the fairing rows and the ridge to the normal matrix.
     fn add_fairing(&mut self, fairing: f64) {
-        let (nu, nv) = (self.u.count(), self.v.count());
         let scale = fairing * (self.weight / self.n as f64).max(1e-12);
-        let wrap = |k: i64, n: usize, periodic: bool| -> Option<usize> {
-            if periodic {
-                Some(k.rem_euclid(n as i64) as usize)
-            } else if k >= 0 && (k as usize) < n {
-                Some(k as usize)
-            } else {
-                None
-            }
-        };
-        let mut terms: Vec<([usize; 16], [f64; 16])> = Vec::new();
-        for i in 0..nu as i64 {
-            for j in 0..nv as i64 {
-                // Second differences along u and v, and the mixed one (weighted √2: thin plate).
-                let stencils: [[(i64, i64, f64); 4]; 3] = [
-                    [(i - 1, j, 1.0), (i, j, -2.0), (i + 1, j, 1.0), (i, j, 0.0)],
-                    [(i, j - 1, 1.0), (i, j, -2.0), (i, j + 1, 1.0), (i, j, 0.0)],
-                    [
-                        (i, j, std::f64::consts::SQRT_2),
-                        (i + 1, j, -std::f64::consts::SQRT_2),
-                        (i, j + 1, -std::f64::consts::SQRT_2),
-                        (i + 1, j + 1, std::f64::consts::SQRT_2),
-                    ],
-                ];
-                for st in stencils {
-                    let mut idx = [0; 16];
-                    let mut a = [0.0; 16];
-                    let mut ok = true;
-                    for (k, &(a_i, a_j, c)) in st.iter().enumerate() {
-                        match (wrap(a_i, nu, self.u.periodic), wrap(a_j, nv, self.v.periodic)) {
-                            (Some(x), Some(y)) => {
-                                idx[k] = self.index(x, y);
-                                a[k] = c;
-                            }
-                            _ => ok = false,
-                        }
-                    }
-                    if ok {
-                        terms.push((idx, a));
-                    }
-                }
+        let mut terms: Vec<([usize; 16], [f64; 16], f64)> = Vec::new();
+        for i in 0..self.u.count() as i64 {
+            for j in 0..self.v.count() as i64 {
+                self.fairing_terms(i, j, &mut terms);
             }
         }
-        for (idx, a) in &terms {
-            self.add_row(idx, a, 0.0, scale);
+        for (idx, a, w) in &terms {
+            self.add_row(idx, a, 0.0, scale * w);
         }
         let ridge = 1e-9 * scale.max(1e-12);
         for i in 0..self.n {
             self.ata[i * (self.band + 1)] += ridge;
+        }
+    }
+
+    /// The fairing rows of control (i, j): second differences along u and along v centred
+    /// there, and the mixed one of the cell it starts (weighted √2: thin plate); each with its
+    /// weight, 1 on uniform knots.
+    fn fairing_terms(&self, i: i64, j: i64, terms: &mut Vec<([usize; 16], [f64; 16], f64)>) {
+        let (u, v) = (&self.u, &self.v);
+        let mean = [u.width() / u.spans() as f64, v.width() / v.spans() as f64];
+        let area = |a: f64, b: f64| a * b / (mean[0] * mean[1]);
+        // Divided second difference along an axis at control c, scaled to (1, −2, 1) on
+        // uniform knots.
+        let second = |ax: &Axis, c: i64| -> [f64; 3] {
+            let (g0, g1, g2) = (ax.greville(c - 1), ax.greville(c), ax.greville(c + 1));
+            let h = 0.5 * (g2 - g0);
+            let (a, b) = (h / (g1 - g0), h / (g2 - g1));
+            [a, -(a + b), b]
+        };
+        let s = std::f64::consts::SQRT_2;
+        let (su, sv) = (second(u, i), second(v, j));
+        let stencils: [([(i64, i64, f64); 4], f64); 3] = [
+            ([(i - 1, j, su[0]), (i, j, su[1]), (i + 1, j, su[2]), (i, j, 0.0)], area(u.cell(i), v.cell(j))),
+            ([(i, j - 1, sv[0]), (i, j, sv[1]), (i, j + 1, sv[2]), (i, j, 0.0)], area(u.cell(i), v.cell(j))),
+            (
+                [(i, j, s), (i + 1, j, -s), (i, j + 1, -s), (i + 1, j + 1, s)],
+                area(u.greville(i + 1) - u.greville(i), v.greville(j + 1) - v.greville(j)),
+            ),
+        ];
+        let wrap = |k: i64, ax: &Axis| -> Option<usize> {
+            let n = ax.count() as i64;
+            if ax.periodic {
+                Some(k.rem_euclid(n) as usize)
+            } else {
+                (0..n).contains(&k).then_some(k as usize)
+            }
+        };
+        'stencil: for (st, w) in stencils {
+            let mut idx = [0; 16];
+            let mut a = [0.0; 16];
+            for (k, &(a_i, a_j, c)) in st.iter().enumerate() {
+                let (Some(x), Some(y)) = (wrap(a_i, u), wrap(a_j, v)) else { continue 'stencil };
+                idx[k] = self.index(x, y);
+                a[k] = c;
+            }
+            terms.push((idx, a, w));
         }
     }
 }
@@ -516,7 +620,7 @@ mod tests {
         let tau = std::f64::consts::TAU;
         let (u, v) = (Axis::new(0.0, tau, 16, true), Axis::new(0.0, 10.0, 4, false));
         let fit_with = |slope: bool| {
-            let mut fit = FieldFit::new(u, v);
+            let mut fit = FieldFit::new(u.clone(), v.clone());
             for i in 0..64 {
                 for j in 0..=10 {
                     let (x, y) = (tau * i as f64 / 64.0, j as f64);
@@ -567,6 +671,71 @@ mod tests {
                 let want = (phi.transpose() * &inverse * &phi)[(0, 0)];
                 let got = precision.variance(x, y, dir);
                 assert!(want > 0.0 && (got - want).abs() <= 1e-9 * want, "{periodic} {got} {want}");
+            }
+        }
+    }
+
+    /// Knots refined in the middle of [0, 10]: uniform spans of 1 with [4, 6] cut into quarters.
+    fn refined(periodic: bool) -> Axis {
+        let a = Axis::new(0.0, 10.0, 10, periodic);
+        let a = a.split(&(0..10).map(|s| s == 4 || s == 5).collect::<Vec<_>>());
+        a.split(&(0..a.spans()).map(|s| (4..8).contains(&s)).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn refined_basis_is_a_partition_of_unity_with_its_derivative() {
+        for periodic in [false, true] {
+            let a = refined(periodic);
+            assert_eq!(a.spans(), 16);
+            assert!(!a.refined_knots().is_empty() && Axis::new(0.0, 1.0, 5, periodic).refined_knots().is_empty());
+            for k in 0..=400 {
+                let t = -0.5 + 11.0 * k as f64 / 400.0;
+                let (idx, b, d) = a.basis(t);
+                assert!((b.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{periodic} {t}");
+                assert!(d.iter().sum::<f64>().abs() < 1e-10, "{periodic} {t}");
+                assert!(idx.iter().all(|&i| i < a.count()));
+                // The derivative of one basis function against a central difference.
+                let h = 1e-6;
+                let at = |x: f64, c: usize| {
+                    let (i, b, _) = a.basis(x);
+                    (0..4).filter(|&r| i[r] == c).map(|r| b[r]).sum::<f64>()
+                };
+                for r in 0..4 {
+                    let fd = (at(t + h, idx[r]) - at(t - h, idx[r])) / (2.0 * h);
+                    // Away from knots, where the central difference straddles none.
+                    if a.knots.iter().all(|&k| (k - t).abs() > 2.0 * h) && (!periodic || (0.0..10.0).contains(&t)) {
+                        let d_c: f64 = (0..4).filter(|&q| idx[q] == idx[r]).map(|q| d[q]).sum();
+                        assert!((fd - d_c).abs() < 1e-5, "{periodic} t {t} r {r}: {fd} vs {d_c}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn refined_knots_reproduce_a_cubic_and_fair_a_linear_field_at_no_cost() {
+        // A cubic in u times a linear function in v lies in the space: the fit reproduces it
+        // exactly, inside and past the rectangle; a linear field is free of fairing, so even a
+        // heavy fairing leaves it alone.
+        let (u, v) = (refined(false), Axis::new(0.0, 4.0, 3, false).split(&[false, true, false]));
+        for (f, fairing) in [
+            (
+                Box::new(|x: f64, y: f64| 0.01 * (x - 3.0).powi(3) - 0.2 * x * x + (1.0 + 0.1 * x) * y)
+                    as Box<dyn Fn(f64, f64) -> f64>,
+                1e-9,
+            ),
+            (Box::new(|x: f64, y: f64| 0.3 * x - 0.7 * y + 2.0), 10.0),
+        ] {
+            let mut fit = FieldFit::new(u.clone(), v.clone());
+            for i in 0..=200 {
+                for j in 0..=40 {
+                    let (x, y) = (10.0 * i as f64 / 200.0, 4.0 * j as f64 / 40.0);
+                    fit.add_value(x, y, f(x, y), 1.0);
+                }
+            }
+            let s = fit.solve(fairing).expect("solves");
+            for (x, y) in [(0.3, 0.2), (4.4, 1.7), (5.01, 3.9), (9.9, 2.2), (10.4, 1.0), (-0.3, 2.0)] {
+                assert!((s.value(x, y) - f(x, y)).abs() < 2e-5, "({x}, {y}): {} vs {}", s.value(x, y), f(x, y));
             }
         }
     }

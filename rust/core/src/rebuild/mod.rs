@@ -9,10 +9,11 @@
 //!    taken where its points are centred (first on a grid of twice the mesh, which stands when
 //!    it settles the field below).
 //! 3. **Offset field** ([`field`]): per face, a bicubic B-spline d(u, v) fitted to the grid
-//!    offsets with a fairing term; its spans are doubled while that still lowers the residual
-//!    by 3 % and by Schwarz's criterion, and the control points keep at least
-//!    `points_per_control` scan points each (around a closed direction, at least 6 spans where
-//!    the points allow).
+//!    offsets with a fairing term; its spans are cut in two where the points' residuals still
+//!    hold structure the noise cannot explain (only the spans under it: a narrow bump gets fine
+//!    spans without the rest of the face paying for them), while the control points keep at
+//!    least `points_per_control` scan points each (around a closed direction, at least 6 spans
+//!    where the points allow).
 //! 4. **Edges** ([`joint`], [`edges`]): the faces joined by tangent edges are fitted together,
 //!    asked to agree along those edges; the edges then get a shared boundary, each face's say
 //!    weighted by its precision there (faces refitted to it, G1); vertices and sharp edges come
@@ -159,7 +160,9 @@ impl RebuildParams {
             return Err(Error::param("degree", d, "2..=9 in each direction"));
         }
         for (k, o) in self.overrides.iter().enumerate() {
-            let bad = |what: String, expected: &str| Err(Error::param("overrides", format!("face {}: {what}", o.face), expected));
+            let bad = |what: String, expected: &str| {
+                Err(Error::param("overrides", format!("face {}: {what}", o.face), expected))
+            };
             if self.overrides[..k].iter().any(|p| p.face == o.face) {
                 return bad("given twice".into(), "each face once");
             }
@@ -262,7 +265,10 @@ const MIN_MESH_SPACINGS: f64 = 0.25;
 /// scan's point spacing, naming the finest one that makes sense.
 fn check_mesh_sizes(params: &RebuildParams, spacing: f64) -> Result<()> {
     let finest = MIN_MESH_SPACINGS * spacing;
-    let spacings = (params.mesh == 0.0).then_some(params.mesh_spacings).into_iter().chain(params.overrides.iter().filter_map(|o| o.mesh_spacings));
+    let spacings = (params.mesh == 0.0)
+        .then_some(params.mesh_spacings)
+        .into_iter()
+        .chain(params.overrides.iter().filter_map(|o| o.mesh_spacings));
     let mms = std::iter::once(params.mesh).filter(|&m| m > 0.0).chain(params.overrides.iter().filter_map(|o| o.mesh));
     for mm in mms.chain(spacings.map(|k| k * spacing)) {
         if mm < finest {
@@ -286,7 +292,8 @@ struct FaceWork<'a> {
     rect: [f64; 4],
     lengths: [f64; 2],
     grid: Vec<GridValue>,
-    spans: [usize; 2],
+    /// The field's knots along u and v.
+    axes: [Axis; 2],
     field: SplineField,
     /// Grid mesh size of this face (mm): the run's, or its override's.
     mesh: f64,
@@ -318,16 +325,22 @@ fn weighted_rms(grid: &[GridValue], f: &SplineField) -> f64 {
 }
 
 impl<'a> FaceWork<'a> {
-    fn axes(&self, spans: [usize; 2]) -> [Axis; 2] {
+    /// The field's spans along u and v.
+    fn spans(&self) -> [usize; 2] {
+        [self.axes[0].spans(), self.axes[1].spans()]
+    }
+
+    /// Uniform knots of `spans` spans along u and v over the rectangle.
+    fn uniform(&self, spans: [usize; 2]) -> [Axis; 2] {
         [
             Axis::new(self.rect[0], self.rect[1], spans[0], self.base.closed[0]),
             Axis::new(self.rect[2], self.rect[3], spans[1], self.base.closed[1]),
         ]
     }
 
-    /// The field's least squares at `spans` with the grid values' rows.
-    fn grid_rows(&self, spans: [usize; 2]) -> FieldFit {
-        let [u, v] = self.axes(spans);
+    /// The field's least squares on `axes` with the grid values' rows.
+    fn grid_rows(&self, axes: &[Axis; 2]) -> FieldFit {
+        let [u, v] = axes.clone();
         let mut fit = FieldFit::new(u, v);
         let grid = &self.grid;
         fit.add_values(grid.len(), |i| (grid[i].uv[0], grid[i].uv[1], grid[i].offset, grid[i].weight));
@@ -336,11 +349,11 @@ impl<'a> FaceWork<'a> {
 
     /// The grid rows at the current spans, for the joint fit (None without enough data).
     fn data_rows(&self) -> Option<FieldFit> {
-        (self.grid.len() >= 6).then(|| self.grid_rows(self.spans))
+        (self.grid.len() >= 6).then(|| self.grid_rows(&self.axes))
     }
 
-    fn fit(&self, spans: [usize; 2], constraints: &[Constraint], fairing: f64, mesh: f64) -> Option<SplineField> {
-        let mut fit = self.grid_rows(spans);
+    fn fit(&self, axes: &[Axis; 2], constraints: &[Constraint], fairing: f64, mesh: f64) -> Option<SplineField> {
+        let mut fit = self.grid_rows(axes);
         // Far above the data so that both faces of a tangent edge take the shared boundary.
         let w = 1e4;
         for c in constraints {
@@ -376,13 +389,16 @@ impl<'a> FaceWork<'a> {
         ]
     }
 
-    /// Pass 1: from the coarsest spans, one direction refined at a time (the one whose doubling
-    /// lowers the grid residual most per added control) while the points' residuals still hold
-    /// structure ([`FaceWork::has_structure`]) and the control budget and the grid allow. True
-    /// when the data settled the spans so (not the budget or the grid).
+    /// Pass 1: from the coarsest spans, one direction refined at a time while the points'
+    /// residuals still hold structure ([`FaceWork::structure`]) and the control budget and the
+    /// grid allow: the spans under the cells with structure are cut in two (every span when the
+    /// structure is everywhere), in the direction whose cut lowers the grid residual most per
+    /// added control. True when the data settled the spans so (not the budget or the grid).
     ///
     /// A test on the residual RMS would let the noise hide a bump over a tenth of a face (it
-    /// barely moves the RMS); local residual means against σ/√n do not.
+    /// barely moves the RMS); local residual means against σ/√n do not. Cutting only the spans
+    /// under the structure spends the controls where the data ask for them: a narrow bump gets
+    /// fine spans without the rest of the face paying for them.
     fn fit_adaptive(&mut self, params: &RebuildParams, mesh: f64) -> bool {
         // Each control value needs its share of scan points and of grid values.
         let budget = (self.points.len() as f64 / params.points_per_control).min(self.grid.len() as f64 / 4.0).max(4.0);
@@ -391,7 +407,7 @@ impl<'a> FaceWork<'a> {
         // (the second harmonics need them), while the points give at least 10 per control
         // value; else 4.
         let closed_min = {
-            let [u, v] = self.axes(self.level(0, MIN_CLOSED_SPANS));
+            let [u, v] = self.uniform(self.level(0, MIN_CLOSED_SPANS));
             if ((u.count() * v.count()) as f64) * 10.0 <= self.points.len() as f64 {
                 MIN_CLOSED_SPANS
             } else {
@@ -399,76 +415,123 @@ impl<'a> FaceWork<'a> {
             }
         };
         let first = self.level(0, closed_min);
-        let mut spans = [first[0].min(grid_cap[0]), first[1].min(grid_cap[1])];
-        let Some(mut field) = self.fit(spans, &[], params.fairing, mesh) else { return false };
+        let mut axes = self.uniform([first[0].min(grid_cap[0]), first[1].min(grid_cap[1])]);
+        let Some(mut field) = self.fit(&axes, &[], params.fairing, mesh) else { return false };
         let mut settled = false;
         let grid_weight: f64 = self.grid.iter().map(|g| g.weight).sum();
         let sum_sq = |f: &SplineField| weighted_rms(&self.grid, f).powi(2) * grid_weight;
-        let controls = |s: [usize; 2]| {
-            let [u, v] = self.axes(s);
-            (u.count() * v.count()) as f64
-        };
-        for _ in 0..24 {
-            if !self.has_structure(&field) {
+        let controls = |a: &[Axis; 2]| (a[0].count() * a[1].count()) as f64;
+        for _ in 0..MAX_REFINEMENTS {
+            let cells = self.structure(&field);
+            if cells.is_empty() {
                 settled = true;
                 break;
             }
             let now = sum_sq(&field);
-            let mut best: Option<(SplineField, [usize; 2], f64)> = None;
+            let mut best: Option<(SplineField, [Axis; 2], f64)> = None;
             for d in 0..2 {
-                let mut s = spans;
-                s[d] = (2 * s[d]).min(grid_cap[d]);
-                if s[d] == spans[d] || controls(s) > budget {
+                let room = ((budget - controls(&axes)) / axes[1 - d].count() as f64).floor();
+                let Some(cut) = self.cut(&axes[d], d, &cells, grid_cap[d], mesh, room.max(0.0) as usize) else {
                     continue;
-                }
-                let Some(f) = self.fit(s, &[], params.fairing, mesh) else { continue };
-                let gain = (now - sum_sq(&f)) / (controls(s) - controls(spans));
+                };
+                let mut next = axes.clone();
+                next[d] = cut;
+                let Some(f) = self.fit(&next, &[], params.fairing, mesh) else { continue };
+                let gain = (now - sum_sq(&f)) / (controls(&next) - controls(&axes));
                 if best.as_ref().is_none_or(|b| gain > b.2) {
-                    best = Some((f, s, gain));
+                    best = Some((f, next, gain));
                 }
             }
-            let Some((f, s, _)) = best else { break };
+            let Some((f, next, _)) = best else { break };
             field = f;
-            spans = s;
+            axes = next;
         }
         self.field = field;
-        self.spans = spans;
+        self.axes = axes;
         settled
     }
 
-    /// True when the residuals of the face's points to `field` hold structure the noise cannot
-    /// explain: a cell of a grid over the face's rectangle ([`CELL_POINTS`] points a cell on
-    /// average, shaped like the face; aligned, or shifted by half a cell) whose mean residual
-    /// is beyond `z σ/√n` (σ the residuals' robust scatter, z the two-sided Bonferroni bound
-    /// over the cells at 1 % false alarms) and beyond a tenth of σ (a smaller bias is below
-    /// anything a deviation map shows). Points beyond 4 σ are left out. The cells are finer
-    /// than the spans: structure smaller than a span (waves, a narrow bump) averages out over
-    /// a span.
-    fn has_structure(&self, field: &SplineField) -> bool {
+    /// `axis` (direction `d`) with the spans under `cells` cut in two, at most `room` more
+    /// spans (the cells of most structure first) and none narrower than two grid steps of
+    /// `mesh`, nor more than `cap` spans; every span doubled alike (up to `cap`) when the
+    /// knots are uniform, the structure lies under three quarters of them or more and the room
+    /// allows. None when
+    /// no span can be cut.
+    fn cut(&self, axis: &Axis, d: usize, cells: &[Cell], cap: usize, mesh: f64, room: usize) -> Option<Axis> {
+        let n = axis.spans();
+        let per_param = self.lengths[d] / axis.width().max(1e-300);
+        let period = if axis.periodic { axis.width() } else { 0.0 };
+        // Each span's strongest structure above it.
+        let mut excess = vec![0.0f64; n];
+        for c in cells {
+            let [lo, hi] = c.range[d];
+            for (s, w) in axis.knots.windows(2).enumerate() {
+                let over = |shift: f64| w[0] < hi + shift && w[1] > lo + shift;
+                if over(0.0) || (period > 0.0 && (over(period) || over(-period))) {
+                    excess[s] = excess[s].max(c.excess);
+                }
+            }
+        }
+        let mut marked: Vec<usize> = (0..n).filter(|&s| excess[s] > 0.0).collect();
+        // Structure under most of the spans is the whole face's (waves): uniform spans then.
+        let spans = (2 * n).min(cap);
+        if axis.refined_knots().is_empty() && 4 * marked.len() >= 3 * n && spans > n && room >= spans - n {
+            return Some(Axis::new(axis.knots[0], axis.knots[n], spans, axis.periodic));
+        }
+        let wide_enough = |s: usize| (axis.knots[s + 1] - axis.knots[s]) * per_param >= 4.0 * mesh;
+        marked.retain(|&s| wide_enough(s));
+        marked.sort_by(|&a, &b| excess[b].total_cmp(&excess[a]));
+        marked.truncate(room.min(cap.saturating_sub(n)));
+        if marked.is_empty() {
+            return None;
+        }
+        let mut which = vec![false; n];
+        for s in marked {
+            which[s] = true;
+        }
+        Some(axis.split(&which))
+    }
+
+    /// The cells where the residuals of the face's points to `field` hold structure the noise
+    /// cannot explain: cells of a grid over the face's rectangle ([`CELL_POINTS`] points a cell
+    /// on average, shaped like the face; aligned, or shifted by half a cell) whose mean
+    /// residual is beyond `z σ/√n` (σ the residuals' robust scatter, z the two-sided Bonferroni
+    /// bound over the cells at 1 % false alarms) and beyond a tenth of σ (a smaller bias is
+    /// below anything a deviation map shows). Points beyond 4 σ are left out. The cells are
+    /// finer than the spans: structure smaller than a span (waves, a narrow bump) averages out
+    /// over a span.
+    fn structure(&self, field: &SplineField) -> Vec<Cell> {
         let res: Vec<f64> = self.points.par_iter().map(|(p, uv)| p.distance - field.value(uv[0], uv[1])).collect();
         let mut abs: Vec<f64> = res.iter().map(|r| r.abs()).collect();
         if abs.len() < 2 * MIN_CELL_POINTS {
-            return false;
+            return Vec::new();
         }
         let m = abs.len() / 2;
         let sigma = 1.4826 * *abs.select_nth_unstable_by(m, f64::total_cmp).1;
         if !(sigma > 0.0) {
-            return false;
+            return Vec::new();
         }
         let cells = (self.points.len() as f64 / CELL_POINTS as f64).max(1.0);
         let aspect = (self.lengths[0] / self.lengths[1].max(1e-12)).clamp(1e-6, 1e6);
-        let counts = [(cells * aspect).sqrt().round().max(1.0) as usize, (cells / aspect).sqrt().round().max(1.0) as usize];
+        let counts =
+            [(cells * aspect).sqrt().round().max(1.0) as usize, (cells / aspect).sqrt().round().max(1.0) as usize];
+        let width = |k: usize| (self.rect[2 * k + 1] - self.rect[2 * k]).max(1e-300);
         let index = |k: usize, t: f64, shift: f64| -> usize {
-            let (a, b) = (self.rect[2 * k], self.rect[2 * k + 1]);
-            let x = ((t - a) / (b - a).max(1e-300) * counts[k] as f64 + shift).floor() as i64;
+            let x = ((t - self.rect[2 * k]) / width(k) * counts[k] as f64 + shift).floor() as i64;
             if self.base.closed[k] {
                 x.rem_euclid(counts[k] as i64) as usize
             } else {
                 x.clamp(0, counts[k] as i64) as usize
             }
         };
+        // The parameter range of cell `i` along `k` (an end cell of an open direction also
+        // holds the points past the rectangle, which lie over the end span).
+        let range = |k: usize, i: usize, shift: f64| -> [f64; 2] {
+            let at = |x: f64| self.rect[2 * k] + (x - shift) / counts[k] as f64 * width(k);
+            [at(i as f64), at(i as f64 + 1.0)]
+        };
         let nv = counts[1] + 1;
-        let mut sums: Vec<(f64, usize)> = Vec::new();
+        let mut sums: Vec<(f64, usize, [[f64; 2]; 2])> = Vec::new();
         for shift in [0.0, 0.5] {
             let mut grid = vec![(0.0, 0usize); (counts[0] + 1) * nv];
             for ((_, uv), r) in self.points.iter().zip(&res) {
@@ -478,19 +541,38 @@ impl<'a> FaceWork<'a> {
                     c.1 += 1;
                 }
             }
-            sums.extend(grid.into_iter().filter(|c| c.1 >= MIN_CELL_POINTS));
+            sums.extend(
+                grid.into_iter()
+                    .enumerate()
+                    .filter(|c| c.1 .1 >= MIN_CELL_POINTS)
+                    .map(|(i, (s, n))| (s, n, [range(0, i / nv, shift), range(1, i % nv, shift)])),
+            );
         }
         let z = bonferroni_z(sums.len(), 0.01);
-        sums.iter().any(|&(s, n)| {
-            let mean = (s / n as f64).abs();
-            mean > 0.1 * sigma && mean > z * sigma / (n as f64).sqrt()
-        })
+        sums.iter()
+            .filter_map(|&(s, n, range)| {
+                let mean = (s / n as f64).abs();
+                let bound = (0.1 * sigma).max(z * sigma / (n as f64).sqrt());
+                (mean > bound).then_some(Cell { range, excess: mean / bound })
+            })
+            .collect()
     }
 }
 
-/// Points a cell of [`FaceWork::has_structure`]'s grid holds on average.
+/// A cell of [`FaceWork::structure`]'s grid whose residuals hold structure.
+struct Cell {
+    /// Its parameter ranges along u and v.
+    range: [[f64; 2]; 2],
+    /// Its mean residual over the bound the noise allows (> 1).
+    excess: f64,
+}
+
+/// Most refinement steps of [`FaceWork::fit_adaptive`].
+const MAX_REFINEMENTS: usize = 40;
+
+/// Points a cell of [`FaceWork::structure`]'s grid holds on average.
 const CELL_POINTS: usize = 100;
-/// Fewest points of a cell whose mean residual [`FaceWork::has_structure`] tests.
+/// Fewest points of a cell whose mean residual [`FaceWork::structure`] tests.
 const MIN_CELL_POINTS: usize = 20;
 
 /// The z beyond which |N(0, 1)| falls with probability `alpha / cells` (two-sided Bonferroni),
@@ -535,7 +617,7 @@ impl FaceWork<'_> {
         if self.grid.len() < 6 || self.points.len() < 16 {
             return None;
         }
-        let [u, v] = self.axes(self.spans);
+        let [u, v] = self.axes.clone();
         let mut fit = FieldFit::new(u, v);
         let pts = &self.points;
         fit.add_values(pts.len(), |i| (pts[i].1[0], pts[i].1[1], pts[i].0.distance, 1.0));
@@ -565,34 +647,55 @@ impl FaceWork<'_> {
     }
 
     /// Pass 2: refits to the shared boundary of its tangent edges, doubling the spans (down to
-    /// a quarter of the grid mesh per span, up to `max_spans`) until the field meets it within 1e-4 mm and 1e-4 in slope: the shared
-    /// boundary carries the finer of the two faces' fits.
+    /// a quarter of the grid mesh per span, up to `max_spans`) until the field meets it within
+    /// 1e-4 mm and 1e-4 in slope: the shared boundary carries the finer of the two faces' fits.
+    /// Every span is cut, not only those along the edge: cut there alone (tried), the field
+    /// met the boundary but followed the face's data worse (residual RMS up to 2 σ).
     fn fit_constrained(&mut self, constraints: &[Constraint], params: &RebuildParams) {
         if constraints.is_empty() {
             return;
         }
         let mesh = self.mesh;
-        let mut spans = self.spans;
         // At most four spans per grid mesh (the shared boundary comes from the neighbour's data
         // too), and params.max_spans: the banded solve grows as the cube of the spans.
-        let cap = |k: usize| ((4.0 * self.lengths[k] / mesh).ceil() as usize).min(params.max_spans).max(self.spans[k]);
+        let spans = self.spans();
+        let cap = |k: usize| ((4.0 * self.lengths[k] / mesh).ceil() as usize).min(params.max_spans).max(spans[k]);
         let finest = [cap(0), cap(1)];
+        let mut axes = self.axes.clone();
         for _ in 0..6 {
-            let Some(f) = self.fit(spans, constraints, params.fairing, mesh) else { return };
+            let Some(f) = self.fit(&axes, constraints, params.fairing, mesh) else { return };
             let misfit = constraints.iter().fold(0.0f64, |m, c| {
                 let (v, g) = f.value_grad(c.uv[0], c.uv[1]);
                 let slope = c.slope.map_or(0.0, |(dir, s)| (g[0] * dir[0] + g[1] * dir[1] - s).abs());
                 m.max((v - c.value).abs()).max(slope)
             });
             self.field = f;
-            self.spans = spans;
-            let next = [(spans[0] * 2).min(finest[0]), (spans[1] * 2).min(finest[1])];
-            if misfit <= 1e-4 || next == spans {
+            self.axes = axes.clone();
+            let next = [0, 1].map(|k| finer(&axes[k], finest[k]));
+            if misfit <= 1e-4 || next == axes {
                 return;
             }
-            spans = next;
+            axes = next;
         }
     }
+}
+
+/// `axis` with its spans doubled, up to `cap` spans: uniform knots stay uniform (with `cap`
+/// spans when doubling would pass it); refined knots have every span cut in two, or their
+/// widest spans when that would pass `cap`.
+fn finer(axis: &Axis, cap: usize) -> Axis {
+    let n = axis.spans();
+    if axis.refined_knots().is_empty() {
+        return Axis::new(axis.knots[0], axis.knots[n], (2 * n).min(cap), axis.periodic);
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    let width = |s: usize| axis.knots[s + 1] - axis.knots[s];
+    order.sort_by(|&a, &b| width(b).total_cmp(&width(a)));
+    let mut which = vec![false; n];
+    for &s in order.iter().take(cap.saturating_sub(n)) {
+        which[s] = true;
+    }
+    axis.split(&which)
 }
 
 /// Metric lengths of the face's parameter rectangle `b` along u and v (mm): the longest of three
@@ -633,10 +736,16 @@ pub fn rebuild(
     let subset = if params.faces.is_empty() { None } else { Some(whole.subset(&params.faces)?) };
     for o in &params.overrides {
         if o.face >= whole.faces.len() {
-            return Err(Error::input("overrides", format!("face {} is not in the design ({} faces)", o.face, whole.faces.len())));
+            return Err(Error::input(
+                "overrides",
+                format!("face {} is not in the design ({} faces)", o.face, whole.faces.len()),
+            ));
         }
         if !params.faces.is_empty() && !params.faces.contains(&o.face) {
-            return Err(Error::input("overrides", format!("face {} is not among the faces rebuilt ({:?})", o.face, params.faces)));
+            return Err(Error::input(
+                "overrides",
+                format!("face {} is not among the faces rebuilt ({:?})", o.face, params.faces),
+            ));
         }
     }
     let mut seconds = BTreeMap::new();
@@ -739,12 +848,12 @@ pub fn rebuild(
                 rect,
                 lengths: rect_len,
                 grid: Vec::new(),
-                spans: [1, 1],
+                axes: [Axis::new(rect[0], rect[1], 1, false), Axis::new(rect[2], rect[3], 1, false)],
                 field: SplineField::zero(Axis::new(rect[0], rect[1], 1, false), Axis::new(rect[2], rect[3], 1, false)),
                 mesh,
             };
-            w.spans = w.level(0, MIN_CLOSED_SPANS);
-            let [au, av] = w.axes(w.spans);
+            w.axes = w.uniform(w.level(0, MIN_CLOSED_SPANS));
+            let [au, av] = w.axes.clone();
             w.field = SplineField::zero(au, av);
             // Fit on a grid of twice the mesh, then drop the points far off the fit (another
             // face's points that its segmentation could not tell apart, such as the part of a
@@ -753,11 +862,8 @@ pub fn rebuild(
             // field may take (`max_spans` over the face): finer grid points only repeat what
             // their neighbours say. The local fits then reach as far as the grid step, so every
             // point still counts. An explicit `mesh` is kept as given.
-            let step = if explicit {
-                mesh
-            } else {
-                mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64))
-            };
+            let step =
+                if explicit { mesh } else { mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64)) };
             // A second coarse round only when the first dropped enough to change the fit
             // (the final fit below is without those points anyway). The coarse grid's fits
             // reach as far as its step, so that every point counts there too.
@@ -775,7 +881,8 @@ pub fn rebuild(
             // quarter of what the coarse grid supports or fewer: the finer grid would only
             // repeat it (the coarse one is refitted without the points just dropped).
             let cap = w.grid_cap(params, 2.0 * step);
-            if !(settled && 4 * w.spans[0] <= cap[0] && 4 * w.spans[1] <= cap[1]) {
+            let spans = w.spans();
+            if !(settled && 4 * spans[0] <= cap[0] && 4 * spans[1] <= cap[1]) {
                 w.grid_and_fit(&steps(0, step), &steps(1, step), radius.max(0.75 * step), params, step)?;
             } else if dropped > 0 {
                 w.grid_and_fit(&coarse.0, &coarse.1, coarse_radius, params, 2.0 * step)?;
@@ -807,7 +914,7 @@ pub fn rebuild(
     let precision: Vec<Option<FacePrecision>> =
         work.par_iter().enumerate().map(|(f, w)| if on_tangent_edge(f) { w.precision(params) } else { None }).collect();
     let span_mm: Vec<f64> =
-        work.iter().map(|w| (w.lengths[0] / w.spans[0] as f64).max(w.lengths[1] / w.spans[1] as f64)).collect();
+        work.iter().map(|w| (w.lengths[0] / w.spans()[0] as f64).max(w.lengths[1] / w.spans()[1] as f64)).collect();
     let constraints = edges::tangent_constraints(design, &tangent, work.len(), &precision, &span_mm);
     drop(precision);
     work.par_iter_mut().zip(&constraints).for_each(|(w, c)| w.fit_constrained(c, params));
@@ -843,10 +950,21 @@ pub fn rebuild(
         .map(|((face, w), r)| {
             let b = face.base.face.uv_bounds;
             let rect = face.base.grown(*r, [0.02 * (b[1] - b[0]), 0.02 * (b[3] - b[2])]);
-            let start = [(w.spans[0] + 3).max(4), (w.spans[1] + 3).max(4)];
+            // The field's coarsest spans, plus its refined knots where it has them.
+            let spans = w.axes.each_ref().map(|a| (a.width() / a.widest()).round() as usize);
+            let start = [(spans[0] + 3).max(4), (spans[1] + 3).max(4)];
+            let refined = w.axes.each_ref().map(|a| a.refined_knots());
             let id = face_id(face.base.face.id);
             let degree = params.override_of(id).and_then(|o| o.degree).unwrap_or(params.degree);
-            surface::fit_surface(face, id, rect, start, degree, params.surface_tolerance, params.max_surface_spans)
+            let fit = surface::SurfaceFit {
+                rect,
+                spans: start,
+                refined,
+                degree,
+                tolerance: params.surface_tolerance,
+                max_spans: params.max_surface_spans,
+            };
+            surface::fit_surface(face, id, &fit)
         })
         .collect::<Result<_>>()?;
     let mut out = design.clone();
@@ -868,8 +986,7 @@ pub fn rebuild(
                 let curve = surface::interpolate_curve(&s.t, &s.points, 3).map_err(named)?;
                 let dense = edges::edge_params(e.range, 2 * (s.t.len() - 1));
                 for (f, k, t) in &s.targets {
-                    let uv: Vec<nalgebra::Point2<f64>> =
-                        t.iter().map(|w| nalgebra::Point2::new(w[0], w[1])).collect();
+                    let uv: Vec<nalgebra::Point2<f64>> = t.iter().map(|w| nalgebra::Point2::new(w[0], w[1])).collect();
                     let pc = surface::interpolate_curve(&s.t, &uv, 2).map_err(named)?;
                     for &x in &dense {
                         let q = pc.point(x);
@@ -961,8 +1078,7 @@ pub fn rebuild(
             let rms =
                 if res.is_empty() { 0.0 } else { (res.iter().map(|r| r * r).sum::<f64>() / res.len() as f64).sqrt() };
             let max = res.iter().fold(0.0f64, |m, r| m.max(r.abs()));
-            let [au, av] = w.axes(w.spans);
-            let controls = au.count() * av.count();
+            let controls = w.axes[0].count() * w.axes[1].count();
             let flag = if w.grid.len() < 6 || cov.flagged {
                 Some(format!(
                     "too little data ({} points): the design surface, offset smoothly to meet its neighbours",
@@ -990,7 +1106,7 @@ pub fn rebuild(
                 covered: cov.covered,
                 grid_points: w.grid.len(),
                 mesh: w.mesh,
-                spans: w.spans,
+                spans: w.spans(),
                 controls,
                 points_per_control: w.points.len() as f64 / controls as f64,
                 residual_rms: rms,

@@ -72,32 +72,40 @@ pub(crate) fn design_knots(knots: &[f64], mults: &[u32], degree: usize, p: usize
         .collect()
 }
 
-/// The offset surface of `face` over `rect` = [u0, u1, v0, v1] as a B-spline of degrees
-/// `degree` (u, v): start at `spans` and double the spans until the fit is within `tolerance` at
-/// the points between the samples, or `max_spans` is reached. Returns the surface and its
-/// largest measured error. Errors name the face as `Face{id + 1}` (`id` its id in the whole
-/// design).
-pub(crate) fn fit_surface(
-    face: &OffsetFace,
-    id: usize,
-    rect: [f64; 4],
-    spans: [usize; 2],
-    degree: [usize; 2],
-    tolerance: f64,
-    max_spans: usize,
-) -> Result<(BSplineSurface, f64)> {
+/// How [`fit_surface`] fits a face: over `rect` = [u0, u1, v0, v1], degrees `degree` (u, v),
+/// from `spans` uniform spans plus the knots `refined` (where the offset field was refined
+/// locally), within `tolerance`, up to `max_spans`.
+pub(crate) struct SurfaceFit {
+    pub rect: [f64; 4],
+    pub spans: [usize; 2],
+    pub refined: [Vec<f64>; 2],
+    pub degree: [usize; 2],
+    pub tolerance: f64,
+    pub max_spans: usize,
+}
+
+/// The offset surface of `face` as a B-spline as `how` says: start at its spans (and its
+/// refined knots, and the design's own) and double the spans until the fit is within the
+/// tolerance at the points between the samples, or the most spans are reached. Returns the
+/// surface and its largest measured error. Errors name the face as `Face{id + 1}` (`id` its id
+/// in the whole design).
+pub(crate) fn fit_surface(face: &OffsetFace, id: usize, how: &SurfaceFit) -> Result<(BSplineSurface, f64)> {
+    let SurfaceFit { rect, spans, degree, tolerance, max_spans, .. } = *how;
     let s = &face.base.face.surface;
     let [pu, pv] = degree;
-    let extra_u = design_knots(&s.knots_u, &s.mults_u, s.degree_u, pu);
-    let extra_v = design_knots(&s.knots_v, &s.mults_v, s.degree_v, pv);
+    let with_refined = |mut k: Vec<(f64, u32)>, refined: &[f64]| {
+        k.extend(refined.iter().map(|&t| (t, 1)));
+        k
+    };
+    let extra_u = with_refined(design_knots(&s.knots_u, &s.mults_u, s.degree_u, pu), &how.refined[0]);
+    let extra_v = with_refined(design_knots(&s.knots_v, &s.mults_v, s.degree_v, pv), &how.refined[1]);
     let mut spans = [spans[0].max(1), spans[1].max(1)];
     loop {
         let (ku, mu) = knots(rect[0], rect[1], spans[0], &extra_u, pu);
         let (kv, mv) = knots(rect[2], rect[3], spans[1], &extra_v, pv);
         // At least as many samples per knot interval as the degree: more samples than poles.
         let (tu, tv) = (samples(&ku, pu.max(3)), samples(&kv, pv.max(3)));
-        let (ou, ov) =
-            (lsq_operator(&collocation(&ku, &mu, &tu, pu))?, lsq_operator(&collocation(&kv, &mv, &tv, pv))?);
+        let (ou, ov) = (lsq_operator(&collocation(&ku, &mu, &tu, pu))?, lsq_operator(&collocation(&kv, &mv, &tv, pv))?);
         let mut x = [
             DMatrix::zeros(tu.len(), tv.len()),
             DMatrix::zeros(tu.len(), tv.len()),
