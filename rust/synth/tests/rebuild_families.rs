@@ -173,7 +173,7 @@ fn large_deformation_is_rebuilt_within_the_noise() {
 }
 
 #[test]
-#[ignore = "not met yet: with local refinement seed 9's Face20 (a 50-sigma bump 5 % of the face wide) went from RMS 1.9 sigma, max 22 sigma to 0.26 / 3.1 sigma, and Face3 reaches max 3.3 sigma where points on the steep flank of a bump next to an edge fail the normal check (left out, bridged); seed 10 passes"]
+#[ignore = "not met yet: seed 9 reaches RMS 0.24 sigma, max 4.4 sigma (Face3: points on a bump's steep flank next to an edge fail the segmentation's normal check and are bridged; before local refinement Face20 was at 1.9 / 22 sigma); held-out seed 12 max 2.1 sigma; seeds 10 and 11 pass"]
 fn bumps_and_dents_are_rebuilt_within_the_noise() {
     check("bumps");
 }
@@ -184,7 +184,7 @@ fn bumps_across_edges_are_rebuilt_within_the_noise() {
 }
 
 #[test]
-#[ignore = "not met yet: seeds 9 and 10 reach RMS 0.24 sigma (max 1.5 sigma) at the 48-span cap (max_spans) after the tangent edges' refit; uniform refinement gave 0.21 sigma on seed 9 and passed seed 10"]
+#[ignore = "not met yet on held-out seed 12: Face8 (6104 points, spans [2, 16]) RMS 0.22 sigma; seeds 9, 10 and 11 pass with max_spans 96 (at 48: 0.24 sigma)"]
 fn waviness_is_rebuilt_within_the_noise() {
     check("waviness");
 }

@@ -72,7 +72,9 @@ pub struct RebuildParams {
     /// Fewest scan points per control value of a face's offset field in its first fit (the
     /// shared boundary of its tangent edges may refine it further). Default 25.
     pub points_per_control: f64,
-    /// Most spans of an offset field per direction. Default 48.
+    /// Most spans of an offset field per direction. Default 96: short waves (10-20 mm on a
+    /// 100 mm face) met their tangent edges' shared boundary only past 48, and stayed at RMS
+    /// 0.24 σ of the truth there.
     pub max_spans: usize,
     /// Fairing weight of the offset fields (relative). Default 1e-3.
     pub fairing: f64,
@@ -119,7 +121,7 @@ impl Default for RebuildParams {
             radius_spacings: 2.5,
             min_grid_points: 12,
             points_per_control: 25.0,
-            max_spans: 48,
+            max_spans: 96,
             fairing: 1e-3,
             surface_tolerance: 1e-4,
             max_surface_spans: 128,
@@ -858,12 +860,12 @@ pub fn rebuild(
             // Fit on a grid of twice the mesh, then drop the points far off the fit (another
             // face's points that its segmentation could not tell apart, such as the part of a
             // deformed wall that rises past the design's edge) and fit again.
-            // A mesh derived from the spacing is no finer than an eighth of the finest span the
+            // A mesh derived from the spacing is no finer than a quarter of the finest span the
             // field may take (`max_spans` over the face): finer grid points only repeat what
             // their neighbours say. The local fits then reach as far as the grid step, so every
             // point still counts. An explicit `mesh` is kept as given.
             let step =
-                if explicit { mesh } else { mesh.max(rect_len[0].max(rect_len[1]) / (8.0 * params.max_spans as f64)) };
+                if explicit { mesh } else { mesh.max(rect_len[0].max(rect_len[1]) / (4.0 * params.max_spans as f64)) };
             // A second coarse round only when the first dropped enough to change the fit
             // (the final fit below is without those points anyway). The coarse grid's fits
             // reach as far as its step, so that every point counts there too.
