@@ -28,7 +28,8 @@ use asbuilt_core::deviation::{modeling_error, DeviationModel, DeviationParams, E
 use asbuilt_core::local::{estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation, SpatialIndex, Viewpoint};
 use asbuilt_core::rebuild::{rebuild, RebuildParams};
 use asbuilt_core::Progress;
-use asbuilt_occt::{rebuild_scan, BuildParams, ExportOptions, RebuildRequest};
+use asbuilt_occt::{BuildParams, ExportOptions};
+use asbuilt_pipeline::{rebuild_scan, RebuildRequest};
 use asbuilt_synth::{CaseParams, PointKind, SynthCase};
 use nalgebra::Point3;
 use serde_json::{json, Value};
@@ -224,7 +225,7 @@ pub fn table1_job(spacing: f64, seed: u64) -> Res<Value> {
         let check = shape.check()?;
         // What `rebuild_scan` does next by default: the modeling error both ways, timed.
         let t = Instant::now();
-        let default_me = asbuilt_occt::modeling_error_of(&shape, &report.face_map, &case.design, &model, &r, &denoised, &prog)?;
+        let default_me = asbuilt_pipeline::modeling_error_of(&shape, &report.face_map, &case.design, &model, &r, &denoised, &prog)?;
         let modeling_seconds = t.elapsed().as_secs_f64();
         // The paper's modeling error: model samples → nearest denoised point, largest.
         let sampled = asbuilt_occt::export_design(&shape, &ExportOptions { mesh_deflection: 0.1 * spacing, ..Default::default() })?;

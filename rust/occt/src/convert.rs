@@ -71,6 +71,7 @@ pub struct BuildReport {
 /// # Errors
 /// A face or edge OCCT cannot convert, named as `FaceN`/`EdgeN` (1-based, as FreeCAD).
 pub fn export_design(shape: &Shape, options: &ExportOptions) -> Result<Design> {
+    DESIGN_EXPORTS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let opts = ffi::ExportOptions {
         mesh_deflection: options.mesh_deflection,
         mesh_angle: options.mesh_angle,
@@ -78,6 +79,14 @@ pub fn export_design(shape: &Shape, options: &ExportOptions) -> Result<Design> {
     };
     let d = ffi::export_design(shape.raw(), &opts).map_err(|e| OcctError::from_cxx("export design", e))?;
     Ok(design_from_ffi(d))
+}
+
+/// Calls of [`export_design`] in this process: for the tests that a job exports its design once.
+static DESIGN_EXPORTS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many times this process has called [`export_design`] so far (any shape, any options).
+pub fn design_exports() -> usize {
+    DESIGN_EXPORTS.load(std::sync::atomic::Ordering::Relaxed)
 }
 
 /// Rebuilds a shape from design data: one face per design face from its NURBS surface and

@@ -1,6 +1,7 @@
 //! AsBuilt's bridge to OpenCASCADE: read and write STEP/IGES/BREP, turn a shape into plain
 //! [`Design`] data (exact NURBS faces, trim loops, tessellation, adjacency), rebuild shapes
-//! from such data, sew and check them.
+//! from such data, sew and check them. The stages that run on a design (inspect, register,
+//! rebuild, ...) are orchestrated by the `asbuilt-pipeline` crate's `Job`.
 //!
 //! Links the system OCCT that FreeCAD itself links (never a second copy). Every call returns
 //! `Result<_, OcctError>`: OCCT's `Standard_Failure` is caught in C++ (`cpp/trycatch.h`) and
@@ -10,20 +11,13 @@
 mod agreement;
 mod convert;
 pub(crate) mod ffi;
-mod inspect;
 pub mod modeling;
 pub mod precheck;
-mod rebuild;
-mod register;
 mod roundtrip;
 mod shape;
 
 pub use agreement::{nurbs_agreement, Agreement};
-pub use inspect::{
-    design_frame_points, inspect, inspect_exported, inspect_files, modeling_error, sections, segment_scan, SECTION_DEFLECTION, InspectError, InspectParams, Inspection, ScaleRequest, SegmentRequest};
-pub use convert::{build_shape, export_design, BuildParams, BuildReport, ExportOptions, FaceFailure};
-pub use rebuild::{modeling_error_of, rebuild_scan, AsBuilt, RebuildReport, RebuildRequest};
-pub use register::{refine_pose, register_scan, AlignRequest, RegisterParams, ScanRegistration};
+pub use convert::{build_shape, design_exports, export_design, BuildParams, BuildReport, ExportOptions, FaceFailure};
 pub use roundtrip::{roundtrip, RoundtripParams, RoundtripReport};
 pub use shape::{CadFormat, CheckReport, Shape, ShapeInfo};
 

@@ -1,12 +1,7 @@
 //! Cleaning and local-geometry wrappers: `clean_cloud` (filter stack → per-point reasons),
 //! `estimate_normals` and `mean_shift`; numpy arrays in and out, GIL released.
-use std::time::Instant;
-
-use asbuilt_core::clean::{self, CleanParams, Filter, MeanShiftParams, Reason, ShiftMode};
-use asbuilt_core::local::{
-    self, ConsistentParams, NeighbourParams, Neighbourhoods, NormalParams,
-    Orientation,
-};
+use asbuilt_core::clean::{self, CleanParams, MeanShiftParams, Reason, ShiftMode};
+use asbuilt_core::local::{self, ConsistentParams, NormalParams, Orientation};
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyReadonlyArray2, PyUntypedArrayMethods};
@@ -66,48 +61,35 @@ pub fn clean_cloud<'py>(
     };
     let progress = shared(progress);
     let (codes, summary) = run(py, move || -> Fallible<(Vec<u8>, String)> {
-        params.validate()?;
-        let t = Instant::now();
-        let finite: Vec<Point3<f64>> = pts
-            .iter()
-            .copied()
-            .filter(|p| p.iter().all(|c| c.is_finite()))
-            .collect();
-        let spacing = clean::radius_spacing(&finite, &progress)?;
-        drop(finite);
-        let t_spacing = t.elapsed().as_secs_f64();
-        let uses_radius = params
-            .steps
-            .iter()
-            .any(|s| matches!(s, Filter::Radius(_) | Filter::Clusters(_)));
-        let radius = uses_radius.then(|| params.radius.unwrap_or(params.radius_factor * spacing));
-        let t = Instant::now();
-        let sel = clean::clean(&pts, &params, &progress)?;
-        let t_clean = t.elapsed().as_secs_f64();
-        let mut codes = Vec::with_capacity(sel.len());
-        for r in &sel.reasons {
-            codes.push(match r {
-                None => 0u8,
-                Some(r) => match Reason::ALL.iter().position(|x| x == r) {
-                    Some(i) => i as u8 + 1,
-                    None => return Err(Failure::Internal(format!("unlisted reason {r:?}"))),
-                },
-            });
-        }
-        let removed: serde_json::Map<String, serde_json::Value> = Reason::ALL
-            .iter()
-            .map(|&r| (r.name().to_string(), serde_json::json!(sel.removed_for(r))))
-            .collect();
+        let cleaned = asbuilt_pipeline::clean_scan(&pts, &params, &progress)?;
+        let sel = &cleaned.selection;
+        let codes = reason_codes(sel)?;
         let summary = serde_json::json!({
             "points": sel.len(), "kept": sel.kept_count(), "removed_total": sel.len() - sel.kept_count(),
-            "removed": removed, "spacing_mm": spacing, "radius_mm": radius, "params": params,
-            "seconds": { "spacing": t_spacing, "clean": t_clean },
+            "removed": asbuilt_pipeline::removed_counts(sel), "spacing_mm": cleaned.spacing,
+            "radius_mm": cleaned.radius, "params": params,
+            "seconds": { "spacing": cleaned.seconds_spacing, "clean": cleaned.seconds_clean },
         });
         Ok((codes, summary.to_string()))
     })?;
     let mut names = vec!["kept".to_string()];
     names.extend(Reason::ALL.iter().map(|&r| r.name().to_string()));
     Ok((Array1::from_vec(codes).into_pyarray(py).into_any(), names, summary))
+}
+
+/// Per point: 0 kept, i for the i-th of [`Reason::ALL`] (1-based).
+fn reason_codes(sel: &clean::Selection) -> Fallible<Vec<u8>> {
+    sel.reasons
+        .iter()
+        .map(|r| match r {
+            None => Ok(0u8),
+            Some(r) => Reason::ALL
+                .iter()
+                .position(|x| x == r)
+                .map(|i| i as u8 + 1)
+                .ok_or_else(|| Failure::Internal(format!("unlisted reason {r:?}"))),
+        })
+        .collect()
 }
 
 /// The default filter stack (`CleanParams::default()`) as JSON.
@@ -171,10 +153,7 @@ pub fn estimate_normals<'py>(
     let params = NormalParams { k, orientation, smoothing_passes, ..Default::default() };
     let progress = shared(progress);
     let out = run(py, move || -> Fallible<local::Normals> {
-        params.validate()?;
-        local::check_points(&pts)?;
-        let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: params.k, radius: None }, &progress)?;
-        Ok(local::estimate_normals(&pts, &nb, &params, &progress)?)
+        Ok(asbuilt_pipeline::estimate_scan_normals(&pts, &params, None, &progress)?.normals)
     })?;
     Ok((
         nx3(py, &out.normals)?,
@@ -234,10 +213,7 @@ pub fn mean_shift<'py>(
     };
     let progress = shared(progress);
     let out = run(py, move || -> Fallible<clean::MeanShift> {
-        params.validate()?;
-        local::check_points(&pts)?;
-        let nb = Neighbourhoods::build(&pts, &NeighbourParams { k: params.k, radius: None }, &progress)?;
-        Ok(clean::mean_shift(&pts, &nrm, &nb, &params, &progress)?)
+        Ok(asbuilt_pipeline::mean_shift_scan(&pts, &nrm, &params, &progress)?)
     })?;
     let moved: Vec<Vector3<f64>> = out.points.iter().map(|p| p.coords).collect();
     let d = PyDict::new(py);

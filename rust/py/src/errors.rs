@@ -63,11 +63,11 @@ impl From<asbuilt_occt::OcctError> for Failure {
     }
 }
 
-impl From<asbuilt_occt::InspectError> for Failure {
-    fn from(e: asbuilt_occt::InspectError) -> Self {
+impl From<asbuilt_pipeline::Error> for Failure {
+    fn from(e: asbuilt_pipeline::Error) -> Self {
         match e {
-            asbuilt_occt::InspectError::Occt(e) => Failure::Occt(e),
-            asbuilt_occt::InspectError::Core(e) => Failure::Core(e),
+            asbuilt_pipeline::Error::Occt(e) => Failure::Occt(e),
+            asbuilt_pipeline::Error::Core(e) => Failure::Core(e),
         }
     }
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::{Location, NO_FACE};
 use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
-use asbuilt_occt::InspectParams;
+use asbuilt_pipeline::{InspectParams, Job};
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyReadonlyArray2};
@@ -68,7 +68,7 @@ fn design_and_cloud_json<P, R, F>(
 where
     P: serde::de::DeserializeOwned + Send,
     R: serde::Serialize,
-    F: FnOnce(&asbuilt_occt::Shape, &PointCloud, &P) -> Result<R, asbuilt_occt::InspectError> + Send,
+    F: FnOnce(&asbuilt_occt::Shape, &PointCloud, &P) -> Result<R, asbuilt_pipeline::Error> + Send,
 {
     with_design_and_cloud(py, brep, points, shift, params_json, what, move |shape, cloud, params: &P| {
         let r = f(shape, cloud, params)?;
@@ -105,16 +105,18 @@ pub fn inspect<'py>(
     };
     let progress = shared(progress);
     let (r, files) = run(py, move || {
+        params.validate()?;
         let shape = parse_brep(&brep)?;
-        let cloud = shifted_cloud(pts, shift);
-        let r = asbuilt_occt::inspect(&shape, &cloud, &params, &progress)?;
+        let mut job = Job::new(&shape, &params.job_options())?;
+        job.set_scan(shifted_cloud(pts, shift), Vec::new());
+        let r = job.inspect(&params, &progress)?;
         let files = match report_dir {
             Some(dir) => {
                 let inputs =
                     request.inputs.iter().map(|(role, p)| InputFile::hash(role, p)).collect::<Result<Vec<_>, _>>()?;
                 let input = ReportInput {
                     title: request.title.clone(),
-                    design: &r.design,
+                    design: job.design(),
                     points: &r.points,
                     deviations: &r.deviations,
                     stats: &r.stats,
@@ -190,7 +192,7 @@ pub fn modeling_error<'py>(
         shift,
         &params_json,
         "parameters",
-        move |shape, cloud, params: &InspectParams| asbuilt_occt::modeling_error(shape, cloud, params, &progress),
+        move |shape, cloud, params: &InspectParams| asbuilt_pipeline::modeling_error(shape, cloud, params, &progress),
     )
 }
 
@@ -217,8 +219,8 @@ pub fn refine_pose<'py>(
         shift,
         &params_json,
         "registration parameters",
-        move |shape, cloud, params: &asbuilt_occt::RegisterParams| {
-            asbuilt_occt::refine_pose(shape, cloud, params, &progress)
+        move |shape, cloud, params: &asbuilt_pipeline::RegisterParams| {
+            asbuilt_pipeline::refine_pose(shape, cloud, params, &progress)
         },
     )
 }
@@ -246,8 +248,8 @@ pub fn register_scan<'py>(
         shift,
         &params_json,
         "registration parameters",
-        move |shape, cloud, params: &asbuilt_occt::AlignRequest| {
-            Ok(asbuilt_occt::register_scan(shape, cloud, params, &progress)?.alignment)
+        move |shape, cloud, params: &asbuilt_pipeline::AlignRequest| {
+            Ok(asbuilt_pipeline::register_scan(shape, cloud, params, &progress)?.alignment)
         },
     )
 }
@@ -274,8 +276,8 @@ pub fn segment<'py>(
         shift,
         &params_json,
         "segmentation parameters",
-        move |shape, cloud, params: &asbuilt_occt::SegmentRequest| {
-            asbuilt_occt::segment_scan(shape, cloud, params, &progress)
+        move |shape, cloud, params: &asbuilt_pipeline::SegmentRequest| {
+            asbuilt_pipeline::segment_scan(shape, cloud, params, &progress)
         },
     )
 }
@@ -304,8 +306,8 @@ pub fn rebuild_scan<'py>(
         shift,
         &params_json,
         "rebuild parameters",
-        move |shape, cloud, params: &asbuilt_occt::RebuildRequest| {
-            let built = asbuilt_occt::rebuild_scan(shape, cloud, params, &progress)?;
+        move |shape, cloud, params: &asbuilt_pipeline::RebuildRequest| {
+            let built = asbuilt_pipeline::rebuild_scan(shape, cloud, params, &progress)?;
             let report = serde_json::to_string(&built.report).map_err(|e| Failure::Internal(e.to_string()))?;
             Ok((built.shape.to_brep_string()?, report, built.face))
         },
@@ -345,19 +347,14 @@ pub fn sections<'py>(
     run(py, move || {
         let shape = parse_brep(&brep)?;
         let cloud = shifted_cloud(pts, shift);
-        let pose = params
-            .pose
-            .as_ref()
-            .map(asbuilt_core::transform::from_row_major)
-            .transpose()
-            .map_err(|e| asbuilt_core::Error::param("pose", "the 4x4 given", e.to_string()))?;
-        let design_pts = asbuilt_occt::design_frame_points(&cloud, pose.as_ref());
-        let s = asbuilt_occt::sections(
+        let pose = asbuilt_pipeline::pose_of(params.pose.as_ref())?;
+        let design_pts = asbuilt_pipeline::design_frame_points(&cloud, pose.as_ref());
+        let s = asbuilt_pipeline::sections(
             &shape,
             &design_pts,
             &params.sections,
             &params.section,
-            asbuilt_occt::SECTION_DEFLECTION,
+            asbuilt_pipeline::SECTION_DEFLECTION,
         )?;
         serde_json::to_string(&s).map_err(|e| Failure::Internal(e.to_string()))
     })

@@ -6,7 +6,7 @@
 use asbuilt_core::deviation::{DeviationModel, EngineParams};
 use asbuilt_core::segment::{measure_band, SegmentParams};
 use asbuilt_core::Progress;
-use asbuilt_occt::{inspect, InspectParams};
+use asbuilt_pipeline::{inspect, InspectParams};
 use asbuilt_synth::{generate, CaseParams, PointKind};
 
 const SIGMA: f64 = 0.02;

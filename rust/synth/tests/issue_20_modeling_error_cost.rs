@@ -20,7 +20,8 @@ use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::{deviation, DeviationParams};
 use asbuilt_core::local::SpatialIndex;
 use asbuilt_core::Progress;
-use asbuilt_occt::{export_design, rebuild_scan, ExportOptions, RebuildRequest};
+use asbuilt_occt::{export_design, ExportOptions};
+use asbuilt_pipeline::{rebuild_scan, RebuildRequest};
 use asbuilt_synth::{generate, CaseParams};
 use nalgebra::Point3;
 

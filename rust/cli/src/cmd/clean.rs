@@ -12,15 +12,14 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use asbuilt_core::clean::{
-    clean, mean_shift, CleanParams, Filter, FloatingParams, MeanShiftParams, RadiusParams, Reason,
-    Selection, StatisticalParams, VoxelMode, VoxelParams,
+    CleanParams, Filter, FloatingParams, MeanShiftParams, RadiusParams, StatisticalParams, VoxelMode, VoxelParams,
 };
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
-use asbuilt_core::local::{
-    estimate_normals, NeighbourParams, Neighbourhoods, NormalParams, Orientation,
-};
+use asbuilt_core::cloud::PointCloud;
+use asbuilt_core::local::{NormalParams, Orientation};
 use asbuilt_core::Progress;
+use asbuilt_pipeline::{clean_scan, estimate_scan_normals, removed_counts};
 
 
 /// Arguments of `asbuilt clean`.
@@ -143,10 +142,6 @@ pub fn stack_from_args(args: &CleanArgs) -> Result<CleanParams, String> {
     Ok(params)
 }
 
-/// Removed-point counts per reason name (every reason, zeros included).
-pub fn removed_counts(sel: &Selection) -> serde_json::Map<String, serde_json::Value> {
-    Reason::ALL.iter().map(|&r| (r.name().to_string(), serde_json::json!(sel.removed_for(r)))).collect()
-}
 
 
 /// Runs the stack and prints the summary: input/kept counts, `removed` per reason, measured
@@ -177,59 +172,10 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
     let cloud = loaded.cloud;
     let t_read = t.elapsed().as_secs_f64();
 
-    // The spacing the stack derives its radius from (same function, same finite input).
-    let t = Instant::now();
-    let finite: Vec<_> = cloud.points.iter().copied().filter(|p| p.iter().all(|c| c.is_finite())).collect();
-    let spacing = asbuilt_core::clean::radius_spacing(&finite, &progress)?;
-    drop(finite);
-    let t_spacing = t.elapsed().as_secs_f64();
-    let uses_radius = params.steps.iter().any(|s| matches!(s, Filter::Radius(_) | Filter::Clusters(_)));
-    let radius = uses_radius.then(|| params.radius.unwrap_or(params.radius_factor * spacing));
-
-    let t = Instant::now();
-    let sel = clean(&cloud.points, &params, &progress)?;
-    let t_clean = t.elapsed().as_secs_f64();
+    let run = clean_scan(&cloud.points, &params, &progress)?;
+    let sel = &run.selection;
     let mut kept = sel.apply(&cloud);
-
-    let mut t_normals = None;
-    let mut t_shift = None;
-    let mut shift_summary = serde_json::Value::Null;
-    if args.normals || args.mean_shift {
-        let t = Instant::now();
-        let np = NormalParams {
-            orientation: match orientation_name.as_str() {
-                "none" => Orientation::None,
-                "mean-neighbour" => Orientation::MeanNeighbour,
-                "stations" => Orientation::from_stations(&kept),
-                _ => NormalParams::default().orientation,
-            },
-            ..Default::default()
-        };
-        let default = MeanShiftParams::default();
-        let msp = MeanShiftParams {
-            oriented: orientation_name == "stations",
-            feature_shift_factor: if args.no_feature_cap { None } else { args.feature_cap.or(default.feature_shift_factor) },
-            ..default
-        };
-        msp.validate().map_err(|e| format!("--feature-cap: {e}"))?;
-        let k = if args.mean_shift { np.k.max(msp.k) } else { np.k };
-        let nb = Neighbourhoods::build(&kept.points, &NeighbourParams { k, radius: None }, &progress)?;
-        let normals = estimate_normals(&kept.points, &nb, &np, &progress)?;
-        t_normals = Some(t.elapsed().as_secs_f64());
-        if args.mean_shift {
-            let t = Instant::now();
-            let ms = mean_shift(&kept.points, &normals.normals, &nb, &msp, &progress)?;
-            shift_summary = serde_json::json!({
-                "iterations": ms.iterations, "unconverged": ms.unconverged, "max_shift_mm": ms.max_shift,
-                "capped": ms.capped, "shift_cap_mm": if ms.shift_cap.is_finite() { Some(ms.shift_cap) } else { None },
-                "feature_points": ms.feature_points,
-                "feature_cap_mm": if ms.feature_cap.is_finite() { Some(ms.feature_cap) } else { None },
-            });
-            kept.points = ms.points;
-            t_shift = Some(t.elapsed().as_secs_f64());
-        }
-        kept.normals = Some(normals.normals);
-    }
+    let smoothing = normals_and_shift(args, &orientation_name, &mut kept, &progress)?;
 
     let t = Instant::now();
     let out_units = if cloud.units == SourceUnits::Unknown { SourceUnits::Millimetre } else { cloud.units };
@@ -239,16 +185,61 @@ pub fn run(args: &CleanArgs) -> super::CmdResult {
     let out = serde_json::json!({
         "input": args.input, "output": args.output,
         "points": cloud.len(), "kept": kept.len(), "removed_total": cloud.len() - kept.len(),
-        "removed": removed_counts(&sel),
-        "spacing_mm": spacing, "radius_mm": radius,
+        "removed": removed_counts(sel),
+        "spacing_mm": run.spacing, "radius_mm": run.radius,
         "params": params,
-        "normals": kept.normals.is_some(), "mean_shift": shift_summary,
+        "normals": kept.normals.is_some(), "mean_shift": smoothing.summary,
         "units": out_units.name(),
         "seconds": {
-            "read": t_read, "spacing": t_spacing, "clean": t_clean, "normals": t_normals,
-            "mean_shift": t_shift, "write": t_write, "total": t_all.elapsed().as_secs_f64(),
+            "read": t_read, "spacing": run.seconds_spacing, "clean": run.seconds_clean, "normals": smoothing.seconds_normals,
+            "mean_shift": smoothing.seconds_shift, "write": t_write, "total": t_all.elapsed().as_secs_f64(),
         },
     });
     println!("{out}");
     Ok(ExitCode::SUCCESS)
+}
+
+/// What the normals and the mean shift did, for the summary.
+struct Smoothing {
+    summary: serde_json::Value,
+    seconds_normals: Option<f64>,
+    seconds_shift: Option<f64>,
+}
+
+/// With `--normals` or `--mean-shift`: the kept points' normals (and the smoothing along
+/// them) put on `kept`.
+fn normals_and_shift(args: &CleanArgs, orientation: &str, kept: &mut PointCloud, progress: &Progress) -> Result<Smoothing, Box<dyn std::error::Error>> {
+    if !(args.normals || args.mean_shift) {
+        return Ok(Smoothing { summary: serde_json::Value::Null, seconds_normals: None, seconds_shift: None });
+    }
+    let np = NormalParams {
+        orientation: match orientation {
+            "none" => Orientation::None,
+            "mean-neighbour" => Orientation::MeanNeighbour,
+            "stations" => Orientation::from_stations(kept),
+            _ => NormalParams::default().orientation,
+        },
+        ..Default::default()
+    };
+    let default = MeanShiftParams::default();
+    let msp = MeanShiftParams {
+        oriented: orientation == "stations",
+        feature_shift_factor: if args.no_feature_cap { None } else { args.feature_cap.or(default.feature_shift_factor) },
+        ..default
+    };
+    msp.validate().map_err(|e| format!("--feature-cap: {e}"))?;
+    let out = estimate_scan_normals(&kept.points, &np, args.mean_shift.then_some(&msp), progress)?;
+    let summary = out.mean_shift.as_ref().map_or(serde_json::Value::Null, |ms| {
+        serde_json::json!({
+            "iterations": ms.iterations, "unconverged": ms.unconverged, "max_shift_mm": ms.max_shift,
+            "capped": ms.capped, "shift_cap_mm": if ms.shift_cap.is_finite() { Some(ms.shift_cap) } else { None },
+            "feature_points": ms.feature_points,
+            "feature_cap_mm": if ms.feature_cap.is_finite() { Some(ms.feature_cap) } else { None },
+        })
+    });
+    if let Some(ms) = out.mean_shift {
+        kept.points = ms.points;
+    }
+    kept.normals = Some(out.normals.normals);
+    Ok(Smoothing { summary, seconds_normals: Some(out.seconds_normals), seconds_shift: out.seconds_shift })
 }

@@ -7,7 +7,8 @@ use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::deviation::{DeviationMode, FaceTolerance, Tolerance, Verdict};
 use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams, ScaleKind};
 use asbuilt_core::Progress;
-use asbuilt_occt::{inspect_files, InspectParams};
+use asbuilt_occt::Shape;
+use asbuilt_pipeline::{read_job, InspectParams};
 use serde_json::json;
 
 /// Arguments of `asbuilt inspect`.
@@ -186,7 +187,9 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         params.section.slab = args.section_slab;
         params.section.bin = args.section_bin;
     }
-    let r = inspect_files(&args.design, &args.scan, &params, &Progress::new())?;
+    let shape = Shape::read(&args.design)?;
+    let mut job = read_job(&shape, &args.scan, &params)?;
+    let r = job.inspect(&params, &Progress::new())?;
     for w in &r.warnings {
         eprintln!("asbuilt: {}: {w}", args.scan.display());
     }
@@ -228,9 +231,7 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
             .collect();
     }
     if args.modeling_error {
-        let shape = asbuilt_occt::Shape::read(&args.design)?;
-        let loaded = asbuilt_core::io::read_cloud(&args.scan, &asbuilt_core::io::ReadParams { units: params.units, ..Default::default() })?;
-        let m = asbuilt_occt::modeling_error(&shape, &loaded.cloud, &params, &Progress::new())?;
+        let m = job.modeling_error(&params, &Progress::new())?;
         out["modeling_error"] = serde_json::to_value(&m)?;
     }
     if let Some(dir) = &args.report {
@@ -242,7 +243,7 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         let title = args.design.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let input = ReportInput {
             title,
-            design: &r.design,
+            design: job.design(),
             points: &r.points,
             deviations: &r.deviations,
             stats: &r.stats,

@@ -14,7 +14,8 @@ use asbuilt_core::io::{read_cloud, ReadParams};
 use asbuilt_core::rebuild::FaceOverride;
 use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
 use asbuilt_core::Progress;
-use asbuilt_occt::{inspect, inspect_exported, rebuild_scan, InspectParams, RebuildRequest, Shape};
+use asbuilt_occt::Shape;
+use asbuilt_pipeline::{AsBuilt, InspectParams, Job, RebuildRequest};
 use serde_json::json;
 
 /// Arguments of `asbuilt rebuild`.
@@ -120,6 +121,16 @@ fn check_free(p: &Path, overwrite: bool) -> Result<(), String> {
     Ok(())
 }
 
+/// A job on the as-built model for the deviation report of the scan against it: the model
+/// with the design's tessellation carried onto its faces (no tessellation of its own), or
+/// tessellated by OCCT when a face has none.
+fn model_job<'m>(built: &'m AsBuilt, ip: &InspectParams) -> Result<Job<'m>, Box<dyn std::error::Error>> {
+    Ok(match built.inspection_model()? {
+        Some(model) => Job::with_design(&built.shape, model, &ip.job_options(), 0.0)?,
+        None => Job::new(&built.shape, &ip.job_options())?,
+    })
+}
+
 /// Runs the rebuild and prints its summary.
 pub fn run(args: &RebuildArgs) -> super::CmdResult {
     let ext = args.out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
@@ -159,7 +170,9 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     for w in &loaded.warnings {
         eprintln!("asbuilt: {}: {w}", args.scan.display());
     }
-    let built = rebuild_scan(&shape, &loaded.cloud, &params, &Progress::new())?;
+    let mut job = Job::new(&shape, &params.job_options())?;
+    job.set_scan(loaded.cloud, loaded.warnings);
+    let built = job.rebuild(&params, &Progress::new())?;
     let r = &built.report;
     // Written beside, then moved: a failed write leaves no half file under the asked name.
     let tmp = args.out.with_file_name(format!(
@@ -202,16 +215,15 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         let json_path = dir.join("rebuild.json");
         check_free(&json_path, args.overwrite)?;
         let ip = InspectParams { pose: params.pose, ..Default::default() };
-        // The model with the design's tessellation on its faces: no tessellation of its own.
-        let dev = match built.inspection_model()? {
-            Some(model) => inspect_exported(&built.shape, model, &loaded.cloud, &ip, &Progress::new())?,
-            None => inspect(&built.shape, &loaded.cloud, &ip, &Progress::new())?,
-        };
+        let scan = job.take_scan().ok_or("rebuild: the job lost its scan")?;
+        let mut model_job = model_job(&built, &ip)?;
+        model_job.set_scan(scan.cloud, scan.warnings);
+        let dev = model_job.inspect(&ip, &Progress::new())?;
         let inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
         let title = format!("As-built model of {}", args.design.file_name().map(|s| s.to_string_lossy()).unwrap_or_default());
         let input = ReportInput {
             title,
-            design: &dev.design,
+            design: model_job.design(),
             points: &dev.points,
             deviations: &dev.deviations,
             stats: &dev.stats,

@@ -13,7 +13,8 @@ use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, write_cloud, ReadParams, WriteParams};
 use asbuilt_core::register::{Dof, Verdict};
 use asbuilt_core::Progress;
-use asbuilt_occt::{register_scan, AlignRequest, Shape};
+use asbuilt_occt::Shape;
+use asbuilt_pipeline::{AlignRequest, Job};
 use serde_json::json;
 
 /// Arguments of `asbuilt register`.
@@ -151,7 +152,10 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let shape = Shape::read(&args.design)?;
     let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
-    let registered = register_scan(&shape, &loaded.cloud, &params, &Progress::new())?;
+    let mut job = Job::new(&shape, &params.job_options())?;
+    job.set_scan(loaded.cloud, loaded.warnings);
+    let registered = job.register(&params, &Progress::new())?;
+    let loaded = job.take_scan().ok_or("register: the job lost its scan")?;
     let r = &registered.alignment;
     let matrix = asbuilt_core::transform::to_row_major(&r.pose);
     let faces: Vec<_> = r

@@ -24,6 +24,6 @@ pub use floating::{remove_floating_clusters, FloatingParams};
 pub use mean_shift::{mean_shift, MeanShift, MeanShiftParams, ShiftMode};
 pub use residual::{remove_surface_outliers, ResidualParams};
 pub use selection::{Reason, Selection};
-pub use stack::{clean, radius_spacing, CleanParams, Filter};
+pub use stack::{clean, clean_with_spacing, radius_spacing, CleanParams, Filter};
 pub use statistical::{remove_radius_outliers, remove_statistical_outliers, RadiusParams, StatisticalParams};
 pub use voxel::{downsample_voxel, VoxelMode, VoxelParams, Voxels};

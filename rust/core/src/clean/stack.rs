@@ -175,6 +175,21 @@ fn spacing_of_distinct(points: &[Point3<f64>], progress: &Progress) -> Result<f6
 /// # Errors
 /// [`Error::InvalidParam`] from [`CleanParams::validate`]; [`Error::Cancelled`].
 pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {
+    clean_with_spacing(points, params, None, progress)
+}
+
+/// [`clean`] with the spacing of `points` already measured by [`radius_spacing`] (on the finite
+/// points), so that a caller that reports it does not build the whole cloud's nearest
+/// neighbours twice. The spacing is only used when a radius-based step has no radius.
+///
+/// # Errors
+/// As [`clean`].
+pub fn clean_with_spacing(
+    points: &[Point3<f64>],
+    params: &CleanParams,
+    spacing: Option<f64>,
+    progress: &Progress,
+) -> Result<Selection> {
     params.validate()?;
     let mut sel = remove_non_finite(points);
     // Coincident points are judged once, as one point, and share its verdict: a pile of them (a
@@ -183,7 +198,7 @@ pub fn clean(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) 
     let finite = sel.kept();
     let (unique, group) = coincident_groups(points, &finite);
     let sub: Vec<Point3<f64>> = unique.iter().map(|&i| points[i]).collect();
-    let judged = run_steps(&sub, params, progress)?;
+    let judged = run_steps(&sub, params, spacing, progress)?;
     // The first of a group takes the verdict; the others too, unless a step that keeps one
     // point per place (duplicates, voxel) came before the one that removed the first.
     let step_of = |r: Reason| params.steps.iter().position(|s| s.reason() == r).unwrap_or(usize::MAX);
@@ -260,14 +275,17 @@ fn check_radius_pairs(points: &[Point3<f64>], radius: f64) -> Result<()> {
 }
 
 /// The steps of the stack on distinct finite `points`, each on the survivors of the previous ones.
-fn run_steps(points: &[Point3<f64>], params: &CleanParams, progress: &Progress) -> Result<Selection> {
+fn run_steps(points: &[Point3<f64>], params: &CleanParams, spacing: Option<f64>, progress: &Progress) -> Result<Selection> {
     let mut sel = Selection::keep_all(points.len());
     let k = params.steps.iter().map(Filter::k).max().unwrap_or(0).max(1);
     let any_radius = params.steps.iter().any(Filter::needs_radius);
     let mut radius = params.radius;
     if any_radius && radius.is_none() {
         // Spacing measured once, on the distinct input, before any filter.
-        let s = spacing_of_distinct(points, progress)?;
+        let s = match spacing {
+            Some(s) => s,
+            None => spacing_of_distinct(points, progress)?,
+        };
         if !(params.radius_factor * s).is_finite() {
             // Not "radius = inf": the user set no radius; the points are what is wrong.
             return Err(Error::input(

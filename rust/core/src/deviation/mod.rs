@@ -33,7 +33,7 @@ mod stage;
 mod stats;
 pub mod trim;
 
-pub use model::{ClosestPoint, DeviationModel, Location};
+pub use model::{models_built, ClosestPoint, DeviationModel, Location};
 pub use modeling::{modeling_error, modeling_error_from_feet, DistanceSummary, FaceModelingError, ModelingError, ModelingParams};
 pub use params::{DeviationMode, DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
 pub use stage::{deviation, measure, PointDeviations, NO_FACE};

@@ -64,6 +64,16 @@ struct Cand {
     side: f64,
 }
 
+/// Closest-point models built in this process (every [`DeviationModel::new`] and
+/// [`DeviationModel::new_newton_only`] that got past its parameter check): for the tests that a
+/// job builds its model once.
+static MODELS_BUILT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// How many closest-point models this process has built so far (see [`DeviationModel::new`]).
+pub fn models_built() -> usize {
+    MODELS_BUILT.load(std::sync::atomic::Ordering::Relaxed)
+}
+
 /// The closest-point structure of one design. Build once, query from many threads.
 #[derive(Debug)]
 pub struct DeviationModel<'a> {
@@ -124,6 +134,7 @@ impl<'a> DeviationModel<'a> {
 
     fn build(design: &'a Design, params: &EngineParams, closed_form: bool) -> Result<Self> {
         params.validate()?;
+        MODELS_BUILT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let nf = design.faces.len();
         let mut tris = Vec::new();
         let mut tri_face = Vec::new();

@@ -3,7 +3,7 @@
 //! outwards by a known δ (area A + P·δ + πδ²).
 use asbuilt_core::section::{planes_along_axis, SectionParams};
 use asbuilt_occt::modeling::{make_machined, MachinedSpec};
-use asbuilt_occt::sections;
+use asbuilt_pipeline::sections;
 use nalgebra::Point3;
 
 /// Points on the rounded rectangle (half sizes `a`, `b`, corner radius `r`) offset by `d`.

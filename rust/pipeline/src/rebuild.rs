@@ -1,48 +1,21 @@
-//! The as-built model of a registered scan ([`asbuilt_core::rebuild`]) as an OCCT shape: the
+//! The as-built model of the registered scan ([`asbuilt_core::rebuild`]) as an OCCT shape: the
 //! rebuilt faces joined on the design's own edges and sewn, checked with `BRepCheck_Analyzer`,
 //! and its modeling error both ways (seed 001 §4).
+use std::collections::BTreeMap;
+use std::time::Instant;
+
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::design::{Design, Tessellation};
-use asbuilt_core::deviation::{modeling_error_from_feet, DeviationModel, EngineParams, ModelingError, ModelingParams};
-use asbuilt_core::rebuild::{rebuild, EdgeFit, FaceFit, RebuildParams};
+use asbuilt_core::deviation::{modeling_error_from_feet, DeviationModel, ModelingError, ModelingParams};
+use asbuilt_core::rebuild::{rebuild, EdgeFit, FaceFit, Rebuild};
 use asbuilt_core::Progress;
-use serde::{Deserialize, Serialize};
+use asbuilt_occt::{build_shape, export_design, BuildParams, BuildReport, CheckReport, ExportOptions, Shape, ShapeInfo};
+use serde::Serialize;
 
-use crate::inspect::{check_deflection, design_frame_points, pose_of, InspectError};
-use crate::{build_shape, export_design, BuildParams, CheckReport, ExportOptions, Shape, ShapeInfo};
+use crate::inspect::job_with_scan;
+use crate::{Job, RebuildRequest, Result};
 
-/// Parameters of [`rebuild_scan`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct RebuildRequest {
-    /// Scan → design pose (row-major 4x4, mm, applied to the source coordinates); identity when
-    /// None (the scan is registered already).
-    pub pose: Option<[f64; 16]>,
-    /// The reverse-modeling stages.
-    pub rebuild: RebuildParams,
-    /// Deflection of the design tessellation the closest-point engine starts from (mm). The
-    /// as-built model is not tessellated: its modeling error samples its exact faces at the
-    /// scan's spacing. Default 0.05.
-    pub mesh_deflection: f64,
-    /// Sewing tolerance for what the shared edges leave open (mm). Default 0.01.
-    pub sew_tolerance: f64,
-    /// Also measure the modeling error both ways. Default true.
-    pub modeling_error: bool,
-}
-
-impl Default for RebuildRequest {
-    fn default() -> Self {
-        RebuildRequest {
-            pose: None,
-            rebuild: RebuildParams::default(),
-            mesh_deflection: 0.05,
-            sew_tolerance: 0.01,
-            modeling_error: true,
-        }
-    }
-}
-
-/// What [`rebuild_scan`] made and measured.
+/// What [`Job::rebuild`] made and measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct RebuildReport {
     /// Sub-shapes of the design.
@@ -99,7 +72,7 @@ pub struct AsBuilt {
 
 impl AsBuilt {
     /// The as-built model as design data for an inspection of the scan against it
-    /// ([`crate::inspect_exported`]): `shape` exported (its own face, edge and vertex ids)
+    /// ([`crate::inspect_exported`], [`crate::Job::with_design`]): `shape` exported (its own face, edge and vertex ids)
     /// with the design's tessellation carried onto its faces at the same parameters. That
     /// spares tessellating its fitted faces, which `BRepMesh` took 47-52 s to do on the
     /// validation nozzle's (0.05 mm); the deviation engine measures how far each triangle is
@@ -107,8 +80,8 @@ impl AsBuilt {
     /// tessellation (then [`crate::inspect`] tessellates the shape itself).
     ///
     /// # Errors
-    /// [`InspectError::Occt`] when the shape cannot be exported.
-    pub fn inspection_model(&self) -> Result<Option<Design>, InspectError> {
+    /// [`crate::Error::Occt`] when the shape cannot be exported.
+    pub fn inspection_model(&self) -> Result<Option<Design>> {
         let mut model = export_design(&self.shape, &ExportOptions { mesh_deflection: 0.0, ..Default::default() })?;
         if model.faces.len() != self.carried.len() || self.carried.iter().any(Option::is_none) {
             return Ok(None);
@@ -127,57 +100,97 @@ impl AsBuilt {
     }
 }
 
-/// Rebuilds the as-built model of `shape` from the registered `cloud` (see
-/// [`asbuilt_core::rebuild`]), builds it with the design's topology and checks it.
-///
-/// # Errors
-/// [`InspectError::Core`] for bad parameters or a failing stage; [`InspectError::Occt`] when the
-/// design cannot be exported or the model not built.
-pub fn rebuild_scan(
-    shape: &Shape,
-    cloud: &PointCloud,
-    params: &RebuildRequest,
-    progress: &Progress,
-) -> Result<AsBuilt, InspectError> {
-    let pose = pose_of(params.pose.as_ref())?;
-    check_deflection(params.mesh_deflection)?;
-    if !(params.sew_tolerance.is_finite() && params.sew_tolerance > 0.0) {
-        return Err(asbuilt_core::Error::param("sew_tolerance", params.sew_tolerance, "a tolerance > 0 mm").into());
+/// The as-built model as the bridge built and checked it.
+struct Built {
+    shape: Shape,
+    build: BuildReport,
+    check: CheckReport,
+}
+
+impl Job<'_> {
+    /// Rebuilds the as-built model of the design from the job's scan under `params.pose` (see
+    /// [`asbuilt_core::rebuild`]), builds it with the design's topology and checks it.
+    /// `params.mesh_deflection` is not used (the job's export is).
+    ///
+    /// # Errors
+    /// [`crate::Error::Core`] for bad parameters, no scan or a failing stage;
+    /// [`crate::Error::Occt`] when the model cannot be built.
+    pub fn rebuild(&mut self, params: &RebuildRequest, progress: &Progress) -> Result<AsBuilt> {
+        check_sew_tolerance(params.sew_tolerance)?;
+        self.frame(params.pose.as_ref())?;
+        let mut seconds = BTreeMap::from([("export".to_string(), self.export_seconds())]);
+        let (model, scan) = (self.model(), self.framed());
+        let r = rebuild(model, scan.points, scan.normals, &params.rebuild, progress)?;
+        seconds.extend(r.seconds.iter().map(|(k, v)| (k.clone(), *v)));
+        let t = Instant::now();
+        let built = build_and_check(&r.design, params.sew_tolerance)?;
+        seconds.insert("build".to_string(), t.elapsed().as_secs_f64());
+        let modeling = if params.modeling_error {
+            let t = Instant::now();
+            let m = modeling_error_of(&built.shape, &built.build.face_map, self.design(), model, &r, scan.points, progress)?;
+            seconds.insert("modeling error".to_string(), t.elapsed().as_secs_f64());
+            Some(m)
+        } else {
+            None
+        };
+        let (design_info, output) = (self.shape().info()?, built.shape.info()?);
+        let faithful = is_faithful(&built, &design_info, &output, &r, !params.rebuild.faces.is_empty());
+        let carried = carried_meshes(self.design(), &r, &built.build, output.faces as usize);
+        let report = RebuildReport {
+            design: design_info,
+            output,
+            check: built.check,
+            faithful,
+            failures: built.build.failures.iter().map(|f| f.reason.clone()).collect(),
+            max_gap: r.edges.iter().map(|e| e.gap).fold(0.0, f64::max),
+            max_tangent_jump_deg: r.edges.iter().filter_map(|e| e.normal_jump_deg).fold(0.0, f64::max),
+            faces: r.faces,
+            edges: r.edges,
+            spacing: r.spacing,
+            mesh: r.mesh,
+            radius: r.radius,
+            assigned: r.segmentation.face.iter().filter(|f| **f >= 0).count(),
+            band: r.segmentation.band.clone(),
+            points: scan.points.len(),
+            modeling_error: modeling,
+            seconds,
+        };
+        Ok(AsBuilt { shape: built.shape, report, face: r.segmentation.face, carried })
     }
-    let mut seconds = std::collections::BTreeMap::new();
-    let t0 = std::time::Instant::now();
-    let design = export_design(shape, &ExportOptions { mesh_deflection: params.mesh_deflection, ..Default::default() })?;
-    seconds.insert("export".to_string(), t0.elapsed().as_secs_f64());
-    let model = DeviationModel::new(&design, &EngineParams::default())?;
-    let points = design_frame_points(cloud, pose.as_ref());
-    let normals: Option<Vec<_>> = cloud.normals.as_ref().map(|n| match &pose {
-        Some(p) => n.iter().map(|v| p.rotation * v).collect(),
-        None => n.clone(),
-    });
-    let r = rebuild(&model, &points, normals.as_deref(), &params.rebuild, progress)?;
-    seconds.extend(r.seconds.iter().map(|(k, v)| (k.clone(), *v)));
-    let t1 = std::time::Instant::now();
-    let (built, build) =
-        build_shape(&r.design, &BuildParams { sew_tolerance: params.sew_tolerance, share_edges: true })?;
-    let check = built.check()?;
-    seconds.insert("build".to_string(), t1.elapsed().as_secs_f64());
-    let (design_info, output) = (shape.info()?, built.info()?);
-    // Against the design, or the faces selected with the edges they use.
-    let want = if params.rebuild.faces.is_empty() {
-        (design_info.faces, design_info.edges, design_info.solids)
+}
+
+/// A sewing tolerance must be finite and > 0 mm.
+fn check_sew_tolerance(t: f64) -> Result<()> {
+    if t.is_finite() && t > 0.0 {
+        Ok(())
     } else {
+        Err(asbuilt_core::Error::param("sew_tolerance", t, "a tolerance > 0 mm").into())
+    }
+}
+
+/// The rebuilt faces as an OCCT shape (shared edges, then sewing within `sew_tolerance`),
+/// checked by `BRepCheck_Analyzer`.
+fn build_and_check(design: &Design, sew_tolerance: f64) -> Result<Built> {
+    let (shape, build) = build_shape(design, &BuildParams { sew_tolerance, share_edges: true })?;
+    let check = shape.check()?;
+    Ok(Built { shape, build, check })
+}
+
+/// True when the model is valid, every face was built, and it has the design's face, edge and
+/// solid counts (those of the faces `selected`, with the edges they use).
+fn is_faithful(built: &Built, design: &ShapeInfo, output: &ShapeInfo, r: &Rebuild, selected: bool) -> bool {
+    let want = if selected {
         (r.design.faces.len() as u32, r.design.edges.len() as u32, r.design.solid_count as u32)
-    };
-    let faithful = check.valid && build.failures.is_empty() && (output.faces, output.edges, output.solids) == want;
-    let modeling = if params.modeling_error {
-        let t2 = std::time::Instant::now();
-        let m = modeling_error_of(&built, &build.face_map, &design, &model, &r, &points, progress)?;
-        seconds.insert("modeling error".to_string(), t2.elapsed().as_secs_f64());
-        Some(m)
     } else {
-        None
+        (design.faces, design.edges, design.solids)
     };
-    let mut carried = vec![None; output.faces as usize];
+    built.check.valid && built.build.failures.is_empty() && (output.faces, output.edges, output.solids) == want
+}
+
+/// Per face of the built model (`faces` of them): the tessellation and orientation of the
+/// design face it was fitted on, for [`AsBuilt::inspection_model`].
+fn carried_meshes(design: &Design, r: &Rebuild, build: &BuildReport, faces: usize) -> Vec<Option<(Tessellation, bool)>> {
+    let mut carried = vec![None; faces];
     for (k, fit) in r.faces.iter().enumerate() {
         if let (Some(Some(j)), Some(f)) = (build.face_map.get(k), design.faces.get(fit.face)) {
             if let (Some(slot), Some(mesh)) = (carried.get_mut(*j as usize), f.mesh.as_ref()) {
@@ -185,26 +198,18 @@ pub fn rebuild_scan(
             }
         }
     }
-    let report = RebuildReport {
-        design: design_info,
-        output,
-        check,
-        faithful,
-        failures: build.failures.iter().map(|f| f.reason.clone()).collect(),
-        max_gap: r.edges.iter().map(|e| e.gap).fold(0.0, f64::max),
-        max_tangent_jump_deg: r.edges.iter().filter_map(|e| e.normal_jump_deg).fold(0.0, f64::max),
-        faces: r.faces,
-        edges: r.edges,
-        spacing: r.spacing,
-        mesh: r.mesh,
-        radius: r.radius,
-        assigned: r.segmentation.face.iter().filter(|f| **f >= 0).count(),
-        band: r.segmentation.band.clone(),
-        points: points.len(),
-        modeling_error: modeling,
-        seconds,
-    };
-    Ok(AsBuilt { shape: built, report, face: r.segmentation.face, carried })
+    carried
+}
+
+/// Rebuilds the as-built model of `shape` from the registered `cloud`: a job for one rebuild.
+///
+/// # Errors
+/// As [`Job::new`] and [`Job::rebuild`]; bad parameters fail before the export.
+pub fn rebuild_scan(shape: &Shape, cloud: &PointCloud, params: &RebuildRequest, progress: &Progress) -> Result<AsBuilt> {
+    crate::frame::pose_of(params.pose.as_ref())?;
+    crate::frame::check_deflection(params.mesh_deflection)?;
+    check_sew_tolerance(params.sew_tolerance)?;
+    job_with_scan(shape, cloud, &params.job_options())?.rebuild(params, progress)
 }
 
 /// Modeling error both ways of `built`, the shape [`build_shape`] made of `r.design` (with its
@@ -220,17 +225,17 @@ pub fn rebuild_scan(
 /// cell filter, for 47k nodes.
 ///
 /// # Errors
-/// [`InspectError::Occt`] when the shape cannot be exported; [`InspectError::Core`] from
+/// [`crate::Error::Occt`] when the shape cannot be exported; [`crate::Error::Core`] from
 /// [`modeling_error_from_feet`].
 pub fn modeling_error_of(
     built: &Shape,
     face_map: &[Option<u32>],
     design: &Design,
     engine: &DeviationModel,
-    r: &asbuilt_core::rebuild::Rebuild,
+    r: &Rebuild,
     points: &[nalgebra::Point3<f64>],
     progress: &Progress,
-) -> Result<ModelingError, InspectError> {
+) -> Result<ModelingError> {
     let t = std::time::Instant::now();
     // The model as the bridge was given it, when it built every face in order: the bridge keeps
     // the faces' B-spline surfaces and pcurves and builds one edge per design edge, so that is
