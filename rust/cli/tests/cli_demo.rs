@@ -27,6 +27,10 @@ fn demo_runs_the_whole_chain() {
     assert!(a["max_gap_mm"].as_f64().unwrap() < 0.01, "{a}");
     let step = asbuilt_occt::Shape::read(out.join("asbuilt.step")).unwrap();
     assert!(step.check().unwrap().valid);
+    // One job: the design read and exported once, its closest-point model built once, for
+    // registration, deviation and rebuild alike (issue 21; it was three of each).
+    assert_eq!(s["counts"]["design_exports"], 1, "{}", s["counts"]);
+    assert_eq!(s["counts"]["models_built"], 1, "{}", s["counts"]);
     let d = &s["deviation"];
     assert!(d["measured"].as_u64().unwrap() > 10_000, "{d}");
     // The machined case is deformed by up to a few tenths of a millimetre.
