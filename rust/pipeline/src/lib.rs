@@ -2,7 +2,7 @@
 //! the [`Design`](asbuilt_core::design::Design), its closest-point model
 //! ([`DeviationModel`](asbuilt_core::deviation::DeviationModel)) and the scan in the design
 //! frame, and runs the stages on what it holds: clean → normals → register → inspect →
-//! sections → segment → rebuild (the report folder is written by [`asbuilt_core::report`]).
+//! sections → segment → rebuild → report.
 //!
 //! The CLI (`asbuilt`) and the Python module (`asbuilt._native`) call only this crate for
 //! work that involves a design, so a headless run and a FreeCAD run give the same numbers.
@@ -21,6 +21,7 @@ mod job;
 mod params;
 mod rebuild;
 mod register;
+mod report;
 mod sections;
 mod segment;
 

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 
 use asbuilt_core::cloud::PointCloud;
 use asbuilt_core::deviation::{Location, NO_FACE};
-use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
+use asbuilt_core::report::{InputFile, Provenance, ReportParams};
 use asbuilt_pipeline::{InspectParams, Job};
 use nalgebra::{Point3, Vector3};
 use numpy::ndarray::{Array1, Array2};
@@ -114,22 +114,23 @@ pub fn inspect<'py>(
             Some(dir) => {
                 let inputs =
                     request.inputs.iter().map(|(role, p)| InputFile::hash(role, p)).collect::<Result<Vec<_>, _>>()?;
-                let input = ReportInput {
-                    title: request.title.clone(),
-                    design: job.design(),
-                    points: &r.points,
-                    deviations: &r.deviations,
-                    stats: &r.stats,
-                    scale: r.scale,
-                    sections: &r.sections,
-                    provenance: Provenance::now(inputs, serde_json::to_value(&params).unwrap_or_default()),
-                };
-                Some(write_report(&dir, &input, &request.params)?)
+                let provenance = Provenance::now(inputs, serde_json::to_value(&params).unwrap_or_default());
+                Some(job.write_report(&dir, &r, request.title.clone(), provenance, &request.params)?)
             }
             None => None,
         };
         Ok((r, files))
     })?;
+    inspection_dict(py, &r, files)
+}
+
+/// The dict [`inspect`] returns: per-point arrays, then the JSON of the statistics, scale,
+/// legend, report files, sections and band, and the reader's warnings.
+fn inspection_dict<'py>(
+    py: Python<'py>,
+    r: &asbuilt_pipeline::Inspection,
+    files: Option<asbuilt_core::report::ReportFiles>,
+) -> PyResult<Bound<'py, PyDict>> {
     let n = r.points.len();
     let dev = &r.deviations;
     let d = PyDict::new(py);
@@ -167,7 +168,7 @@ pub fn inspect<'py>(
     )?;
     d.set_item("sections_json", js(serde_json::to_string(&r.sections))?)?;
     d.set_item("band_json", js(serde_json::to_string(&r.band))?)?;
-    d.set_item("warnings", r.warnings)?;
+    d.set_item("warnings", r.warnings.clone())?;
     Ok(d)
 }
 

@@ -13,7 +13,7 @@ use asbuilt_core::clean::CleanParams;
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, Loaded, ReadParams};
 use asbuilt_core::register::Verdict;
-use asbuilt_core::report::{write_report, InputFile, Provenance, ReportFiles, ReportInput, ReportParams};
+use asbuilt_core::report::{InputFile, Provenance, ReportFiles, ReportParams};
 use asbuilt_core::Progress;
 use asbuilt_occt::Shape;
 use asbuilt_pipeline::{AlignRequest, AsBuilt, InspectParams, Inspection, Job, JobOptions, RebuildRequest, ScanRegistration};
@@ -97,20 +97,10 @@ fn inspect(
     );
     let insp = job.inspect(&ip, progress)?;
     let hashed = vec![InputFile::hash("design", inputs[0])?, InputFile::hash("scan", inputs[1])?];
-    let files = write_report(
-        &args.out.join("report"),
-        &ReportInput {
-            title: format!("demo: {} (seed {})", args.case, args.seed),
-            design: job.design(),
-            points: &insp.points,
-            deviations: &insp.deviations,
-            stats: &insp.stats,
-            scale: insp.scale,
-            sections: &insp.sections,
-            provenance: Provenance::now(hashed, serde_json::to_value(&ip)?),
-        },
-        &ReportParams { overwrite: true, ..Default::default() },
-    )?;
+    let title = format!("demo: {} (seed {})", args.case, args.seed);
+    let provenance = Provenance::now(hashed, serde_json::to_value(&ip)?);
+    let rp = ReportParams { overwrite: true, ..Default::default() };
+    let files = job.write_report(&args.out.join("report"), &insp, title, provenance, &rp)?;
     Ok((insp, files))
 }
 

@@ -5,10 +5,10 @@ use std::process::ExitCode;
 
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::deviation::{DeviationMode, FaceTolerance, Tolerance, Verdict};
-use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams, ScaleKind};
+use asbuilt_core::report::{InputFile, Provenance, ReportFiles, ReportParams, ScaleKind};
 use asbuilt_core::Progress;
 use asbuilt_occt::Shape;
-use asbuilt_pipeline::{read_job, InspectParams};
+use asbuilt_pipeline::{read_job, InspectParams, Inspection, Job};
 use serde_json::json;
 
 /// Arguments of `asbuilt inspect`.
@@ -126,13 +126,8 @@ fn parse_pair(what: &str, s: &str, n: usize) -> Result<Vec<f64>, String> {
     }
 }
 
-/// Runs the inspection, prints a JSON summary, writes the report; exit 0 pass, 1 fail, 3 no data.
-pub fn run(args: &InspectArgs) -> super::CmdResult {
-    if let Some(dir) = &args.report {
-        let inputs: Vec<&std::path::Path> =
-            [Some(&args.design), Some(&args.scan), args.pose.as_ref()].into_iter().flatten().map(|p| p.as_path()).collect();
-        super::refuse_inputs(super::report_files(dir, !args.no_csv).iter().map(|p| p.as_path()), &inputs)?;
-    }
+/// The inspection's parameters from the options.
+fn params_from_args(args: &InspectArgs) -> Result<InspectParams, Box<dyn std::error::Error>> {
     let mut params = InspectParams::default();
     params.stats.tolerance = parse_tol(&args.tol)?;
     params.stats.face_tolerances = args.face_tol.iter().map(|s| parse_face_tol(s)).collect::<Result<_, _>>()?;
@@ -143,17 +138,7 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         Some(m) => params.deviation.max_distance = m,
         None => params.max_distance_from_data = true,
     }
-    params.deviation.mode = match (args.mode.as_str(), &args.axis) {
-        ("shortest", None) => DeviationMode::Shortest,
-        ("normal", None) => DeviationMode::Normal,
-        ("axis", Some(a)) => {
-            let v = parse_pair("--axis", a, 3)?;
-            DeviationMode::Axis { axis: [v[0], v[1], v[2]] }
-        }
-        ("axis", None) => return Err("--mode axis needs --axis x,y,z".into()),
-        (m, Some(_)) if m != "axis" => return Err("--axis goes with --mode axis".into()),
-        (m, _) => return Err(format!("--mode `{m}`: expected shortest, normal or axis").into()),
-    };
+    params.deviation.mode = mode_from_args(args)?;
     params.units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
@@ -168,32 +153,90 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
         params.scale.range = Some([v[0], v[1]]);
     }
     params.scale.bands = args.bands;
+    sections_from_args(args, &mut params)?;
+    Ok(params)
+}
 
-    if let Some(a) = &args.section_axis {
-        let axis = parse_pair("--section-axis", a, 3)?;
-        let origin = match &args.section_origin {
-            Some(o) => parse_pair("--section-origin", o, 3)?,
-            None => vec![0.0; 3],
-        };
-        if !(1..=asbuilt_core::section::MAX_SECTIONS).contains(&args.section_count) {
-            return Err(format!("--section-count {}: expected 1 to {}", args.section_count, asbuilt_core::section::MAX_SECTIONS).into());
+/// `--mode` with `--axis`.
+fn mode_from_args(args: &InspectArgs) -> Result<DeviationMode, String> {
+    Ok(match (args.mode.as_str(), &args.axis) {
+        ("shortest", None) => DeviationMode::Shortest,
+        ("normal", None) => DeviationMode::Normal,
+        ("axis", Some(a)) => {
+            let v = parse_pair("--axis", a, 3)?;
+            DeviationMode::Axis { axis: [v[0], v[1], v[2]] }
         }
-        params.sections = asbuilt_core::section::planes_along_axis(
-            [origin[0], origin[1], origin[2]],
-            [axis[0], axis[1], axis[2]],
-            args.section_step,
-            args.section_count,
-        );
-        params.section.slab = args.section_slab;
-        params.section.bin = args.section_bin;
+        ("axis", None) => return Err("--mode axis needs --axis x,y,z".into()),
+        (m, Some(_)) if m != "axis" => return Err("--axis goes with --mode axis".into()),
+        (m, _) => return Err(format!("--mode `{m}`: expected shortest, normal or axis")),
+    })
+}
+
+/// The section planes of `--section-axis` and its companions.
+fn sections_from_args(args: &InspectArgs, params: &mut InspectParams) -> Result<(), String> {
+    let Some(a) = &args.section_axis else { return Ok(()) };
+    let axis = parse_pair("--section-axis", a, 3)?;
+    let origin = match &args.section_origin {
+        Some(o) => parse_pair("--section-origin", o, 3)?,
+        None => vec![0.0; 3],
+    };
+    if !(1..=asbuilt_core::section::MAX_SECTIONS).contains(&args.section_count) {
+        return Err(format!("--section-count {}: expected 1 to {}", args.section_count, asbuilt_core::section::MAX_SECTIONS));
     }
+    params.sections = asbuilt_core::section::planes_along_axis(
+        [origin[0], origin[1], origin[2]],
+        [axis[0], axis[1], axis[2]],
+        args.section_step,
+        args.section_count,
+    );
+    params.section.slab = args.section_slab;
+    params.section.bin = args.section_bin;
+    Ok(())
+}
+
+/// Runs the inspection, prints a JSON summary, writes the report; exit 0 pass, 1 fail, 3 no data.
+pub fn run(args: &InspectArgs) -> super::CmdResult {
+    if let Some(dir) = &args.report {
+        let inputs: Vec<&std::path::Path> =
+            [Some(&args.design), Some(&args.scan), args.pose.as_ref()].into_iter().flatten().map(|p| p.as_path()).collect();
+        super::refuse_inputs(super::report_files(dir, !args.no_csv).iter().map(|p| p.as_path()), &inputs)?;
+    }
+    let params = params_from_args(args)?;
     let shape = Shape::read(&args.design)?;
     let mut job = read_job(&shape, &args.scan, &params)?;
     let r = job.inspect(&params, &Progress::new())?;
     for w in &r.warnings {
         eprintln!("asbuilt: {}: {w}", args.scan.display());
     }
-    let scale = r.scale;
+    warn_about_band(&r, &params);
+    let mut out = summary(&r)?;
+    if args.modeling_error {
+        let m = job.modeling_error(&params, &Progress::new())?;
+        out["modeling_error"] = serde_json::to_value(&m)?;
+    }
+    if let Some(dir) = &args.report {
+        out["report"] = serde_json::to_value(write_report_folder(args, &job, &r, &params, dir)?)?;
+    }
+    println!("{out}");
+    if r.stats.verdict == Verdict::NoData {
+        eprintln!(
+            "asbuilt: no data: {} of {} points measured ({:.1} %; at least {:.0} % needed to judge the part), {} faces measured",
+            r.stats.overall.count,
+            r.points.len(),
+            100.0 * r.stats.measured_share,
+            100.0 * params.stats.min_measured_share,
+            r.stats.faces.iter().filter(|f| f.verdict != Verdict::NoData).count()
+        );
+    }
+    Ok(ExitCode::from(match r.stats.verdict {
+        Verdict::Pass => 0,
+        Verdict::Fail => 1,
+        Verdict::NoData => 3,
+    }))
+}
+
+/// The band measured from the data, or a warning when a fixed distance lost much of the scan.
+fn warn_about_band(r: &Inspection, params: &InspectParams) {
     if let Some(note) = r.band.as_ref().and_then(super::band_note) {
         eprintln!("asbuilt: {note}");
     } else if r.stats.measured_share < 0.95 && r.stats.measured_share > 0.0 {
@@ -204,7 +247,10 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
             params.deviation.max_distance
         );
     }
+}
 
+/// The JSON summary of the inspection.
+fn summary(r: &Inspection) -> Result<serde_json::Value, serde_json::Error> {
     let mut out = json!({
         "verdict": r.stats.verdict.label(),
         "points": r.points.len(), "measured": r.stats.overall.count, "no_data": r.stats.no_data,
@@ -230,45 +276,23 @@ pub fn run(args: &InspectArgs) -> super::CmdResult {
             })
             .collect();
     }
-    if args.modeling_error {
-        let m = job.modeling_error(&params, &Progress::new())?;
-        out["modeling_error"] = serde_json::to_value(&m)?;
+    Ok(out)
+}
+
+/// The report folder at `dir`, with the inputs hashed and the parameters (the scale as resolved).
+fn write_report_folder(
+    args: &InspectArgs,
+    job: &Job<'_>,
+    r: &Inspection,
+    params: &InspectParams,
+    dir: &std::path::Path,
+) -> Result<ReportFiles, Box<dyn std::error::Error>> {
+    let mut inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
+    if let Some(p) = &args.pose {
+        inputs.push(InputFile::hash("pose", p)?);
     }
-    if let Some(dir) = &args.report {
-        let mut inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
-        if let Some(p) = &args.pose {
-            inputs.push(InputFile::hash("pose", p)?);
-        }
-        let parameters = json!({ "inspect": params, "scale": scale });  // the scale as resolved
-        let title = args.design.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let input = ReportInput {
-            title,
-            design: job.design(),
-            points: &r.points,
-            deviations: &r.deviations,
-            stats: &r.stats,
-            scale,
-            sections: &r.sections,
-            provenance: Provenance::now(inputs, parameters),
-        };
-        let rp = ReportParams { overwrite: args.overwrite, csv: !args.no_csv, ..Default::default() };
-        let files = write_report(dir, &input, &rp)?;
-        out["report"] = serde_json::to_value(&files)?;
-    }
-    println!("{out}");
-    if r.stats.verdict == Verdict::NoData {
-        eprintln!(
-            "asbuilt: no data: {} of {} points measured ({:.1} %; at least {:.0} % needed to judge the part), {} faces measured",
-            r.stats.overall.count,
-            r.points.len(),
-            100.0 * r.stats.measured_share,
-            100.0 * params.stats.min_measured_share,
-            r.stats.faces.iter().filter(|f| f.verdict != Verdict::NoData).count()
-        );
-    }
-    Ok(ExitCode::from(match r.stats.verdict {
-        Verdict::Pass => 0,
-        Verdict::Fail => 1,
-        Verdict::NoData => 3,
-    }))
+    let parameters = json!({ "inspect": params, "scale": r.scale });
+    let title = args.design.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let rp = ReportParams { overwrite: args.overwrite, csv: !args.no_csv, ..Default::default() };
+    Ok(job.write_report(dir, r, title, Provenance::now(inputs, parameters), &rp)?)
 }

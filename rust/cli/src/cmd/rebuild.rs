@@ -12,10 +12,10 @@ use std::process::ExitCode;
 use asbuilt_core::cloud::SourceUnits;
 use asbuilt_core::io::{read_cloud, ReadParams};
 use asbuilt_core::rebuild::FaceOverride;
-use asbuilt_core::report::{write_report, InputFile, Provenance, ReportInput, ReportParams};
+use asbuilt_core::report::{InputFile, Provenance, ReportParams};
 use asbuilt_core::Progress;
 use asbuilt_occt::Shape;
-use asbuilt_pipeline::{AsBuilt, InspectParams, Job, RebuildRequest};
+use asbuilt_pipeline::{AsBuilt, InspectParams, Job, RebuildReport, RebuildRequest, Scan};
 use serde_json::json;
 
 /// Arguments of `asbuilt rebuild`.
@@ -131,20 +131,8 @@ fn model_job<'m>(built: &'m AsBuilt, ip: &InspectParams) -> Result<Job<'m>, Box<
     })
 }
 
-/// Runs the rebuild and prints its summary.
-pub fn run(args: &RebuildArgs) -> super::CmdResult {
-    let ext = args.out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-    if !matches!(ext.as_str(), "step" | "stp" | "iges" | "igs" | "brep") {
-        return Err(format!("--out {}: expected a .step, .iges or .brep path", args.out.display()).into());
-    }
-    check_free(&args.out, args.overwrite)?;
-    let inputs: Vec<&Path> = [Some(&args.design), Some(&args.scan), args.pose.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
-    let report_files: Vec<PathBuf> = args.report.iter().flat_map(|d| {
-        let mut v = super::report_files(d, true);
-        v.push(d.join("rebuild.json"));
-        v
-    }).collect();
-    super::refuse_inputs(std::iter::once(args.out.as_path()).chain(report_files.iter().map(PathBuf::as_path)), &inputs)?;
+/// The rebuild's request from the options.
+fn request_from_args(args: &RebuildArgs) -> Result<RebuildRequest, Box<dyn std::error::Error>> {
     let mut params = RebuildRequest::default();
     let (mm, spacings) = parse_mesh(&args.mesh)?;
     params.rebuild.mesh = mm;
@@ -164,6 +152,43 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
     }
+    Ok(params)
+}
+
+/// Refuses, before any work, a bad `--out` extension, an existing output without
+/// `--overwrite`, and every output that is an input; returns the extension.
+fn check_outputs(args: &RebuildArgs) -> Result<String, Box<dyn std::error::Error>> {
+    let ext = args.out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    if !matches!(ext.as_str(), "step" | "stp" | "iges" | "igs" | "brep") {
+        return Err(format!("--out {}: expected a .step, .iges or .brep path", args.out.display()).into());
+    }
+    check_free(&args.out, args.overwrite)?;
+    let inputs: Vec<&Path> = [Some(&args.design), Some(&args.scan), args.pose.as_ref()].into_iter().flatten().map(PathBuf::as_path).collect();
+    let report_files: Vec<PathBuf> = args.report.iter().flat_map(|d| {
+        let mut v = super::report_files(d, true);
+        v.push(d.join("rebuild.json"));
+        v
+    }).collect();
+    super::refuse_inputs(std::iter::once(args.out.as_path()).chain(report_files.iter().map(PathBuf::as_path)), &inputs)?;
+    Ok(ext)
+}
+
+/// Writes the model beside `--out`, then moves it there: a failed write leaves no half file
+/// under the asked name.
+fn write_model(shape: &Shape, out: &Path, ext: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let tmp = out.with_file_name(format!(
+        ".{}.partial.{ext}",
+        out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    ));
+    shape.write(&tmp)?;
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(())
+}
+
+/// Runs the rebuild and prints its summary.
+pub fn run(args: &RebuildArgs) -> super::CmdResult {
+    let ext = check_outputs(args)?;
+    let params = request_from_args(args)?;
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let shape = Shape::read(&args.design)?;
     let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
@@ -173,24 +198,27 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
     let mut job = Job::new(&shape, &params.job_options())?;
     job.set_scan(loaded.cloud, loaded.warnings);
     let built = job.rebuild(&params, &Progress::new())?;
-    let r = &built.report;
-    // Written beside, then moved: a failed write leaves no half file under the asked name.
-    let tmp = args.out.with_file_name(format!(
-        ".{}.partial.{ext}",
-        args.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
-    ));
-    built.shape.write(&tmp)?;
-    std::fs::rename(&tmp, &args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-
-    if let Some(note) = super::band_note(&r.band) {
+    write_model(&built.shape, &args.out, &ext)?;
+    if let Some(note) = super::band_note(&built.report.band) {
         eprintln!("asbuilt: {note}");
     }
+    let mut summary = summary(&built.report, &args.out);
+    if let Some(dir) = &args.report {
+        let scan = job.take_scan().ok_or("rebuild: the job lost its scan")?;
+        report_against_model(args, &params, &built, scan, dir, &mut summary)?;
+    }
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    Ok(if built.report.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// The JSON summary of the rebuild.
+fn summary(r: &RebuildReport, out: &Path) -> serde_json::Value {
     let flagged: Vec<_> = r
         .faces
         .iter()
         .filter_map(|f| f.flag.as_ref().map(|why| json!({"face": format!("Face{}", f.face + 1), "why": why})))
         .collect();
-    let mut summary = json!({
+    json!({
         "faithful": r.faithful,
         "valid": r.check.valid,
         "design": r.design,
@@ -208,36 +236,36 @@ pub fn run(args: &RebuildArgs) -> super::CmdResult {
         "faces": r.faces,
         "edges": r.edges,
         "seconds": r.seconds,
-        "out": args.out,
-    });
-    if let Some(dir) = &args.report {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let json_path = dir.join("rebuild.json");
-        check_free(&json_path, args.overwrite)?;
-        let ip = InspectParams { pose: params.pose, ..Default::default() };
-        let scan = job.take_scan().ok_or("rebuild: the job lost its scan")?;
-        let mut model_job = model_job(&built, &ip)?;
-        model_job.set_scan(scan.cloud, scan.warnings);
-        let dev = model_job.inspect(&ip, &Progress::new())?;
-        let inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
-        let title = format!("As-built model of {}", args.design.file_name().map(|s| s.to_string_lossy()).unwrap_or_default());
-        let input = ReportInput {
-            title,
-            design: model_job.design(),
-            points: &dev.points,
-            deviations: &dev.deviations,
-            stats: &dev.stats,
-            scale: dev.scale,
-            sections: &dev.sections,
-            provenance: Provenance::now(inputs, json!({ "rebuild": params })),
-        };
-        let files = write_report(dir, &input, &ReportParams { overwrite: args.overwrite, ..Default::default() })?;
-        summary["report"] = serde_json::to_value(&files)?;
-        summary["scan_to_model_rms"] = json!(dev.stats.overall.rms);
-        asbuilt_core::io::write_bytes(&json_path, serde_json::to_string_pretty(&summary)?.as_bytes(), args.overwrite)?;
-    }
-    println!("{}", serde_json::to_string_pretty(&summary)?);
-    Ok(if r.faithful { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        "out": out,
+    })
+}
+
+/// `--report DIR`: the deviation report of the scan against the as-built model, and
+/// `rebuild.json` (the summary, with the report's files and the scan → model RMS).
+fn report_against_model(
+    args: &RebuildArgs,
+    params: &RebuildRequest,
+    built: &AsBuilt,
+    scan: Scan,
+    dir: &Path,
+    summary: &mut serde_json::Value,
+) -> Result<(), Box<dyn std::error::Error>> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let json_path = dir.join("rebuild.json");
+    check_free(&json_path, args.overwrite)?;
+    let ip = InspectParams { pose: params.pose, ..Default::default() };
+    let mut model_job = model_job(built, &ip)?;
+    model_job.set_scan(scan.cloud, scan.warnings);
+    let dev = model_job.inspect(&ip, &Progress::new())?;
+    let inputs = vec![InputFile::hash("design", &args.design)?, InputFile::hash("scan", &args.scan)?];
+    let title = format!("As-built model of {}", args.design.file_name().map(|s| s.to_string_lossy()).unwrap_or_default());
+    let provenance = Provenance::now(inputs, json!({ "rebuild": params }));
+    let rp = ReportParams { overwrite: args.overwrite, ..Default::default() };
+    let files = model_job.write_report(dir, &dev, title, provenance, &rp)?;
+    summary["report"] = serde_json::to_value(&files)?;
+    summary["scan_to_model_rms"] = json!(dev.stats.overall.rms);
+    asbuilt_core::io::write_bytes(&json_path, serde_json::to_string_pretty(summary)?.as_bytes(), args.overwrite)?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -100,18 +100,10 @@ fn outputs(args: &RegisterArgs) -> Result<Outputs, String> {
     Ok(o)
 }
 
-/// Runs the registration and prints its summary.
-pub fn run(args: &RegisterArgs) -> super::CmdResult {
-    let outs = outputs(args)?;
-    let mut params = AlignRequest::default();
-    let icp = &mut params.align.icp;
-    icp.max_distance = args.max_distance;
-    icp.max_iterations = args.max_iterations;
-    if let Some(v) = args.voxel {
-        params.align.coarse.voxel = v;
-    }
+/// The ICP's degrees of freedom with the `--lock`ed ones taken out.
+fn dof_from_locks(locks: &[String]) -> Result<Dof, String> {
     let mut dof = Dof::default();
-    for l in &args.lock {
+    for l in locks {
         match l.trim() {
             "rx" => dof.rotate[0] = false,
             "ry" => dof.rotate[1] = false,
@@ -119,36 +111,61 @@ pub fn run(args: &RegisterArgs) -> super::CmdResult {
             "tx" => dof.translate[0] = false,
             "ty" => dof.translate[1] = false,
             "tz" => dof.translate[2] = false,
-            other => return Err(format!("--lock `{other}`: expected rx, ry, rz, tx, ty or tz").into()),
+            other => return Err(format!("--lock `{other}`: expected rx, ry, rz, tx, ty or tz")),
         }
     }
-    params.align.icp.dof = dof;
+    Ok(dof)
+}
+
+/// The initial pose of `--pairs` (picked point pairs) and the residual of each pair (mm).
+fn pose_from_pairs_file(p: &std::path::Path) -> Result<([f64; 16], Vec<f64>), String> {
+    let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
+    let list = |key: &str| -> Result<Vec<nalgebra::Point3<f64>>, String> {
+        let rows = v[key].as_array().ok_or_else(|| format!("{}: no `{key}` list of [x, y, z]", p.display()))?;
+        rows.iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let c: Vec<f64> =
+                    r.as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
+                (c.len() == 3)
+                    .then(|| nalgebra::Point3::new(c[0], c[1], c[2]))
+                    .ok_or_else(|| format!("{}: `{key}`[{i}] is not [x, y, z]", p.display()))
+            })
+            .collect()
+    };
+    let (pose, res) = asbuilt_core::register::pose_from_pairs(&list("scan")?, &list("design")?)
+        .map_err(|e| format!("{}: {e}", p.display()))?;
+    Ok((asbuilt_core::transform::to_row_major(&pose), res))
+}
+
+/// The registration's request from the options, with the pair residuals of `--pairs`.
+fn request_from_args(args: &RegisterArgs) -> Result<(AlignRequest, Option<Vec<f64>>), Box<dyn std::error::Error>> {
+    let mut params = AlignRequest::default();
+    let icp = &mut params.align.icp;
+    icp.max_distance = args.max_distance;
+    icp.max_iterations = args.max_iterations;
+    if let Some(v) = args.voxel {
+        params.align.coarse.voxel = v;
+    }
+    params.align.icp.dof = dof_from_locks(&args.lock)?;
     params.align.icp.faces = args.faces.iter().map(|s| super::face_id(s).map_err(|e| format!("--faces {e}"))).collect::<Result<_, _>>()?;
     if let Some(p) = &args.pose {
         params.pose = Some(super::read_pose_file(p)?);
     }
     let mut pair_residuals = None;
     if let Some(p) = &args.pairs {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", p.display()))?;
-        let list = |key: &str| -> Result<Vec<nalgebra::Point3<f64>>, String> {
-            let rows = v[key].as_array().ok_or_else(|| format!("{}: no `{key}` list of [x, y, z]", p.display()))?;
-            rows.iter()
-                .enumerate()
-                .map(|(i, r)| {
-                    let c: Vec<f64> =
-                        r.as_array().map(|a| a.iter().filter_map(|x| x.as_f64()).collect()).unwrap_or_default();
-                    (c.len() == 3)
-                        .then(|| nalgebra::Point3::new(c[0], c[1], c[2]))
-                        .ok_or_else(|| format!("{}: `{key}`[{i}] is not [x, y, z]", p.display()))
-                })
-                .collect()
-        };
-        let (pose, res) = asbuilt_core::register::pose_from_pairs(&list("scan")?, &list("design")?)
-            .map_err(|e| format!("{}: {e}", p.display()))?;
-        params.pose = Some(asbuilt_core::transform::to_row_major(&pose));
+        let (pose, res) = pose_from_pairs_file(p)?;
+        params.pose = Some(pose);
         pair_residuals = Some(res);
     }
+    Ok((params, pair_residuals))
+}
+
+/// Runs the registration and prints its summary.
+pub fn run(args: &RegisterArgs) -> super::CmdResult {
+    let outs = outputs(args)?;
+    let (params, pair_residuals) = request_from_args(args)?;
     let units = args.units.as_deref().map(str::parse::<SourceUnits>).transpose()?.unwrap_or(SourceUnits::Unknown);
     let shape = Shape::read(&args.design)?;
     let loaded = read_cloud(&args.scan, &ReadParams { units, ..Default::default() })?;
