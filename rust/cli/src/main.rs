@@ -21,6 +21,9 @@ enum Command {
     /// Run the main job on an embedded default (synthetic design + scan): writes the rebuilt
     /// STEP and a summary.
     Demo(cmd::demo::DemoArgs),
+    /// Run a whole chain (clean, register, inspect, rebuild) from a job file (TOML or JSON) on
+    /// one export of the design; `--print-defaults` writes a file with every default.
+    Run(cmd::run::RunArgs),
     /// Rebuild a design from its exact NURBS data and report how faithful the copy is.
     Roundtrip(cmd::roundtrip::RoundtripArgs),
     /// Generate a synthetic design + scan case with its ground truth.
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
     }
     let result = match &cli.command {
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Run(a) => cmd::run::run(a),
         Command::Roundtrip(a) => cmd::roundtrip::run(a),
         Command::Info(a) => cmd::info::run(a),
         Command::Inspect(a) => cmd::inspect::run(a),

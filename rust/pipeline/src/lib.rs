@@ -22,6 +22,7 @@ mod params;
 mod rebuild;
 mod register;
 mod report;
+mod run;
 mod sections;
 mod segment;
 
@@ -33,5 +34,6 @@ pub use job::{Job, JobOptions, Scan};
 pub use params::{AlignRequest, InspectParams, RebuildRequest, RegisterParams, ScaleRequest, SegmentRequest};
 pub use rebuild::{modeling_error_of, rebuild_scan, AsBuilt, RebuildReport};
 pub use register::{refine_pose, register_scan, ScanRegistration};
+pub use run::{as_built_summary, run_job, seconds_map, JobFile, RunOutcome};
 pub use sections::{sections, SECTION_DEFLECTION};
 pub use segment::segment_scan;

@@ -8,6 +8,7 @@ pub mod join;
 pub mod rebuild;
 pub mod register;
 pub mod roundtrip;
+pub mod run;
 pub mod synth;
 
 /// Error type of the verbs: anything displayable, printed once by `main`.
