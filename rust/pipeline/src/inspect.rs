@@ -85,7 +85,11 @@ impl Job<'_> {
     /// As [`Job::inspect`].
     pub fn modeling_error(&mut self, params: &InspectParams, progress: &Progress) -> Result<ModelingError> {
         self.frame(params.pose.as_ref())?;
-        Ok(deviation::modeling_error(self.design(), self.framed().points, &params.deviation, progress)?)
+        let points = self.framed().points;
+        if params.deviation.engine == self.options().engine {
+            return Ok(deviation::modeling_error_on(self.model(), points, &params.deviation, progress)?);
+        }
+        Ok(deviation::modeling_error(self.design(), points, &params.deviation, progress)?)
     }
 }
 

@@ -1,5 +1,5 @@
 //! Issue 21: one job reads and exports the design once and builds its closest-point model
-//! once for registration, inspection, segmentation, sections and rebuild, and every stage run
+//! once for registration, inspection, segmentation, rebuild and the modeling error, and every stage run
 //! on the job gives the figures the one-stage calls give (which export at their own
 //! deflection: 0.1 mm for register and inspect, 0.05 mm for rebuild).
 //!
@@ -32,6 +32,8 @@ fn one_export_and_one_model_for_the_whole_chain() {
     let seg = job.segment(&SegmentRequest { pose: Some(pose), ..Default::default() }, &progress).unwrap();
     let rq = RebuildRequest { pose: Some(pose), modeling_error: false, ..Default::default() };
     let built = job.rebuild(&rq, &progress).unwrap();
+    let me = job.modeling_error(&ip, &progress).unwrap();
+    assert!(me.scan_to_model.count > 0);
     assert_eq!(design_exports() - exports, 1, "the job exports its design once");
     assert_eq!(models_built() - models, 1, "the job builds its closest-point model once");
     assert!(built.report.faithful && seg.face.len() == cloud.len());

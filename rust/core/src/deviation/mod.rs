@@ -34,7 +34,7 @@ mod stats;
 pub mod trim;
 
 pub use model::{models_built, ClosestPoint, DeviationModel, Location};
-pub use modeling::{modeling_error, modeling_error_from_feet, DistanceSummary, FaceModelingError, ModelingError, ModelingParams};
+pub use modeling::{modeling_error, modeling_error_from_feet, modeling_error_on, DistanceSummary, FaceModelingError, ModelingError, ModelingParams};
 pub use params::{DeviationMode, DeviationParams, EngineParams, FaceTolerance, StatsParams, Tolerance};
 pub use stage::{deviation, measure, PointDeviations, NO_FACE};
 pub use stats::{statistics, DeviationStats, FaceStats, Histogram, Summary, Verdict, WorstPoint};

@@ -175,9 +175,31 @@ pub fn modeling_error(
     if design.faces.iter().all(|f| f.mesh.is_none()) {
         return Err(Error::input("design", "no face is tessellated: export it with a mesh deflection"));
     }
-    let mut seconds = BTreeMap::new();
     let t = Instant::now();
     let engine = DeviationModel::new(design, &params.engine)?;
+    let built = t.elapsed().as_secs_f64();
+    let mut m = modeling_error_on(&engine, points, params, progress)?;
+    // The engine's build counted with the trims, as before there was a job to hold it.
+    *m.seconds.entry("trims".to_string()).or_insert(0.0) += built;
+    Ok(m)
+}
+
+/// [`modeling_error`] on the closest-point model `engine` already built for its design (a
+/// job's), which then is not built again. `params.engine` is not used.
+///
+/// # Errors
+/// As [`modeling_error`].
+pub fn modeling_error_on(
+    engine: &DeviationModel<'_>,
+    points: &[Point3<f64>],
+    params: &DeviationParams,
+    progress: &Progress,
+) -> Result<ModelingError> {
+    params.validate()?;
+    check_points(points)?;
+    let design = engine.design();
+    let mut seconds = BTreeMap::new();
+    let t = Instant::now();
     let trims = trims_of(design);
     let rasters = rasters_of(design, &trims);
     seconds.insert("trims".to_string(), t.elapsed().as_secs_f64());
