@@ -105,8 +105,15 @@ pub(crate) fn eval_basis(t: f64, p: usize, knots: &[f64], mults: &[u32], order: 
     let (k, s) = find_span(t, knots, mults);
     let mut kn = [0.0; 2 * MAX_DEGREE];
     local_knots(knots, mults, k, p, &mut kn);
+    basis_on_span(t, p, &kn, s - p, order)
+}
 
-    let mut out = Basis { first: s - p, ders: [[0.0; NB]; 3] };
+/// [`eval_basis`] on one span given by its `2p` expanded knots `kn` = `U[s - p + 1 ..= s + p]`
+/// (`t` in `[kn[p - 1], kn[p])`, or past it: the span's polynomials continue), `first` being
+/// the index of the span's first basis function.
+#[inline]
+pub(crate) fn basis_on_span(t: f64, p: usize, kn: &[f64; 2 * MAX_DEGREE], first: usize, order: usize) -> Basis {
+    let mut out = Basis { first, ders: [[0.0; NB]; 3] };
     // n[r] holds N_{s-j+r, j} after step j of the triangle; snapshots of degree p-1 and p-2.
     let mut n = [0.0; NB];
     let mut n1 = [0.0; NB];

@@ -22,7 +22,7 @@ mod curve;
 mod knot;
 mod surface;
 
-pub(crate) use basis::eval_basis;
+pub(crate) use basis::{basis_on_span, eval_basis};
 pub use basis::MAX_DEGREE;
 pub use curve::{BSplineCurve, BSplineCurve2, BSplineCurve3, ControlPoint, CurveDerivatives};
 pub use surface::{BSplineSurface, SurfaceDerivatives};

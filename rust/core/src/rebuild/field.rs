@@ -9,6 +9,8 @@
 //! innermost, so a banded Cholesky solves them in O(n b²).
 use rayon::prelude::*;
 
+use crate::nurbs::{basis_on_span, MAX_DEGREE};
+
 /// One parameter direction of a [`SplineField`]: its knots over the rectangle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Axis {
@@ -73,38 +75,15 @@ impl Axis {
     /// Control indices and the cubic basis (value, first derivative) at `t`.
     fn basis(&self, t: f64) -> ([usize; 4], [f64; 4], [f64; 4]) {
         let (s, x) = self.span_of(t);
-        let k = |j: i64| self.knot(s as i64 + j);
-        // Cox–de Boor (The NURBS Book A2.2), keeping the quadratic row for the derivatives.
-        let mut left = [0.0; 4];
-        let mut right = [0.0; 4];
-        let mut b = [1.0, 0.0, 0.0, 0.0];
-        let mut quad = [0.0; 3];
-        for j in 1..=3 {
-            left[j] = x - k(1 - j as i64);
-            right[j] = k(j as i64) - x;
-            if j == 3 {
-                quad = [b[0], b[1], b[2]];
-            }
-            let mut saved = 0.0;
-            for r in 0..j {
-                let tmp = b[r] / (right[r + 1] + left[j - r]);
-                b[r] = saved + right[r + 1] * tmp;
-                saved = left[j - r] * tmp;
-            }
-            b[j] = saved;
+        let mut kn = [0.0; 2 * MAX_DEGREE];
+        for (j, k) in kn[..6].iter_mut().enumerate() {
+            *k = self.knot(s as i64 + j as i64 - 2);
         }
-        // N'_c = 3 (Q_c / (t_c − t_{c−3}) − Q_{c+1} / (t_{c+1} − t_{c−2})), Q the quadratics
-        // (Q_{s+1..s+3} = quad on this span), c = s + r.
-        let mut d = [0.0; 4];
-        for (r, dr) in d.iter_mut().enumerate() {
-            let c = r as i64;
-            let lo = if r > 0 { quad[r - 1] / (k(c) - k(c - 3)) } else { 0.0 };
-            let hi = if r < 3 { quad[r] / (k(c + 1) - k(c - 2)) } else { 0.0 };
-            *dr = 3.0 * (lo - hi);
-        }
+        let basis = basis_on_span(x, 3, &kn, 0, 1);
         let n = self.count();
         let idx = [0, 1, 2, 3].map(|r| if self.periodic { (s + r) % n } else { s + r });
-        (idx, b, d)
+        let (b, d) = (basis.ders[0], basis.ders[1]);
+        (idx, [b[0], b[1], b[2], b[3]], [d[0], d[1], d[2], d[3]])
     }
 
     /// Greville abscissa of control `c` (any integer around a closed direction: unwrapped).
