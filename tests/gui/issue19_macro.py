@@ -2101,7 +2101,88 @@ def case_property_undo():
         undo()
 
 
-CASES = {"property_undo": case_property_undo, "label_points": case_label_points, "reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
+def callout_scene(view):
+    """The worst-point call-outs in ``view``'s scene graph as drawn, whatever made them: dicts
+    ``text``, ``anchor`` (world), ``line`` (empty lines above the text), ``screen`` (px, y up)
+    and ``box`` (the text's screen box: 13 px lines, 8 px a character, the two leading blanks in)."""
+    from pivy import coin
+
+    sg = view.getSceneGraph()
+    out = []
+    for k in range(sg.getNumChildren()):
+        root = sg.getChild(k)
+        if str(root.getName()) != "AsBuiltCallouts":
+            continue
+        for j in range(root.getNumChildren()):
+            sep = root.getChild(j)
+            if not sep.isOfType(coin.SoSeparator.getClassTypeId()):
+                continue
+            kids = [sep.getChild(i) for i in range(sep.getNumChildren())]
+            col = [c for c in kids if c.isOfType(coin.SoBaseColor.getClassTypeId())][0].rgb[0]
+            if tuple(round(v, 3) for v in col.getValue()) != (0.0, 0.0, 0.0):
+                continue  # a user's labelled point (blue)
+            a = [c for c in kids if c.isOfType(coin.SoCoordinate3.getClassTypeId())][0].point[0].getValue()
+            t = [c for c in kids if c.isOfType(coin.SoText2.getClassTypeId())][0]
+            lines = [t.string[i].getString() for i in range(t.string.getNum())]
+            line = len(lines) - 1
+            x, y = view.getPointOnScreen(*a)
+            top = y + 13 - 13 * line
+            out.append({"text": lines[-1].strip(), "anchor": list(a), "line": line, "screen": [x, y],
+                        "box": [x, top - 16, x + 8 * len(lines[-1]), top + 1]})
+    return out
+
+
+def case_callouts_pawn():
+    """The worst-point call-outs of the real pawn's map (pawn_ring.ply at its recorded pose,
+    ±0.1 mm): the worst points cluster on the proud ring; the call-outs, seen isometric, from
+    the station and along the axes, with their anchors and label boxes on the screen."""
+    import numpy as np
+    import Part
+
+    from asbuilt_fc.objects import scan as scan_obj
+    from asbuilt_fc.objects import deviation as dev_obj
+
+    pawn = os.path.join(os.environ["ASBUILT_GUI_DATA"], "scanner_sim_pawn")
+    doc = FreeCAD.newDocument("Pawn")
+    design = doc.addObject("Part::Feature", "Pawn")
+    design.Shape = Part.read(os.path.join(pawn, "PawnTargetv6.step"))
+    s = scan_obj.make_scan(os.path.join(pawn, "pawn_ring.ply"), doc, units="mm")
+    rot_t = pawn_pose()
+    rot, t = rot_t[:3, :3], rot_t[:3, 3]
+    s.Display.Placement = FreeCAD.Placement(FreeCAD.Matrix(*rot[0], t[0], *rot[1], t[1], *rot[2], t[2], 0, 0, 0, 1))
+    doc.recompute()
+    FreeCADGui.ActiveDocument.ActiveView.setAxisCross(False)
+    select(design, s)
+    run_deviation({"Symmetric (±)": True, "Upper tolerance +": 0.1, "Pass when within ≥": 95.0})
+    m = deviations(doc)[-1]
+    st = result["steps"] = {}
+    st["diagonal"] = design.Shape.BoundBox.DiagonalLength
+    r = dev_obj.load_results(m)
+    worst = [w for w in json.loads(m.Summary)["worst"] if w["face"] >= 0][:5]
+    p = np.asarray(r["points"], dtype=np.float64)[[w["index"] for w in worst]]
+    st["summary_worst_spread_mm"] = float(max(np.linalg.norm(a - b) for a in p for b in p))
+    st["summary_worst"] = worst
+    view = FreeCADGui.activeDocument().activeView()
+    views = {"iso": None, "station": view_from_station(s, design), "front": (0, 1, 0), "top": (0, 0, -1),
+             "right": (-1, 0, 0)}
+    st["views"] = {}
+    for name, direction in views.items():
+        # As shot(), at the view's own size: the picture shows the labels where the screen does
+        # (SoText2 keeps its pixel size in a picture of another size, the anchors scale).
+        if direction is not None:
+            view.setViewDirection(tuple(float(v) for v in direction))
+        else:
+            view.viewIsometric()
+        view.fitAll()
+        pump(10)
+        w, h = view.getSize()
+        png = os.path.join(OUT, f"callouts_pawn_{name}.png")
+        view.saveImage(png, w, h, "Current")
+        st["views"][name] = {"png": png, "callouts": callout_scene(view), "size": [w, h]}
+    close_task()
+
+
+CASES = {"callouts_pawn": case_callouts_pawn, "property_undo": case_property_undo, "label_points": case_label_points, "reopen_untouched": case_reopen_untouched, "color_range": case_color_range, "max_distance_auto": case_max_distance_auto, "session_pawn": case_session_pawn, "translations": case_translations, "min_measured": case_min_measured, "recompute_pawn": case_recompute_pawn, "join_rejected": case_join_rejected,
          "rebuild_pawn": case_rebuild_pawn, "nodata": case_nodata, "preferences": case_preferences, "real_steps": case_real_steps, "pawn": case_pawn, "register_group": case_register_group, "session": case_session, "step_names": case_step_names, "widths": case_widths, "dialogs": case_dialogs, "sections": case_sections, "tolerance": case_tolerance, "export": case_export, "undo": case_undo, "undo_others": case_undo_others, "legend": case_legend}
 
 

@@ -774,3 +774,41 @@ def test_property_edit_undo(tmp_path):
     assert not r["touched"] and r["within"] == rc["within"] and r["legend"] == rc["legend"] and r["inspects"] == 1
     rr = s["redo1_recomputed"]
     assert not rr["touched"] and rr["within"] == rc["within"] and rr["inspects"] == 1
+
+
+def test_worst_callouts_spread_and_readable(tmp_path):
+    """The deviation map's call-outs are the worst *places*: on the real pawn (its five worst
+    points all on the proud ring, within a millimetre or so of each other) the call-outs are
+    the worst points at least 4 % of the design's diagonal apart, numbered worst first (1: the
+    map's worst point), and no two labels print over each other, seen isometric, from the
+    station and along three axes (their screen boxes from the scene as drawn), nor over
+    another call-out's marker."""
+    if not (DATA / "scanner_sim_pawn" / "pawn_ring.ply").exists():
+        pytest.skip(f"real data not found under {DATA}")
+    import math
+
+    res = run_case("callouts_pawn", tmp_path, timeout=400)
+    s = res["steps"]
+    assert res["errors"] == [], res["errors"]
+    sep = 0.04 * s["diagonal"]
+    print("diagonal", s["diagonal"], "summary worst spread (mm)", s["summary_worst_spread_mm"])
+    worst = s["summary_worst"][0]
+    for name, v in s["views"].items():
+        c = v["callouts"]
+        print(name, v["png"], [(e["text"], e["line"], [round(x) for x in e["screen"]]) for e in c])
+        assert len(c) == 5, (name, c)
+        assert [e["text"].split(":")[0] for e in c] == ["1", "2", "3", "4", "5"], c
+        assert c[0]["text"] == f"1: {worst['distance']:+.3f} mm (Face{worst['face'] + 1})", c[0]
+        mags = [abs(float(e["text"].split(":")[1].split("mm")[0])) for e in c]
+        assert mags == sorted(mags, reverse=True), mags
+        for i in range(len(c)):
+            for j in range(i):
+                d = math.dist(c[i]["anchor"], c[j]["anchor"])
+                assert d >= sep - 1e-6, (name, c[i]["text"], c[j]["text"], d, sep)
+                a, b = c[i]["box"], c[j]["box"]
+                assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (name, c[i], c[j])
+        # Nor does a label hide another call-out's marker (a 9 px square).
+        for i in range(len(c)):
+            for j in range(len(c)):
+                (x, y), a = c[j]["screen"], c[i]["box"]
+                assert i == j or not (a[0] < x + 5 and x - 5 < a[2] and a[1] < y + 5 and y - 5 < a[3]), (name, c[i], c[j])

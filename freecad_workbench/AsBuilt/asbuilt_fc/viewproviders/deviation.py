@@ -223,20 +223,118 @@ def _update_selectable(doc, shown):
 _callouts = {}
 #: How many of a map's worst points get a call-out.
 CALLOUTS = 5
+#: Candidates for the call-outs: this many largest |deviation| of the map's points.
+CALLOUT_CANDIDATES = 5000
+#: The least distance between two call-outs, as a share of the part's bounding-box diagonal.
+#: The worst points of a scan cluster (a bump, a burr, the proud ring of the pawn: its five
+#: worst points lie within 3 mm of each other on a 200 mm part), and five call-outs on one spot
+#: tell a user one thing five times, printed over each other. 4 % of the diagonal is ~1/25 of
+#: the part: places that far apart are distinct areas to look at, and a part still has room for
+#: five of them. (Fewer call-outs when the CALLOUT_CANDIDATES worst points hold fewer places.)
+CALLOUT_SEPARATION = 0.04
+#: The call-outs' label layout: {key of _legends: (view, [(anchor, SoText2, text, first line)], sensor)}.
+_layouts = {}
+#: The call-outs' font size (px) and a generous advance of one character of it (px).
+_FONT_PX = 13
+_CHAR_PX = 8.0
+
+
+def callout_separation(obj, points=None):
+    """The least distance (mm) between two call-outs of ``obj``: :data:`CALLOUT_SEPARATION` of
+    the design's bounding-box diagonal (the measured points' when the design has no shape)."""
+    import numpy as np
+
+    diag = 0.0
+    try:
+        diag = float(obj.Design.Shape.BoundBox.DiagonalLength)
+    except Exception:
+        diag = 0.0
+    if not (diag > 0.0) and points is not None and len(points):
+        p = np.asarray(points, dtype=np.float64)
+        diag = float(np.linalg.norm(p.max(axis=0) - p.min(axis=0)))
+    return CALLOUT_SEPARATION * diag
+
+
+def spread_worst(results, count=CALLOUTS, separation=0.0, candidates=CALLOUT_CANDIDATES):
+    """Indices of the map's worst points, worst first, each at least ``separation`` (mm) from
+    every one kept before it: the worst *places*. The candidates are the ``candidates`` largest
+    |deviation| among the measured points (face >= 0), in the core's order (|deviation| down,
+    then index), so the first is the summary's worst point."""
+    import numpy as np
+
+    d = np.asarray(results["distance"], dtype=np.float64)
+    face = np.asarray(results["face"])
+    ok = np.flatnonzero((face >= 0) & np.isfinite(d))
+    if not len(ok) or count <= 0:
+        return []
+    a = np.abs(d[ok])
+    if len(ok) > candidates:
+        part = np.argpartition(-a, candidates - 1)[:candidates]
+        ok, a = ok[part], a[part]
+    order = np.lexsort((ok, -a))
+    pts = np.asarray(results["points"], dtype=np.float64)
+    kept = []
+    for i in ok[order]:
+        p = pts[i]
+        if all(np.linalg.norm(p - pts[j]) >= separation for j in kept):
+            kept.append(int(i))
+            if len(kept) == count:
+                break
+    return kept
+
+
+def _label_box(xy, text, line):
+    """The screen box (x0, y0, x1, y1; px, y up) of a call-out's text drawn ``line`` lines below its anchor."""
+    x, y = xy
+    top = y + _FONT_PX - line * _FONT_PX
+    return (x, top - _FONT_PX - 3, x + _CHAR_PX * len(text), top + 1)
+
+
+def _overlap(a, b):
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _relayout(key):
+    """Moves each call-out's text down by whole lines until its screen box is clear of every one
+    placed before it (worst first, then the user's labels) and of the other call-outs' markers,
+    in the view's current camera (SoText2 advances a line by its font size: 13 px, measured)."""
+    lay = _layouts.get(key)
+    if lay is None:
+        return
+    view, items, _ = lay
+    try:
+        xys = [view.getPointOnScreen(*a) for a, *_r in items]
+    except Exception:  # the view was closed
+        return
+    # The other call-outs' markers (9 px squares) are in the way too.
+    marks = [(x - 5, y - 5, x + 5, y + 5) for x, y in xys]
+    boxes = []
+    for k, ((anchor, node, text, first), xy) in enumerate(zip(items, xys)):
+        others = boxes + marks[:k] + marks[k + 1:]
+        line = first
+        while line < first + 12 and any(_overlap(_label_box(xy, text, line), b) for b in others):
+            line += 1
+        boxes.append(_label_box(xy, text, line))
+        want = [""] * line + ["  " + text]
+        if [node.string[i].getString() for i in range(node.string.getNum())] != want:
+            node.string.setValues(0, len(want), want)
+            node.string.setNum(len(want))
 
 
 def _show_callouts(key, view, obj):
-    """Labels the map's worst points in the 3D view with their deviation (as the HTML report)."""
+    """Labels the map's worst places in the 3D view with their deviation (as the HTML report)."""
     from pivy import coin
 
     from asbuilt_fc.objects import deviation as dev_obj
 
-    worst = [w for w in json.loads(obj.Summary or "{}").get("worst", []) if w.get("face", -1) >= 0][:CALLOUTS]
+    summary_worst = [w for w in json.loads(obj.Summary or "{}").get("worst", []) if w.get("face", -1) >= 0]
     picked = list(getattr(obj, "LabelledPoints", []) or [])
-    if not worst and not picked:
+    if not summary_worst and not picked:
         return
     results = dev_obj.load_results(obj)
     pts = results["points"]
+    worst = [{"index": i, "distance": float(results["distance"][i]), "face": int(results["face"][i])}
+             for i in spread_worst(results, CALLOUTS, callout_separation(obj, pts))] if summary_worst else []
     root = coin.SoAnnotation()
     root.setName("AsBuiltCallouts")
     light = coin.SoLightModel()
@@ -246,9 +344,10 @@ def _show_callouts(key, view, obj):
     style.pointSize = 9
     root.addChild(style)
     font = coin.SoFont()
-    font.size = 13
+    font.size = _FONT_PX
     root.addChild(font)
     texts = []
+    items = []
     for k, w in enumerate(worst):
         x, y, z = (float(v) for v in pts[int(w["index"])])
         sep = coin.SoSeparator()
@@ -263,11 +362,12 @@ def _show_callouts(key, view, obj):
         tr.translation = (x, y, z)
         sep.addChild(tr)
         t = coin.SoText2()
-        text = f"  {k + 1}: {w['distance']:+.3f} mm (Face{int(w['face']) + 1})"
-        t.string = text
+        text = f"{k + 1}: {w['distance']:+.3f} mm (Face{int(w['face']) + 1})"
+        t.string = "  " + text
         sep.addChild(t)
         root.addChild(sep)
-        texts.append(text.strip())
+        texts.append(text)
+        items.append(((x, y, z), t, text, 0))
     # The user's labelled points (Label points in the panel), in blue: "P1: +0.123 mm (Face3)".
     ptexts = []
     for e in dev_obj.labelled_points(obj, results):
@@ -285,14 +385,25 @@ def _show_callouts(key, view, obj):
         sep.addChild(tr)
         t = coin.SoText2()
         text = dev_obj.label_text(e)
-        # On the line below the point: clear of a worst-point call-out on the same spot.
+        # On the line below the point (or lower): clear of a worst-point call-out on the same spot.
         t.string.setValues(0, 2, ["", "  " + text])
         sep.addChild(t)
         root.addChild(sep)
         ptexts.append(text)
+        items.append(((float(x), float(y), float(z)), t, text, 1))
     view.getSceneGraph().addChild(root)
     _callouts[key] = (view, root, texts)
     _picked[key] = ptexts
+    # Two call-outs apart in space can still project onto one spot: the labels are laid out
+    # again whenever the camera moves.
+    sensor = None
+    try:
+        sensor = coin.SoNodeSensor(lambda *_a: _relayout(key), None)
+        sensor.attach(view.getCameraNode())
+    except Exception:
+        sensor = None
+    _layouts[key] = (view, items, sensor)
+    _relayout(key)
 
 
 #: The labels of the user's points shown, by the keys of _legends.
@@ -306,6 +417,12 @@ def picked_texts(doc=None):
 
 def _hide_callouts(key):
     _picked.pop(key, None)
+    lay = _layouts.pop(key, None)
+    if lay is not None and lay[2] is not None:
+        try:
+            lay[2].detach()
+        except Exception:
+            pass
     v, node, _ = _callouts.pop(key, (None, None, None))
     if v is not None:
         try:
