@@ -185,7 +185,8 @@ pub struct SummaryJson<'a> {
     pub provenance: &'a Provenance,
 }
 
-/// A worst point with where it is.
+/// One of the worst places of the scan, with where it is: the report's worst list and its
+/// pictures' call-outs (see [`worst_details`]).
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct WorstDetail {
     /// Rank (1 = worst).
@@ -202,25 +203,66 @@ pub struct WorstDetail {
     pub foot: [f64; 3],
 }
 
+/// Points the worst places are chosen from: the largest |deviation| first.
+const PLACE_CANDIDATES: usize = 5000;
+/// Share of the measured points' bounding-box diagonal that separates two worst places.
+const PLACE_SEPARATION: f64 = 0.04;
+
+/// The worst places of the scan, as many as the inspection's worst list holds: from the
+/// largest |deviation| down (ties by index, as the statistics sort), a point is kept when it
+/// lies at least [`PLACE_SEPARATION`] of the measured points' diagonal from every place kept
+/// before it. The worst points cluster (the real pawn's ten worst lie within a few mm of each
+/// other on a 200 mm part, and their call-outs printed over one another); a reader wants the
+/// distinct spots. Rank 1 is the worst point.
 fn worst_details(input: &ReportInput<'_>) -> Vec<WorstDetail> {
-    input
-        .stats
-        .worst
-        .iter()
+    let d = input.deviations;
+    worst_places(input.points, d, input.stats.worst.len())
+        .into_iter()
         .enumerate()
-        .map(|(k, w)| {
-            let p = input.points[w.index];
-            let f = input.deviations.foot[w.index];
+        .map(|(k, i)| {
+            let (p, f) = (input.points[i], d.foot[i]);
             WorstDetail {
                 rank: k + 1,
-                index: w.index,
-                deviation: w.distance,
-                face: w.face,
+                index: i,
+                deviation: d.distance[i],
+                face: d.face[i],
                 point: [p.x, p.y, p.z],
                 foot: [f.x, f.y, f.z],
             }
         })
         .collect()
+}
+
+/// The indices of [`worst_details`]' places: at most `count`, worst first.
+fn worst_places(points: &[Point3<f64>], d: &PointDeviations, count: usize) -> Vec<usize> {
+    let measured = |i: &usize| d.has_data(*i) && d.distance[*i].is_finite() && points[*i].iter().all(|c| c.is_finite());
+    let mut order: Vec<usize> = (0..points.len()).filter(measured).collect();
+    let separation = PLACE_SEPARATION * bounding_diagonal(order.iter().map(|&i| &points[i]));
+    let worse = |a: &usize, b: &usize| d.distance[*b].abs().total_cmp(&d.distance[*a].abs()).then(a.cmp(b));
+    if order.len() > PLACE_CANDIDATES {
+        order.select_nth_unstable_by(PLACE_CANDIDATES - 1, worse);
+        order.truncate(PLACE_CANDIDATES);
+    }
+    order.sort_by(worse);
+    let mut kept: Vec<usize> = Vec::new();
+    for i in order {
+        if kept.len() == count {
+            break;
+        }
+        if kept.iter().all(|&j| (points[i] - points[j]).norm() >= separation) {
+            kept.push(i);
+        }
+    }
+    kept
+}
+
+/// Diagonal of the bounding box of `points` (0 for none).
+fn bounding_diagonal<'p>(points: impl Iterator<Item = &'p Point3<f64>>) -> f64 {
+    let mut b: Option<(Point3<f64>, Point3<f64>)> = None;
+    for p in points {
+        b = Some(b.map_or((*p, *p), |(lo, hi)| (lo.inf(p), hi.sup(p))));
+    }
+    b.map_or(0.0, |(lo, hi)| (hi - lo).norm())
 }
 
 /// Writes the report folder `dir` (created if missing).
@@ -430,6 +472,34 @@ fn utc_now() -> String {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    #[test]
+    fn worst_places_are_the_worst_points_spread_apart() {
+        // A line of 101 points 1 mm apart (diagonal 100 mm: places 4 mm apart). A cluster of
+        // the five worst at x = 50..54 mm, a lesser spot at x = 10, one more at x = 90, and a
+        // worse point that was not measured.
+        let points: Vec<Point3<f64>> = (0..=100).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        let mut distance = vec![0.01; points.len()];
+        for (x, v) in [(50, -0.9), (51, 0.85), (52, 0.8), (53, -0.75), (54, 0.7), (10, 0.5), (90, -0.4), (30, 5.0)] {
+            distance[x] = v;
+        }
+        let mut face = vec![0; points.len()];
+        face[30] = crate::deviation::NO_FACE;
+        let n = points.len();
+        let d = PointDeviations { distance, face, foot: points.clone(), uv: vec![[0.0; 2]; n], location: vec![None; n] };
+        let kept = worst_places(&points, &d, 4);
+        // The worst first; its cluster-mates (1-4 mm off) give way to the other spots.
+        assert_eq!(kept[..3], [50, 54, 10]);
+        assert_eq!(kept.len(), 4);
+        assert!(kept.iter().all(|&i| i != 30));
+        for (a, &i) in kept.iter().enumerate() {
+            for &j in &kept[a + 1..] {
+                assert!((points[i] - points[j]).norm() >= 4.0 - 1e-12, "{i} {j}");
+            }
+        }
+    }
+
     #[test]
     fn utc_now_is_well_formed() {
         let s = super::utc_now();
