@@ -35,7 +35,8 @@ enum Command {
     /// (exit 0 pass, 1 fail, 2 error, 3 no data: too little measured) and an optional report folder.
     Inspect(cmd::inspect::InspectArgs),
     /// Fine registration of a scan on its design (ICP against the exact faces): prints the
-    /// pose and its log, writes it for `inspect --pose` (exit 0 converged, 1 not, 2 error).
+    /// pose and its log, writes it for `inspect --pose` (exit 0 registered, 1 ambiguous: free
+    /// motions or other poses fit as well, 3 failed, 2 error).
     Register(cmd::register::RegisterArgs),
     /// Join the scanner stations of a scan into one frame (sphere targets, pairwise ICP,
     /// pose-graph adjustment): writes the joined cloud and prints the per-station poses, target

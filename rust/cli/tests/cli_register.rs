@@ -245,3 +245,15 @@ fn register_with_no_initial_pose_writes_the_aligned_cloud() {
     assert_eq!(again.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The help states the exit codes `register` returns (0, 1, 3, 2): it said "1 not" for a run
+/// that failed with 3.
+#[test]
+fn register_help_states_its_exit_codes() {
+    let out = Command::new(BIN).args(["register", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&out.stdout).replace('\n', " ");
+    let help = help.split_whitespace().collect::<Vec<_>>().join(" ");
+    for code in ["exit 0 registered", "1 ambiguous", "3 failed", "2 error"] {
+        assert!(help.contains(code), "register --help lacks {code:?}: {help}");
+    }
+}
