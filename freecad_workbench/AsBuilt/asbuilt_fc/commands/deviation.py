@@ -679,23 +679,24 @@ class TaskDeviation:
             worker.record("from asbuilt_fc.objects import deviation\n"
                           f"deviation.add_label(App.ActiveDocument.getObject({self.obj.Name!r}), {index})")
             self.label_status.setText(translate("AsBuilt", "Labelled:") + " " + dev_obj.label_text(entry))
-            self.fill_labels()
-            from asbuilt_fc.viewproviders.deviation import refresh_legends
-
-            refresh_legends(self.obj.Document)
+            self.refresh_labels()
             return entry
         except Exception as e:
             worker.show_error(translate("AsBuilt", "Label points"), e)
         return None
 
+    def refresh_labels(self):
+        """The panel's list and the 3D call-outs after the labels changed."""
+        from asbuilt_fc.viewproviders.deviation import refresh_legends
+
+        self.fill_labels()
+        refresh_legends(self.obj.Document)
+
     def on_clear_labels(self):
         """Removes every label (one undo step); returns True when there were some."""
         try:
             done = dev_obj.clear_labels(self.obj)
-            self.fill_labels()
-            from asbuilt_fc.viewproviders.deviation import refresh_legends
-
-            refresh_legends(self.obj.Document)
+            self.refresh_labels()
             return done
         except Exception as e:
             worker.show_error(translate("AsBuilt", "Clear labels"), e)

@@ -220,6 +220,27 @@ def _update_selectable(doc, shown):
 
 
 #: Call-outs of the worst points shown: {key of _legends: (view, node, texts)}.
+def _callout_node(coin, root, xyz, rgb, lines):
+    """A marker at `xyz` in colour `rgb` with the text `lines` beside it, added under `root`;
+    returns its SoText2 (the label layout moves its lines)."""
+    sep = coin.SoSeparator()
+    col = coin.SoBaseColor()
+    col.rgb = rgb
+    sep.addChild(col)
+    c = coin.SoCoordinate3()
+    c.point.setValue(*xyz)
+    sep.addChild(c)
+    sep.addChild(coin.SoPointSet())
+    tr = coin.SoTranslation()
+    tr.translation = xyz
+    sep.addChild(tr)
+    t = coin.SoText2()
+    t.string.setValues(0, len(lines), lines)
+    sep.addChild(t)
+    root.addChild(sep)
+    return t
+
+
 _callouts = {}
 #: How many of a map's worst points get a call-out.
 CALLOUTS = 5
@@ -350,45 +371,17 @@ def _show_callouts(key, view, obj):
     items = []
     for k, w in enumerate(worst):
         x, y, z = (float(v) for v in pts[int(w["index"])])
-        sep = coin.SoSeparator()
-        col = coin.SoBaseColor()
-        col.rgb = (0.0, 0.0, 0.0)
-        sep.addChild(col)
-        c = coin.SoCoordinate3()
-        c.point.setValue(x, y, z)
-        sep.addChild(c)
-        sep.addChild(coin.SoPointSet())
-        tr = coin.SoTranslation()
-        tr.translation = (x, y, z)
-        sep.addChild(tr)
-        t = coin.SoText2()
         text = f"{k + 1}: {w['distance']:+.3f} mm (Face{int(w['face']) + 1})"
-        t.string = "  " + text
-        sep.addChild(t)
-        root.addChild(sep)
+        t = _callout_node(coin, root, (x, y, z), (0.0, 0.0, 0.0), ["  " + text])
         texts.append(text)
         items.append(((x, y, z), t, text, 0))
     # The user's labelled points (Label points in the panel), in blue: "P1: +0.123 mm (Face3)".
     ptexts = []
     for e in dev_obj.labelled_points(obj, results):
         x, y, z = e["point"]
-        sep = coin.SoSeparator()
-        col = coin.SoBaseColor()
-        col.rgb = (0.0, 0.2, 0.8)
-        sep.addChild(col)
-        c = coin.SoCoordinate3()
-        c.point.setValue(x, y, z)
-        sep.addChild(c)
-        sep.addChild(coin.SoPointSet())
-        tr = coin.SoTranslation()
-        tr.translation = (x, y, z)
-        sep.addChild(tr)
-        t = coin.SoText2()
         text = dev_obj.label_text(e)
         # On the line below the point (or lower): clear of a worst-point call-out on the same spot.
-        t.string.setValues(0, 2, ["", "  " + text])
-        sep.addChild(t)
-        root.addChild(sep)
+        t = _callout_node(coin, root, (x, y, z), (0.0, 0.2, 0.8), ["", "  " + text])
         ptexts.append(text)
         items.append(((float(x), float(y), float(z)), t, text, 1))
     view.getSceneGraph().addChild(root)

@@ -171,10 +171,6 @@ pub fn modeling_error(
     progress: &Progress,
 ) -> Result<ModelingError> {
     params.validate()?;
-    check_points(points)?;
-    if design.faces.iter().all(|f| f.mesh.is_none()) {
-        return Err(Error::input("design", "no face is tessellated: export it with a mesh deflection"));
-    }
     let t = Instant::now();
     let engine = DeviationModel::new(design, &params.engine)?;
     let built = t.elapsed().as_secs_f64();
@@ -198,6 +194,9 @@ pub fn modeling_error_on(
     params.validate()?;
     check_points(points)?;
     let design = engine.design();
+    if design.faces.iter().all(|f| f.mesh.is_none()) {
+        return Err(Error::input("design", "no face is tessellated: export it with a mesh deflection"));
+    }
     let mut seconds = BTreeMap::new();
     let t = Instant::now();
     let trims = trims_of(design);
